@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import bisect
 import csv
+import io
 import math
+import os
 import pathlib
 from typing import Literal
 
@@ -11,6 +13,7 @@ import numpy as np
 from pydantic import Field
 
 from ..errors import ConfigError
+from ..files import MAX_RECORDING_BYTES, read_text
 from ..registry import register
 from ..scenario.base import PositiveFloat, StrictModel, Vec3
 from .base import Motion, displacement
@@ -31,12 +34,29 @@ def _number(text, file, line, column):
     return value
 
 
+def _rows(text, file):
+    """``(line number, fields)`` of the rows of ``text`` that are neither blank nor ``#`` comments.
+
+    Examples
+    --------
+    >>> _rows("# a recording\\nt,x,y,z\\n\\n0,1,2,3\\n", "r.csv")
+    [(2, ['t', 'x', 'y', 'z']), (4, ['0', '1', '2', '3'])]
+    """
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        return [(reader.line_num, row) for row in reader
+                if any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+    except csv.Error as exc:  # e.g. a field over the csv module's size limit; its words quote nothing
+        raise ConfigError(file, f"line {reader.line_num}", "a CSV file", str(exc)) from None
+
+
 def read_trajectory(path):
     """Read a ``t,x,y,z[,tux,tuy,tuz]`` CSV file.
 
     The first non-blank line that is not a ``#`` comment is the header; column
     order is free and other columns are ignored. ``t`` (s) must be strictly
-    increasing.
+    increasing. The file is UTF-8 text of at most
+    :data:`medvs.files.MAX_RECORDING_BYTES` bytes.
 
     Parameters
     ----------
@@ -52,7 +72,9 @@ def read_trajectory(path):
     Raises
     ------
     ConfigError
-        Naming the file, the line and column, and what was expected.
+        Naming the file, the line and column, and what was expected. A header
+        without the columns is described by its column count only: the file
+        may be something else than a recording, whose contents are not shown.
 
     Examples
     --------
@@ -64,12 +86,7 @@ def read_trajectory(path):
     ([0.0, 1.0], [0.0, 2.0])
     """
     file = str(path)
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
-            rows = [(i, row) for i, row in enumerate(csv.reader(f), start=1)
-                    if any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
-    except UnicodeDecodeError as exc:
-        raise ConfigError(file, "(contents)", "a UTF-8 text CSV file", f"undecodable byte at {exc.start}") from None
+    rows = _rows(read_text(path, MAX_RECORDING_BYTES, "CSV file"), file)
     if not rows:
         raise ConfigError(file, "header", "a header row with columns t,x,y,z", "an empty file")
     header_line, header = rows[0]
@@ -80,9 +97,10 @@ def read_trajectory(path):
         wanted += ROTATION
     for c in wanted:
         if c not in names:
+            # Counts, not the header's text: the file may be any file, not a recording.
             raise ConfigError(file, f"line {header_line} (header)",
                               f"a column '{c}' (columns t,x,y,z, optionally all of tux,tuy,tuz)",
-                              ",".join(names))
+                              f"{len(names)} column{'s' * (len(names) != 1)}, none named {c}")
     index = [names.index(c) for c in wanted]
     if len(rows) < 2:
         raise ConfigError(file, f"line {header_line}", "at least one data row after the header", "none")
@@ -101,7 +119,8 @@ class RecordedParams(StrictModel):
     type: Literal["recorded"] = "recorded"
     file: str = Field(description="CSV with a header row and columns t (s), x, y, z (m, times scale), "
                                   "optionally tux, tuy, tuz (rad); relative to the scenario file")
-    scale: PositiveFloat = Field(1.0, description="factor applied to x, y, z (0.001 if the file is in mm)")
+    scale: PositiveFloat = Field(1.0, le=1000.0,
+                                 description="factor applied to x, y, z (0.001 if the file is in mm), ≤ 1000")
     loop: bool = Field(False, description="repeat the recording with period t_last − t_first; "
                                           "false holds the first/last sample outside the recorded span")
     rotation_center: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
@@ -142,7 +161,7 @@ class RecordedMotion(Motion):
     def __init__(self, params: RecordedParams, rng):
         super().__init__(params, rng)
         path = pathlib.Path(params.file)
-        if not path.is_file():
+        if not os.path.isfile(path):  # never raises: Path.is_file does for a name too long
             raise ConfigError(params.file, "motion.file", "an existing CSV file", str(path))
         t, values = read_trajectory(path)
         values[:, :3] *= params.scale
@@ -154,6 +173,7 @@ class RecordedMotion(Motion):
 
     def sample(self, t):
         """Interpolated ``(x, y, z[, tux, tuy, tuz])`` at ``t`` (s): m (scaled) and rad, shape (3,) or (6,)."""
+        # Hand-written for speed, run every tick: np.interp adds 11-20 µs and Slerp 115-160 µs to a 100 µs step.
         times = self._t
         if self.params.loop and self._span > 0.0:
             t = times[0] + (t - times[0]) % self._span

@@ -1,25 +1,36 @@
 """Phantoms: meshes with tissue properties, and markers attached to the phantom frame.
 
-A phantom file (YAML) lists meshes (any file trimesh reads, or a trimesh
+A phantom file (YAML) lists meshes (an STL, OBJ or PLY file, or a trimesh
 primitive), their tissue, and markers: 3D points, lines and planar patches, all
 expressed in the phantom frame (metres; ``_mm`` keys allowed).
 """
 from __future__ import annotations
 
+import io
+import os
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 import numpy as np
-import yaml
 from pydantic import Field, ValidationError, model_validator
 
 from ..errors import ConfigError
-from ..scenario.base import Pose, PositiveFloat, StrictModel, Vec3
+from ..files import MAX_MESH_BYTES, read_bytes
+from ..scenario.base import MAX_MARKERS, Pose, PositiveFloat, StrictModel, Vec3
 from ..scenario.units import to_si
+from ..scenario.yaml_io import read_yaml_mapping
 
-__all__ = ["Phantom", "PhantomSpec", "load_phantom", "shipped_phantoms"]
+__all__ = ["Phantom", "PhantomSpec", "load_phantom", "load_mesh", "shipped_phantoms", "MESH_SUFFIXES"]
 
-RGB = list[int]
+#: The mesh file formats medvs reads, by suffix. Each one loads from a fresh install
+#: (tests/test_readers.py); trimesh reads more, some of them only with optional packages.
+MESH_SUFFIXES = (".stl", ".obj", ".ply")
+
+RGB = Annotated[list[Annotated[int, Field(ge=0, le=255)]], Field(min_length=3, max_length=3)]
+#: Most meshes of a phantom: each is rendered and ray-cast for occlusion at every frame.
+MAX_MESHES = 64
+#: Most vertices of a patch marker: its moments are computed from the projected polygon every frame.
+MAX_PATCH_VERTICES = 1024
 
 
 class Tissue(StrictModel):
@@ -53,7 +64,8 @@ class MeshSpec(StrictModel):
     name: str
     file: Optional[str] = None
     primitive: Optional[Primitive] = None
-    scale: PositiveFloat = Field(1.0, description="factor applied to file coordinates (e.g. 0.001 for mm)")
+    scale: PositiveFloat = Field(1.0, le=1000.0,
+                                 description="factor applied to file coordinates (e.g. 0.001 for mm), ≤ 1000")
     pose: Pose = Field(default_factory=Pose, description="pose of the mesh in the phantom frame")
     tissue: Tissue = Field(default_factory=Tissue)
 
@@ -88,14 +100,18 @@ class PatchMarker(StrictModel):
     """A planar polygonal patch (vertices in order, coplanar)."""
 
     name: str
-    vertices: list[Vec3] = Field(min_length=3)
+    vertices: list[Vec3] = Field(min_length=3, max_length=MAX_PATCH_VERTICES,
+                                 description=f"3 … {MAX_PATCH_VERTICES} vertices (m)")
     color: RGB = Field(default_factory=lambda: [30, 30, 160])
 
 
 class Markers(StrictModel):
-    points: list[PointMarker] = Field(default_factory=list)
-    lines: list[LineMarker] = Field(default_factory=list)
-    patches: list[PatchMarker] = Field(default_factory=list)
+    points: list[PointMarker] = Field(default_factory=list, max_length=MAX_MARKERS,
+                                      description=f"at most {MAX_MARKERS}")
+    lines: list[LineMarker] = Field(default_factory=list, max_length=MAX_MARKERS,
+                                    description=f"at most {MAX_MARKERS}")
+    patches: list[PatchMarker] = Field(default_factory=list, max_length=MAX_MARKERS,
+                                       description=f"at most {MAX_MARKERS}")
 
 
 class PhantomSpec(StrictModel):
@@ -103,12 +119,17 @@ class PhantomSpec(StrictModel):
 
     name: str
     description: str = ""
-    meshes: list[MeshSpec] = Field(default_factory=list)
+    meshes: list[MeshSpec] = Field(default_factory=list, max_length=MAX_MESHES,
+                                   description=f"at most {MAX_MESHES}")
     markers: Markers = Field(default_factory=Markers)
 
 
 class Phantom:
-    """A loaded phantom: marker geometry as arrays, meshes loaded lazily through trimesh.
+    """A loaded phantom: marker geometry as arrays, and its meshes.
+
+    Mesh files are read and checked when the phantom is made (:func:`load_mesh`),
+    so that ``medvs validate`` catches a broken one; primitives, whose fields the
+    schema checks, are built on the first call of :meth:`meshes`.
 
     Attributes
     ----------
@@ -132,38 +153,126 @@ class Phantom:
             for l in spec.markers.lines
         }
         self.patches = {p.name: np.array(p.vertices, dtype=float) for p in spec.markers.patches}
+        self._file_meshes = {i: load_mesh(self.base_dir / m.file, m.scale, m.pose.T(), file, f"meshes.{i}.file")
+                             for i, m in enumerate(spec.meshes) if m.file is not None}
         self._meshes = None
-        for i, m in enumerate(spec.meshes):
-            if m.file is not None and not (self.base_dir / m.file).is_file():
-                raise ConfigError(file, f"meshes.{i}.file", "an existing mesh file",
-                                  str(self.base_dir / m.file))
 
     def point_index(self, name: str) -> int:
         """Index of the point marker ``name`` in :attr:`points`."""
         return self.point_names.index(name)
 
     def meshes(self):
-        """List of ``(trimesh.Trimesh in the phantom frame, Tissue)``; loaded on first use."""
+        """List of ``(trimesh.Trimesh in the phantom frame, Tissue)``; primitives built on first use."""
         if self._meshes is None:
-            import trimesh
-
-            out = []
-            for m in self.spec.meshes:
-                if m.file is not None:
-                    mesh = trimesh.load(self.base_dir / m.file, force="mesh")
-                    mesh.apply_scale(m.scale)
-                else:
-                    p = m.primitive
-                    if p.type == "box":
-                        mesh = trimesh.creation.box(extents=p.extents)
-                    elif p.type == "sphere":
-                        mesh = trimesh.creation.icosphere(subdivisions=3, radius=p.radius)
-                    else:
-                        mesh = trimesh.creation.cylinder(radius=p.radius, height=p.height)
-                mesh.apply_transform(m.pose.T())
-                out.append((mesh, m.tissue))
-            self._meshes = out
+            self._meshes = [(self._file_meshes[i] if m.file is not None else _primitive(m), m.tissue)
+                            for i, m in enumerate(self.spec.meshes)]
         return self._meshes
+
+
+def _primitive(m: MeshSpec):
+    """The trimesh primitive of ``m``, placed in the phantom frame.
+
+    Examples
+    --------
+    >>> _primitive(MeshSpec(name="pad", primitive={"type": "box", "extents": [1, 1, 1]})).faces.shape
+    (12, 3)
+    """
+    import trimesh
+
+    p = m.primitive
+    if p.type == "box":
+        mesh = trimesh.creation.box(extents=p.extents)
+    elif p.type == "sphere":
+        mesh = trimesh.creation.icosphere(subdivisions=3, radius=p.radius)
+    else:
+        mesh = trimesh.creation.cylinder(radius=p.radius, height=p.height)
+    return mesh.apply_transform(m.pose.T())
+
+
+def _parse_mesh(data: bytes, suffix: str, path, file, field):
+    """``data`` parsed by trimesh as a ``suffix`` file, as one ``trimesh.Trimesh``.
+
+    Several objects in one file are concatenated; a file that trimesh reads as
+    nothing gives an empty mesh, which :func:`load_mesh` refuses.
+
+    Examples
+    --------
+    >>> obj = b"v 0 0 0\\nv 1 0 0\\nv 0 1 0\\nf 1 2 3\\n"
+    >>> len(_parse_mesh(obj, ".obj", "tri.obj", "ph.yaml", "meshes.0.file").faces)
+    1
+    """
+    import trimesh
+
+    try:
+        # errstate: a huge coordinate overflows trimesh's vertex merging; the
+        # finiteness check of load_mesh tells the user, numpy need not warn.
+        with np.errstate(all="ignore"):
+            return trimesh.load(io.BytesIO(data), file_type=suffix[1:], force="mesh")
+    except ImportError as exc:  # an optional module of trimesh: the install's fault, not the file's
+        raise ConfigError(file, field, f"a {suffix} mesh file that this install can read (trimesh needs "
+                          f"the module {exc.name!r}, which is not installed)", str(path)) from None
+    except Exception as exc:  # each trimesh parser fails its own way (ValueError, IndexError, struct.error...)
+        # Only the kind of failure: the text of the error may quote the file.
+        raise ConfigError(file, field, f"a {suffix} mesh file that trimesh can parse",
+                          f"{path}: {type(exc).__name__} while parsing") from None
+
+
+def load_mesh(path, scale: float = 1.0, T=None, file: str = "<phantom>", field: str = "meshes.0.file"):
+    """Read, parse and check one mesh file, scaled then placed by the pose ``T``.
+
+    Parameters
+    ----------
+    path : str or Path
+        An STL, OBJ or PLY file (:data:`MESH_SUFFIXES`), at most
+        :data:`medvs.files.MAX_MESH_BYTES` bytes.
+    scale : float
+        Factor applied to the file's coordinates.
+    T : ndarray (4, 4), optional
+        Pose of the mesh in the phantom frame (identity if None).
+    file, field : str
+        The phantom file and the field that names the mesh, for messages.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        With at least one face and finite vertices.
+
+    Raises
+    ------
+    ConfigError
+        Naming the phantom file, ``field`` and the mesh file: another suffix,
+        unreadable or too large, not parsable, no faces (an empty file, a point
+        cloud, or no mesh at all), non-finite vertices.
+
+    Examples
+    --------
+    >>> len(load_mesh(shipped_phantoms()["liver"].parent / "liver.stl", 0.001).faces)
+    5120
+    >>> load_mesh("organ.3mf", file="ph.yaml", field="meshes.0.file")
+    Traceback (most recent call last):
+    ...
+    medvs.errors.ConfigError: ph.yaml: meshes.0.file: expected a mesh file ending in .stl, .obj or .ply, found 'organ.3mf'
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise ConfigError(file, field, "a mesh file ending in .stl, .obj or .ply", str(path))
+    try:
+        data = read_bytes(path, MAX_MESH_BYTES, "mesh file")
+    except ConfigError as exc:
+        raise ConfigError(file, field, exc.expected, f"{path}: {exc.found}") from None
+    mesh = _parse_mesh(data, suffix, path, file, field)
+    if len(mesh.faces) == 0:
+        raise ConfigError(file, field, f"a triangle mesh in {suffix} format",
+                          f"{path}: no faces, {len(mesh.vertices)} vertices (empty, a point cloud or no mesh)")
+    with np.errstate(all="ignore"):  # an overflow to inf is what the check below reports
+        mesh.apply_scale(scale)
+        if T is not None:
+            mesh.apply_transform(T)
+    bad = int(np.count_nonzero(~np.isfinite(mesh.vertices)))
+    if bad:
+        raise ConfigError(file, field, "finite vertex coordinates (after scale and pose)",
+                          f"{path}: {bad} non-finite coordinates")
+    return mesh
 
 
 def shipped_phantoms() -> dict[str, Path]:
@@ -196,7 +305,8 @@ def load_phantom(ref: str, base_dir: Path | str = ".", context: str = "<scenario
     Raises
     ------
     ConfigError
-        Unknown phantom, unreadable or invalid phantom file, missing mesh.
+        Unknown phantom; unreadable or invalid phantom file; missing, unreadable
+        or malformed mesh file (see :func:`load_mesh`).
 
     Examples
     --------
@@ -204,18 +314,8 @@ def load_phantom(ref: str, base_dir: Path | str = ".", context: str = "<scenario
     >>> ph.points.shape
     (4, 3)
     """
-    path = Path(base_dir) / ref
-    if not path.is_file():
-        shipped = shipped_phantoms()
-        if ref not in shipped:
-            raise ConfigError(context, "phantom", f"a phantom file or one of {sorted(shipped)}", ref)
-        path = shipped[ref]
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, "", "valid YAML", str(exc).splitlines()[0]) from None
-    if not isinstance(raw, dict):
-        raise ConfigError(path, "", "a mapping", type(raw).__name__)
+    path = _phantom_path(ref, base_dir, context)
+    raw = read_yaml_mapping(path, "phantom file")
     from ..scenario.validate import raise_first_error
 
     try:
@@ -223,3 +323,22 @@ def load_phantom(ref: str, base_dir: Path | str = ".", context: str = "<scenario
     except ValidationError as exc:
         raise_first_error(exc, str(path))
     return Phantom(spec, path.parent, str(path))
+
+
+def _phantom_path(ref: str, base_dir, context: str) -> Path:
+    """The file of the phantom ``ref``: a path relative to ``base_dir``, else a shipped name."""
+    shipped = shipped_phantoms()
+    if not ref.strip():  # "" would name the scenario's own folder
+        raise ConfigError(context, "phantom", f"a phantom file or one of {sorted(shipped)}", ref)
+    path = Path(base_dir) / ref
+    if ref in shipped and not os.path.isfile(path):
+        return shipped[ref]
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        raise ConfigError(context, "phantom", f"a phantom file or one of {sorted(shipped)}", ref) from None
+    except ValueError:  # no file can have that name: the field is wrong
+        raise ConfigError(context, "phantom", "a file name without NUL characters", ref) from None
+    except OSError:  # a name too long, a path under a file...: the reader says which
+        pass
+    return path

@@ -4,32 +4,29 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-import yaml
 from pydantic import ValidationError
 
 from ..errors import ConfigError
 from .model import scenario_model
 from .units import to_si
 from .validate import raise_first_error
+from .yaml_io import MAX_DEPTH, load_yaml, read_yaml_mapping
 
 __all__ = ["load_scenario", "validate_scenario", "apply_override", "read_yaml"]
 
 
-def read_yaml(path: Path):
-    """Parse a YAML file into a mapping, or raise :class:`ConfigError`."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(path, "", "an existing scenario file", "no such file")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(path, where, "valid YAML", problem) from None
-    if not isinstance(raw, dict):
-        raise ConfigError(path, "", "a mapping of scenario fields", type(raw).__name__)
-    return raw
+def read_yaml(path: Path) -> dict:
+    """Parse a scenario file into a mapping, or raise :class:`ConfigError` naming the file.
+
+    The file is read with the bounds of :mod:`medvs.scenario.yaml_io` (size,
+    encoding, aliases, nesting, duplicate and non-string keys, tags).
+
+    Examples
+    --------
+    >>> read_yaml("scenarios/quickstart.yaml")["controller"]["type"]
+    'p'
+    """
+    return read_yaml_mapping(path, "scenario file")
 
 
 def apply_override(raw: dict, assignment: str, file: str = "--set") -> dict:
@@ -46,12 +43,14 @@ def apply_override(raw: dict, assignment: str, file: str = "--set") -> dict:
         raise ConfigError(file, assignment, "dotted.path=value", assignment)
     key, text = assignment.split("=", 1)
     try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise ConfigError(file, key, "a YAML value", text) from None
+        value = load_yaml(text, file)
+    except ConfigError as exc:  # the value is one line: its own text says more than a column
+        raise ConfigError(file, key, exc.expected, text) from None
     parts = key.strip().split(".")
     if not all(parts):
         raise ConfigError(file, key, "a dotted path like controller.lambda", key)
+    if len(parts) > MAX_DEPTH:
+        raise ConfigError(file, key, f"a dotted path of at most {MAX_DEPTH} parts", f"{len(parts)} parts")
     out = copy.deepcopy(raw)
     node = out
     for i, part in enumerate(parts):
