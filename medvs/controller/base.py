@@ -119,7 +119,7 @@ class Controller:
         ndof : int
             Size of the robot command.
         dynamics : DynamicsParams, optional
-            Model of the robot's velocity loop (the lecture's "system model"),
+            Model of the robot's velocity loop (the "system model" of lecture part 4),
             for controllers that predict the robot's own motion.
         """
         self.dt, self.delay, self.dim, self.ndof, self.dynamics = dt, delay, dim, ndof, dynamics

@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..scenario.base import PositiveFloat, StrictModel
+from ..scenario.base import MAX_PERIOD_S, MIN_PERIOD_S, Period, PositiveFloat, StrictModel
 from .base import Controller, TaskLawParams
 
 __all__ = ["FeedbackParams", "PeriodicParams", "FeedbackController", "History", "estimate_period"]
@@ -25,8 +25,9 @@ __all__ = ["FeedbackParams", "PeriodicParams", "FeedbackController", "History", 
 class SecondaryTask(StrictModel):
     """A secondary motion, projected onto the null space of the main task."""
 
-    velocity: list[float] = Field(min_length=1, description="desired robot command for the secondary "
-                                                          "task (m/s, rad/s, or rad/s per joint)")
+    velocity: list[float] = Field(min_length=1, max_length=6,
+                                  description="desired robot command for the secondary task (m/s, rad/s, "
+                                              "or rad/s per joint): one value per robot DOF, at most 6")
 
 
 class FeedbackParams(TaskLawParams):
@@ -42,11 +43,13 @@ class FeedbackParams(TaskLawParams):
 class PeriodicParams(FeedbackParams):
     """Options of the laws with an internal model of a periodic disturbance."""
 
-    period: Optional[PositiveFloat] = Field(
-        None, description="disturbance period (s); null: estimated online from the disturbance")
-    period_range: list[PositiveFloat] = Field(
+    period: Optional[Period] = Field(
+        None, description=f"disturbance period (s), {MIN_PERIOD_S:g} … {MAX_PERIOD_S:g} s; null: estimated "
+                          "online from the disturbance")
+    period_range: list[Period] = Field(
         default_factory=lambda: [0.3, 8.0], min_length=2, max_length=2,
-        description="search range of the online period estimate (s)")
+        description=f"search range of the online period estimate (s), {MIN_PERIOD_S:g} … {MAX_PERIOD_S:g} s; "
+                    "the estimate keeps three of the longest periods of history")
 
     @model_validator(mode="after")
     def _range(self):
@@ -109,13 +112,19 @@ def estimate_period(x, n_min, n_max):
     >>> estimate_period(np.sin(2 * np.pi * t / 37.0), 10, 100)
     37
     """
+    from scipy.signal import correlate
+
     x = np.asarray(x, dtype=float).reshape(len(x), -1)
     x = x - x.mean(axis=0)
+    n = len(x)
     energy = (x * x).sum()
-    if energy <= 0 or n_max >= len(x) // 2 + len(x) // 4:
+    if energy <= 0 or n_max >= n // 2 + n // 4:
         return None
     lags = np.arange(n_min, n_max + 1)
-    r = np.array([(x[lag:] * x[:-lag]).sum() / energy * len(x) / (len(x) - lag) for lag in lags])
+    # Σ_i x[i + lag] x[i] summed over the channels (the "full" output holds lag 0 at index n − 1),
+    # normalised by the energy and unbiased by the n − lag products of each lag.
+    full = sum(correlate(c, c, mode="full") for c in x.T)
+    r = full[n - 1 + lags] / energy * n / (n - lags)
     if r.max() < 0.5:
         return None
     # The first local maximum close to the best one: a multiple of the period

@@ -1,4 +1,4 @@
-"""Look-then-move: iterative positioning, the lecture's baseline (part 2)."""
+"""Look-then-move: iterative positioning, the baseline of lecture part 2."""
 from __future__ import annotations
 
 from typing import Literal

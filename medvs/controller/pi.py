@@ -22,8 +22,8 @@ class ProportionalIntegral(FeedbackController):
     """PI visual servo ``C(z) = λ + μ/(z − 1)`` with ``μ = ki Te`` (lecture part 4).
 
     Difference form: ``c[k] = c[k−1] + λ e[k] + (μ − λ) e[k−1]``, so with a
-    constant Ĵ, ``U(k) = U(k−1) + λ Ĵ⁺ε(k) + (μ − λ) Ĵ⁺ε(k−1)`` as in the
-    lecture (ε = −e). The integrator gives a type-2 loop with the robot's
+    constant Ĵ, ``U(k) = U(k−1) + λ Ĵ⁺ε(k) + (μ − λ) Ĵ⁺ε(k−1)`` as in
+    lecture part 4 (ε = −e). The integrator gives a type-2 loop with the robot's
     integrator: a target moving at constant velocity leaves no steady error.
 
     Examples

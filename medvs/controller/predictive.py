@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from ..scenario.base import PositiveFloat
+from ..scenario.base import MAX_PERIOD_S, MIN_PERIOD_S, Period, PositiveFloat
 from .feedback import FeedbackController, PeriodicParams
 
 __all__ = ["Predictive", "harmonic_model"]
@@ -67,10 +67,13 @@ def harmonic_model(omegas, dt, harmonics):
 
 class PredictiveParams(PeriodicParams):
     type: Literal["predictive"] = "predictive"
-    harmonics: int = Field(3, ge=1, le=20, description="harmonics of the state model")
-    extra_periods: list[PositiveFloat] = Field(
-        default_factory=list, description="further fundamentals (s), e.g. breathing beside the heartbeat")
-    extra_harmonics: int = Field(2, ge=1, le=20, description="harmonics of each extra fundamental")
+    harmonics: int = Field(3, ge=1, le=20, description="harmonics of the state model, 1 … 20")
+    extra_periods: list[Period] = Field(
+        default_factory=list, max_length=4,
+        description=f"further fundamentals (s), e.g. breathing beside the heartbeat; at most 4, each "
+                    f"{MIN_PERIOD_S:g} … {MAX_PERIOD_S:g} s (the filter state has 1 + 2 Σ harmonics ≤ 201 "
+                    "values)")
+    extra_harmonics: int = Field(2, ge=1, le=20, description="harmonics of each extra fundamental, 1 … 20")
     process_noise: PositiveFloat = Field(1e-7, description="variance of the harmonic states' random "
                                                            "walk per tick (feature units²)")
     bias_noise: PositiveFloat = Field(1e-8, description="variance of the bias random walk per tick")

@@ -1,7 +1,7 @@
 """Repetitive control: an internal model of a periodic disturbance (Ott et al. 2011)."""
 from __future__ import annotations
 
-from typing import Literal, Union
+from typing import Annotated, Literal, Union
 
 import numpy as np
 from pydantic import Field
@@ -19,9 +19,10 @@ class RepetitiveParams(PeriodicParams):
     q_lowpass: float = Field(0.25, ge=0, lt=0.5, description="Q filter: weight α of the zero-phase FIR "
                                                              "α z + (1 − 2α) + α z⁻¹ (0: constant Q)")
     kr: PositiveFloat = Field(1.0, le=2.0, description="repetitive gain k_r")
-    lead: Union[int, Literal["auto"]] = Field(
-        "auto", description="phase lead m (ticks) of L(z) = z^m; auto: the m that keeps the peak of the "
-                            "sensitivity |S| lowest on the loop model (plant with the latency)")
+    lead: Union[Annotated[int, Field(ge=0, le=100_000)], Literal["auto"]] = Field(
+        "auto", description="phase lead m (ticks) of L(z) = z^m, 0 … 100 000 (and at most the period "
+                            "− 2); auto: the m that keeps the peak of the sensitivity |S| lowest on the "
+                            "loop model (plant with the latency)")
 
 
 @register("controller", "repetitive")

@@ -7,7 +7,7 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from ..scenario.base import StrictModel
+from ..scenario.base import MAX_MARKERS, StrictModel
 from .base import Feature, FeatureLost
 
 __all__ = ["LineFeature", "line_interaction", "plane_in_camera"]
@@ -113,7 +113,8 @@ def line_interaction(rho, theta, A, B, C, D, out=None):
 
 class LineParams(StrictModel):
     type: Literal["line"] = "line"
-    markers: list[str] = Field(min_length=1, description="line markers of the phantom, in order")
+    markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
+                               description=f"line markers of the phantom, in order; at most {MAX_MARKERS}")
 
 
 @register("feature", "line")

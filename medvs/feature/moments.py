@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import functools
 
-from math import comb
 from typing import Literal, Optional
 
 import numpy as np
 from pydantic import Field
 
+from ..geometry.polygon import binomial_basis, newell_normal
 from ..registry import register
 from ..scenario.base import PositiveFloat, StrictModel
 from .base import Feature, FeatureLost, wrap_angle
@@ -70,8 +70,7 @@ def _basis(c, f, k):
 
     Cached: a run uses one camera model, and this is called every frame.
     """
-    n = range(k + 1)
-    B = np.array([[comb(i, p) * (-c) ** (i - p) if p <= i else 0.0 for p in n] for i in n])
+    B = binomial_basis(-c, k)
     B /= f ** (np.arange(k + 1)[:, None] + 1.0)
     B.flags.writeable = False
     return B
@@ -213,8 +212,7 @@ class _MomentFeature(Feature):
         self._check_names([params.marker], list(phantom.patches), "patch", field="marker")
         self.what = f"patch {params.marker}"
         V = phantom.patches[params.marker]
-        # Newell's normal: robust for any (possibly non-convex) planar polygon.
-        self.normal = np.cross(V, np.roll(V, -1, axis=0)).sum(axis=0)
+        self.normal = newell_normal(V)
         self.point = V.mean(axis=0)
         self.labels = [f"{params.marker}_{c}" for c in self.suffixes]
 

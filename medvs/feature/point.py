@@ -7,7 +7,7 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from ..scenario.base import StrictModel
+from ..scenario.base import MAX_MARKERS, StrictModel
 from .base import Feature, FeatureLost
 
 __all__ = ["PointFeature", "point_interaction"]
@@ -49,7 +49,8 @@ def point_interaction(x, y, Z):
 
 class PointParams(StrictModel):
     type: Literal["point"] = "point"
-    markers: list[str] = Field(min_length=1, description="point markers of the phantom, in order")
+    markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
+                               description=f"point markers of the phantom, in order; at most {MAX_MARKERS}")
     depth: Literal["ideal", "pnp"] = Field(
         "ideal", description="where the depth Z in L comes from: true geometry, or the PnP pose")
 

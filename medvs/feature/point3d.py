@@ -8,7 +8,7 @@ from pydantic import Field
 
 from ..geometry import skew
 from ..registry import register
-from ..scenario.base import StrictModel
+from ..scenario.base import MAX_MARKERS, StrictModel
 from .base import Feature
 from .pose_source import PoseSource, frame_pose, pose_field
 
@@ -17,7 +17,8 @@ __all__ = ["Point3DFeature"]
 
 class Point3DParams(StrictModel):
     type: Literal["point3d"] = "point3d"
-    markers: list[str] = Field(min_length=1, description="point markers of the phantom")
+    markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
+                               description=f"point markers of the phantom; at most {MAX_MARKERS}")
     pose: PoseSource = pose_field()
 
 

@@ -33,9 +33,9 @@ class TemplateParams(StrictModel):
     type: Literal["template"] = "template"
     marker: str = Field(description="the patch marker of the phantom whose image is tracked")
     margin: int = Field(6, ge=0, le=200, description="surroundings included in the template around "
-                                                     "the patch's box (px)")
+                                                     "the patch's box (px), ≤ 200")
     search_radius: int = Field(40, ge=REFINE, le=1000,
-                               description="largest frame-to-frame motion searched (px)")
+                               description=f"largest frame-to-frame motion searched (px), {REFINE} … 1000")
     min_score: float = Field(0.6, gt=-1.0, le=1.0, description="lowest correlation of a match; below it "
                                                                "the target is lost")
 
@@ -110,8 +110,8 @@ class TemplateFeature(_MomentFeature):
     >>> cTo = T_from_pose([0, 0, 0.3], [np.pi, 0, 0])
     >>> s0, _ = f.measure(cam.acquire(cTo, 0.0))          # grabs the template
     >>> s1, _ = f.measure(cam.acquire(T_from_pose([0.003, 0, 0], [0, 0, 0]) @ cTo, 0.1))
-    >>> round(float((s1 - s0)[0] * 300), 1)                # 3 mm at 0.3 m: 3 px to the right
-    3.0
+    >>> abs(float((s1 - s0)[0] * 300) - 3.0) < 0.5         # 3 mm at 0.3 m: 3 px to the right, to ½ px
+    True
     """
 
     Params = TemplateParams

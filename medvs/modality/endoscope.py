@@ -1,29 +1,47 @@
 """Perspective endoscope camera: ideal geometric features or rendered images."""
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..geometry.polygon import polygon_moments
 from ..registry import register
-from ..scenario.base import NonNegFloat, PositiveFloat, StrictModel
+from ..scenario.base import MAX_RATE_HZ, NonNegFloat, PositiveFloat, Rate, StrictModel
 from .camera import CameraModel
 from .frame import CameraFrame, Lazy
 
 __all__ = ["Endoscope"]
 
+#: Largest image side (px) and pixel count (a 4K DCI frame, 4096 × 2160): a frame costs
+#: ≈ 60 B a pixel to render and track, ≈ 180 B with lens distortion (≈ 1.6 GB at the limit).
+MAX_SIDE_PX = 4096
+MAX_PIXELS = 4096 * 2160
+#: Largest focal length and principal-point offset (px): 10⁵ px is a 2° field of view on the
+#: widest image; beyond, normalised coordinates lose the digits pose estimation needs.
+MAX_FOCAL_PX = 1e5
+
 
 class Intrinsics(StrictModel):
     """Pinhole intrinsics in pixels."""
 
-    fx: PositiveFloat = Field(300.0, description="focal length along u (px)")
-    fy: PositiveFloat = Field(300.0, description="focal length along v (px)")
-    cx: float = Field(160.0, description="principal point u (px)")
-    cy: float = Field(120.0, description="principal point v (px)")
-    width: int = Field(320, gt=0, description="image width (px)")
-    height: int = Field(240, gt=0, description="image height (px)")
+    fx: float = Field(300.0, ge=1.0, le=MAX_FOCAL_PX, description="focal length along u (px), 1 … 10⁵")
+    fy: float = Field(300.0, ge=1.0, le=MAX_FOCAL_PX, description="focal length along v (px), 1 … 10⁵")
+    cx: float = Field(160.0, ge=-MAX_FOCAL_PX, le=MAX_FOCAL_PX,
+                      description="principal point u (px), within ±10⁵")
+    cy: float = Field(120.0, ge=-MAX_FOCAL_PX, le=MAX_FOCAL_PX,
+                      description="principal point v (px), within ±10⁵")
+    width: int = Field(320, gt=0, le=MAX_SIDE_PX, description=f"image width (px), ≤ {MAX_SIDE_PX}")
+    height: int = Field(240, gt=0, le=MAX_SIDE_PX, description=f"image height (px), ≤ {MAX_SIDE_PX}; "
+                                                              "width × height ≤ 4096 × 2160 (4K)")
+
+    @model_validator(mode="after")
+    def _pixels(self):
+        if self.width * self.height > MAX_PIXELS:
+            raise ValueError(f"width × height ≤ 4096 × 2160 = {MAX_PIXELS} pixels (4K), "
+                             f"not {self.width} × {self.height}")
+        return self
 
 
 class CalibrationError(StrictModel):
@@ -31,8 +49,9 @@ class CalibrationError(StrictModel):
 
     focal_scale: float = Field(0.0, gt=-0.9, lt=10.0,
                                description="relative focal error: f̂ = f (1 + focal_scale); 0.1 = +10 %")
-    principal_point: list[float] = Field(default_factory=lambda: [0.0, 0.0], min_length=2, max_length=2,
-                                         description="principal point error (px)")
+    principal_point: list[Annotated[float, Field(ge=-1e4, le=1e4)]] = Field(
+        default_factory=lambda: [0.0, 0.0], min_length=2, max_length=2,
+        description="principal point error (px), each within ±10⁴")
 
 
 class EndoscopeParams(StrictModel):
@@ -40,13 +59,15 @@ class EndoscopeParams(StrictModel):
     mode: Literal["ideal", "image"] = Field(
         "ideal", description="ideal: features from projected geometry; image: rendered image + OpenCV")
     intrinsics: Intrinsics = Field(default_factory=Intrinsics)
-    distortion: list[float] = Field(default_factory=lambda: [0.0] * 5, min_length=5, max_length=5,
-                                    description="k1, k2, p1, p2, k3 (OpenCV order)")
-    rate_hz: PositiveFloat = Field(30.0, le=10000.0, description="frame rate = control rate (Hz)")
-    pixel_noise: NonNegFloat = Field(0.0, description="std of the Gaussian noise on marker points and "
-                                                      "patch contour vertices (px)")
+    distortion: list[Annotated[float, Field(ge=-1000.0, le=1000.0)]] = Field(
+        default_factory=lambda: [0.0] * 5, min_length=5, max_length=5,
+        description="k1, k2, p1, p2, k3 (OpenCV order), each within ±1000")
+    rate_hz: Rate = Field(30.0, description=f"frame rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz; the control "
+                                             "rate unless timing.control_rate_hz says otherwise")
+    pixel_noise: NonNegFloat = Field(0.0, le=1000.0, description="std of the Gaussian noise on marker points "
+                                                                 "and patch contour vertices (px), ≤ 1000")
     calibration_error: CalibrationError = Field(default_factory=CalibrationError)
-    near_clip: PositiveFloat = Field(0.005, description="closest visible depth (m)")
+    near_clip: PositiveFloat = Field(0.005, le=10.0, description="closest visible depth (m), ≤ 10 m")
     check_occlusion: bool = Field(True, description="ideal mode: hide markers occluded by the phantom meshes")
 
 

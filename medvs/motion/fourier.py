@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..registry import register
-from ..scenario.base import NonNegFloat, PositiveFloat, StrictModel, Vec3
+from ..scenario.base import MAX_ANGLE_RAD, NonNegFloat, RotationVector, StrictModel, Vec3
 from .base import Motion, displacement
 from .lujan import CycleClock
 
@@ -81,6 +81,17 @@ def _check_series(amplitudes, phases, rotations, prefix):
                              f"give one per harmonic")
 
 
+#: Most harmonics of a series: each is evaluated at every tick, and physiological motion has
+#: its energy in the first few (Ginhoux et al. 2005 use 4 for the heartbeat, 2 for breathing).
+MAX_HARMONICS = 20
+#: Fastest fundamentals (Hz): a mouse heart beats at 8–12 Hz and breathes at 2–4 Hz; every
+#: cycle of a motion with variability is drawn and kept. The slowest ones keep the period finite.
+MAX_HEART_RATE_HZ = 20.0
+MAX_BREATHING_RATE_HZ = 5.0
+MIN_HEART_RATE_HZ = 0.1
+MIN_BREATHING_RATE_HZ = 0.01
+
+
 def _default_cardiac():
     # About 10 mm peak-to-peak along z (3.5 mm along x, 2.3 mm along y) with zero phases.
     return [[1.5e-3, 1.0e-3, 4.5e-3], [0.6e-3, 0.4e-3, 1.8e-3],
@@ -94,13 +105,19 @@ def _default_breathing():
 
 class CardiacParams(StrictModel):
     type: Literal["cardiac"] = "cardiac"
-    heart_rate: PositiveFloat = Field(1.2, description="fundamental frequency (Hz): 1–2 Hz, 1.2 Hz = 72 bpm")
-    amplitudes: list[Vec3] = Field(default_factory=_default_cardiac, min_length=1,
+    heart_rate: float = Field(1.2, ge=MIN_HEART_RATE_HZ, le=MAX_HEART_RATE_HZ,
+                              description="fundamental frequency (Hz): 1–2 Hz, 1.2 Hz = 72 bpm; "
+                                          f"{MIN_HEART_RATE_HZ:g} … {MAX_HEART_RATE_HZ:g} Hz")
+    amplitudes: list[Vec3] = Field(default_factory=_default_cardiac, min_length=1, max_length=MAX_HARMONICS,
                                    description="translation amplitude vector a_k of harmonics k = 1, 2, … "
-                                               "(m); default ≈ 10 mm peak-to-peak mostly along z")
-    phases: Optional[list[float]] = Field(None, description="phase φ_k of each harmonic (rad); zeros by default")
-    rotation_amplitudes: Optional[list[Vec3]] = Field(None, description="θu amplitude vector of each harmonic "
-                                                                        "(rad), sharing the phases; none by default")
+                                               "(m); default ≈ 10 mm peak-to-peak mostly along z; at most "
+                                               f"{MAX_HARMONICS} harmonics")
+    phases: Optional[list[float]] = Field(None, max_length=MAX_HARMONICS,
+                                          description="phase φ_k of each harmonic (rad); zeros by default")
+    rotation_amplitudes: Optional[list[RotationVector]] = Field(
+        None, max_length=MAX_HARMONICS, description="θu amplitude vector of each harmonic (rad), sharing the "
+                                                    f"phases, each component within ±{MAX_ANGLE_RAD:g} rad; "
+                                                    "none by default")
     rotation_center: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
                                   description="point the rotations are about (world frame, m)")
     rate_variability: NonNegFloat = Field(0.0, le=1.0, description="relative std of each beat's period "
@@ -114,16 +131,22 @@ class CardiacParams(StrictModel):
 
 class HeartBreathingParams(CardiacParams):
     type: Literal["heart_breathing"] = "heart_breathing"
-    breathing_rate: PositiveFloat = Field(0.25, description="respiratory fundamental (Hz): 0.2–0.33 Hz "
-                                                            "(12–20 breaths/min)")
+    breathing_rate: float = Field(0.25, ge=MIN_BREATHING_RATE_HZ, le=MAX_BREATHING_RATE_HZ,
+                                  description="respiratory fundamental (Hz): 0.2–0.33 Hz (12–20 breaths/min); "
+                                              f"{MIN_BREATHING_RATE_HZ:g} … {MAX_BREATHING_RATE_HZ:g} Hz")
     breathing_amplitudes: list[Vec3] = Field(default_factory=_default_breathing, min_length=1,
+                                             max_length=MAX_HARMONICS,
                                              description="translation amplitude vector of respiratory "
                                                          "harmonics k = 1, 2, … (m); default ≈ 10 mm "
-                                                         "peak-to-peak along z")
-    breathing_phases: Optional[list[float]] = Field(None, description="phase of each respiratory harmonic "
-                                                                      "(rad); zeros by default")
-    breathing_rotation_amplitudes: Optional[list[Vec3]] = Field(
-        None, description="θu amplitude vector of each respiratory harmonic (rad); none by default")
+                                                         f"peak-to-peak along z; at most {MAX_HARMONICS} "
+                                                         "harmonics")
+    breathing_phases: Optional[list[float]] = Field(None, max_length=MAX_HARMONICS,
+                                                    description="phase of each respiratory harmonic "
+                                                                "(rad); zeros by default")
+    breathing_rotation_amplitudes: Optional[list[RotationVector]] = Field(
+        None, max_length=MAX_HARMONICS,
+        description="θu amplitude vector of each respiratory harmonic (rad), each component within "
+                    f"±{MAX_ANGLE_RAD:g} rad; none by default")
     breathing_rate_variability: NonNegFloat = Field(0.0, le=1.0, description="relative std of each breath's "
                                                                              "period (0.1 = 10 %), seeded")
 

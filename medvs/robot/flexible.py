@@ -27,9 +27,13 @@ from pydantic import Field, model_validator
 from ..geometry import inverse, skew
 from ..registry import register
 from ..scenario.base import PositiveFloat, StrictModel
-from .dynamics import DynamicsParams, VelocityDynamics
+from .dynamics import DynamicsParams, VelocityRobot
 
 __all__ = ["FlexibleEndoscope", "bending_pose", "bending_jacobian"]
+
+
+def _max_abs(u):
+    return float(np.max(np.abs(u)))
 
 
 def _coefficients(theta):
@@ -118,7 +122,8 @@ def bending_jacobian(q, length):
 
 class FlexibleEndoscopeParams(StrictModel):
     type: Literal["flexible_endoscope"] = "flexible_endoscope"
-    bending_length: PositiveFloat = Field(0.04, description="length ℓ of the bending section (m)")
+    bending_length: PositiveFloat = Field(0.04, le=1.0, description="length ℓ of the bending section (m), "
+                                                                    "≤ 1 m; 2–10 cm on endoscopes")
     q0: list[float] = Field(default_factory=lambda: [0.0, 0.0], min_length=2, max_length=2,
                             description="initial bending angles (rad) about the base x and y axes")
     joint_limit: float = Field(1.2, gt=0, le=math.pi, description="|q_i| ≤ joint_limit (rad)")
@@ -138,7 +143,7 @@ class FlexibleEndoscopeParams(StrictModel):
 
 
 @register("robot", "flexible_endoscope")
-class FlexibleEndoscope:
+class FlexibleEndoscope(VelocityRobot):
     """Flexible endoscope with a 2-DOF constant-curvature bending tip, driven in joint velocity.
 
     The base (the distal end of the rigid shaft) is fixed, placed at
@@ -182,12 +187,9 @@ class FlexibleEndoscope:
     ndof = 2
 
     def __init__(self, params: FlexibleEndoscopeParams, wTe, dt: float):
-        self.params = params
-        self.dynamics = VelocityDynamics(params.dynamics, 2, dt)
+        super().__init__(params, dt, ((params.max_joint_velocity, _max_abs),))
         self.q = np.array(params.q0, dtype=float)
         self.wTb = np.asarray(wTe, dtype=float) @ inverse(bending_pose(self.q, params.bending_length))
-        self.u_cmd = np.zeros(2)
-        self.u_real = np.zeros(2)
 
     @property
     def wTe(self) -> np.ndarray:
@@ -203,9 +205,7 @@ class FlexibleEndoscope:
         u = np.asarray(u, dtype=float)
         if u.shape != (2,):
             raise ValueError(f"the flexible endoscope takes 2 joint velocities, got shape {u.shape}")
-        vmax = self.params.max_joint_velocity
-        n = float(np.max(np.abs(u)))
-        self.u_cmd = u * (vmax / n) if vmax is not None and n > vmax else u
+        super().command(u)
 
     def advance(self, dt: float):
         """Integrate the joints over ``dt`` seconds (the step given at construction)."""

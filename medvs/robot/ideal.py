@@ -9,18 +9,27 @@ from pydantic import Field
 
 from ..geometry import exp_twist, rotation_from_thetau
 from ..registry import register
-from ..scenario.base import PositiveFloat, StrictModel, Vec3
-from .dynamics import DynamicsParams, VelocityDynamics
+from ..scenario.base import MAX_ANGLE_RAD, PositiveFloat, RotationVector, StrictModel
+from .dynamics import DynamicsParams, VelocityRobot
 
 __all__ = ["IdealRobot"]
+
+
+def _linear_norm(u):
+    return math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+
+
+def _angular_norm(u):
+    return math.sqrt(u[3] * u[3] + u[4] * u[4] + u[5] * u[5])
 
 
 class KinematicError(StrictModel):
     """The robot's true motion differs from its model: ``u_real = (1 + scale) blockdiag(R, R) u``."""
 
     scale: float = Field(0.0, gt=-0.9, lt=1.0, description="relative gain error of the motion (0.1 = +10 %)")
-    rotation: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
-                           description="θu (rad) of the rotation error applied to commanded twists")
+    rotation: RotationVector = Field(default_factory=lambda: [0.0, 0.0, 0.0],
+                                     description="θu (rad) of the rotation error applied to commanded twists, "
+                                                 f"each component within ±{MAX_ANGLE_RAD:g} rad")
 
 
 class IdealRobotParams(StrictModel):
@@ -33,14 +42,14 @@ class IdealRobotParams(StrictModel):
 
 
 @register("robot", "ideal")
-class IdealRobot:
+class IdealRobot(VelocityRobot):
     """Ideal 6-DOF carrier: integrates the effector twist it is commanded.
 
     The command ``u = (v, ω)`` is the twist of the effector in the effector
     frame (m/s, rad/s). Saturation scales the whole twist (keeping its
     direction), the velocity loop follows :class:`VelocityDynamics`, and the
-    kinematic error models a wrong robot model (what the lecture's
-    look-then-move simulation perturbs).
+    kinematic error models a wrong robot model (what the look-then-move
+    simulation of lecture part 2 perturbs).
 
     Parameters
     ----------
@@ -62,11 +71,9 @@ class IdealRobot:
     ndof = 6
 
     def __init__(self, params: IdealRobotParams, wTe, dt: float):
-        self.params = params
-        self.dynamics = VelocityDynamics(params.dynamics, 6, dt)
+        super().__init__(params, dt, ((params.max_linear_velocity, _linear_norm),
+                                      (params.max_angular_velocity, _angular_norm)))
         self.wTe = np.array(wTe, dtype=float)
-        self.u_cmd = np.zeros(6)
-        self.u_real = np.zeros(6)
         ke = params.kinematic_error
         R = rotation_from_thetau(ke.rotation)
         self._E = None
@@ -80,20 +87,6 @@ class IdealRobot:
     def jacobian(self) -> np.ndarray:
         """``eJe``: effector twist per unit command, identity for this carrier, shape (6, 6)."""
         return self._J
-
-    def command(self, u):
-        """Set the velocity command (effector twist in the effector frame), shape (6,)."""
-        p = self.params
-        k = 1.0
-        if p.max_linear_velocity is not None:
-            n = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-            if n > p.max_linear_velocity:
-                k = p.max_linear_velocity / n
-        if p.max_angular_velocity is not None:
-            n = math.sqrt(u[3] * u[3] + u[4] * u[4] + u[5] * u[5])
-            if n * k > p.max_angular_velocity:
-                k = p.max_angular_velocity / n
-        self.u_cmd = u * k if k != 1.0 else u
 
     def advance(self, dt: float):
         """Integrate over ``dt`` seconds (the step given at construction) with the exponential map."""

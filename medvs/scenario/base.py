@@ -1,23 +1,138 @@
-"""Shared building blocks of the scenario and phantom models."""
+"""Shared building blocks of the scenario and phantom models.
+
+Every number in a file is finite: NaN and ±inf are refused by every model
+built on :class:`StrictModel`, and so are ``true``/``false`` where a number is
+expected. Fields that drive the memory or the time of a run have upper bounds
+(:data:`MAX_RATE_HZ`, :data:`MAX_PERIOD_S`, list lengths), written in their
+descriptions so that docs/scenario-format.md shows them. Vectors are bounded
+too, so that squares and norms of their components stay finite, and poses to
+a robot cell.
+"""
 from __future__ import annotations
 
+import functools
+import typing
 from typing import Annotated, Optional
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
-__all__ = ["StrictModel", "Vec3", "Pose", "PositiveFloat", "NonNegFloat"]
+__all__ = ["StrictModel", "Vec3", "Translation", "RotationVector", "Pose", "PositiveFloat", "NonNegFloat",
+           "Rate", "Period", "MAX_RATE_HZ", "MAX_PERIOD_S", "MIN_PERIOD_S", "MAX_MARKERS", "MAX_COORDINATE",
+           "MAX_DISTANCE_M", "MAX_ANGLE_RAD"]
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+#: Fastest device or control rate (Hz): servo amplifiers run at 1–10 kHz, and an hour at
+#: this rate is 36 million control ticks, which the memory budget of a run then judges.
+MAX_RATE_HZ = 10_000.0
+#: Longest period of a physiological motion or of a controller's disturbance model (s):
+#: breathing, the slowest of them, lasts 2–10 s; a period-long history is kept per tick.
+MAX_PERIOD_S = 60.0
+#: Shortest such period (s): 10 control ticks at the fastest rate; 2π/T must stay finite.
+MIN_PERIOD_S = 1e-3
+#: Most markers of one kind on a phantom, and in one feature's marker list: every point marker
+#: is projected, checked for occlusion and logged (two pixel coordinates) at every tick.
+MAX_MARKERS = 256
+#: Largest component of any 3-vector, whatever its unit: far beyond what a scenario needs, and
+#: small enough that squares and norms stay finite (an angle of 10³⁰⁸° overflowed them).
+MAX_COORDINATE = 1e6
+#: Largest component of a pose translation (m): a robot cell; much farther, a phantom images to
+#: a single pixel and pose estimation fails.
+MAX_DISTANCE_M = 10.0
+#: Largest component of a rotation vector or angle (rad), 16 turns: beyond, sin and cos of the
+#: angle carry no digit of it.
+MAX_ANGLE_RAD = 100.0
+
+
+def _vec3(bound: float):
+    """Three floats, each within ``±bound``."""
+    return Annotated[list[Annotated[float, Field(ge=-bound, le=bound)]], Field(min_length=3, max_length=3)]
+
+
+Vec3 = _vec3(MAX_COORDINATE)
+Translation = _vec3(MAX_DISTANCE_M)
+RotationVector = _vec3(MAX_ANGLE_RAD)
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
+Rate = Annotated[float, Field(gt=0, le=MAX_RATE_HZ)]
+Period = Annotated[float, Field(ge=MIN_PERIOD_S, le=MAX_PERIOD_S)]
+
+
+def _numeric(annotation) -> bool:
+    """Whether a field's type takes numbers and not booleans (``bool`` is an ``int`` to Python).
+
+    Examples
+    --------
+    >>> _numeric(Optional[list[float]]), _numeric(bool), _numeric(Optional[bool]), _numeric(str)
+    (True, False, False, False)
+    """
+    found = set()
+
+    def visit(ann):
+        if ann in (int, float, bool):
+            found.add(ann)
+        for arg in typing.get_args(ann):
+            visit(arg)
+
+    visit(annotation)
+    return bool(found) and bool not in found
+
+
+def _holds_bool(value) -> bool:
+    """Whether ``value`` is a boolean, or a list that holds one at any depth."""
+    if isinstance(value, list):
+        return any(_holds_bool(v) for v in value)
+    return isinstance(value, bool)
+
+
+@functools.lru_cache(maxsize=None)
+def _numeric_keys(model) -> tuple:
+    """The keys (names and aliases) of ``model``'s fields that take numbers, not booleans."""
+    return tuple(key for name, field in model.model_fields.items() if _numeric(field.annotation)
+                 for key in {name, field.alias} - {None})
 
 
 class StrictModel(BaseModel):
-    """Unknown keys and wrong types are errors, never silently dropped or coerced."""
+    """Unknown keys and wrong types are errors, never silently dropped or coerced.
+
+    Numbers must be finite, and a boolean is not a number (``lambda: true`` is
+    an error, not λ = 1). Numeric strings stay accepted: YAML reads ``1e-4``
+    (no dot) as a string.
+
+    Examples
+    --------
+    >>> class M(StrictModel):
+    ...     gain: float = 1.0
+    ...     on: bool = False
+    >>> M(gain="1e-4", on=True).gain
+    0.0001
+    >>> for bad in (float("nan"), float("inf"), True):
+    ...     try:
+    ...         M(gain=bad)
+    ...     except ValueError as exc:
+    ...         print(exc.errors()[0]["msg"])
+    Input should be a finite number
+    Input should be a finite number
+    a number, not true or false
+    """
 
     model_config = ConfigDict(extra="forbid", strict=False, validate_default=True,
-                              populate_by_name=True)
+                              populate_by_name=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_as_number(cls, data):
+        # Lax mode reads true as 1; a model-level check, since a field validator on
+        # every field would also run on the discriminator 'type', which pydantic forbids.
+        if not isinstance(data, dict):
+            return data
+        errors = [InitErrorDetails(type=PydanticCustomError("number_not_bool", "a number, not true or false"),
+                                   loc=(key,), input=data[key])
+                  for key in _numeric_keys(cls) if key in data and _holds_bool(data[key])]
+        if errors:
+            # Raised as a ValidationError so that each error carries its field's location.
+            raise ValidationError.from_exception_data(cls.__name__, errors)
+        return data
 
 
 class Pose(StrictModel):
@@ -27,9 +142,12 @@ class Pose(StrictModel):
     ``rpy`` means ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
     """
 
-    t: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0], description="translation (m)")
-    thetau: Optional[Vec3] = Field(None, description="rotation vector θu (rad)")
-    rpy: Optional[Vec3] = Field(None, description="roll, pitch, yaw (rad), R = Rz Ry Rx")
+    t: Translation = Field(default_factory=lambda: [0.0, 0.0, 0.0],
+                           description=f"translation (m), each component within ±{MAX_DISTANCE_M:g} m")
+    thetau: Optional[RotationVector] = Field(
+        None, description=f"rotation vector θu (rad), each component within ±{MAX_ANGLE_RAD:g} rad")
+    rpy: Optional[RotationVector] = Field(
+        None, description=f"roll, pitch, yaw (rad), R = Rz Ry Rx, each within ±{MAX_ANGLE_RAD:g} rad")
 
     @model_validator(mode="after")
     def _one_rotation(self):

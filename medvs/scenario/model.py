@@ -9,9 +9,17 @@ from pydantic import Field, create_model
 from .. import registry
 from ..modality.mount import MountParams
 from ..sim.jacobian import JacobianSpec
-from .base import NonNegFloat, Pose, PositiveFloat, StrictModel
+from .base import MAX_RATE_HZ, NonNegFloat, Pose, PositiveFloat, Rate, StrictModel
 
-__all__ = ["scenario_model", "StartSpec", "DesiredSpec", "RunSpec", "TimingSpec", "OutputSpec"]
+__all__ = ["scenario_model", "StartSpec", "DesiredSpec", "RunSpec", "TimingSpec", "OutputSpec",
+           "MAX_DURATION_S", "MAX_FEATURES", "MAX_MOTIONS", "MAX_CONTROLLERS"]
+
+#: Longest simulated run (s): an hour, longer than any servoing task of a session.
+MAX_DURATION_S = 3600.0
+#: Longest lists of components: each feature, motion and compared controller costs time every tick.
+MAX_FEATURES = 64
+MAX_MOTIONS = 16
+MAX_CONTROLLERS = 16
 
 
 class StartSpec(StrictModel):
@@ -33,7 +41,8 @@ class DesiredSpec(StrictModel):
 class RunSpec(StrictModel):
     """Duration and stop criteria."""
 
-    duration: PositiveFloat = Field(10.0, le=3600.0, description="simulated time (s)")
+    duration: PositiveFloat = Field(10.0, le=MAX_DURATION_S,
+                                    description=f"simulated time (s), ≤ {MAX_DURATION_S:g} s (an hour)")
     stop_error: NonNegFloat = Field(1e-4, description="converged when ‖e‖₂ < stop_error (feature units); "
                                                       "0 never stops early")
     divergence_factor: PositiveFloat = Field(
@@ -49,12 +58,15 @@ class RunSpec(StrictModel):
 class TimingSpec(StrictModel):
     """Sensor and loop timing (lecture part 2: the z⁻¹ z⁻² chain of acquisition and processing)."""
 
-    control_rate_hz: Optional[PositiveFloat] = Field(
-        None, description="rate of the control law and of the zero-order-held robot command (Hz); "
-                          "an integer multiple of the device rate; default: the device rate")
-    delay_frames: int = Field(0, ge=0, le=1000, description="latency d of the measurement, in frames")
-    processing_time: NonNegFloat = Field(0.0, description="image processing time added to the latency "
-                                                          "(s), rounded up to control ticks")
+    control_rate_hz: Optional[Rate] = Field(
+        None, description="rate of the control law and of the zero-order-held robot command (Hz), "
+                          f"≤ {MAX_RATE_HZ / 1000:g} kHz; an integer multiple of the device rate; default: "
+                          "the device rate")
+    delay_frames: int = Field(0, ge=0, le=1000, description="latency d of the measurement, in frames, "
+                                                            "≤ 1000")
+    processing_time: NonNegFloat = Field(0.0, le=10.0, description="image processing time added to the "
+                                                                   "latency (s), rounded up to control "
+                                                                   "ticks; ≤ 10 s")
 
 
 class OutputSpec(StrictModel):
@@ -63,7 +75,7 @@ class OutputSpec(StrictModel):
     timeseries: bool = Field(True, description="write timeseries.csv")
     plots: bool = Field(True, description="write plots/*.png")
     video: bool = Field(False, description="write video.mp4 (also --video)")
-    video_fps: PositiveFloat = Field(15.0, le=120.0, description="frames per second of the video")
+    video_fps: PositiveFloat = Field(15.0, le=120.0, description="frames per second of the video, ≤ 120")
 
 
 def _union(seam):
@@ -93,21 +105,26 @@ def scenario_model():
         __base__=StrictModel,
         name=(str, Field("scenario", description="name shown in reports")),
         description=(str, ""),
-        seed=(int, Field(0, ge=0, description="seed of the run's random generator")),
+        seed=(int, Field(0, ge=0, le=2**63 - 1, description="seed of the run's random generator, "
+                                                            "0 … 2⁶³ − 1")),
         phantom=(str, Field(description="a phantom file (relative to the scenario) or a shipped name")),
         device=(Device, Field(description="the imaging device")),
         mount=(MountParams, Field(default_factory=MountParams)),
         robot=(Robot, Field(default_factory=lambda: registry.get("robot", "ideal").params())),
-        features=(list[Feature], Field(min_length=1, description="visual features, stacked in order")),
+        features=(list[Feature], Field(min_length=1, max_length=MAX_FEATURES,
+                                       description=f"visual features, stacked in order; at most "
+                                                   f"{MAX_FEATURES}")),
         controller=(Controller, Field(description="the control law")),
         start=(StartSpec, ...),
         desired=(DesiredSpec, ...),
         timing=(TimingSpec, Field(default_factory=TimingSpec)),
         jacobian=(JacobianSpec, Field(default_factory=JacobianSpec)),
-        motion=(list[Motion], Field(default_factory=list,
-                                    description="physiological motion of the phantom (entries compose)")),
+        motion=(list[Motion], Field(default_factory=list, max_length=MAX_MOTIONS,
+                                    description="physiological motion of the phantom (entries compose); "
+                                                f"at most {MAX_MOTIONS}")),
         run=(RunSpec, Field(default_factory=RunSpec)),
         controllers=(dict[str, Controller], Field(
-            default_factory=dict, description="named alternative controllers for medvs compare")),
+            default_factory=dict, max_length=MAX_CONTROLLERS,
+            description=f"named alternative controllers for medvs compare; at most {MAX_CONTROLLERS}")),
         output=(OutputSpec, Field(default_factory=OutputSpec)),
     )

@@ -12,7 +12,9 @@ from pydantic import BaseModel
 from .. import registry
 from ..modality.mount import MountParams
 from ..sim.jacobian import JacobianSpec
-from .model import DesiredSpec, OutputSpec, RunSpec, StartSpec, TimingSpec
+from .base import MAX_ANGLE_RAD, MAX_DISTANCE_M
+from .model import (MAX_CONTROLLERS, MAX_FEATURES, MAX_MOTIONS, DesiredSpec, OutputSpec, RunSpec, StartSpec,
+                    TimingSpec)
 
 __all__ = ["reference_markdown"]
 
@@ -28,6 +30,17 @@ A *pose* is `{t: [x, y, z], thetau: [θux, θuy, θuz]}` (translation, rotation
 vector θu, like ViSP's `vpPoseVector`) or `{t: ..., rpy: [roll, pitch, yaw]}`
 with `R = Rz(yaw) Ry(pitch) Rx(roll)`. `cMo` is the pose of the phantom frame
 in the device frame.
+""" + f"""
+Every number must be finite: `.nan` and `.inf` are errors, and so is `true`
+or `false` where a number is expected. Fields that drive the memory or the
+time of a run have upper bounds, given with their meaning below; at the top
+level, `features` holds at most {MAX_FEATURES} entries, `motion` at most {MAX_MOTIONS},
+`controllers` at most {MAX_CONTROLLERS}, and `seed` is 0 … 2⁶³ − 1. A pose's translation
+components lie within ±{MAX_DISTANCE_M:g} m and its rotation components within ±{MAX_ANGLE_RAD:g} rad; the
+components of other 3-vectors within ±10⁶. `medvs run` refuses a scenario
+whose estimated memory exceeds its budget (`--max-memory`, default 2 GiB)
+before the run starts, with the estimate and the fields that drive it:
+mostly `run.duration` × the control rate.
 """
 
 

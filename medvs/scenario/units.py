@@ -20,7 +20,10 @@ def _scale(value, factor, file, path):
     if isinstance(value, bool) or value is None:
         raise ConfigError(file, path, "a number or a list of numbers", value)
     if isinstance(value, (int, float)):
-        return value * factor
+        try:
+            return value * factor
+        except OverflowError:  # an int beyond any float (10**400): no number of this unit
+            raise ConfigError(file, path, "a finite number", value) from None
     if isinstance(value, list):
         return [_scale(v, factor, file, f"{path}.{i}") for i, v in enumerate(value)]
     raise ConfigError(file, path, "a number or a list of numbers", value)

@@ -26,7 +26,7 @@ class JacobianSpec(StrictModel):
     source: Literal["model", "estimated"] = Field(
         "model", description="model: L̂ W from the features and the robot; estimated: Ĵ = ΔF ΔR⁺ from "
                              "exploratory motions at the start")
-    moves: int = Field(6, ge=1, le=100, description="exploratory motions (at least the robot's DOF)")
+    moves: int = Field(6, ge=1, le=100, description="exploratory motions (at least the robot's DOF), ≤ 100")
     amplitude: PositiveFloat = Field(0.01, description="size of each exploratory motion (robot command "
                                                        "units × s: m, rad, or rad per joint)")
     broyden: bool = Field(False, description="update Ĵ online from each new measurement (Broyden)")
@@ -55,13 +55,14 @@ def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
     if spec.moves < n:
         raise ConfigError("<scenario>", "jacobian.moves", f"at least the robot's {n} DOF", spec.moves)
 
-    def measure():
+    def measure(field="jacobian.amplitude", expected="exploratory motions that keep every feature in view"):
         _, cTo = sim.world.poses(0.0)
         try:
             return stack.measure(sim.device.acquire(cTo, 0.0, ideal=True))[0]
         except FeatureLost as exc:
-            raise ConfigError("<scenario>", "jacobian.amplitude", "exploratory motions that keep every "
-                              "feature in view", str(exc)) from None
+            raise ConfigError("<scenario>", field, expected, str(exc)) from None
+
+    measure("start.cMo", "a start pose where every feature is visible")  # else no motion can help
 
     def move(delta):
         # One tick of command, then rest until the velocity loop has settled, so
