@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -14,6 +15,20 @@ from . import __version__
 from .errors import ConfigError
 
 __all__ = ["main"]
+
+
+def _size(text):
+    """``--max-memory`` value: bytes, or a number with K, M, G (powers of 1024)."""
+    units = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30}
+    t = text.strip().upper().removesuffix("B").removesuffix("I")
+    unit = t[-1:] if t[-1:] in units else ""
+    try:
+        value = float(t[: len(t) - len(unit)]) * units[unit]
+    except ValueError:
+        value = -1.0
+    if not (0 < value < 2**50):
+        raise argparse.ArgumentTypeError(f"expected a size such as 2G or 500M, found {text[:40]!r}")
+    return int(value)
 
 
 def _parser():
@@ -28,10 +43,21 @@ def _parser():
         sp.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE",
                         help="override a scenario field, e.g. --set controller.lambda=0.8 (repeatable)")
 
+    def output(sp, default):
+        sp.add_argument("--out", type=Path, help=f"results folder (default: {default}); an existing folder "
+                        "is replaced only if medvs wrote it")
+        sp.add_argument("--force", action="store_true",
+                        help="replace --out even if it is a folder or file that medvs did not write")
+
+    def budget(sp):
+        sp.add_argument("--max-memory", type=_size, default=2 * 2**30, metavar="SIZE",
+                        help="refuse a run whose estimated memory exceeds SIZE (default 2G)")
+
     r = sub.add_parser("run", help="run a scenario and write its results folder")
     r.add_argument("file", type=Path, help="scenario YAML file")
-    r.add_argument("--out", type=Path, help="results folder (default: results/<scenario name>)")
+    output(r, "results/<scenario name>")
     overrides(r)
+    budget(r)
     r.add_argument("--video", action="store_true", help="also write video.mp4")
     r.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
@@ -44,15 +70,17 @@ def _parser():
     c.add_argument("--controllers", required=True, metavar="A,B,...",
                    help="controller names: keys of the scenario's 'controllers' or registered types")
     c.add_argument("--seeds", type=int, default=1, help="seeds per controller (mean and spread)")
-    c.add_argument("--out", type=Path, help="folder (default: results/<scenario name>_compare)")
+    c.add_argument("--jobs", type=int, metavar="N", help="parallel runs (default: one per core)")
+    output(c, "results/<scenario name>_compare")
     overrides(c)
+    budget(c)
     c.add_argument("--quiet", action="store_true")
 
     a = sub.add_parser("analyze", help="linear analysis of the loop: margins, poles, sensitivity plot")
     a.add_argument("file", type=Path)
     a.add_argument("--controllers", metavar="A,B,...",
                    help="controllers to analyse (default: the scenario's controller and its 'controllers')")
-    a.add_argument("--out", type=Path, help="folder of sensitivity.png (default: results/<name>_analysis)")
+    output(a, "results/<scenario name>_analysis")
     overrides(a)
 
     sc = sub.add_parser("schema", help="print the JSON Schema of scenario files")
@@ -80,16 +108,23 @@ def cmd_validate(args):
     return 0
 
 
-def _progress(quiet):
+def _progress(quiet, what="simulating"):
+    """A progress line on a terminal (after the first second), or None."""
     if quiet or not sys.stderr.isatty():
         return None
     start = time.perf_counter()
 
     def show(fraction):
         if time.perf_counter() - start > 1.0:
-            print(f"\r  simulating… {100 * fraction:5.1f} %", end="", file=sys.stderr, flush=True)
+            bar = "#" * int(30 * fraction)
+            print(f"\r  {what} [{bar:30s}] {100 * fraction:5.1f} %", end="", file=sys.stderr, flush=True)
 
     return show
+
+
+def _clear_progress(quiet):
+    if not quiet and sys.stderr.isatty():
+        print("\r" + " " * 60 + "\r", end="", file=sys.stderr)
 
 
 def _table(rows):
@@ -127,33 +162,48 @@ def summary_rows(m):
     ]
 
 
+def _optional_output(metrics, what, write, *args):
+    """Write a plot or video; a failure is a warning in metrics.json, not a lost run."""
+    try:
+        write(*args)
+    except Exception as exc:  # noqa: BLE001 - the metrics of the run are still worth having
+        text = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        metrics.setdefault("warnings", []).append(f"{what} not written: {text}")
+        print(f"medvs: warning: {what} not written: {text}", file=sys.stderr)
+
+
 def cmd_run(args):
     from .metrics.summary import summarize
-    from .report.results import results_folder, write_metrics, write_resolved, write_timeseries
+    from .report.folder import resolve_out, results_folder
+    from .report.results import write_metrics, write_resolved, write_timeseries
+    from .scenario.load import load_scenario
+    from .sim.budget import check_memory
+    from .sim.build import build
     from .sim.loop import run
 
-    scn, sim = _load(args.file, args.overrides)
-    out = args.out or Path("results") / scn.name
-    t0 = time.perf_counter()
-    log = run(sim, _progress(args.quiet))
-    wall = time.perf_counter() - t0
-    if not args.quiet and sys.stderr.isatty():
-        print("\r" + " " * 40 + "\r", end="", file=sys.stderr)
-    metrics = summarize(log, sim)
-    metrics.update(seed=scn.seed, wall_time_s=round(wall, 3), medvs_version=__version__)
-    with results_folder(out) as tmp:
+    scn = load_scenario(args.file, args.overrides)
+    out = resolve_out(args.out, args.force, scn.name, str(args.file))
+    sim = build(scn, args.file.parent, str(args.file))
+    check_memory(sim, args.max_memory, str(args.file), video=args.video or scn.output.video)
+    with results_folder(out, args.force) as tmp:
+        t0 = time.perf_counter()
+        log = run(sim, _progress(args.quiet))
+        wall = time.perf_counter() - t0
+        _clear_progress(args.quiet)
+        metrics = summarize(log, sim)
+        metrics.update(seed=scn.seed, wall_time_s=round(wall, 3), medvs_version=__version__)
         write_resolved(scn, tmp / "scenario.resolved.yaml", args.file.parent)
         if scn.output.timeseries:
             write_timeseries(log, sim, tmp / "timeseries.csv")
         if scn.output.plots and log.n:
             from .report.plots import write_plots
 
-            write_plots(log, sim, tmp / "plots",
-                        scn.name + (f" [{', '.join(args.overrides)}]" if args.overrides else ""))
+            _optional_output(metrics, "plots", write_plots, log, sim, tmp / "plots",
+                             scn.name + (f" [{', '.join(args.overrides)}]" if args.overrides else ""))
         if (args.video or scn.output.video) and log.n:
             from .report.video import write_video
 
-            write_video(log, sim, tmp / "video.mp4", scn.output.video_fps)
+            _optional_output(metrics, "video", write_video, log, sim, tmp / "video.mp4", scn.output.video_fps)
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))
@@ -164,18 +214,26 @@ def cmd_run(args):
 
 def cmd_compare(args):
     from . import compare as cmp
-    from .report.results import results_folder
+    from .report.folder import resolve_out, results_folder
     from .scenario.load import load_scenario
 
     if args.seeds < 1:
         raise ConfigError("--seeds", "", "a whole number ≥ 1", args.seeds)
-    scn = load_scenario(args.file, args.overrides)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
-    out = args.out or Path("results") / f"{scn.name}_compare"
+    if not names:
+        raise ConfigError("--controllers", "", "one or more controller names separated by commas",
+                          args.controllers)
+    scn = load_scenario(args.file, args.overrides)
+    out = resolve_out(args.out, args.force, scn.name, str(args.file), "_compare")
     cmp.controller_variants(scn, names, str(args.file))  # bad names fail before anything runs
+    if args.jobs is not None and not 1 <= args.jobs <= 64:
+        raise ConfigError("--jobs", "", "a whole number from 1 to 64", args.jobs)
+    cmp.check_budget(scn, names, args.file.parent, str(args.file), args.max_memory, args.jobs)
     t0 = time.perf_counter()
-    rows, curves = cmp.compare(scn, names, args.seeds, args.file.parent, str(args.file))
-    with results_folder(out) as tmp:
+    with results_folder(out, args.force) as tmp:
+        rows, curves = cmp.compare(scn, names, args.seeds, args.file.parent, str(args.file), args.jobs,
+                                   _progress(args.quiet, "runs"))
+        _clear_progress(args.quiet)
         cmp.write_csv(rows, tmp / "comparison.csv")
         cmp.write_plot(rows, curves, scn.name, cmp.steady_start(scn), tmp / "comparison.png")
     if not args.quiet:
@@ -235,8 +293,13 @@ COMMANDS = {"run": cmd_run, "validate": cmd_validate, "compare": cmd_compare, "a
             "schema": cmd_schema, "list": cmd_list, "bench": cmd_bench}
 
 
+def _terminated(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM cleans up like Ctrl-C: no .partial folder is left
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         return COMMANDS[args.command](args)
     except ConfigError as exc:
@@ -250,6 +313,8 @@ def main(argv=None):
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

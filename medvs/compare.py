@@ -1,8 +1,9 @@
 """``medvs compare``: the same scenario, same seeds, once per controller."""
 from __future__ import annotations
 
+import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -10,11 +11,14 @@ import numpy as np
 from . import registry
 from .errors import ConfigError
 
-__all__ = ["controller_variants", "compare", "COLUMNS"]
+__all__ = ["controller_variants", "compare", "check_budget", "COLUMNS", "FAILED"]
 
 #: comparison.csv columns (feature units unless the name says otherwise).
 COLUMNS = ["controller", "rms_error", "rms_error_std", "max_error", "rms_error_mm", "max_error_mm",
-           "settling_time_s", "control_effort_rms", "runs", "statuses"]
+           "settling_time_s", "control_effort_rms", "runs", "failed", "statuses"]
+
+#: Statuses of a run that did not do its job; the table counts them per controller.
+FAILED = ("diverged", "target_lost", "singular", "error")
 
 
 def controller_variants(scn, names, file="<scenario>"):
@@ -42,18 +46,25 @@ def controller_variants(scn, names, file="<scenario>"):
 
 
 def _one_run(args):
-    """Worker: build and run one (controller, seed); return metrics and the curves to plot."""
+    """Worker: build and run one (controller, seed); return metrics and the curves to plot.
+
+    Whatever goes wrong inside one run is that run's status, so one failed
+    seed is a row of the table, not the end of the comparison.
+    """
     from .metrics.summary import pose_errors, summarize
+    from .scenario.load import validate_scenario
     from .sim.build import build
     from .sim.loop import run
 
-    from .scenario.load import validate_scenario
-
     raw, base_dir, file = args  # a plain dict: the dynamic scenario model does not pickle
-    scn = validate_scenario(raw, file)
-    sim = build(scn, base_dir, file)
-    log = run(sim)
-    m = summarize(log, sim)
+    try:
+        scn = validate_scenario(raw, file)
+        sim = build(scn, base_dir, file)
+        log = run(sim)
+        m = summarize(log, sim)
+    except Exception as exc:  # noqa: BLE001 - reported as this run's status
+        detail = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        return {"status": "error", "status_detail": detail}, np.zeros(0), np.zeros(0), np.zeros(0)
     err_m, _ = pose_errors(log.cTo, scn.desired.cMo.T()) if log.n else (np.zeros(0), None)
     return m, log.t, log.enorm, err_m * 1e3
 
@@ -65,28 +76,86 @@ def _mean_std(values):
     return float(np.mean(v)), float(np.std(v))
 
 
-def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None):
-    """Run every controller over ``seeds`` seeds (scenario seed, seed + 1, ...).
-
-    Returns
-    -------
-    rows : list of dict
-        One per controller, keys :data:`COLUMNS` (means over the seeds).
-    curves : dict
-        Controller name → (t, ‖e‖, 3D error mm) of the first seed.
-    """
+def _jobs(scn, names, seeds, base_dir, file):
     variants = controller_variants(scn, names, file)
     raw = scn.model_dump(by_alias=True)
     jobs = [({**raw, "controller": params.model_dump(by_alias=True), "seed": scn.seed + i}, base_dir, file)
             for _, params in variants for i in range(seeds)]
+    return variants, jobs
+
+
+def check_budget(scn, names, base_dir, file, limit_bytes, workers=None):
+    """Refuse (ConfigError) a comparison whose parallel runs would exceed ``limit_bytes``.
+
+    Each controller's run is built (not run) and estimated by
+    :func:`medvs.sim.budget.check_memory`; ``workers`` runs are in memory at once.
+    """
+    from .sim.budget import estimate_memory
+    from .sim.build import build
+
+    from .scenario.load import validate_scenario
+
+    variants, jobs = _jobs(scn, names, 1, base_dir, file)
+    per_run = max(estimate_memory(build(validate_scenario(raw, file), base_dir, file)) for raw, _, _ in jobs)
+    n = workers or min(len(jobs), os.cpu_count() or 1)
+    if per_run * n > limit_bytes:
+        raise ConfigError(file, "run.duration", f"runs within the memory budget of {limit_bytes / 2**30:.3g} GiB "
+                          f"({n} parallel runs; --max-memory)", f"an estimated {per_run * n / 2**30:.3g} GiB")
+
+
+def _ignore_sigint():
+    # Workers leave Ctrl-C to the parent, which terminates them at once.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run_all(jobs, workers, progress):
+    if workers <= 1:
+        out = []
+        for j in jobs:
+            out.append(_one_run(j))
+            if progress:
+                progress(len(out) / len(jobs))
+        return out
+    pool = multiprocessing.get_context("fork").Pool(workers, initializer=_ignore_sigint)
+    try:
+        out = []
+        for r in pool.imap(_one_run, jobs):
+            out.append(r)
+            if progress:
+                progress(len(out) / len(jobs))
+        pool.close()
+        return out
+    except BaseException:
+        pool.terminate()  # Ctrl-C or SIGTERM: stop the workers now, not after their runs
+        raise
+    finally:
+        pool.join()
+
+
+def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None, progress=None):
+    """Run every controller over ``seeds`` seeds (scenario seed, seed + 1, ...).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Parallel runs (default: one per core, at most one per run).
+    progress : callable(fraction), optional
+        Called after each finished run.
+
+    Returns
+    -------
+    rows : list of dict
+        One per controller, keys :data:`COLUMNS` (means over the seeds whose
+        run produced the quantity; ``failed`` counts the others, whose statuses
+        are in ``statuses``).
+    curves : dict
+        Controller name → (t, ‖e‖, 3D error mm) of the first seed.
+    """
+    variants, jobs = _jobs(scn, names, seeds, base_dir, file)
     for _, params in variants:
         registry.get("controller", params.type).cls.prepare()
-    workers = workers or min(len(jobs), os.cpu_count() or 1)
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(pool.map(_one_run, jobs))
-    else:
-        results = [_one_run(j) for j in jobs]
+    results = _run_all(jobs, workers or min(len(jobs), os.cpu_count() or 1), progress)
     rows, curves = [], {}
     for i, (name, _) in enumerate(variants):
         res = results[i * seeds:(i + 1) * seeds]
@@ -101,6 +170,7 @@ def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None):
             "settling_time_s": _mean_std([m.get("tracking_settling_time_s") for m in ms])[0],
             "control_effort_rms": _mean_std([m.get("control_effort_rms") for m in ms])[0],
             "runs": seeds,
+            "failed": sum(m["status"] in FAILED for m in ms),
             "statuses": "/".join(sorted({m["status"] for m in ms})),
         })
     return rows, curves
@@ -120,16 +190,17 @@ def write_csv(rows, path: Path):
 
 def write_plot(rows, curves, title, steady_after, path: Path):
     """comparison.png: ‖e‖ against time for every controller, and bars of the steady RMS error."""
-    import matplotlib
+    from .report.mpl import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [2.2, 1]})
-    for name, (t, enorm, _mm) in curves.items():
+    ran = {name: c for name, c in curves.items() if len(c[0])}  # a failed first seed has no curve
+    for name, (t, enorm, _mm) in ran.items():
         ax1.plot(t, enorm, lw=1.0, label=name)
-    ax1.axvspan(steady_after, max(t[-1] for t, _, _ in curves.values()), color="0.9", zorder=0,
-                label="steady window")
+    if ran:
+        ax1.axvspan(steady_after, max(t[-1] for t, _, _ in ran.values()), color="0.9", zorder=0,
+                    label="steady window")
     ax1.set_yscale("log")
     ax1.set_xlabel("time (s)")
     ax1.set_ylabel("‖e‖₂ (feature units)")
@@ -170,7 +241,8 @@ def table(rows) -> str:
 
     body = [[r["controller"], f(r["rms_error"], r["rms_error_std"] if r["runs"] > 1 else None),
              f(r["max_error"]), f(r["rms_error_mm"]), f(r["max_error_mm"]), f(r["settling_time_s"]),
-             f(r["control_effort_rms"]), r["statuses"]] for r in rows]
+             f(r["control_effort_rms"]),
+             r["statuses"] + (f" ({r['failed']} of {r['runs']} failed)" if r["failed"] else "")] for r in rows]
     widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
     line = lambda cells: "  " + "  ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731
     return "\n".join([line(head), line(["-" * w for w in widths])] + [line(b) for b in body])

@@ -60,7 +60,7 @@ def test_set_overrides_a_field(tmp_path):
 BAD = {
     "unknown key": ("controler:\n  type: p\n", "controler", "unknown field"),
     "wrong type": ("run:\n  duration: soon\n", "run.duration", "a number"),
-    "out of range": ("controller:\n  type: p\n  lambda: -1\n", "controller.p.lambda", "> 0"),
+    "out of range": ("controller:\n  type: p\n  lambda: -1\n", "controller.lambda", "> 0"),
     "unknown type": ("controller:\n  type: pid\n", "controller", "one of"),
     "bad marker": ("features:\n  - {type: point, markers: [F1, F9]}\n", "features.0.markers.1", "F9"),
 }
@@ -110,7 +110,7 @@ def test_bad_override_is_a_clear_error(tmp_path):
 
 
 def test_interrupted_run_leaves_no_folder(tmp_path):
-    from medvs.report.results import results_folder
+    from medvs.report.folder import results_folder
 
     out = tmp_path / "res"
     with pytest.raises(KeyboardInterrupt):

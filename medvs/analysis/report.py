@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -75,12 +74,13 @@ def _prepared(entry, params, dt, delay, dynamics):
 def analyze(args) -> int:
     """Run the analysis for the CLI arguments; print the table, write sensitivity.png."""
     from .. import registry
-    from ..report.results import results_folder
+    from ..report.folder import resolve_out, results_folder
     from ..scenario.load import load_scenario
     from ..sim.build import build
 
     t0 = time.perf_counter()
     scn = load_scenario(args.file, args.overrides)
+    out = resolve_out(args.out, args.force, scn.name, str(args.file), "_analysis")
     sim = build(scn, args.file.parent, str(args.file))
     dt, delay = sim.dt, sim.delay
     dynamics = getattr(scn.robot, "dynamics", None)
@@ -96,8 +96,7 @@ def analyze(args) -> int:
             rows.append((name, params, loop_analysis(ctrl, dt, delay, dynamics, harmonics)))
         except NotImplementedError as exc:
             rows.append((name, params, {"skipped": str(exc)}))
-    out = args.out or Path("results") / f"{scn.name}_analysis"
-    with results_folder(out) as tmp:
+    with results_folder(out, args.force) as tmp:
         _plot(rows, harmonics, dt, scn.name, tmp / "sensitivity.png")
     print(f"medvs {__version__} — {scn.name}: loop of one feature channel (J Ĵ⁺ = I), "
           f"Te = {dt * 1e3:.4g} ms, latency D = {delay} ticks, robot dynamics "
@@ -136,10 +135,9 @@ def _table(rows, harmonics):
 
 
 def _plot(rows, harmonics, dt, title, path):
-    import matplotlib
+    from ..report.mpl import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     # Log-spaced plus the harmonics themselves, so that the notches show their depth.
     f = np.unique(np.concatenate([np.logspace(math.log10(0.01), math.log10(0.5 / dt), 4000), harmonics]))

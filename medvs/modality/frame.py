@@ -130,11 +130,14 @@ class CameraFrame:
         dist = np.array(self.camera.dist, dtype=np.float64)
         # SQPnP needs no initial guess (no coupling between frames); a
         # Levenberg-Marquardt refinement then minimises the reprojection error.
-        ok, rvec, tvec = cv2.solvePnP(obj, img, self.camera.K, dist, flags=cv2.SOLVEPNP_SQPNP)
-        if not ok:
+        try:
+            ok, rvec, tvec = cv2.solvePnP(obj, img, self.camera.K, dist, flags=cv2.SOLVEPNP_SQPNP)
+            if not ok:
+                return None
+            ok, rvec, tvec = cv2.solvePnP(obj, img, self.camera.K, dist, rvec, tvec,
+                                          useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+        except cv2.error:  # degenerate points (e.g. all on one pixel): no pose, not a crash
             return None
-        ok, rvec, tvec = cv2.solvePnP(obj, img, self.camera.K, dist, rvec, tvec,
-                                      useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
         if not ok or not np.all(np.isfinite(tvec)):
             return None
         return homogeneous(rotation_from_thetau(rvec.ravel()), tvec.ravel())

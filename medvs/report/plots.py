@@ -8,16 +8,18 @@ import numpy as np
 from ..geometry import inverse
 from .tracks import feature_tracks
 
-__all__ = ["write_plots"]
+__all__ = ["write_plots", "MAX_PLOT_POINTS"]
 
 _AXES = ("x", "y", "z")
 
+#: points drawn per line at most: longer runs are thinned evenly (so is their memory)
+MAX_PLOT_POINTS = 20_000
+
 
 def _figure(*args, **kw):
-    import matplotlib
+    from .mpl import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     return plt, plt.figure(*args, **kw)
 
@@ -155,6 +157,7 @@ def write_plots(log, sim, folder: Path, title=None):
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     title = title or sim.scenario.name
+    log = log.thinned(MAX_PLOT_POINTS)
     out = {
         "error": folder / "error_norm.png",
         "image": folder / "image_trajectories.png",

@@ -1,10 +1,12 @@
-"""The results folder, written atomically: a temporary folder renamed at the end."""
+"""The files of a results folder: time series, resolved scenario, metrics.
+
+The folder itself (atomic, never replacing what medvs did not write) is
+:func:`medvs.report.folder.results_folder`.
+"""
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
-from contextlib import contextmanager
+import math
 from pathlib import Path
 
 import numpy as np
@@ -13,32 +15,7 @@ import yaml
 from .. import __version__
 from ..geometry import pose_from_T
 
-__all__ = ["results_folder", "write_timeseries", "write_resolved", "write_metrics"]
-
-
-@contextmanager
-def results_folder(out: Path):
-    """Yield a temporary folder beside ``out``; rename it to ``out`` on success only.
-
-    An exception or Ctrl-C removes the temporary folder, so no folder that
-    looks complete is ever left behind. An existing ``out`` is replaced.
-    """
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if out.exists():
-        old = out.with_name(f".{out.name}.old")
-        shutil.rmtree(old, ignore_errors=True)
-        out.rename(old)
-        tmp.rename(out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        tmp.rename(out)
+__all__ = ["write_timeseries", "write_resolved", "write_metrics", "json_safe"]
 
 
 def _cells(a):
@@ -79,6 +56,28 @@ def write_resolved(scn, path: Path, base_dir: Path = Path(".")):
     path.write_text(f"# medvs_version: {__version__}\n# resolved from {scn.name}\n{text}")
 
 
+def json_safe(value):
+    """``value`` with every non-finite float replaced by None, numpy scalars made plain.
+
+    A diverging run can overflow a summary (an RMS of 1e308 velocities); its
+    metrics must still be valid JSON, so such a value reads as "does not exist".
+
+    Examples
+    --------
+    >>> json_safe({"a": float("inf"), "b": [1.0, float("nan")], "c": np.float64(2.0)})
+    {'a': None, 'b': [1.0, None], 'c': 2.0}
+    """
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def write_metrics(metrics: dict, path: Path):
-    """metrics.json, with None for quantities that do not exist (never NaN)."""
-    path.write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+    """metrics.json, with None for quantities that do not exist or overflowed (never NaN)."""
+    path.write_text(json.dumps(json_safe(metrics), indent=2, allow_nan=False) + "\n")

@@ -10,6 +10,7 @@ _EXPECTED = {
     "missing": "this required field",
     "float_parsing": "a number",
     "float_type": "a number",
+    "finite_number": "a finite number",
     "int_parsing": "an integer",
     "int_type": "an integer",
     "int_from_float": "an integer",
@@ -24,18 +25,51 @@ _EXPECTED = {
 }
 
 
+#: Member labels that pydantic puts in the location of a plain union (``lead: int | "auto"``).
+_TYPE_LABELS = {"int", "float", "str", "bool", "list", "dict", "none"}
+#: Fields holding a discriminated union of a seam's components: pydantic puts the
+#: ``type`` tag after them (when the seam has more than one component).
+_TAGGED = {("device",): "modality", ("robot",): "robot", ("controller",): "controller",
+           ("features", 0): "feature", ("motion", 0): "motion", ("controllers", ""): "controller",
+           ("devices", ""): "modality", ("robots", ""): "robot"}
+
+
+def _is_tag(prefix, part) -> bool:
+    from .. import registry
+
+    if len(prefix) == 1:
+        seam = _TAGGED.get(tuple(prefix))
+    elif len(prefix) == 2:
+        seam = _TAGGED.get((prefix[0], 0 if isinstance(prefix[1], int) else ""))
+    else:
+        seam = None
+    if seam is None:
+        return False
+    names = [e.name for e in registry.entries(seam)]
+    return len(names) > 1 and part in names
+
+
 def _path(loc):
-    # Discriminated unions insert the tag ('point', ...) into the location; keep it
-    # as a readable hint: features.0[point].markers.
-    out = ""
-    for part in loc:
+    """The dotted field path of a pydantic error location, as the user wrote it.
+
+    Union tags (``features.0.point.markers``) and member labels
+    (``lead.constrained-int``) are pydantic's, not the file's: they are dropped.
+
+    Examples
+    --------
+    >>> _path(("features", 0, "point", "markers", 2))
+    'features.0.markers.2'
+    >>> _path(("controller", "repetitive", "lead", "constrained-int"))
+    'controller.lead'
+    """
+    kept = []
+    for i, part in enumerate(loc):
         if isinstance(part, int):
-            out += f".{part}"
-        elif part.startswith("function-") or part.startswith("tagged-union"):
-            continue
-        else:
-            out += f".{part}"
-    return out.lstrip(".")
+            kept.append(str(part))
+        elif not (part.startswith(("function-", "tagged-union")) or not part.isidentifier()
+                  or part in _TYPE_LABELS or _is_tag(loc[:i], part)):
+            kept.append(part)
+    return ".".join(kept)
 
 
 def raise_first_error(exc, file: str):
@@ -51,7 +85,8 @@ def raise_first_error(exc, file: str):
         bound = next(iter(ctx.values()))
         expected = f"a number {op} {bound}"
     elif kind in ("too_short", "too_long"):
-        expected = err["msg"].replace("List should have", "a list with").replace("Value should have", "a value with")
+        expected = (err["msg"].replace("List should have", "a list with").replace("Value should have", "a value with")
+                    .replace("Dictionary should have", "a mapping with"))
     elif kind == "value_error":
         expected = err["msg"].removeprefix("Value error, ")
     elif kind == "union_tag_not_found":

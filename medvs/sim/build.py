@@ -90,6 +90,10 @@ def _check_controller(scn, robot, every, file):
 def build(scn, base_dir: Path | str = ".", file: str = "<scenario>") -> Simulation:
     """Build the run objects; raise :class:`ConfigError` for inconsistent scenarios.
 
+    An exception of a component while building (OpenCV or pybullet on a
+    degenerate pose, say) is a :class:`ConfigError` too: the scenario cannot
+    give a world, and that is said in one line, never as a traceback.
+
     Parameters
     ----------
     scn : validated scenario model
@@ -98,6 +102,17 @@ def build(scn, base_dir: Path | str = ".", file: str = "<scenario>") -> Simulati
     file : str
         The scenario file name, for error messages.
     """
+    try:
+        return _build(scn, base_dir, file)
+    except ConfigError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - see the docstring
+        text = " ".join(str(exc).split())
+        raise ConfigError(file, "(building the world)", "a scenario whose devices, features and robot can "
+                          "be set up", f"{type(exc).__name__}: {text[:200]}") from None
+
+
+def _build(scn, base_dir, file):
     phantom = load_phantom(scn.phantom, base_dir, file)
     features = []
     for i, fp in enumerate(scn.features):

@@ -1,9 +1,14 @@
 """Preallocated time series of a run (one row a control tick)."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 __all__ = ["Log"]
+
+#: the per-tick arrays of a log
+_SERIES = ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "px")
 
 
 class Log:
@@ -57,9 +62,30 @@ class Log:
         self.px[k][visible] = px[visible]
         self.n = k + 1
 
+    def thinned(self, max_rows: int) -> "Log":
+        """A copy holding at most about ``max_rows`` evenly spaced rows, the first and last kept.
+
+        Plots draw it: a line of a million points shows nothing that 20 000
+        do not, and costs matplotlib memory per point.
+
+        Examples
+        --------
+        >>> log = Log(10, ["x"], 0, 1); log.n = 10; log.finish("completed", "")
+        >>> log.thinned(4).n
+        5
+        """
+        if self.n <= max_rows:
+            return self
+        rows = np.unique(np.r_[0:self.n:-(-self.n // max_rows), self.n - 1])
+        out = copy.copy(self)
+        for name in _SERIES:
+            setattr(out, name, getattr(self, name)[rows])
+        out.n = len(rows)
+        return out
+
     def finish(self, status, detail):
         """Trim to the recorded ticks and set the final status."""
         k = self.n
-        for name in ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "px"):
+        for name in _SERIES:
             setattr(self, name, getattr(self, name)[:k])
         self.status, self.status_detail = status, detail

@@ -32,6 +32,11 @@ class _Measurement:
         self.L = stack.interaction(data)
 
 
+def _one_line(exc, t):
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__} at t = {t:.3f} s: {text[:200]}{'…' if len(text) > 200 else ''}"
+
+
 def run(sim, progress=None) -> Log:
     """Simulate ``sim`` (a :class:`~medvs.sim.build.Simulation`) until a stop criterion.
 
@@ -103,13 +108,14 @@ def run(sim, progress=None) -> Log:
             u = robot.u_cmd  # after saturation: what the robot was really asked
             recent_u.append(u)
             enorm = math.sqrt(e @ e)
+            # Checked before logging: a non-finite value never reaches the outputs.
+            if not (math.isfinite(enorm) and math.isfinite(u @ u) and math.isfinite(wTc[:3, 3] @ wTc[:3, 3])):
+                status, detail = "diverged", f"non-finite error, command or pose at t = {t:.3f} s"
+                break
             log.record(t, current.s, s_star, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond,
                        current.px, current.visible)
             if e0 is None:
                 e0 = max(enorm, spec.divergence_floor)
-            if not (math.isfinite(enorm) and np.all(np.isfinite(u))):
-                status, detail = "diverged", f"non-finite error or command at t = {t:.3f} s"
-                break
             if ctrl.cond > spec.max_cond:
                 status, detail = "singular", f"cond(Ĵ) = {ctrl.cond:.3g} > {spec.max_cond:.3g} at t = {t:.3f} s"
                 break
@@ -123,9 +129,8 @@ def run(sim, progress=None) -> Log:
             robot.advance(dt)
             if progress is not None and k % every == 0:
                 progress(k / n)
-    except (FloatingPointError, ZeroDivisionError, OverflowError, ValueError,
-            np.linalg.LinAlgError) as exc:
-        # Numerical trouble ends the run with a named status, never a traceback.
-        status, detail = "error", f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # noqa: BLE001 - any component (OpenCV, pybullet, a solve) may fail
+        # It ends the run with a named status and one line, never a traceback.
+        status, detail = "error", _one_line(exc, k * dt)
     log.finish(status, detail)
     return log
