@@ -1,4 +1,12 @@
-"""Every shipped scenario runs, and its metrics show what its header (and docs page) says."""
+"""Every shipped scenario runs, and its metrics show what its header (and docs page) says.
+
+The regression fixtures (tests/fixtures/regression/<name>.json) are the
+metrics.json of each shipped scenario as it ran before the modality-blind core
+(issue 7): the same scenario must give the same metrics, to 1e-9.
+"""
+import functools
+import json
+import math
 from pathlib import Path
 
 import pytest
@@ -11,10 +19,44 @@ from medvs.sim.loop import run
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "regression"
+
+#: Metrics keys that describe the machine or the build, not the run.
+NOT_COMPARED = {"wall_time_s", "medvs_version", "seed"}
+
+#: Changes made on purpose since the fixtures were stored: scenario → {key: why}.
+CHANGED_ON_PURPOSE: dict = {}
+
+
+@functools.lru_cache(maxsize=None)
 def metrics(name, *overrides):
     path = SCENARIOS / f"{name}.yaml"
     sim = build(load_scenario(path, overrides), path.parent, str(path))
     return summarize(run(sim), sim)
+
+
+def _same(a, b, path=""):
+    """The paths where two JSON values differ (floats compared to 1e-9, relative or absolute)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b)) for d in _same(a.get(k), b.get(k), f"{path}.{k}")]
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _same(x, y, f"{path}.{i}")]
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return [] if math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9) else [f"{path}: {a!r} != {b!r}"]
+    return [] if a == b else [f"{path}: {a!r} != {b!r}"]
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in FIXTURES.glob("*.json")))
+def test_shipped_scenario_gives_its_stored_metrics(name):
+    want = json.loads((FIXTURES / f"{name}.json").read_text())
+    got = json.loads(json.dumps(metrics(name)))  # as metrics.json holds it
+    skip = NOT_COMPARED | set(CHANGED_ON_PURPOSE.get(name, {}))
+    diff = _same({k: v for k, v in got.items() if k not in skip}, {k: v for k, v in want.items() if k not in skip})
+    assert not diff, diff
+
+
+def test_every_shipped_scenario_has_a_regression_fixture():
+    assert {p.stem for p in SCENARIOS.glob("*.yaml")} <= {p.stem for p in FIXTURES.glob("*.json")}
 
 
 def test_every_shipped_scenario_is_checked_here():
