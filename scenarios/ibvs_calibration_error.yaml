@@ -1,4 +1,4 @@
-# IBVS with the lecture's calibration errors: focal lengths +10 % and a hand-eye
+# IBVS with the calibration errors of lecture part 2: focal lengths +10 % and a hand-eye
 # error of 25° about x and z. The desired features are taught by showing (the
 # reference is the image seen at the desired pose).
 # What to observe: IBVS still converges, to the desired pose (final pose error

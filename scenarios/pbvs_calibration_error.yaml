@@ -1,4 +1,4 @@
-# PBVS with the lecture's calibration errors: focal lengths +10 % and a hand-eye
+# PBVS with the calibration errors of lecture part 2: focal lengths +10 % and a hand-eye
 # error of 25° about x and z. The reference is a desired pose (PBVS's natural,
 # Euclidean reference) and the pose is estimated by solvePnP with the wrong focal.
 # What to observe: PBVS converges, but to the wrong place: the pose estimated

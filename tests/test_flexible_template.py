@@ -182,7 +182,9 @@ MOTIONS = [
 def test_tracks_the_ideal_centroid_under_small_motions(planar):
     cam, f = _image_cam(planar), _template(planar)
     s0, _ = f.measure(cam.acquire(TOP, 0.0))
-    np.testing.assert_allclose(s0 * 300, f.measure(cam.acquire(TOP, 0.0, ideal=True))[0] * 300, atol=0.05)
+    # Half a pixel, here and below: the rasterised patch's centroid (the grab frame's reference
+    # point) and the integer correlation peak refined by a ±½ px parabola are quantised to it.
+    np.testing.assert_allclose(s0 * 300, f.measure(cam.acquire(TOP, 0.0, ideal=True))[0] * 300, atol=0.5)
     for k, xi in enumerate(MOTIONS):  # a trajectory: each frame is searched around the last one
         cTo = _moved(xi, TOP)
         s, _ = f.measure(cam.acquire(cTo, 0.1 * (k + 1)))
@@ -260,16 +262,34 @@ def test_not_visible_when_grabbing_is_lost(planar):
         f.measure(cam.acquire(T_from_pose([0.2, 0, 0.3], [np.pi, 0, 0]), 0.0))
 
 
-def test_joint_space_servo_centres_the_lesion():
-    """Ott et al.'s loop in joint space: q̇ = −λ (L eJe)⁻¹ e on rendered images, camera at the tip."""
-    ph = load_phantom("stomach_wall")
-    cam, f = _image_cam(ph), _template(ph, "lesion")
-    wTo = np.eye(4)
+def _joint_space_servo(ph, mode, ticks=25):
+    """Ott et al.'s loop q̇ = −λ (L eJe)⁻¹ e with λ dt = 0.5; the measured errors (px) and the last camera pose."""
+    cam = Endoscope(EndoscopeParams(mode=mode), ph, np.random.default_rng(0))
+    f = _template(ph, "lesion")
     robot = FlexibleEndoscope(Params(), T_from_pose([0.006, -0.004, 0.045], [np.pi, 0, 0]), 0.04)
     errors = []
-    for k in range(25):
-        s, data = f.measure(cam.acquire(inverse(robot.wTe) @ wTo, 0.04 * k))
-        errors.append(np.linalg.norm(s))
+    for k in range(ticks):
+        s, data = f.measure(cam.acquire(inverse(robot.wTe), 0.04 * k))
+        errors.append(np.abs(s).max() * cam.params.intrinsics.fx)
         robot.command(-0.5 / 0.04 * np.linalg.solve(f.interaction(data) @ robot.jacobian(), s))
         robot.advance(0.04)
-    assert errors[0] > 0.1 and errors[-1] < 1e-3 * errors[0]
+    return np.array(errors), cam, f, inverse(robot.wTe)
+
+
+def test_joint_space_servo_centres_the_lesion():
+    """The joint-space loop on rendered images, camera at the tip, against the same loop on ideal features."""
+    ph = load_phantom("stomach_wall")
+    ideal, *_ = _joint_space_servo(ph, "ideal")
+    image, cam, f, cTo = _joint_space_servo(ph, "image")
+    assert ideal[0] > 30 and image[0] > 30  # px: the lesion starts far off the centre
+    # Ideal features: the error contracts by 1 − λ dt = 0.5 a tick, 0.5^24 ≈ 6e-8 after 24 ticks.
+    assert ideal[-1] < 1e-6 * ideal[0]
+    # Rendered images: the tracker resolves s only to its floor, not to 0. The template's image
+    # is rasterised (it changes in whole-pixel steps) and its match is the integer correlation
+    # peak refined by a parabola whose offset is bounded by ±½ px: ½ px per axis is the
+    # tracker's quantisation bound. The image-mode loop must reach the ideal-mode result (0)
+    # within it, both in what it measures and in where the lesion's centroid truly is.
+    HALF_PIXEL = 0.5
+    assert image[-1] - ideal[-1] < HALF_PIXEL
+    true_centroid, _ = f.measure(cam.acquire(cTo, 0.0, ideal=True))
+    assert np.abs(true_centroid).max() * cam.params.intrinsics.fx < HALF_PIXEL

@@ -38,6 +38,35 @@ def test_rotation_is_counter_clockwise_about_the_axis():
     np.testing.assert_allclose(rotation_from_rpy([0, 0, np.pi / 2]), rotation_from_thetau([0, 0, np.pi / 2]))
 
 
+@pytest.mark.parametrize("rpy", [(0.3, -1.1, 2.5), (np.pi, 0, 0), (2.9, 0.26, 0.7), (-3.0, 1.5, -0.2)])
+def test_rpy_matches_scipy(rpy):
+    """Roll, pitch, yaw about the fixed x, y, z axes: scipy's intrinsic z-y'-x'' with the angles yaw, pitch, roll."""
+    from scipy.spatial.transform import Rotation
+
+    ref = Rotation.from_euler("ZYX", rpy[::-1]).as_matrix()
+    np.testing.assert_allclose(rotation_from_rpy(rpy), ref, rtol=0, atol=1e-15)
+
+
+# Around 0, the switch of thetau_from_rotation to the symmetric part at π − 1e-4, and π.
+ANGLES = [0.0, 1e-9, 1e-8, 0.3, 2.0, 3.0, np.pi - 1e-3, np.pi - 1e-4, np.pi - 1e-6, np.pi]
+
+
+@pytest.mark.parametrize("theta", ANGLES)
+def test_thetau_conversions_match_scipy(theta):
+    """The θu conversions are hand-written for speed (see their comments): scipy's Rotation is the reference."""
+    from scipy.spatial.transform import Rotation
+
+    for u in np.random.default_rng(7).normal(size=(6, 3)):
+        tu = theta * u / np.linalg.norm(u)
+        R = rotation_from_thetau(tu)
+        np.testing.assert_allclose(R, Rotation.from_rotvec(tu).as_matrix(), rtol=0, atol=1e-15)
+        mine, ref = thetau_from_rotation(R), Rotation.from_matrix(R).as_rotvec()
+        if theta == np.pi and mine @ ref < 0:
+            ref = -ref  # at π, θu and −θu are the same rotation
+        # θu = θ w / (2 sin θ) carries ε θ / sin θ ≤ 2.2e-16 π / sin(1e-4) ≈ 7e-12 below the switch.
+        np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-11)
+
+
 def test_static_point_moves_as_minus_v_minus_omega_cross_X():
     """Camera twist (v, ω) in the camera frame: a static point obeys Ẋ = −v − ω × X."""
     X = np.array([0.05, -0.02, 0.4])

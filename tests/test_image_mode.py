@@ -83,6 +83,10 @@ def test_patch_moments_match_polygon(planar, cam, k):
     ref = polygon_moments(cam.project(verts @ cTo[:3, :3].T + cTo[:3, 3]), order=3)
     m = moments[name]
     assert m.shape == (4, 4)
+    # Rasterisation bounds, not one run's figures: each of the P ≈ 110-150 boundary pixels is
+    # counted in or out, an area error uniform in ±½ px², so σ ≈ √(P/12) ≈ 3 px² on ≥ 660 px²
+    # (0.5 %): 2 % is 4 σ. A centroid is quantised to ½ px. Second moments weigh the boundary
+    # pixels by their squared offset, about twice the patch's mean: σ ≈ 1 %, and 5 % is 5 σ.
     assert abs(m[0, 0] / ref[0, 0] - 1) < 0.02
     centroid = np.array([m[1, 0], m[0, 1]]) / m[0, 0]
     assert np.abs(centroid - np.array([ref[1, 0], ref[0, 1]]) / ref[0, 0]).max() < 0.5
@@ -180,6 +184,7 @@ def test_distorted_render_matches_projection(planar, cTo):
     ph, scene = planar
     uv, visible, _, uv_true = _measure(ph, scene, CAM_DIST, cTo)
     assert visible.all()
+    # Two ½ px quantisations: the pinhole canvas, then its nearest-neighbour remap to the lens.
     assert np.abs(uv - uv_true).max() <= 1.0
     # The distortion is strong enough to matter: the pinhole projection is far off.
     pinhole = CAM.project(_camera_points(ph, cTo))

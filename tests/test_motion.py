@@ -284,6 +284,28 @@ def test_recorded_rotation_columns(tmp_path):
     np.testing.assert_allclose(D[:3, :3] @ [0.1, 0, 0] + D[:3, 3], [0.1, 0, 0], atol=1e-15)
 
 
+def test_recorded_sampling_matches_np_interp_and_slerp(tmp_path):
+    """The sampling is hand-written for speed (see RecordedMotion.sample): np.interp and Slerp are the references."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    t = np.arange(81) * 0.05
+    w = 2 * np.pi * t / 4.0
+    v = np.column_stack([0.01 * np.sin(w), -0.004 * np.cos(w), 0.002 * np.sin(2 * w),
+                         0.1 * np.sin(w), 0.05 * np.cos(w), 0.03 * np.sin(2 * w)])
+    rows = "".join(",".join(repr(float(c)) for c in (ti, *vi)) + "\n" for ti, vi in zip(t, v))
+    m = make(RecordedMotion, file=write(tmp_path, "t,x,y,z,tux,tuy,tuz\n" + rows))
+    slerp = Slerp(t, Rotation.from_rotvec(v[:, 3:]))
+    # θu interpolated per component agrees with the geodesic to second order (BCH): the difference
+    # is third order, below θ² δθ with θ the largest angle and δθ the largest step between samples.
+    bound = (np.linalg.norm(v[:, 3:], axis=1).max() ** 2
+             * np.linalg.norm(np.diff(v[:, 3:], axis=0), axis=1).max())
+    for tq in np.random.default_rng(2).uniform(-0.5, 4.5, 50):
+        got = m.sample(tq)
+        np.testing.assert_allclose(got[:3], [np.interp(tq, t, c) for c in v[:, :3].T], rtol=0, atol=1e-17)
+        ref = slerp(min(max(tq, t[0]), t[-1]))
+        assert (Rotation.from_rotvec(got[3:]).inv() * ref).magnitude() < bound
+
+
 def test_recorded_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="motion.file.*an existing CSV file"):
         make(RecordedMotion, file=str(tmp_path / "nope.csv"))

@@ -107,15 +107,15 @@ def closed_loop_poles(C, G):
 def frequency_response(sys, freqs_hz, dt):
     """Complex response of a discrete system (transfer function or state space) at ``freqs_hz``.
 
-    State-space models are evaluated as ``C (zI − A)⁻¹ B + D``: with fast
-    sampling every pole crowds near z = 1, where polynomial coefficients lose
-    all precision.
+    State-space models are evaluated as ``C (zI − A)⁻¹ B + D``
+    (:func:`~medvs.robot.dynamics.state_space_response`).
     """
-    z = np.exp(1j * 2 * np.pi * np.asarray(freqs_hz, dtype=float) * dt)
     if hasattr(sys, "A"):
-        A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
-        eye = np.eye(A.shape[0])
-        return np.array([(C @ np.linalg.solve(zi * eye - A, B))[0, 0] + D[0, 0] for zi in z])
+        from ..robot.dynamics import state_space_response
+
+        return state_space_response(*(np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D)),
+                                    freqs_hz, dt)
+    z = np.exp(1j * 2 * np.pi * np.asarray(freqs_hz, dtype=float) * dt)
     num, den = np.asarray(sys.num[0][0], float), np.asarray(sys.den[0][0], float)
     return np.polyval(num, z) / np.polyval(den, z)
 

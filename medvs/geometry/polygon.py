@@ -1,4 +1,4 @@
-"""Exact spatial moments of a planar polygon (Green's theorem)."""
+"""Exact spatial moments of a planar polygon (Green's theorem), moments of a moved region, polygon normals."""
 from __future__ import annotations
 
 import functools
@@ -6,7 +6,86 @@ from math import comb
 
 import numpy as np
 
-__all__ = ["polygon_moments"]
+__all__ = ["polygon_moments", "binomial_basis", "shift_moments", "newell_normal"]
+
+
+def binomial_basis(c, k):
+    """``B[i, p] = C(i, p) c^(i−p)``: the powers of a shifted coordinate, ``(x + c)^i = Σ_p B[i, p] x^p``.
+
+    Parameters
+    ----------
+    c : float
+        The shift.
+    k : int
+        Highest power.
+
+    Returns
+    -------
+    ndarray, shape (k + 1, k + 1)
+        Lower triangular.
+
+    Examples
+    --------
+    >>> binomial_basis(2.0, 2)        # (x + 2)² = x² + 4 x + 4
+    array([[1., 0., 0.],
+           [2., 1., 0.],
+           [4., 4., 1.]])
+    """
+    n = range(k + 1)
+    return np.array([[comb(i, p) * c ** (i - p) if p <= i else 0.0 for p in n] for i in n])
+
+
+def shift_moments(m, dx, dy):
+    """Moments ``m[i, j] = ∬ x^i y^j dx dy`` of a region after translating it by ``(dx, dy)``.
+
+    Binomial expansion of ``(x + dx)^i (y + dy)^j``: ``B(dx) m B(dy)ᵀ`` with
+    :func:`binomial_basis`, entries beyond the order of ``m`` (``i + j > k``) zero.
+
+    Parameters
+    ----------
+    m : ndarray, shape (k + 1, k + 1)
+        Moments up to order k (zero for i + j > k).
+    dx, dy : float
+        Translation.
+
+    Returns
+    -------
+    ndarray, shape (k + 1, k + 1)
+
+    Examples
+    --------
+    >>> m = shift_moments(polygon_moments([[0, 0], [2, 0], [2, 1], [0, 1]]), 10.0, 0.0)
+    >>> m[0, 0], m[1, 0] / m[0, 0]    # same area, centroid moved from 1 to 11
+    (np.float64(2.0), np.float64(11.0))
+    """
+    k = m.shape[0] - 1
+    out = binomial_basis(dx, k) @ m @ binomial_basis(dy, k).T
+    n = np.arange(k + 1)
+    out[n[:, None] + n[None, :] > k] = 0.0  # truncated products beyond the known order
+    return out
+
+
+def newell_normal(poly):
+    """Unit normal of a planar polygon by Newell's method (robust for any, even non-convex, polygon).
+
+    Parameters
+    ----------
+    poly : array_like, shape (m, 3)
+        Vertices in order.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        Oriented so that the polygon turns counter-clockwise seen from the side it points to.
+
+    Examples
+    --------
+    >>> newell_normal([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]).tolist()
+    [0.0, 0.0, 1.0]
+    """
+    poly = np.asarray(poly, dtype=float)
+    n = np.cross(poly, np.roll(poly, -1, axis=0)).sum(0)
+    return n / np.linalg.norm(n)
 
 
 def polygon_moments(xy, order=3):

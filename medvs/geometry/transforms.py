@@ -60,6 +60,7 @@ def rotation_from_thetau(tu):
     >>> np.round(R @ [1.0, 0, 0], 12)
     array([0., 1., 0.])
     """
+    # Hand-written for speed, run every tick (PnP, motions): 6.5 µs vs 18 µs for scipy Rotation.from_rotvec (timeit).
     x, y, z = tu
     theta = math.sqrt(x * x + y * y + z * z)
     K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
@@ -89,6 +90,7 @@ def thetau_from_rotation(R):
     >>> np.round(thetau_from_rotation(rotation_from_thetau([0.1, -0.2, 0.3])), 12)
     array([ 0.1, -0.2,  0.3])
     """
+    # Hand-written for speed, run every tick (thetau feature): 2.8 µs vs 54-67 µs for scipy Rotation.from_matrix.
     R = np.asarray(R, dtype=float)
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
     c = min(1.0, max(-1.0, c))
@@ -125,6 +127,7 @@ def rotation_from_rpy(rpy):
     >>> np.allclose(rotation_from_rpy([0, 0, 0.3]), rotation_from_thetau([0, 0, 0.3]))
     True
     """
+    # Not scipy's Rotation.from_euler("ZYX", [y, p, r]): it differs by an ulp, which moves the shipped metrics.
     r, p, y = rpy
     return (
         rotation_from_thetau([0.0, 0.0, y])

@@ -7,9 +7,9 @@ at the centre of the top-left pixel (OpenCV's convention for moments).
 """
 from __future__ import annotations
 
-from math import comb
-
 import numpy as np
+
+from ..geometry.polygon import shift_moments
 
 __all__ = ["MarkerTracker"]
 
@@ -20,16 +20,6 @@ def _color_mask(image, color, tol):
     c = np.asarray(color, dtype=int)
     return cv2.inRange(image, np.clip(c - tol, 0, 255).astype(np.uint8),
                        np.clip(c + tol, 0, 255).astype(np.uint8))
-
-
-def _shift_moments(m, x0, y0):
-    """Moments ``∑ u^i v^j`` of a region after translating it by ``(x0, y0)``."""
-    out = np.zeros_like(m)
-    for i in range(4):
-        for j in range(4 - i):
-            out[i, j] = sum(comb(i, a) * comb(j, b) * x0 ** (i - a) * y0 ** (j - b) * m[a, b]
-                            for a in range(i + 1) for b in range(j + 1))
-    return out
 
 
 def _moments_array(mom):
@@ -263,5 +253,5 @@ class MarkerTracker:
                 continue  # empty, or cut by the border
             # Moments of the bounding box only (10x faster), moved back to image coordinates.
             roi = cv2.moments(mask[y:y + h, x:x + w], binaryImage=True)
-            out[name] = _shift_moments(_moments_array(roi), x, y)
+            out[name] = shift_moments(_moments_array(roi), x, y)
         return out

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.polygon import newell_normal
 from .camera import CameraModel
 
 __all__ = ["PhantomScene"]
@@ -70,13 +71,6 @@ def _prism(top, normal, thickness):
     return verts, faces
 
 
-def _newell_normal(poly):
-    """Unit normal of a planar polygon (m, 3), oriented so the polygon turns counter-clockwise."""
-    nxt = np.roll(poly, -1, axis=0)
-    n = np.cross(poly, nxt).sum(0)
-    return n / np.linalg.norm(n)
-
-
 def _marker_solids(spec):
     """Marker prisms grouped by colour: dict RGB tuple -> list of (vertices, faces)."""
     z = np.array([0.0, 0.0, 1.0])
@@ -96,7 +90,7 @@ def _marker_solids(spec):
         groups.setdefault(tuple(l.color), []).append(_prism(strip, n, MARKER_THICKNESS))
     for q in spec.markers.patches:
         poly = np.asarray(q.vertices, dtype=float)
-        n = _newell_normal(poly)
+        n = newell_normal(poly)
         if n[2] < 0:  # face +z of the phantom whatever the vertex order
             poly, n = poly[::-1], -n
         groups.setdefault(tuple(q.color), []).append(_prism(poly, n, MARKER_THICKNESS))
