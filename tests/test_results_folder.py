@@ -124,3 +124,27 @@ def test_user_strings_in_plot_titles_are_text_not_mathtext(tmp_path):
     assert main(["run", str(path), "--out", str(out), "--quiet", "--set", "run.duration=0.3"]) == 0
     assert (out / "plots" / "error_norm.png").stat().st_size > 10_000
     assert "warnings" not in (out / "metrics.json").read_text()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_compare_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig):
+    out = tmp_path / "cmp"
+    p = subprocess.Popen([sys.executable, "-m", "medvs.cli", "compare", str(ROOT / "scenarios" / "endoscope_breathing.yaml"),
+                          "--controllers", "p,pi", "--out", str(out), "--set", "run.duration=3600", "--quiet"],
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob(".*.partial")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # the workers are running
+    t0 = time.monotonic()
+    os.killpg(p.pid, sig)  # as a terminal's Ctrl-C: the whole process group
+    _, err = p.communicate(timeout=30)
+    assert time.monotonic() - t0 < 3.0
+    assert p.returncode == 130 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_compare_refuses_an_empty_controller_list(capsys):
+    for names in ("", ",", " , "):
+        assert main(["compare", str(QUICK), "--controllers", names]) == 2
+        assert "--controllers" in capsys.readouterr().err

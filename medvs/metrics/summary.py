@@ -115,6 +115,11 @@ def summarize(log, sim) -> dict:
         JSON-ready, every value finite or None. Keys are documented in
         docs/results.md.
     """
+    with np.errstate(all="ignore"):  # a diverged run's overflow becomes null in metrics.json
+        return _summarize(log, sim)
+
+
+def _summarize(log, sim) -> dict:
     k = log.n
     out = {"status": log.status, "status_detail": log.status_detail, "iterations": int(k),
            "simulated_time_s": float(log.t[-1]) if k else 0.0}

@@ -80,57 +80,62 @@ def run(sim, progress=None) -> Log:
     status, detail = "completed", "reached the end of the duration"
     every = max(1, n // 20)
     zero = np.zeros(robot.ndof)
-    try:
-        for k in range(n):
-            t = k * dt
-            wTc, cTo = world.poses(t)
-            if k % sim.frame_every == 0:
-                pending.append(_Measurement(k, stack, device.acquire(cTo, t), s_star))
-            while pending and pending[0].k + sim.delay <= k:
-                previous, current = current, pending.popleft()
-                if est is not None and previous is not None and previous.lost is None and current.lost is None:
-                    # The robot moved by the commands of ticks previous.k … current.k − 1.
-                    lags = range(k - current.k + 1, k - previous.k + 1)
-                    dr = sum((recent_u[-lag] for lag in lags if lag <= len(recent_u)), np.zeros(robot.ndof))
-                    est.update(current.s - previous.s, dr * dt)
-            if current is None:  # the first image is still being processed
-                robot.command(zero)
-                recent_u.append(zero)
+    # Overflow and invalid operations are caught by the finiteness checks below and named
+    # in the status; numpy's warnings would only print noise on the terminal.
+    with np.errstate(all="ignore"):
+        try:
+            for k in range(n):
+                t = k * dt
+                wTc, cTo = world.poses(t)
+                if k % sim.frame_every == 0:
+                    pending.append(_Measurement(k, stack, device.acquire(cTo, t), s_star))
+                while pending and pending[0].k + sim.delay <= k:
+                    previous, current = current, pending.popleft()
+                    if est is not None and previous is not None and previous.lost is None and current.lost is None:
+                        # The robot moved by the commands of ticks previous.k … current.k − 1.
+                        lags = range(k - current.k + 1, k - previous.k + 1)
+                        dr = sum((recent_u[-lag] for lag in lags if lag <= len(recent_u)), np.zeros(robot.ndof))
+                        est.update(current.s - previous.s, dr * dt)
+                if current is None:  # the first image is still being processed
+                    robot.command(zero)
+                    recent_u.append(zero)
+                    robot.advance(dt)
+                    continue
+                if current.lost is not None:
+                    status, detail = "target_lost", f"{current.lost} at t = {current.k * dt:.3f} s"
+                    break
+                e = current.e
+                task = TaskState(t, dt, e, current.L, L_star, world.W_hat(), k - current.k,
+                                 None if est is None else est.J)
+                u = ctrl.step(task)
+                enorm = math.sqrt(e @ e)
+                # Checked before the robot and the log see them: a non-finite (or overflowing) value
+                # never reaches the outputs, nor hides behind a saturation.
+                if not (math.isfinite(enorm) and math.isfinite(u @ u) and math.isfinite(wTc[:3, 3] @ wTc[:3, 3])):
+                    status, detail = "diverged", f"non-finite error, command or pose at t = {t:.3f} s"
+                    break
+                robot.command(u)
+                u = robot.u_cmd  # after saturation: what the robot was really asked
+                recent_u.append(u)
+                log.record(t, current.s, s_star, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond,
+                           current.px, current.visible)
+                if e0 is None:
+                    e0 = max(enorm, spec.divergence_floor)
+                if ctrl.cond > spec.max_cond:
+                    status, detail = "singular", f"cond(Ĵ) = {ctrl.cond:.3g} > {spec.max_cond:.3g} at t = {t:.3f} s"
+                    break
+                if enorm < spec.stop_error and ctrl.may_stop:
+                    status, detail = "converged", f"‖e‖ = {enorm:.3g} < {spec.stop_error:.3g} at t = {t:.3f} s"
+                    break
+                if enorm > spec.divergence_factor * e0:
+                    status, detail = "diverged", (f"‖e‖ grew to {enorm:.3g}, over {spec.divergence_factor:g} × "
+                                                  f"{e0:.3g} at t = {t:.3f} s")
+                    break
                 robot.advance(dt)
-                continue
-            if current.lost is not None:
-                status, detail = "target_lost", f"{current.lost} at t = {current.k * dt:.3f} s"
-                break
-            e = current.e
-            task = TaskState(t, dt, e, current.L, L_star, world.W_hat(), k - current.k,
-                             None if est is None else est.J)
-            robot.command(ctrl.step(task))
-            u = robot.u_cmd  # after saturation: what the robot was really asked
-            recent_u.append(u)
-            enorm = math.sqrt(e @ e)
-            # Checked before logging: a non-finite value never reaches the outputs.
-            if not (math.isfinite(enorm) and math.isfinite(u @ u) and math.isfinite(wTc[:3, 3] @ wTc[:3, 3])):
-                status, detail = "diverged", f"non-finite error, command or pose at t = {t:.3f} s"
-                break
-            log.record(t, current.s, s_star, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond,
-                       current.px, current.visible)
-            if e0 is None:
-                e0 = max(enorm, spec.divergence_floor)
-            if ctrl.cond > spec.max_cond:
-                status, detail = "singular", f"cond(Ĵ) = {ctrl.cond:.3g} > {spec.max_cond:.3g} at t = {t:.3f} s"
-                break
-            if enorm < spec.stop_error and ctrl.may_stop:
-                status, detail = "converged", f"‖e‖ = {enorm:.3g} < {spec.stop_error:.3g} at t = {t:.3f} s"
-                break
-            if enorm > spec.divergence_factor * e0:
-                status, detail = "diverged", (f"‖e‖ grew to {enorm:.3g}, over {spec.divergence_factor:g} × "
-                                              f"{e0:.3g} at t = {t:.3f} s")
-                break
-            robot.advance(dt)
-            if progress is not None and k % every == 0:
-                progress(k / n)
-    except Exception as exc:  # noqa: BLE001 - any component (OpenCV, pybullet, a solve) may fail
-        # It ends the run with a named status and one line, never a traceback.
-        status, detail = "error", _one_line(exc, k * dt)
+                if progress is not None and k % every == 0:
+                    progress(k / n)
+        except Exception as exc:  # noqa: BLE001 - any component (OpenCV, pybullet, a solve) may fail
+            # It ends the run with a named status and one line, never a traceback.
+            status, detail = "error", _one_line(exc, k * dt)
     log.finish(status, detail)
     return log
