@@ -102,9 +102,14 @@ def _load(file, overrides):
 
 
 def cmd_validate(args):
-    scn, _ = _load(args.file, args.overrides)
+    from .scenario.layout import layout
+
+    scn, sim = _load(args.file, args.overrides)
+    lay = layout(scn, str(args.file))
+    devices = ", ".join(f"{n} ({p.type}{'/' + p.mode if hasattr(p, 'mode') else ''} on {lay.placements[n].on})"
+                        for n, p in lay.devices.items())
     print(f"{args.file}: valid scenario '{scn.name}' ({len(scn.features)} feature entries, "
-          f"controller {scn.controller.type}, device {scn.device.type}/{getattr(scn.device, 'mode', '-')})")
+          f"controller {scn.controller.type} commanding {lay.robot}, devices: {devices})")
     return 0
 
 

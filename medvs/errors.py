@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import reprlib
 
-__all__ = ["ConfigError", "QUOTE_LIMIT", "shorten"]
+__all__ = ["ConfigError", "StopRun", "QUOTE_LIMIT", "shorten"]
 
 #: At most this many characters of a file name, a field path or a found value are
 #: quoted in a message, so that a hostile file cannot flood the terminal.
@@ -79,3 +79,24 @@ class ConfigError(Exception):
 
     def __reduce__(self):  # picklable, so that errors cross process pools intact
         return (type(self), (self.file, self.path, self.expected, self.found))
+
+
+class StopRun(Exception):
+    """Raised by a component during the loop to end the run with a named status.
+
+    Parameters
+    ----------
+    status : str
+        The status, e.g. ``"contact_lost"`` (a probe lifted off the tissue).
+    detail : str
+        Why, in a few words; the loop adds the time.
+
+    Examples
+    --------
+    >>> str(StopRun("contact_lost", "probe 2 mm above the skin"))
+    'contact_lost: probe 2 mm above the skin'
+    """
+
+    def __init__(self, status: str, detail: str):
+        super().__init__(f"{status}: {detail}")
+        self.status, self.detail = status, detail

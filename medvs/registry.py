@@ -15,33 +15,19 @@ Examples
 from __future__ import annotations
 
 import importlib
+import pkgutil
 from dataclasses import dataclass
 
 __all__ = ["Entry", "register", "get", "entries", "load_all", "SEAMS"]
 
-#: Seams and the modules that hold their registered implementations.
+#: Seams and the packages that hold their implementations: every module of a
+#: seam's package is imported, so a new component is found by adding its file.
 SEAMS = {
-    "modality": ["medvs.modality.endoscope"],
-    "feature": [
-        "medvs.feature.point",
-        "medvs.feature.point3d",
-        "medvs.feature.depth",
-        "medvs.feature.line",
-        "medvs.feature.moments",
-        "medvs.feature.thetau",
-        "medvs.feature.translation",
-        "medvs.feature.template",
-    ],
-    "controller": [
-        "medvs.controller.proportional",
-        "medvs.controller.pi",
-        "medvs.controller.repetitive",
-        "medvs.controller.smith",
-        "medvs.controller.predictive",
-        "medvs.controller.look_then_move",
-    ],
-    "robot": ["medvs.robot.ideal", "medvs.robot.flexible"],
-    "motion": ["medvs.motion.lujan", "medvs.motion.fourier", "medvs.motion.drift", "medvs.motion.recorded"],
+    "modality": "medvs.modality",
+    "feature": "medvs.feature",
+    "controller": "medvs.controller",
+    "robot": "medvs.robot",
+    "motion": "medvs.motion",
 }
 
 _REGISTRY: dict[str, dict[str, "Entry"]] = {seam: {} for seam in SEAMS}
@@ -84,11 +70,22 @@ def register(seam: str, name: str):
     return deco
 
 
+_loaded = False
+
+
 def load_all() -> None:
-    """Import every component module so that the registry is complete."""
-    for modules in SEAMS.values():
-        for mod in modules:
-            importlib.import_module(mod)
+    """Import every module of every seam's package, so that the registry is complete.
+
+    The modules import their heavy libraries inside functions, so this stays cheap.
+    """
+    global _loaded
+    if _loaded:
+        return
+    for package in SEAMS.values():
+        pkg = importlib.import_module(package)
+        for info in pkgutil.iter_modules(pkg.__path__):
+            importlib.import_module(f"{package}.{info.name}")
+    _loaded = True
 
 
 def get(seam: str, name: str) -> Entry:

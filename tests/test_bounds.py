@@ -384,8 +384,9 @@ def test_log_estimate_matches_its_allocation():
     """1 kHz × 60 s: the estimated log against what tracemalloc sees Log allocate."""
     sim = _sim(device={"rate_hz": 1000.0}, run={"duration": 60.0})
     n = budget.ticks(60.0, sim.dt)
-    estimate = budget.log_bytes(n, sim.stack.dim, len(sim.phantom.points), sim.robot.ndof)
-    real = _traced(lambda: Log(n, sim.stack.labels, len(sim.phantom.points), sim.robot.ndof))
+    columns = {"device": sim.device.log_columns(sim.stack.features)}
+    estimate = budget.log_bytes(n, sim.stack.dim, len(columns["device"]), sim.robot.ndof)
+    real = _traced(lambda: Log(n, sim.stack.labels, sim.robot.ndof, columns))
     assert n == 60001 and real > 30e6
     assert 1 / 1.5 < estimate / real < 1.5
 
@@ -424,10 +425,7 @@ def test_plot_memory_stops_growing_where_plots_are_thinned(tmp_path):
     short = run(sim)
 
     def stretched(n):  # the run's rows repeated to n ticks
-        log = copy.copy(short)
-        for name in ("s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "px"):
-            rows = getattr(short, name)
-            setattr(log, name, np.resize(rows, (n,) + rows.shape[1:]))
+        log = short._rows(np.arange(n) % short.n)
         log.t, log.n = np.arange(n) * sim.dt, n
         return log
 
@@ -464,4 +462,4 @@ def test_latency_and_images_are_counted():
     slow = _sim(timing={"processing_time": 10.0}, device={"rate_hz": 1000.0}, run={"duration": 60.0})
     assert any("latency" in p.what and p.bytes > 10000 * 8 * 8 for p in budget.memory_parts(slow))
     image = _sim(device={"mode": "image", "intrinsics": {"width": 1920, "height": 1080, "cx": 960, "cy": 540}})
-    assert any("1920 × 1080" in p.what and p.bytes > 1920 * 1080 * 40 for p in budget.memory_parts(image))
+    assert any("frame" in p.what and p.bytes > 1920 * 1080 * 40 for p in budget.memory_parts(image))

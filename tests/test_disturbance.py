@@ -122,7 +122,7 @@ def test_estimated_jacobian_matches_the_model():
                         run={"duration": 0.1, "stop_error": 0.0})
     L = sim.stack.interaction(sim.stack.measure(sim.device.acquire(log.cTo[0], 0.0, ideal=True))[1])
     # The estimate was taken before the first command: compare at the start pose.
-    J_model = L @ sim.world.mount.W_hat(sim.world.mount.effector_for(log.cTo[0], np.eye(4)))
+    J_model = L @ sim.world.W_hat(sim.layout.reference)  # eye-in-hand: W does not depend on the pose
     J = sim.jacobian.J
     assert np.abs(J - J_model).max() < 0.02 * np.abs(J_model).max()
 

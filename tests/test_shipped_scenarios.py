@@ -2,7 +2,9 @@
 
 The regression fixtures (tests/fixtures/regression/<name>.json) are the
 metrics.json of each shipped scenario as it ran before the modality-blind core
-(issue 7): the same scenario must give the same metrics, to 1e-9.
+(issue 7): the same scenario must give the same metrics, to 1e-9. A scenario
+changed on purpose since is named in :data:`CHANGED_ON_PURPOSE`, and checked
+against its new figures (tests/fixtures/regression_changed/<name>.json).
 """
 import functools
 import json
@@ -24,8 +26,13 @@ FIXTURES = Path(__file__).resolve().parent / "fixtures" / "regression"
 #: Metrics keys that describe the machine or the build, not the run.
 NOT_COMPARED = {"wall_time_s", "medvs_version", "seed"}
 
-#: Changes made on purpose since the fixtures were stored: scenario → {key: why}.
-CHANGED_ON_PURPOSE: dict = {}
+#: Changes made on purpose since the fixtures were stored: scenario → why.
+CHANGED_ON_PURPOSE = {
+    # The Jacobian is estimated through the loop's own path (rendered images, template
+    # matching, believed intrinsics), no longer from the ideal geometry (issue 7, §3).
+    "flexible_endoscope": "estimate_jacobian measures through the loop's path",
+}
+CHANGED = FIXTURES.parent / "regression_changed"
 
 
 @functools.lru_cache(maxsize=None)
@@ -48,11 +55,18 @@ def _same(a, b, path=""):
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in FIXTURES.glob("*.json")))
 def test_shipped_scenario_gives_its_stored_metrics(name):
-    want = json.loads((FIXTURES / f"{name}.json").read_text())
+    want = json.loads(((CHANGED if name in CHANGED_ON_PURPOSE else FIXTURES) / f"{name}.json").read_text())
     got = json.loads(json.dumps(metrics(name)))  # as metrics.json holds it
-    skip = NOT_COMPARED | set(CHANGED_ON_PURPOSE.get(name, {}))
-    diff = _same({k: v for k, v in got.items() if k not in skip}, {k: v for k, v in want.items() if k not in skip})
+    diff = _same({k: v for k, v in got.items() if k not in NOT_COMPARED},
+                 {k: v for k, v in want.items() if k not in NOT_COMPARED})
     assert not diff, diff
+
+
+def test_a_change_on_purpose_does_change_the_figures():
+    for name in CHANGED_ON_PURPOSE:
+        old = json.loads((FIXTURES / f"{name}.json").read_text())
+        new = json.loads((CHANGED / f"{name}.json").read_text())
+        assert _same(old, new), f"{name} is listed as changed but its figures are the old ones"
 
 
 def test_every_shipped_scenario_has_a_regression_fixture():

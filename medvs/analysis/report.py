@@ -82,13 +82,13 @@ def analyze(args) -> int:
     scn = load_scenario(args.file, args.overrides)
     out = resolve_out(args.out, args.force, scn.name, str(args.file), "_analysis")
     sim = build(scn, args.file.parent, str(args.file))
-    dt, delay = sim.dt, sim.delay
-    dynamics = getattr(scn.robot, "dynamics", None)
+    # The plant is the truth; each controller is built on its own model of it (controller.model).
+    dt, delay, dynamics = sim.dt, sim.delay, sim.true_dynamics
     harmonics = sorted({round(f, 6) for m in sim.world.motions for f in m.harmonics_hz() if 0 < f < 0.5 / dt})
     names = [n.strip() for n in args.controllers.split(",")] if args.controllers else None
     rows = []
     for name, params in _controllers(scn, names, str(args.file)):
-        ctrl = _prepared(registry.get("controller", params.type), params, dt, delay, dynamics)
+        ctrl = _prepared(registry.get("controller", params.type), params, dt, *sim.believed(params))
         if not hasattr(ctrl, "loop_controller"):
             rows.append((name, params, {"skipped": "not a linear feedback law"}))
             continue

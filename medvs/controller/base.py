@@ -16,9 +16,10 @@ import numpy as np
 from pydantic import Field, model_validator
 from scipy.linalg import lapack
 
+from ..robot.dynamics import DynamicsParams
 from ..scenario.base import NonNegFloat, StrictModel
 
-__all__ = ["TaskState", "TaskLawParams", "Controller"]
+__all__ = ["TaskState", "TaskLawParams", "ControllerModel", "Controller"]
 
 
 @dataclass
@@ -46,6 +47,10 @@ class TaskState:
     J : ndarray, shape (m, n), optional
         A task Jacobian estimated from data (e.g. exploratory motions); when
         given it replaces ``L̂ W``.
+    blocks : tuple of (slice, ndarray (6, n)), optional
+        When the features come from several devices: the rows of each
+        device's features and that device's own ``W`` (``W`` is then the
+        first device's). None when one ``W`` maps every row.
     """
 
     t: float
@@ -56,10 +61,32 @@ class TaskState:
     W: np.ndarray
     age: int = 0
     J: Optional[np.ndarray] = None
+    blocks: Optional[tuple] = None
+
+
+class ControllerModel(StrictModel):
+    """What the controller believes of the loop it runs in; each field left out is the truth.
+
+    A wrong model is how mismatch is studied: a Smith predictor with a wrong
+    delay, a predictor with the wrong robot dynamics.
+    """
+
+    delay_frames: Optional[int] = Field(None, ge=0, le=1000, description="believed latency in frames of the "
+                                                                         "first device, ≤ 1000")
+    processing_time: Optional[float] = Field(None, ge=0, le=10.0, description="believed processing time "
+                                                                             "(s), ≤ 10")
+    dynamics: Optional[DynamicsParams] = Field(None, description="believed velocity-loop dynamics of "
+                                                                 "the commanded robot")
 
 
 class TaskLawParams(StrictModel):
     """Options of the task law ``u = −Ĵ⁺ c`` with ``Ĵ = L̂ W``."""
+
+    robot: Optional[str] = Field(None, description="the robot it commands (a key of 'robots'; may be left "
+                                                   "out when there is one robot)")
+    model: ControllerModel = Field(default_factory=ControllerModel,
+                                   description="the controller's model of latency and robot dynamics "
+                                               "(default: the truth)")
 
     interaction: Literal["current", "desired", "mean"] = Field(
         "current", description="L̂ = L(s, Z), L(s*, Z*) or ½(L(s, Z) + L(s*, Z*))")
@@ -129,7 +156,11 @@ class Controller:
         return {}
 
     def jacobian(self, task: TaskState) -> np.ndarray:
-        """``Ĵ = L̂ W`` with L̂ chosen by ``params.interaction`` (or the estimated J), shape (m, n)."""
+        """``Ĵ = L̂ W`` with L̂ chosen by ``params.interaction`` (or the estimated J), shape (m, n).
+
+        With several devices each block of rows is mapped by its own device's
+        ``W``: ``Ĵ = [L̂₁ W₁; L̂₂ W₂; …]`` (two cameras, or a camera and a probe, in one law).
+        """
         if task.J is not None:
             return task.J
         mode = self.params.interaction
@@ -139,7 +170,9 @@ class Controller:
             Lh = task.L_star
         else:
             Lh = 0.5 * (task.L + task.L_star)
-        return Lh @ task.W
+        if task.blocks is None:
+            return Lh @ task.W
+        return np.vstack([Lh[rows] @ W for rows, W in task.blocks])
 
     def apply_inverse(self, J, e):
         """``Ĵ⁺ e`` (or ``Ĵᵀ e``, or LM) for the configured inversion, shape (n,).

@@ -8,11 +8,23 @@ rad/s), for a static target.
 """
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+from typing import Optional
+
 import numpy as np
+from pydantic import Field
 
 from ..errors import ConfigError
+from ..scenario.base import StrictModel
 
-__all__ = ["Feature", "FeatureLost", "FeatureStack", "wrap_angle"]
+__all__ = ["Feature", "FeatureParams", "FeatureLost", "FeatureStack", "wrap_angle"]
+
+
+class FeatureParams(StrictModel):
+    """What every feature entry has: the device whose frames it reads."""
+
+    device: Optional[str] = Field(None, description="the device whose frames the feature reads (a key of "
+                                                    "'devices'; may be left out when there is one device)")
 
 
 class FeatureLost(Exception):
@@ -36,12 +48,14 @@ def wrap_angle(a):
     return np.pi - np.mod(np.pi - a, 2 * np.pi)
 
 
-class Feature:
-    """Base class of visual features.
+class Feature(ABC):
+    """Base class of visual features (ViSP's ``vpBasicFeature``).
 
-    Subclasses define ``Params`` (a pydantic model with a ``type`` literal),
-    :attr:`dim`, :attr:`labels`, :meth:`measure` and :meth:`interaction`.
-    :meth:`error` is ``s − s*`` unless the feature holds angles.
+    Subclasses define ``Params`` (a :class:`FeatureParams` subclass with a
+    ``type`` literal), :attr:`frame_type`, :attr:`dim`, :attr:`labels`,
+    :meth:`measure` and :meth:`interaction`. :meth:`error` is ``s − s*``
+    unless the feature holds angles; :meth:`set_desired` does nothing unless
+    the feature keeps something of the desired frame.
 
     Parameters
     ----------
@@ -53,6 +67,8 @@ class Feature:
 
     #: indices of components of ``s`` that are angles (wrapped in :meth:`error`)
     angular: tuple = ()
+    #: the frame class it reads (a modality's ``frame_type`` must be this class or a subclass)
+    frame_type: type = object
 
     def __init__(self, params, phantom):
         self.params = params
@@ -72,6 +88,16 @@ class Feature:
     dim: int = 0
     labels: list = []
 
+    def markers(self) -> list:
+        """Names of the phantom markers it measures (its ``markers`` or ``marker`` field; none for a pose)."""
+        p = self.params
+        many, one = getattr(p, "markers", None), getattr(p, "marker", None)
+        return list(many) if many else ([one] if one else [])
+
+    def set_desired(self, frame) -> None:
+        """Called once with the frame seen at the desired pose, before the run (default: nothing)."""
+
+    @abstractmethod
     def measure(self, frame):
         """Return ``(s, data)``: the feature vector and what :meth:`interaction` needs.
 
@@ -80,11 +106,14 @@ class Feature:
         FeatureLost
             When the feature cannot be measured in this frame.
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def interaction(self, data) -> np.ndarray:
-        """Interaction matrix ``L``, shape (dim, 6), from the data of :meth:`measure`."""
-        raise NotImplementedError
+        """Interaction matrix ``L``, shape (dim, 6), from the data of :meth:`measure`.
+
+        ``L`` relates ``ṡ`` to the twist ``(v, ω)`` (m/s, rad/s) of the device
+        relative to the phantom, expressed in the device frame.
+        """
 
     def error(self, s, s_star):
         """Task error ``e = s − s*`` (angles wrapped to (-π, π])."""
@@ -123,13 +152,6 @@ class FeatureStack:
             k += d
         self.labels = [lab for f in self.features for lab in f.labels]
 
-    def point_indices(self) -> list:
-        """Indices of the phantom's point markers that the features measure in the image."""
-        used = set()
-        for f in self.features:
-            used.update(int(i) for i in getattr(f, "idx", ()))
-        return sorted(used)
-
     def measure(self, frame):
         """``(s, data)`` with ``s`` of shape (dim,) and one data item per feature (FeatureLost propagates)."""
         s = np.empty(self.dim)
@@ -148,9 +170,8 @@ class FeatureStack:
         return L
 
     def error(self, s, s_star):
-        """Stacked ``e = s − s*``, shape (dim,)."""
-        e = s - s_star
+        """Stacked ``e = s − s*``, shape (dim,): each feature's own :meth:`Feature.error`."""
+        e = np.empty(self.dim)
         for f, sl in zip(self.features, self.slices):
-            if f.angular:
-                e[sl] = f.error(s[sl], s_star[sl])
+            e[sl] = f.error(s[sl], s_star[sl])
         return e

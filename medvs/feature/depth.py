@@ -7,15 +7,15 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ..modality.frame import CameraFrame
 from ..registry import register
-from ..scenario.base import StrictModel
-from .base import Feature, FeatureLost
+from .base import Feature, FeatureLost, FeatureParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
 __all__ = ["DepthFeature"]
 
 
-class DepthParams(StrictModel):
+class DepthParams(FeatureParams):
     type: Literal["depth"] = "depth"
     marker: str = Field(description="the point marker whose depth is regulated")
     pose: PoseSource = pose_field()
@@ -28,6 +28,8 @@ class DepthFeature(Feature):
     Z is the marker's depth in the current camera frame, Z* at the desired pose
     (:meth:`set_desired`), both from the pose given by ``pose``.
     """
+
+    frame_type = CameraFrame
 
     Params = DepthParams
     dim = 1

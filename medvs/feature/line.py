@@ -6,9 +6,10 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ..modality.frame import CameraFrame
 from ..registry import register
-from ..scenario.base import MAX_MARKERS, StrictModel
-from .base import Feature, FeatureLost
+from ..scenario.base import MAX_MARKERS
+from .base import Feature, FeatureLost, FeatureParams
 
 __all__ = ["LineFeature", "line_interaction", "plane_in_camera"]
 
@@ -111,7 +112,7 @@ def line_interaction(rho, theta, A, B, C, D, out=None):
     return L
 
 
-class LineParams(StrictModel):
+class LineParams(FeatureParams):
     type: Literal["line"] = "line"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"line markers of the phantom, in order; at most {MAX_MARKERS}")
@@ -127,6 +128,8 @@ class LineFeature(Feature):
     the whole circle and ρ is signed. ``L`` is :func:`line_interaction` with the
     plane of the marker (its ``normal`` through its points) from the true pose.
     """
+
+    frame_type = CameraFrame
 
     Params = LineParams
 

@@ -14,9 +14,10 @@ import numpy as np
 from pydantic import Field
 
 from ..geometry.polygon import binomial_basis, newell_normal
+from ..modality.frame import CameraFrame
 from ..registry import register
-from ..scenario.base import PositiveFloat, StrictModel
-from .base import Feature, FeatureLost, wrap_angle
+from ..scenario.base import PositiveFloat
+from .base import Feature, FeatureLost, FeatureParams, wrap_angle
 from .line import plane_in_camera
 
 __all__ = [
@@ -172,22 +173,22 @@ def _marker_field():
     return Field(description="the patch marker of the phantom")
 
 
-class MomentAreaParams(StrictModel):
+class MomentAreaParams(FeatureParams):
     type: Literal["moment_area"] = "moment_area"
     marker: str = _marker_field()
 
 
-class MomentCentroidParams(StrictModel):
+class MomentCentroidParams(FeatureParams):
     type: Literal["moment_centroid"] = "moment_centroid"
     marker: str = _marker_field()
 
 
-class MomentOrientationParams(StrictModel):
+class MomentOrientationParams(FeatureParams):
     type: Literal["moment_orientation"] = "moment_orientation"
     marker: str = _marker_field()
 
 
-class MomentNormalizedParams(StrictModel):
+class MomentNormalizedParams(FeatureParams):
     type: Literal["moment_normalized"] = "moment_normalized"
     marker: str = _marker_field()
     desired_depth: Optional[PositiveFloat] = Field(
@@ -204,6 +205,8 @@ class _MomentFeature(Feature):
     Subclasses set ``Params``, ``dim``, ``suffixes`` and ``_features(m)``
     returning ``(s, ∂s/∂m)`` with ``∂s/∂m`` of shape (dim, 6) on :data:`ORDERS`.
     """
+
+    frame_type = CameraFrame
 
     suffixes: tuple = ()
 

@@ -6,9 +6,10 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ..modality.frame import CameraFrame
 from ..registry import register
-from ..scenario.base import MAX_MARKERS, StrictModel
-from .base import Feature, FeatureLost
+from ..scenario.base import MAX_MARKERS
+from .base import Feature, FeatureLost, FeatureParams
 
 __all__ = ["PointFeature", "point_interaction"]
 
@@ -47,7 +48,7 @@ def point_interaction(x, y, Z):
     return np.array(rows)
 
 
-class PointParams(StrictModel):
+class PointParams(FeatureParams):
     type: Literal["point"] = "point"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"point markers of the phantom, in order; at most {MAX_MARKERS}")
@@ -63,6 +64,8 @@ class PointFeature(Feature):
     length); ``L`` is :func:`point_interaction` evaluated at the measured
     ``(x, y)`` and the depth given by ``depth``.
     """
+
+    frame_type = CameraFrame
 
     Params = PointParams
 

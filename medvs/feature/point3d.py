@@ -7,15 +7,16 @@ import numpy as np
 from pydantic import Field
 
 from ..geometry import skew
+from ..modality.frame import CameraFrame
 from ..registry import register
-from ..scenario.base import MAX_MARKERS, StrictModel
-from .base import Feature
+from ..scenario.base import MAX_MARKERS
+from .base import Feature, FeatureParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
 __all__ = ["Point3DFeature"]
 
 
-class Point3DParams(StrictModel):
+class Point3DParams(FeatureParams):
     type: Literal["point3d"] = "point3d"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"point markers of the phantom; at most {MAX_MARKERS}")
@@ -28,6 +29,8 @@ class Point3DFeature(Feature):
 
     From ``Ẋ = −v − ω × X`` for a static point.
     """
+
+    frame_type = CameraFrame
 
     Params = Point3DParams
 

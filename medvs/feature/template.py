@@ -14,8 +14,7 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from ..scenario.base import StrictModel
-from .base import FeatureLost
+from .base import FeatureLost, FeatureParams
 from .line import plane_in_camera
 from .moments import _centroid, _MomentFeature
 from .point import point_interaction
@@ -29,7 +28,7 @@ COARSE_MIN = 32
 REFINE = 3
 
 
-class TemplateParams(StrictModel):
+class TemplateParams(FeatureParams):
     type: Literal["template"] = "template"
     marker: str = Field(description="the patch marker of the phantom whose image is tracked")
     margin: int = Field(6, ge=0, le=200, description="surroundings included in the template around "

@@ -7,9 +7,9 @@ from typing import Literal
 import numpy as np
 
 from ..geometry import inverse, skew, thetau_from_rotation
+from ..modality.frame import CameraFrame
 from ..registry import register
-from ..scenario.base import StrictModel
-from .base import Feature
+from .base import Feature, FeatureParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
 __all__ = ["ThetaUFeature", "thetau_interaction"]
@@ -46,7 +46,7 @@ def thetau_interaction(tu):
     return np.eye(3) + (theta / 2) * U + (1 - sinc / sinc_half**2) * (U @ U)
 
 
-class ThetaUParams(StrictModel):
+class ThetaUParams(FeatureParams):
     type: Literal["thetau"] = "thetau"
     pose: PoseSource = pose_field()
 
@@ -58,6 +58,8 @@ class ThetaUFeature(Feature):
     ``L = [0₃ | Lω]`` (:func:`thetau_interaction`). The desired pose comes from
     the desired frame (:meth:`set_desired`), estimated with the same method.
     """
+
+    frame_type = CameraFrame
 
     Params = ThetaUParams
     dim = 3

@@ -7,15 +7,15 @@ import numpy as np
 from pydantic import Field
 
 from ..geometry import inverse, skew
+from ..modality.frame import CameraFrame
 from ..registry import register
-from ..scenario.base import StrictModel
-from .base import Feature
+from .base import Feature, FeatureParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
 __all__ = ["TranslationFeature"]
 
 
-class TranslationParams(StrictModel):
+class TranslationParams(FeatureParams):
     type: Literal["translation"] = "translation"
     of: Literal["camera_in_desired", "object_in_camera"] = Field(
         "camera_in_desired",
@@ -27,6 +27,8 @@ class TranslationParams(StrictModel):
 @register("feature", "translation")
 class TranslationFeature(Feature):
     """3D translation (m): ``c*t_c`` with ``L = [c*Rc | 0]``, or ``ct_o`` with ``L = [−I | [ct_o]×]``."""
+
+    frame_type = CameraFrame
 
     Params = TranslationParams
     dim = 3

@@ -9,6 +9,7 @@ from pydantic import Field, model_validator
 from ..geometry.polygon import polygon_moments
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, NonNegFloat, PositiveFloat, Rate, StrictModel
+from .base import DeviceParams, Modality
 from .camera import CameraModel
 from .frame import CameraFrame, Lazy
 
@@ -54,7 +55,7 @@ class CalibrationError(StrictModel):
         description="principal point error (px), each within ±10⁴")
 
 
-class EndoscopeParams(StrictModel):
+class EndoscopeParams(DeviceParams):
     type: Literal["endoscope"] = "endoscope"
     mode: Literal["ideal", "image"] = Field(
         "ideal", description="ideal: features from projected geometry; image: rendered image + OpenCV")
@@ -72,7 +73,7 @@ class EndoscopeParams(StrictModel):
 
 
 @register("modality", "endoscope")
-class Endoscope:
+class Endoscope(Modality):
     """Perspective endoscope camera (pinhole + distortion), ideal or rendered-image measurements.
 
     Parameters
@@ -95,6 +96,7 @@ class Endoscope:
     """
 
     Params = EndoscopeParams
+    frame_type = CameraFrame
 
     def __init__(self, params: EndoscopeParams, phantom, rng):
         self.params = params
@@ -110,6 +112,45 @@ class Endoscope:
     @property
     def rate_hz(self) -> float:
         return self.params.rate_hz
+
+    # -- what the camera adds to the outputs (see endoscope_report) ---------------------
+    def log_columns(self, features) -> list[str]:
+        """The measured pixel of every point marker: ``px_<marker>_u``, ``px_<marker>_v``."""
+        from .endoscope_report import pixel_columns
+
+        return pixel_columns(self.phantom)
+
+    def log_values(self, frame, features, out) -> None:
+        from .endoscope_report import fill_pixels
+
+        fill_pixels(frame, out)
+
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+        """``image_trajectories<suffix>.png``: the image paths of what the features measure."""
+        from .endoscope_report import feature_tracks, plot_image_trajectories
+
+        path = folder / f"image_trajectories{suffix}.png"
+        tracks = feature_tracks(self.camera, self.phantom, features, columns, log.device_poses[name], frame_star)
+        plot_image_trajectories(self.camera, tracks, title if not suffix else f"{title} [{name}]", path)
+        return [path]
+
+    def view(self, frame, features, frame_star):
+        """The image (rendered, or drawn in ideal mode) with measured (green) and desired (red) features."""
+        from .endoscope_report import draw_view
+
+        return draw_view(self.camera, self.phantom, features, frame, frame_star)
+
+    def arrays(self, frame) -> dict:
+        """``image``: the rendered RGB image (image mode only)."""
+        return {} if frame.image is None else {"image": frame.image}
+
+    def frame_bytes(self, video: bool = False) -> int:
+        """Memory one acquisition (and its drawing for a video) holds: ≈ 60 B a rendered pixel, twice
+        that again for a distorted lens's remap tables, ≈ 12 B a drawn pixel (measured)."""
+        px = self.camera.width * self.camera.height
+        if self.params.mode == "image":
+            return px * (60 + (120 if any(self.params.distortion) else 0))
+        return px * 12 if video else 0
 
     def scene(self):
         """The pybullet scene of the phantom (for rendering and occlusion rays)."""

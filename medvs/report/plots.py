@@ -5,8 +5,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import inverse
-from .tracks import feature_tracks
 
 __all__ = ["write_plots", "MAX_PLOT_POINTS"]
 
@@ -45,38 +43,6 @@ def plot_error(log, title, path):
     plt.close(fig)
 
 
-def plot_image_trajectories(log, sim, title, path):
-    """Image paths of what the features measure, start (○) and desired (×) marked.
-
-    See :func:`medvs.report.tracks.feature_tracks` for what is drawn.
-    """
-    cam = sim.device.camera
-    plt, fig = _figure(figsize=(7, 5.6))
-    ax = fig.add_subplot(1, 1, 1)
-    from matplotlib.patches import Rectangle
-
-    ax.add_patch(Rectangle((0, 0), cam.width, cam.height, fill=False, color="0.3", lw=1.5))
-    for name, p, star in feature_tracks(log, sim):
-        ok = np.isfinite(p[:, 0])
-        line, = ax.plot(p[ok, 0], p[ok, 1], lw=1.3, label=name)
-        if ok.any():
-            ax.plot(*p[np.argmax(ok)], "o", mfc="none", color=line.get_color(), ms=9)
-        if np.all(np.isfinite(star)):
-            ax.plot(*star, "x", color=line.get_color(), ms=11, mew=2)
-    ax.plot([], [], "ko", mfc="none", label="start")
-    ax.plot([], [], "kx", mew=2, label="desired")
-    ax.set_xlim(-10, cam.width + 10)
-    ax.set_ylim(cam.height + 10, -10)  # v grows downwards, as in the image
-    ax.set_aspect("equal")
-    ax.set_xlabel("u (px)")
-    ax.set_ylabel("v (px)")
-    ax.set_title(f"{title}: feature trajectories in the image")
-    ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def plot_velocity(log, title, path):
     """Commanded device twist: linear (mm/s) and angular (deg/s) components."""
     plt, fig = _figure(figsize=(8, 5.5))
@@ -107,29 +73,39 @@ def _triad(ax, T, scale, alpha=1.0):
 
 
 def plot_trajectory_3d(log, sim, title, path):
-    """Device path in the world frame with the phantom, start and desired device frames."""
+    """Paths in the world frame: the reference device, every robot's effector, the phantom."""
     plt, fig = _figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     extent = []
+    wTo = sim.wTo_start
     for mesh, tissue in sim.phantom.meshes():
-        m = mesh.copy().apply_transform(sim.world.wTo)
+        m = mesh.copy().apply_transform(wTo)
         extent.append(m.bounds * 1e3)
         ax.plot_trisurf(*(m.vertices * 1e3).T, triangles=m.faces, color=np.array(tissue.color) / 255,
                         alpha=0.35, linewidth=0)
-    P = (sim.phantom.points @ sim.world.wTo[:3, :3].T + sim.world.wTo[:3, 3]) * 1e3
+    P = (sim.phantom.points @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3
     if len(P):
-        ax.scatter(*P.T, color="k", s=12, label="markers")
+        ax.scatter(*P.T, color="k", s=12, label="markers (at start)")
     pos = log.wTc[:, :3, 3] * 1e3
-    ax.plot(*pos.T, color="C0", lw=2, label="device path")
+    device = sim.layout.reference
+    ax.plot(*pos.T, color="C0", lw=2, label=f"{device} path")
     ax.scatter(*pos[0], color="C0", marker="o", s=40, label="start")
-    wTc_star = sim.world.wTo @ inverse(sim.scenario.desired.cMo.T()) if sim.mount.in_hand else sim.mount.wTc
+    wTc_star = sim.wTc_star
     ax.scatter(*wTc_star[:3, 3] * 1e3, color="C3", marker="x", s=60, label="desired")
     ax.plot(*np.column_stack([pos[0], wTc_star[:3, 3] * 1e3]), color="0.5", ls="--", lw=1,
             label="straight line")
     scale = 0.25 * max(np.ptp(pos, axis=0).max(), 40.0) / 1e3
     _triad(ax, log.wTc[0], scale, 0.5)
     _triad(ax, wTc_star, scale)
-    pts = np.vstack([pos, P, wTc_star[:3, 3][None] * 1e3, *extent])
+    robot_paths = []
+    if len(sim.world.robots) > 1:  # every arm, so that who moves is seen
+        for j, name in enumerate(log.robots):
+            rp = log.robots_wTe[:, j, :3, 3] * 1e3
+            ax.plot(*rp.T, color=f"C{j + 4}", lw=1.5, ls=":", label=f"robot {name} effector")
+            ax.scatter(*rp[-1], color=f"C{j + 4}", marker="s", s=25)
+            _triad(ax, log.robots_wTe[-1, j], 0.6 * scale, 0.8)
+            robot_paths.append(rp)
+    pts = np.vstack([pos, P, wTc_star[:3, 3][None] * 1e3, *extent, *robot_paths])
     c, r = 0.5 * (pts.min(axis=0) + pts.max(axis=0)), 0.55 * np.ptp(pts, axis=0).max()
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
@@ -139,9 +115,11 @@ def plot_trajectory_3d(log, sim, title, path):
     ax.set_zlabel("z (mm)")
     # Look across the path, not along it: the default view can line up with it.
     d = pos[-1] - pos[0]
+    if np.hypot(d[0], d[1]) < 1e-6 and robot_paths:  # a fixed device: look across the moving arm
+        d = robot_paths[0][-1] - robot_paths[0][0]
     azim = np.degrees(np.arctan2(d[1], d[0])) + 90.0 if np.hypot(d[0], d[1]) > 1e-6 else -60.0
     ax.view_init(elev=25, azim=azim)
-    ax.set_title(f"{title}: device path (world frame; axes x red, y green, z blue)")
+    ax.set_title(f"{title}: paths (world frame; axes x red, y green, z blue)")
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -149,7 +127,7 @@ def plot_trajectory_3d(log, sim, title, path):
 
 
 def write_plots(log, sim, folder: Path, title=None):
-    """Write the four standard plots into ``folder``; returns their paths.
+    """Write the standard plots, then each device's own, into ``folder``; returns their paths.
 
     ``title`` (default: the scenario name) heads every plot; ``medvs run``
     appends its ``--set`` overrides so that variants are told apart.
@@ -158,14 +136,14 @@ def write_plots(log, sim, folder: Path, title=None):
     folder.mkdir(parents=True, exist_ok=True)
     title = title or sim.scenario.name
     log = log.thinned(MAX_PLOT_POINTS)
-    out = {
-        "error": folder / "error_norm.png",
-        "image": folder / "image_trajectories.png",
-        "velocity": folder / "velocity.png",
-        "trajectory": folder / "trajectory_3d.png",
-    }
+    out = {"error": folder / "error_norm.png", "velocity": folder / "velocity.png",
+           "trajectory": folder / "trajectory_3d.png"}
     plot_error(log, title, out["error"])
-    plot_image_trajectories(log, sim, title, out["image"])
     plot_velocity(log, title, out["velocity"])
     plot_trajectory_3d(log, sim, title, out["trajectory"])
+    several = len(sim.devices) > 1
+    for name, d in sim.devices.items():
+        paths = d.modality.plots(name, log, log.device_columns[name], d.stack.features, d.frame_star, title,
+                                 folder, f"_{name}" if several else "")
+        out.update({f"{name}:{p.stem}": p for p in paths})
     return out

@@ -24,21 +24,26 @@ def _cells(a):
 
 
 def write_timeseries(log, sim, path: Path):
-    """timeseries.csv: one row a control tick (see docs/results.md for the columns)."""
+    """timeseries.csv: one row a control tick (see docs/results.md for the columns).
+
+    After the task columns come each device's own (a camera's ``px_*``),
+    prefixed by the device name when there are several devices.
+    """
     labels = log.labels
-    names = sim.phantom.point_names
+    several = len(log.device_columns) > 1
+    device_header = [f"{name}_{c}" if several else c for name, cols in log.column_names.items() for c in cols]
     header = (["t"] + [f"s_{l}" for l in labels] + [f"s_star_{l}" for l in labels]
               + [f"e_{l}" for l in labels] + ["e_norm"]
               + [f"v_{c}" for c in ("x", "y", "z", "wx", "wy", "wz")]
               + [f"u_{j}" for j in range(log.u.shape[1])]
               + [f"cam_{c}" for c in ("x", "y", "z", "tux", "tuy", "tuz")]
-              + ["cond_J"] + [f"px_{n}_{c}" for n in names for c in "uv"])
+              + ["cond_J"] + device_header)
     with open(path, "w") as fh:
         fh.write(",".join(header) + "\n")
         for k in range(log.n):
             row = np.concatenate([[log.t[k]], log.s[k], log.s_star[k], log.e[k], [log.enorm[k]],
                                   log.v[k], log.u[k], pose_from_T(log.wTc[k]), [log.cond[k]],
-                                  log.px[k].ravel()])
+                                  *(a[k] for a in log.device_columns.values())])
             fh.write(",".join(_cells(row)) + "\n")
 
 
@@ -49,9 +54,13 @@ def write_resolved(scn, path: Path, base_dir: Path = Path(".")):
     phantom given as a relative path is made absolute.
     """
     data = scn.model_dump(mode="json", by_alias=True)
-    phantom = Path(base_dir) / data["phantom"]
+    ref = data["phantom"] if isinstance(data["phantom"], str) else data["phantom"]["name"]
+    phantom = Path(base_dir) / ref
     if phantom.is_file():
-        data["phantom"] = str(phantom.resolve())
+        if isinstance(data["phantom"], str):
+            data["phantom"] = str(phantom.resolve())
+        else:
+            data["phantom"]["name"] = str(phantom.resolve())
     text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
     path.write_text(f"# medvs_version: {__version__}\n# resolved from {scn.name}\n{text}")
 

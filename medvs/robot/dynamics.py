@@ -12,6 +12,7 @@ import numpy as np
 from pydantic import Field
 
 from ..scenario.base import PositiveFloat, StrictModel
+from .base import Robot
 
 __all__ = ["DynamicsParams", "VelocityDynamics", "VelocityRobot", "saturate", "state_space_response"]
 
@@ -154,7 +155,7 @@ class VelocityDynamics:
         return (C @ self.x)[0] + D[0, 0] * u
 
 
-class VelocityRobot:
+class VelocityRobot(Robot):
     """Base of the robots driven in velocity: :meth:`command` saturates, the velocity loop realises.
 
     A subclass sets ``ndof``, calls ``super().__init__`` with its saturation

@@ -26,7 +26,8 @@ from pydantic import Field, model_validator
 
 from ..geometry import inverse, skew
 from ..registry import register
-from ..scenario.base import PositiveFloat, StrictModel
+from ..scenario.base import PositiveFloat
+from .base import RobotParams
 from .dynamics import DynamicsParams, VelocityRobot
 
 __all__ = ["FlexibleEndoscope", "bending_pose", "bending_jacobian"]
@@ -120,7 +121,7 @@ def bending_jacobian(q, length):
     return np.eye(6)[:, 3:5] - b * cols + c * (ad @ cols)
 
 
-class FlexibleEndoscopeParams(StrictModel):
+class FlexibleEndoscopeParams(RobotParams):
     type: Literal["flexible_endoscope"] = "flexible_endoscope"
     bending_length: PositiveFloat = Field(0.04, le=1.0, description="length ℓ of the bending section (m), "
                                                                     "≤ 1 m; 2–10 cm on endoscopes")

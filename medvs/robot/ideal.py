@@ -10,6 +10,7 @@ from pydantic import Field
 from ..geometry import exp_twist, rotation_from_thetau
 from ..registry import register
 from ..scenario.base import MAX_ANGLE_RAD, PositiveFloat, RotationVector, StrictModel
+from .base import RobotParams
 from .dynamics import DynamicsParams, VelocityRobot
 
 __all__ = ["IdealRobot"]
@@ -32,7 +33,7 @@ class KinematicError(StrictModel):
                                                  f"each component within ±{MAX_ANGLE_RAD:g} rad")
 
 
-class IdealRobotParams(StrictModel):
+class IdealRobotParams(RobotParams):
     type: Literal["ideal"] = "ideal"
     max_linear_velocity: Optional[PositiveFloat] = Field(None, description="saturation |v| (m/s)")
     max_angular_velocity: Optional[PositiveFloat] = Field(None, description="saturation |ω| (rad/s)")

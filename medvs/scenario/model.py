@@ -7,11 +7,10 @@ from typing import Annotated, Literal, Optional, Union
 from pydantic import Field, create_model
 
 from .. import registry
-from ..modality.mount import MountParams
-from ..sim.jacobian import JacobianSpec
+from .layout import MAX_DEVICES, MAX_ROBOTS, MountParams, PhantomPlacement
 from .base import MAX_RATE_HZ, NonNegFloat, Pose, PositiveFloat, Rate, StrictModel
 
-__all__ = ["scenario_model", "StartSpec", "DesiredSpec", "RunSpec", "TimingSpec", "OutputSpec",
+__all__ = ["scenario_model", "StartSpec", "DesiredSpec", "RunSpec", "TimingSpec", "OutputSpec", "JacobianSpec",
            "MAX_DURATION_S", "MAX_FEATURES", "MAX_MOTIONS", "MAX_CONTROLLERS"]
 
 #: Longest simulated run (s): an hour, longer than any servoing task of a session.
@@ -25,13 +24,16 @@ MAX_CONTROLLERS = 16
 class StartSpec(StrictModel):
     """Where the run starts."""
 
-    cMo: Pose = Field(description="initial pose of the phantom in the device frame")
+    cMo: Pose = Field(description="initial pose of the phantom in the frame of the reference device; it "
+                                  "places the commanded robot")
+    device: Optional[str] = Field(None, description="devices form: the reference device of start.cMo and "
+                                                    "desired.cMo (default: the device of the first feature)")
 
 
 class DesiredSpec(StrictModel):
     """What the servo must reach."""
 
-    cMo: Pose = Field(description="desired pose of the phantom in the device frame")
+    cMo: Pose = Field(description="desired pose of the phantom in the frame of the reference device")
     source: Literal["pose", "teach"] = Field(
         "pose", description="pose: s* computed from the phantom model at cMo (a Euclidean reference: "
                             "exact geometry, so calibration errors show); teach: 'teach by showing', s* "
@@ -67,6 +69,19 @@ class TimingSpec(StrictModel):
     processing_time: NonNegFloat = Field(0.0, le=10.0, description="image processing time added to the "
                                                                    "latency (s), rounded up to control "
                                                                    "ticks; ≤ 10 s")
+
+
+class JacobianSpec(StrictModel):
+    """Where the controller's task Jacobian comes from."""
+
+    source: Literal["model", "estimated"] = Field(
+        "model", description="model: L̂ W from the features and the robot; estimated: Ĵ = ΔF ΔR⁺ from "
+                             "exploratory motions at the start")
+    moves: int = Field(6, ge=1, le=100, description="exploratory motions (at least the robot's DOF), ≤ 100")
+    amplitude: PositiveFloat = Field(0.01, description="size of each exploratory motion (robot command "
+                                                       "units × s: m, rad, or rad per joint)")
+    broyden: bool = Field(False, description="update Ĵ online from each new measurement (Broyden)")
+    broyden_gain: float = Field(0.1, gt=0, le=1, description="Broyden step β")
 
 
 class OutputSpec(StrictModel):
@@ -107,10 +122,18 @@ def scenario_model():
         description=(str, ""),
         seed=(int, Field(0, ge=0, le=2**63 - 1, description="seed of the run's random generator, "
                                                             "0 … 2⁶³ − 1")),
-        phantom=(str, Field(description="a phantom file (relative to the scenario) or a shipped name")),
-        device=(Device, Field(description="the imaging device")),
-        mount=(MountParams, Field(default_factory=MountParams)),
-        robot=(Robot, Field(default_factory=lambda: registry.get("robot", "ideal").params())),
+        phantom=(Union[str, PhantomPlacement], Field(
+            description="a phantom file (relative to the scenario) or a shipped name; devices form: also "
+                        "{name, on, pose} for a phantom carried by a robot")),
+        device=(Optional[Device], Field(None, description="one-device form: the imaging device")),
+        mount=(Optional[MountParams], Field(None, description="one-device form: how the device is mounted "
+                                                              "(default eye_in_hand)")),
+        robot=(Optional[Robot], Field(None, description="one-device form: the carrier (default ideal)")),
+        devices=(dict[str, Device], Field(default_factory=dict, max_length=MAX_DEVICES,
+                                          description="devices form: named devices, each on a robot or "
+                                                      f"fixed in the world; at most {MAX_DEVICES}")),
+        robots=(dict[str, Robot], Field(default_factory=dict, max_length=MAX_ROBOTS,
+                                        description=f"devices form: named robots; at most {MAX_ROBOTS}")),
         features=(list[Feature], Field(min_length=1, max_length=MAX_FEATURES,
                                        description=f"visual features, stacked in order; at most "
                                                    f"{MAX_FEATURES}")),

@@ -10,10 +10,9 @@ import typing
 from pydantic import BaseModel
 
 from .. import registry
-from ..modality.mount import MountParams
-from ..sim.jacobian import JacobianSpec
 from .base import MAX_ANGLE_RAD, MAX_DISTANCE_M
-from .model import (MAX_CONTROLLERS, MAX_FEATURES, MAX_MOTIONS, DesiredSpec, OutputSpec, RunSpec, StartSpec,
+from .layout import MountParams, PhantomPlacement
+from .model import (MAX_CONTROLLERS, MAX_FEATURES, MAX_MOTIONS, DesiredSpec, JacobianSpec, OutputSpec, RunSpec, StartSpec,
                     TimingSpec)
 
 __all__ = ["reference_markdown"]
@@ -109,10 +108,14 @@ def reference_markdown() -> str:
              "| `description` | one line shown in the terminal summary |",
              "| `seed` | seed of the run's random generator (default 0); same seed, same result |",
              "| `phantom` | **required**: a phantom file (relative to the scenario) or a shipped name "
-             "(`medvs list`) |",
-             "| `device` | **required**: the imaging device, by `type` (below) |",
-             "| `mount` | how the device is mounted (below) |",
-             "| `robot` | the carrier, by `type` (default `ideal`) |",
+             "(`medvs list`); in the devices form also `{name, on, pose}` (below) |",
+             "| `device` | one-device form, **required** there: the imaging device, by `type` (below) |",
+             "| `mount` | one-device form: how the device is mounted (below) |",
+             "| `robot` | one-device form: the carrier, by `type` (default `ideal`) |",
+             "| `devices` | devices form: named devices, each an entry like `device` with `on` (a robot or "
+             "`world`) and `pose` |",
+             "| `robots` | devices form: named robots, each an entry like `robot` (default one `ideal` robot "
+             "named `robot`) |",
              "| `features` | **required**: list of visual features, by `type`, stacked in order |",
              "| `controller` | **required**: the control law, by `type` |",
              "| `start`, `desired` | **required**: initial and desired poses (below) |",
@@ -124,7 +127,7 @@ def reference_markdown() -> str:
              "| `run`, `output` | duration, stop criteria; what to write (below) |", ""]
     for title, model in [("start", StartSpec), ("desired", DesiredSpec), ("timing", TimingSpec),
                          ("jacobian", JacobianSpec), ("run", RunSpec),
-                         ("output", OutputSpec), ("mount", MountParams)]:
+                         ("output", OutputSpec), ("mount", MountParams), ("phantom", PhantomPlacement)]:
         lines += _section(f"`{title}`", model, f"{title}.")
     for seam, key in [("modality", "device"), ("robot", "robot"), ("feature", "features[]"),
                       ("controller", "controller"), ("motion", "motion[]")]:

@@ -26,9 +26,6 @@ __all__ = ["DEFAULT_LIMIT", "Part", "ticks", "log_bytes", "after_run_bytes", "me
 #: Default budget of one run (bytes): 2 GiB.
 DEFAULT_LIMIT = 2 * 2**30
 
-#: float64 values in a log row besides the features and markers: t, ‖e‖, cond (3), the twist (6),
-#: the poses wTc and cTo (2 × 16).
-_LOG_FIXED = 41
 #: Bytes per tick the metrics work with after the run (pose errors over the whole log; measured ≈ 275).
 _METRICS_PER_TICK = 320
 #: Bytes per tick and plotted line that matplotlib holds while it draws a figure (measured ≈ 90);
@@ -36,12 +33,6 @@ _METRICS_PER_TICK = 320
 _PLOT_LINE_PER_TICK = 96
 #: Lines of the error figure: at most 16 feature components, and ‖e‖.
 _PLOTTED_COMPONENTS = 16
-#: Bytes a rendered pixel costs while a frame is acquired (pybullet's buffers, the RGB image, the
-#: marker masks), and once more while a distorted lens builds its remap tables (measured: ≈ 60, ≈ 120).
-_RENDER_PER_PIXEL = 60
-_LENS_PER_PIXEL = 120
-#: Bytes a pixel of an ideal-mode video frame costs (the drawing and its colour conversion).
-_DRAWING_PER_PIXEL = 12
 #: Python and NumPy overhead of one small array or object (bytes).
 _OBJECT = 120
 
@@ -65,19 +56,23 @@ def ticks(duration: float, dt: float) -> int:
     return int(math.floor(duration / dt + 1e-9)) + 1
 
 
-def log_bytes(n: int, dim: int, n_points: int, ndof: int) -> int:
-    """Bytes of the :class:`~medvs.sim.log.Log` of ``n`` ticks.
-
-    A row holds ``s``, ``s*`` and ``e`` (``dim`` each), the robot command
-    (``ndof``), the pixels of every point marker (2 each) and the fixed
-    columns (time, ‖e‖, cond, twist, two poses), all float64.
+def log_bytes(n: int, dim: int, n_columns: int, ndof: int, n_robots: int = 1, n_devices: int = 1) -> int:
+    """Bytes of the :class:`~medvs.sim.log.Log` of ``n`` ticks (:meth:`Log.row_bytes` a row).
 
     Examples
     --------
-    >>> log_bytes(1000, 8, 4, 6)   # 1000 rows of 8 · (41 + 24 + 6 + 8) bytes
-    632000
+    >>> log_bytes(1000, 8, 8, 6)
+    760000
     """
-    return n * 8 * (_LOG_FIXED + 3 * dim + ndof + 2 * n_points)
+    from .log import Log
+
+    return n * Log.row_bytes(dim, ndof, n_columns, n_robots, n_devices)
+
+
+def _log_shape(sim):
+    """``(dim, device columns, ndof, robots, devices)`` of the run's log."""
+    cols = sum(len(d.modality.log_columns(d.stack.features)) for d in sim.devices.values())
+    return sim.stack.dim, cols, sim.robot.ndof, len(sim.world.robots), len(sim.devices)
 
 
 def _controller_rows(sim) -> int:
@@ -90,7 +85,8 @@ def _controller_rows(sim) -> int:
     from ..controller.feedback import History
 
     ctrl = type(sim.controller)(sim.controller.params)
-    ctrl.reset(sim.dt, sim.delay, 0, sim.robot.ndof, getattr(sim.scenario.robot, "dynamics", None))
+    delay, dynamics = sim.believed()
+    ctrl.reset(sim.dt, delay, 0, sim.robot.ndof, dynamics)
     return sum(len(h.buf) for h in vars(ctrl).values() if isinstance(h, History))
 
 
@@ -110,29 +106,21 @@ def _controller_part(sim) -> Part:
 
 def _latency_part(sim) -> Part:
     """Measurements wait out the latency in a queue, and the commands since the last one are kept."""
-    dim, p, ndof = sim.stack.dim, len(sim.phantom.points), sim.robot.ndof
+    dim, cols, ndof, _, _ = _log_shape(sim)
     n = ticks(sim.scenario.run.duration, sim.dt)
-    waiting = min(sim.delay // sim.frame_every + 1, n // sim.frame_every + 1)
+    waiting = sum(min(d.delay // d.every + 1, n // d.every + 1) for d in sim.devices.values())
     commands = min(sim.delay + sim.frame_every + 1, n)
-    # A waiting measurement holds s, e, L (8 dim values) and the pixels and visibility of every point.
-    size = waiting * (8 * (8 * dim + 2 * p) + p + 5 * _OBJECT) + commands * (8 * ndof + _OBJECT)
+    # A waiting measurement holds s, e, L (8 dim values) and its frame (about its logged columns).
+    size = waiting * (8 * (8 * dim + cols) + cols + 5 * _OBJECT) + commands * (8 * ndof + _OBJECT)
     return Part(size, f"{waiting:,} measurements and {commands:,} commands held during the latency "
                       "(timing.delay_frames, timing.processing_time, device.rate_hz)")
 
 
 def _image_part(sim, video: bool) -> Part:
-    """One frame at a time: rendered for image-mode measurements (and their video), or drawn for a video."""
-    params = sim.device.params
-    cam = sim.device.camera
-    if getattr(params, "mode", "ideal") == "image":
-        per_pixel = _RENDER_PER_PIXEL + (_LENS_PER_PIXEL if any(params.distortion) else 0)
-    elif video or sim.scenario.output.video:
-        per_pixel = _DRAWING_PER_PIXEL
-    else:
-        return Part(0, "no images")
-    return Part(cam.width * cam.height * per_pixel,
-                f"rendering images of {cam.width} × {cam.height} px (device.intrinsics.width, height, "
-                "device.distortion)")
+    """One frame at a time per device, as each modality says (:meth:`Modality.frame_bytes`)."""
+    video = video or sim.scenario.output.video
+    size = sum(d.modality.frame_bytes(video and d is sim.reference) for d in sim.devices.values())
+    return Part(size, "acquiring and drawing one frame of each device (the devices' image sizes)")
 
 
 def after_run_bytes(n: int, dim: int, plots: bool) -> int:
@@ -156,9 +144,9 @@ def _ticks_part(sim) -> Part:
     """The log, then the metrics and the plots over it: all scale with the ticks."""
     scn = sim.scenario
     n = ticks(scn.run.duration, sim.dt)
-    dim, p, ndof = sim.stack.dim, len(sim.phantom.points), sim.robot.ndof
+    dim, cols, ndof, n_robots, n_devices = _log_shape(sim)
     plots = scn.output.plots
-    total = log_bytes(n, dim, p, ndof) + after_run_bytes(n, dim, plots)
+    total = log_bytes(n, dim, cols, ndof, n_robots, n_devices) + after_run_bytes(n, dim, plots)
     return Part(total,
                 f"{n:,} ticks (run.duration {scn.run.duration:g} s × {1 / sim.dt:g} Hz, "
                 f"timing.control_rate_hz or device.rate_hz) × {total // max(n, 1):,} B of log, "
@@ -203,7 +191,7 @@ def estimate_memory(sim, video: bool = False) -> int:
     >>> from medvs.sim.build import build
     >>> sim = build(load_scenario("scenarios/quickstart.yaml"), "scenarios")
     >>> estimate_memory(sim) // 1000      # kB: 301 ticks at 30 Hz
-    457
+    496
     """
     return sum(part.bytes for part in memory_parts(sim, video))
 
@@ -255,7 +243,7 @@ def check_memory(sim, limit_bytes: int, file: str = "<scenario>", video: bool = 
     ...     check_memory(sim, DEFAULT_LIMIT, "q.yaml")
     ... except ConfigError as exc:
     ...     print(exc.path, "|", exc.expected, "|", exc.found.split(" (")[0])
-    run | a run within the memory budget of 2.0 GiB (--max-memory) | an estimated 50.7 GiB, mostly 36,000,001 ticks
+    run | a run within the memory budget of 2.0 GiB (--max-memory) | an estimated 36.7 GiB, mostly 36,000,001 ticks
     """
     parts = memory_parts(sim, video)
     total = sum(part.bytes for part in parts)

@@ -11,12 +11,12 @@ import numpy as np
 from .. import registry
 from ..errors import ConfigError
 from ..feature.base import FeatureLost, FeatureStack
-from ..modality.mount import Mount
 from ..phantom import load_phantom
+from ..scenario.layout import SHORTHAND_DEVICE, Layout, Placement, layout
 from .jacobian import JacobianEstimator, estimate_jacobian
-from .world import World
+from .world import Mounted, World
 
-__all__ = ["Simulation", "build", "component_rng"]
+__all__ = ["Simulation", "DeviceRun", "build", "component_rng"]
 
 
 def component_rng(seed: int, name: str) -> np.random.Generator:
@@ -29,52 +29,119 @@ def component_rng(seed: int, name: str) -> np.random.Generator:
 
 
 @dataclass
+class DeviceRun:
+    """One device of a run: its modality, its clock and the features that read it.
+
+    Attributes
+    ----------
+    name : str
+    modality : Modality
+    every : int
+        Control ticks between two acquisitions.
+    delay : int
+        Latency of a measurement, in control ticks (delay frames + processing time).
+    stack : FeatureStack
+        Its features, in scenario order.
+    rows : slice or ndarray of int
+        Where its features sit in the whole task vector.
+    frame_star : Frame
+        What it saw at the desired pose.
+    """
+
+    name: str
+    modality: object
+    every: int
+    delay: int
+    stack: FeatureStack
+    rows: object
+    frame_star: object
+
+
+@dataclass
 class Simulation:
     """Everything one run needs, built from a scenario."""
 
     scenario: object
+    layout: Layout
     phantom: object
-    device: object
+    devices: dict            # name → DeviceRun, in scenario order
     world: World
-    stack: FeatureStack
+    stack: FeatureStack      # every feature, in scenario order
     controller: object
     s_star: np.ndarray
     L_star: np.ndarray
-    frame_star: object       # what the device saw at the desired pose
     dt: float                # control period Tc (s)
-    frame_every: int         # control ticks between two images
-    delay: int               # latency of a measurement, in control ticks
     jacobian: Optional[JacobianEstimator] = None   # task Jacobian estimated from data, if any
+    wTo_start: Optional[np.ndarray] = None         # phantom rest pose in the world at t = 0
+    wTc_star: Optional[np.ndarray] = None          # reference device's world pose at the desired pose
 
     @property
     def robot(self):
+        """The commanded robot."""
         return self.world.robot
 
     @property
-    def mount(self):
-        return self.world.mount
+    def reference(self) -> DeviceRun:
+        """The device of start.cMo and desired.cMo, whose path and view the reports show."""
+        return self.devices[self.layout.reference]
+
+    @property
+    def device(self):
+        """The reference device's modality."""
+        return self.reference.modality
+
+    @property
+    def frame_star(self):
+        return self.reference.frame_star
+
+    @property
+    def frame_every(self) -> int:
+        return self.reference.every
+
+    @property
+    def delay(self) -> int:
+        return self.reference.delay
+
+    def believed(self, params=None):
+        """``(delay ticks, dynamics)`` a controller assumes: its ``model``, else the truth.
+
+        ``params`` are the controller's (default: the scenario's controller);
+        the truth is the reference device's latency and the commanded robot's
+        velocity-loop dynamics.
+        """
+        m, d = (params or self.scenario.controller).model, self.reference
+        frames, processing = self.layout.delays[d.name]
+        delay = d.delay
+        if m.delay_frames is not None or m.processing_time is not None:
+            frames = frames if m.delay_frames is None else m.delay_frames
+            processing = processing if m.processing_time is None else m.processing_time
+            delay = frames * d.every + int(math.ceil(processing / self.dt - 1e-9))
+        dynamics = m.dynamics if m.dynamics is not None else self.true_dynamics
+        return delay, dynamics
+
+    @property
+    def true_dynamics(self):
+        """The commanded robot's velocity-loop dynamics (None for a robot without)."""
+        return getattr(self.layout.robots[self.layout.robot], "dynamics", None)
 
 
-def _make_device(scn, phantom, rng_name):
-    entry = registry.get("modality", scn.device.type)
-    return entry.cls(scn.device, phantom, component_rng(scn.seed, rng_name))
+def _stream(lay, name, role):
+    """Random-stream name of a device (``role`` "device" or "teach"): the one-device form keeps its own."""
+    return role if name == SHORTHAND_DEVICE and len(lay.devices) == 1 else f"{role}.{name}"
 
 
-def _timing(scn, rate_hz, file):
-    """Control period, ticks per image and latency ticks from ``scn.timing``."""
-    tm = scn.timing
-    control = tm.control_rate_hz or rate_hz
-    every = control / rate_hz
+def _ticks(rate_hz, delay_frames, processing_time, control_hz, file, field):
+    """Control ticks between two acquisitions and of the latency, for a device at ``rate_hz``."""
+    every = control_hz / rate_hz
     if abs(every - round(every)) > 1e-6 or round(every) < 1:
-        raise ConfigError(file, "timing.control_rate_hz",
-                          f"an integer multiple of the device rate ({rate_hz:g} Hz)", control)
+        raise ConfigError(file, field, f"an integer multiple of every device rate ({rate_hz:g} Hz here)",
+                          control_hz)
     every = int(round(every))
-    dt = 1.0 / control
-    delay = tm.delay_frames * every + int(math.ceil(tm.processing_time / dt - 1e-9))
-    return dt, every, delay
+    dt = 1.0 / control_hz
+    return every, delay_frames * every + int(math.ceil(processing_time / dt - 1e-9))
 
 
-def _check_controller(scn, robot, every, file):
+def _check_controller(scn, robot, devices, file):
     """Consistency of the controller with the robot and the timing (ConfigError otherwise)."""
     for path, params in [("controller", scn.controller)] + [(f"controllers.{k}", v)
                                                             for k, v in scn.controllers.items()]:
@@ -82,9 +149,61 @@ def _check_controller(scn, robot, every, file):
         if sec is not None and len(sec.velocity) != robot.ndof:
             raise ConfigError(file, f"{path}.secondary.velocity", f"{robot.ndof} values (the robot's DOF)",
                               sec.velocity)
-        if getattr(params, "feedforward", False) and every > 1:
-            raise ConfigError(file, f"{path}.feedforward", "false when the control rate exceeds the device "
+        if getattr(params, "feedforward", False) and any(d.every > 1 for d in devices.values()):
+            raise ConfigError(file, f"{path}.feedforward", "false when the control rate exceeds a device "
                               "rate (the velocity estimate needs a new image every tick)", True)
+
+
+def _features(scn, lay, phantom, modalities, file):
+    features = []
+    for i, (fp, dev) in enumerate(zip(scn.features, lay.feature_devices)):
+        cls = registry.get("feature", fp.type).cls
+        kind = modalities[dev].frame_type
+        if not issubclass(kind, cls.frame_type):
+            where = f"features.{i}.device" if scn.devices else f"features.{i}.type"
+            raise ConfigError(file, where, f"a device whose frames a '{fp.type}' feature can read "
+                              f"({cls.frame_type.__name__})", f"'{dev}', which gives {kind.__name__}")
+        try:
+            features.append(cls(fp, phantom))
+        except ConfigError as exc:
+            raise ConfigError(file, f"features.{i}.{exc.path}", exc.expected, exc.found) from None
+    return features
+
+
+def _desired_frames(scn, lay, world, modalities, phantom, file):
+    """What each device sees at the desired pose: the commanded robot moved there, the rest as at t = 0."""
+    cdTo = scn.desired.cMo.T()
+    frames = {}
+    wTe_star = world.effector_for(lay.reference, cdTo)
+    for name, mod in modalities.items():
+        # The reference device's pose as written, not through the world: no rounding.
+        cTo = cdTo if name == lay.reference else world.view_with(name, wTe_star)
+        # Teach by showing uses its own device instance, so that image trackers start
+        # afresh at the start pose.
+        teach = scn.desired.source == "teach"
+        device = (registry.get("modality", mod.params.type).cls(mod.params, phantom,
+                                                                  component_rng(scn.seed, _stream(lay, name, "teach")))
+                  if teach else mod)
+        frames[name] = device.acquire(cTo, 0.0, ideal=not teach)
+    return frames
+
+
+def _robots(scn, lay, world_devices, phantom_at, dt):
+    """The robots, each at its start pose; the commanded one placed by ``start.cMo``."""
+    robots = {}
+    for name, params in lay.robots.items():
+        wTe = params.start.T() if params.start is not None else np.eye(4)
+        robots[name] = registry.get("robot", params.type).cls(params, wTe, dt)
+    world = World(robots, world_devices, phantom_at, (), lay.robot)
+    wTe = world.effector_for(lay.reference, scn.start.cMo.T())
+    params = lay.robots[lay.robot]
+    world.robots[lay.robot] = world.robot = registry.get("robot", params.type).cls(params, wTe, dt)
+    return world
+
+
+def _mounted(p: Placement) -> Mounted:
+    T = p.pose.T()
+    return Mounted(p.on, T, T @ p.error.T())
 
 
 def build(scn, base_dir: Path | str = ".", file: str = "<scenario>") -> Simulation:
@@ -108,38 +227,45 @@ def build(scn, base_dir: Path | str = ".", file: str = "<scenario>") -> Simulati
         raise
     except Exception as exc:  # noqa: BLE001 - see the docstring
         text = " ".join(str(exc).split())
-        raise ConfigError(file, "(building the world)", "a scenario whose devices, features and robot can "
+        raise ConfigError(file, "(building the world)", "a scenario whose devices, features and robots can "
                           "be set up", f"{type(exc).__name__}: {text[:200]}") from None
 
 
 def _build(scn, base_dir, file):
-    phantom = load_phantom(scn.phantom, base_dir, file)
-    features = []
-    for i, fp in enumerate(scn.features):
-        try:
-            features.append(registry.get("feature", fp.type).cls(fp, phantom))
-        except ConfigError as exc:
-            raise ConfigError(file, f"features.{i}.{exc.path}", exc.expected, exc.found) from None
+    lay = layout(scn, file)
+    phantom = load_phantom(lay.phantom, base_dir, file)
+    modalities = {name: registry.get("modality", params.type).cls(params, phantom,
+                                                                   component_rng(scn.seed, _stream(lay, name, "device")))
+                  for name, params in lay.devices.items()}
+    control_hz = scn.timing.control_rate_hz or max(m.rate_hz for m in modalities.values())
+    timing = {}
+    for name, m in modalities.items():
+        field = "timing.control_rate_hz" if scn.timing.control_rate_hz else f"devices.{name}.rate_hz"
+        timing[name] = _ticks(m.rate_hz, *lay.delays[name], control_hz, file, field)
+    dt = 1.0 / control_hz
+    features = _features(scn, lay, phantom, modalities, file)
     stack = FeatureStack(features)
-    device = _make_device(scn, phantom, "device")
-    dt, every, delay = _timing(scn, device.rate_hz, file)
-    mount = Mount(scn.mount)
-    wTo = np.eye(4)
-    cdTo = scn.desired.cMo.T()
-    # Teach by showing uses its own device instance, so that image trackers start
-    # afresh at the start pose.
-    teacher = _make_device(scn, phantom, "teach") if scn.desired.source == "teach" else device
-    frame_star = teacher.acquire(cdTo, 0.0, ideal=scn.desired.source == "pose")
-    try:
-        for f in features:
-            if hasattr(f, "set_desired"):
-                f.set_desired(frame_star)
-        s_star, data_star = stack.measure(frame_star)
-    except FeatureLost as exc:
-        raise ConfigError(file, "desired.cMo", "a desired pose where every feature is visible",
-                          str(exc)) from None
-    L_star = stack.interaction(data_star)
-    robot = registry.get("robot", scn.robot.type).cls(scn.robot, mount.effector_for(scn.start.cMo.T(), wTo), dt)
+    world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt)
+    frames_star = _desired_frames(scn, lay, world, modalities, phantom, file)
+    devices = {}
+    for name, m in modalities.items():
+        idx = [i for i, d in enumerate(lay.feature_devices) if d == name]
+        rows = np.concatenate([np.arange(stack.slices[i].start, stack.slices[i].stop) for i in idx]) if idx \
+            else np.zeros(0, int)
+        if len(modalities) == 1:
+            rows = slice(0, stack.dim)
+        devices[name] = DeviceRun(name, m, *timing[name], FeatureStack([features[i] for i in idx]), rows,
+                                  frames_star[name])
+    s_star, L_star = np.empty(stack.dim), np.empty((stack.dim, 6))
+    for d in devices.values():
+        try:
+            for f in d.stack.features:
+                f.set_desired(d.frame_star)
+            s, data = d.stack.measure(d.frame_star)
+        except FeatureLost as exc:
+            raise ConfigError(file, "desired.cMo", "a desired pose where every feature is visible",
+                              f"{d.name}: {exc}" if len(devices) > 1 else str(exc)) from None
+        s_star[d.rows], L_star[d.rows] = s, d.stack.interaction(data)
     motions = []
     for i, mp in enumerate(scn.motion):
         if getattr(mp, "file", None) is not None:  # recordings are relative to the scenario
@@ -150,11 +276,18 @@ def _build(scn, base_dir, file):
             if exc.path != "motion.file":  # a problem inside the recording: its own file and row
                 raise
             raise ConfigError(file, f"motion.{i}.file", exc.expected, exc.found) from None
+    world.motions = motions
     controller = registry.get("controller", scn.controller.type).cls(scn.controller)
-    _check_controller(scn, robot, every, file)
-    sim = Simulation(scn, phantom, device, World(robot, mount, wTo, motions), stack, controller,
-                     s_star, L_star, frame_star, dt, every, delay)
+    _check_controller(scn, world.robot, devices, file)
+    wTe_star = world.effector_for(lay.reference, scn.desired.cMo.T())
+    ref = world.devices[lay.reference]
+    wTc_star = wTe_star @ ref.T if ref.on == lay.robot else world.device_pose(lay.reference)
+    sim = Simulation(scn, lay, phantom, devices, world, stack, controller, s_star, L_star, dt,
+                     wTo_start=world.wTo, wTc_star=wTc_star)
     if scn.jacobian.source == "estimated":
+        if len(devices) > 1:
+            raise ConfigError(file, "jacobian.source", "'model' with several devices (exploratory motions "
+                              "are measured by one device)", "estimated")
         try:
             J = estimate_jacobian(sim, scn.jacobian, component_rng(scn.seed, "jacobian"))
         except ConfigError as exc:

@@ -8,29 +8,13 @@ flexible-endoscope case of Ott et al. 2011).
 """
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
-from pydantic import Field
 
 from ..errors import ConfigError
 from ..feature.base import FeatureLost
-from ..scenario.base import PositiveFloat, StrictModel
+from ..scenario.model import JacobianSpec
 
-__all__ = ["JacobianSpec", "JacobianEstimator", "estimate_jacobian"]
-
-
-class JacobianSpec(StrictModel):
-    """Where the controller's task Jacobian comes from."""
-
-    source: Literal["model", "estimated"] = Field(
-        "model", description="model: L̂ W from the features and the robot; estimated: Ĵ = ΔF ΔR⁺ from "
-                             "exploratory motions at the start")
-    moves: int = Field(6, ge=1, le=100, description="exploratory motions (at least the robot's DOF), ≤ 100")
-    amplitude: PositiveFloat = Field(0.01, description="size of each exploratory motion (robot command "
-                                                       "units × s: m, rad, or rad per joint)")
-    broyden: bool = Field(False, description="update Ĵ online from each new measurement (Broyden)")
-    broyden_gain: float = Field(0.1, gt=0, le=1, description="Broyden step β")
+__all__ = ["JacobianEstimator", "estimate_jacobian"]
 
 
 def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
@@ -38,7 +22,10 @@ def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
 
     Each motion δr (random direction, norm ``amplitude``) is commanded for one
     tick, left to settle, measured, then undone. The phantom is held at its
-    t = 0 pose: physiological motion would corrupt the differences.
+    t = 0 pose: physiological motion would corrupt the differences. Each
+    measurement goes through the same path as the loop's: the same features,
+    the device's mode (rendered images and their processing), its noise and
+    the intrinsics the user believes.
 
     Returns
     -------
@@ -56,9 +43,10 @@ def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
         raise ConfigError("<scenario>", "jacobian.moves", f"at least the robot's {n} DOF", spec.moves)
 
     def measure(field="jacobian.amplitude", expected="exploratory motions that keep every feature in view"):
-        _, cTo = sim.world.poses(0.0)
+        # Through the loop's own path: the device's mode, noise and believed intrinsics.
+        _, cTo = sim.world.poses(sim.layout.reference, 0.0)
         try:
-            return stack.measure(sim.device.acquire(cTo, 0.0, ideal=True))[0]
+            return stack.measure(sim.device.acquire(cTo, 0.0))[0]
         except FeatureLost as exc:
             raise ConfigError("<scenario>", field, expected, str(exc)) from None
 

@@ -8,29 +8,57 @@ import numpy as np
 __all__ = ["Log"]
 
 #: the per-tick arrays of a log
-_SERIES = ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "px")
+_SERIES = ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "robots_wTe")
 
 
 class Log:
     """Time series of one run, written in place (no allocation in the loop).
+
+    Parameters
+    ----------
+    n : int
+        Ticks to hold.
+    labels : list of str
+        Labels of the task components.
+    ndof : int
+        Size of the robot command.
+    columns : dict
+        Device name → names of the columns it adds (:meth:`Modality.log_columns`).
+    robots : list of str
+        Names of the robots whose effector poses are logged.
+    reference : str
+        The device whose pose ``wTc`` and view ``cTo`` are logged; the others'
+        views are in :attr:`device_poses` too.
 
     Attributes (after :meth:`finish`, trimmed to the ticks run)
     ----------
     t : (k,) s
     s, s_star, e : (k, m) feature units
     enorm : (k,) ‖e‖₂
-    v : (k, 6) commanded device twist in the device frame (m/s, rad/s)
+    v : (k, 6) commanded twist of the reference device in its frame (m/s, rad/s)
     u : (k, n) robot command
-    wTc : (k, 4, 4) true device pose in the world frame
-    cTo : (k, 4, 4) true phantom pose in the device frame
+    wTc : (k, 4, 4) true pose of the reference device in the world frame
+    cTo : (k, 4, 4) true phantom pose in the reference device's frame
     cond : (k,) cond(Ĵ)
-    px : (k, p, 2) measured pixels of every point marker (NaN when invisible)
+    robots_wTe : (k, r, 4, 4) true effector pose of every robot
+    device_poses : dict
+        Device name → (k, 4, 4) true phantom pose in its frame (the
+        reference device's is ``cTo`` itself).
+    device_columns : dict
+        Device name → (k, c) array of its own columns (NaN where it had nothing).
     status, status_detail : str
+
+    Examples
+    --------
+    >>> log = Log(3, ["x"], 1, {"cam": ["px_P1_u"]}, ["arm"])
+    >>> log.device_columns["cam"].shape
+    (3, 1)
     """
 
-    def __init__(self, n, labels, n_points, ndof):
+    def __init__(self, n, labels, ndof, columns=None, robots=("robot",), reference="device"):
         m = len(labels)
         self.labels = list(labels)
+        self.robots = list(robots)
         self.n = 0
         self.t = np.zeros(n)
         self.s = np.zeros((n, m))
@@ -42,12 +70,31 @@ class Log:
         self.wTc = np.zeros((n, 4, 4))
         self.cTo = np.zeros((n, 4, 4))
         self.cond = np.zeros(n)
-        self.px = np.full((n, n_points, 2), np.nan)
+        self.robots_wTe = np.zeros((n, len(self.robots), 4, 4))
+        self.reference = reference
+        self.column_names = {name: list(cols) for name, cols in (columns or {}).items()}
+        self.device_poses = {name: self.cTo if name == reference else np.zeros((n, 4, 4))
+                             for name in [reference, *self.column_names]}
+        self.device_columns = {name: np.full((n, len(cols)), np.nan) for name, cols in self.column_names.items()}
         self.status = "error"
         self.status_detail = ""
 
-    def record(self, t, s, s_star, e, enorm, v, u, wTc, cTo, cond, px, visible):
-        """Append one control tick."""
+    @staticmethod
+    def row_bytes(dim: int, ndof: int, n_columns: int, n_robots: int = 1, n_devices: int = 1) -> int:
+        """Bytes one tick takes in a log (float64 everywhere).
+
+        Examples
+        --------
+        >>> Log.row_bytes(8, 6, 10)
+        776
+        """
+        return 8 * (1 + 3 * dim + 1 + 6 + ndof + 32 + 1 + 16 * n_robots + 16 * (n_devices - 1) + n_columns)
+
+    def record(self, t, s, s_star, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=()):
+        """Append one control tick; ``views`` are ``(device, cTo)`` of the other devices.
+
+        The device columns are filled in place by their modality.
+        """
         k = self.n
         self.t[k] = t
         self.s[k] = s
@@ -59,8 +106,21 @@ class Log:
         self.wTc[k] = wTc
         self.cTo[k] = cTo
         self.cond[k] = cond
-        self.px[k][visible] = px[visible]
+        row = self.robots_wTe[k]
+        for j, wTe in enumerate(robots_wTe):
+            row[j] = wTe
+        for name, view in views:
+            self.device_poses[name][k] = view
         self.n = k + 1
+
+    def _rows(self, rows):
+        out = copy.copy(self)
+        for name in _SERIES:
+            setattr(out, name, getattr(self, name)[rows])
+        out.device_columns = {name: a[rows] for name, a in self.device_columns.items()}
+        out.device_poses = {name: out.cTo if name == self.reference else a[rows]
+                            for name, a in self.device_poses.items()}
+        return out
 
     def thinned(self, max_rows: int) -> "Log":
         """A copy holding at most about ``max_rows`` evenly spaced rows, the first and last kept.
@@ -70,22 +130,19 @@ class Log:
 
         Examples
         --------
-        >>> log = Log(10, ["x"], 0, 1); log.n = 10; log.finish("completed", "")
-        >>> log.thinned(4).n
-        5
+        >>> log = Log(10, ["x"], 1); log.n = 10; log.finish("completed", "")
+        >>> log.thinned(4).n    # rows 0, 3, 6 and 9
+        4
         """
         if self.n <= max_rows:
             return self
         rows = np.unique(np.r_[0:self.n:-(-self.n // max_rows), self.n - 1])
-        out = copy.copy(self)
-        for name in _SERIES:
-            setattr(out, name, getattr(self, name)[rows])
+        out = self._rows(rows)
         out.n = len(rows)
         return out
 
     def finish(self, status, detail):
         """Trim to the recorded ticks and set the final status."""
-        k = self.n
-        for name in _SERIES:
-            setattr(self, name, getattr(self, name)[:k])
+        trimmed = self._rows(slice(0, self.n))
+        self.__dict__.update(trimmed.__dict__)
         self.status, self.status_detail = status, detail

@@ -7,7 +7,9 @@ from collections import deque
 import numpy as np
 
 from ..controller.base import TaskState
+from ..errors import StopRun
 from ..feature.base import FeatureLost
+from ..geometry import inverse
 from .log import Log
 
 __all__ = ["run", "STATUSES"]
@@ -17,12 +19,12 @@ STATUSES = ("converged", "completed", "diverged", "target_lost", "singular", "er
 
 
 class _Measurement:
-    """A processed frame: what the controller receives once the latency has passed."""
+    """A processed frame of one device: what the controller receives once the latency has passed."""
 
-    __slots__ = ("k", "e", "L", "s", "px", "visible", "lost")
+    __slots__ = ("k", "frame", "e", "L", "s", "lost")
 
     def __init__(self, k, stack, frame, s_star):
-        self.k, self.px, self.visible, self.lost = k, frame.points_px, frame.points_in_view, None
+        self.k, self.frame, self.lost = k, frame, None
         try:
             self.s, data = stack.measure(frame)
         except FeatureLost as exc:
@@ -30,6 +32,30 @@ class _Measurement:
             return
         self.e = stack.error(self.s, s_star)
         self.L = stack.interaction(data)
+
+
+class _Channel:
+    """One device's clock in the loop: acquisitions in flight and the latest delivered measurement."""
+
+    __slots__ = ("name", "run", "s_star", "pending", "current", "previous", "columns")
+
+    def __init__(self, device_run, s_star, columns):
+        self.name, self.run, self.s_star = device_run.name, device_run, s_star
+        self.pending, self.current, self.previous, self.columns = deque(), None, None, columns
+
+    def tick(self, k, t, view):
+        """Acquire if due at tick ``k``; deliver what is due. True if a new measurement arrived.
+
+        ``view()`` gives the phantom pose in this device's frame; it is called only when due.
+        """
+        d = self.run
+        if k % d.every == 0:
+            self.pending.append(_Measurement(k, d.stack, d.modality.acquire(view(), t), self.s_star))
+        arrived = False
+        while self.pending and self.pending[0].k + d.delay <= k:
+            self.previous, self.current = self.current, self.pending.popleft()
+            arrived = True
+        return arrived
 
 
 def _one_line(exc, t):
@@ -49,33 +75,43 @@ def run(sim, progress=None) -> Log:
     Returns
     -------
     Log
-        One row per control tick from the first delivered measurement on,
-        with ``status`` and ``status_detail``.
+        One row per control tick from the first tick at which every device
+        has delivered a measurement, with ``status`` and ``status_detail``.
 
     Notes
     -----
-    Control tick k (t = k Tc): physiology moves the phantom, the device
-    acquires every ``sim.frame_every`` ticks, each processed frame reaches the
-    controller ``sim.delay`` ticks later (delay frames + processing time), the
-    controller computes ``u[k]`` from the latest delivered measurement and the
-    robot integrates it, held, over Tc. The run stops on convergence
-    (‖e‖ < stop_error), a lost feature (target_lost), cond(Ĵ) > max_cond
-    (singular), a non-finite or growing error (diverged), or at the end of
-    the duration (completed).
+    Control tick k (t = k Tc): physiology moves the phantom; each device
+    acquires every ``every`` ticks of its own rate, and each processed frame
+    reaches the controller ``delay`` ticks later (its delay frames and
+    processing time); the controller computes ``u[k]`` from the latest
+    delivered measurement of every device, the task stacking their features,
+    and the commanded robot integrates it, held, over Tc. The run stops on
+    convergence (‖e‖ < stop_error), a lost feature (target_lost), a component
+    that ends the run (:class:`~medvs.errors.StopRun`), cond(Ĵ) > max_cond
+    (singular), a non-finite or growing error (diverged), an exception
+    (error), or at the end of the duration (completed).
     """
     scn = sim.scenario
     spec = scn.run
     dt = sim.dt
     n = int(math.floor(spec.duration / dt + 1e-9)) + 1
-    stack, device, world, robot, ctrl = sim.stack, sim.device, sim.world, sim.robot, sim.controller
-    log = Log(n, stack.labels, len(sim.phantom.points), robot.ndof)
+    world, robot, ctrl = sim.world, sim.robot, sim.controller
+    devices = list(sim.devices.values())
+    ref = sim.reference
+    columns = {d.name: d.modality.log_columns(d.stack.features) for d in devices}
+    log = Log(n, sim.stack.labels, robot.ndof, columns, list(world.robots), ref.name)
+    channels = [_Channel(d, sim.s_star[d.rows], log.device_columns[d.name]) for d in devices]
+    single = len(channels) == 1
+    refc = next(c for c in channels if c.name == ref.name)
     s_star, L_star = sim.s_star, sim.L_star
-    ctrl.reset(dt, sim.delay, stack.dim, robot.ndof, getattr(scn.robot, "dynamics", None))
-    pending = deque()
-    current = previous = None
+    delay, dynamics = sim.believed()
+    ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
+    # Several devices: the task is assembled in place from each device's rows.
+    e_all, s_all, L_all = np.empty(sim.stack.dim), np.empty(sim.stack.dim), np.empty((sim.stack.dim, 6))
+    robots = list(world.robots.values())
     est = sim.jacobian
     # Commands of the last ticks, to know what motion separates two measurements (Broyden).
-    recent_u = deque(maxlen=sim.delay + sim.frame_every + 1)
+    recent_u = deque(maxlen=ref.delay + ref.every + 1)
     e0 = None
     status, detail = "completed", "reached the end of the duration"
     every = max(1, n // 20)
@@ -86,27 +122,42 @@ def run(sim, progress=None) -> Log:
         try:
             for k in range(n):
                 t = k * dt
-                wTc, cTo = world.poses(t)
-                if k % sim.frame_every == 0:
-                    pending.append(_Measurement(k, stack, device.acquire(cTo, t), s_star))
-                while pending and pending[0].k + sim.delay <= k:
-                    previous, current = current, pending.popleft()
-                    if est is not None and previous is not None and previous.lost is None and current.lost is None:
+                wTc, cTo = world.poses(ref.name, t)
+                wTo = None if single else world.phantom_pose(t)
+                for c in channels:
+                    view = (lambda: cTo) if c is refc else (lambda c=c: inverse(world.device_pose(c.name)) @ wTo)
+                    arrived = c.tick(k, t, view)
+                    if arrived and est is not None and c.previous is not None and c.previous.lost is None \
+                            and c.current.lost is None:
                         # The robot moved by the commands of ticks previous.k … current.k − 1.
-                        lags = range(k - current.k + 1, k - previous.k + 1)
+                        lags = range(k - c.current.k + 1, k - c.previous.k + 1)
                         dr = sum((recent_u[-lag] for lag in lags if lag <= len(recent_u)), np.zeros(robot.ndof))
-                        est.update(current.s - previous.s, dr * dt)
-                if current is None:  # the first image is still being processed
+                        est.update(c.current.s - c.previous.s, dr * dt)
+                if any(c.current is None for c in channels):  # a first image is still being processed
                     robot.command(zero)
                     recent_u.append(zero)
-                    robot.advance(dt)
+                    for r in robots:
+                        r.advance(dt)
                     continue
-                if current.lost is not None:
-                    status, detail = "target_lost", f"{current.lost} at t = {current.k * dt:.3f} s"
+                lost = next((c for c in channels if c.current.lost is not None), None)
+                if lost is not None:
+                    where = "" if single else f"{lost.name}: "
+                    status, detail = "target_lost", f"{where}{lost.current.lost} at t = {lost.current.k * dt:.3f} s"
                     break
-                e = current.e
-                task = TaskState(t, dt, e, current.L, L_star, world.W_hat(), k - current.k,
-                                 None if est is None else est.J)
+                if single:
+                    cur = refc.current
+                    s, e, L, blocks, age = cur.s, cur.e, cur.L, None, k - cur.k
+                    W = world.W_hat(ref.name)
+                else:
+                    blocks = []
+                    for c in channels:
+                        rows = c.run.rows
+                        s_all[rows], e_all[rows], L_all[rows] = c.current.s, c.current.e, c.current.L
+                        blocks.append((rows, world.W_hat(c.name)))
+                    s, e, L, blocks = s_all, e_all, L_all, tuple(blocks)
+                    age = max(k - c.current.k for c in channels)
+                    W = world.W_hat(ref.name)
+                task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks)
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
                 # Checked before the robot and the log see them: a non-finite (or overflowing) value
@@ -117,8 +168,13 @@ def run(sim, progress=None) -> Log:
                 robot.command(u)
                 u = robot.u_cmd  # after saturation: what the robot was really asked
                 recent_u.append(u)
-                log.record(t, current.s, s_star, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond,
-                           current.px, current.visible)
+                row = log.n
+                views = () if single else [(c.name, inverse(world.device_pose(c.name)) @ wTo)
+                                           for c in channels if c is not refc]
+                log.record(t, s, s_star, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond, [r.wTe for r in robots],
+                           views)
+                for c in channels:
+                    c.run.modality.log_values(c.current.frame, c.run.stack.features, c.columns[row])
                 if e0 is None:
                     e0 = max(enorm, spec.divergence_floor)
                 if ctrl.cond > spec.max_cond:
@@ -131,9 +187,12 @@ def run(sim, progress=None) -> Log:
                     status, detail = "diverged", (f"‖e‖ grew to {enorm:.3g}, over {spec.divergence_factor:g} × "
                                                   f"{e0:.3g} at t = {t:.3f} s")
                     break
-                robot.advance(dt)
+                for r in robots:
+                    r.advance(dt)
                 if progress is not None and k % every == 0:
                     progress(k / n)
+        except StopRun as exc:  # a component's own reason to end the run (a lost contact, a force limit)
+            status, detail = exc.status, f"{exc.detail} at t = {k * dt:.3f} s"
         except Exception as exc:  # noqa: BLE001 - any component (OpenCV, pybullet, a solve) may fail
             # It ends the run with a named status and one line, never a traceback.
             status, detail = "error", _one_line(exc, k * dt)

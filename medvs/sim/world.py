@@ -1,12 +1,33 @@
-"""The world: the robot, how the device is mounted, and the phantom moved by physiology."""
+"""The world: named robots, devices placed on them or in the world, and the moving phantom."""
 from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import inverse
+from ..geometry import inverse, twist_transform
 from ..motion.base import compose
+from ..scenario.layout import WORLD
 
-__all__ = ["World"]
+__all__ = ["World", "Mounted"]
+
+
+class Mounted:
+    """Where one thing (a device or the phantom) is: on a robot or fixed, true and believed.
+
+    Parameters
+    ----------
+    on : str
+        A robot name, or ``"world"``.
+    T : ndarray, shape (4, 4)
+        True pose in that robot's effector frame (``eTc``), or in the world (``wTc``).
+    T_hat : ndarray, shape (4, 4)
+        The pose the controller believes (``T · error``).
+    """
+
+    __slots__ = ("on", "T", "T_hat")
+
+    def __init__(self, on, T, T_hat=None):
+        self.on, self.T = on, T
+        self.T_hat = T if T_hat is None else T_hat
 
 
 class World:
@@ -14,30 +35,81 @@ class World:
 
     Parameters
     ----------
-    robot : robot component
-        Owns the effector pose ``wTe`` and integrates commands.
-    mount : Mount
-        Eye-in-hand or eye-to-hand geometry.
-    wTo : ndarray, shape (4, 4)
-        Rest pose of the phantom in the world frame.
+    robots : dict
+        Robot name → robot component (owns its effector pose ``wTe``).
+    devices : dict
+        Device name → :class:`Mounted`.
+    phantom : Mounted
+        Where the phantom rests (``T`` is ``wTo`` or ``eTo``).
     motions : list of Motion
-        Physiological motion: ``wTo(t) = D(t) wTo`` (eye-to-hand: applied to
-        the phantom carried by the robot).
+        Physiological motion: ``wTo(t) = D(t) wTo``, applied to the rest pose
+        (also to a phantom carried by a robot).
+    commanded : str
+        The robot the controller commands.
     """
 
-    def __init__(self, robot, mount, wTo, motions=()):
-        self.robot, self.mount, self.wTo, self.motions = robot, mount, wTo, list(motions)
+    def __init__(self, robots, devices, phantom, motions=(), commanded=None):
+        self.robots, self.devices, self.phantom, self.motions = dict(robots), dict(devices), phantom, list(motions)
+        self.commanded = commanded or next(iter(self.robots))
+        self.robot = self.robots[self.commanded]
+        # W of a device on the commanded robot is constant: cVe from the believed hand-eye pose.
+        self._cVe_hat = {name: twist_transform(inverse(m.T_hat)) for name, m in self.devices.items()
+                         if m.on == self.commanded}
+
+    @property
+    def wTo(self) -> np.ndarray:
+        """Rest pose of the phantom in the world now (without physiological motion)."""
+        ph = self.phantom
+        return ph.T if ph.on == WORLD else self.robots[ph.on].wTe @ ph.T
 
     def phantom_pose(self, t: float) -> np.ndarray:
         """True ``wTo`` at time ``t``."""
-        wTo = self.mount.phantom_pose(self.robot.wTe, self.wTo)
+        wTo = self.wTo
         return compose(self.motions, t) @ wTo if self.motions else wTo
 
-    def poses(self, t: float):
-        """``(wTc, cTo)``: the device in the world and the phantom in the device frame, at ``t``."""
-        wTc = self.mount.device_pose(self.robot.wTe)
+    def device_pose(self, name: str) -> np.ndarray:
+        """True ``wTc`` of device ``name``."""
+        m = self.devices[name]
+        return m.T if m.on == WORLD else self.robots[m.on].wTe @ m.T
+
+    def poses(self, name: str, t: float):
+        """``(wTc, cTo)``: device ``name`` in the world and the phantom in its frame, at ``t``."""
+        wTc = self.device_pose(name)
         return wTc, inverse(wTc) @ self.phantom_pose(t)
 
-    def W_hat(self) -> np.ndarray:
-        """Estimated device twist per unit robot command, ``Ŵ eJe`` (6 × ndof)."""
-        return self.mount.W_hat(self.robot.wTe) @ self.robot.jacobian()
+    def W_hat(self, name: str) -> np.ndarray:
+        """Estimated twist of device ``name`` relative to the phantom (device frame) per unit command
+        of the commanded robot, ``Ŵ eJe``, shape (6, ndof).
+
+        Device on the commanded robot: ``cVe``. Phantom on it: ``−cVe`` (the
+        target moves, not the device: lecture part 2), with the believed pose of
+        the device.
+        """
+        robot = self.robot
+        cVe = self._cVe_hat.get(name)
+        if cVe is None:
+            m = self.devices[name]
+            wTc_hat = m.T_hat if m.on == WORLD else self.robots[m.on].wTe @ m.T_hat
+            cVe = -twist_transform(inverse(wTc_hat) @ robot.wTe)
+        return cVe @ robot.jacobian()
+
+    def view_with(self, name: str, wTe: np.ndarray) -> np.ndarray:
+        """``cTo`` of device ``name`` if the commanded robot's effector were at ``wTe`` (others as now, t = 0)."""
+        def carrier(on, T):
+            if on == WORLD:
+                return T
+            return (wTe if on == self.commanded else self.robots[on].wTe) @ T
+
+        m, ph = self.devices[name], self.phantom
+        return inverse(carrier(m.on, m.T)) @ carrier(ph.on, ph.T)
+
+    def effector_for(self, name: str, cTo: np.ndarray) -> np.ndarray:
+        """Pose ``wTe`` of the commanded robot that puts the phantom at ``cTo`` in device ``name``'s frame.
+
+        Either the device or the phantom is on the commanded robot; the other
+        is where it is now.
+        """
+        m = self.devices[name]
+        if m.on == self.commanded:
+            return self.wTo @ inverse(cTo) @ inverse(m.T)
+        return self.device_pose(name) @ cTo @ inverse(self.phantom.T)

@@ -1,0 +1,128 @@
+"""The modality seam: a device that acquires frames of the world.
+
+A modality is one kind of imaging or sensing device (an endoscope camera, later
+an ultrasound probe, a force sensor...). The loop only knows this interface:
+it asks a device for a :class:`Frame` when the device's own clock says so, and
+hands frames to the features bound to that device. What a modality adds to the
+log, to the plots, to the video and to a snapshot is its own code, behind the
+methods below; the loop and the reports never read a modality's fields.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Optional, Protocol
+
+import numpy as np
+from pydantic import Field
+
+from ..scenario.base import Pose, StrictModel
+
+__all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S"]
+
+#: Longest latency in frames, and longest processing time (s): they size the loop's queues.
+MAX_DELAY_FRAMES = 1000
+MAX_PROCESSING_TIME_S = 10.0
+
+
+class DeviceParams(StrictModel):
+    """What every device entry has besides its modality's own fields: where it is and its latency.
+
+    In the one-device form (``device:``, ``mount:``) the placement comes from
+    ``mount`` and the latency from ``timing``; leave these fields out there.
+    """
+
+    on: Optional[str] = Field(None, description="devices form: the robot that carries the device, or "
+                                                "'world' for a fixed device (default: the only robot)")
+    pose: Pose = Field(default_factory=Pose, description="devices form: pose of the device in the effector "
+                                                         "frame of its robot (eMc), or in the world (wMc)")
+    pose_error: Pose = Field(default_factory=Pose, description="devices form: calibration error, the "
+                                                               "estimated pose is pose·pose_error")
+    delay_frames: Optional[int] = Field(None, ge=0, le=MAX_DELAY_FRAMES,
+                                        description="devices form: latency d in frames of this device "
+                                                    f"(default timing.delay_frames), ≤ {MAX_DELAY_FRAMES}")
+    processing_time: Optional[float] = Field(None, ge=0, le=MAX_PROCESSING_TIME_S,
+                                             description="devices form: processing time (s) added to the "
+                                                         f"latency (default timing.processing_time), "
+                                                         f"≤ {MAX_PROCESSING_TIME_S:g}")
+
+
+class Frame(Protocol):
+    """What every acquisition gives, whatever the modality.
+
+    Attributes
+    ----------
+    t : float
+        Acquisition time (s).
+    cTo : ndarray, shape (4, 4)
+        True pose of the phantom frame in the device frame: the truth the
+        metrics and the ``ideal`` options of features need.
+    """
+
+    t: float
+    cTo: np.ndarray
+
+
+class Modality(ABC):
+    """Base class of devices.
+
+    Subclasses define ``Params`` (a :class:`DeviceParams` subclass with a
+    ``type`` literal), :attr:`frame_type`, :attr:`rate_hz` and :meth:`acquire`;
+    the other methods have neutral defaults.
+
+    Parameters
+    ----------
+    params : DeviceParams subclass
+        The device's entry in the scenario.
+    phantom : Phantom
+        The observed phantom.
+    rng : numpy.random.Generator
+        The device's own random stream (noise).
+    """
+
+    #: the class of the frames it acquires; a feature reads frames of its own ``frame_type``
+    frame_type: type = object
+
+    @property
+    @abstractmethod
+    def rate_hz(self) -> float:
+        """Acquisition rate (Hz)."""
+
+    @abstractmethod
+    def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> Frame:
+        """Acquire a frame with the phantom at pose ``cTo`` in the device frame, at time ``t`` (s).
+
+        ``ideal=True`` asks for the model's view: no noise, true parameters
+        (desired features computed from a desired pose use it).
+        """
+
+    def log_columns(self, features) -> list[str]:
+        """Names of the columns this device adds to each logged tick (default: none).
+
+        ``features`` are the features bound to the device, so that it logs
+        what they use.
+        """
+        return []
+
+    def log_values(self, frame, features, out: np.ndarray) -> None:
+        """Fill ``out`` (one value per :meth:`log_columns` entry) from ``frame``; NaN for missing."""
+
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+        """Write this device's own plots into ``folder`` and return their paths (default: none).
+
+        ``columns`` is the (k, c) array of the device's logged columns;
+        ``log.device_poses[name]`` the phantom poses in its frame; ``suffix``
+        ends the file names when there are several devices.
+        """
+        return []
+
+    def view(self, frame, features, frame_star) -> Optional[np.ndarray]:
+        """An RGB uint8 picture of ``frame`` with what ``features`` measure drawn on it, or None."""
+        return None
+
+    def arrays(self, frame) -> dict:
+        """Raw arrays of ``frame`` for ``medvs snapshot`` (name → ndarray; default: none)."""
+        return {}
+
+    def frame_bytes(self, video: bool = False) -> int:
+        """Memory (bytes) one acquisition holds, and its drawing when ``video``; for the run's budget."""
+        return 0
