@@ -13,6 +13,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import ConfigError
+from .status import FAILED
 
 __all__ = ["main"]
 
@@ -38,58 +39,74 @@ def _parser():
         epilog="Example: medvs run scenarios/quickstart.yaml --video")
     p.add_argument("--version", action="version", version=f"medvs {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    # Every verb takes the same --quiet / --verbose.
+    common = argparse.ArgumentParser(add_help=False)
+    talk = common.add_mutually_exclusive_group()
+    talk.add_argument("--quiet", "-q", action="store_true",
+                      help="print nothing but errors (schema, list and bench still print what they are for)")
+    talk.add_argument("--verbose", "-v", action="store_true",
+                      help="print more: the devices and timing of a run, a traceback on an internal error")
 
-    def overrides(sp):
+    def verb(name, help_):
+        return sub.add_parser(name, help=help_, description=help_[0].upper() + help_[1:] + ".", parents=[common])
+
+    def scenario(sp):
+        sp.add_argument("file", type=Path, help="the scenario YAML file")
         sp.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE",
-                        help="override a scenario field, e.g. --set controller.lambda=0.8 (repeatable)")
+                        help="override a scenario field, e.g. --set controller.lambda=0.8 (repeatable; the "
+                             "value is read as YAML)")
 
-    def output(sp, default):
-        sp.add_argument("--out", type=Path, help=f"results folder (default: {default}); an existing folder "
-                        "is replaced only if medvs wrote it")
+    def output(sp, default, required=False):
+        sp.add_argument("--out", type=Path, required=required,
+                        help=f"the output folder{f' (default: {default})' if default else ''}; an existing "
+                             "folder is replaced only if medvs wrote it")
         sp.add_argument("--force", action="store_true",
                         help="replace --out even if it is a folder or file that medvs did not write")
 
     def budget(sp):
         sp.add_argument("--max-memory", type=_size, default=2 * 2**30, metavar="SIZE",
-                        help="refuse a run whose estimated memory exceeds SIZE (default 2G)")
+                        help="refuse a run whose estimated memory exceeds SIZE, e.g. 500M or 4G (default 2G)")
 
-    r = sub.add_parser("run", help="run a scenario and write its results folder")
-    r.add_argument("file", type=Path, help="scenario YAML file")
+    r = verb("run", "run a scenario and write its results folder")
+    scenario(r)
     output(r, "results/<scenario name>")
-    overrides(r)
     budget(r)
     r.add_argument("--video", action="store_true", help="also write video.mp4")
-    r.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    r.add_argument("--check", action="store_true",
+                   help="exit 1 when the run ends diverged, target_lost, singular or error (for scripts and CI)")
 
-    v = sub.add_parser("validate", help="check a scenario file without running it")
-    v.add_argument("file", type=Path)
-    overrides(v)
+    v = verb("validate", "check a scenario file (and build its world) without running it")
+    scenario(v)
 
-    c = sub.add_parser("compare", help="run a scenario once per controller and compare their tracking")
-    c.add_argument("file", type=Path)
+    c = verb("compare", "run a scenario once per controller and compare their tracking")
+    scenario(c)
     c.add_argument("--controllers", required=True, metavar="A,B,...",
                    help="controller names: keys of the scenario's 'controllers' or registered types")
-    c.add_argument("--seeds", type=int, default=1, help="seeds per controller (mean and spread)")
+    c.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="seeds per controller: the scenario seed, seed + 1, … (mean and spread; default 1)")
     c.add_argument("--jobs", type=int, metavar="N", help="parallel runs (default: one per core)")
     output(c, "results/<scenario name>_compare")
-    overrides(c)
     budget(c)
-    c.add_argument("--quiet", action="store_true")
 
-    a = sub.add_parser("analyze", help="linear analysis of the loop: margins, poles, sensitivity plot")
-    a.add_argument("file", type=Path)
+    a = verb("analyze", "linear analysis of the loop: margins, poles, sensitivity plot")
+    scenario(a)
     a.add_argument("--controllers", metavar="A,B,...",
                    help="controllers to analyse (default: the scenario's controller and its 'controllers')")
     output(a, "results/<scenario name>_analysis")
-    overrides(a)
 
-    sc = sub.add_parser("schema", help="print the JSON Schema of scenario files")
+    sn = verb("snapshot", "write what every device sees at one pose, without running the loop")
+    scenario(sn)
+    sn.add_argument("--at", choices=("start", "desired"), default="start",
+                    help="start: the run's first acquisition (mode, noise); desired: the frames s* comes from")
+    output(sn, None, required=True)
+
+    sc = verb("schema", "print the JSON Schema of scenario files")
     sc.add_argument("--markdown", action="store_true",
                     help="print the scenario-format reference (docs/scenario-format.md) instead")
-    sub.add_parser("list", help="list every registered component and shipped phantom")
-    b = sub.add_parser("bench", help="time the closed loop (medians on this machine)")
+    verb("list", "list every registered component and shipped phantom")
+    b = verb("bench", "time the closed loop (medians on this machine)")
     b.add_argument("--json", action="store_true", help="print the figures as JSON")
-    b.add_argument("--repeat", type=int, default=5, help="repetitions per figure (default 5)")
+    b.add_argument("--repeat", type=int, default=5, metavar="N", help="repetitions per figure (default 5)")
     return p
 
 
@@ -108,6 +125,8 @@ def cmd_validate(args):
     lay = layout(scn, str(args.file))
     devices = ", ".join(f"{n} ({p.type}{'/' + p.mode if hasattr(p, 'mode') else ''} on {lay.placements[n].on})"
                         for n, p in lay.devices.items())
+    if args.quiet:
+        return 0
     print(f"{args.file}: valid scenario '{scn.name}' ({len(scn.features)} feature entries, "
           f"controller {scn.controller.type} commanding {lay.robot}, devices: {devices})")
     return 0
@@ -190,6 +209,12 @@ def cmd_run(args):
     out = resolve_out(args.out, args.force, scn.name, str(args.file))
     sim = build(scn, args.file.parent, str(args.file))
     check_memory(sim, args.max_memory, str(args.file), video=args.video or scn.output.video)
+    if args.verbose:
+        for name, d in sim.devices.items():
+            print(f"  device {name}: {d.modality.params.type} at {d.modality.rate_hz:g} Hz, every {d.every} "
+                  f"tick(s), latency {d.delay} tick(s), {d.stack.dim} feature values", file=sys.stderr)
+        print(f"  control period {sim.dt * 1e3:.4g} ms, commanding robot {sim.layout.robot} "
+              f"({sim.robot.ndof} DOF)", file=sys.stderr)
     with results_folder(out, args.force) as tmp:
         t0 = time.perf_counter()
         log = run(sim, _progress(args.quiet))
@@ -214,7 +239,8 @@ def cmd_run(args):
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))
         print(_table(summary_rows(metrics)))
         print(f"  results in {out}/")
-    return 1 if metrics["status"] == "error" else 0
+    failed = metrics["status"] in FAILED if args.check else metrics["status"] == "error"
+    return 1 if failed else 0
 
 
 def cmd_compare(args):
@@ -229,6 +255,14 @@ def cmd_compare(args):
         raise ConfigError("--controllers", "", "one or more controller names separated by commas",
                           args.controllers)
     scn = load_scenario(args.file, args.overrides)
+    # --set controller.X is meant for every law compared: the named ones get it too.
+    shared = [o.split(".", 1)[1] for o in args.overrides if o.startswith("controller.")]
+    if shared and scn.controllers:
+        extra = [f"controllers.{name}.{o}" for name in scn.controllers for o in shared]
+        scn = load_scenario(args.file, [*args.overrides, *extra])
+        if not args.quiet:
+            print(f"  --set controller.… applied to the named controllers too: {', '.join(scn.controllers)}",
+                  file=sys.stderr)
     out = resolve_out(args.out, args.force, scn.name, str(args.file), "_compare")
     cmp.controller_variants(scn, names, str(args.file))  # bad names fail before anything runs
     if args.jobs is not None and not 1 <= args.jobs <= 64:
@@ -246,6 +280,26 @@ def cmd_compare(args):
               f"steady window from {cmp.steady_start(scn):g} s, {time.perf_counter() - t0:.1f} s")
         print(cmp.table(rows))
         print(f"  results in {out}/")
+    return 0
+
+
+def cmd_snapshot(args):
+    from .report.folder import resolve_out, results_folder
+    from .report.snapshot import write_snapshot
+    from .scenario.load import load_scenario
+    from .sim.build import build
+
+    scn = load_scenario(args.file, args.overrides)
+    out = resolve_out(args.out, args.force, scn.name, str(args.file))
+    sim = build(scn, args.file.parent, str(args.file))
+    with results_folder(out, args.force) as tmp:
+        info = write_snapshot(sim, tmp, args.at)
+    if args.quiet:
+        return 0
+    for name, d in info["devices"].items():
+        lost = [f["lost"] for f in d["features"] if "lost" in f]
+        print(f"  {name}: {', '.join(d['files']) or 'no picture'}" + (f"; lost: {'; '.join(lost)}" if lost else ""))
+    print(f"  snapshot at {args.at} in {out}/ (frame.json: features, interaction matrices, device poses)")
     return 0
 
 
@@ -295,6 +349,7 @@ def cmd_bench(args):
 
 
 COMMANDS = {"run": cmd_run, "validate": cmd_validate, "compare": cmd_compare, "analyze": cmd_analyze,
+            "snapshot": cmd_snapshot,
             "schema": cmd_schema, "list": cmd_list, "bench": cmd_bench}
 
 
@@ -313,6 +368,15 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("\nmedvs: interrupted; no results folder was written", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - a bug of ours: one line, the traceback on --verbose
+        if getattr(args, "verbose", False):
+            import traceback
+
+            traceback.print_exc()
+        text = " ".join(str(exc).split())[:200]
+        print(f"medvs: internal error: {type(exc).__name__}: {text} (please report it; --verbose shows where)",
+              file=sys.stderr)
+        return 3
     except BrokenPipeError:  # output piped into head & co: not an error of ours
         import os
 

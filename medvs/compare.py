@@ -10,15 +10,13 @@ import numpy as np
 
 from . import registry
 from .errors import ConfigError
+from .status import FAILED
 
-__all__ = ["controller_variants", "compare", "check_budget", "COLUMNS", "FAILED"]
+__all__ = ["controller_variants", "compare", "check_budget", "COLUMNS"]
 
 #: comparison.csv columns (feature units unless the name says otherwise).
 COLUMNS = ["controller", "rms_error", "rms_error_std", "max_error", "rms_error_mm", "max_error_mm",
            "settling_time_s", "control_effort_rms", "runs", "failed", "statuses"]
-
-#: Statuses of a run that did not do its job; the table counts them per controller.
-FAILED = ("diverged", "target_lost", "singular", "error")
 
 
 def controller_variants(scn, names, file="<scenario>"):
@@ -216,10 +214,13 @@ def write_plot(rows, curves, title, steady_after, path: Path):
         mm = r["rms_error_mm"]
         ax2.annotate(f"{r['rms_error']:.2g}\n({mm:.2g} mm)" if mm is not None and r["rms_error"] else "",
                      (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom", fontsize=8)
-    ax2.set_yscale("log")
     positive = [x for x in rms if x > 0]
-    if positive:  # room above the tallest bar for its label
+    if positive:  # log scale, with room above the tallest bar for its label
+        ax2.set_yscale("log")
         ax2.set_ylim(min(positive) / 3, max(positive) * 4)
+    else:  # no run reached the steady window
+        ax2.text(0.5, 0.5, "no steady-window data\n(run shorter than run.steady_after?)", ha="center",
+                 va="center", transform=ax2.transAxes)
     ax2.set_ylabel("RMS ‖e‖ over the steady window")
     ax2.set_title("steady-state RMS error (3D error in mm)")
     ax2.grid(alpha=0.3, axis="y", which="both")

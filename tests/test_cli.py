@@ -167,3 +167,38 @@ def test_analyze_prints_margins_and_writes_the_sensitivity_plot(tmp_path):
     assert "phase margin" in r.stdout and "λ Te < 2 sin" in r.stdout
     assert r.stdout.count(" yes ") == 2
     assert (tmp_path / "an" / "sensitivity.png").stat().st_size > 10_000
+
+
+def test_run_check_exits_1_on_a_failure_status(tmp_path):
+    lost = ["--set", "start.cMo.t_mm=[400, 0, 300]", "--set", "output.plots=false"]  # the markers out of view
+    r = medvs("run", QUICK, "--out", tmp_path / "a", "--quiet", "--check", *lost)
+    assert r.returncode == 1 and json.loads((tmp_path / "a" / "metrics.json").read_text())["status"] == "target_lost"
+    assert medvs("run", QUICK, "--out", tmp_path / "a", "--quiet", *lost).returncode == 0  # without --check
+    ok = medvs("run", QUICK, "--out", tmp_path / "b", "--quiet", "--check", "--set", "output.plots=false")
+    assert ok.returncode == 0, ok.stderr
+
+
+def test_every_verb_takes_quiet_and_verbose_and_documents_every_argument():
+    import argparse
+
+    from medvs.cli import _parser
+
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sp in sub.choices.items():
+        dests = {a.dest for a in sp._actions}
+        assert {"quiet", "verbose"} <= dests, name
+        for a in sp._actions:
+            assert a.help, (name, a.dest)
+
+
+def test_compare_applies_set_controller_to_the_named_controllers(tmp_path):
+    cv = ROOT / "scenarios" / "constant_velocity.yaml"
+    r = medvs("compare", cv, "--controllers", "p", "--out", tmp_path / "c", "--set", "controller.lambda=4",
+              "--set", "run.duration=12", "--set", "run.steady_after=6")
+    assert r.returncode == 0, r.stderr
+    base = medvs("compare", cv, "--controllers", "p", "--out", tmp_path / "d",
+                 "--set", "run.duration=12", "--set", "run.steady_after=6")
+    rms = [float(Path(d, "comparison.csv").read_text().splitlines()[1].split(",")[1]) for d in
+           (tmp_path / "c", tmp_path / "d")]
+    # A ramp: P lags by v / λ, so a larger λ must shrink the lag (were the --set ignored they would be equal).
+    assert rms[0] < 0.8 * rms[1], rms

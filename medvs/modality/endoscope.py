@@ -11,6 +11,7 @@ from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, NonNegFloat, PositiveFloat, Rate, StrictModel
 from .base import DeviceParams, Modality
 from .camera import CameraModel
+from .endoscope_report import draw_view, feature_tracks, fill_pixels, pixel_columns, plot_image_trajectories
 from .frame import CameraFrame, Lazy
 
 __all__ = ["Endoscope"]
@@ -116,19 +117,13 @@ class Endoscope(Modality):
     # -- what the camera adds to the outputs (see endoscope_report) ---------------------
     def log_columns(self, features) -> list[str]:
         """The measured pixel of every point marker: ``px_<marker>_u``, ``px_<marker>_v``."""
-        from .endoscope_report import pixel_columns
-
         return pixel_columns(self.phantom)
 
     def log_values(self, frame, features, out) -> None:
-        from .endoscope_report import fill_pixels
-
         fill_pixels(frame, out)
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``image_trajectories<suffix>.png``: the image paths of what the features measure."""
-        from .endoscope_report import feature_tracks, plot_image_trajectories
-
         path = folder / f"image_trajectories{suffix}.png"
         tracks = feature_tracks(self.camera, self.phantom, features, columns, log.device_poses[name], frame_star)
         plot_image_trajectories(self.camera, tracks, title if not suffix else f"{title} [{name}]", path)
@@ -136,8 +131,6 @@ class Endoscope(Modality):
 
     def view(self, frame, features, frame_star):
         """The image (rendered, or drawn in ideal mode) with measured (green) and desired (red) features."""
-        from .endoscope_report import draw_view
-
         return draw_view(self.camera, self.phantom, features, frame, frame_star)
 
     def arrays(self, frame) -> dict:

@@ -12,10 +12,7 @@ from ..feature.base import FeatureLost
 from ..geometry import inverse
 from .log import Log
 
-__all__ = ["run", "STATUSES"]
-
-#: Every run ends with exactly one of these.
-STATUSES = ("converged", "completed", "diverged", "target_lost", "singular", "error")
+__all__ = ["run"]
 
 
 class _Measurement:
@@ -43,14 +40,17 @@ class _Channel:
         self.name, self.run, self.s_star = device_run.name, device_run, s_star
         self.pending, self.current, self.previous, self.columns = deque(), None, None, columns
 
-    def tick(self, k, t, view):
+    def tick(self, k, t, cTo, world, wTo):
         """Acquire if due at tick ``k``; deliver what is due. True if a new measurement arrived.
 
-        ``view()`` gives the phantom pose in this device's frame; it is called only when due.
+        ``cTo`` is the phantom pose in this device's frame, or None to compute
+        it (only when due) from the world and the phantom pose ``wTo``.
         """
         d = self.run
         if k % d.every == 0:
-            self.pending.append(_Measurement(k, d.stack, d.modality.acquire(view(), t), self.s_star))
+            if cTo is None:
+                cTo = inverse(world.device_pose(self.name)) @ wTo
+            self.pending.append(_Measurement(k, d.stack, d.modality.acquire(cTo, t), self.s_star))
         arrived = False
         while self.pending and self.pending[0].k + d.delay <= k:
             self.previous, self.current = self.current, self.pending.popleft()
@@ -125,21 +125,22 @@ def run(sim, progress=None) -> Log:
                 wTc, cTo = world.poses(ref.name, t)
                 wTo = None if single else world.phantom_pose(t)
                 for c in channels:
-                    view = (lambda: cTo) if c is refc else (lambda c=c: inverse(world.device_pose(c.name)) @ wTo)
-                    arrived = c.tick(k, t, view)
+                    arrived = c.tick(k, t, cTo if c is refc else None, world, wTo)
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
                             and c.current.lost is None:
                         # The robot moved by the commands of ticks previous.k … current.k − 1.
                         lags = range(k - c.current.k + 1, k - c.previous.k + 1)
                         dr = sum((recent_u[-lag] for lag in lags if lag <= len(recent_u)), np.zeros(robot.ndof))
                         est.update(c.current.s - c.previous.s, dr * dt)
-                if any(c.current is None for c in channels):  # a first image is still being processed
+                if (refc.current is None) if single else any(c.current is None for c in channels):
+                    # a first image is still being processed
                     robot.command(zero)
                     recent_u.append(zero)
                     for r in robots:
                         r.advance(dt)
                     continue
-                lost = next((c for c in channels if c.current.lost is not None), None)
+                lost = (refc if refc.current.lost is not None else None) if single else \
+                    next((c for c in channels if c.current.lost is not None), None)
                 if lost is not None:
                     where = "" if single else f"{lost.name}: "
                     status, detail = "target_lost", f"{where}{lost.current.lost} at t = {lost.current.k * dt:.3f} s"

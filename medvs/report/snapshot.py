@@ -1,0 +1,98 @@
+"""``medvs snapshot``: what every device sees at one pose, without running the loop.
+
+For each device it writes the picture with the features drawn on it
+(``view.png``), the modality's raw arrays (``<name>.npy``, e.g. a rendered
+camera image), and one ``frame.json`` for all devices with the measured
+features, their interaction matrices and the device poses. With several
+devices each one's files go into a folder of its name.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..feature.base import FeatureLost
+from .results import json_safe
+
+__all__ = ["snapshot_frames", "write_snapshot"]
+
+
+def snapshot_frames(sim, at: str = "start") -> dict:
+    """Device name → the frame it acquires at ``at``.
+
+    ``start``: the first acquisition of a run (t = 0, the device's mode and
+    noise), the same one :func:`medvs.sim.loop.run` makes first on a freshly
+    built simulation. ``desired``: what the device saw at the desired pose
+    (the frames ``s*`` was measured on).
+    """
+    if at == "desired":
+        return {name: d.frame_star for name, d in sim.devices.items()}
+    return {name: d.modality.acquire(sim.world.poses(name, 0.0)[1], 0.0) for name, d in sim.devices.items()}
+
+
+def _feature_entries(device, frame):
+    """Each feature's type, labels, s, s* and L on ``frame`` (or why it could not be measured)."""
+    out = []
+    star, _ = device.stack.measure(device.frame_star)
+    for f, sl in zip(device.stack.features, device.stack.slices):
+        entry = {"type": f.params.type, "labels": list(f.labels), "s_star": star[sl].tolist()}
+        try:
+            s, data = f.measure(frame)
+            entry.update(s=np.asarray(s, float).tolist(), e=f.error(np.asarray(s, float), star[sl]).tolist(),
+                         L=f.interaction(data).tolist())
+        except FeatureLost as exc:
+            entry["lost"] = str(exc)
+        out.append(entry)
+    return out
+
+
+def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
+    """Write the snapshot files of every device into ``folder``; return the ``frame.json`` content.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.sim.build import build
+    >>> sim = build(load_scenario("scenarios/ibvs_4points.yaml"), "scenarios")
+    >>> info = write_snapshot(sim, pathlib.Path(tempfile.mkdtemp()))
+    >>> info["devices"]["device"]["features"][0]["type"], len(info["devices"]["device"]["features"][0]["s"])
+    ('point', 8)
+    """
+    import cv2
+
+    folder = Path(folder)
+    several = len(sim.devices) > 1
+    world = sim.world
+    wTe_star = world.effector_for(sim.layout.reference, sim.scenario.desired.cMo.T())
+
+    def device_pose(name):
+        m = world.devices[name]
+        if at == "desired" and m.on == world.commanded:
+            return wTe_star @ m.T
+        return world.device_pose(name)
+
+    info = {"at": at, "t": 0.0, "scenario": sim.scenario.name, "devices": {}}
+    for name, frame in snapshot_frames(sim, at).items():
+        d = sim.devices[name]
+        out = folder / name if several else folder
+        out.mkdir(parents=True, exist_ok=True)
+        files = []
+        view = d.modality.view(frame, d.stack.features, d.frame_star)
+        if view is not None:
+            cv2.imwrite(str(out / "view.png"), cv2.cvtColor(view, cv2.COLOR_RGB2BGR))
+            files.append("view.png")
+        for key, array in d.modality.arrays(frame).items():
+            np.save(out / f"{key}.npy", array)
+            files.append(f"{key}.npy")
+        info["devices"][name] = {
+            "type": d.modality.params.type,
+            "wTc": device_pose(name).tolist(),
+            "cTo": np.asarray(frame.cTo).tolist(),
+            "files": [str(Path(name) / f) if several else f for f in files],
+            "features": _feature_entries(d, frame),
+        }
+    (folder / "frame.json").write_text(json.dumps(json_safe(info), indent=2, allow_nan=False) + "\n")
+    return info
