@@ -10,6 +10,7 @@ from ..modality.frame import CameraFrame
 from ..registry import register
 from ..scenario.base import MAX_MARKERS
 from .base import Feature, FeatureLost, FeatureParams
+from .pose_source import GeometrySource, geometry_field, geometry_pose
 
 __all__ = ["LineFeature", "line_interaction", "plane_in_camera"]
 
@@ -116,6 +117,7 @@ class LineParams(FeatureParams):
     type: Literal["line"] = "line"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"line markers of the phantom, in order; at most {MAX_MARKERS}")
+    plane: GeometrySource = geometry_field("plane of each line")
 
 
 @register("feature", "line")
@@ -139,10 +141,16 @@ class LineFeature(Feature):
         self.dim = 2 * len(params.markers)
         self.angular = tuple(range(1, self.dim, 2))
         self.labels = [f"{n}_{c}" for n in params.markers for c in ("rho", "theta")]
+        self._cTo_star = None
+
+    def set_desired(self, frame):
+        """Keep the desired pose, for ``plane: desired``."""
+        self._cTo_star = frame.cTo
 
     def measure(self, frame):
         s = np.empty(self.dim)
         planes = np.empty((len(self.params.markers), 4))
+        cTo = geometry_pose(self.params.plane, frame, self._cTo_star)
         for k, name in enumerate(self.params.markers):
             px = frame.lines_px[name]
             if px is None:
@@ -153,7 +161,7 @@ class LineFeature(Feature):
             s[2 * k] = p0[0] * np.cos(theta) + p0[1] * np.sin(theta)
             s[2 * k + 1] = theta
             start, _end, normal = self.phantom.lines[name]
-            n, d = plane_in_camera(frame.cTo, normal, start, f"line {name}")
+            n, d = plane_in_camera(cTo, normal, start, f"line {name}")
             planes[k] = (*n, -d)
         return s, (s[0::2], s[1::2], planes)
 

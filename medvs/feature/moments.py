@@ -19,6 +19,7 @@ from ..registry import register
 from ..scenario.base import PositiveFloat
 from .base import Feature, FeatureLost, FeatureParams, wrap_angle
 from .line import plane_in_camera
+from .pose_source import GeometrySource, geometry_field, geometry_pose
 
 __all__ = [
     "normalized_moments", "moment_interaction", "MomentAreaFeature", "MomentCentroidFeature",
@@ -169,28 +170,27 @@ def _orientation(m, what):
 
 # -- the features ------------------------------------------------------------------
 
-def _marker_field():
-    return Field(description="the patch marker of the phantom")
+class PatchParams(FeatureParams):
+    """What every patch-moment feature has: its patch, and where the patch's plane comes from."""
+
+    marker: str = Field(description="the patch marker of the phantom")
+    plane: GeometrySource = geometry_field("plane 1/Z = Ax + By + C of the patch")
 
 
-class MomentAreaParams(FeatureParams):
+class MomentAreaParams(PatchParams):
     type: Literal["moment_area"] = "moment_area"
-    marker: str = _marker_field()
 
 
-class MomentCentroidParams(FeatureParams):
+class MomentCentroidParams(PatchParams):
     type: Literal["moment_centroid"] = "moment_centroid"
-    marker: str = _marker_field()
 
 
-class MomentOrientationParams(FeatureParams):
+class MomentOrientationParams(PatchParams):
     type: Literal["moment_orientation"] = "moment_orientation"
-    marker: str = _marker_field()
 
 
-class MomentNormalizedParams(FeatureParams):
+class MomentNormalizedParams(PatchParams):
     type: Literal["moment_normalized"] = "moment_normalized"
-    marker: str = _marker_field()
     desired_depth: Optional[PositiveFloat] = Field(
         None, description="Z* (m); default: depth of the patch plane along the ray of its "
                           "image centroid, at the desired pose")
@@ -218,15 +218,21 @@ class _MomentFeature(Feature):
         self.normal = newell_normal(V)
         self.point = V.mean(axis=0)
         self.labels = [f"{params.marker}_{c}" for c in self.suffixes]
+        self._cTo_star = None
+
+    def set_desired(self, frame):
+        """Keep the desired pose, for ``plane: desired``."""
+        self._cTo_star = frame.cTo
 
     def _moments(self, frame):
         """Normalised moments and the plane ``(A, B, C)`` of ``1/Z = A x + B y + C`` (1/m)."""
-        key = ("moments", self.params.marker)
+        key = ("moments", self.params.marker, self.params.plane)
         if key not in frame.cache:  # shared by every moment feature of this patch
             m_px = frame.patch_moments_px[self.params.marker]
             if m_px is None:
                 raise FeatureLost(self.what, "outside the image, behind the camera or not detected")
-            n, d = plane_in_camera(frame.cTo, self.normal, self.point, self.what)
+            cTo = geometry_pose(self.params.plane, frame, self._cTo_star)
+            n, d = plane_in_camera(cTo, self.normal, self.point, self.what)
             frame.cache[key] = normalized_moments(m_px, frame.camera), n / d
         return frame.cache[key]
 
@@ -316,6 +322,7 @@ class MomentNormalizedFeature(_MomentFeature):
 
     def set_desired(self, frame):
         """Fill Z* (m) and a* (normalised area) not given in the parameters from the desired frame."""
+        super().set_desired(frame)
         m, (A, B, C) = self._moments(frame)
         if self.params.desired_area is None:
             self.a_star = m[0, 0]

@@ -10,6 +10,7 @@ from ..modality.frame import CameraFrame
 from ..registry import register
 from ..scenario.base import MAX_MARKERS
 from .base import Feature, FeatureLost, FeatureParams
+from .pose_source import GeometrySource, geometry_field, geometry_pose
 
 __all__ = ["PointFeature", "point_interaction"]
 
@@ -52,8 +53,7 @@ class PointParams(FeatureParams):
     type: Literal["point"] = "point"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"point markers of the phantom, in order; at most {MAX_MARKERS}")
-    depth: Literal["ideal", "pnp"] = Field(
-        "ideal", description="where the depth Z in L comes from: true geometry, or the PnP pose")
+    depth: GeometrySource = geometry_field("depth Z of each point")
 
 
 @register("feature", "point")
@@ -75,6 +75,7 @@ class PointFeature(Feature):
         self.idx = np.array([phantom.point_index(n) for n in params.markers])
         self.dim = 2 * len(self.idx)
         self.labels = [f"{n}_{c}" for n in params.markers for c in "xy"]
+        self._cTo_star = None
 
     def measure(self, frame):
         idx = self.idx
@@ -86,11 +87,13 @@ class PointFeature(Feature):
         if self.params.depth == "ideal":
             Z = frame.points_depth[idx]
         else:
-            cTo = frame.pose("pnp")
-            if cTo is None:
-                raise FeatureLost("pose", "not estimable (PnP failed)")
+            cTo = geometry_pose(self.params.depth, frame, self._cTo_star)
             Z = self.phantom.points[idx] @ cTo[2, :3] + cTo[2, 3]
         return xy.ravel(), (xy[:, 0], xy[:, 1], Z)
+
+    def set_desired(self, frame):
+        """Keep the desired pose, for ``depth: desired``."""
+        self._cTo_star = frame.cTo
 
     def interaction(self, data):
         return point_interaction(*data)

@@ -14,10 +14,11 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from .base import FeatureLost, FeatureParams
+from .base import FeatureLost
 from .line import plane_in_camera
-from .moments import _centroid, _MomentFeature
+from .moments import PatchParams, _centroid, _MomentFeature
 from .point import point_interaction
+from .pose_source import geometry_pose
 
 __all__ = ["TemplateFeature"]
 
@@ -28,7 +29,7 @@ COARSE_MIN = 32
 REFINE = 3
 
 
-class TemplateParams(FeatureParams):
+class TemplateParams(PatchParams):
     type: Literal["template"] = "template"
     marker: str = Field(description="the patch marker of the phantom whose image is tracked")
     margin: int = Field(6, ge=0, le=200, description="surroundings included in the template around "
@@ -75,7 +76,7 @@ class TemplateFeature(_MomentFeature):
     tracked point then follows a fixed point of the surface (to the matching's
     accuracy, a few hundredths of a pixel to a few tenths), and ``L`` is
     :func:`~medvs.feature.point.point_interaction` at ``(x, y)`` with ``Z``
-    the depth of the patch plane along that ray (true pose ``frame.cTo``).
+    the depth of the patch plane along that ray (the pose that ``plane`` names: true, desired or PnP).
 
     **Ideal frames** (``frame.image`` None, e.g. ``ideal`` mode or the
     desired frame of a ``pose`` reference): ``s`` is the patch centroid, so
@@ -135,7 +136,8 @@ class TemplateFeature(_MomentFeature):
             self._grab(frame)
         uv = self._ref + self._match(frame.image) - self._grab_at
         xy = frame.camera.normalize(uv[None, :])[0]
-        n, d = plane_in_camera(frame.cTo, self.normal, self.point, self.what)
+        n, d = plane_in_camera(geometry_pose(self.params.plane, frame, self._cTo_star), self.normal, self.point,
+                               self.what)
         Z = d / (n[0] * xy[0] + n[1] * xy[1] + n[2])
         if not Z > 0.0:
             raise FeatureLost(self.what, "tracked point not in front of the camera")
