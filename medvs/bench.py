@@ -6,6 +6,10 @@ ibvs4_ideal_step_us
     One closed-loop iteration of 4-point IBVS with ideal features (planar
     target, no pixel noise, no occlusion rays): acquire, measure, L, control
     law with SVD, robot integration and logging.
+stereo_step_us
+    One closed-loop iteration of stereo IBVS (:func:`stereo_scenario`): two
+    cameras on one robot, 4 points in each, ideal features as above, the
+    16-row stacked law ``[L_l lVe; L_r rVe]``.
 ibvs4_ideal_occlusion_step_us
     The same with the default occlusion check (pybullet ray batch).
 endoscope_render_step_ms
@@ -22,7 +26,7 @@ from __future__ import annotations
 import statistics
 import time
 
-__all__ = ["run_benchmarks", "bench_scenario", "breathing_scenario"]
+__all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario"]
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
@@ -38,6 +42,26 @@ def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
         "controller": {"type": "p", "lambda": 0.5},
         "start": {"cMo": {"t_mm": [20, -10, 350], "thetau_deg": [170, 10, 25]}},
         "desired": {"cMo": {"t_mm": [0, 0, 300], "thetau_deg": [180, 0, 0]}},
+        "run": {"duration": duration, "stop_error": 0.0},
+    }, "<bench>")
+
+
+def stereo_scenario(duration=20.0):
+    """The stereo benchmark: scenarios/stereo_ibvs.yaml with ideal features (no occlusion rays), 30 Hz."""
+    from .scenario.load import validate_scenario
+
+    cam = {"type": "endoscope", "mode": "ideal", "rate_hz": 30.0, "check_occlusion": False, "on": "rig"}
+    return validate_scenario({
+        "name": "bench_stereo",
+        "phantom": "planar_4dots",
+        "robots": {"rig": {"type": "ideal"}},
+        "devices": {"left": {**cam, "pose": {"t_mm": [-40, 0, 0]}},
+                    "right": {**cam, "pose": {"t_mm": [40, 0, 0]}}},
+        "features": [{"type": "point", "device": "left", "markers": ["P1", "P2", "P3", "P4"]},
+                     {"type": "point", "device": "right", "markers": ["P1", "P2", "P3", "P4"]}],
+        "controller": {"type": "p", "robot": "rig", "lambda": 0.8, "interaction": "desired"},
+        "start": {"device": "left", "cMo": {"t_mm": [40, 0, 460], "rpy_deg": [180, 0, -112]}},
+        "desired": {"cMo": {"t_mm": [40, 0, 300], "rpy_deg": [180, 0, 0]}},
         "run": {"duration": duration, "stop_error": 0.0},
     }, "<bench>")
 
@@ -106,6 +130,7 @@ def run_benchmarks(repeat=5) -> dict:
     """
     return {
         "ibvs4_ideal_step_us": round(_step_time(bench_scenario(), repeat) * 1e6, 1),
+        "stereo_step_us": round(_step_time(stereo_scenario(), repeat) * 1e6, 1),
         "ibvs4_ideal_occlusion_step_us": round(
             _step_time(bench_scenario(check_occlusion=True), repeat) * 1e6, 1),
         "endoscope_render_step_ms": round(

@@ -186,6 +186,12 @@ def summary_rows(m):
     ]
 
 
+def _title(name, overrides, width=70):
+    """Plot title: the scenario name and its --set overrides, cut to fit a figure."""
+    text = name + (f" [{', '.join(overrides)}]" if overrides else "")
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
 def _optional_output(metrics, what, write, *args):
     """Write a plot or video; a failure is a warning in metrics.json, not a lost run."""
     try:
@@ -229,7 +235,7 @@ def cmd_run(args):
             from .report.plots import write_plots
 
             _optional_output(metrics, "plots", write_plots, log, sim, tmp / "plots",
-                             scn.name + (f" [{', '.join(args.overrides)}]" if args.overrides else ""))
+                             _title(scn.name, args.overrides))
         if (args.video or scn.output.video) and log.n:
             from .report.video import write_video
 

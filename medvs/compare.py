@@ -188,7 +188,7 @@ def write_csv(rows, path: Path):
 
 def write_plot(rows, curves, title, steady_after, path: Path):
     """comparison.png: ‖e‖ against time for every controller, and bars of the steady RMS error."""
-    from .report.mpl import pyplot
+    from .report.mpl import plain_log_ticks, pyplot
 
     plt = pyplot()
 
@@ -200,6 +200,7 @@ def write_plot(rows, curves, title, steady_after, path: Path):
         ax1.axvspan(steady_after, max(t[-1] for t, _, _ in ran.values()), color="0.9", zorder=0,
                     label="steady window")
     ax1.set_yscale("log")
+    plain_log_ticks(ax1.yaxis)
     ax1.set_xlabel("time (s)")
     ax1.set_ylabel("‖e‖₂ (feature units)")
     ax1.set_title(f"{title}: tracking error (first seed)")
@@ -217,6 +218,7 @@ def write_plot(rows, curves, title, steady_after, path: Path):
     positive = [x for x in rms if x > 0]
     if positive:  # log scale, with room above the tallest bar for its label
         ax2.set_yscale("log")
+        plain_log_ticks(ax2.yaxis)
         ax2.set_ylim(min(positive) / 3, max(positive) * 4)
     else:  # no run reached the steady window
         ax2.text(0.5, 0.5, "no steady-window data\n(run shorter than run.steady_after?)", ha="center",

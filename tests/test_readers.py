@@ -251,7 +251,7 @@ YAML_CASES = {
     "duplicate key": ("name: a\ncontroller:\n  type: p\n  lambda: 1\n  lambda: 2\n",
                       "lines 4 and 5: expected each key once per mapping, found \"the key 'lambda' twice\""),
     "integer key": ("1: a\n", "a string key"),
-    "boolean key": ("on: a\n", "a string key"),
+    "boolean key": ("no: a\n", "a string key"),
     "python tag": ("name: !!python/object/apply:os.system [echo hi]\n", "without tags such as !!python"),
     "local tag": ("name: !secret x\n", "without tags"),
     "huge integer": ("seed: " + "9" * 5000 + "\n", "a valid YAML int"),

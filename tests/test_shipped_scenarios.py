@@ -5,6 +5,8 @@ metrics.json of each shipped scenario as it ran before the modality-blind core
 (issue 7): the same scenario must give the same metrics, to 1e-9. A scenario
 changed on purpose since is named in :data:`CHANGED_ON_PURPOSE`, and checked
 against its new figures (tests/fixtures/regression_changed/<name>.json).
+The proof scenarios of issue 7 (stereo_ibvs, eye_to_hand_instrument) came with
+it: their fixtures are their figures when they were added.
 """
 import functools
 import json
@@ -88,6 +90,11 @@ CLAIMS = {
     "ibvs_calibration_error": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05,
     # ... the Euclidean reference does not.
     "pbvs_calibration_error": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] > 10.0,
+    # Two cameras, one law (the left camera alone loses a dot: tests/test_multi_device.py).
+    "stereo_ibvs": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05,
+    # The laparoscope does not move; the instrument reaches its target.
+    "eye_to_hand_instrument": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05
+    and m["camera_path_length_mm"] == 0.0,
 }
 
 

@@ -135,7 +135,7 @@ def _table(rows, harmonics):
 
 
 def _plot(rows, harmonics, dt, title, path):
-    from ..report.mpl import pyplot
+    from ..report.mpl import plain_log_ticks, pyplot
 
     plt = pyplot()
 
@@ -151,6 +151,7 @@ def _plot(rows, harmonics, dt, title, path):
     for k, h in enumerate(harmonics):
         ax.axvline(h, color="0.4", ls=":", lw=1, label="motion harmonics" if k == 0 else None)
     ax.axhline(0, color="k", lw=0.6)
+    plain_log_ticks(ax.xaxis)
     ax.set_ylim(-80, 20)
     ax.set_xlabel("frequency (Hz)  (Nyquist at the right edge)")
     ax.set_ylabel("|S| (dB) at z = exp(jωTe);  below 0 dB: motion attenuated")

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .mpl import plain_log_ticks
 
 __all__ = ["write_plots", "MAX_PLOT_POINTS"]
 
@@ -35,6 +36,7 @@ def plot_error(log, title, path):
     ax1.grid(alpha=0.3)
     ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
     ax2.semilogy(log.t, np.maximum(log.enorm, 1e-12), color="k")
+    plain_log_ticks(ax2.yaxis)
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("‖e‖₂")
     ax2.grid(alpha=0.3, which="both")
@@ -78,11 +80,16 @@ def plot_trajectory_3d(log, sim, title, path):
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     extent = []
     wTo = sim.wTo_start
-    for mesh, tissue in sim.phantom.meshes():
-        m = mesh.copy().apply_transform(wTo)
-        extent.append(m.bounds * 1e3)
-        ax.plot_trisurf(*(m.vertices * 1e3).T, triangles=m.faces, color=np.array(tissue.color) / 255,
-                        alpha=0.35, linewidth=0)
+    poses = [(wTo, 0.35)]
+    carrier = sim.layout.phantom_at.on
+    if carrier in log.robots:  # a carried phantom (an instrument): at the start, faded, and at the end
+        poses = [(wTo, 0.12), (log.robots_wTe[-1, log.robots.index(carrier)] @ sim.world.phantom.T, 0.45)]
+    for T, alpha in poses:
+        for mesh, tissue in sim.phantom.meshes():
+            m = mesh.copy().apply_transform(T)
+            extent.append(m.bounds * 1e3)
+            ax.plot_trisurf(*(m.vertices * 1e3).T, triangles=m.faces, color=np.array(tissue.color) / 255,
+                            alpha=alpha, linewidth=0)
     P = (sim.phantom.points @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3
     if len(P):
         ax.scatter(*P.T, color="k", s=12, label="markers (at start)")
@@ -116,7 +123,8 @@ def plot_trajectory_3d(log, sim, title, path):
     # Look across the path, not along it: the default view can line up with it.
     d = pos[-1] - pos[0]
     if np.hypot(d[0], d[1]) < 1e-6 and robot_paths:  # a fixed device: look across the moving arm
-        d = robot_paths[0][-1] - robot_paths[0][0]
+        arm = robot_paths[log.robots.index(sim.layout.robot)]  # the commanded one: the others may not move
+        d = arm[-1] - arm[0]
     azim = np.degrees(np.arctan2(d[1], d[0])) + 90.0 if np.hypot(d[0], d[1]) > 1e-6 else -60.0
     ax.view_init(elev=25, azim=azim)
     ax.set_title(f"{title}: paths (world frame; axes x red, y green, z blue)")

@@ -10,8 +10,9 @@ that keep a hostile or broken file from hanging medvs or ending in a traceback:
 - collections nest at most :data:`MAX_DEPTH` levels deep;
 - a key given twice in one mapping is refused with both lines (plain
   ``yaml.safe_load`` silently keeps the last one);
-- keys are strings: YAML 1.1 reads ``on``, ``no``, ``1`` or ``null`` as a
-  boolean, a number or null, which no medvs field is named;
+- keys are strings: YAML 1.1 reads ``no``, ``1`` or ``null`` as a boolean, a
+  number or null, which no medvs field is named; a plain ``on`` key (which
+  YAML 1.1 reads as true) is the string ``"on"``, the devices form's field;
 - an unknown tag (``!!python/object``...) or a value that its tag cannot hold
   (``2024-13-45``, an integer of 5000 digits) is named with its line.
 
@@ -34,6 +35,9 @@ MAX_DEPTH = 50
 #: the phantom schema allows (1024 vertices) about 4 100. The bound also caps the
 #: time that the pure-Python parser spends on a file: about 2 s on a slow machine.
 MAX_NODES = 50_000
+
+
+_BOOL, _STR = "tag:yaml.org,2002:bool", "tag:yaml.org,2002:str"
 
 
 def _where(mark) -> str:
@@ -98,11 +102,13 @@ class _BoundedLoader(yaml.SafeLoader):
         for key_node, _ in node.value:
             if key_node.tag == "tag:yaml.org,2002:merge":  # '<<: *base' merges, it is no key
                 continue
+            if key_node.tag == _BOOL and key_node.style is None and key_node.value.lower() == "on":
+                key_node.tag = _STR  # 'on: arm' places a device or the phantom: the key is "on", not true
             key = self.construct_object(key_node, deep=True)
             line = key_node.start_mark.line + 1
             if not isinstance(key, str):
                 raise ConfigError(self.file, _where(key_node.start_mark),
-                                  "a string key (quote keys such as on, no, 1 or null)", key)
+                                  "a string key (quote keys such as no, 1 or null)", key)
             if key in first_line:
                 raise ConfigError(self.file, f"lines {first_line[key]} and {line}",
                                   "each key once per mapping", f"the key {key!r} twice")

@@ -245,6 +245,8 @@ def _build(scn, base_dir, file):
     dt = 1.0 / control_hz
     features = _features(scn, lay, phantom, modalities, file)
     stack = FeatureStack(features)
+    if len(modalities) > 1:  # the same marker seen by two devices: each row named with its device
+        stack.labels = [f"{dev}_{lab}" for f, dev in zip(features, lay.feature_devices) for lab in f.labels]
     world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt)
     frames_star = _desired_frames(scn, lay, world, modalities, phantom, file)
     devices = {}
