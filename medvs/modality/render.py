@@ -290,6 +290,20 @@ class PhantomScene:
         rgb = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)[..., :3])
         return lens.apply(rgb)
 
+    def first_hit(self, start, end):
+        """The first mesh the segment ``start`` → ``end`` (phantom frame, m) hits.
+
+        Returns
+        -------
+        (float, int) or None
+            The fraction of the segment where it hits, and the index of the
+            mesh (in ``phantom.meshes()`` order); None when it hits nothing.
+        """
+        body, _link, fraction = self._pb.rayTest(list(start), list(end), physicsClientId=self._cid)[0][:3]
+        if body < 0 or body not in self._mesh_bodies:
+            return None
+        return float(fraction), self._mesh_bodies.index(body)
+
     def occluded(self, cTo: np.ndarray, Xc: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """Whether the phantom meshes hide point markers from the camera.
 
