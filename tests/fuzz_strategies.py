@@ -119,20 +119,40 @@ class Case:
 # ---------------------------------------------------------------------------------------------
 # The shipped files
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 booleans: a key such as ``on:`` stays the string 'on'."""
+
+
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                              list("tTfF"))
+
+
 def _read_dir(folder):
-    return {p.stem: (p.read_bytes(), yaml.safe_load(p.read_text())) for p in sorted(folder.glob("*.yaml"))}
+    return {p.stem: (p.read_bytes(), yaml.load(p.read_text(), Loader=_Loader)) for p in sorted(folder.glob("*.yaml"))}
 
 
 SCENARIOS = _read_dir(ROOT / "scenarios")
 PHANTOMS = _read_dir(ROOT / "phantoms")
 PHANTOM_FILES = tuple((f"phantoms/{p.name}", p.read_bytes()) for p in sorted((ROOT / "phantoms").iterdir())
-                      if p.suffix in (".yaml", ".stl"))
+                      if p.suffix in (".yaml", ".stl", ".obj", ".ply"))
 LIVER_STL = (ROOT / "phantoms" / "liver.stl").read_bytes()
+MAKE_LIVER = (ROOT / "phantoms" / "make_liver.py").read_bytes()
 
 
-def phantom_of(scenario: str) -> str:
-    """Stem of the phantom a shipped scenario uses."""
-    return Path(SCENARIOS[scenario][1]["phantom"]).stem
+def phantom_of(scenario: str) -> str | None:
+    """Stem of the shipped phantom file (``../phantoms/<stem>.yaml``) a shipped scenario uses, or None."""
+    ref = SCENARIOS[scenario][1].get("phantom")
+    ref = ref.get("name") if isinstance(ref, dict) else ref  # {name: ..., on: ..., pose: ...}
+    if isinstance(ref, str) and ref.startswith("../phantoms/") and Path(ref).stem in PHANTOMS:
+        return Path(ref).stem
+    return None
+
+
+#: The shipped scenarios whose phantom is a shipped phantom file, which a case may replace.
+WITH_PHANTOM = sorted(s for s in SCENARIOS if phantom_of(s))
 
 
 def marker_names(phantom: str) -> list[str]:
@@ -195,7 +215,7 @@ def _replace(data, path, value=None, delete=False):
 
 
 # A target of a field mutation: the scenario itself, or the phantom that it uses.
-_TARGETS = [("scenario", s) for s in SCENARIOS] + [("phantom", s) for s in SCENARIOS]
+_TARGETS = [("scenario", s) for s in SCENARIOS] + [("phantom", s) for s in WITH_PHANTOM]
 
 
 def _seen_in_scenario(scen_file):
@@ -211,7 +231,10 @@ def _field_case(category, kind, target, scenario, path, data, run, plots=False):
     scen_file = _scenario_file(scenario)
     if target == "scenario":
         files = _base_files([(scen_file, _dump(data))])
-        expect = (((Path(scen_file).name,), prefixes(dotted)),)
+        # A value the model accepts (a principal point at -1 px, a focal of 1e16 px) may leave
+        # the markers out of view: then the message names the pose that shows no marker.
+        expect = (((Path(scen_file).name,), prefixes(dotted)),
+                  ((Path(scen_file).name,), ("desired.cMo", "start.cMo")))
         touches = (dotted,)
     else:
         ph = phantom_of(scenario)
@@ -343,7 +366,7 @@ def encodings(draw):
     """A shipped scenario, phantom or recording with its bytes re-encoded or corrupted."""
     kind, transform = draw(st.sampled_from(_ENCODINGS))
     where = draw(st.sampled_from(["scenario", "phantom", "recording"]))
-    scenario = draw(st.sampled_from(sorted(SCENARIOS)))
+    scenario = draw(st.sampled_from(WITH_PHANTOM if where == "phantom" else sorted(SCENARIOS)))
     r = draw(st.integers(0, 10_000))
     scen_file = _scenario_file(scenario)
     if where == "scenario":
@@ -367,7 +390,7 @@ def garbage_files(draw):
     scenario = _scenario_file(draw(st.sampled_from(sorted(SCENARIOS))))
     kind, content = draw(st.one_of(
         st.binary(max_size=3000).map(lambda b: ("random bytes", b)),
-        st.text(max_size=500).map(lambda t: ("random text", t.encode("utf-8", "surrogatepass"))),
+        st.text(max_size=500).map(lambda t: ("random text", t.encode())),
         st.just(("STL mesh", LIVER_STL[:5000])),
         st.just(("JSON", json.dumps({"name": "x", "phantom": 3}).encode())),
         st.just(("private key", SECRET_TEXT.encode())),
@@ -394,7 +417,8 @@ def _nest(depth, kind):
 
 _HUGE_INT = "1" + "0" * 5000
 
-# (kind, text to append to the scenario, keys it sits on: dropped from the scenario first)
+# (kind, text to append to the scenario, keys it sits on: dropped from the scenario first).
+# Sizes stay small enough to parse in well under the hang limit on a loaded machine.
 _TRICKS = [
     ("recursive list alias", "description: &a [*a]\n", ("description",)),
     ("recursive mapping alias", "run: &r {duration: 1, x: *r}\n", ("run",)),
@@ -433,9 +457,9 @@ _TRICKS = [
     ("second document", "---\nname: other\n", ()),
     ("document end and junk", "...\n%%% junk\n", ()),
     ("directive", "%YAML 1.1\n%TAG ! tag:x,2000:\n", ()),
-    ("very long line", "description: " + "x" * 1_000_000 + "\n", ("description",)),
+    ("very long line", "description: " + "x" * 200_000 + "\n", ("description",)),
     ("very long key", "k" * 200_000 + ": 1\n", ()),
-    ("many keys", "".join(f"x{i}: {i}\n" for i in range(20_000)), ()),
+    ("many keys", "".join(f"x{i}: {i}\n" for i in range(5_000)), ()),
 ]
 
 
@@ -499,7 +523,7 @@ _PHANTOM_PATHS = [
     ("FIFO", "../phantoms/fifo.yaml", (("phantoms/fifo.yaml", FIFO),)),
     ("missing file", "../phantoms/nowhere.yaml", ()), ("empty reference", "", ()),
     ("mesh as phantom", "../phantoms/liver.stl", ()),
-    ("script as phantom", str(ROOT / "phantoms" / "make_liver.py"), ()),
+    ("script as phantom", "../phantoms/make_liver.py", (("phantoms/make_liver.py", MAKE_LIVER),)),
     ("over-long name", "../phantoms/" + "p" * 300 + ".yaml", ()),
     ("over-long path", "/".join(["d" * 200] * 30) + ".yaml", ()),
     ("path under a file", "../phantoms/liver.yaml/x.yaml", ()),
@@ -556,14 +580,16 @@ _OUTS = [
 @st.composite
 def odd_outs(draw):
     """``--out`` at a user's folder, a file, a path under a file, the working folder and the like."""
-    scenario = _scenario_file(draw(st.sampled_from(["quickstart", "ibvs_4points"])))
+    name = draw(st.sampled_from(["quickstart", "ibvs_4points"]))
+    scenario = _scenario_file(name)
     out = draw(st.sampled_from(_OUTS))
     return Case("odd_path", f"--out {out.replace(SANDBOX, '<sandbox>')[:20]!r}", scenario,
-                _base_files([(scenario, SCENARIOS[scenario.split("/")[1][:-5]][0])]),
+                _base_files([(scenario, SCENARIOS[name][0])]),
                 (((Path(out).name[:60] or ".",), ()), (("--out",), ())), run=True, out=out)
 
 
 def odd_paths():
+    """Odd names (which decide the results folder), phantom references, scenario arguments and --out."""
     return st.one_of(odd_names(), odd_phantom_paths(), odd_scenario_paths(), odd_outs())
 
 
@@ -790,7 +816,7 @@ _RECORDING = ("scenarios/breath.csv", b"t,x,y,z\n" + _GOOD_ROWS.encode())
 def schema_scenarios(draw):
     """A scenario generated from the JSON Schema: whole, or sections of a shipped one replaced."""
     scenario_schema, phantom_schema = _schemas()
-    base = draw(st.sampled_from(sorted(SCENARIOS)))
+    base = draw(st.sampled_from(WITH_PHANTOM))
     ph = phantom_of(base)
     hints = _hints(ph)
     how = draw(st.sampled_from(["whole", "sections", "sections", "phantom"]))

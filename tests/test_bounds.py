@@ -259,10 +259,18 @@ def test_booleans_are_not_numbers(change, field):
     assert "not true or false" in str(exc)
 
 
-def test_boolean_fields_and_numeric_strings_still_pass():
-    scn = validate_scenario(merge(BASE, {"output": {"video": True, "plots": False},
-                                         "run": {"stop_error": "1e-4"}}))
-    assert scn.output.video is True and scn.run.stop_error == 1e-4
+def test_boolean_fields_pass_and_a_string_is_no_number(tmp_path):
+    scn = validate_scenario(merge(BASE, {"output": {"video": True, "plots": False}}))
+    assert scn.output.video is True
+    with pytest.raises(ConfigError) as info:
+        validate_scenario(merge(BASE, {"device": {"intrinsics": {"fy": "1e3"}}}))
+    assert info.value.path == "device.intrinsics.fy" and "number" in info.value.expected
+    # ... but 1e-4 written without a dot, which YAML 1.1 reads as a string, is a number
+    from medvs.scenario.load import load_scenario
+
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(merge(BASE, {"run": {"stop_error": 0.5}})).replace("0.5", "1e-4"))
+    assert load_scenario(f).run.stop_error == 1e-4
 
 
 # --- upper bounds on what drives memory and time -----------------------------------------------------
@@ -414,8 +422,7 @@ def test_run_estimate_bounds_a_short_run():
 
 
 def test_plot_memory_stops_growing_where_plots_are_thinned(tmp_path):
-    """Plots draw at most MAX_PLOT_POINTS rows: 3 × and 6 × that many ticks cost the same memory
-    (without thinning the second would hold twice as much)."""
+    """Plots draw at most MAX_PLOT_POINTS rows: 3 × and 12 × that many ticks cost about the same memory."""
     import numpy as np
 
     from medvs.report.plots import MAX_PLOT_POINTS, write_plots
@@ -431,10 +438,10 @@ def test_plot_memory_stops_growing_where_plots_are_thinned(tmp_path):
 
     write_plots(stretched(100), sim, tmp_path / "warm", "t")  # imports and fonts, once
     peaks = []
-    for n in (3 * MAX_PLOT_POINTS, 6 * MAX_PLOT_POINTS):
+    for n in (3 * MAX_PLOT_POINTS, 12 * MAX_PLOT_POINTS):
         log = stretched(n)
         peaks.append(_traced(lambda: write_plots(log, sim, tmp_path / str(n), "t")))
-    assert peaks[1] < 1.2 * peaks[0]
+    assert peaks[1] < 2 * peaks[0]  # four times the ticks: unthinned plots would hold about four times more
 
 
 def test_an_hour_at_10_khz_exits_2_with_the_estimate_before_allocating(tmp_path, capsys):

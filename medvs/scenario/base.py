@@ -95,18 +95,19 @@ def _numeric_keys(model) -> tuple:
 class StrictModel(BaseModel):
     """Unknown keys and wrong types are errors, never silently dropped or coerced.
 
-    Numbers must be finite, and a boolean is not a number (``lambda: true`` is
-    an error, not λ = 1). Numeric strings stay accepted: YAML reads ``1e-4``
-    (no dot) as a string.
+    Numbers must be finite, and neither a boolean nor a string is a number
+    (``lambda: true`` and ``fy: "1e3"`` are errors, not λ = 1 and 1000). The
+    YAML reader takes ``1e-4`` (no dot) for the number YAML 1.2 says it is
+    (:mod:`medvs.scenario.yaml_io`), where PyYAML alone reads a string.
 
     Examples
     --------
     >>> class M(StrictModel):
     ...     gain: float = 1.0
     ...     on: bool = False
-    >>> M(gain="1e-4", on=True).gain
+    >>> M(gain=1e-4, on=True).gain
     0.0001
-    >>> for bad in (float("nan"), float("inf"), True):
+    >>> for bad in (float("nan"), float("inf"), True, "1e3"):
     ...     try:
     ...         M(gain=bad)
     ...     except ValueError as exc:
@@ -114,9 +115,10 @@ class StrictModel(BaseModel):
     Input should be a finite number
     Input should be a finite number
     a number, not true or false
+    Input should be a valid number
     """
 
-    model_config = ConfigDict(extra="forbid", strict=False, validate_default=True,
+    model_config = ConfigDict(extra="forbid", strict=True, validate_default=True,
                               populate_by_name=True, allow_inf_nan=False)
 
     @model_validator(mode="before")

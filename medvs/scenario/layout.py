@@ -22,11 +22,13 @@ from pydantic import Field
 from ..errors import ConfigError
 from .base import Pose, StrictModel
 
-__all__ = ["MountParams", "PhantomPlacement", "Placement", "Layout", "layout", "WORLD",
+__all__ = ["DEFAULT_ROBOT", "MountParams", "PhantomPlacement", "Placement", "Layout", "layout", "WORLD",
            "SHORTHAND_ROBOT", "SHORTHAND_DEVICE", "MAX_ROBOTS", "MAX_DEVICES"]
 
 #: The name of the world frame where ``on:`` expects a robot.
 WORLD = "world"
+#: The robot of an entry that names no ``type`` (and of a scenario that names no robot).
+DEFAULT_ROBOT = "ideal"
 #: Names the one-device form gives its robot and device.
 SHORTHAND_ROBOT = "robot"
 SHORTHAND_DEVICE = "device"
@@ -145,7 +147,7 @@ def _shorthand(scn, file):
 def _default_robot():
     from .. import registry
 
-    return registry.get("robot", "ideal").params()
+    return registry.get("robot", DEFAULT_ROBOT).params()
 
 
 def _check_name(file, path, name):

@@ -7,6 +7,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from ..errors import ConfigError
+from .layout import DEFAULT_ROBOT
 from .model import scenario_model
 from .units import to_si
 from .validate import raise_first_error
@@ -120,7 +121,10 @@ def validate_scenario(raw: dict, file: str = "<scenario>"):
     raw = dict(raw)
     # A robot given without 'type' (e.g. only --set robot.kinematic_error.scale) is the default one.
     if isinstance(raw.get("robot"), dict) and "type" not in raw["robot"]:
-        raw["robot"] = {"type": model.model_fields["robot"].default_factory().type, **raw["robot"]}
+        raw["robot"] = {"type": DEFAULT_ROBOT, **raw["robot"]}
+    if isinstance(raw.get("robots"), dict):
+        raw["robots"] = {k: {"type": DEFAULT_ROBOT, **v} if isinstance(v, dict) and "type" not in v else v
+                         for k, v in raw["robots"].items()}
     try:
         return model.model_validate(to_si(raw, file))
     except ValidationError as exc:

@@ -21,6 +21,8 @@ line and column.
 """
 from __future__ import annotations
 
+import re
+
 import yaml
 
 from ..errors import ConfigError
@@ -121,6 +123,11 @@ class _BoundedLoader(yaml.SafeLoader):
 
 
 _BoundedLoader.add_constructor(None, _BoundedLoader.construct_undefined)
+# YAML 1.2 floats: PyYAML (YAML 1.1) reads ``1e-4`` (no dot) as a string, and the
+# models take no string for a number; a user who writes 1e-4 means a number.
+_BoundedLoader.add_implicit_resolver("tag:yaml.org,2002:float",
+                                     re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+                                     list("-+0123456789"))
 
 
 def _children(node):
