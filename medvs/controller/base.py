@@ -155,6 +155,15 @@ class Controller:
         """Controller-specific facts for metrics.json (``controller_info``); none by default."""
         return {}
 
+    def bind_features(self, rows) -> None:
+        """Told once, before a run, where each feature sits in the task vector (default: ignored).
+
+        ``rows`` holds one ``slice`` per feature, in scenario order (the
+        stack's ``slices``). Laws that split the task by feature (``hybrid``,
+        ``hierarchical``) resolve feature indices to task rows with it, still
+        without asking what a feature is.
+        """
+
     def jacobian(self, task: TaskState) -> np.ndarray:
         """``Ĵ = L̂ W`` with L̂ chosen by ``params.interaction`` (or the estimated J), shape (m, n).
 

@@ -81,6 +81,15 @@ class Modality(ABC):
 
     #: the class of the frames it acquires; a feature reads frames of its own ``frame_type``
     frame_type: type = object
+    _scene = None
+
+    def scene(self):
+        """The pybullet scene of ``self.phantom``, built on first use (rendering, occlusion and contact rays)."""
+        if self._scene is None:
+            from .render import PhantomScene
+
+            self._scene = PhantomScene(self.phantom)
+        return self._scene
 
     @property
     @abstractmethod

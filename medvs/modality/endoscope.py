@@ -107,7 +107,6 @@ class Endoscope(Modality):
         self.camera = CameraModel(i.fx, i.fy, i.cx, i.cy, i.width, i.height, tuple(params.distortion))
         ce = params.calibration_error
         self.camera_hat = self.camera.with_error(ce.focal_scale, tuple(ce.principal_point))
-        self._scene = None
         self._tracker = None
 
     @property
@@ -145,13 +144,6 @@ class Endoscope(Modality):
             return px * (60 + (120 if any(self.params.distortion) else 0))
         return px * 12 if video else 0
 
-    def scene(self):
-        """The pybullet scene of the phantom (for rendering and occlusion rays)."""
-        if self._scene is None:
-            from .render import PhantomScene
-
-            self._scene = PhantomScene(self.phantom)
-        return self._scene
 
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> CameraFrame:
         """Acquire a frame with the phantom at pose ``cTo`` in the camera frame.

@@ -106,6 +106,7 @@ def run(sim, progress=None) -> Log:
     s_star, L_star = sim.s_star, sim.L_star
     delay, dynamics = sim.believed()
     ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
+    ctrl.bind_features(sim.stack.slices)
     # Several devices: the task is assembled in place from each device's rows.
     e_all, s_all, L_all = np.empty(sim.stack.dim), np.empty(sim.stack.dim), np.empty((sim.stack.dim, 6))
     robots = list(world.robots.values())
