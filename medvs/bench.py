@@ -15,6 +15,11 @@ ibvs4_ideal_occlusion_step_us
 endoscope_render_step_ms
     One iteration with a rendered 320×240 image (pybullet TinyRenderer) and
     OpenCV blob extraction.
+us2d_slice_ms
+    One 256×256 B-mode slice (0.2 mm pixels, 3.5 MHz linear probe) with coherent speckle
+    from the abdomen phantom (20,500 faces): plane cuts, label map, tissue-fixed scatterers,
+    IQ splat, PSF, envelope, log compression (:func:`us2d_slice_time`). The probe moves by
+    a fraction of a pixel between slices, so no frame is a repeat.
 compare_breathing_s
     Wall time of ``compare`` with p, pi, repetitive and predictive on a 60 s
     breathing scenario with ideal features (:func:`breathing_scenario`), in a
@@ -26,7 +31,7 @@ from __future__ import annotations
 import statistics
 import time
 
-__all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario"]
+__all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_slice_time"]
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
@@ -120,6 +125,28 @@ def _step_time(scn, repeat):
     return statistics.median(times)
 
 
+def us2d_slice_time(repeat=5, frames=20):
+    """Median time (s) of one 256×256 B-mode slice of the abdomen phantom, over ``repeat`` runs of ``frames``."""
+    import numpy as np
+
+    from .geometry import T_from_pose
+    from .modality.us2d import Us2d, Us2dParams
+    from .phantom import load_phantom
+
+    phantom = load_phantom("abdomen")
+    probe = Us2d(Us2dParams(depth=0.0512, width=0.0512, pixel_size=0.0002), phantom, np.random.default_rng(0))
+    assert sum(len(m.faces) for m, _ in phantom.meshes()) >= 20_000
+    probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0).image("bmode")  # warm up
+    times = []
+    for r in range(repeat):
+        t0 = time.perf_counter()
+        for k in range(frames):
+            f = probe.acquire(T_from_pose([1e-5 * k, -0.002, 1e-5 * r], [np.pi / 2, 0, 0]), 0.0)
+            f.image("bmode")
+        times.append((time.perf_counter() - t0) / frames)
+    return statistics.median(times)
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -135,5 +162,6 @@ def run_benchmarks(repeat=5) -> dict:
             _step_time(bench_scenario(check_occlusion=True), repeat) * 1e6, 1),
         "endoscope_render_step_ms": round(
             _step_time(bench_scenario("image", duration=3.0), repeat) * 1e3, 2),
+        "us2d_slice_ms": round(us2d_slice_time(repeat) * 1e3, 2),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
     }

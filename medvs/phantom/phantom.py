@@ -34,10 +34,26 @@ MAX_PATCH_VERTICES = 1024
 
 
 class Tissue(StrictModel):
-    """Tissue properties of a mesh."""
+    """Tissue properties of a mesh.
+
+    The acoustic fields are read by the ultrasound modalities (docs/ultrasound.md):
+    the defaults are those of a generic soft tissue (liver-like).
+    """
 
     name: str = "soft_tissue"
     stiffness: PositiveFloat = Field(1000.0, description="contact stiffness k (N/m)")
+    echogenicity: float = Field(1.0, ge=0.0, le=100.0,
+                                description="relative scattering amplitude of the tissue's scatterers: 1 = "
+                                            "liver-like, 0 = anechoic (blood, cyst fluid), 0 … 100")
+    scatterer_density: float = Field(10.0, gt=0.0, le=1000.0,
+                                     description="scatterers per mm³ (about 10 per resolution cell or more "
+                                                 "gives fully developed speckle), 0 … 1000")
+    attenuation: float = Field(0.5, ge=0.0, le=100.0,
+                               description="attenuation α (dB/cm/MHz): soft tissue 0.3–1, blood 0.15, "
+                                           "bone 10–20, 0 … 100")
+    impedance: float = Field(1.63, gt=0.0, le=100.0,
+                             description="acoustic impedance Z (MRayl): water 1.48, fat 1.38, liver 1.65, "
+                                         "bone 7.8; boundaries reflect R = (Z₂ − Z₁)/(Z₂ + Z₁), 0 … 100")
     color: RGB = Field(default_factory=lambda: [200, 120, 110], description="RGB 0-255")
 
 

@@ -1,0 +1,186 @@
+"""2D ultrasound probe (linear or convex): section geometry, contact and B-mode slices with coherent speckle.
+
+Probe frame: x lateral, y axial (depth, +y into the tissue), z elevation; the
+image plane is z = 0 and the probe face is y = 0 (for a convex probe, the apex
+of its arc). Each acquisition gives a :class:`~medvs.modality.us_frame.UsFrame`:
+the sections of every mesh (truth, :mod:`medvs.modality.us_section`), the
+contact of the probe (:mod:`medvs.modality.contact`) and, on demand, the label
+map, the envelope and the B-mode image (:mod:`medvs.modality.us_speckle`).
+Without contact there is no image: the acquisition ends the run with status
+``contact_lost``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Literal, Optional
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..errors import StopRun
+from ..registry import register
+from ..scenario.base import MAX_RATE_HZ, Rate
+from .base import DeviceParams, Modality
+from .us_frame import UsFrame
+
+__all__ = ["Us2d", "Us2dParams"]
+
+#: Largest image side (px) and pixel count: a slice costs ≈ 40 B a pixel to synthesise.
+MAX_SIDE_PX = 2048
+MAX_PIXELS = 1024 * 1024
+
+
+class Us2dParams(DeviceParams):
+    type: Literal["us2d"] = "us2d"
+    mode: Literal["ideal", "image"] = Field(
+        "ideal", description="ideal: features from the section geometry; image: from the B-mode image")
+    geometry: Literal["linear", "convex"] = Field("linear", description="linear array or convex (curved) array")
+    radius: float = Field(0.04, gt=0.0, le=0.2, description="convex probe: radius of the array (m), ≤ 0.2 m")
+    fov: float = Field(math.radians(60.0), gt=0.0, lt=math.pi,
+                       description="convex probe: field-of-view angle of the fan (rad, `fov_deg` allowed), < 180°")
+    depth: float = Field(0.0512, gt=0.0, le=0.3, description="image depth (m), ≤ 0.3 m")
+    width: float = Field(0.0512, gt=0.0, le=0.3,
+                         description="linear probe: image width (m), ≤ 0.3 m; a convex probe's is set by its fan")
+    pixel_size: float = Field(0.0002, ge=2e-5, le=0.005, description="square pixel side (m), 0.02 … 5 mm")
+    f0_mhz: float = Field(3.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
+    bandwidth: float = Field(0.6, ge=0.05, le=2.0, description="fractional bandwidth (−6 dB), 0.05 … 2")
+    f_number: float = Field(2.0, ge=0.5, le=20.0, description="F# of the lateral focus: lateral FWHM = λ·F#")
+    elevation_fwhm: float = Field(0.002, gt=0.0, le=0.02,
+                                  description="elevation beam thickness, FWHM of the two-way profile (m), ≤ 20 mm")
+    dynamic_range_db: float = Field(60.0, ge=10.0, le=120.0, description="displayed dynamic range (dB)")
+    tgc: bool = Field(True, description="time-gain compensation of the nominal attenuation tgc_alpha")
+    tgc_alpha: float = Field(0.2, ge=0.0, le=10.0, description="attenuation the TGC compensates (dB/cm/MHz): less than the tissue's, so that the image still darkens with depth")
+    rate_hz: Rate = Field(30.0, description=f"frame rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    speckle_seed: Optional[int] = Field(None, ge=0, le=2**63 - 1,
+                                        description="seed of the tissue's scatterers (default: from the phantom "
+                                                    "name, so every probe and the taught slice see one tissue)")
+
+    @model_validator(mode="after")
+    def _pixels(self):
+        px = self.pixel_size
+        if self.geometry == "convex":
+            w = 2 * (self.radius + self.depth) * np.sin(self.fov / 2)
+        else:
+            w = self.width
+        H, W = self.depth / px, w / px
+        if max(H, W) > MAX_SIDE_PX or H * W > MAX_PIXELS or min(H, W) < 8:
+            raise ValueError(f"depth and width over pixel_size make an image of 8 … {MAX_SIDE_PX} px a side "
+                             f"and ≤ {MAX_PIXELS} pixels, not {H:.0f} × {W:.0f}")
+        return self
+
+
+@register("modality", "us2d")
+class Us2d(Modality):
+    """2D ultrasound probe, linear or convex: sections, contact and B-mode slices with coherent speckle.
+
+    Parameters
+    ----------
+    params : Us2dParams
+    phantom : Phantom
+    rng : numpy.random.Generator
+        Unused by the image (the speckle belongs to the tissue: ``speckle_seed``).
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> probe = Us2d(Us2dParams(depth=0.02, width=0.02), load_phantom("gel_box"), np.random.default_rng(0))
+    >>> f = probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0)
+    >>> round(f.contact * 1e3, 3), f.image("bmode").shape, f.image("bmode").dtype
+    (2.0, (100, 100), dtype('uint8'))
+    """
+
+    Params = Us2dParams
+    frame_type = UsFrame
+
+    def __init__(self, params: Us2dParams, phantom, rng):
+        from .us_speckle import SpeckleModel, phantom_seed
+
+        self.params = params
+        self.phantom = phantom
+        self.rng = rng
+        seed = params.speckle_seed if params.speckle_seed is not None else phantom_seed(phantom.name)
+        self.mesh_names = [m.name for m in phantom.spec.meshes]
+        self.model = SpeckleModel(params, phantom.meshes(), seed)
+
+    @property
+    def rate_hz(self) -> float:
+        return self.params.rate_hz
+
+
+    def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> UsFrame:
+        """A slice with the phantom at pose ``cTo`` in the probe frame, at time ``t``.
+
+        Raises
+        ------
+        StopRun
+            ``contact_lost`` when the probe face does not press into the tissue.
+        """
+        from .contact import probe_contact
+
+        contact = probe_contact(self.scene(), [tis for _, tis in self.phantom.meshes()], cTo)
+        if not contact.depth > 0:
+            gap = "no tissue under the probe" if not np.isfinite(contact.depth) \
+                else f"probe {-contact.depth * 1e3:.2f} mm above the tissue"
+            raise StopRun("contact_lost", gap)
+        from .us_section import plane_sections
+
+        sections = {}
+        for name, (mesh, _tis) in zip(self.mesh_names, self.phantom.meshes()):
+            s = plane_sections(mesh, cTo)
+            if s:
+                sections[name] = s
+        model = self.model
+        frame = UsFrame(t, np.array(cTo, float), model.pixel, model.shape, model.cu, sections, contact.depth)
+        cuts = []
+
+        def images(name):
+            if not cuts:
+                cuts.append(model.cuts(cTo))
+            if "labels" not in frame.cache:
+                frame.cache["labels"] = model.labels(cuts[0])
+            if name == "labels":
+                return frame.cache["labels"]
+            env, bmode = model.synth(cTo, cuts[0], frame.cache["labels"])
+            frame.cache["envelope"], frame.cache["bmode"] = env, bmode
+            if name not in ("envelope", "bmode"):
+                raise KeyError(f"a 2D ultrasound frame has labels, envelope and bmode images, not {name!r}")
+            return frame.cache[name]
+
+        frame.images = images
+        return frame
+
+    # -- outputs ----------------------------------------------------------------------------------
+    def log_columns(self, features) -> list[str]:
+        """``contact_mm``: the probe's penetration into the tissue."""
+        return ["contact_mm"]
+
+    def log_values(self, frame, features, out) -> None:
+        out[0] = frame.contact * 1e3
+
+    def view(self, frame, features, frame_star):
+        """The B-mode image with the sections the features use: measured (green), desired (red)."""
+        import cv2
+
+        img = cv2.cvtColor(frame.image("bmode"), cv2.COLOR_GRAY2BGR)
+        used = {m for f in features for m in f.markers()} & set(self.mesh_names)
+        for fr, colour in ((frame_star, (0, 0, 255)), (frame, (0, 200, 0))):
+            if fr is None:
+                continue
+            for name in sorted(used):
+                for sec in fr.sections.get(name, []):
+                    px = np.round(frame.to_pixels(sec.xy)).astype(np.int32)
+                    cv2.polylines(img, [px], True, colour, 1, cv2.LINE_AA)
+                    c = px.mean(0)
+                    cv2.drawMarker(img, (int(c[0]), int(c[1])), colour, cv2.MARKER_CROSS, 8, 1)
+        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+    def arrays(self, frame) -> dict:
+        """``bmode`` (uint8), ``envelope`` (float32, linear amplitude) and ``labels`` (uint8 tissue map)."""
+        return {"bmode": frame.image("bmode"), "envelope": frame.image("envelope").astype(np.float32),
+                "labels": frame.image("labels")}
+
+    def frame_bytes(self, video: bool = False) -> int:
+        """≈ 14 B a pixel for one slice (labels, envelope, B-mode, IQ), 3 more for a drawn view."""
+        H, W = self.model.shape
+        return H * W * (14 + (3 if video else 0))

@@ -1,0 +1,522 @@
+"""B-mode image formation by the convolution model: tissue-fixed scatterers, coherent IQ sum, separable PSF.
+
+The recipe of ../shared/design/references.md (Ultrasound), after COLE (Gao et
+al. 2009):
+
+1. **Label map.** The image plane cuts each closed mesh (vectorised plane–
+   triangle crossings); an even-odd fill of the crossing segments gives the
+   tissue label of every pixel (0 outside every mesh, i + 1 inside mesh i; a
+   later mesh is painted over an earlier one, so list nested meshes outside-in).
+2. **Scatterers fixed in the tissue frame.** The phantom frame is tiled by a
+   lattice of cubic cells of side ``h``; each cell holds one scatterer whose
+   jitter, amplitude and presence come from a hash of the cell index and a
+   seed: nothing is stored, and the same cell always gives the same
+   scatterer. Only the cells within a few elevation beam widths of the plane
+   are visited (columns along the phantom axis most normal to the plane).
+   A tissue of density ρ keeps a cell with probability ρ h³.
+3. **Coherent sum.** Each scatterer adds the complex amplitude
+   ``a · E(label) · exp(−z²/2σe²) · exp(−2ik r)`` (r its depth along its scan
+   line, z its elevation) to the baseband IQ grid, splatted bilinearly
+   (``np.bincount``); boundaries add specular echoes along the cut segments,
+   ``R = (Z₂ − Z₁)/(Z₂ + Z₁)`` times ``|cos θ|²`` of the incidence angle. One
+   2-channel ``cv2.sepFilter2D`` applies the PSF: axial Gaussian envelope of
+   the pulse (its width from the fractional bandwidth), lateral Gaussian of
+   FWHM λ·F#.
+4. **Along each scan line**: round-trip attenuation ``exp(−2 Σ α f0 dr)``
+   through the tissues met, and transmission losses ``(1 − R²)`` at every
+   boundary crossed (hence the shadow behind a bone or a calcification).
+5. **Envelope** ``|IQ|``, time-gain compensation of a nominal attenuation,
+   log compression to the dynamic range, 8 bits.
+
+A convex probe is synthesised on its fan grid (columns = scan lines, rows =
+depth along them) and scan-converted to the Cartesian image with
+``cv2.remap``.
+"""
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+__all__ = ["SPEED_OF_SOUND", "SpeckleModel", "plane_segments", "fill_labels", "phantom_seed"]
+
+#: Speed of sound (m/s) assumed by the scan conversion and the phase.
+SPEED_OF_SOUND = 1540.0
+#: Half-thickness of the visited slab, in elevation σ: the two-way amplitude profile is 14 % there,
+#: and the slab holds erf(2) = 99.5 % of the echo energy.
+ELEVATION_REACH = 2.0
+#: Smallest lattice cell (m): it bounds the number of scatterers a frame visits.
+MIN_CELL = 3.0e-4
+#: Specular echo of a boundary of reflection coefficient 1 at normal incidence, relative to
+#: the RMS speckle of a tissue of echogenicity 1 (an R = 0.05 capsule stands ≈ 13 dB out).
+SPECULAR_GAIN = 90.0
+#: dB → nepers for amplitudes.
+_DB_NP = np.log(10.0) / 20.0
+
+def _mix32(x: np.ndarray) -> np.ndarray:
+    """A 32-bit integer finaliser (lowbias32): well-mixed bits for each uint32 of ``x``."""
+    with np.errstate(over="ignore"):
+        x = x ^ (x >> np.uint32(16))
+        x *= np.uint32(0x7FEB352D)
+        x ^= x >> np.uint32(15)
+        x *= np.uint32(0x846CA68B)
+        x ^= x >> np.uint32(16)
+    return x
+
+
+def plane_segments(V: np.ndarray, F: np.ndarray, N: np.ndarray, cTo: np.ndarray):
+    """Where the plane z = 0 of the probe cuts a mesh: segments and their outward normals.
+
+    Parameters
+    ----------
+    V : ndarray (n, 3)
+        Vertices in the phantom frame.
+    F : ndarray (m, 3)
+        Triangles.
+    N : ndarray (m, 3)
+        Outward face normals in the phantom frame.
+    cTo : ndarray (4, 4)
+        Phantom pose in the probe frame.
+
+    Returns
+    -------
+    P, Q : ndarray (k, 2)
+        Segment ends (x, y) in the probe frame (m).
+    n : ndarray (k, 3)
+        Outward normals of the cut faces, in the probe frame.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> m = trimesh.creation.box(extents=[0.02, 0.02, 0.02])
+    >>> P, Q, n = plane_segments(m.vertices, m.faces, m.face_normals, np.eye(4))
+    >>> len(P), round(float(np.abs(np.vstack([P, Q])).max()), 6)
+    (8, 0.01)
+    """
+    R, t = cTo[:3, :3], cTo[:3, 3]
+    z = V @ R[2] + t[2]
+    pos = z >= 0.0
+    fp = pos[F]
+    npos = fp.sum(1)
+    cut = (npos == 1) | (npos == 2)
+    if not cut.any():
+        e = np.zeros((0, 2))
+        return e, e, np.zeros((0, 3))
+    Fc = F[cut]
+    fpc = fp[cut]
+    # The lone vertex (the one on its own side) and the two others, keeping the cyclic order.
+    lone = np.where(npos[cut] == 1, np.argmax(fpc, 1), np.argmin(fpc, 1))
+    i0 = Fc[np.arange(len(Fc)), lone]
+    i1 = Fc[np.arange(len(Fc)), (lone + 1) % 3]
+    i2 = Fc[np.arange(len(Fc)), (lone + 2) % 3]
+    Vc = V @ R.T + t
+    z0, z1, z2 = z[i0], z[i1], z[i2]
+    a = (z0 / (z0 - z1))[:, None]
+    b = (z0 / (z0 - z2))[:, None]
+    P = Vc[i0, :2] + a * (Vc[i1, :2] - Vc[i0, :2])
+    Q = Vc[i0, :2] + b * (Vc[i2, :2] - Vc[i0, :2])
+    return P, Q, N[cut] @ R.T
+
+
+def fill_labels(out: np.ndarray, P: np.ndarray, Q: np.ndarray, label: int, pixel: float, cu: float) -> None:
+    """Paint ``label`` into ``out`` (H, W uint8) inside the closed contour made of segments P–Q (even-odd).
+
+    Pixel (u, v) is the point x = (u − cu)·pixel, y = v·pixel.
+
+    Examples
+    --------
+    >>> out = np.zeros((6, 6), np.uint8)
+    >>> sq = np.array([[-1.5, 0.5], [1.5, 0.5], [1.5, 3.5], [-1.5, 3.5]])
+    >>> fill_labels(out, sq, np.roll(sq, -1, 0), 2, 1.0, 2.0)
+    >>> out[:, :5].tolist()
+    [[0, 0, 0, 0, 0], [0, 2, 2, 2, 0], [0, 2, 2, 2, 0], [0, 2, 2, 2, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]
+    """
+    H, W = out.shape
+    y1, y2 = P[:, 1] / pixel, Q[:, 1] / pixel
+    x1, x2 = P[:, 0] / pixel + cu, Q[:, 0] / pixel + cu
+    lo = np.ceil(np.minimum(y1, y2))
+    hi = np.ceil(np.maximum(y1, y2))  # rows lo … hi − 1 cross the segment (half-open, no double count)
+    lo = np.clip(lo, 0, H).astype(np.int64)
+    hi = np.clip(hi, 0, H).astype(np.int64)
+    cnt = hi - lo
+    keep = cnt > 0
+    if not keep.any():
+        return
+    cnt, lo = cnt[keep], lo[keep]
+    x1, x2, y1, y2 = x1[keep], x2[keep], y1[keep], y2[keep]
+    seg = np.repeat(np.arange(len(cnt)), cnt)
+    rows = lo[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    s = (rows - y1[seg]) / (y2[seg] - y1[seg])
+    x = x1[seg] + s * (x2[seg] - x1[seg])
+    cols = np.clip(np.ceil(x), 0, W).astype(np.int64)
+    # Only the rows and columns the contour spans: a pixel left of every crossing of its row, or
+    # right of every one (a closed contour crosses a row an even number of times), is outside.
+    v0, v1 = int(rows.min()), int(rows.max()) + 1
+    u0, u1 = int(cols.min()), int(cols.max())
+    if u1 <= u0:
+        return
+    w = u1 - u0 + 1
+    tog = np.bincount((rows - v0) * w + (cols - u0), minlength=(v1 - v0) * w).reshape(v1 - v0, w)
+    inside = (np.cumsum(tog[:, :-1], axis=1) & 1).astype(bool)
+    out[v0:v1, u0:u1][inside] = label
+
+
+def _aligned(shape, dtype=np.float32, align=64):
+    """A zeroed array whose data starts on an ``align``-byte boundary."""
+    n = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    raw = np.zeros(n + align, np.uint8)
+    off = (-raw.ctypes.data) % align
+    return raw[off:off + n].view(dtype).reshape(shape)
+
+
+def _gaussian_kernel(sigma_px: float) -> np.ndarray:
+    half = max(1, int(np.ceil(3.0 * sigma_px)))
+    x = np.arange(-half, half + 1, dtype=np.float64)
+    k = np.exp(-0.5 * (x / max(sigma_px, 1e-3)) ** 2)
+    return (k / k.sum()).astype(np.float32)
+
+
+class SpeckleModel:
+    """The B-mode synthesiser of one probe and one phantom (buffers and tables made once).
+
+    Parameters
+    ----------
+    p : Us2dParams
+        The probe.
+    meshes : list of (trimesh.Trimesh, Tissue)
+        The phantom's meshes in the phantom frame (``phantom.meshes()``).
+    seed : int
+        Seeds the scatterer hash: the same seed and cell, the same scatterer.
+
+    Attributes
+    ----------
+    shape : (int, int)
+        Cartesian image (H, W).
+    cu : float
+        Column of x = 0.
+    """
+
+    def __init__(self, p, meshes, seed: int):
+        self.p = p
+        px = self.pixel = p.pixel_size
+        H = int(round(p.depth / px))
+        self.convex = p.geometry == "convex"
+        if self.convex:
+            half = (p.radius + p.depth) * np.sin(p.fov / 2)
+            W = 2 * int(np.ceil(half / px)) + 1
+        else:
+            W = int(round(p.width / px))
+        self.shape = (H, W)
+        self.cu = (W - 1) / 2.0
+        self.seed = (seed ^ (seed >> 32)) & 0xFFFFFFFF     # the hash is 32-bit
+        # Meshes: vertices, faces, normals; tissue tables indexed by label (0 = outside).
+        self.meshes = [(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
+                        np.asarray(m.face_normals, float)) for m, _ in meshes]
+        tissues = [t for _, t in meshes]
+        self.echo = np.array([0.0] + [t.echogenicity for t in tissues])
+        dens = np.array([0.0] + [t.scatterer_density for t in tissues]) * 1e9  # per m³
+        dmax = max(dens.max(), 1.0)
+        self.cell = max(MIN_CELL, dmax ** (-1 / 3))
+        self.keep = np.minimum(1.0, dens * self.cell ** 3)
+        self.sparse = bool(np.any(self.keep[1:] < 1.0))
+        self.keep32 = np.minimum(self.keep * 2.0 ** 32, 2.0 ** 32 - 1).astype(np.uint32)
+        self.echo32 = self.echo.astype(np.float32)
+        self.impedance = np.array([1.48] + [t.impedance for t in tissues])  # outside: water coupling
+        f0 = p.f0_mhz * 1e6
+        lam = SPEED_OF_SOUND / f0
+        self.k2 = 4.0 * np.pi / lam                                # round-trip wavenumber 2k
+        alpha_np = np.array([0.0] + [t.attenuation for t in tissues]) * p.f0_mhz * 100.0 * _DB_NP  # Np/m
+        # Scan grid: the Cartesian grid (linear) or the fan (columns = lines, rows = depth).
+        if self.convex:
+            self.n_lines, self.n_samples = W, H
+            self.dtheta = p.fov / (W - 1)
+            self.dr = p.depth / H
+            self._fan_maps()
+        else:
+            self.n_lines, self.n_samples = W, H
+            self.dr = px
+        dr = self.dr
+        self.att_step = (2.0 * alpha_np * dr).astype(np.float32)   # round-trip amplitude loss per sample (Np)
+        # PSF, in scan-grid samples.
+        sigma_f = p.bandwidth * f0 / (2.0 * np.sqrt(2.0 * np.log(2.0)))
+        sigma_r = SPEED_OF_SOUND / (2.0 * np.pi * sigma_f) / 2.0
+        self.k_ax = _gaussian_kernel(sigma_r / dr)
+        lat_fwhm = lam * p.f_number
+        # A convex probe's lines fan out: its lateral σ in lines is taken at mid-depth.
+        lat_px = lat_fwhm / 2.3548 / (px if not self.convex else (p.radius + p.depth / 2) * self.dtheta)
+        self.k_lat = _gaussian_kernel(lat_px)
+        self.sigma_e = p.elevation_fwhm / 2.3548
+        self.reach = ELEVATION_REACH * self.sigma_e
+        # RMS envelope of echogenicity-1 tissue (bilinear splat: E[w²] = 4/9 per scatterer):
+        # the 0 dB of the log compression sits 20 dB under white.
+        e_w2 = self.sigma_e * np.sqrt(np.pi)     # ∫ exp(−z²/σe²) dz
+        area = (px * dr) if not self.convex else dr * (p.radius + p.depth / 2) * self.dtheta
+        var = area * e_w2 / self.cell ** 3 * (4.0 / 9.0) * float((self.k_ax ** 2).sum()) \
+            * float((self.k_lat ** 2).sum())
+        self.ref = np.sqrt(var)
+        r = (np.arange(self.n_samples) * dr).astype(np.float32)
+        self.tgc = np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * _DB_NP * r).astype(np.float32)[:, None] \
+            if p.tgc else np.ones((self.n_samples, 1), np.float32)
+        ns, nl = self.n_samples, self.n_lines
+        # 64-byte aligned: OpenCV's vector paths round differently at another alignment, and the
+        # same pose must give the same image bit for bit whatever device instance made it.
+        self._iq = _aligned((ns, nl, 2))
+        self._labels = np.zeros((H, W), np.uint8)
+
+    # -- geometry ---------------------------------------------------------------------------
+    def _fan_maps(self):
+        """cv2.remap tables: fan → Cartesian (for the image) and Cartesian → fan (for the labels)."""
+        p, (H, W), px = self.p, self.shape, self.pixel
+        u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+        x, y = (u - self.cu) * px, v * px
+        th = np.arctan2(x, y + p.radius)
+        r = np.hypot(x, y + p.radius) - p.radius
+        self.map_to_cart = (((th + p.fov / 2) / self.dtheta).astype(np.float32),
+                            (r / self.dr).astype(np.float32))
+        col, row = np.meshgrid(np.arange(self.n_lines, dtype=np.float64),
+                               np.arange(self.n_samples, dtype=np.float64))
+        th = col * self.dtheta - p.fov / 2
+        rr = p.radius + row * self.dr
+        self.map_to_fan = ((rr * np.sin(th) / px + self.cu).astype(np.float32),
+                           ((rr * np.cos(th) - p.radius) / px).astype(np.float32))
+
+    def to_scan(self, x, y):
+        """Probe-frame (x, y) → scan-grid (column, row) and depth r along the line."""
+        if not self.convex:
+            return x * (1 / self.pixel) + self.cu, y * (1 / self.dr), y
+        th = np.arctan2(x, y + self.p.radius)
+        r = np.hypot(x, y + self.p.radius) - self.p.radius
+        return (th + self.p.fov / 2) / self.dtheta, r / self.dr, r
+
+    def cuts(self, cTo):
+        """Per mesh, its plane segments (P, Q, normals)."""
+        return [plane_segments(V, F, N, cTo) for V, F, N in self.meshes]
+
+    def labels(self, cuts) -> np.ndarray:
+        """The Cartesian label map (H, W) uint8 from the cuts (a new array)."""
+        out = np.zeros(self.shape, np.uint8)
+        for i, (P, Q, _n) in enumerate(cuts):
+            if len(P):
+                fill_labels(out, P, Q, i + 1, self.pixel, self.cu)
+        return out
+
+    # -- scatterers ---------------------------------------------------------------------------
+    def scatterers(self, cTo):
+        """The scatterers near the plane: probe-frame x, y, z (float32, n each), 32 hash bits and a weight mask.
+
+        Bits 0–23 of the hash are the jitter of the scatterer in its cell (8 bits per phantom axis),
+        bits 24–31 its amplitude. ``inside`` (float32 0/1) marks those within the slab and
+        the image rectangle: the others are kept, weighted 0 (no compaction, no copies).
+        """
+        R, t = cTo[:3, :3], cTo[:3, 3]
+        h = self.cell
+        nrm = R[2]                                # the plane normal in the phantom frame
+        c = int(np.argmax(np.abs(nrm)))
+        a, b = [i for i in range(3) if i != c]
+        H, W = self.shape
+        m = 4 * self.pixel
+        x0, x1 = -self.cu * self.pixel - m, (W - 1 - self.cu) * self.pixel + m
+        y0, y1 = -m - (self.p.radius * (1 - np.cos(self.p.fov / 2)) if self.convex else 0.0), H * self.pixel + m
+        corners = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (-self.reach, self.reach)])
+        co = (corners - t) @ R                    # in the phantom frame
+        ia = np.arange(np.floor(co[:, a].min() / h), np.ceil(co[:, a].max() / h) + 1)
+        ib = np.arange(np.floor(co[:, b].min() / h), np.ceil(co[:, b].max() / h) + 1)
+        A, B = np.meshgrid(ia, ib, indexing="ij")
+        A, B = A.ravel(), B.ravel()
+        pa, pb = A * h, B * h
+        # Where each lattice column meets the plane z = 0, and whether that is near the image.
+        pc = -(nrm[a] * (pa + h / 2) + nrm[b] * (pb + h / 2) + t[2]) / nrm[c]
+        xy = np.outer(pa + h / 2, R[:2, a]) + np.outer(pb + h / 2, R[:2, b]) + np.outer(pc, R[:2, c]) + t[:2]
+        ok = (xy[:, 0] > x0 - 2 * h) & (xy[:, 0] < x1 + 2 * h) & (xy[:, 1] > y0 - 2 * h) & (xy[:, 1] < y1 + 2 * h)
+        A, B, pa, pb, pc = A[ok], B[ok], pa[ok], pb[ok], pc[ok]
+        half = (self.reach + h * (abs(nrm[a]) + abs(nrm[b]))) / abs(nrm[c])  # cells that may reach the slab
+        k0 = np.floor((pc - half) / h)
+        cnt = (np.floor((pc + half) / h) - k0 + 1).astype(np.int64)
+        col = np.repeat(np.arange(len(A), dtype=np.int32), cnt)
+        K = (np.repeat(k0 - np.cumsum(cnt) + cnt, cnt) + np.arange(len(col))).astype(np.float32)
+        # The hash of cell (i0, i1, i2) of the phantom frame, whichever axis the columns run
+        # along (the multipliers and the jitter bits belong to the phantom's axes): the (a, b)
+        # part once per column.
+        P = (0x9E3779B1, 0x85EBCA77, 0xC2B2AE3D)
+        with np.errstate(over="ignore"):
+            hcol = (A.astype(np.int64).astype(np.uint32) * np.uint32(P[a])) \
+                ^ (B.astype(np.int64).astype(np.uint32) * np.uint32(P[b])) ^ np.uint32(self.seed)
+            x = K.astype(np.int32).view(np.uint32) * np.uint32(P[c])
+            x ^= hcol[col]
+        bits = _mix32(x)
+        f = np.float32(h / 256.0)
+        jit = [((bits >> np.uint32(8 * i)) & np.uint32(0xFF)).astype(np.float32) for i in range(3)]
+        ja, jb, jc = jit[a], jit[b], jit[c]
+        ja *= f
+        jb *= f
+        jc *= f
+        jc += K * np.float32(h) + np.float32(h / 512)   # the c coordinate of the scatterer
+        ja += np.float32(h / 512)
+        jb += np.float32(h / 512)
+        out = []
+        for i in range(3):                              # probe coordinate i, column part + cell part
+            base = (R[i, a] * pa + R[i, b] * pb + t[i]).astype(np.float32)[col]
+            base += np.float32(R[i, a]) * ja
+            base += np.float32(R[i, b]) * jb
+            base += np.float32(R[i, c]) * jc
+            out.append(base)
+        X, Y, Z = out
+        inside = (np.abs(Z) < self.reach) & (X > x0) & (X < x1) & (Y > y0) & (Y < y1)
+        return X, Y, Z, bits, inside
+
+    # -- the image ------------------------------------------------------------------------------
+    def synth(self, cTo, cuts, labels_cart):
+        """Envelope (H, W float32, linear, before log compression) and B-mode (uint8) at pose ``cTo``."""
+        import cv2
+
+        ns, nl = self.n_samples, self.n_lines
+        if self.convex:
+            lab = cv2.remap(labels_cart, *self.map_to_fan, cv2.INTER_NEAREST,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        else:
+            lab = labels_cart
+        X, Y, Z, hb, inside = self.scatterers(cTo)
+        col, row, r = self.to_scan(X, Y)
+        c0 = np.floor(col)
+        r0 = np.floor(row)
+        fc, fr = col - c0, row - r0
+        inside &= (c0 >= 0) & (c0 < nl - 1) & (r0 >= 0) & (r0 < ns - 1)
+        c0 *= inside                                        # outside: cell 0, weight 0
+        r0 *= inside
+        base = (r0 * nl + c0).astype(np.intp)
+        lbl = lab.reshape(-1)[base]
+        w = (hb >> np.uint32(24)).astype(np.float32)
+        w *= np.float32(2 * np.sqrt(3.0) / 255)
+        w -= np.float32(np.sqrt(3.0))                       # uniform amplitude, unit variance
+        w *= self.echo32[lbl]
+        w *= inside
+        Z *= Z
+        Z *= np.float32(-0.5 / self.sigma_e ** 2)
+        w *= np.exp(Z)                                      # the elevation profile
+        if self.sparse:                                     # tissues sparser than the lattice keep a share
+            w *= _mix32(hb ^ np.uint32(0x5BD1E995)) < self.keep32[lbl]
+        ph = r * np.float32(self.k2)
+        wr, wi = w * np.cos(ph), w * np.sin(ph)
+        wi *= -1
+        sr, si, sidx, sf = self._specular(cuts, lab)
+        # Bilinear splat of the complex amplitudes into preallocated buffers, then two bincounts.
+        N, S = len(base), len(sr)
+        idx4, wre, wim = self._buffers(4 * N + 4 * S)
+        b11 = fc * fr
+        b01 = fc - b11
+        b10 = fr - b11
+        b00 = 1 - fc - b10
+        for j, (off, b) in enumerate(((0, b00), (1, b01), (nl, b10), (nl + 1, b11))):
+            sl = slice(j * N, (j + 1) * N)
+            np.add(base, off, out=idx4[sl])
+            np.multiply(b, wr, out=wre[sl])
+            np.multiply(b, wi, out=wim[sl])
+            if S:
+                sl = slice(4 * N + j * S, 4 * N + (j + 1) * S)
+                idx4[sl] = sidx[j]
+                np.multiply(sf[j], sr, out=wre[sl])
+                np.multiply(sf[j], si, out=wim[sl])
+        n = ns * nl
+        m4 = 4 * N + 4 * S
+        re = np.bincount(idx4[:m4], wre[:m4], minlength=n)
+        im = np.bincount(idx4[:m4], wim[:m4], minlength=n)
+        iq = self._iq
+        iq[..., 0] = re.reshape(ns, nl)
+        iq[..., 1] = im.reshape(ns, nl)
+        iq = cv2.sepFilter2D(iq, -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        # numpy, not cv2.magnitude: OpenCV's vector and scalar paths round differently and which
+        # one a pixel takes depends on the alignment of a temporary: not reproducible bit for bit.
+        iq *= iq
+        env = iq[..., 0] + iq[..., 1]
+        np.sqrt(env, out=env)
+        env *= self._transmission(lab)
+        env *= self.tgc
+        if self.convex:
+            env = cv2.remap(env, *self.map_to_cart, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                            borderValue=0.0)
+        return env, self.compress(env)
+
+    def _buffers(self, n):
+        """Work buffers of at least ``n`` entries (flat indices, real and imaginary weights), reused."""
+        if getattr(self, "_buf", None) is None or len(self._buf[0]) < n:
+            n = int(n * 1.25) + 1024
+            self._buf = (np.empty(n, np.intp), np.empty(n, np.float64), np.empty(n, np.float64))
+        return self._buf
+
+    def compress(self, env):
+        """Log compression of an envelope to the dynamic range, uint8 (0 dB of tissue 20 dB under white)."""
+        dr = self.p.dynamic_range_db
+        lg = np.maximum(env, np.float32(1e-30))
+        lg *= np.float32(1.0 / self.ref)
+        np.log(lg, out=lg)
+        # 20 log10(e / ref) = lg · 20 / ln 10; white at +20 dB, black at 20 − DR dB.
+        lg *= np.float32(255.0 / dr * 20.0 / np.log(10.0))
+        lg += np.float32(255.0 * (dr - 20.0) / dr)
+        np.clip(lg, 0.0, 255.0, out=lg)
+        return np.rint(lg).astype(np.uint8)
+
+    def _transmission(self, lab):
+        """Round-trip amplitude transmission (ns, nl) float32: attenuation and boundary losses, cumulative."""
+        loss = self.att_step[lab]
+        Z = self.impedance[lab]
+        Rb = (Z[1:] - Z[:-1]) / (Z[1:] + Z[:-1])
+        loss[1:] -= np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
+        np.cumsum(loss, axis=0, out=loss)
+        return np.exp(-loss)
+
+    def _specular(self, cuts, lab):
+        """Specular boundary sources: (real, imag amplitudes, [4 flat indices], [4 bilinear weights])."""
+        ns, nl = self.n_samples, self.n_lines
+        have = [(i, c) for i, c in enumerate(cuts) if len(c[0])]
+        if not have:
+            e = np.zeros(0)
+            return e, e, [np.zeros(0, np.intp)] * 4, [e] * 4
+        P = np.concatenate([c[0] for _, c in have])
+        Q = np.concatenate([c[1] for _, c in have])
+        nrm = np.concatenate([c[2] for _, c in have])
+        Zi = np.concatenate([np.full(len(c[0]), self.impedance[i + 1]) for i, c in have])
+        step = 0.5 * self.pixel
+        L = np.hypot(*(Q - P).T)
+        cnt = np.maximum(1, np.ceil(L / step)).astype(np.int64)
+        seg = np.repeat(np.arange(len(P)), cnt)
+        s = (np.arange(len(seg)) - np.repeat(np.cumsum(cnt) - cnt, cnt) + 0.5) / cnt[seg]
+        xy = P[seg] + s[:, None] * (Q[seg] - P[seg])
+        x, y = xy[:, 0], xy[:, 1]
+        col, row, r = self.to_scan(x, y)
+        n3 = nrm[seg]
+        # |cos| of the incidence: the beam runs along +y (linear) or radially (convex).
+        if self.convex:
+            cos = np.abs(n3[:, 0] * x + n3[:, 1] * (y + self.p.radius)) / (r + self.p.radius)
+        else:
+            cos = np.abs(n3[:, 1])
+        # The tissue outside: the label two pixels out along the in-plane normal.
+        k = 2 * self.pixel / np.maximum(np.hypot(n3[:, 0], n3[:, 1]), 1e-12)
+        oc, orow, _ = self.to_scan(x + n3[:, 0] * k, y + n3[:, 1] * k)
+        oc = np.clip(np.rint(oc), 0, nl - 1).astype(np.intp)
+        orow = np.clip(np.rint(orow), 0, ns - 1).astype(np.intp)
+        Zo = self.impedance[lab[orow, oc]]
+        Zs = Zi[seg]
+        Rc = np.abs(Zs - Zo) / (Zs + Zo)
+        c0, r0 = np.floor(col), np.floor(row)
+        fc, fr = col - c0, row - r0
+        ok = (c0 >= 0) & (c0 < nl - 1) & (r0 >= 0) & (r0 < ns - 1)
+        # Strength per unit length of boundary: a line at normal incidence peaks at
+        # SPECULAR_GAIN · R times the RMS speckle of echogenicity-1 tissue.
+        amp = (SPECULAR_GAIN * self.ref / float(self.k_ax.max()) * step / self.pixel) * Rc * cos * cos
+        amp, r, fc, fr = amp[ok], r[ok], fc[ok], fr[ok]
+        ph = self.k2 * r
+        bidx = (r0[ok] * nl + c0[ok]).astype(np.intp)
+        b11 = fc * fr
+        return (amp * np.cos(ph), -amp * np.sin(ph), [bidx, bidx + 1, bidx + nl, bidx + nl + 1],
+                [1 - fc - fr + b11, fc - b11, fr - b11, b11])
+
+
+def phantom_seed(phantom_name: str) -> int:
+    """The default speckle seed of a phantom: its scatterers belong to the tissue, not to a probe.
+
+    Examples
+    --------
+    >>> phantom_seed("abdomen") == phantom_seed("abdomen")
+    True
+    """
+    return zlib.crc32(phantom_name.encode("utf-8"))
