@@ -171,6 +171,8 @@ class FeatureStack:
 
     def error(self, s, s_star):
         """Stacked ``e = s − s*``, shape (dim,): each feature's own :meth:`Feature.error`."""
+        if len(self.features) == 1:  # the common case, without the slicing
+            return self.features[0].error(s, s_star)
         e = np.empty(self.dim)
         for f, sl in zip(self.features, self.slices):
             e[sl] = f.error(s[sl], s_star[sl])

@@ -118,8 +118,8 @@ class Endoscope(Modality):
         """The measured pixel of every point marker: ``px_<marker>_u``, ``px_<marker>_v``."""
         return pixel_columns(self.phantom)
 
-    def log_values(self, frame, features, out) -> None:
-        fill_pixels(frame, out)
+    # Called every tick: the function itself, without a method's extra call.
+    log_values = staticmethod(fill_pixels)
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``image_trajectories<suffix>.png``: the image paths of what the features measure."""

@@ -24,10 +24,16 @@ def pixel_columns(phantom) -> list[str]:
     return [f"px_{n}_{c}" for n in phantom.point_names for c in "uv"]
 
 
-def fill_pixels(frame, out: np.ndarray) -> None:
-    """Write the measured pixels of the markers in view into the row ``out`` (others stay NaN)."""
+def fill_pixels(frame, features, out: np.ndarray) -> None:
+    """Write the measured pixels of the markers in view into the row ``out`` (others stay NaN).
+
+    It is the camera's :meth:`~medvs.modality.base.Modality.log_values` (``features`` unused).
+    """
     vis = frame.points_in_view
-    out.reshape(-1, 2)[vis] = frame.points_px[vis]
+    if vis.all():  # the common case: one copy, no boolean indexing
+        out[:] = frame.points_px.reshape(-1)
+    else:
+        out.reshape(-1, 2)[vis] = frame.points_px[vis]
 
 
 def _used(features, phantom):
@@ -138,7 +144,7 @@ def draw_view(camera, phantom, features, frame, frame_star):
     img = (cv2.cvtColor(frame.image, cv2.COLOR_RGB2BGR) if frame.image is not None
            else _synthetic(camera, phantom, frame.cTo))
     row = np.full(2 * len(phantom.point_names), np.nan)
-    fill_pixels(frame, row)
+    fill_pixels(frame, features, row)
     for _name, px, star in feature_tracks(camera, phantom, features, row[None], frame.cTo[None], frame_star):
         if np.all(np.isfinite(star)):
             cv2.drawMarker(img, tuple(int(round(c)) for c in star), (0, 0, 255), cv2.MARKER_CROSS, 12, 2)

@@ -29,6 +29,8 @@ class Log:
     reference : str
         The device whose pose ``wTc`` and view ``cTo`` are logged; the others'
         views are in :attr:`device_poses` too.
+    s_star : ndarray, shape (m,), optional
+        The desired features, the same at every tick.
 
     Attributes (after :meth:`finish`, trimmed to the ticks run)
     ----------
@@ -55,7 +57,7 @@ class Log:
     (3, 1)
     """
 
-    def __init__(self, n, labels, ndof, columns=None, robots=("robot",), reference="device"):
+    def __init__(self, n, labels, ndof, columns=None, robots=("robot",), reference="device", s_star=None):
         m = len(labels)
         self.labels = list(labels)
         self.robots = list(robots)
@@ -63,6 +65,8 @@ class Log:
         self.t = np.zeros(n)
         self.s = np.zeros((n, m))
         self.s_star = np.zeros((n, m))
+        if s_star is not None:  # constant over a run: written once, not every tick
+            self.s_star[:] = s_star
         self.e = np.zeros((n, m))
         self.enorm = np.zeros(n)
         self.v = np.zeros((n, 6))
@@ -90,7 +94,7 @@ class Log:
         """
         return 8 * (1 + 3 * dim + 1 + 6 + ndof + 32 + 1 + 16 * n_robots + 16 * (n_devices - 1) + n_columns)
 
-    def record(self, t, s, s_star, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=()):
+    def record(self, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=()):
         """Append one control tick; ``views`` are ``(device, cTo)`` of the other devices.
 
         The device columns are filled in place by their modality.
@@ -98,7 +102,6 @@ class Log:
         k = self.n
         self.t[k] = t
         self.s[k] = s
-        self.s_star[k] = s_star
         self.e[k] = e
         self.enorm[k] = enorm
         self.v[k] = v
@@ -106,9 +109,8 @@ class Log:
         self.wTc[k] = wTc
         self.cTo[k] = cTo
         self.cond[k] = cond
-        row = self.robots_wTe[k]
         for j, wTe in enumerate(robots_wTe):
-            row[j] = wTe
+            self.robots_wTe[k, j] = wTe
         for name, view in views:
             self.device_poses[name][k] = view
         self.n = k + 1

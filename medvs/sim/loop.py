@@ -34,11 +34,15 @@ class _Measurement:
 class _Channel:
     """One device's clock in the loop: acquisitions in flight and the latest delivered measurement."""
 
-    __slots__ = ("name", "run", "s_star", "pending", "current", "previous", "columns")
+    __slots__ = ("name", "run", "s_star", "pending", "current", "previous", "columns", "log_values", "features",
+                 "every", "delay")
 
     def __init__(self, device_run, s_star, columns):
         self.name, self.run, self.s_star = device_run.name, device_run, s_star
         self.pending, self.current, self.previous, self.columns = deque(), None, None, columns
+        # Looked up once: the loop calls them every tick.
+        self.log_values, self.features = device_run.modality.log_values, device_run.stack.features
+        self.every, self.delay = device_run.every, device_run.delay
 
     def tick(self, k, t, cTo, world, wTo):
         """Acquire if due at tick ``k``; deliver what is due. True if a new measurement arrived.
@@ -46,13 +50,13 @@ class _Channel:
         ``cTo`` is the phantom pose in this device's frame, or None to compute
         it (only when due) from the world and the phantom pose ``wTo``.
         """
-        d = self.run
-        if k % d.every == 0:
+        if k % self.every == 0:
             if cTo is None:
                 cTo = inverse(world.device_pose(self.name)) @ wTo
+            d = self.run
             self.pending.append(_Measurement(k, d.stack, d.modality.acquire(cTo, t), self.s_star))
         arrived = False
-        while self.pending and self.pending[0].k + d.delay <= k:
+        while self.pending and self.pending[0].k + self.delay <= k:
             self.previous, self.current = self.current, self.pending.popleft()
             arrived = True
         return arrived
@@ -99,17 +103,18 @@ def run(sim, progress=None) -> Log:
     devices = list(sim.devices.values())
     ref = sim.reference
     columns = {d.name: d.modality.log_columns(d.stack.features) for d in devices}
-    log = Log(n, sim.stack.labels, robot.ndof, columns, list(world.robots), ref.name)
+    log = Log(n, sim.stack.labels, robot.ndof, columns, list(world.robots), ref.name, sim.s_star)
     channels = [_Channel(d, sim.s_star[d.rows], log.device_columns[d.name]) for d in devices]
     single = len(channels) == 1
     refc = next(c for c in channels if c.name == ref.name)
-    s_star, L_star = sim.s_star, sim.L_star
+    L_star = sim.L_star
     delay, dynamics = sim.believed()
     ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
     ctrl.bind_features(sim.stack.slices)
     # Several devices: the task is assembled in place from each device's rows.
     e_all, s_all, L_all = np.empty(sim.stack.dim), np.empty(sim.stack.dim), np.empty((sim.stack.dim, 6))
     robots = list(world.robots.values())
+    single_robot = len(robots) == 1
     est = sim.jacobian
     # Commands of the last ticks, to know what motion separates two measurements (Broyden).
     recent_u = deque(maxlen=ref.delay + ref.every + 1)
@@ -173,10 +178,10 @@ def run(sim, progress=None) -> Log:
                 row = log.n
                 views = () if single else [(c.name, inverse(world.device_pose(c.name)) @ wTo)
                                            for c in channels if c is not refc]
-                log.record(t, s, s_star, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond, [r.wTe for r in robots],
-                           views)
+                log.record(t, s, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond,
+                           (robot.wTe,) if single_robot else [r.wTe for r in robots], views)
                 for c in channels:
-                    c.run.modality.log_values(c.current.frame, c.run.stack.features, c.columns[row])
+                    c.log_values(c.current.frame, c.features, c.columns[row])
                 if e0 is None:
                     e0 = max(enorm, spec.divergence_floor)
                 if ctrl.cond > spec.max_cond:

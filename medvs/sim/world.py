@@ -49,12 +49,24 @@ class World:
     """
 
     def __init__(self, robots, devices, phantom, motions=(), commanded=None):
-        self.robots, self.devices, self.phantom, self.motions = dict(robots), dict(devices), phantom, list(motions)
+        self.robots, self.devices, self.phantom = dict(robots), dict(devices), phantom
+        self.motions = motions
         self.commanded = commanded or next(iter(self.robots))
         self.robot = self.robots[self.commanded]
         # W of a device on the commanded robot is constant: cVe from the believed hand-eye pose.
         self._cVe_hat = {name: twist_transform(inverse(m.T_hat)) for name, m in self.devices.items()
                          if m.on == self.commanded}
+
+    @property
+    def motions(self) -> list:
+        """The physiological motions of the phantom (entries compose)."""
+        return self._motions
+
+    @motions.setter
+    def motions(self, motions):
+        self._motions = list(motions)
+        ph = self.phantom
+        self._still_at_origin = ph.on == WORLD and not self._motions and np.array_equal(ph.T, np.eye(4))
 
     @property
     def wTo(self) -> np.ndarray:
@@ -75,6 +87,8 @@ class World:
     def poses(self, name: str, t: float):
         """``(wTc, cTo)``: device ``name`` in the world and the phantom in its frame, at ``t``."""
         wTc = self.device_pose(name)
+        if self._still_at_origin:  # a phantom fixed at the world origin: cTo = cTw, no product
+            return wTc, inverse(wTc)
         return wTc, inverse(wTc) @ self.phantom_pose(t)
 
     def W_hat(self, name: str) -> np.ndarray:
