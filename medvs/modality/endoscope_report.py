@@ -29,11 +29,8 @@ def fill_pixels(frame, features, out: np.ndarray) -> None:
 
     It is the camera's :meth:`~medvs.modality.base.Modality.log_values` (``features`` unused).
     """
-    vis = frame.points_in_view
-    if vis.all():  # the common case: one copy, no boolean indexing
-        out[:] = frame.points_px.reshape(-1)
-    else:
-        out.reshape(-1, 2)[vis] = frame.points_px[vis]
+    # One masked copy, no boolean-index temporaries: this runs every tick.
+    np.copyto(out.reshape(-1, 2), frame.points_px, where=frame.points_in_view[:, None])
 
 
 def _used(features, phantom):
