@@ -73,7 +73,7 @@ def _parser():
     budget(r)
     r.add_argument("--video", action="store_true", help="also write video.mp4")
     r.add_argument("--check", action="store_true",
-                   help="exit 1 when the run ends diverged, target_lost, singular or error (for scripts and CI)")
+                   help="exit 1 when the run ends with a failure status: anything but converged or completed")
 
     v = verb("validate", "check a scenario file (and build its world) without running it")
     scenario(v)

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 __all__ = ["STATUSES", "FAILED"]
 
-#: Every run ends with exactly one of these (docs/results.md says when).
-STATUSES = ("converged", "completed", "diverged", "target_lost", "singular", "error")
+#: Every run ends with exactly one of these (docs/results.md says when); the last two are raised
+#: by the ultrasound probe and the force sensor (medvs.errors.StopRun).
+STATUSES = ("converged", "completed", "diverged", "target_lost", "singular", "error", "contact_lost",
+            "force_limit")
 
 #: Statuses of a run that did not do its job: ``run --check`` exits 1 on them, ``compare`` counts them.
-FAILED = ("diverged", "target_lost", "singular", "error")
+FAILED = ("diverged", "target_lost", "singular", "error", "contact_lost", "force_limit")
