@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from . import __version__
-from .errors import ConfigError
+from .errors import ConfigError, describe
 from .status import FAILED
 
 __all__ = ["main"]
@@ -197,7 +197,7 @@ def _optional_output(metrics, what, write, *args):
     try:
         write(*args)
     except Exception as exc:  # noqa: BLE001 - the metrics of the run are still worth having
-        text = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        text = describe(exc)
         metrics.setdefault("warnings", []).append(f"{what} not written: {text}")
         print(f"medvs: warning: {what} not written: {text}", file=sys.stderr)
 
@@ -379,8 +379,7 @@ def main(argv=None):
             import traceback
 
             traceback.print_exc()
-        text = " ".join(str(exc).split())[:200]
-        print(f"medvs: internal error: {type(exc).__name__}: {text} (please report it; --verbose shows where)",
+        print(f"medvs: internal error: {describe(exc)} (please report it; --verbose shows where)",
               file=sys.stderr)
         return 3
     except BrokenPipeError:  # output piped into head & co: not an error of ours

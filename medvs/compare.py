@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import registry
-from .errors import ConfigError
+from .errors import ConfigError, describe
 from .status import FAILED
 
 __all__ = ["controller_variants", "compare", "check_budget", "COLUMNS"]
@@ -61,8 +61,7 @@ def _one_run(args):
         log = run(sim)
         m = summarize(log, sim)
     except Exception as exc:  # noqa: BLE001 - reported as this run's status
-        detail = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
-        return {"status": "error", "status_detail": detail}, np.zeros(0), np.zeros(0), np.zeros(0)
+        return {"status": "error", "status_detail": describe(exc)}, np.zeros(0), np.zeros(0), np.zeros(0)
     err_m, _ = pose_errors(log.cTo, scn.desired.cMo.T()) if log.n else (np.zeros(0), None)
     return m, log.t, log.enorm, err_m * 1e3
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import reprlib
 
-__all__ = ["ConfigError", "StopRun", "QUOTE_LIMIT", "shorten"]
+__all__ = ["ConfigError", "StopRun", "QUOTE_LIMIT", "shorten", "describe"]
 
 #: At most this many characters of a file name, a field path or a found value are
 #: quoted in a message, so that a hostile file cannot flood the terminal.
@@ -34,6 +34,20 @@ def shorten(text: str, limit: int = QUOTE_LIMIT) -> str:
         return text
     head = (limit - 1) * 2 // 3
     return text[:head] + "…" + text[len(text) - (limit - 1 - head):]
+
+
+def describe(exc: BaseException) -> str:
+    """``"Type: message"`` of an exception on one line, at most :data:`QUOTE_LIMIT` characters.
+
+    How a component's failure is reported in a status detail, a warning or an
+    internal-error line: never a traceback, never a page of text.
+
+    Examples
+    --------
+    >>> describe(ValueError("bad\\n   value"))
+    'ValueError: bad value'
+    """
+    return shorten(" ".join(f"{type(exc).__name__}: {exc}".split()))
 
 
 def _printable(text: str) -> str:

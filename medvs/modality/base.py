@@ -66,7 +66,7 @@ class Modality(ABC):
     """Base class of devices.
 
     Subclasses define ``Params`` (a :class:`DeviceParams` subclass with a
-    ``type`` literal), :attr:`frame_type`, :attr:`rate_hz` and :meth:`acquire`;
+    ``type`` literal and a ``rate_hz``), :attr:`frame_type` and :meth:`acquire`;
     the other methods have neutral defaults.
 
     Parameters
@@ -91,10 +91,13 @@ class Modality(ABC):
             self._scene = PhantomScene(self.phantom)
         return self._scene
 
+    def __init__(self, params, phantom, rng):
+        self.params, self.phantom, self.rng = params, phantom, rng
+
     @property
-    @abstractmethod
     def rate_hz(self) -> float:
-        """Acquisition rate (Hz)."""
+        """Acquisition rate (Hz): the entry's ``rate_hz``."""
+        return self.params.rate_hz
 
     @abstractmethod
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> Frame:

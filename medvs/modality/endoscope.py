@@ -100,18 +100,12 @@ class Endoscope(Modality):
     frame_type = CameraFrame
 
     def __init__(self, params: EndoscopeParams, phantom, rng):
-        self.params = params
-        self.phantom = phantom
-        self.rng = rng
+        super().__init__(params, phantom, rng)
         i = params.intrinsics
         self.camera = CameraModel(i.fx, i.fy, i.cx, i.cy, i.width, i.height, tuple(params.distortion))
         ce = params.calibration_error
         self.camera_hat = self.camera.with_error(ce.focal_scale, tuple(ce.principal_point))
         self._tracker = None
-
-    @property
-    def rate_hz(self) -> float:
-        return self.params.rate_hz
 
     # -- what the camera adds to the outputs (see endoscope_report) ---------------------
     def log_columns(self, features) -> list[str]:
@@ -143,7 +137,6 @@ class Endoscope(Modality):
         if self.params.mode == "image":
             return px * (60 + (120 if any(self.params.distortion) else 0))
         return px * 12 if video else 0
-
 
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> CameraFrame:
         """Acquire a frame with the phantom at pose ``cTo`` in the camera frame.

@@ -103,13 +103,8 @@ class ForceSensor(Modality):
     frame_type = ForceFrame
 
     def __init__(self, params: ForceSensorParams, phantom, rng):
-        self.params, self.phantom, self.rng = params, phantom, rng
+        super().__init__(params, phantom, rng)
         self._tissues = [t for _, t in phantom.meshes()]
-
-    @property
-    def rate_hz(self) -> float:
-        return self.params.rate_hz
-
 
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> ForceFrame:
         """Read the force with the phantom at pose ``cTo`` in the sensor frame, at time ``t`` (s).

@@ -96,17 +96,10 @@ class Us2d(Modality):
     def __init__(self, params: Us2dParams, phantom, rng):
         from .us_speckle import SpeckleModel, phantom_seed
 
-        self.params = params
-        self.phantom = phantom
-        self.rng = rng
+        super().__init__(params, phantom, rng)
         seed = params.speckle_seed if params.speckle_seed is not None else phantom_seed(phantom.name)
         self.mesh_names = [m.name for m in phantom.spec.meshes]
         self.model = SpeckleModel(params, phantom.meshes(), seed)
-
-    @property
-    def rate_hz(self) -> float:
-        return self.params.rate_hz
-
 
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> UsFrame:
         """A slice with the phantom at pose ``cTo`` in the probe frame, at time ``t``.

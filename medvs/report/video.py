@@ -17,7 +17,13 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
     Returns
     -------
     Path or None
-        None when the run has no tick or the device has no picture to show.
+        None when the run has no tick.
+
+    Raises
+    ------
+    ValueError
+        When the reference device has no picture to show (a force sensor):
+        ``medvs run`` then says so in a warning.
     """
     import cv2
 
@@ -25,17 +31,22 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
         return None
     ref = sim.reference
     step = max(1, int(round(1.0 / (sim.dt * fps))))  # log rows are control ticks
+    label = f"{ref.name} " if len(sim.devices) > 1 else ""
     writer = None
     for k in range(0, log.n, step):
         frame = ref.modality.acquire(log.cTo[k], float(log.t[k]))
         rgb = ref.modality.view(frame, ref.stack.features, ref.frame_star)
         if rgb is None:
-            return None
+            raise ValueError(f"device '{ref.name}' ({ref.modality.params.type}) has no picture to show; "
+                             "make a device with images the reference (start.device)")
         img = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
-        cv2.putText(img, f"t={log.t[k]:.2f}s |e|={log.enorm[k]:.2e}", (5, 15),
+        cv2.putText(img, f"{label}t={log.t[k]:.2f}s |e|={log.enorm[k]:.2e}", (5, 15),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(img, "green: measured  red: desired", (5, img.shape[0] - 6),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
         writer.write(img)
-    writer.release()
+    if writer is not None:
+        writer.release()
     return Path(path)

@@ -72,9 +72,19 @@ def _path(loc):
     return ".".join(kept)
 
 
+def _first(errors):
+    """The first error, or, when a union's members all failed on a number (``stiffness: ideal | N/m``),
+    the member that wanted a number: its bound says more than "expected one of 'ideal'"."""
+    err = errors[0]
+    if err["type"] == "literal_error" and isinstance(err.get("input"), (int, float)):
+        same = [e for e in errors[1:] if _path(e["loc"]) == _path(err["loc"]) and e["type"] != "literal_error"]
+        return same[0] if same else err
+    return err
+
+
 def raise_first_error(exc, file: str):
     """Raise a :class:`ConfigError` for the first error of a pydantic ``ValidationError``."""
-    err = exc.errors(include_url=False)[0]
+    err = _first(exc.errors(include_url=False))
     kind = err["type"]
     ctx = err.get("ctx") or {}
     if kind in ("literal_error", "union_tag_invalid"):
@@ -90,7 +100,7 @@ def raise_first_error(exc, file: str):
     elif kind == "value_error":
         expected = err["msg"].removeprefix("Value error, ")
     elif kind == "union_tag_not_found":
-        expected = f"a 'type' field ({ctx.get('discriminator', 'type')})"
+        expected = "a 'type' field naming the component (medvs list shows them)"
     else:
         expected = _EXPECTED.get(kind, err["msg"][0].lower() + err["msg"][1:])
     found = err.get("input") if kind not in ("missing",) else None

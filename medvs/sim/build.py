@@ -9,7 +9,7 @@ from typing import Optional
 import numpy as np
 
 from .. import registry
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 from ..feature.base import FeatureLost, FeatureStack
 from ..phantom import load_phantom
 from ..scenario.layout import SHORTHAND_DEVICE, Layout, Placement, layout
@@ -226,9 +226,8 @@ def build(scn, base_dir: Path | str = ".", file: str = "<scenario>") -> Simulati
     except ConfigError:
         raise
     except Exception as exc:  # noqa: BLE001 - see the docstring
-        text = " ".join(str(exc).split())
         raise ConfigError(file, "(building the world)", "a scenario whose devices, features and robots can "
-                          "be set up", f"{type(exc).__name__}: {text[:200]}") from None
+                          "be set up", describe(exc)) from None
 
 
 def _build(scn, base_dir, file):

@@ -7,7 +7,7 @@ from collections import deque
 import numpy as np
 
 from ..controller.base import TaskState
-from ..errors import StopRun
+from ..errors import StopRun, describe
 from ..feature.base import FeatureLost
 from ..geometry import inverse
 from .log import Log
@@ -60,11 +60,6 @@ class _Channel:
             self.previous, self.current = self.current, self.pending.popleft()
             arrived = True
         return arrived
-
-
-def _one_line(exc, t):
-    text = " ".join(str(exc).split())
-    return f"{type(exc).__name__} at t = {t:.3f} s: {text[:200]}{'…' if len(text) > 200 else ''}"
 
 
 def run(sim, progress=None) -> Log:
@@ -128,8 +123,8 @@ def run(sim, progress=None) -> Log:
         try:
             for k in range(n):
                 t = k * dt
-                wTc, cTo = world.poses(ref.name, t)
                 wTo = None if single else world.phantom_pose(t)
+                wTc, cTo = world.poses(ref.name, t, wTo)
                 for c in channels:
                     arrived = c.tick(k, t, cTo if c is refc else None, world, wTo)
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
@@ -161,9 +156,10 @@ def run(sim, progress=None) -> Log:
                         rows = c.run.rows
                         s_all[rows], e_all[rows], L_all[rows] = c.current.s, c.current.e, c.current.L
                         blocks.append((rows, world.W_hat(c.name)))
+                        if c is refc:
+                            W = blocks[-1][1]
                     s, e, L, blocks = s_all, e_all, L_all, tuple(blocks)
                     age = max(k - c.current.k for c in channels)
-                    W = world.W_hat(ref.name)
                 task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks)
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
@@ -202,6 +198,6 @@ def run(sim, progress=None) -> Log:
             status, detail = exc.status, f"{exc.detail} at t = {k * dt:.3f} s"
         except Exception as exc:  # noqa: BLE001 - any component (OpenCV, pybullet, a solve) may fail
             # It ends the run with a named status and one line, never a traceback.
-            status, detail = "error", _one_line(exc, k * dt)
+            status, detail = "error", f"{describe(exc)} at t = {k * dt:.3f} s"
     log.finish(status, detail)
     return log

@@ -84,12 +84,15 @@ class World:
         m = self.devices[name]
         return m.T if m.on == WORLD else self.robots[m.on].wTe @ m.T
 
-    def poses(self, name: str, t: float):
-        """``(wTc, cTo)``: device ``name`` in the world and the phantom in its frame, at ``t``."""
+    def poses(self, name: str, t: float, wTo=None):
+        """``(wTc, cTo)``: device ``name`` in the world and the phantom in its frame, at ``t``.
+
+        ``wTo``: the phantom pose at ``t`` when already known (several devices share it).
+        """
         wTc = self.device_pose(name)
         if self._still_at_origin:  # a phantom fixed at the world origin: cTo = cTw, no product
             return wTc, inverse(wTc)
-        return wTc, inverse(wTc) @ self.phantom_pose(t)
+        return wTc, inverse(wTc) @ (self.phantom_pose(t) if wTo is None else wTo)
 
     def W_hat(self, name: str) -> np.ndarray:
         """Estimated twist of device ``name`` relative to the phantom (device frame) per unit command
