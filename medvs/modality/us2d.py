@@ -116,6 +116,10 @@ class Us2d(Modality):
             gap = "no tissue under the probe" if not np.isfinite(contact.depth) \
                 else f"probe {-contact.depth * 1e3:.2f} mm above the tissue"
             raise StopRun("contact_lost", gap)
+        return self._frame(np.array(cTo, float), t, contact.depth)
+
+    def _frame(self, cTo: np.ndarray, t: float, contact: float) -> UsFrame:
+        """The frame of the slice at ``cTo``; its images and its displaced slices are made on demand."""
         from .us_section import plane_sections
 
         sections = {}
@@ -124,7 +128,7 @@ class Us2d(Modality):
             if s:
                 sections[name] = s
         model = self.model
-        frame = UsFrame(t, np.array(cTo, float), model.pixel, model.shape, model.cu, sections, contact.depth)
+        frame = UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact)
         cuts = []
 
         def images(name):
@@ -141,6 +145,9 @@ class Us2d(Modality):
             return frame.cache[name]
 
         frame.images = images
+        # A displaced slice of the same tissue at the same time (no contact check): what a probe
+        # sweeping its elevation, or a 3D probe, would see beside this plane.
+        frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
         return frame
 
     # -- outputs ----------------------------------------------------------------------------------
