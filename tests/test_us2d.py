@@ -152,6 +152,9 @@ def test_snapshot_arrays_and_view(gel_probe):
         def markers(self):
             return ["sphere"]
 
+        def overlay(self, frame):
+            return []
+
     star = gel_probe.acquire(shifted(PRESS, [0.001, 0, 0]), 0.0)
     img = gel_probe.view(f, [F()], star)
     assert img.shape == f.image("bmode").shape + (3,) and img.dtype == np.uint8

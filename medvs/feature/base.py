@@ -94,6 +94,19 @@ class Feature(ABC):
         many, one = getattr(p, "markers", None), getattr(p, "marker", None)
         return list(many) if many else ([one] if one else [])
 
+    def overlay(self, frame) -> list:
+        """What a picture of ``frame`` shows of this feature, for the device's view (default: nothing).
+
+        Returns
+        -------
+        list of (kind, uv)
+            ``kind`` is ``"polygon"`` (closed), ``"polyline"``, ``"points"`` (markers)
+            or ``"box"`` (``uv`` two opposite corners); ``uv`` an (n, 2) array of
+            pixel coordinates of ``frame``. A device that draws its features
+            itself (the endoscope) does not ask.
+        """
+        return []
+
     def set_desired(self, frame) -> None:
         """Called once with the frame seen at the desired pose, before the run (default: nothing)."""
 

@@ -18,6 +18,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..errors import StopRun
+from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
 from .base import DeviceParams, Modality
@@ -159,7 +160,8 @@ class Us2d(Modality):
         out[0] = frame.contact * 1e3
 
     def view(self, frame, features, frame_star):
-        """The B-mode image with the sections the features use: measured (green), desired (red)."""
+        """The B-mode image with the sections the features use and each feature's
+        :meth:`~medvs.feature.base.Feature.overlay`: measured (green), desired (red)."""
         import cv2
 
         img = cv2.cvtColor(frame.image("bmode"), cv2.COLOR_GRAY2BGR)
@@ -167,12 +169,24 @@ class Us2d(Modality):
         for fr, colour in ((frame_star, (0, 0, 255)), (frame, (0, 200, 0))):
             if fr is None:
                 continue
-            for name in sorted(used):
-                for sec in fr.sections.get(name, []):
-                    px = np.round(frame.to_pixels(sec.xy)).astype(np.int32)
-                    cv2.polylines(img, [px], True, colour, 1, cv2.LINE_AA)
-                    c = px.mean(0)
-                    cv2.drawMarker(img, (int(c[0]), int(c[1])), colour, cv2.MARKER_CROSS, 8, 1)
+            shapes = [("polygon", frame.to_pixels(sec.xy)) for name in sorted(used)
+                      for sec in fr.sections.get(name, [])]
+            shapes += [("points", frame.to_pixels(sec.xy).mean(0, keepdims=True)) for name in sorted(used)
+                       for sec in fr.sections.get(name, [])]
+            for f in features:
+                try:
+                    shapes += f.overlay(fr)
+                except FeatureLost:  # not measurable in this frame: nothing to draw
+                    continue
+            for kind, uv in shapes:
+                px = np.round(np.asarray(uv, float)).astype(np.int32).reshape(-1, 2)
+                if kind in ("polygon", "polyline"):
+                    cv2.polylines(img, [px], kind == "polygon", colour, 1, cv2.LINE_AA)
+                elif kind == "box":
+                    cv2.rectangle(img, tuple(map(int, px[0])), tuple(map(int, px[1])), colour, 1)
+                else:
+                    for u, v in px:
+                        cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, 8, 1)
         return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
     def arrays(self, frame) -> dict:
