@@ -179,7 +179,7 @@ def summary_rows(m):
         ("device path / straight line", f"{_fmt(m.get('camera_path_length_mm'), ' mm')} / "
                                         f"{_fmt(m.get('camera_straight_line_mm'), ' mm')} "
                                         f"(ratio {_fmt(m.get('path_ratio'))})"),
-        ("max retreat along optical axis", _fmt(m.get("max_retreat_mm"), " mm")),
+        ("max retreat along viewing axis", _fmt(m.get("max_retreat_mm"), " mm")),
         ("max |v|, max |ω|", f"{_fmt(m.get('max_linear_velocity_mm_s'), ' mm/s')}, "
                              f"{_fmt(m.get('max_angular_velocity_deg_s'), ' deg/s')}"),
         ("max cond(Ĵ)", _fmt(m.get("max_cond_J"))),

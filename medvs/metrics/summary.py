@@ -132,8 +132,9 @@ def _summarize(log, sim) -> dict:
     straight = float(np.linalg.norm(pos[-1] - pos[0]))
     lin = np.linalg.norm(log.v[:, :3], axis=1)
     ang = np.linalg.norm(log.v[:, 3:], axis=1)
-    # Excursion along the initial optical axis, positive when the camera backs away.
-    axis0 = log.wTc[0, :3, 2]
+    # Excursion along the initial viewing axis (a camera's optical axis, a probe's depth axis),
+    # positive when the device backs away.
+    axis0 = log.wTc[0, :3, sim.device.look_axis]
     retreat = float(np.max(-(pos - pos[0]) @ axis0))
     out.update({
         "convergence_time_s": float(log.t[-1]) if log.status == "converged" else None,

@@ -81,6 +81,8 @@ class Modality(ABC):
 
     #: the class of the frames it acquires; a feature reads frames of its own ``frame_type``
     frame_type: type = object
+    #: the device-frame axis (0 x, 1 y, 2 z) along which it looks: a camera's optical axis z, a probe's depth y
+    look_axis: int = 2
     _scene = None
 
     def scene(self):

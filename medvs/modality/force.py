@@ -101,6 +101,7 @@ class ForceSensor(Modality):
 
     Params = ForceSensorParams
     frame_type = ForceFrame
+    look_axis = 1
 
     def __init__(self, params: ForceSensorParams, phantom, rng):
         super().__init__(params, phantom, rng)

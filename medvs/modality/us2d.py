@@ -93,6 +93,7 @@ class Us2d(Modality):
 
     Params = Us2dParams
     frame_type = UsFrame
+    look_axis = 1
 
     def __init__(self, params: Us2dParams, phantom, rng):
         from .us_speckle import SpeckleModel, phantom_seed
