@@ -108,6 +108,22 @@ def test_stereo_jacobian_at_other_poses():
         assert relative_error(sim.controller.jacobian(task), _fd_jacobian(sim, wTe)) < 1e-6
 
 
+def test_rows_of_each_device_stay_where_the_features_put_them():
+    """Features listed right camera first, devices left first: Ĵ row i still belongs to e row i.
+
+    (Stacking the device blocks in device order, as medvs once did, permuted the rows
+    against e whenever the two orders differed.)"""
+    swapped = "features=[{type: point, device: right, markers: [P1, P2, P3, P4]}, " \
+              "{type: point, device: left, markers: [P1, P2, P3, P4]}]"
+    sim = _sim(STEREO, "controller.interaction=current", swapped, *NO_RAYS)
+    assert list(sim.devices) == ["left", "right"] and sim.stack.labels[0].startswith("right_")
+    log, seen = _spy_jacobians(sim, {0, 30})
+    assert set(seen) == {0, 30}, log.status_detail
+    for k, (J, _, wTe) in seen.items():
+        assert relative_error(J, _fd_jacobian(sim, wTe)) < 1e-6, k
+    assert log.status == "converged", log.status_detail
+
+
 def test_stereo_law_as_shipped_uses_the_stacked_jacobian_of_the_desired_pose():
     """The scenario's own L̂ = L(s*): Ĵ is the stacked Jacobian of both cameras at the desired pose."""
     sim = _sim(STEREO, *NO_RAYS)

@@ -181,7 +181,11 @@ class Controller:
             Lh = 0.5 * (task.L + task.L_star)
         if task.blocks is None:
             return Lh @ task.W
-        return np.vstack([Lh[rows] @ W for rows, W in task.blocks])
+        # Each device's rows where they sit in the task, whatever order the devices are listed in.
+        J = np.empty((Lh.shape[0], task.W.shape[1]))
+        for rows, W in task.blocks:
+            J[rows] = Lh[rows] @ W
+        return J
 
     def apply_inverse(self, J, e):
         """``Ĵ⁺ e`` (or ``Ĵᵀ e``, or LM) for the configured inversion, shape (n,).
