@@ -68,7 +68,22 @@ def _example(schema, defs):
         return out
     if kind == "array":
         return [_example(schema["items"], defs) for _ in range(schema.get("minItems", 1))]
-    return {"string": "P1", "number": 1, "integer": 1}[kind]
+    if kind in ("number", "integer"):
+        return _in_bounds(schema, kind)
+    return {"string": "P1"}[kind]
+
+
+def _in_bounds(schema, kind):
+    """1 when the bounds allow it, else a value inside them (a box of 0.3 m has no side of 1 m)."""
+    lo = schema.get("minimum", schema.get("exclusiveMinimum"))
+    hi = schema.get("maximum", schema.get("exclusiveMaximum"))
+    if (lo is None or lo < 1) and (hi is None or hi > 1):
+        return 1
+    if lo is not None and hi is not None:
+        x = (lo + hi) / 2
+    else:
+        x = lo + 1 if hi is None else hi - 1 if hi < 1 else hi / 2
+    return int(x) if kind == "integer" and int(x) == x else x
 
 
 def number_paths(schema, defs, path=()):
