@@ -13,7 +13,7 @@ trimesh = pytest.importorskip("trimesh")
 from medvs.errors import ConfigError
 from medvs.feature.base import FeatureLost
 from medvs.feature.us_moments import (UsAreaFeature, UsCentroidFeature, UsInvariantsFeature, UsMomentsFeature,
-                                      UsOrientationFeature, section_moments)
+                                      UsOrientationFeature, _polar_resample, section_moments)
 from medvs.geometry import T_from_pose, exp_twist, inverse
 from medvs.geometry.polygon import polygon_moments
 from medvs.modality.us_frame import UsFrame
@@ -362,3 +362,99 @@ def test_image_source_with_a_hole(phantom):
     np.testing.assert_allclose(s_m[[0, 1, 3]], s_i[[0, 1, 3]], rtol=0, atol=0.05 * PIXEL)
     err = row_errors(image.interaction(d_m), ideal.interaction(d_i))
     assert np.all(err[[0, 1, 3]] < 1e-2), err
+
+
+# -- normals estimated online -----------------------------------------------------------------
+
+#: The probe's twist (m/s, rad/s, probe frame) for the estimation tests: out of plane along z and
+#: about x and y (what the estimator needs), with some in-plane motion; 30 frames/s.
+TWIST = np.array([0.002, 0.001, -0.01, 0.1, -0.15, 0.05])
+DT = 1 / 30
+
+
+def _quadric_K(name, cTo, xy):
+    """The smooth surface's K at probe-frame points xy of the section: sphere or tilted ellipsoid."""
+    P = np.column_stack([xy, np.zeros(len(xy))])
+    oTc = inverse(cTo)
+    X = P @ oTc[:3, :3].T + oTc[:3, 3]                  # phantom frame
+    if name == "sphere":
+        grad = X
+    else:                                               # the ellipsoid() of this file: x_l = Tᵀ(X − t)
+        T = T_from_pose([0.001, -0.002, 0.003], [0.4, -0.3, 0.7])
+        A = np.diag(1 / (R * np.array([1.3, 0.8, 1.0])) ** 2)
+        grad = ((X - T[:3, 3]) @ T[:3, :3] @ A) @ T[:3, :3].T
+    n = grad @ cTo[:3, :3].T
+    return -n[:, 2] / np.hypot(n[:, 0], n[:, 1])
+
+
+def _sweep(feature, mesh, frames):
+    """Measure ``frames`` successive frames of the probe moving at TWIST; yield (k, cTo, frame, data)."""
+    cTo = T_from_pose([0.002, 0.04, 0.006], [0.1, 0.2, 0.3])
+    for k in range(frames):
+        fr = frame(mesh, cTo)
+        fr.t = k * DT
+        _, data = feature.measure(fr)
+        yield k, cTo, fr, data
+        cTo = inverse(exp_twist(TWIST * DT)) @ cTo
+
+
+@pytest.mark.parametrize("name", ["sphere", "ellipsoid"])
+def test_estimated_normals_converge_to_the_surface(phantom, meshes, name):
+    """The estimated slope along the contour against the smooth surface's, as the angle of the
+    normal out of the image plane, atan K.
+
+    Window 10 slices (0.33 s: an elevation spread of ~3 mm at the contour). What limits the
+    estimate: the quadratic model of the curve across slices leaves the third-order term,
+    ~ (Δz/r)² (1 + K²) in K with Δz ≈ 3 mm, r ≥ 12 mm: ≈ 0.06 (1 + K²), ~2° in angle; the ridge
+    towards the previous estimate lags K as it changes (K doubles over the sweep). Measured: at
+    most 1.6° (sphere, ellipsoid) from frame 15 on; the tolerance is 3°. The prior (K = 0,
+    normals in plane) is wrong by atan K, 17° (sphere) and 40° (ellipsoid) at the first frame,
+    and a K of the wrong sign by twice that.
+    """
+    f = UsMomentsFeature(UsMomentsFeature.Params(marker="lesion", normals="estimated", window=10), phantom)
+    worst, prior_err = 0.0, None
+    for k, cTo, fr, _ in _sweep(f, meshes[name], 40):
+        m = section_moments(fr.sections["lesion"])
+        g = np.array([m[1, 0], m[0, 1]]) / m[0, 0]
+        p = _polar_resample(fr.sections["lesion"][0].xy, g, f.estimator.angles)
+        err = np.degrees(np.abs(np.arctan(f.estimator.K) - np.arctan(_quadric_K(name, cTo, p))))
+        if k == 0:
+            prior_err = err.max()
+        if k >= 15:
+            worst = max(worst, err.max())
+    assert prior_err > 15.0 and worst < 3.0, (prior_err, worst)
+
+
+def test_interaction_from_estimated_normals_matches_finite_differences(phantom, meshes):
+    """On the egg, after 20 slices: L with the estimated normals against the finite differences of
+    the simulator's sections (which the mesh-normal L matches to 2e-5, above).
+
+    The rows of xg, yg and √a follow from K through ∮ x^i y^j K dl: a K error of ≤ 3° in angle,
+    ≤ 0.05 (1 + K²) with K ≤ 2.5 on this sweep, against ∮ |K| dl, gives ~5 % of the out-of-plane
+    entries; measured 2.1, 1.4 and 3.0 %; the tolerance is 0.08. √a has no in-plane entries, so its row
+    is all K: the prior (K = 0) misses it entirely (error 1). The α and φ rows are small
+    differences of contour integrals (see test_image_source_agrees_with_ideal) and are not compared.
+    """
+    f = UsMomentsFeature(UsMomentsFeature.Params(marker="lesion", normals="estimated", window=10), phantom)
+    for k, cTo, fr, data in _sweep(f, meshes["egg"], 21):
+        if k == 0:
+            err0 = row_errors(f.interaction(data), numeric(UsMomentsFeature(
+                UsMomentsFeature.Params(marker="lesion"), phantom), meshes["egg"], cTo, H))
+    Ln = numeric(UsMomentsFeature(UsMomentsFeature.Params(marker="lesion"), phantom), meshes["egg"], cTo, H)
+    err = row_errors(f.interaction(data), Ln)
+    assert np.all(err[[0, 1, 3]] < 0.08) and err0[3] > 0.99, (err, err0)
+
+
+def test_estimator_follows_the_sequence_only(phantom, meshes):
+    """The desired frame and a frame measured twice do not enter the window; with the prior K = 0
+    the out-of-plane columns are zero (L of rank 3: the probe would never leave the plane)."""
+    f = UsMomentsFeature(UsMomentsFeature.Params(marker="lesion", normals="estimated"), phantom)
+    star = frame(meshes["egg"], T_from_pose(*POSES[1]))
+    f.set_desired(star)
+    _, d = f.measure(star)
+    assert f.estimator.past == [] and np.abs(f.interaction(d)[:, 2:5]).max() == 0.0
+    assert np.linalg.matrix_rank(f.interaction(d)) == 3
+    fr = frame(meshes["egg"], T_from_pose(*POSES[0]))
+    f.measure(fr)
+    f.measure(fr)
+    assert len(f.estimator.past) == 1

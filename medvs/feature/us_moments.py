@@ -22,15 +22,27 @@ area grows as the probe moves towards the centre), and nothing out of plane at
 the equatorial section zc = 0: tests/test_us_moments.py checks both, and every
 L against finite differences of the simulator's sections.
 
-The normals come from the mesh: the section of :func:`plane_sections` gives,
-for every contour edge, the outward normal of the mesh face it lies in, so K is
-constant along each edge and the contour integrals are exact (per-edge
-Gauss–Legendre): ``L`` is then the exact derivative of the polygonal section the
-simulator itself produces. On real tissue the normals are unknown; the paper
-estimates them online, by least squares, from successive slices and the known
-probe motion. **That estimation is not implemented here**: with
-``source: image`` the region and its contour come from the image, but the
-normals are still taken from the mesh (truth the controller would not have).
+With ``normals: mesh`` the normals come from the mesh: the section of
+:func:`plane_sections` gives, for every contour edge, the outward normal of the
+mesh face it lies in, so K is constant along each edge and the contour
+integrals are exact (per-edge Gauss–Legendre): ``L`` is then the exact
+derivative of the polygonal section the simulator itself produces. That is
+truth a controller would not have on real tissue (also with ``source: image``,
+whose region and contour come from the image).
+
+With ``normals: estimated`` the feature estimates K along the contour online,
+as the paper does, from the successive slices it measures and the probe's
+motion between them (:class:`NormalEstimator`): each contour point, indexed by
+its polar angle around the section's centroid, traces a curve on the surface
+across the slices, and the out-of-plane slope K of that curve is fitted by
+least squares over a window of past slices. Only the relative probe poses
+between slices are used, ``c_k T c_j = cTo_k (cTo_j)⁻¹``: for a static tissue
+these are the robot's own odometry (the effector increments through the known
+hand–probe mount), so the estimate uses nothing the robot would not know; with
+tissue motion (breathing) they would not be, and the estimate would be biased.
+Before the probe has moved out of plane by about ``prior_weight``, K falls back
+on the prior ``prior_K`` (0: normals in the image plane); afterwards the prior
+is the previous estimate, so that K is held when the motion stops.
 """
 from __future__ import annotations
 
@@ -42,10 +54,11 @@ from pydantic import Field
 from ..geometry.polygon import binomial_basis, polygon_moments
 from ..modality.us_frame import UsFrame
 from ..registry import register
+from ..scenario.base import PositiveFloat
 from .base import Feature, FeatureLost, FeatureParams, wrap_angle
 
 __all__ = [
-    "section_moments", "contour_integrals", "section_moment_interaction",
+    "section_moments", "contour_integrals", "section_moment_interaction", "NormalEstimator",
     "UsCentroidFeature", "UsOrientationFeature", "UsAreaFeature", "UsInvariantsFeature",
     "UsMomentsFeature",
 ]
@@ -240,10 +253,127 @@ def _invariants(m):
     return np.array([phi1, phi2]), np.stack([g1, g2])
 
 
+# -- online estimation of the normals (Mebarki 2010) --------------------------------------
+
+#: Polar-angle bins along the contour where the normal estimator tracks the surface.
+BINS = 90
+
+
+def _polar_resample(xy, g, angles):
+    """Points of a closed contour at the given polar angles around ``g`` (piecewise linear, (len(angles), 2)).
+
+    The contour is taken star-shaped around ``g`` (every ray from ``g`` crosses it
+    once), which is what indexing its points by polar angle assumes.
+    """
+    d = xy - g
+    th = np.mod(np.arctan2(d[:, 1], d[:, 0]), 2 * np.pi)
+    o = np.argsort(th)
+    return np.column_stack([np.interp(angles, th[o], xy[o, i], period=2 * np.pi) for i in range(2)])
+
+
+class NormalEstimator:
+    """Online least-squares estimate of ``K = −n_z / |n_xy|`` along a section contour.
+
+    Each contour point is indexed by its polar angle around the section's
+    centroid (:data:`BINS` angles). Across successive slices, the points of one
+    angle trace a curve on the surface; expressed in the current probe frame, a
+    past point lies at ``δ = (δx, δy, δz)`` from the current one, and, with ν the
+    contour's in-plane outward normal there, the surface through the current
+    point gives ``ν·δxy = K δz + q δz²`` (its tangent plane, and the curvature
+    of the curve across the slices, which would otherwise bias K by about
+    half the curvature times the elevation spread). K and q are fitted per
+    angle by weighted least squares over the last ``window`` slices (weights
+    ``forgetting^age``), with a ridge that pulls K towards the previous
+    estimate (the prior ``prior_K`` at first) with the weight of an elevation
+    spread ``prior_weight``: without out-of-plane motion, δz = 0 and K keeps its
+    prior; with a spread ≫ ``prior_weight`` the slices decide.
+
+    Parameters
+    ----------
+    window : int
+        Slices kept (the current one included).
+    forgetting : float
+        Weight ratio between a slice and the next, in (0, 1].
+    prior_K : float
+        K before any out-of-plane motion (0: the surface crosses the plane at right angles).
+    prior_weight : float
+        Elevation spread (m) at which the data and the prior weigh the same.
+
+    Examples
+    --------
+    A cone ``r = a + b z`` (K = b everywhere), the probe stepping along its axis:
+
+    >>> from medvs.geometry import T_from_pose
+    >>> est = NormalEstimator(window=5, forgetting=1.0, prior_K=0.0, prior_weight=1e-4)
+    >>> th = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    >>> for z in np.arange(0.0, 0.004, 0.001):
+    ...     cTo = T_from_pose([0, 0, -z], [0, 0, 0])        # the plane at z in the cone's frame
+    ...     xy = (0.01 + 0.5 * z) * np.column_stack([np.cos(th), np.sin(th)])
+    ...     n = est.normals(xy, np.zeros(2), cTo, record=True)
+    >>> K = -n[:, 2] / np.hypot(n[:, 0], n[:, 1])
+    >>> bool(np.allclose(K, 0.5, atol=0.01))
+    True
+    """
+
+    def __init__(self, window, forgetting, prior_K, prior_weight):
+        self.window, self.forgetting = window, forgetting
+        self.prior_weight = prior_weight
+        self.angles = np.arange(BINS) * (2 * np.pi / BINS)
+        self.K = np.full(BINS, float(prior_K))
+        self.past = []          # per past slice: its points at self.angles, phantom frame, (BINS, 3)
+
+    def normals(self, xy, g, cTo, record):
+        """Outward unit normals (n, 3), probe frame, of the edges of a contour, from the estimated K.
+
+        Parameters
+        ----------
+        xy : ndarray, shape (n, 2)
+            The contour (m), either orientation; edge k from vertex k to k + 1.
+        g : ndarray, shape (2,)
+            The section's centroid (m), the origin of the polar angles.
+        cTo : ndarray, shape (4, 4)
+            Phantom pose in the probe frame. Only its ratios between slices
+            enter (the probe's motion), never the pose itself.
+        record : bool
+            Take this slice as the next one of the sequence: add it to the
+            window and update K. False for a slice off the sequence (the
+            desired one): K is used as it stands.
+        """
+        p = _polar_resample(xy, g, self.angles)      # counter-clockwise, whatever the orientation of xy
+        if record:
+            self._update(p, cTo)
+        d = (np.roll(xy, -1, axis=0) - xy) * np.sign(_signed_area(xy))     # counter-clockwise edges
+        c = 0.5 * (xy + np.roll(xy, -1, axis=0)) - g
+        K = np.interp(np.mod(np.arctan2(c[:, 1], c[:, 0]), 2 * np.pi), self.angles, self.K, period=2 * np.pi)
+        out = np.column_stack([d[:, 1], -d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
+        return np.column_stack([out, -K]) / np.sqrt(1.0 + K * K)[:, None]
+
+    def _update(self, p, cTo):
+        oTc = np.linalg.inv(cTo)
+        self.past = (self.past + [p @ oTc[:3, :2].T + oTc[:3, 3]])[-self.window:]
+        if len(self.past) < 2:
+            return
+        t = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)          # counter-clockwise tangent
+        nu = np.column_stack([t[:, 1], -t[:, 0]]) / np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
+        P = np.stack(self.past[:-1])                                # (W, BINS, 3), phantom frame
+        Q = P @ cTo[:3, :3].T + cTo[:3, 3]                          # the same points, current probe frame
+        z = Q[..., 2]
+        r = np.einsum("wbk,bk->wb", Q[..., :2] - p, nu)
+        w = self.forgetting ** np.arange(len(P), 0, -1.0)[:, None]
+        rho2 = self.prior_weight ** 2
+        # Normal equations of min Σ w (r − K z − q z²)² + ρ² (K − K_prev)² + ρ⁴ q², per angle.
+        a11 = (w * z * z).sum(0) + rho2
+        a12 = (w * z ** 3).sum(0)
+        a22 = (w * z ** 4).sum(0) + rho2 * rho2
+        b1 = (w * z * r).sum(0) + rho2 * self.K
+        b2 = (w * z * z * r).sum(0)
+        self.K = np.clip((b1 * a22 - b2 * a12) / (a11 * a22 - a12 * a12), -K_MAX, K_MAX)
+
+
 # -- measuring the section ------------------------------------------------------------
 
 class UsSectionParams(FeatureParams):
-    """What every section-moment feature has: the mesh it measures, and where its section comes from."""
+    """What every section-moment feature has: the mesh it measures, where its section and its normals come from."""
 
     marker: str = Field(description="the mesh whose cross-section is measured (its 'name' in the phantom's "
                                     "'meshes')")
@@ -251,8 +381,22 @@ class UsSectionParams(FeatureParams):
         "ideal", description="'ideal': the exact section polygons of the frame (the whole cut, also beyond "
                              "the field of view); 'image': the pixels of the mesh's label in the label map "
                              "(lost when they touch the image border; a mesh inside it, e.g. a lesion in "
-                             "an organ, is a hole there) and their contour (cv2.findContours), normals "
-                             "still from the mesh")
+                             "an organ, is a hole there) and their contour (cv2.findContours)")
+    normals: Literal["mesh", "estimated"] = Field(
+        "mesh", description="the surface normals along the contour, for the out-of-plane terms of L: "
+                            "'mesh': the mesh's (truth); 'estimated': fitted online from the successive "
+                            "slices and the probe's motion between them (Mebarki 2010; one contour, "
+                            "star-shaped around its centroid)")
+    window: int = Field(10, ge=2, le=1000, description="normals: estimated: slices in the least-squares "
+                                                       "window, the current one included")
+    forgetting: float = Field(1.0, gt=0.0, le=1.0, description="normals: estimated: weight ratio between a "
+                                                               "slice and the next one in the window")
+    prior_K: float = Field(0.0, ge=-K_MAX, le=K_MAX, description="normals: estimated: the slope "
+                           "K = −n_z/|n_xy| assumed before any out-of-plane motion (0: normals in the "
+                           "image plane, which leaves the out-of-plane columns of L zero)")
+    prior_weight: PositiveFloat = Field(5e-4, le=0.1, description="normals: estimated: elevation spread of "
+                                        "the window (m, `prior_weight_mm` allowed) at which the slices "
+                                        "and the prior weigh the same")
 
 
 def _smooth_chain(p, hole):
@@ -275,10 +419,10 @@ def _smooth_chain(p, hole):
     return q + (-0.5 if hole else 0.5) * np.sign(area) * out    # sign(area) · out: out of the loop
 
 
-def _image_region(frame, label, sections, what):
-    """Moments (metres) of the pixels labelled ``label``, the region's contours, their normals."""
+def _image_region(frame, label, what):
+    """Moments (metres) of the pixels labelled ``label`` and the region's contours (metres, outer ones
+    counter-clockwise)."""
     import cv2
-    from scipy.spatial import cKDTree
 
     mask = (frame.image("labels") == label).astype(np.uint8)
     mo = cv2.moments(mask, binaryImage=True)
@@ -303,17 +447,18 @@ def _image_region(frame, label, sections, what):
     n = np.arange(ORDER + 1)
     m[n[:, None] + n[None, :] > ORDER] = 0.0
     contours, hierarchy = cv2.findContours(mask, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
-    # Normals: the ideal section edge whose midpoint is closest to each contour edge's midpoint.
+    loops = [frame.to_metric(_smooth_chain(cnt[:, 0, :].astype(float), hole=parent >= 0))
+             for cnt, (_next, _prev, _child, parent) in zip(contours, hierarchy[0]) if len(cnt) >= 3]
+    return m, loops
+
+
+def _mesh_normals(sections, loops):
+    """Per edge of each loop, the normal of the ideal section edge whose midpoint is the closest."""
+    from scipy.spatial import cKDTree
+
     mids = cKDTree(np.concatenate([0.5 * (s.xy + np.roll(s.xy, -1, axis=0)) for s in sections]))
     normals = np.concatenate([s.normals for s in sections])
-    loops = []
-    for cnt, (_next, _prev, _child, parent) in zip(contours, hierarchy[0]):
-        if len(cnt) < 3:
-            continue
-        xy = frame.to_metric(_smooth_chain(cnt[:, 0, :].astype(float), hole=parent >= 0))
-        q = 0.5 * (xy + np.roll(xy, -1, axis=0))
-        loops.append((xy, normals[mids.query(q)[1]]))
-    return m, loops
+    return [normals[mids.query(0.5 * (xy + np.roll(xy, -1, axis=0)))[1]] for xy in loops]
 
 
 class _UsMomentFeature(Feature):
@@ -333,24 +478,46 @@ class _UsMomentFeature(Feature):
         self.label = names.index(params.marker) + 1      # its value in the label map
         self.what = f"mesh {params.marker}"
         self.labels = [f"{params.marker}_{c}" for c in self.suffixes]
+        p = params
+        self.estimator = NormalEstimator(p.window, p.forgetting, p.prior_K, p.prior_weight) \
+            if p.normals == "estimated" else None
+        self._star, self._t_last = None, -np.inf
+
+    def set_desired(self, frame):
+        """Remember the desired frame: it is not one of the sequence the normal estimator follows."""
+        self._star = frame
 
     def _section(self, frame):
-        """``(m, c)``: moments up to order 3 and contour integrals up to order 4, shared per frame."""
+        """``(m, c)``: moments up to order 3 and contour integrals up to order 4.
+
+        The section (moments and contour loops) is shared per frame; with
+        estimated normals, each measured frame later than the last one (in
+        time order, the desired frame excepted) updates the estimate.
+        """
         key = ("us_moments", self.params.marker, self.params.source)
         if key not in frame.cache:
             sections = frame.sections.get(self.params.marker)
             if not sections:
                 raise FeatureLost(self.what, "not cut by the image plane")
             if self.params.source == "ideal":
-                m = section_moments(sections)
-                loops = [(s.xy, s.normals) for s in sections]
+                m, loops = section_moments(sections), [s.xy for s in sections]
             else:
-                m, loops = _image_region(frame, self.label, sections, self.what)
+                m, loops = _image_region(frame, self.label, self.what)
             if m[0, 0] <= 0:
                 raise FeatureLost(self.what, "empty section")
-            c = sum(contour_integrals(xy, n) for xy, n in loops)
-            frame.cache[key] = (m, c)
-        return frame.cache[key]
+            frame.cache[key] = (m, loops, sections)
+        m, loops, sections = frame.cache[key]
+        if self.estimator is None:
+            normals = [s.normals for s in sections] if self.params.source == "ideal" \
+                else _mesh_normals(sections, loops)
+        else:
+            if len(loops) != 1:
+                raise FeatureLost(self.what, f"{len(loops)} contours: estimated normals follow one")
+            record = frame is not self._star and frame.t > self._t_last
+            if record:
+                self._t_last = frame.t
+            normals = [self.estimator.normals(loops[0], m[[1, 0], [0, 1]] / m[0, 0], frame.cTo, record)]
+        return m, sum(contour_integrals(xy, n) for xy, n in zip(loops, normals))
 
     def _features(self, m):
         raise NotImplementedError
@@ -450,8 +617,12 @@ class UsInvariantsFeature(_UsMomentFeature):
     rotation and scale, built from normalised central moments); which two it
     picks could not be checked against the paper here, so these are this
     simulator's choice. Every planar section of an ellipsoid is an ellipse, for
-    which φ2 ≡ 0: an ellipsoid leaves only 5 independent features, and full
-    6-DOF guidance needs a non-symmetric (egg-shaped) object, as in the paper.
+    which φ2 ≡ 0: an ellipsoid leaves only 5 independent features. An egg of
+    revolution is not enough either (its sections leave the rotation about its
+    axis unobservable, to the mesh's faceting: cond(L) of 1e7 to 4e17 at poses
+    on the ``gel_box`` egg); full 6-DOF guidance needs an object
+    with no symmetry plane or axis, such as the lesion of the ``lesion_gel``
+    phantom (scenarios/us_lesion_positioning.yaml).
     """
 
     Params = UsInvariantsParams
