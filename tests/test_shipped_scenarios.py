@@ -98,6 +98,25 @@ CLAIMS = {
     # Force pressing on the soft pad converges; the stiff variant is in tests/test_force.py.
     "us_force_pressing": lambda m: m["status"] == "converged" and m["final_feature_error"] < 1e-4
     and m["convergence_time_s"] < 0.5,
+    # Two jaw echoes servoed in the B-mode image; 4 features, 6 DOF: the image is matched, the
+    # pose is not (two free rotations, docs/scenarios/us_instrument_guidance.md).
+    "us_instrument_guidance": lambda m: m["status"] == "converged" and m["final_feature_error"] < 5e-5
+    and m["convergence_time_s"] < 4.0 and m["final_pose_error_mm"] > 0.5,
+    # Six section moments of an asymmetric lesion from 15 mm / 20° (image section, mesh normals);
+    # 0.1 mm is half a 0.2 mm pixel, and the equal-feature wrong poses are ≥ 10 mm away.
+    "us_lesion_positioning": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
+    and m["final_pose_error_deg"] < 0.2,
+    # Intensity-based positioning (Nadeau & Krupa 2013), constant desired L, from 2 mm / 3.5° in all six DOF;
+    # 0.1 mm is half a pixel, 0.5° moves the region's centre (21 mm deep) by about one pixel.
+    "us_intensity_positioning": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
+    and m["final_pose_error_deg"] < 0.5 and m["convergence_time_s"] < 3.0,
+    # Force + vessel centring first, the confidence barycentre in their null space
+    # (per-task checks: tests/test_us_confidence.py).
+    "us_force_scanning": lambda m: m["status"] == "completed" and m["final_feature_error"] < 0.02
+    and m["max_angular_velocity_deg_s"] < 60.0 and m["max_linear_velocity_mm_s"] < 30.0,
+    # The soft tissue's gain on stiff tissue: pole 1 − 2.4 = −1.4, the probe bounces off.
+    "us_force_scanning_stiff": lambda m: m["status"] == "contact_lost" and m["simulated_time_s"] < 0.2
+    and m["final_feature_error"] > 1.0,
 }
 
 
@@ -125,7 +144,7 @@ def compare_rms(name, controllers, *overrides):
     path = SCENARIOS / f"{name}.yaml"
     rows, _ = compare(load_scenario(path, overrides), controllers, 1, path.parent, str(path), workers=1)
     assert all(r["statuses"] == "completed" for r in rows), rows
-    return {r["controller"]: r["rms_error"] for r in rows}
+    return {r["controller"]: r["rms_error"] for r in rows} | {r["controller"] + "_mm": r["rms_error_mm"] for r in rows}
 
 
 #: scenario → (controllers, overrides that keep the test short, claim on the RMS errors)
@@ -139,6 +158,11 @@ TRACKING = {
     # Ideal mode (the template is then the patch centroid): the image mode takes 10 ms a frame.
     "flexible_endoscope": (["p", "repetitive"], ["device.mode=ideal", "run.duration=20", "run.steady_after=12"],
                            lambda r: r["repetitive"] < r["p"] / 5),
+    # In-plane speckle tracking: repetitive learns the breathing in one period. ‖e‖ mixes metres and
+    # the ≈ 1 mrad of θ tracking noise that no law removes; the true 3D error shows the rejection
+    # (floored by the 0.45 mm of elevation motion nobody commands).
+    "us_hifu_motion_compensation": (["p", "repetitive"], [],
+                                    lambda r: r["p"] / r["repetitive"] > 1.8 and r["p_mm"] / r["repetitive_mm"] > 4),
 }
 
 
