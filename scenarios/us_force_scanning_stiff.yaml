@@ -21,8 +21,8 @@ devices:
           rate_hz: 25}
 features:
   - {type: force, device: force, stiffness: 1000.0, desired_N: 2.0}
-  - {type: us_target_angle, device: probe, marker: vessel, radius_mm: 30}
-  - {type: us_confidence, device: probe, radius_mm: 30, fov_deg: 50}
+  - {type: us_target_angle, device: probe, marker: vessel}
+  - {type: us_confidence, device: probe}
 controller: {type: hierarchical, robot: holder, lambda_1: 20.0, lambda_2: 2.0, priority_rows: [0, 1]}
 motion:
   - {type: drift, velocity_mm: [0, 4, 0]}

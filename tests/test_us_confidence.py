@@ -37,7 +37,7 @@ ABOUT_CENTRE = np.array([-RADIUS, 0, 0, 0, 0, 1.0])
 def scan():
     ph = load_phantom("scan_soft")
     probe = Us2d(Us2dParams(**PROBE), ph, np.random.default_rng(0))
-    feature = UsConfidenceFeature(UsConfidenceFeature.Params(radius=RADIUS, fov=FOV), ph)
+    feature = UsConfidenceFeature(UsConfidenceFeature.Params(), ph)
     return probe, feature
 
 
@@ -81,7 +81,7 @@ def test_confidence_map_falls_along_each_line_and_drops_in_a_shadow(scan):
 def test_uniform_tissue_keeps_the_barycentre_on_the_axis():
     ph = load_phantom("gel_box")                 # homogeneous gel at the top, inclusions deeper
     probe = Us2d(Us2dParams(**{**PROBE, "depth": 0.012}), ph, np.random.default_rng(0))
-    f = UsConfidenceFeature(UsConfidenceFeature.Params(radius=RADIUS, fov=FOV), ph)
+    f = UsConfidenceFeature(UsConfidenceFeature.Params(), ph)
     s, data = f.measure(probe.acquire(REST, 0.0))
     L = f.interaction(data)[0]
     # Speckle alone: a few hundredths of the fan's half-angle (0.44 rad) at most, and a rotation
@@ -181,7 +181,7 @@ def test_linear_probe_lateral_slide_matches_finite_differences(x_mm):
     ph = load_phantom("scan_soft")
     probe = Us2d(Us2dParams(geometry="linear", width=0.05, depth=0.03, pixel_size=0.0003), ph,
                  np.random.default_rng(0))
-    f = UsConfidenceFeature(UsConfidenceFeature.Params(geometry="linear"), ph)
+    f = UsConfidenceFeature(UsConfidenceFeature.Params(), ph)
     cTo = _pose(x_mm, 0.0)
     _, data = f.measure(probe.acquire(cTo, 0.0))
     analytic = float(f.interaction(data)[0, 0])
@@ -194,7 +194,7 @@ def test_target_angle_matches_finite_differences_of_the_sections(scan):
     """θt of a section's centroid: the chain rule on exact section moments, to 1e-5."""
     probe, _ = scan
     ph = load_phantom("scan_soft")
-    f = UsTargetAngleFeature(UsTargetAngleFeature.Params(marker="vessel", radius=RADIUS), ph)
+    f = UsTargetAngleFeature(UsTargetAngleFeature.Params(marker="vessel"), ph)
     cTo = _pose(3.0, 4.0) @ T_from_pose([0, 0, 0], [0.2, 0.1, 0])     # tilted out of plane too
     _, data = f.measure(probe.acquire(cTo, 0.0, ideal=True))
     L = f.interaction(data)[0]
@@ -213,8 +213,8 @@ def test_measured_target_gives_the_papers_feature(scan):
     """``target_marker``: s = θt − θq and L = L_θt − L_θq, θt measured on the target's section."""
     probe, feature = scan
     ph = load_phantom("scan_soft")
-    both = UsConfidenceFeature(UsConfidenceFeature.Params(radius=RADIUS, fov=FOV, target_marker="vessel"), ph)
-    angle = UsTargetAngleFeature(UsTargetAngleFeature.Params(marker="vessel", radius=RADIUS), ph)
+    both = UsConfidenceFeature(UsConfidenceFeature.Params(target_marker="vessel"), ph)
+    angle = UsTargetAngleFeature(UsTargetAngleFeature.Params(marker="vessel"), ph)
     frame = probe.acquire(_pose(3.0, 4.0), 0.0)
     s, d = both.measure(frame)
     s_q, d_q = feature.measure(frame)
@@ -224,16 +224,17 @@ def test_measured_target_gives_the_papers_feature(scan):
     assert both.markers() == ["vessel"] and feature.markers() == []
 
 
-def test_bad_geometry_is_refused():
+def test_the_geometry_comes_from_the_probe():
+    """The scan lines are the device's: a target angle on a linear probe is refused at run time."""
     from medvs.errors import StopRun
 
     ph = load_phantom("scan_soft")
     with pytest.raises(ValueError, match="target_marker"):
-        UsConfidenceFeature.Params(geometry="linear", target_marker="vessel")
-    probe = Us2d(Us2dParams(**PROBE), ph, np.random.default_rng(0))
-    f = UsConfidenceFeature(UsConfidenceFeature.Params(radius=RADIUS, fov=math.radians(60)), ph)
-    with pytest.raises(StopRun, match="not the fan"):
-        f.measure(probe.acquire(REST, 0.0))
+        UsConfidenceFeature.Params(target=0.1, target_marker="vessel")
+    linear = Us2d(Us2dParams(geometry="linear", width=0.05, depth=0.03, pixel_size=0.0003), ph,
+                  np.random.default_rng(0))
+    with pytest.raises(StopRun, match="convex"):
+        UsTargetAngleFeature(UsTargetAngleFeature.Params(marker="vessel"), ph).measure(linear.acquire(REST, 0.0))
 
 
 # -- the scenarios ---------------------------------------------------------------------------------

@@ -191,12 +191,6 @@ def barycentre_interaction(theta, w, g, dg, edge_lines=1):
 
 class UsConfidenceParams(FeatureParams):
     type: Literal["us_confidence"] = "us_confidence"
-    geometry: Literal["linear", "convex"] = Field(
-        "convex", description="the probe's scan lines: 'convex' (a fan, s in rad) or 'linear' (columns, s in m); "
-                              "the device's geometry")
-    radius: float = Field(0.04, gt=0.0, le=0.2, description="convex probe: radius of the array (m): the device's")
-    fov: float = Field(math.radians(60.0), gt=0.0, lt=math.pi,
-                       description="convex probe: fan angle (rad, `fov_deg` allowed): the device's")
     target: float = Field(0.0, ge=-math.pi / 2, le=math.pi / 2,
                           description="θt, where the confidence barycentre should be: angle from the probe "
                                       "axis (rad, `target_deg` allowed) for a convex probe, lateral position (m) "
@@ -208,9 +202,8 @@ class UsConfidenceParams(FeatureParams):
 
     @model_validator(mode="after")
     def _one_target(self):
-        if self.target_marker is not None and (self.target != 0.0 or self.geometry != "convex"):
-            raise ValueError("target_marker measures θt on a convex probe: give it without 'target', "
-                             "with geometry: convex")
+        if self.target_marker is not None and self.target != 0.0:
+            raise ValueError("give θt as 'target' or measure it with 'target_marker', not both")
         return self
 
 
@@ -230,7 +223,7 @@ class UsConfidenceFeature(Feature):
     >>> from medvs.geometry import T_from_pose
     >>> p = dict(geometry="convex", radius=0.02, fov=1.0, depth=0.03, pixel_size=0.0005)
     >>> probe = Us2d(Us2dParams(**p), load_phantom("gel_box"), np.random.default_rng(0))
-    >>> f = UsConfidenceFeature(UsConfidenceFeature.Params(radius=0.02, fov=1.0), load_phantom("gel_box"))
+    >>> f = UsConfidenceFeature(UsConfidenceFeature.Params(), load_phantom("gel_box"))
     >>> s, data = f.measure(probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0))
     >>> abs(float(s[0])) < 0.05, f.interaction(data).shape
     (True, (1, 6))
@@ -246,7 +239,7 @@ class UsConfidenceFeature(Feature):
         self._desired_frame = None
         self._grids = {}
         self._target = None if params.target_marker is None else UsTargetAngleFeature(
-            UsTargetAngleParams(marker=params.target_marker, radius=params.radius), phantom)
+            UsTargetAngleParams(marker=params.target_marker), phantom)
 
     def markers(self) -> list:
         """The target mesh, when θt is measured."""
@@ -260,28 +253,23 @@ class UsConfidenceFeature(Feature):
 
     def _grid(self, frame):
         """Line coordinates, the cv2.remap tables image → fan (convex), the samples used, the depths."""
-        key = (frame.shape, frame.pixel_size, frame.cu)
+        key = (frame.shape, frame.pixel_size, frame.cu, frame.geometry, frame.radius, frame.fov)
         if key not in self._grids:
-            p = self.params
             (H, W), px = frame.shape, frame.pixel_size
+            R, fov = frame.radius, frame.fov
             r = np.arange(H) * px                                   # depth along a line
-            if p.geometry == "linear":
+            if frame.geometry == "linear":
                 theta = (np.arange(W) - frame.cu) * px
                 self._grids[key] = (theta, None, None, np.ones((H, W), bool), r)
                 return self._grids[key]
-            want = 2 * int(np.ceil((p.radius + H * px) * np.sin(p.fov / 2) / px)) + 1
-            if want != W:
-                raise StopRun("error", f"us_confidence: a {W}-px wide image is not the fan of a "
-                                       f"{p.radius * 1e3:g} mm, {math.degrees(p.fov):g}° convex probe "
-                                       f"({want} px): give the feature the device's radius and fov")
-            theta = np.linspace(-p.fov / 2, p.fov / 2, W)
-            rr = p.radius + r[:, None]
+            theta = np.linspace(-fov / 2, fov / 2, W)
+            rr = R + r[:, None]
             mx = rr * np.sin(theta) / px + frame.cu
-            my = (rr * np.cos(theta) - p.radius) / px
+            my = (rr * np.cos(theta) - R) / px
             # The image is cut at y = 0, so the lines of the fan's flanks enter it deeper: keep the
             # depths every line has, a ring about the array's centre that turns onto itself.
             valid = (mx >= 0) & (mx <= W - 1) & (my >= 0) & (my <= H - 1) \
-                & (r[:, None] >= p.radius * (1.0 / math.cos(p.fov / 2) - 1.0) - 1e-12)
+                & (r[:, None] >= R * (1.0 / math.cos(fov / 2) - 1.0) - 1e-12)
             self._grids[key] = (theta, mx.astype(np.float32), my.astype(np.float32), valid, r)
         return self._grids[key]
 
@@ -295,8 +283,7 @@ class UsConfidenceFeature(Feature):
             depth k · pixel_size along its line), ``w`` the line weights, ``r_s``
             the effective shadow depth (m) and ``valid`` (the samples used).
         """
-        p = self.params
-        key = ("us_confidence", p.geometry, p.radius, p.fov)      # shared by the features of one probe
+        key = "us_confidence"                                     # shared by the features of one frame
         if key in frame.cache:
             return frame.cache[key]
         import cv2
@@ -324,8 +311,8 @@ class UsConfidenceFeature(Feature):
             raise FeatureLost("confidence", "no echo in the image")
         n = len(theta)
         g, dg = np.zeros((n, 6)), np.zeros((n, 6))
-        if self.params.geometry == "convex":
-            R = self.params.radius
+        if frame.geometry == "convex":
+            R = frame.radius
             rho = R + sc["r_s"]
             cos, sin = np.cos(theta), np.sin(theta)
             g[:, 0], g[:, 1], g[:, 5] = -cos / rho, sin / rho, 1.0 - R * cos / rho
@@ -348,7 +335,6 @@ class UsConfidenceFeature(Feature):
 
 class UsTargetAngleParams(UsSectionParams):
     type: Literal["us_target_angle"] = "us_target_angle"
-    radius: float = Field(0.04, gt=0.0, le=0.2, description="radius of the convex array (m): the device's")
 
 
 @register("feature", "us_target_angle")
@@ -371,7 +357,7 @@ class UsTargetAngleFeature(_UsMomentFeature):
     >>> ph = load_phantom("gel_box")        # a sphere at x = −12 mm, 22 mm deep
     >>> probe = Us2d(Us2dParams(geometry="convex", radius=0.03, depth=0.04, pixel_size=0.0005), ph,
     ...              np.random.default_rng(0))
-    >>> f = UsTargetAngleFeature(UsTargetAngleFeature.Params(marker="sphere", radius=0.03), ph)
+    >>> f = UsTargetAngleFeature(UsTargetAngleFeature.Params(marker="sphere"), ph)
     >>> s, data = f.measure(probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0))
     >>> round(float(np.degrees(s[0])), 1)   # atan2(−12, 22 − 2 + 30)
     -13.5
@@ -381,8 +367,15 @@ class UsTargetAngleFeature(_UsMomentFeature):
     dim = 1
     suffixes = ("theta",)
 
+    def measure(self, frame):
+        if frame.geometry != "convex":
+            raise StopRun("error", f"us_target_angle ({self.params.marker}) is the angle of a convex probe's "
+                                   f"scan line; this probe is {frame.geometry}: use us_centroid")
+        self._radius = frame.radius
+        return super().measure(frame)
+
     def _features(self, m):
         (xg, yg), (gx, gy) = _centroid(m)
-        Y = yg + self.params.radius
+        Y = yg + self._radius
         rho2 = xg * xg + Y * Y
         return np.array([math.atan2(xg, Y)]), ((Y * gx - xg * gy) / rho2)[None]

@@ -130,7 +130,9 @@ class Us2d(Modality):
             if s:
                 sections[name] = s
         model = self.model
-        frame = UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact)
+        p = self.params
+        frame = UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact, p.geometry,
+                        p.radius if p.geometry == "convex" else 0.0, p.fov if p.geometry == "convex" else 0.0)
         cuts = []
 
         def images(name):

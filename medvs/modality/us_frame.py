@@ -51,6 +51,10 @@ class UsFrame:
         cuts the mesh several times); absent when the plane misses it.
     contact : float
         Penetration of the probe face into the tissue along +y (m), ≥ 0 in contact.
+    geometry : str
+        The scan lines: ``"linear"`` (the image columns) or ``"convex"`` (a fan
+        of angle :attr:`fov` (rad) from the centre of an array of radius
+        :attr:`radius` (m), at y = −radius).
     images : callable, optional
         ``images(name)`` → the array ``"bmode"`` (uint8), ``"envelope"``
         (float32, linear amplitude before log compression) or ``"labels"``
@@ -70,6 +74,9 @@ class UsFrame:
     cu: float
     sections: dict = field(default_factory=dict)
     contact: float = 0.0
+    geometry: str = "linear"
+    radius: float = 0.0
+    fov: float = 0.0
     images: Optional[Callable[[str], np.ndarray]] = field(default=None, repr=False)
     displace: Optional[Callable[[np.ndarray], "UsFrame"]] = field(default=None, repr=False)
     cache: dict = field(default_factory=dict, repr=False)

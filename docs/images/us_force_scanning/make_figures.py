@@ -39,7 +39,7 @@ def slice_panel(ax, axw, sim, log, k):
     """The B-mode at tick k, the confidence over it, the vessel, the axis and the barycentre."""
     probe = sim.devices["probe"].modality
     conf = sim.stack.features[2]
-    R, fov = conf.params.radius, conf.params.fov
+    R, fov = probe.params.radius, probe.params.fov
     t, cTo = log.t[k], log.cTo[k]
     frame = probe.acquire(cTo, t)
     bmode, sc = frame.image("bmode"), conf.scan(frame)
