@@ -23,8 +23,8 @@ class Roi(StrictModel):
 
     Examples
     --------
-    >>> Roi(center=[0.0, 0.02], size=[0.01, 0.004]).corners().tolist()
-    [[-0.005, 0.018], [0.005, 0.022]]
+    >>> (Roi(center=[0.0, 0.02], size=[0.01, 0.004]).corners() * 1e3).round(6).tolist()
+    [[-5.0, 18.0], [5.0, 22.0]]
     """
 
     center: Pair = Field(description="centre (x, y) in the probe frame (m, `center_mm` allowed): x lateral, y depth")
