@@ -211,3 +211,16 @@ def test_the_strings_image_where_they_cross_the_plane(geometry, dx):
         assert win.max() > 5 * np.median(env[env > 0])
         found = f.to_metric(np.array([[i, v - 15 + j]], float))[0]
         assert np.allclose(found, [-dx, y], atol=0.0005), (found, y)
+
+
+def test_a_run_shows_the_slices_it_started_and_ended_on(tmp_path):
+    """plots/bmode.png: start and end B-mode panels with the features drawn (the ROI box in green)."""
+    import matplotlib.image as mpimg
+    from medvs.cli import main
+
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "us_intensity_positioning.yaml"
+    assert main(["run", str(scenario), "--out", str(tmp_path / "r"), "--quiet", "--set", "run.duration=0.1"]) == 0
+    img = mpimg.imread(tmp_path / "r" / "plots" / "bmode.png")[..., :3]
+    green = (img[..., 1] > 0.6) & (img[..., 0] < 0.3) & (img[..., 2] < 0.3)
+    grey = (np.abs(img[..., 0] - img[..., 1]) < 0.02) & (img[..., 0] > 0.2) & (img[..., 0] < 0.9)
+    assert green.sum() > 200 and grey.sum() > 50_000

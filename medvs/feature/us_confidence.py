@@ -329,6 +329,17 @@ class UsConfidenceFeature(Feature):
             L = L + self._target.interaction(data)[0]
         return np.array([0.0 if frame is self._desired_frame else s]), L
 
+    def overlay(self, frame):
+        """The scan line through the confidence barycentre θq."""
+        sc = self.scan(frame)
+        q = float(np.dot(sc["theta"], sc["w"]) / sc["w"].sum())
+        r = np.linspace(0.0, frame.shape[0] * frame.pixel_size, 50)
+        if frame.geometry == "convex":
+            xy = np.column_stack([(frame.radius + r) * np.sin(q), (frame.radius + r) * np.cos(q) - frame.radius])
+        else:
+            xy = np.column_stack([np.full_like(r, q), r])
+        return [("polyline", frame.to_pixels(xy[xy[:, 1] >= 0]))]
+
     def interaction(self, L):
         return L[None, :]
 

@@ -203,16 +203,18 @@ class UsIntensityFeature(Feature):
         self.labels = [f"I_{j}_{i}" for j in range(nb) for i in range(na)]
         self.L_star = None
 
+    def _grid_pixels(self, frame):
+        """Sample positions in pixels (u, v), each (nb, na)."""
+        a, b = self.grid
+        if self.params.roi is not None:
+            return a / frame.pixel_size + frame.cu, b / frame.pixel_size
+        return a, b
+
     def _samples(self, frame):
         """Sample positions: pixels (u, v) as float32 maps (nb, na), metric (x, y) flattened (n,)."""
-        a, b = self.grid
         ps, cu = frame.pixel_size, frame.cu
-        if self.params.roi is not None:
-            x, y = a, b
-            u, v = a / ps + cu, b / ps
-        else:
-            u, v = a, b
-            x, y = (a - cu) * ps, b * ps
+        u, v = self._grid_pixels(frame)
+        x, y = (u - cu) * ps, v * ps
         margin = math.ceil(_TRUNCATE * self.params.sigma / ps) + 1
         H, W = frame.shape
         if u.min() < margin or v.min() < margin or u.max() > W - 1 - margin or v.max() > H - 1 - margin:
@@ -271,6 +273,11 @@ class UsIntensityFeature(Feature):
             self.L_star = None
             _, data = self.measure(frame)
             self.L_star = self.interaction(data)
+
+    def overlay(self, frame):
+        """The region of interest: the box of its samples."""
+        u, v = self._grid_pixels(frame)
+        return [("box", np.array([[u.min(), v.min()], [u.max(), v.max()]]))]
 
     def measure(self, frame):
         u, v, x, y = self._samples(frame)

@@ -239,6 +239,10 @@ class UsCrossingPointsFeature(Feature):
             dirs.append(d)
         return s, (s.copy(), dirs)
 
+    def overlay(self, frame):
+        """The measured crossing points."""
+        return [("points", frame.to_pixels(self.measure(frame)[0].reshape(-1, 2)))]
+
     def interaction(self, data):
         s, dirs = data
         return np.vstack([crossing_interaction(s[2 * i], s[2 * i + 1], d) for i, d in enumerate(dirs)])

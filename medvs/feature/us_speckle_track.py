@@ -192,6 +192,15 @@ class _Patches:
         return q, score
 
 
+class _SpeckleFeature(Feature):
+    """What the speckle features share: ultrasound frames, and their region of interest drawn as a box."""
+
+    frame_type = UsFrame
+
+    def overlay(self, frame):
+        return [("box", frame.to_pixels(self.params.roi.corners()))]
+
+
 class SpeckleInPlaneParams(SpeckleParams):
     type: Literal["us_speckle_inplane"] = "us_speckle_inplane"
     min_score: float = Field(0.5, ge=-1.0, lt=1.0, description="lowest peak correlation of a tracked patch")
@@ -200,7 +209,7 @@ class SpeckleInPlaneParams(SpeckleParams):
 
 
 @register("feature", "us_speckle_inplane")
-class SpeckleInPlaneFeature(Feature):
+class SpeckleInPlaneFeature(_SpeckleFeature):
     """In-plane rigid motion ``s = (tx, ty, θ)`` (m, m, rad) of a speckle region, tracked by patch correlation.
 
     See the module docstring for the patches, the fit, the frames and ``L``.
@@ -229,7 +238,6 @@ class SpeckleInPlaneFeature(Feature):
     """
 
     Params = SpeckleInPlaneParams
-    frame_type = UsFrame
     dim = 3
     angular = (2,)
     labels = ["speckle_tx", "speckle_ty", "speckle_theta"]
@@ -284,7 +292,7 @@ class SpeckleElevationParams(SpeckleParams):
 
 
 @register("feature", "us_speckle_elevation")
-class SpeckleElevationFeature(Feature):
+class SpeckleElevationFeature(_SpeckleFeature):
     """Elevation distance ``s = |d|`` (m) to the reference slice, from the speckle decorrelation.
 
     See the module docstring for the calibration, the inversion and the
@@ -310,7 +318,6 @@ class SpeckleElevationFeature(Feature):
     """
 
     Params = SpeckleElevationParams
-    frame_type = UsFrame
     dim = 1
     labels = ["speckle_elevation"]
 

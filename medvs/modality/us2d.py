@@ -162,6 +162,40 @@ class Us2d(Modality):
     def log_values(self, frame, features, out) -> None:
         out[0] = frame.contact * 1e3
 
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+        """``bmode<suffix>.png``: what the probe saw at the first and at the last tick, features drawn."""
+        from ..report.mpl import pyplot
+
+        poses, n = log.device_poses[name], log.n
+        shots = []
+        for k in (0, n - 1):
+            # The last tick may be the one that lost the contact: show the last slice there was.
+            for j in range(k, max(k - 5, -1), -1) if k else (0,):
+                try:
+                    shots.append((j, self.view(self.acquire(poses[j], float(log.t[j])), features, frame_star)))
+                    break
+                except StopRun:
+                    continue
+        if not shots:
+            return []
+        plt = pyplot()
+        H, W = self.model.shape
+        px = self.model.pixel * 1e3
+        extent = (-self.model.cu * px, (W - self.model.cu) * px, H * px, 0.0)
+        fig, axes = plt.subplots(1, len(shots), figsize=(4.2 * len(shots) + 0.6, 4.6), squeeze=False)
+        for ax, (k, rgb), what in zip(axes[0], shots, ("start", "end")):
+            ax.imshow(rgb, extent=extent, interpolation="nearest")
+            ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
+            ax.set_xlabel("x lateral (mm)")
+            ax.set_ylabel("y depth (mm)")
+        fig.suptitle(f"{title}: B-mode, measured (green) and desired (red)" + (f" [{name}]" if suffix else ""),
+                     fontsize=10)
+        fig.tight_layout()
+        path = folder / f"bmode{suffix}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return [path]
+
     def view(self, frame, features, frame_star):
         """The B-mode image with the sections the features use and each feature's
         :meth:`~medvs.feature.base.Feature.overlay`: measured (green), desired (red)."""
