@@ -278,6 +278,21 @@ def test_hierarchical_secondary_task_does_not_disturb_the_priority_task():
         assert np.allclose((J[[1, 3]] @ P).T @ r, 0, atol=1e-9)
 
 
+def test_damping_bounds_the_secondary_command_where_the_priority_leaves_it_no_room():
+    """J2 P1 nearly singular: the pseudo-inverse asks |r2|/σ, the damped inverse at most |r2|/(2μ),
+    and the priority rows are served exactly either way."""
+    J = np.array([[1.0, 0.0], [1.0, 1e-6]])           # the secondary row lies almost in the priority's
+    e = np.array([0.0, 0.1])
+    us = {}
+    for mu in (0.0, 0.01):
+        c = Hierarchical(HierarchicalParams(lambda_1=1.0, lambda_2=1.0, priority_rows=[0], damping=mu))
+        c.reset(0.01, 0, 2, 2)
+        us[mu] = c.step(TaskState(0, 0.01, e, J, J, np.eye(2)))
+        assert J[0] @ us[mu] == pytest.approx(0.0, abs=1e-12)
+    assert np.linalg.norm(us[0.0]) == pytest.approx(0.1 / 1e-6, rel=1e-6)
+    assert np.linalg.norm(us[0.01]) <= 0.1 / (2 * 0.01) + 1e-12
+
+
 def test_a_row_outside_the_task_ends_the_run_with_status_error():
     log = pressing(ctrl="hybrid", duration=0.1)
     assert log.status == "completed"

@@ -171,6 +171,11 @@ class HierarchicalParams(TaskLawParams):
     priority_features: Optional[list[Row]] = Field(None, min_length=1, max_length=64,
                                                    description="or: indices into 'features' of the features of "
                                                                "the priority task (resolved to rows at the start)")
+    damping: float = Field(0.0, ge=0.0, le=1e6,
+                           description="μ of the damped inverse of the secondary task, (J2 P1)ᵀ((J2 P1)(J2 P1)ᵀ "
+                                       "+ μ² I)⁻¹ (units of J2's rows): bounds the command where J2 P1 loses "
+                                       "rank (a secondary task that the priority one leaves nearly no room "
+                                       "for); 0: the pseudo-inverse")
 
     @model_validator(mode="after")
     def _distinct(self):
@@ -186,7 +191,9 @@ class Hierarchical(Controller):
     (rows ``priority_rows`` of ``Ĵ``); the secondary task (the other rows)
     does what it can there and never disturbs the first: ``J1 u = λ1 e1``
     whenever ``J1`` has full row rank. ``J1⁺`` follows ``inversion``;
-    ``(J2 P1)⁺`` is the SVD pseudo-inverse. The gain λ2 multiplies ``e2`` only,
+    ``(J2 P1)⁺`` is the SVD pseudo-inverse, or the damped inverse when
+    ``damping`` μ > 0 (Nakamura & Hanafusa 1986): the secondary command then
+    stays bounded by ``|r2| / (2μ)`` where ``J2 P1`` loses rank. The gain λ2 multiplies ``e2`` only,
     as in Siciliano & Slotine: ``(J2 P1)⁺ (λ2 e2 − λ1 J2 J1⁺ e1)``, which is the
     lecture's form for λ2 = 1 (with λ2 on the whole bracket the coupling term
     would be compensated by λ2 only).
@@ -227,6 +234,11 @@ class Hierarchical(Controller):
         P1 = self.null_projector()
         cond = self.cond
         J2 = J[two]
-        u2 = np.linalg.pinv(J2 @ P1, rcond=1e-10) @ (-p.lambda_2 * task.e[two] - J2 @ u1)
+        A = J2 @ P1
+        r2 = -p.lambda_2 * task.e[two] - J2 @ u1
+        if p.damping > 0.0:
+            u2 = A.T @ np.linalg.solve(A @ A.T + p.damping ** 2 * np.eye(len(two)), r2)
+        else:
+            u2 = np.linalg.pinv(A, rcond=1e-10) @ r2
         self.cond = cond
         return u1 + u2
