@@ -141,7 +141,7 @@ class UsCrossingPointsParams(FeatureParams):
     type: Literal["us_crossing_points"] = "us_crossing_points"
     markers: list[str] = Field(min_length=1, max_length=16,
                                description="the thin meshes (rods, strings, jaws, a needle shaft; their "
-                                           "'name' in the phantom's 'meshes'), one point (x, y) each")
+                                           "'name' in the phantom's 'meshes'), one point (x, y) each, ≤ 16")
     source: Literal["ideal", "image"] = Field(
         "ideal", description="'ideal': the centroid of the mesh's section (its axis crossing); 'image': the "
                              "echo in the envelope image, in a window around the model's prediction, minus "
