@@ -20,6 +20,11 @@ us2d_slice_ms
     from the abdomen phantom (20,500 faces): plane cuts, label map, tissue-fixed scatterers,
     IQ splat, PSF, envelope, log compression (:func:`us2d_slice_time`). The probe moves by
     a fraction of a pixel between slices, so no frame is a repeat.
+us2d_step_ms
+    One closed-loop iteration with that probe (:func:`us2d_scenario`): contact, sections,
+    the B-mode slice with speckle, the centroid and area of the lesion's section from the
+    image (``source: image``), L, the control law and the robot step. The B-mode is made
+    every frame, as a scanner makes it, though these features read only the label map.
 compare_breathing_s
     Wall time of ``compare`` with p, pi, repetitive and predictive on a 60 s
     breathing scenario with ideal features (:func:`breathing_scenario`), in a
@@ -31,7 +36,8 @@ from __future__ import annotations
 import statistics
 import time
 
-__all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_slice_time"]
+__all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
+           "us2d_slice_time"]
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
@@ -67,6 +73,31 @@ def stereo_scenario(duration=20.0):
         "controller": {"type": "p", "robot": "rig", "lambda": 0.8, "interaction": "desired"},
         "start": {"device": "left", "cMo": {"t_mm": [40, 0, 460], "rpy_deg": [180, 0, -112]}},
         "desired": {"cMo": {"t_mm": [40, 0, 300], "rpy_deg": [180, 0, 0]}},
+        "run": {"duration": duration, "stop_error": 0.0},
+    }, "<bench>")
+
+
+def us2d_scenario(duration=2.0):
+    """The ultrasound benchmark: a 2D probe on the abdomen, lesion centroid and area from the image, 30 Hz.
+
+    Examples
+    --------
+    >>> scn = us2d_scenario(duration=0.1)
+    >>> scn.device.type, [f.type for f in scn.features], scn.features[0].source
+    ('us2d', ['us_centroid', 'us_area'], 'image')
+    """
+    from .scenario.load import validate_scenario
+
+    return validate_scenario({
+        "name": "bench_us2d",
+        "phantom": "abdomen",
+        "device": {"type": "us2d", "rate_hz": 30.0},
+        "features": [{"type": "us_centroid", "marker": "lesion", "source": "image"},
+                     {"type": "us_area", "marker": "lesion", "source": "image"}],
+        "controller": {"type": "p", "lambda": 1.0},
+        # 3 mm beside and 1.5 mm in elevation from the lesion's equator: the area has an out-of-plane term.
+        "start": {"cMo": {"t_mm": [3, -2, 1.5], "thetau_deg": [90, 0, 0]}},
+        "desired": {"cMo": {"t_mm": [0, -2, 0], "thetau_deg": [90, 0, 0]}},
         "run": {"duration": duration, "stop_error": 0.0},
     }, "<bench>")
 
@@ -110,13 +141,29 @@ def _compare_time():
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def _step_time(scn, repeat):
+def _with_images(modality, names):
+    """Make ``modality`` synthesise the images ``names`` of every frame it acquires."""
+    acquire = modality.acquire
+
+    def acquire_with_images(cTo, t, ideal=False):
+        frame = acquire(cTo, t, ideal)
+        for name in names:
+            frame.image(name)
+        return frame
+
+    modality.acquire = acquire_with_images
+
+
+def _step_time(scn, repeat, images=()):
     from .sim.build import build
     from .sim.loop import run
 
     times = []
     for _ in range(repeat):
         sim = build(scn)
+        if images:
+            for d in sim.devices.values():
+                _with_images(d.modality, images)
         t0 = time.perf_counter()
         log = run(sim)
         times.append((time.perf_counter() - t0) / log.n)
@@ -163,5 +210,6 @@ def run_benchmarks(repeat=5) -> dict:
         "endoscope_render_step_ms": round(
             _step_time(bench_scenario("image", duration=3.0), repeat) * 1e3, 2),
         "us2d_slice_ms": round(us2d_slice_time(repeat) * 1e3, 2),
+        "us2d_step_ms": round(_step_time(us2d_scenario(), repeat, images=("bmode",)) * 1e3, 2),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
     }

@@ -16,9 +16,10 @@ al. 2009):
    A tissue of density ρ keeps a cell with probability ρ h³.
 3. **Coherent sum.** Each scatterer adds the complex amplitude
    ``a · E(label) · exp(−z²/2σe²) · exp(−2ik r)`` (r its depth along its scan
-   line, z its elevation) to the baseband IQ grid, splatted bilinearly
-   (``np.bincount``); boundaries add specular echoes along the cut segments,
-   ``R = (Z₂ − Z₁)/(Z₂ + Z₁)`` times ``|cos θ|²`` of the incidence angle. One
+   line, z its elevation) to the baseband IQ grid, splatted bilinearly (one
+   ``np.add.at`` per corner into a complex128 grid); boundaries add specular
+   echoes along the cut segments, ``R = (Z₂ − Z₁)/(Z₂ + Z₁)`` times
+   ``|cos θ|²`` of the incidence angle. One
    2-channel ``cv2.sepFilter2D`` applies the PSF: axial Gaussian envelope of
    the pulse (its width from the fractional bandwidth), lateral Gaussian of
    FWHM λ·F#.
@@ -50,6 +51,8 @@ MIN_CELL = 3.0e-4
 #: Specular echo of a boundary of reflection coefficient 1 at normal incidence, relative to
 #: the RMS speckle of a tissue of echogenicity 1 (an R = 0.05 capsule stands ≈ 13 dB out).
 SPECULAR_GAIN = 90.0
+#: Sources splatted per np.add.at call: their weights (16 B each) stay in the L2 cache.
+SPLAT_CHUNK = 16384
 #: dB → nepers for amplitudes.
 _DB_NP = np.log(10.0) / 20.0
 
@@ -95,15 +98,14 @@ def plane_segments(V: np.ndarray, F: np.ndarray, N: np.ndarray, cTo: np.ndarray)
     """
     R, t = cTo[:3, :3], cTo[:3, 3]
     z = V @ R[2] + t[2]
-    pos = z >= 0.0
-    fp = pos[F]
-    npos = fp.sum(1)
+    pos = (z >= 0.0).view(np.uint8)
+    npos = pos[F[:, 0]] + pos[F[:, 1]] + pos[F[:, 2]]      # vertices on the + side (faster than pos[F].sum(1))
     cut = (npos == 1) | (npos == 2)
     if not cut.any():
         e = np.zeros((0, 2))
         return e, e, np.zeros((0, 3))
     Fc = F[cut]
-    fpc = fp[cut]
+    fpc = pos[Fc]
     # The lone vertex (the one on its own side) and the two others, keeping the cyclic order.
     lone = np.where(npos[cut] == 1, np.argmax(fpc, 1), np.argmin(fpc, 1))
     i0 = Fc[np.arange(len(Fc)), lone]
@@ -157,7 +159,7 @@ def fill_labels(out: np.ndarray, P: np.ndarray, Q: np.ndarray, label: int, pixel
         return
     w = u1 - u0 + 1
     tog = np.bincount((rows - v0) * w + (cols - u0), minlength=(v1 - v0) * w).reshape(v1 - v0, w)
-    inside = (np.cumsum(tog[:, :-1], axis=1) & 1).astype(bool)
+    inside = (np.cumsum(tog[:, :-1], axis=1, dtype=np.uint8) & 1).view(bool)   # the parity survives mod 256
     out[v0:v1, u0:u1][inside] = label
 
 
@@ -220,7 +222,8 @@ class SpeckleModel:
         self.keep = np.minimum(1.0, dens * self.cell ** 3)
         self.sparse = bool(np.any(self.keep[1:] < 1.0))
         self.keep32 = np.minimum(self.keep * 2.0 ** 32, 2.0 ** 32 - 1).astype(np.uint32)
-        self.echo32 = self.echo.astype(np.float32)
+        self.echo_lut = np.zeros(256, np.float32)              # label → echogenicity, for cv2.LUT
+        self.echo_lut[:len(self.echo)] = self.echo
         self.impedance = np.array([1.48] + [t.impedance for t in tissues])  # outside: water coupling
         f0 = p.f0_mhz * 1e6
         lam = SPEED_OF_SOUND / f0
@@ -236,7 +239,13 @@ class SpeckleModel:
             self.n_lines, self.n_samples = W, H
             self.dr = px
         dr = self.dr
-        self.att_step = (2.0 * alpha_np * dr).astype(np.float32)   # round-trip amplitude loss per sample (Np)
+        # Round-trip amplitude loss per sample (Np) by label, a table for cv2.LUT.
+        self.att_lut = np.zeros(256, np.float32)
+        self.att_lut[:len(alpha_np)] = 2.0 * alpha_np * dr
+        # log of the transmission 1 − R² into label l from label l0 above it: boundary_log[l, l0].
+        Z = self.impedance
+        Rb = (Z[:, None] - Z[None, :]) / (Z[:, None] + Z[None, :])
+        self.boundary_log = np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
         # PSF, in scan-grid samples.
         sigma_f = p.bandwidth * f0 / (2.0 * np.sqrt(2.0 * np.log(2.0)))
         sigma_r = SPEED_OF_SOUND / (2.0 * np.pi * sigma_f) / 2.0
@@ -261,6 +270,8 @@ class SpeckleModel:
         # 64-byte aligned: OpenCV's vector paths round differently at another alignment, and the
         # same pose must give the same image bit for bit whatever device instance made it.
         self._iq = _aligned((ns, nl, 2))
+        self._acc = np.zeros(ns * nl, np.complex128)
+        self._wn = np.empty(SPLAT_CHUNK, np.complex128)
         self._labels = np.zeros((H, W), np.uint8)
 
     # -- geometry ---------------------------------------------------------------------------
@@ -284,8 +295,10 @@ class SpeckleModel:
         """Probe-frame (x, y) → scan-grid (column, row) and depth r along the line."""
         if not self.convex:
             return x * (1 / self.pixel) + self.cu, y * (1 / self.dr), y
-        th = np.arctan2(x, y + self.p.radius)
-        r = np.hypot(x, y + self.p.radius) - self.p.radius
+        yc = y + self.p.radius                  # depth from the centre of the array's arc
+        th = np.arctan2(x, yc)
+        r = np.hypot(x, yc)
+        r -= self.p.radius
         return (th + self.p.fov / 2) / self.dtheta, r / self.dr, r
 
     def cuts(self, cTo):
@@ -326,14 +339,19 @@ class SpeckleModel:
         pa, pb = A * h, B * h
         # Where each lattice column meets the plane z = 0, and whether that is near the image.
         pc = -(nrm[a] * (pa + h / 2) + nrm[b] * (pb + h / 2) + t[2]) / nrm[c]
-        xy = np.outer(pa + h / 2, R[:2, a]) + np.outer(pb + h / 2, R[:2, b]) + np.outer(pc, R[:2, c]) + t[:2]
-        ok = (xy[:, 0] > x0 - 2 * h) & (xy[:, 0] < x1 + 2 * h) & (xy[:, 1] > y0 - 2 * h) & (xy[:, 1] < y1 + 2 * h)
+        ma, mb = pa + h / 2, pb + h / 2
+        xc = ma * R[0, a] + mb * R[0, b] + pc * R[0, c] + t[0]
+        yc = ma * R[1, a] + mb * R[1, b] + pc * R[1, c] + t[1]
+        ok = (xc > x0 - 2 * h) & (xc < x1 + 2 * h) & (yc > y0 - 2 * h) & (yc < y1 + 2 * h)
         A, B, pa, pb, pc = A[ok], B[ok], pa[ok], pb[ok], pc[ok]
         half = (self.reach + h * (abs(nrm[a]) + abs(nrm[b]))) / abs(nrm[c])  # cells that may reach the slab
         k0 = np.floor((pc - half) / h)
         cnt = (np.floor((pc + half) / h) - k0 + 1).astype(np.int64)
-        col = np.repeat(np.arange(len(A), dtype=np.int32), cnt)
-        K = (np.repeat(k0 - np.cumsum(cnt) + cnt, cnt) + np.arange(len(col))).astype(np.float32)
+        # Cell index along each column (exact integers); column values are spread by np.repeat,
+        # which is faster than a gather.
+        Ki = np.arange(int(cnt.sum()), dtype=np.int32)
+        Ki += np.repeat((k0 - (np.cumsum(cnt) - cnt)).astype(np.int32), cnt)
+        K = Ki.astype(np.float32)
         # The hash of cell (i0, i1, i2) of the phantom frame, whichever axis the columns run
         # along (the multipliers and the jitter bits belong to the phantom's axes): the (a, b)
         # part once per column.
@@ -341,8 +359,8 @@ class SpeckleModel:
         with np.errstate(over="ignore"):
             hcol = (A.astype(np.int64).astype(np.uint32) * np.uint32(P[a])) \
                 ^ (B.astype(np.int64).astype(np.uint32) * np.uint32(P[b])) ^ np.uint32(self.seed)
-            x = K.astype(np.int32).view(np.uint32) * np.uint32(P[c])
-            x ^= hcol[col]
+            x = Ki.view(np.uint32) * np.uint32(P[c])
+            x ^= np.repeat(hcol, cnt)
         bits = _mix32(x)
         f = np.float32(h / 256.0)
         jit = [((bits >> np.uint32(8 * i)) & np.uint32(0xFF)).astype(np.float32) for i in range(3)]
@@ -350,15 +368,18 @@ class SpeckleModel:
         ja *= f
         jb *= f
         jc *= f
-        jc += K * np.float32(h) + np.float32(h / 512)   # the c coordinate of the scatterer
+        K *= np.float32(h)
+        K += np.float32(h / 512)
+        jc += K                                         # the c coordinate of the scatterer
         ja += np.float32(h / 512)
         jb += np.float32(h / 512)
         out = []
+        tmp = K                                         # reused: K is not needed any more
         for i in range(3):                              # probe coordinate i, column part + cell part
-            base = (R[i, a] * pa + R[i, b] * pb + t[i]).astype(np.float32)[col]
-            base += np.float32(R[i, a]) * ja
-            base += np.float32(R[i, b]) * jb
-            base += np.float32(R[i, c]) * jc
+            base = np.repeat((R[i, a] * pa + R[i, b] * pb + t[i]).astype(np.float32), cnt)
+            for Rk, j in ((R[i, a], ja), (R[i, b], jb), (R[i, c], jc)):
+                np.multiply(j, np.float32(Rk), out=tmp)
+                base += tmp
             out.append(base)
         X, Y, Z = out
         inside = (np.abs(Z) < self.reach) & (X > x0) & (X < x1) & (Y > y0) & (Y < y1)
@@ -377,52 +398,55 @@ class SpeckleModel:
             lab = labels_cart
         X, Y, Z, hb, inside = self.scatterers(cTo)
         col, row, r = self.to_scan(X, Y)
+        inside &= (col >= 0) & (col < nl - 1) & (row >= 0) & (row < ns - 1)   # as for their floors
         c0 = np.floor(col)
         r0 = np.floor(row)
-        fc, fr = col - c0, row - r0
-        inside &= (c0 >= 0) & (c0 < nl - 1) & (r0 >= 0) & (r0 < ns - 1)
-        c0 *= inside                                        # outside: cell 0, weight 0
-        r0 *= inside
-        base = (r0 * nl + c0).astype(np.intp)
-        lbl = lab.reshape(-1)[base]
+        fc, fr = col, row                                   # in place: the fractions of a cell
+        fc -= c0
+        fr -= r0
+        # Outside: weight 0 at the nearest cell (adding ±0 changes no bin; spread out, they make
+        # no chain of additions to one bin as they would all at cell 0).
+        np.clip(c0, 0, nl - 2, out=c0)
+        np.clip(r0, 0, ns - 2, out=r0)
+        r0 *= nl
+        r0 += c0
+        base = r0.astype(np.intp)
         w = (hb >> np.uint32(24)).astype(np.float32)
         w *= np.float32(2 * np.sqrt(3.0) / 255)
         w -= np.float32(np.sqrt(3.0))                       # uniform amplitude, unit variance
-        w *= self.echo32[lbl]
+        w *= np.take(cv2.LUT(lab, self.echo_lut).reshape(-1), base)
         w *= inside
         Z *= Z
         Z *= np.float32(-0.5 / self.sigma_e ** 2)
-        w *= np.exp(Z)                                      # the elevation profile
+        w *= np.exp(Z, out=Z)                               # the elevation profile
         if self.sparse:                                     # tissues sparser than the lattice keep a share
-            w *= _mix32(hb ^ np.uint32(0x5BD1E995)) < self.keep32[lbl]
+            w *= _mix32(hb ^ np.uint32(0x5BD1E995)) < np.take(self.keep32, np.take(lab.reshape(-1), base))
         ph = r * np.float32(self.k2)
-        wr, wi = w * np.cos(ph), w * np.sin(ph)
-        wi *= -1
-        sr, si, sidx, sf = self._specular(cuts, lab)
-        # Bilinear splat of the complex amplitudes into preallocated buffers, then two bincounts.
-        N, S = len(base), len(sr)
-        idx4, wre, wim = self._buffers(4 * N + 4 * S)
+        amp = np.empty(len(w), np.complex64)                # w · exp(−i ph)
+        np.multiply(w, np.cos(ph), out=amp.real)
+        np.multiply(w, np.sin(ph, out=ph), out=amp.imag)
+        np.negative(amp.imag, out=amp.imag)
+        s_amp, s_base, s_corners = self._specular(cuts, lab)
+        # Bilinear splat of the complex amplitudes: np.add.at, corner after corner, into a complex128
+        # accumulator shifted by the corner's offset, in chunks whose weights stay in the cache. Each
+        # bin adds its sources in the same order as one bincount of the four corners of every
+        # scatterer, then of every specular source, would (the sum is rounded to float32 once, at
+        # the end); a real weight times a complex amplitude rounds each part once, as real products do.
+        acc = self._acc
+        acc.fill(0.0)
         b11 = fc * fr
         b01 = fc - b11
         b10 = fr - b11
         b00 = 1 - fc - b10
-        for j, (off, b) in enumerate(((0, b00), (1, b01), (nl, b10), (nl + 1, b11))):
-            sl = slice(j * N, (j + 1) * N)
-            np.add(base, off, out=idx4[sl])
-            np.multiply(b, wr, out=wre[sl])
-            np.multiply(b, wi, out=wim[sl])
-            if S:
-                sl = slice(4 * N + j * S, 4 * N + (j + 1) * S)
-                idx4[sl] = sidx[j]
-                np.multiply(sf[j], sr, out=wre[sl])
-                np.multiply(sf[j], si, out=wim[sl])
-        n = ns * nl
-        m4 = 4 * N + 4 * S
-        re = np.bincount(idx4[:m4], wre[:m4], minlength=n)
-        im = np.bincount(idx4[:m4], wim[:m4], minlength=n)
+        wn = self._wn
+        for idx, corners, a in ((base, (b00, b01, b10, b11), amp), (s_base, s_corners, s_amp)):
+            for off, b in zip((0, 1, nl, nl + 1), corners):
+                for i in range(0, len(idx), SPLAT_CHUNK):
+                    j = min(i + SPLAT_CHUNK, len(idx))
+                    np.multiply(b[i:j], a[i:j], out=wn[:j - i])
+                    np.add.at(acc[off:], idx[i:j], wn[:j - i])
         iq = self._iq
-        iq[..., 0] = re.reshape(ns, nl)
-        iq[..., 1] = im.reshape(ns, nl)
+        iq.view(np.complex64)[..., 0] = acc.reshape(ns, nl)
         iq = cv2.sepFilter2D(iq, -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
         # numpy, not cv2.magnitude: OpenCV's vector and scalar paths round differently and which
         # one a pixel takes depends on the alignment of a temporary: not reproducible bit for bit.
@@ -435,13 +459,6 @@ class SpeckleModel:
             env = cv2.remap(env, *self.map_to_cart, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                             borderValue=0.0)
         return env, self.compress(env)
-
-    def _buffers(self, n):
-        """Work buffers of at least ``n`` entries (flat indices, real and imaginary weights), reused."""
-        if getattr(self, "_buf", None) is None or len(self._buf[0]) < n:
-            n = int(n * 1.25) + 1024
-            self._buf = (np.empty(n, np.intp), np.empty(n, np.float64), np.empty(n, np.float64))
-        return self._buf
 
     def compress(self, env):
         """Log compression of an envelope to the dynamic range, uint8 (0 dB of tissue 20 dB under white)."""
@@ -457,45 +474,58 @@ class SpeckleModel:
 
     def _transmission(self, lab):
         """Round-trip amplitude transmission (ns, nl) float32: attenuation and boundary losses, cumulative."""
-        loss = self.att_step[lab]
-        Z = self.impedance[lab]
-        Rb = (Z[1:] - Z[:-1]) / (Z[1:] + Z[:-1])
-        loss[1:] -= np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
+        import cv2
+
+        loss = cv2.LUT(lab, self.att_lut)
+        # Boundary losses where the label changes down a scan line, from a table of label pairs
+        # (elsewhere the loss is log 1 = 0).
+        i, j = np.nonzero(lab[1:] != lab[:-1])
+        loss[i + 1, j] -= self.boundary_log[lab[i + 1, j], lab[i, j]]
         np.cumsum(loss, axis=0, out=loss)
-        return np.exp(-loss)
+        np.negative(loss, out=loss)
+        return np.exp(loss, out=loss)
 
     def _specular(self, cuts, lab):
-        """Specular boundary sources: (real, imag amplitudes, [4 flat indices], [4 bilinear weights])."""
+        """Specular boundary sources: complex amplitudes, flat index of the top-left pixel and the
+        four bilinear weights (top-left, top-right, bottom-left, bottom-right)."""
         ns, nl = self.n_samples, self.n_lines
         have = [(i, c) for i, c in enumerate(cuts) if len(c[0])]
         if not have:
-            e = np.zeros(0)
-            return e, e, [np.zeros(0, np.intp)] * 4, [e] * 4
+            return np.zeros(0, np.complex128), np.zeros(0, np.intp), [np.zeros(0)] * 4
         P = np.concatenate([c[0] for _, c in have])
         Q = np.concatenate([c[1] for _, c in have])
         nrm = np.concatenate([c[2] for _, c in have])
         Zi = np.concatenate([np.full(len(c[0]), self.impedance[i + 1]) for i, c in have])
+        # A segment whose two ends lie a pixel or more beyond the same side of the scan grid lies
+        # wholly beyond it, since the region beyond a side is convex (not so beyond the far arc of
+        # a fan, which is not tested): none of its sources would be kept.
+        (cP, rP, _), (cQ, rQ, _) = self.to_scan(P[:, 0], P[:, 1]), self.to_scan(Q[:, 0], Q[:, 1])
+        out = ((cP < -1) & (cQ < -1)) | ((cP > nl) & (cQ > nl)) | ((rP < -1) & (rQ < -1))
+        if not self.convex:
+            out |= (rP > ns) & (rQ > ns)
+        P, Q, nrm, Zi = P[~out], Q[~out], nrm[~out], Zi[~out]
         step = 0.5 * self.pixel
-        L = np.hypot(*(Q - P).T)
-        cnt = np.maximum(1, np.ceil(L / step)).astype(np.int64)
-        seg = np.repeat(np.arange(len(P)), cnt)
-        s = (np.arange(len(seg)) - np.repeat(np.cumsum(cnt) - cnt, cnt) + 0.5) / cnt[seg]
-        xy = P[seg] + s[:, None] * (Q[seg] - P[seg])
-        x, y = xy[:, 0], xy[:, 1]
+        D = Q - P
+        cnt = np.maximum(1, np.ceil(np.hypot(D[:, 0], D[:, 1]) / step)).astype(np.int64)
+        # Sources at the middles of cnt equal parts of each segment; per-segment values are
+        # spread by np.repeat.
+        s = (np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + 0.5) / np.repeat(cnt, cnt)
+        x = np.repeat(P[:, 0], cnt) + s * np.repeat(D[:, 0], cnt)
+        y = np.repeat(P[:, 1], cnt) + s * np.repeat(D[:, 1], cnt)
         col, row, r = self.to_scan(x, y)
-        n3 = nrm[seg]
+        nx, ny = np.repeat(nrm[:, 0], cnt), np.repeat(nrm[:, 1], cnt)
         # |cos| of the incidence: the beam runs along +y (linear) or radially (convex).
         if self.convex:
-            cos = np.abs(n3[:, 0] * x + n3[:, 1] * (y + self.p.radius)) / (r + self.p.radius)
+            cos = np.abs(nx * x + ny * (y + self.p.radius)) / (r + self.p.radius)
         else:
-            cos = np.abs(n3[:, 1])
+            cos = np.abs(ny)
         # The tissue outside: the label two pixels out along the in-plane normal.
-        k = 2 * self.pixel / np.maximum(np.hypot(n3[:, 0], n3[:, 1]), 1e-12)
-        oc, orow, _ = self.to_scan(x + n3[:, 0] * k, y + n3[:, 1] * k)
+        k = 2 * self.pixel / np.maximum(np.hypot(nx, ny), 1e-12)
+        oc, orow, _ = self.to_scan(x + nx * k, y + ny * k)
         oc = np.clip(np.rint(oc), 0, nl - 1).astype(np.intp)
         orow = np.clip(np.rint(orow), 0, ns - 1).astype(np.intp)
         Zo = self.impedance[lab[orow, oc]]
-        Zs = Zi[seg]
+        Zs = np.repeat(Zi, cnt)
         Rc = np.abs(Zs - Zo) / (Zs + Zo)
         c0, r0 = np.floor(col), np.floor(row)
         fc, fr = col - c0, row - r0
@@ -507,8 +537,11 @@ class SpeckleModel:
         ph = self.k2 * r
         bidx = (r0[ok] * nl + c0[ok]).astype(np.intp)
         b11 = fc * fr
-        return (amp * np.cos(ph), -amp * np.sin(ph), [bidx, bidx + 1, bidx + nl, bidx + nl + 1],
-                [1 - fc - fr + b11, fc - b11, fr - b11, b11])
+        sa = np.empty(len(amp), np.complex128)             # amp · exp(−i ph)
+        np.multiply(amp, np.cos(ph), out=sa.real)
+        np.multiply(amp, np.sin(ph), out=sa.imag)
+        np.negative(sa.imag, out=sa.imag)
+        return sa, bidx, [1 - fc - fr + b11, fc - b11, fr - b11, b11]
 
 
 def phantom_seed(phantom_name: str) -> int:

@@ -1,0 +1,123 @@
+"""The fast paths of the B-mode synthesiser give what the plain formulas give.
+
+Speed itself is measured by ``medvs bench`` (us2d_slice_ms, us2d_step_ms), never here.
+"""
+import numpy as np
+import pytest
+import trimesh
+
+from medvs.geometry import T_from_pose
+from medvs.modality.us2d import Us2dParams
+from medvs.modality.us_speckle import SpeckleModel, fill_labels, plane_segments
+from medvs.phantom.phantom import Tissue
+
+#: The probe 2 mm into a phantom whose skin is z = 0, imaging the plane y = 0.
+PRESS = T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0])
+EPS32 = float(np.finfo(np.float32).eps)
+
+
+def box(extents, centre):
+    m = trimesh.creation.box(extents=extents)
+    m.apply_translation(centre)
+    return m
+
+
+def test_plane_segments_are_the_faces_trimesh_cuts_with_the_same_ends_and_normals():
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.01)
+    mesh.apply_transform(T_from_pose([0.001, 0.002, -0.003], [0.3, -0.2, 0.5]))
+    cTo = T_from_pose([0.0005, -0.001, 0.002], [1.1, 0.4, -0.2])
+    P, Q, n = plane_segments(mesh.vertices, mesh.faces, mesh.face_normals, cTo)
+    oTc = np.linalg.inv(cTo)        # the plane z = 0 of the probe, in the phantom frame
+    lines, faces = trimesh.intersections.mesh_plane(mesh, oTc[:3, 2], oTc[:3, 3], return_faces=True)
+    order = np.argsort(faces)       # plane_segments keeps the faces in index order
+    lines, faces = lines[order], faces[order]
+    assert len(P) == len(lines) > 20
+    ends = lines @ cTo[:3, :3].T + cTo[:3, 3]
+    assert np.abs(ends[..., 2]).max() < 1e-12
+    # Each segment is an unordered pair of ends: 1 nm catches a wrong vertex pair (mm away).
+    ours = np.stack([P, Q], axis=1)
+    same = np.minimum(np.abs(ours - ends[..., :2]).max(axis=(1, 2)),
+                      np.abs(ours[:, ::-1] - ends[..., :2]).max(axis=(1, 2)))
+    assert same.max() < 1e-9
+    assert np.allclose(n, mesh.face_normals[faces] @ cTo[:3, :3].T, atol=1e-12)
+
+
+def crossing_number_inside(poly, u, v):
+    """Even-odd rule: crossings of the row y = v by the polygon's edges at x ≤ u (the half-open rows of fill_labels)."""
+    a, b = poly, np.roll(poly, -1, axis=0)
+    crosses = (a[:, 1][:, None, None] <= v) != (b[:, 1][:, None, None] <= v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = a[:, 0][:, None, None] + (v - a[:, 1][:, None, None]) / (b[:, 1] - a[:, 1])[:, None, None] \
+            * (b[:, 0] - a[:, 0])[:, None, None]
+    return ((crosses & (x <= u)).sum(0) % 2).astype(bool)
+
+
+def test_fill_labels_is_the_even_odd_rule_also_with_hundreds_of_crossings_in_a_row():
+    # A comb of 130 teeth: rows 3 … 10 cross its contour 260 times (a count that wraps a byte).
+    teeth = 130
+    top = []
+    for k in reversed(range(teeth)):
+        top += [(4 * k + 2.5, 10.5), (4 * k + 2.5, 2.5), (4 * k + 0.5, 2.5), (4 * k + 0.5, 10.5)]
+    poly = np.array([(0.25, 15.5), (4 * teeth + 0.5, 15.5), (4 * teeth + 0.5, 10.5)] + top + [(0.25, 10.5)])
+    out = np.zeros((17, 4 * teeth + 8), np.uint8)
+    fill_labels(out, poly, np.roll(poly, -1, axis=0), 3, 1.0, 0.0)
+    v, u = np.mgrid[0:out.shape[0], 0:out.shape[1]]
+    expected = crossing_number_inside(poly, u, v)
+    assert expected[5].sum() == 2 * teeth     # two pixels inside each tooth on a row through them
+    assert np.array_equal(out == 3, expected)
+    assert set(np.unique(out)) == {0, 3}
+
+
+def model(tissues, boxes, **params):
+    p = Us2dParams(**{"depth": 0.02, "width": 0.02, **params})
+    return SpeckleModel(p, [(box(e, c), t) for (e, c), t in zip(boxes, tissues)], seed=11)
+
+
+def test_the_transmission_is_the_attenuation_and_boundary_losses_down_each_scan_line():
+    tissues = [Tissue(attenuation=0.5, impedance=1.5), Tissue(attenuation=2.0, impedance=1.7),
+               Tissue(attenuation=0.1, impedance=3.0)]
+    m = model(tissues, [((0.01, 0.01, 0.01), (0, 0, k * 0.02)) for k in range(3)])
+    rng = np.random.default_rng(3)
+    ns, nl = m.n_samples, m.n_lines
+    # Runs of random tissues down each line (label 0 = the coupling water) with many boundaries.
+    lab = np.repeat(rng.integers(0, 4, (ns // 8 + 1, nl)), 8, axis=0)[:ns].astype(np.uint8)
+    alpha = np.array([0.0] + [t.attenuation for t in tissues]) * m.p.f0_mhz * 100.0 * np.log(10) / 20
+    Z = np.array([1.48] + [t.impedance for t in tissues])
+    R = np.zeros(lab.shape)
+    R[1:] = (Z[lab[1:]] - Z[lab[:-1]]) / (Z[lab[1:]] + Z[lab[:-1]])
+    loss = np.cumsum(2 * alpha[lab] * m.dr - np.log(1 - R ** 2), axis=0)
+    expected = np.exp(-loss)
+    got = m._transmission(lab)
+    assert got.shape == (ns, nl) and got.dtype == np.float32
+    assert np.abs(R).max() > 0.3 and loss.max() > 1.0
+    # float32 sums of ns terms: relative error ≤ ns ε |loss| (and ε for the exp), with a factor 4.
+    assert np.allclose(got, expected, rtol=4 * (ns * EPS32 * loss.max() + EPS32), atol=0)
+
+
+def test_a_tissue_sparser_than_the_lattice_echoes_the_power_of_its_share_of_scatterers():
+    dense, sparse = Tissue(scatterer_density=10.0, attenuation=0.0), Tissue(scatterer_density=2.5, attenuation=0.0)
+    # Left half dense, right half sparse; same echogenicity and impedance: no boundary echo.
+    m = model([dense, sparse], [((0.02, 0.04, 0.04), (-0.01, 0, -0.02)), ((0.02, 0.04, 0.04), (0.01, 0, -0.02))],
+              width=0.04, tgc=False)
+    assert m.sparse
+    env = np.zeros(m.shape)
+    power = []
+    for d in (0.0, 0.004):            # two slices 2 elevation FWHM apart: independent speckle
+        cuts = m.cuts(T_from_pose([0, -0.002, d], [np.pi / 2, 0, 0]))
+        env, _ = m.synth(T_from_pose([0, -0.002, d], [np.pi / 2, 0, 0]), cuts, m.labels(cuts))
+        power.append([np.mean(env[20:90, 10:90] ** 2), np.mean(env[20:90, -90:-10] ** 2)])
+    left, right = np.mean(power, axis=0)
+    # Power ∝ scatterers per volume: a share 2.5/10 of the cells. ~1500 speckle cells a side:
+    # a few % of scatter; keeping all (1) or the square of the share (1/16) is far off.
+    assert right / left == pytest.approx(0.25, rel=0.2)
+
+
+@pytest.mark.parametrize("centre, cut", [((0, 0.05, -0.01), False),    # 5 cm out of the plane
+                                         ((0.05, 0, -0.01), True)])    # cut, 5 cm beside the image
+def test_no_tissue_in_the_field_of_view_gives_a_black_image(centre, cut):
+    m = model([Tissue()], [((0.01, 0.01, 0.01), centre)])
+    cuts = m.cuts(PRESS)
+    assert any(len(P) for P, _, _ in cuts) == cut
+    env, bmode = m.synth(PRESS, cuts, m.labels(cuts))
+    assert env.shape == bmode.shape == m.shape
+    assert not env.any() and not bmode.any()
