@@ -24,7 +24,7 @@ robots:
   holder: {type: ideal}
 devices:
   # Both sensors on the holder, their frames the effector frame (x lateral, y along the probe axis
-  # into the tissue, z elevation). Listed in the order of the features that read them.
+  # into the tissue, z elevation).
   force: {type: force_sensor, on: holder, rate_hz: 100, noise: 0.0, max_force: 20, contact_required: true}
   probe: {type: us2d, on: holder, geometry: convex, radius_mm: 30, fov_deg: 50, depth_mm: 45, pixel_size_mm: 0.3,
           rate_hz: 25}

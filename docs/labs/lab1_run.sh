@@ -17,16 +17,8 @@ here=$(cd "$(dirname "$0")" && pwd)
 SCN=${SCN:-$here/../../scenarios}
 OUT=${OUT:-results/lab1}
 NSEEDS=${NSEEDS:-5}
-command -v medvs >/dev/null || { echo "lab1_run.sh: medvs is not on PATH (pip install . first)" >&2; exit 1; }
-mkdir -p "$OUT"
-
-# run NAME SCENARIO [--set ...]: one medvs run into $OUT/NAME
-run() {
-    local name=$1 file=$2
-    shift 2
-    echo "+ medvs run $file.yaml --out $OUT/$name $*" >&2
-    medvs run "$SCN/$file.yaml" --out "$OUT/$name" --quiet "$@" || echo "lab1_run.sh: $name failed" >&2
-}
+LAB=lab1_run.sh
+. "$here/lab_common.sh"
 
 # The look-then-move scenario ships with a robot kinematic-model error
 # (15 %, 5° about x); PERFECT removes it wherever that error is not the subject.

@@ -20,33 +20,8 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 SCN=${SCN:-$here/../../scenarios}
 OUT=${OUT:-results/lab2}
-command -v medvs >/dev/null || { echo "lab2_run.sh: medvs is not on PATH (pip install . first)" >&2; exit 1; }
-mkdir -p "$OUT"
-
-# run NAME SCENARIO [--set ...]: one medvs run into $OUT/NAME
-run() {
-    local name=$1 file=$2
-    shift 2
-    echo "+ medvs run $file.yaml --out $OUT/$name $*" >&2
-    medvs run "$SCN/$file.yaml" --out "$OUT/$name" --quiet "$@" || echo "lab2_run.sh: $name failed" >&2
-}
-
-# comp NAME SCENARIO CONTROLLERS [--set ...]: medvs compare into $OUT/NAME, its table in $OUT/NAME.txt
-comp() {
-    local name=$1 file=$2 ctrls=$3
-    shift 3
-    echo "+ medvs compare $file.yaml --controllers $ctrls --out $OUT/$name $*" >&2
-    medvs compare "$SCN/$file.yaml" --controllers "$ctrls" --out "$OUT/$name" "$@" > "$OUT/$name.txt" \
-        || echo "lab2_run.sh: $name failed" >&2
-}
-
-# ana NAME SCENARIO [--controllers ...] [--set ...]: medvs analyze, its output in $OUT/NAME.txt
-ana() {
-    local name=$1 file=$2
-    shift 2
-    echo "+ medvs analyze $file.yaml --out $OUT/$name $*" >&2
-    medvs analyze "$SCN/$file.yaml" --out "$OUT/$name" "$@" > "$OUT/$name.txt" || echo "lab2_run.sh: $name failed" >&2
-}
+LAB=lab2_run.sh
+. "$here/lab_common.sh"
 
 # (a) The delay bound λTe < 2 sin(π/(2(2d+1))): 30 Hz, so λ < 60, 30, 18.54 1/s for d = 0, 1, 2.
 #     10 % below and 10 % above, on the ramp (constant_velocity) and, for d = 1, on breathing.
