@@ -505,11 +505,14 @@ class _UsMomentFeature(Feature):
                 m, loops = _image_region(frame, self.label, self.what)
             if m[0, 0] <= 0:
                 raise FeatureLost(self.what, "empty section")
-            frame.cache[key] = (m, loops, sections)
-        m, loops, sections = frame.cache[key]
+            frame.cache[key] = (m, loops, sections, {})
+        m, loops, sections, shared = frame.cache[key]
         if self.estimator is None:
-            normals = [s.normals for s in sections] if self.params.source == "ideal" \
-                else _mesh_normals(sections, loops)
+            # The mesh normals of the contour, computed once for the features of this section.
+            if "normals" not in shared:
+                shared["normals"] = [s.normals for s in sections] if self.params.source == "ideal" \
+                    else _mesh_normals(sections, loops)
+            normals = shared["normals"]
         else:
             if len(loops) != 1:
                 raise FeatureLost(self.what, f"{len(loops)} contours: estimated normals follow one")

@@ -62,12 +62,13 @@ def plane_sections(mesh, cTo) -> list:
     # Only z is needed for every vertex; x, y only at the crossed edges.
     z = np.asarray(mesh.vertices) @ R[2] + t[2]
     above = z > 0.0
-    A = above[F]
-    n_above = A.sum(axis=1)
+    a8 = above.view(np.uint8)
+    n_above = a8[F[:, 0]] + a8[F[:, 1]] + a8[F[:, 2]]      # three gathers: cheaper than above[F].sum(1)
     fi = np.flatnonzero((n_above == 1) | (n_above == 2))
     if fi.size == 0:
         return []
-    Fc, Ac = F[fi], A[fi]
+    Fc = F[fi]
+    Ac = above[Fc]
     Bc = np.roll(Ac, -1, axis=1)                  # the side of each edge's end vertex
     r = np.arange(fi.size)
     k_down = np.argmax(Ac & ~Bc, axis=1)          # the edge going from z > 0 to z ≤ 0
