@@ -214,6 +214,30 @@ def test_image_source_finds_the_jaws_where_the_sections_are(instrument):
     assert np.all(np.abs(err.mean(axis=0)) < 0.5), err.mean(axis=0)
 
 
+def test_image_source_tracks_from_its_previous_detection_not_from_the_model(instrument):
+    """After the first frame, the search starts at the last echoes: a model 3 mm off (beyond the
+    2 mm window) does not move the measurement; a fresh feature, which starts from the model, is
+    misled by it."""
+    ph, probe = instrument
+    markers = ["jaw_a", "jaw_b"]
+    params = UsCrossingPointsFeature.Params(markers=markers, source="image")
+    press = T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0])
+    tracker = UsCrossingPointsFeature(params, ph)
+    tracker.measure(probe.acquire(press, 0.0))
+    moved = T_from_pose([0.0004, 0.0002, 0], [0, 0, 0]) @ press          # 2 px, 1 px on the next frame
+    truth, _ = UsCrossingPointsFeature(params, ph).measure(probe.acquire(moved, 0.1))
+    wrong = probe.acquire(moved, 0.1)
+    wrong.cTo = T_from_pose([0.003, 0, 0], [0, 0, 0]) @ wrong.cTo       # the model's echoes 3 mm aside
+    s, _ = tracker.measure(wrong)
+    np.testing.assert_allclose(s, truth, atol=1e-9)
+    fresh = UsCrossingPointsFeature(params, ph)
+    try:
+        s_fresh, _ = fresh.measure(wrong)
+        assert np.abs(s_fresh - truth).max() > 1e-3
+    except FeatureLost:
+        pass
+
+
 def test_image_source_loses_an_echo_out_of_the_image_or_too_faint(instrument):
     ph, probe = instrument
     fr = probe.acquire(T_from_pose([-0.024, -0.002, 0], [np.pi / 2, 0, 0]), 0.0)  # jaw_a at x = −28.7 mm

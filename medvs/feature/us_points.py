@@ -34,11 +34,12 @@ Sources:
   its centre; the crossing is the echo minus the model offset of that top
   point (:func:`top_offset`). The echo is the −6 dB blob (``cv2.connectedComponents``)
   around the brightest pixel of a window, its envelope-weighted centroid. The
-  window is centred where the mesh model predicts the echo at the frame's true
-  pose: the search and the association of echoes to objects use the truth,
-  where a real tracker would start from the previous detection (or an
-  operator's click, as in Vitrani's experiments). The feature is lost when the
-  peak does not stand ``contrast_db`` above the window's median.
+  window is centred on the object's previous detection, as a tracker's:
+  only the first frame of a run (and the desired frame) centres it where the
+  instrument model puts the echo, standing for the operator's click of
+  Vitrani's experiments. The feature is lost when the peak does not stand
+  ``contrast_db`` above the window's median (as when the echo moved more than
+  ``window`` between two frames).
 """
 from __future__ import annotations
 
@@ -188,6 +189,12 @@ class UsCrossingPointsFeature(Feature):
             self.axes.append((p0, d, r))
         self.dim = 2 * len(params.markers)
         self.labels = [f"{n}_{c}" for n in params.markers for c in ("x", "y")]
+        self._star = None
+        self._track = None          # (time, echo positions (n, 2) m) of the last frame of the run
+
+    def set_desired(self, frame):
+        """The desired frame is searched where the model puts the echoes; it starts no track."""
+        self._star = frame
 
     def _model(self, frame, i):
         """The model crossing (2,) and direction (3,) of object i in the probe frame (FeatureLost if parallel)."""
@@ -223,6 +230,11 @@ class UsCrossingPointsFeature(Feature):
     def measure(self, frame):
         s = np.empty(self.dim)
         dirs = []
+        # The run's next frame continues the track; the desired frame and frames seen again
+        # (a video, a plot) are searched where the model puts the echoes.
+        track = self._track if frame is not self._star and self._track is not None \
+            and frame.t > self._track[0] else None
+        echoes = np.empty((len(self.params.markers), 2))
         for i, name in enumerate(self.params.markers):
             what = f"mesh {name}"
             xy, d = self._model(frame, i)
@@ -234,9 +246,14 @@ class UsCrossingPointsFeature(Feature):
                 xy = np.array([m[1, 0], m[0, 1]]) / m[0, 0]
             else:
                 top = top_offset(d / np.linalg.norm(d), self.axes[i][2])
-                xy = frame.to_metric(self._echo(frame, xy + top, what)[None])[0] - top
+                echoes[i] = frame.to_metric(self._echo(frame, xy + top if track is None else track[1][i],
+                                                       what)[None])[0]
+                xy = echoes[i] - top
             s[2 * i:2 * i + 2] = xy
             dirs.append(d)
+        if self.params.source == "image" and frame is not self._star and \
+                (self._track is None or frame.t > self._track[0]):
+            self._track = (frame.t, echoes)
         return s, (s.copy(), dirs)
 
     def overlay(self, frame):
