@@ -36,8 +36,9 @@ MAX_PATCH_VERTICES = 1024
 class Tissue(StrictModel):
     """Tissue properties of a mesh.
 
-    The acoustic fields are read by the ultrasound modalities (docs/ultrasound.md):
-    the defaults are those of a generic soft tissue (liver-like).
+    The acoustic fields are read by the ultrasound modalities (docs/ultrasound.md),
+    ``ct_number`` by the slice modality (docs/slice.md): the defaults are those
+    of a generic soft tissue (liver-like).
     """
 
     name: str = "soft_tissue"
@@ -54,6 +55,9 @@ class Tissue(StrictModel):
     impedance: float = Field(1.63, gt=0.0, le=100.0,
                              description="acoustic impedance Z (MRayl): water 1.48, fat 1.38, liver 1.65, "
                                          "bone 7.8; boundaries reflect R = (Z₂ − Z₁)/(Z₂ + Z₁), 0 … 100")
+    ct_number: float = Field(40.0, ge=-1024.0, le=30000.0,
+                             description="intensity in a CT/MRI slice (CT number, HU): air −1000, water 0, "
+                                         "soft tissue 40, bone 700–1900, aluminium ≈ 2500, −1024 … 30000")
     color: RGB = Field(default_factory=lambda: [200, 120, 110], description="RGB 0-255")
 
 
