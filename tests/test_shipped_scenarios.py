@@ -117,6 +117,15 @@ CLAIMS = {
     # The soft tissue's gain on stiff tissue: pole 1 − 2.4 = −1.4, the probe bounces off.
     "us_force_scanning_stiff": lambda m: m["status"] == "contact_lost" and m["simulated_time_s"] < 0.2
     and m["final_feature_error"] > 1.0,
+    # IBVS of a Z-frame carried by the robot on its seven rod points in a fixed CT/MRI slice
+    # (eye-to-hand), points from the rendered slice, from 4 mm / 5°; 0.05 mm is a tenth of a
+    # 0.5 mm pixel, and 0.05° moves a rod 30 mm away by 0.05 px.
+    "slice_rods_ibvs": lambda m: m["status"] == "converged" and m["convergence_time_s"] < 8.0
+    and m["final_pose_error_mm"] < 0.05 and m["final_pose_error_deg"] < 0.05,
+    # Look-then-move under CT (RCM-PAKY): one slice per look, the pose from nine rod points, blind moves
+    # through a robot 20 % / 6° wrong: it converges over several looks, not in one move.
+    "slice_rods_look_then_move": lambda m: m["status"] == "converged" and m["controller_info"]["looks"] >= 3
+    and m["final_pose_error_mm"] < 0.5 and m["final_pose_error_deg"] < 0.5,
 }
 
 
