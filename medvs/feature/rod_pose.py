@@ -74,7 +74,7 @@ class RodPoseParams(FeatureParams):
     markers: list[str] = Field(min_length=2, max_length=32,
                                description="the rod meshes of the fiducial frame (their 'name' in the "
                                            "phantom's 'meshes'); for n_localizer, by N: first parallel, "
-                                           "diagonal, second parallel")
+                                           "diagonal, second parallel; 2 … 32 rods")
     method: Literal["least_squares", "n_localizer"] = Field(
         "least_squares", description="least_squares: Gauss–Newton on the in-slice crossing residuals of all "
                                      "the rods (≥ 4); n_localizer: the Brown–Roberts–Wells distance ratios "
