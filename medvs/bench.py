@@ -202,6 +202,8 @@ def run_benchmarks(repeat=5) -> dict:
     dict
         Figure name → value (units in the name).
     """
+    from .robot.needle import needle_step_time
+
     return {
         "ibvs4_ideal_step_us": round(_step_time(bench_scenario(), repeat) * 1e6, 1),
         "stereo_step_us": round(_step_time(stereo_scenario(), repeat) * 1e6, 1),
@@ -211,5 +213,6 @@ def run_benchmarks(repeat=5) -> dict:
             _step_time(bench_scenario("image", duration=3.0), repeat) * 1e3, 2),
         "us2d_slice_ms": round(us2d_slice_time(repeat) * 1e3, 2),
         "us2d_step_ms": round(_step_time(us2d_scenario(), repeat, images=("bmode",)) * 1e3, 2),
+        "needle_step_us": round(statistics.median(needle_step_time() for _ in range(repeat)), 1),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
     }

@@ -126,6 +126,13 @@ CLAIMS = {
     # through a robot 20 % / 6° wrong: it converges over several looks, not in one move.
     "slice_rods_look_then_move": lambda m: m["status"] == "converged" and m["controller_info"]["looks"] >= 3
     and m["final_pose_error_mm"] < 0.5 and m["final_pose_error_deg"] < 0.5,
+    # Duty-cycled spinning at DC = 0.5 over 60 mm: 30 turns. The law κ(1 − DC) is checked across DC
+    # from fitted circles in tests/test_needle.py (within 2 %).
+    "needle_duty_cycle_curvature": lambda m: m["status"] == "completed"
+    and abs(m["robot_info"]["insertion_mm"] - 60.0) < 0.1 and 29.5 < m["robot_info"]["spins"] < 31.0,
+    # κ = 1.3 κ̂: steered into the 5 mm target; open loop misses it (tests/test_needle.py).
+    "needle_steering_3dus": lambda m: m["status"] == "completed" and m["targeting_error_mm"] < 2.5
+    and 79.0 < m["robot_info"]["insertion_mm"] < 85.0,
 }
 
 

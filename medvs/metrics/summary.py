@@ -154,6 +154,11 @@ def _summarize(log, sim) -> dict:
         "max_cond_J": _finite(log.cond.max()),
     })
     out["controller_info"] = sim.controller.info()
+    robot_info = sim.robot.info()
+    if robot_info:  # a robot's own facts: a needle's insertion depth and spins
+        out["robot_info"] = robot_info
+    if sim.robot.inserts:  # the tip (the reference device) to where desired.cMo puts it: the target
+        out["targeting_error_mm"] = terr * 1e3
     steady = sim.scenario.run.steady_after
     out.update(tracking_metrics(log, cdTo, 0.5 * sim.scenario.run.duration if steady is None else steady))
     return out

@@ -45,6 +45,13 @@ class Robot(ABC):
     ndof: int
     wTe: np.ndarray
     u_cmd: np.ndarray
+    #: an insertion device: its effector is a tool tip driven to the target, and its final pose
+    #: error (the tip to where ``desired`` puts it) is the run's ``targeting_error_mm``
+    inserts: bool = False
+
+    def info(self) -> dict:
+        """Facts of the run the robot alone knows, for ``metrics.json``'s ``robot_info`` (default: none)."""
+        return {}
 
     @abstractmethod
     def jacobian(self) -> np.ndarray:
