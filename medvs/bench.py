@@ -202,6 +202,7 @@ def run_benchmarks(repeat=5) -> dict:
     dict
         Figure name → value (units in the name).
     """
+    from .modality.us3d import us3d_volume_time
     from .robot.needle import needle_step_time
 
     return {
@@ -213,6 +214,7 @@ def run_benchmarks(repeat=5) -> dict:
             _step_time(bench_scenario("image", duration=3.0), repeat) * 1e3, 2),
         "us2d_slice_ms": round(us2d_slice_time(repeat) * 1e3, 2),
         "us2d_step_ms": round(_step_time(us2d_scenario(), repeat, images=("bmode",)) * 1e3, 2),
+        "us3d_volume_ms": round(us3d_volume_time(96) * 1e3, 1),
         "needle_step_us": round(statistics.median(needle_step_time() for _ in range(repeat)), 1),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
     }

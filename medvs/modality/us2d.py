@@ -12,17 +12,16 @@ Without contact there is no image: the acquisition ends the run with status
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional
+from typing import Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..errors import StopRun
 from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
-from .base import DeviceParams, Modality
 from .us_frame import UsFrame
+from .us_probe import UsProbe, UsProbeParams
 
 __all__ = ["Us2d", "Us2dParams"]
 
@@ -31,7 +30,7 @@ MAX_SIDE_PX = 2048
 MAX_PIXELS = 1024 * 1024
 
 
-class Us2dParams(DeviceParams):
+class Us2dParams(UsProbeParams):
     type: Literal["us2d"] = "us2d"
     mode: Literal["ideal", "image"] = Field(
         "ideal", description="ideal: features from the section geometry; image: from the B-mode image")
@@ -43,18 +42,7 @@ class Us2dParams(DeviceParams):
     width: float = Field(0.0512, gt=0.0, le=0.3,
                          description="linear probe: image width (m), ≤ 0.3 m; a convex probe's is set by its fan")
     pixel_size: float = Field(0.0002, ge=2e-5, le=0.005, description="square pixel side (m), 0.02 … 5 mm")
-    f0_mhz: float = Field(3.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
-    bandwidth: float = Field(0.6, ge=0.05, le=2.0, description="fractional bandwidth (−6 dB), 0.05 … 2")
-    f_number: float = Field(2.0, ge=0.5, le=20.0, description="F# of the lateral focus: lateral FWHM = λ·F#")
-    elevation_fwhm: float = Field(0.002, gt=0.0, le=0.02,
-                                  description="elevation beam thickness, FWHM of the two-way profile (m), ≤ 20 mm")
-    dynamic_range_db: float = Field(60.0, ge=10.0, le=120.0, description="displayed dynamic range (dB)")
-    tgc: bool = Field(True, description="time-gain compensation of the nominal attenuation tgc_alpha")
-    tgc_alpha: float = Field(0.2, ge=0.0, le=10.0, description="attenuation the TGC compensates (dB/cm/MHz): less than the tissue's, so that the image still darkens with depth")
     rate_hz: Rate = Field(30.0, description=f"frame rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
-    speckle_seed: Optional[int] = Field(None, ge=0, le=2**63 - 1,
-                                        description="seed of the tissue's scatterers (default: from the phantom "
-                                                    "name, so every probe and the taught slice see one tissue)")
 
     @model_validator(mode="after")
     def _pixels(self):
@@ -71,7 +59,7 @@ class Us2dParams(DeviceParams):
 
 
 @register("modality", "us2d")
-class Us2d(Modality):
+class Us2d(UsProbe):
     """2D ultrasound probe, linear or convex: sections, contact and B-mode slices with coherent speckle.
 
     Parameters
@@ -93,32 +81,12 @@ class Us2d(Modality):
 
     Params = Us2dParams
     frame_type = UsFrame
-    look_axis = 1
 
     def __init__(self, params: Us2dParams, phantom, rng):
-        from .us_speckle import SpeckleModel, phantom_seed
+        from .us_speckle import SpeckleModel
 
         super().__init__(params, phantom, rng)
-        seed = params.speckle_seed if params.speckle_seed is not None else phantom_seed(phantom.name)
-        self.mesh_names = [m.name for m in phantom.spec.meshes]
-        self.model = SpeckleModel(params, phantom.meshes(), seed)
-
-    def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> UsFrame:
-        """A slice with the phantom at pose ``cTo`` in the probe frame, at time ``t``.
-
-        Raises
-        ------
-        StopRun
-            ``contact_lost`` when the probe face does not press into the tissue.
-        """
-        from .contact import probe_contact
-
-        contact = probe_contact(self.scene(), [tis for _, tis in self.phantom.meshes()], cTo)
-        if not contact.depth > 0:
-            gap = "no tissue under the probe" if not np.isfinite(contact.depth) \
-                else f"probe {-contact.depth * 1e3:.2f} mm above the tissue"
-            raise StopRun("contact_lost", gap)
-        return self._frame(np.array(cTo, float), t, contact.depth)
+        self.model = SpeckleModel(params, phantom.meshes(), self.speckle_seed)
 
     def _frame(self, cTo: np.ndarray, t: float, contact: float) -> UsFrame:
         """The frame of the slice at ``cTo``; its images and its displaced slices are made on demand."""
@@ -155,27 +123,11 @@ class Us2d(Modality):
         return frame
 
     # -- outputs ----------------------------------------------------------------------------------
-    def log_columns(self, features) -> list[str]:
-        """``contact_mm``: the probe's penetration into the tissue."""
-        return ["contact_mm"]
-
-    def log_values(self, frame, features, out) -> None:
-        out[0] = frame.contact * 1e3
-
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``bmode<suffix>.png``: what the probe saw at the first and at the last tick, features drawn."""
         from ..report.mpl import pyplot
 
-        poses, n = log.device_poses[name], log.n
-        shots = []
-        for k in (0, n - 1):
-            # The last tick may be the one that lost the contact: show the last slice there was.
-            for j in range(k, max(k - 5, -1), -1) if k else (0,):
-                try:
-                    shots.append((j, self.view(self.acquire(poses[j], float(log.t[j])), features, frame_star)))
-                    break
-                except StopRun:
-                    continue
+        shots = self.start_end_views(name, log, features, frame_star)
         if not shots:
             return []
         plt = pyplot()

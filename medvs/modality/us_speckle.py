@@ -39,7 +39,8 @@ import zlib
 
 import numpy as np
 
-__all__ = ["SPEED_OF_SOUND", "SpeckleModel", "plane_segments", "fill_labels", "phantom_seed"]
+__all__ = ["SPEED_OF_SOUND", "SpeckleModel", "TissueTables", "axial_sigma", "cell_hash", "fill_labels",
+           "log_compress", "phantom_seed", "plane_segments"]
 
 #: Speed of sound (m/s) assumed by the scan conversion and the phase.
 SPEED_OF_SOUND = 1540.0
@@ -55,6 +56,9 @@ SPECULAR_GAIN = 90.0
 SPLAT_CHUNK = 16384
 #: dB → nepers for amplitudes.
 _DB_NP = np.log(10.0) / 20.0
+#: Multipliers of the cell hash, one per phantom axis, and the salt of a scatterer's presence draw.
+HASH_PRIMES = (0x9E3779B1, 0x85EBCA77, 0xC2B2AE3D)
+KEEP_SALT = 0x5BD1E995
 
 def _mix32(x: np.ndarray) -> np.ndarray:
     """A 32-bit integer finaliser (lowbias32): well-mixed bits for each uint32 of ``x``."""
@@ -65,6 +69,112 @@ def _mix32(x: np.ndarray) -> np.ndarray:
         x *= np.uint32(0x846CA68B)
         x ^= x >> np.uint32(16)
     return x
+
+
+def cell_hash(I0: np.ndarray, I1: np.ndarray, I2: np.ndarray, seed32: int) -> np.ndarray:
+    """The 32 hash bits of lattice cells (I0, I1, I2): the scatterer every probe sees in that cell of the tissue.
+
+    Bits 8i … 8i + 7 (i = 0, 1, 2) place the scatterer in its cell along phantom axis i,
+    at ``(I_i + (byte + 0.5)/256)·h``; bits 24–31 set its amplitude (uniform, unit variance);
+    ``_mix32(bits ^ KEEP_SALT)`` against :attr:`TissueTables.keep32` its presence.
+    :meth:`SpeckleModel.scatterers` computes the same bits column by column.
+
+    Parameters
+    ----------
+    I0, I1, I2 : ndarray of int32 (broadcastable)
+        Cell indices along the phantom axes.
+    seed32 : int
+        The 32-bit seed (:attr:`TissueTables.seed32`).
+
+    Examples
+    --------
+    >>> b = cell_hash(np.array([0, 0], np.int32), np.int32(1), np.int32(-2), 7)
+    >>> b.dtype, bool(b[0] == b[1])
+    (dtype('uint32'), True)
+    """
+    u = [np.asarray(i, np.int32).view(np.uint32) for i in (I0, I1, I2)]
+    with np.errstate(over="ignore"):
+        x = u[0] * np.uint32(HASH_PRIMES[0])
+        x ^= u[1] * np.uint32(HASH_PRIMES[1])
+        x ^= u[2] * np.uint32(HASH_PRIMES[2])
+        x ^= np.uint32(seed32)
+    return _mix32(x)
+
+
+class TissueTables:
+    """The tissue properties a synthesiser needs, by label (0 outside, i + 1 mesh i), and the scatterer lattice.
+
+    Parameters
+    ----------
+    tissues : list of Tissue
+        The phantom's tissues in mesh order.
+    f0_mhz : float
+        Centre frequency (MHz) of the attenuation.
+    seed : int
+        The speckle seed (:func:`phantom_seed`).
+
+    Attributes
+    ----------
+    echo, impedance, alpha_np : ndarray (n + 1,)
+        Echogenicity, impedance (MRayl; outside: water coupling) and attenuation at f0 (Np/m, amplitude).
+    cell : float
+        Lattice side h (m): one cell per scatterer of the densest tissue, no smaller than ``MIN_CELL``.
+    keep, keep32 : ndarray (n + 1,)
+        Presence probability ρ h³, and as a 32-bit threshold of the presence hash.
+    sparse : bool
+        Whether some tissue keeps only a share of the cells.
+    seed32 : int
+        The 32-bit seed of :func:`cell_hash`.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> tt = TissueTables([t for _, t in load_phantom("lesion_gel").meshes()], 3.5, 1)
+    >>> round(float(tt.cell) * 1e3, 3), tt.echo.tolist()
+    (0.464, [0.0, 1.0, 0.4])
+    """
+
+    def __init__(self, tissues, f0_mhz: float, seed: int):
+        self.seed32 = (seed ^ (seed >> 32)) & 0xFFFFFFFF     # the hash is 32-bit
+        self.echo = np.array([0.0] + [t.echogenicity for t in tissues])
+        dens = np.array([0.0] + [t.scatterer_density for t in tissues]) * 1e9  # per m³
+        dmax = max(dens.max(), 1.0)
+        self.cell = max(MIN_CELL, dmax ** (-1 / 3))
+        self.keep = np.minimum(1.0, dens * self.cell ** 3)
+        self.sparse = bool(np.any(self.keep[1:] < 1.0))
+        self.keep32 = np.minimum(self.keep * 2.0 ** 32, 2.0 ** 32 - 1).astype(np.uint32)
+        self.impedance = np.array([1.48] + [t.impedance for t in tissues])
+        self.alpha_np = np.array([0.0] + [t.attenuation for t in tissues]) * f0_mhz * 100.0 * _DB_NP
+
+
+def axial_sigma(f0_mhz: float, bandwidth: float) -> float:
+    """σ (m) of the Gaussian axial envelope of the two-way pulse, from f0 and the −6 dB fractional bandwidth.
+
+    Examples
+    --------
+    >>> round(float(axial_sigma(3.5, 0.6)) * 1e6, 1)
+    137.4
+    """
+    sigma_f = bandwidth * f0_mhz * 1e6 / (2.0 * np.sqrt(2.0 * np.log(2.0)))
+    return SPEED_OF_SOUND / (2.0 * np.pi * sigma_f) / 2.0
+
+
+def log_compress(env: np.ndarray, ref: float, dynamic_range_db: float) -> np.ndarray:
+    """Log compression of an envelope to uint8: 0 dB at ``ref`` sits 20 dB under white.
+
+    Examples
+    --------
+    >>> log_compress(np.array([1.0, 10.0, 1e-9], np.float32), 1.0, 60.0).tolist()
+    [170, 255, 0]
+    """
+    lg = np.maximum(env, np.float32(1e-30))
+    lg *= np.float32(1.0 / ref)
+    np.log(lg, out=lg)
+    # 20 log10(e / ref) = lg · 20 / ln 10; white at +20 dB, black at 20 − DR dB.
+    lg *= np.float32(255.0 / dynamic_range_db * 20.0 / np.log(10.0))
+    lg += np.float32(255.0 * (dynamic_range_db - 20.0) / dynamic_range_db)
+    np.clip(lg, 0.0, 255.0, out=lg)
+    return np.rint(lg).astype(np.uint8)
 
 
 def plane_segments(V: np.ndarray, F: np.ndarray, N: np.ndarray, cTo: np.ndarray):
@@ -210,25 +320,18 @@ class SpeckleModel:
             W = int(round(p.width / px))
         self.shape = (H, W)
         self.cu = (W - 1) / 2.0
-        self.seed = (seed ^ (seed >> 32)) & 0xFFFFFFFF     # the hash is 32-bit
         # Meshes: vertices, faces, normals; tissue tables indexed by label (0 = outside).
         self.meshes = [(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
                         np.asarray(m.face_normals, float)) for m, _ in meshes]
-        tissues = [t for _, t in meshes]
-        self.echo = np.array([0.0] + [t.echogenicity for t in tissues])
-        dens = np.array([0.0] + [t.scatterer_density for t in tissues]) * 1e9  # per m³
-        dmax = max(dens.max(), 1.0)
-        self.cell = max(MIN_CELL, dmax ** (-1 / 3))
-        self.keep = np.minimum(1.0, dens * self.cell ** 3)
-        self.sparse = bool(np.any(self.keep[1:] < 1.0))
-        self.keep32 = np.minimum(self.keep * 2.0 ** 32, 2.0 ** 32 - 1).astype(np.uint32)
+        tt = self.tissue = TissueTables([t for _, t in meshes], p.f0_mhz, seed)
+        self.seed, self.echo, self.cell, self.keep, self.sparse, self.keep32, self.impedance = \
+            tt.seed32, tt.echo, tt.cell, tt.keep, tt.sparse, tt.keep32, tt.impedance
         self.echo_lut = np.zeros(256, np.float32)              # label → echogenicity, for cv2.LUT
         self.echo_lut[:len(self.echo)] = self.echo
-        self.impedance = np.array([1.48] + [t.impedance for t in tissues])  # outside: water coupling
         f0 = p.f0_mhz * 1e6
         lam = SPEED_OF_SOUND / f0
         self.k2 = 4.0 * np.pi / lam                                # round-trip wavenumber 2k
-        alpha_np = np.array([0.0] + [t.attenuation for t in tissues]) * p.f0_mhz * 100.0 * _DB_NP  # Np/m
+        alpha_np = tt.alpha_np
         # Scan grid: the Cartesian grid (linear) or the fan (columns = lines, rows = depth).
         if self.convex:
             self.n_lines, self.n_samples = W, H
@@ -247,8 +350,7 @@ class SpeckleModel:
         Rb = (Z[:, None] - Z[None, :]) / (Z[:, None] + Z[None, :])
         self.boundary_log = np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
         # PSF, in scan-grid samples.
-        sigma_f = p.bandwidth * f0 / (2.0 * np.sqrt(2.0 * np.log(2.0)))
-        sigma_r = SPEED_OF_SOUND / (2.0 * np.pi * sigma_f) / 2.0
+        sigma_r = axial_sigma(p.f0_mhz, p.bandwidth)
         self.k_ax = _gaussian_kernel(sigma_r / dr)
         lat_fwhm = lam * p.f_number
         # A convex probe's lines fan out: its lateral σ in lines is taken at mid-depth.
@@ -355,7 +457,7 @@ class SpeckleModel:
         # The hash of cell (i0, i1, i2) of the phantom frame, whichever axis the columns run
         # along (the multipliers and the jitter bits belong to the phantom's axes): the (a, b)
         # part once per column.
-        P = (0x9E3779B1, 0x85EBCA77, 0xC2B2AE3D)
+        P = HASH_PRIMES
         with np.errstate(over="ignore"):
             hcol = (A.astype(np.int64).astype(np.uint32) * np.uint32(P[a])) \
                 ^ (B.astype(np.int64).astype(np.uint32) * np.uint32(P[b])) ^ np.uint32(self.seed)
@@ -420,7 +522,7 @@ class SpeckleModel:
         Z *= np.float32(-0.5 / self.sigma_e ** 2)
         w *= np.exp(Z, out=Z)                               # the elevation profile
         if self.sparse:                                     # tissues sparser than the lattice keep a share
-            w *= _mix32(hb ^ np.uint32(0x5BD1E995)) < np.take(self.keep32, np.take(lab.reshape(-1), base))
+            w *= _mix32(hb ^ np.uint32(KEEP_SALT)) < np.take(self.keep32, np.take(lab.reshape(-1), base))
         ph = r * np.float32(self.k2)
         amp = np.empty(len(w), np.complex64)                # w · exp(−i ph)
         np.multiply(w, np.cos(ph), out=amp.real)
@@ -462,15 +564,7 @@ class SpeckleModel:
 
     def compress(self, env):
         """Log compression of an envelope to the dynamic range, uint8 (0 dB of tissue 20 dB under white)."""
-        dr = self.p.dynamic_range_db
-        lg = np.maximum(env, np.float32(1e-30))
-        lg *= np.float32(1.0 / self.ref)
-        np.log(lg, out=lg)
-        # 20 log10(e / ref) = lg · 20 / ln 10; white at +20 dB, black at 20 − DR dB.
-        lg *= np.float32(255.0 / dr * 20.0 / np.log(10.0))
-        lg += np.float32(255.0 * (dr - 20.0) / dr)
-        np.clip(lg, 0.0, 255.0, out=lg)
-        return np.rint(lg).astype(np.uint8)
+        return log_compress(env, self.ref, self.p.dynamic_range_db)
 
     def _transmission(self, lab):
         """Round-trip amplitude transmission (ns, nl) float32: attenuation and boundary losses, cumulative."""

@@ -1,0 +1,501 @@
+"""3D ultrasound probe (matrix or motorised array, box field of view): B-mode volumes with coherent speckle.
+
+Probe frame as the 2D probe: x lateral, y axial (depth, +y into the tissue), z
+elevation; the probe face is y = 0 and the field of view the box
+``|x| ≤ width/2, 0 ≤ y ≤ depth, |z| ≤ elevation/2`` sampled by cubic voxels
+(:class:`~medvs.modality.us3d_frame.Us3dFrame` for the indexing). Every voxel
+column (u, w) is a scan line along +y.
+
+The volume is made by the 2D probe's convolution model
+(:mod:`medvs.modality.us_speckle`), in 3D and with the same tissue: the same
+tissue tables, the same scatterer lattice and hash (a 2D probe and a 3D probe
+of the same phantom see the same scatterers), the same specular law and the same
+log compression.
+
+1. **Labels** by ray parity along each scan line: every triangle is rasterised
+   on the (x, z) grid of the columns, its crossing depth toggles the parity of
+   the voxels under it (even-odd, as the 2D scanline fill); meshes are painted
+   in file order.
+2. **Scatterers** of the lattice cells inside the box (columns of cells along
+   the phantom axis with the widest extent, clipped to the box), each added to
+   its nearest voxel as ``a · E(label) · exp(−2ik y)``: the phase keeps the
+   sub-voxel depth.
+3. **Specular echoes** where a scan line crosses a mesh surface:
+   ``R = |Z₂ − Z₁|/(Z₂ + Z₁)`` times cos² of the incidence (|n_y|²), one source
+   per column and crossing, as the 2D probe's line sources add up at normal
+   incidence.
+4. **PSF** separable: axial Gaussian envelope (bandwidth), lateral Gaussian of
+   FWHM λ·F#, elevation Gaussian of FWHM ``elevation_fwhm`` (``cv2.sepFilter2D``
+   per slice, then once along z).
+5. **Along each scan line** the round-trip attenuation and the boundary losses
+   ``1 − R²`` (a needle or a bone shadows what lies under it), TGC, envelope,
+   log compression.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..feature.base import FeatureLost
+from ..registry import register
+from ..scenario.base import MAX_RATE_HZ, Rate
+from .us3d_frame import Us3dFrame
+from .us_probe import UsProbe, UsProbeParams
+
+__all__ = ["Us3d", "Us3dParams", "VolumeModel", "us3d_volume_time"]
+
+#: Largest volume side and voxel count: a volume costs ≈ 40 B a voxel to synthesise.
+MAX_SIDE_VOX = 256
+MAX_VOXELS = 160 ** 3
+#: Scatterers per chunk of the position arithmetic: its float32 temporaries stay in the L2 cache.
+SCATTER_CHUNK = 32768
+#: Off-grid shift of the scan-line positions (in voxels) in the triangle test: a line through a
+#: shared edge or vertex of an axis-aligned mesh would otherwise be counted by both triangles or by none.
+_LINE_JITTER = (1.234567e-6, 2.345678e-6)
+
+
+class Us3dParams(UsProbeParams):
+    type: Literal["us3d"] = "us3d"
+    mode: Literal["ideal", "image"] = Field(
+        "ideal", description="ideal: features from the label volume; image: from the B-mode volume")
+    width: float = Field(0.032, gt=0.0, le=0.2, description="lateral extent x of the box field of view (m)")
+    depth: float = Field(0.032, gt=0.0, le=0.2, description="axial extent y (m), from the probe face")
+    elevation: float = Field(0.032, gt=0.0, le=0.2, description="elevation extent z (m)")
+    voxel_size: float = Field(0.0005, ge=1e-4, le=0.005, description="cubic voxel side (m), 0.1 … 5 mm")
+    f0_mhz: float = Field(2.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
+    f_number: float = Field(3.0, ge=0.5, le=20.0, description="F# of the lateral focus: lateral FWHM = λ·F#")
+    rate_hz: Rate = Field(10.0, description=f"volume rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+
+    @model_validator(mode="after")
+    def _voxels(self):
+        n = [round(e / self.voxel_size) for e in (self.width, self.depth, self.elevation)]
+        if max(n) > MAX_SIDE_VOX or math.prod(n) > MAX_VOXELS or min(n) < 8:
+            raise ValueError(f"width, depth and elevation over voxel_size make a volume of 8 … {MAX_SIDE_VOX} "
+                             f"voxels a side and ≤ {MAX_VOXELS} voxels, not {n[0]} × {n[1]} × {n[2]}")
+        return self
+
+
+class VolumeModel:
+    """The B-mode volume synthesiser of one 3D probe and one phantom (tables and kernels made once).
+
+    Parameters
+    ----------
+    p : Us3dParams
+    meshes : list of (trimesh.Trimesh, Tissue)
+        The phantom's meshes (``phantom.meshes()``).
+    seed : int
+        The speckle seed (the 2D probe's: :func:`~medvs.modality.us_speckle.phantom_seed`).
+
+    Attributes
+    ----------
+    shape : (int, int, int)
+        (nz, ny, nx).
+    cu, cw : float
+        Column of x = 0 and slice of z = 0.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> ph = load_phantom("lesion_gel")
+    >>> m = VolumeModel(Us3dParams(width=0.01, depth=0.01, elevation=0.01), ph.meshes(), 1)
+    >>> lab, hits = m.labels(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]))
+    >>> lab.shape, np.unique(lab).tolist()                # a 10 mm box of gel, above the lesion
+    ((20, 20, 20), [1])
+    >>> [len(h[0]) for h in hits]      # each of the 400 scan lines crosses both meshes twice, beyond the box
+    [800, 800]
+    """
+
+    def __init__(self, p, meshes, seed: int):
+        from .us_speckle import SPEED_OF_SOUND, TissueTables, _gaussian_kernel, axial_sigma
+
+        self.p = p
+        vox = self.voxel = p.voxel_size
+        nx, ny, nz = (int(round(e / vox)) for e in (p.width, p.depth, p.elevation))
+        self.shape = (nz, ny, nx)
+        self.cu, self.cw = (nx - 1) / 2.0, (nz - 1) / 2.0
+        self.meshes = [(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
+                        np.asarray(m.face_normals, float)) for m, _ in meshes]
+        tt = self.tissue = TissueTables([t for _, t in meshes], p.f0_mhz, seed)
+        self.k2 = 4.0 * np.pi * p.f0_mhz * 1e6 / SPEED_OF_SOUND      # round-trip wavenumber 2k
+        self.echo32 = tt.echo.astype(np.float32)
+        self.att = (2.0 * tt.alpha_np * vox).astype(np.float32)      # round-trip loss per voxel (Np)
+        Z = tt.impedance
+        Rb = (Z[:, None] - Z[None, :]) / (Z[:, None] + Z[None, :])
+        self.boundary_log = np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
+        lam = SPEED_OF_SOUND / (p.f0_mhz * 1e6)
+        self.k_ax = _gaussian_kernel(axial_sigma(p.f0_mhz, p.bandwidth) / vox)
+        self.k_lat = _gaussian_kernel(lam * p.f_number / 2.3548 / vox)
+        self.k_el = _gaussian_kernel(p.elevation_fwhm / 2.3548 / vox)
+        # RMS envelope of echogenicity-1 tissue: (voxel / cell)³ unit-variance scatterers per voxel
+        # through the three kernels; the 0 dB of the log compression sits 20 dB under white.
+        self.ref = float(np.sqrt((vox / tt.cell) ** 3 * (self.k_ax ** 2).sum() * (self.k_lat ** 2).sum()
+                                 * (self.k_el ** 2).sum()))
+        y = np.arange(ny) * vox
+        self.tgc = (np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * np.log(10.0) / 20.0 * y) if p.tgc
+                    else np.ones(ny)).astype(np.float32)[None, :, None]
+
+    # -- labels ------------------------------------------------------------------------------------
+    def _crossings(self, V, F, cTo):
+        """Where the scan lines cross the mesh surface: column u, slice w, depth v (voxels), face index."""
+        R, t = cTo[:3, :3], cTo[:3, 3]
+        Vc = V @ R.T + t
+        inv = 1.0 / self.voxel
+        gu = Vc[:, 0] * inv + self.cu - _LINE_JITTER[0]
+        gw = Vc[:, 2] * inv + self.cw - _LINE_JITTER[1]
+        gv = Vc[:, 1] * inv
+        nz, ny, nx = self.shape
+        U, W = gu[F], gw[F]                                       # (m, 3)
+        u0 = np.clip(np.ceil(U.min(1)), 0, nx).astype(np.int64)
+        u1 = np.clip(np.floor(U.max(1)), -1, nx - 1).astype(np.int64)
+        w0 = np.clip(np.ceil(W.min(1)), 0, nz).astype(np.int64)
+        w1 = np.clip(np.floor(W.max(1)), -1, nz - 1).astype(np.int64)
+        du, dw = u1 - u0 + 1, w1 - w0 + 1
+        keep = np.nonzero((du > 0) & (dw > 0))[0]
+        if not len(keep):
+            z = np.zeros(0, np.int64)
+            return z, z, np.zeros(0), z
+        du, dw = du[keep], dw[keep]
+        cnt = du * dw
+        f = np.repeat(keep, cnt)
+        k = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)   # index in the bounding box
+        dur = np.repeat(du, cnt)
+        u = np.repeat(u0[keep], cnt) + k % dur
+        w = np.repeat(w0[keep], cnt) + k // dur
+        # Barycentric coordinates of the line (u, w) in the projected triangle.
+        a0, a1, a2 = F[f, 0], F[f, 1], F[f, 2]
+        e1u, e1w = gu[a1] - gu[a0], gw[a1] - gw[a0]
+        e2u, e2w = gu[a2] - gu[a0], gw[a2] - gw[a0]
+        pu, pw = u - gu[a0], w - gw[a0]
+        det = e1u * e2w - e1w * e2u
+        with np.errstate(divide="ignore", invalid="ignore"):
+            l1 = (pu * e2w - pw * e2u) / det
+            l2 = (e1u * pw - e1w * pu) / det
+            hit = (l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1) & (det != 0)
+        l1, l2, f, u, w = l1[hit], l2[hit], f[hit], u[hit], w[hit]
+        a0 = F[f, 0]
+        v = gv[a0] + l1 * (gv[F[f, 1]] - gv[a0]) + l2 * (gv[F[f, 2]] - gv[a0])
+        return u, w, v, f
+
+    def labels(self, cTo):
+        """The label volume (nz, ny, nx) uint8, and the surface crossings ``[(u, w, v, face)]`` per mesh."""
+        nz, ny, nx = self.shape
+        out = np.zeros(self.shape, np.uint8)
+        hits = []
+        for i, (V, F, _N) in enumerate(self.meshes):
+            u, w, v, f = self._crossings(V, F, cTo)
+            hits.append((u, w, v, f))
+            if not len(u):
+                continue
+            # Even-odd along each scan line: a crossing at depth v toggles the voxels from ceil(v) down.
+            row = np.clip(np.ceil(v), 0, ny).astype(np.int64)
+            w0, w1, u0, u1 = int(w.min()), int(w.max()) + 1, int(u.min()), int(u.max()) + 1
+            sw, su = w1 - w0, u1 - u0
+            tog = np.bincount(((w - w0) * (ny + 1) + row) * su + (u - u0),
+                              minlength=sw * (ny + 1) * su).reshape(sw, ny + 1, su)
+            inside = (np.cumsum(tog[:, :ny], axis=1, dtype=np.uint8) & 1).view(bool)
+            out[w0:w1, :, u0:u1][inside] = i + 1
+        return out, hits
+
+    # -- the volume --------------------------------------------------------------------------------
+    def _scatterers(self, cTo, lab):
+        """The lattice scatterers in the box: flat voxel index and complex amplitude (real, imaginary
+        float64, as ``np.bincount`` takes them) ``a · E(label) · exp(−2ik y)`` of each."""
+        from .us_speckle import KEEP_SALT, _mix32, cell_hash
+
+        R, t = cTo[:3, :3], cTo[:3, 3]
+        h, vox = self.tissue.cell, self.voxel
+        nz, ny, nx = self.shape
+        lo = np.array([-(self.cu + 0.5) * vox, -0.5 * vox, -(self.cw + 0.5) * vox])
+        hi = np.array([(nx - 0.5 - self.cu) * vox, (ny - 0.5) * vox, (nz - 0.5 - self.cw) * vox])
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        co = (corners - t) @ R                                    # in the phantom frame
+        cmin, cmax = np.floor(co.min(0) / h), np.ceil(co.max(0) / h)
+        c = int(np.argmax(cmax - cmin))                           # columns along the widest phantom axis
+        a, b = [i for i in range(3) if i != c]
+        A, B = np.meshgrid(np.arange(cmin[a], cmax[a] + 1), np.arange(cmin[b], cmax[b] + 1), indexing="ij")
+        A, B = A.ravel(), B.ravel()
+        # The stretch of each column inside the box grown by a cell (the jitter), slab by slab.
+        q0 = np.outer((A + 0.5) * h, R[:, a]) + np.outer((B + 0.5) * h, R[:, b]) + t     # (n, 3) at s = 0
+        s0 = np.full(len(A), -np.inf)
+        s1 = np.full(len(A), np.inf)
+        grow = h * np.sqrt(3.0)
+        for i in range(3):
+            d = R[i, c]
+            if abs(d) < 1e-12:
+                out = (q0[:, i] < lo[i] - grow) | (q0[:, i] > hi[i] + grow)
+                s1[out] = -np.inf
+                continue
+            ta, tb = (lo[i] - grow - q0[:, i]) / d, (hi[i] + grow - q0[:, i]) / d
+            s0 = np.maximum(s0, np.minimum(ta, tb))
+            s1 = np.minimum(s1, np.maximum(ta, tb))
+        ok = s1 > s0
+        k0 = np.floor(s0[ok] / h).astype(np.int64)
+        cnt = np.floor(s1[ok] / h).astype(np.int64) - k0 + 1
+        Ia = np.repeat(A[ok].astype(np.int32), cnt)
+        Ib = np.repeat(B[ok].astype(np.int32), cnt)
+        Ic = np.arange(int(cnt.sum()), dtype=np.int32)
+        Ic += np.repeat((k0 - (np.cumsum(cnt) - cnt)).astype(np.int32), cnt)
+        I = [None] * 3
+        I[a], I[b], I[c] = Ia, Ib, Ic
+        n = len(Ic)
+        tt = self.tissue
+        labr = lab.reshape(-1)
+        re, im = np.empty(n), np.empty(n)
+        idx = np.empty(n, np.int64)
+        # The scatterer of cell I: (I + (byte + 0.5)/256)·h along each phantom axis (the 2D probe's),
+        # straight to voxel coordinates g = (R P + t)/voxel + (cu, 0, cw). In chunks whose temporaries
+        # stay in the cache: the arithmetic is bound by memory traffic otherwise.
+        M = (R / vox).astype(np.float32)
+        off = (t / vox + np.array([self.cu, 0.0, self.cw]) + 0.5).astype(np.float32)   # + ½: floor = rint
+        size = np.array([nx, ny, nz], np.float32)
+        for i0 in range(0, n, SCATTER_CHUNK):
+            sl = slice(i0, min(i0 + SCATTER_CHUNK, n))
+            bk = cell_hash(*(Ik[sl] for Ik in I), tt.seed32)
+            P = np.empty((3, len(bk)), np.float32)
+            for j in range(3):
+                P[j] = (bk >> np.uint32(8 * j)) & np.uint32(0xFF)
+                P[j] *= np.float32(1 / 256)
+                P[j] += I[j][sl].astype(np.float32)
+            P += np.float32(1 / 512)
+            P *= np.float32(h)
+            g = M @ P
+            g += off[:, None]
+            ph = g[1] - np.float32(0.5)
+            ph *= np.float32(vox * self.k2)                      # 2k y
+            np.floor(g, out=g)
+            inside = ((g >= 0) & (g < size[:, None])).all(0)
+            g[:, ~inside] = 0                                    # out of the box: weight 0 at voxel 0
+            gi = g.astype(np.int64)
+            ik = idx[sl]
+            np.multiply(gi[2], ny, out=ik)
+            ik += gi[1]
+            ik *= nx
+            ik += gi[0]
+            lk = labr[ik]
+            amp = (bk >> np.uint32(24)).astype(np.float32)
+            amp *= np.float32(2 * np.sqrt(3.0) / 255)
+            amp -= np.float32(np.sqrt(3.0))                      # uniform amplitude, unit variance
+            amp *= self.echo32[lk]
+            amp *= inside
+            if tt.sparse:                                        # tissues sparser than the lattice keep a share
+                amp *= _mix32(bk ^ np.uint32(KEEP_SALT)) < tt.keep32[lk]
+            re[sl] = np.cos(ph) * amp
+            im[sl] = np.sin(ph) * amp
+        np.negative(im, out=im)                                  # a · exp(−i ph)
+        return idx, re, im
+
+    def synth(self, cTo, lab, hits):
+        """Envelope (float32) and B-mode (uint8) volumes (nz, ny, nx) at pose ``cTo`` from its labels."""
+        import cv2
+
+        from .us_speckle import SPECULAR_GAIN, log_compress
+
+        tt = self.tissue
+        nz, ny, nx = self.shape
+        idx, re, im = self._scatterers(cTo, lab)
+        # Specular sources where the scan lines cross a surface: R against the tissue on the outer side.
+        sp_idx, sp_amp, sp_y = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
+        gain = SPECULAR_GAIN * self.ref / float(self.k_ax.max())
+        for i, ((u, w, v, f), (V, F, N)) in enumerate(zip(hits, self.meshes)):
+            inb = (v >= 0) & (v < ny - 1)
+            if not inb.any():
+                continue
+            u, w, v, f = u[inb], w[inb], v[inb], f[inb]
+            ny_c = N[f] @ cTo[1, :3]                              # the normal's y in the probe frame
+            # The outer side: above the crossing if the normal points up (−y), else below.
+            r_out = np.where(ny_c < 0, np.floor(v), np.ceil(v) + 1).clip(0, ny - 1).astype(np.int64)
+            Zo = tt.impedance[lab[w, r_out, u]]
+            Zi = tt.impedance[i + 1]
+            # The echo starts at the boundary: in the last voxel above it (ceil(v) − 1), before the
+            # loss of crossing it, which applies from voxel ceil(v) down.
+            sp_idx.append((w * ny + (np.ceil(v).astype(np.int64) - 1).clip(0, ny - 1)) * nx + u)
+            sp_amp.append(gain * np.abs(Zi - Zo) / (Zi + Zo) * ny_c * ny_c)
+            sp_y.append(v * self.voxel)
+        s_idx, s_amp, s_ph = (np.concatenate(q) for q in (sp_idx, sp_amp, sp_y))
+        s_ph *= self.k2
+        n = nz * ny * nx
+        iq = np.empty((nz, ny, nx, 2), np.float32)
+        # The scatterers, then the specular sources, into each bin.
+        for k, (w, sw) in enumerate(((re, s_amp * np.cos(s_ph)), (im, -s_amp * np.sin(s_ph)))):
+            acc = np.bincount(idx, w, minlength=n)
+            np.add.at(acc, s_idx, sw)
+            iq[..., k] = acc.reshape(self.shape)
+        for k in range(nz):                                       # lateral and axial, slice by slice
+            iq[k] = cv2.sepFilter2D(iq[k], -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        one = np.ones(1, np.float32)
+        flat = iq.reshape(nz, ny * nx, 2)                         # elevation: along the rows of this view
+        iq = cv2.sepFilter2D(flat, -1, one, self.k_el, borderType=cv2.BORDER_CONSTANT).reshape(iq.shape)
+        iq *= iq
+        env = iq[..., 0] + iq[..., 1]
+        np.sqrt(env, out=env)
+        env *= self._transmission(lab)
+        env *= self.tgc
+        return env, log_compress(env, self.ref, self.p.dynamic_range_db)
+
+    def _transmission(self, lab):
+        """Round-trip amplitude transmission (nz, ny, nx) float32 along +y: attenuation and boundary losses."""
+        loss = self.att[lab]
+        i, j, k = np.nonzero(lab[:, 1:] != lab[:, :-1])
+        loss[i, j + 1, k] -= self.boundary_log[lab[i, j + 1, k], lab[i, j, k]]
+        np.cumsum(loss, axis=1, out=loss)
+        np.negative(loss, out=loss)
+        return np.exp(loss, out=loss)
+
+
+@register("modality", "us3d")
+class Us3d(UsProbe):
+    """3D ultrasound probe with a box field of view: label, envelope and B-mode volumes with coherent speckle.
+
+    Parameters
+    ----------
+    params : Us3dParams
+    phantom : Phantom
+    rng : numpy.random.Generator
+        Unused (the speckle belongs to the tissue: ``speckle_seed``).
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> probe = Us3d(Us3dParams(width=0.016, depth=0.016, elevation=0.016), load_phantom("gel_box"),
+    ...              np.random.default_rng(0))
+    >>> f = probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0)
+    >>> round(f.contact * 1e3, 3), f.image("bmode").shape, f.image("bmode").dtype
+    (2.0, (32, 32, 32), dtype('uint8'))
+    """
+
+    Params = Us3dParams
+    frame_type = Us3dFrame
+
+    def __init__(self, params: Us3dParams, phantom, rng):
+        super().__init__(params, phantom, rng)
+        self.model = VolumeModel(params, phantom.meshes(), self.speckle_seed)
+
+    def _frame(self, cTo, t, contact) -> Us3dFrame:
+        """The frame of the volume at ``cTo``; its volumes are made on demand."""
+        model = self.model
+        frame = Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact)
+        hits = []
+
+        def images(name):
+            if "labels" not in frame.cache:
+                lab, h = model.labels(cTo)
+                frame.cache["labels"] = lab
+                hits.append(h)
+            if name == "labels":
+                return frame.cache["labels"]
+            if name not in ("envelope", "bmode"):
+                raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
+            frame.cache["envelope"], frame.cache["bmode"] = model.synth(cTo, frame.cache["labels"], hits[0])
+            return frame.cache[name]
+
+        frame.images = images
+        frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
+        return frame
+
+    # -- outputs ----------------------------------------------------------------------------------
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+        """``bmode<suffix>.png``: the three slices of :meth:`view` at the first and at the last tick."""
+        from ..report.mpl import pyplot
+
+        shots = self.start_end_views(name, log, features, frame_star)
+        if not shots:
+            return []
+        plt = pyplot()
+        fig, axes = plt.subplots(len(shots), 1, figsize=(9.0, 3.3 * len(shots)), squeeze=False)
+        for ax, (k, rgb), what in zip(axes[:, 0], shots, ("start", "end")):
+            ax.imshow(rgb, interpolation="nearest")
+            ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
+            ax.axis("off")
+        fig.suptitle(f"{title}: B-mode slices x-y | z-y | x-z through the measured feature, measured (green) "
+                     "and desired (red)" + (f" [{name}]" if suffix else ""), fontsize=9)
+        fig.tight_layout()
+        path = folder / f"bmode{suffix}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return [path]
+
+    def view(self, frame, features, frame_star):
+        """Three orthogonal B-mode slices side by side, through the first feature point (or the centre):
+        the x–y plane (as a 2D probe sees), the z–y plane and the x–z plane (a C-scan at that depth),
+        with each feature's :meth:`overlay` (voxel coordinates u, v, w): measured (green), desired (red)."""
+        import cv2
+
+        vol = frame.image("bmode")
+        nz, ny, nx = vol.shape
+        drawn = []
+        for fr, colour in ((frame_star, (0, 0, 255)), (frame, (0, 200, 0))):
+            if fr is None:
+                continue
+            for f in features:
+                try:
+                    drawn += [(kind, np.asarray(uvw, float).reshape(-1, 3), colour) for kind, uvw in f.overlay(fr)]
+                except FeatureLost:  # not measurable in this frame: nothing to draw
+                    continue
+        mine = [uvw for kind, uvw, c in drawn if c == (0, 200, 0) and kind == "points"]
+        cu, cv, cw = np.rint(mine[0][0]).astype(int) if mine else (nx // 2, ny // 2, nz // 2)
+        cu, cv, cw = int(np.clip(cu, 0, nx - 1)), int(np.clip(cv, 0, ny - 1)), int(np.clip(cw, 0, nz - 1))
+        # Each panel: the slice and which two of (u, v, w) are its (column, row).
+        panels = [(vol[cw], (0, 1)), (vol[:, :, cu].T, (2, 1)), (vol[:, cv, :], (0, 2))]
+        scale = max(1, int(np.ceil(256 / max(nx, ny, nz))))
+        out = []
+        titles = (f"x-y, z = {(cw - frame.cw) * frame.voxel_size * 1e3:.1f} mm",
+                  f"z-y, x = {(cu - frame.cu) * frame.voxel_size * 1e3:.1f} mm",
+                  f"x-z, y = {cv * frame.voxel_size * 1e3:.1f} mm")
+        for (img, (ic, ir)), title in zip(panels, titles):
+            rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
+                               cv2.COLOR_GRAY2BGR)
+            cv2.putText(rgb, title, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1, cv2.LINE_AA)
+            for kind, uvw, colour in drawn:
+                px = np.round((uvw[:, [ic, ir]] + 0.5) * scale - 0.5).astype(np.int32)
+                if kind in ("polygon", "polyline"):
+                    cv2.polylines(rgb, [px], kind == "polygon", colour, 1, cv2.LINE_AA)
+                else:
+                    for a, b in px:
+                        cv2.drawMarker(rgb, (int(a), int(b)), colour, cv2.MARKER_CROSS, 10, 1)
+            out.append(rgb)
+        H = max(p.shape[0] for p in out)
+        gap = np.full((H, 4, 3), 64, np.uint8)
+        row = []
+        for p in out:
+            row += [np.pad(p, ((0, H - p.shape[0]), (0, 0), (0, 0))), gap]
+        return cv2.cvtColor(np.hstack(row[:-1]), cv2.COLOR_BGR2RGB)
+
+    def arrays(self, frame) -> dict:
+        """``volume`` (uint8 B-mode), ``envelope`` (float32, linear) and ``labels`` (uint8), each (nz, ny, nx)."""
+        return {"volume": frame.image("bmode"), "envelope": frame.image("envelope"),
+                "labels": frame.image("labels")}
+
+    def frame_bytes(self, video: bool = False) -> int:
+        """≈ 14 B a voxel for one volume (labels, envelope, B-mode, IQ)."""
+        return int(np.prod(self.model.shape)) * 14 + (3 * 256 * 800 if video else 0)
+
+
+def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
+    """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
+
+    Labels, scatterers, PSF, shadowing and log compression; the probe on the skin above the lesion.
+
+    Examples
+    --------
+    >>> us3d_volume_time(16, 1) > 0
+    True
+    """
+    from ..geometry import T_from_pose
+    from ..phantom import load_phantom
+
+    e = n * 0.0005
+    model = VolumeModel(Us3dParams(width=e, depth=e, elevation=e), load_phantom("lesion_gel").meshes(), 1)
+    cTo = T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0])
+    times = []
+    for _ in range(repeats + 1):
+        t0 = time.perf_counter()
+        lab, hits = model.labels(cTo)
+        model.synth(cTo, lab, hits)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times[1:]))
