@@ -111,25 +111,19 @@ run scan_stiff_ideal us_force_scanning_stiff --set features.0.stiffness=ideal
 
 # ---------------------------------------------------------------------------
 # Tables (standard-library Python: metrics.json and comparison.csv).
-python3 - "$OUT" <<'PY'
-import csv, json, math, sys
+python3 - "$OUT" "$here" <<'PY'
+import csv, math, sys
 from pathlib import Path
 
 out = Path(sys.argv[1])
 
 
+sys.path.insert(0, sys.argv[2])
+from lab_tables import fmt as f, metrics  # noqa: E402
+
+
 def m(name):
-    p = out / name / "metrics.json"
-    return json.loads(p.read_text()) if p.exists() else None
-
-
-def f(x, digits=3):
-    if x is None:
-        return "—"
-    x = float(x)
-    if x != 0 and (abs(x) < 1e-3 or abs(x) >= 1e4):
-        return f"{x:.2e}"
-    return f"{x:.{digits}g}"
+    return metrics(out, name)
 
 
 print("### (a) The section of a sphere\n")
