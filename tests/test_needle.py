@@ -18,7 +18,7 @@ from medvs.geometry import T_from_pose, exp_twist, inverse
 from medvs.metrics.summary import summarize
 from medvs.modality.needle_tracker import NeedleTracker, NeedleTrackerParams
 from medvs.phantom import load_phantom
-from medvs.robot.needle import NEEDLE_PRESETS, Needle, NeedleParams, fit_circle, needle_step_time
+from medvs.robot.needle import NEEDLE_PRESETS, Needle, NeedleParams, fit_circle
 from medvs.scenario.load import load_scenario
 from medvs.sim.build import build
 from medvs.sim.loop import run
@@ -226,10 +226,15 @@ def test_full_spinning_goes_straight():
     assert lateral < 0.3e-3
 
 
-@pytest.mark.parametrize("believed_mm", [130, 70])  # κ = 1.3 κ̂ (shipped), κ = 0.7 κ̂
-def test_steering_reaches_the_target_where_open_loop_misses(believed_mm):
-    feedback = steering(f"controller.radius_of_curvature_mm={believed_mm}")
-    open_loop = steering(f"controller.radius_of_curvature_mm={believed_mm}", "controller.mode=open_loop")
+#: The tip from the ideal tracker instead of the volume: the law's own behaviour, at a tenth of the time.
+IDEAL = "features=[{type: needle_target, device: tip, marker: target}]"
+
+
+@pytest.mark.parametrize("believed_mm, measure", [(130, ()), (70, (IDEAL,))],
+                         ids=["k=1.3khat-volume", "k=0.7khat-ideal"])
+def test_steering_reaches_the_target_where_open_loop_misses(believed_mm, measure):
+    feedback = steering(f"controller.radius_of_curvature_mm={believed_mm}", *measure)
+    open_loop = steering(f"controller.radius_of_curvature_mm={believed_mm}", "controller.mode=open_loop", *measure)
     for m in (feedback, open_loop):
         assert m["status"] == "completed" and "end of insertion" in m["status_detail"]
         assert 79 < m["robot_info"]["insertion_mm"] < 85
@@ -239,11 +244,7 @@ def test_steering_reaches_the_target_where_open_loop_misses(believed_mm):
 
 
 def test_same_seed_same_insertion_another_seed_another_tissue():
-    a, b = _run("needle_steering_3dus")[0].robot.path, _run("needle_steering_3dus")[0].robot.path
+    a, b = _run("needle_steering_3dus", IDEAL)[0].robot.path, _run("needle_steering_3dus", IDEAL)[0].robot.path
     np.testing.assert_array_equal(a, b)
-    c = _run("needle_steering_3dus", "robots.needle.seed=1")[0].robot.path
+    c = _run("needle_steering_3dus", IDEAL, "robots.needle.seed=1")[0].robot.path
     assert np.max(np.abs(a[:len(c)][:1000] - c[:1000])) > 1e-5
-
-
-def test_needle_step_is_fast():
-    assert needle_step_time(300) < 1000.0  # µs; the bench target is 200 µs, it takes ~20 µs

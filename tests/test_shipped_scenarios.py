@@ -130,9 +130,10 @@ CLAIMS = {
     # from fitted circles in tests/test_needle.py (within 2 %).
     "needle_duty_cycle_curvature": lambda m: m["status"] == "completed"
     and abs(m["robot_info"]["insertion_mm"] - 60.0) < 0.1 and 29.5 < m["robot_info"]["spins"] < 31.0,
-    # κ = 1.3 κ̂: steered into the 5 mm target; open loop misses it (tests/test_needle.py).
-    "needle_steering_3dus": lambda m: m["status"] == "completed" and m["targeting_error_mm"] < 2.5
-    and 79.0 < m["robot_info"]["insertion_mm"] < 85.0,
+    # κ = 1.3 κ̂, the tip measured in the simulated 3D US volume (needle_us3d, image source):
+    # steered into the 5 mm target (0.88 mm); open loop misses it (tests/test_needle.py).
+    "needle_steering_3dus": lambda m: m["status"] == "completed" and "end of insertion" in m["status_detail"]
+    and m["targeting_error_mm"] < 2.5 and 79.0 < m["robot_info"]["insertion_mm"] < 85.0,
     # 3-DOF centring of a lesion's centroid by a 3D probe (label volume): the error decays along a straight
     # line; 0.1 mm is a fifth of a voxel. The start rotation (9.0°) stays: a centroid fixes 3 of the 6 DOF.
     "us3d_target_positioning": lambda m: m["status"] == "converged" and m["final_feature_error"] < 1e-4

@@ -26,6 +26,9 @@ __all__ = ["Us3dTargetFeature", "Us3dNeedleFeature", "Us3dIntensityFeature", "fi
 
 #: Fewest voxels of a region or a needle worth a measurement.
 MIN_VOXELS = 8
+#: Length (m) of the chord of the fitted shaft whose direction is the needle's axis at its tip: the
+#: tangent of a parabola at its end is noisy; the chord lags the tangent by TIP_CHORD / 2R (2.3° at R = 10 cm).
+TIP_CHORD = 0.008
 
 
 def _mesh_label(feature, marker):
@@ -202,26 +205,63 @@ class Us3dNeedleFeature(Feature):
     def measure(self, frame):
         """``s`` = (tip (3,) m, axis (3,)); FeatureLost with fewer than MIN_VOXELS voxels on the line."""
         p = self.params
-        m = frame.image("labels") == self.label if p.source == "labels" else frame.image("bmode") >= p.threshold
+        return self.fit(frame, frame.image("labels") == self.label if p.source == "labels" else None, p.radius,
+                        p.marker)
+
+    def fit(self, frame, mask, radius, name, window=None):
+        """``(s, s)`` of the needle whose voxels are ``mask`` (None: the B-mode voxels ≥ ``threshold``), of
+        shaft ``radius`` (m); ``name`` for FeatureLost.
+
+        ``window`` (m): for a curved shaft, straight only over a short length. The voxels within
+        ``window`` of the tip found are fitted by a parabola ``r(t) = a + b t + q t²`` of their offsets
+        from the line (t along it); the line is moved onto the parabola's chord over its last
+        :data:`TIP_CHORD`, through its far end; twice, the window centred on the new tip. A long
+        window averages the voxel noise of the slope.
+        """
+        p = self.params
+        m = frame.image("bmode") >= p.threshold if mask is None else mask
         w, v, u = np.nonzero(m)
         if len(u) < MIN_VOXELS:
-            raise FeatureLost(f"needle {p.marker}", "occluded or not detected")
+            raise FeatureLost(f"needle {name}", "occluded or not detected")
         X = frame.to_metric(np.column_stack([u, v, w]))
         # Seeded by the frame time: the same volume, the same fit.
         rng = np.random.default_rng(int(round(frame.t * 1e6)) & 0xFFFFFFFF)
         c, d, inl = fit_line_ransac(X, p.inlier_tol, p.iterations, rng)
         if inl.sum() < MIN_VOXELS:
-            raise FeatureLost(f"needle {p.marker}", "occluded or not detected")
+            raise FeatureLost(f"needle {name}", "occluded or not detected")
         if d @ np.asarray(p.entry, float) > 0:
             d = -d
         t1 = float(((X[inl] - c) @ d).max())
-        if p.source == "image":
+        if window is not None:
+            Xall = X
+            for _ in range(2):
+                tip = c + d * t1
+                X = Xall[np.einsum("ij,ij->i", Xall - tip, Xall - tip) < window * window]
+                keep = np.ones(len(X), bool)
+                for _ in range(2):                  # least squares, then without the voxels 2 tol off it
+                    t = (X - c) @ d
+                    r = X - c - np.outer(t, d)
+                    A = np.column_stack([np.ones_like(t), t, t * t])
+                    coef, *_ = np.linalg.lstsq(A[keep], r[keep], rcond=None)
+                    keep = np.linalg.norm(r - A @ coef, axis=1) < 2 * p.inlier_tol
+                if keep.sum() < MIN_VOXELS:
+                    raise FeatureLost(f"needle {name}", "occluded or not detected")
+                a, b, q = coef
+                t1 = float(t[keep].max())
+                P1 = c + t1 * d + a + b * t1 + q * t1 * t1
+                t0 = t1 - TIP_CHORD
+                d = P1 - (c + t0 * d + a + b * t0 + q * t0 * t0)
+                d /= np.linalg.norm(d)
+                c, t1, inl = P1 - t1 * d, t1, keep
+            if mask is not None:
+                t1 += frame.voxel_size / 2   # the tip lies in the last labelled voxel, half a voxel on average
+        if mask is None:
             t1 = self._end(frame, c, d, float(((X[inl] - c) @ d).min()), t1)
         tip = c + d * t1
-        if p.source == "image":
+        if mask is None:
             # The echoes come from the upper wall, in the voxel above it: the axis is radius + ½ voxel deeper.
             y = np.array([0.0, 1.0, 0.0]) - d[1] * d
-            tip += (p.radius + frame.voxel_size / 2) * y / max(np.linalg.norm(y), 1e-12)
+            tip += (radius + frame.voxel_size / 2) * y / max(np.linalg.norm(y), 1e-12)
         s = np.concatenate([tip, d])
         return s, s
 

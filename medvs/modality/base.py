@@ -83,6 +83,9 @@ class Modality(ABC):
     frame_type: type = object
     #: the device-frame axis (0 x, 1 y, 2 z) along which it looks: a camera's optical axis z, a probe's depth y
     look_axis: int = 2
+    #: whether it images the robots' instruments: then :meth:`acquire` takes ``instruments=``, the
+    #: world's :meth:`~medvs.sim.world.World.instruments` in its frame (a needle in a 3D ultrasound volume)
+    sees_instruments: bool = False
     _scene = None
 
     def scene(self):
@@ -106,7 +109,10 @@ class Modality(ABC):
         """Acquire a frame with the phantom at pose ``cTo`` in the device frame, at time ``t`` (s).
 
         ``ideal=True`` asks for the model's view: no noise, true parameters
-        (desired features computed from a desired pose use it).
+        (desired features computed from a desired pose use it). A modality that
+        :attr:`sees_instruments` also takes ``instruments``: a list of
+        :class:`~medvs.robot.base.Instrument` in the device frame, or None when
+        the caller does not know them (the desired view, made before the run).
         """
 
     def log_columns(self, features) -> list[str]:

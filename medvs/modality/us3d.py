@@ -46,7 +46,7 @@ from ..scenario.base import MAX_RATE_HZ, Rate
 from .us3d_frame import Us3dFrame
 from .us_probe import UsProbe, UsProbeParams
 
-__all__ = ["Us3d", "Us3dParams", "VolumeModel", "us3d_volume_time"]
+__all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface", "us3d_volume_time"]
 
 #: Largest volume side and voxel count: a volume costs ≈ 40 B a voxel to synthesise.
 MAX_SIDE_VOX = 256
@@ -89,6 +89,8 @@ class VolumeModel:
         The phantom's meshes (``phantom.meshes()``).
     seed : int
         The speckle seed (the 2D probe's: :func:`~medvs.modality.us_speckle.phantom_seed`).
+    instrument_tissues : list of Tissue
+        The tissues of the instruments given to :meth:`labels` and :meth:`synth` (``extra``), in order.
 
     Attributes
     ----------
@@ -110,7 +112,7 @@ class VolumeModel:
     [800, 800]
     """
 
-    def __init__(self, p, meshes, seed: int):
+    def __init__(self, p, meshes, seed: int, instrument_tissues=()):
         from .us_speckle import SPEED_OF_SOUND, TissueTables, _gaussian_kernel, axial_sigma
 
         self.p = p
@@ -120,7 +122,8 @@ class VolumeModel:
         self.cu, self.cw = (nx - 1) / 2.0, (nz - 1) / 2.0
         self.meshes = [(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
                         np.asarray(m.face_normals, float)) for m, _ in meshes]
-        tt = self.tissue = TissueTables([t for _, t in meshes], p.f0_mhz, seed)
+        # Instruments are labelled after the meshes, in the order of their tissues here.
+        tt = self.tissue = TissueTables([t for _, t in meshes] + list(instrument_tissues), p.f0_mhz, seed)
         self.k2 = 4.0 * np.pi * p.f0_mhz * 1e6 / SPEED_OF_SOUND      # round-trip wavenumber 2k
         self.echo32 = tt.echo.astype(np.float32)
         self.att = (2.0 * tt.alpha_np * vox).astype(np.float32)      # round-trip loss per voxel (Np)
@@ -181,13 +184,22 @@ class VolumeModel:
         v = gv[a0] + l1 * (gv[F[f, 1]] - gv[a0]) + l2 * (gv[F[f, 2]] - gv[a0])
         return u, w, v, f
 
-    def labels(self, cTo):
-        """The label volume (nz, ny, nx) uint8, and the surface crossings ``[(u, w, v, face)]`` per mesh."""
+    def _surfaces(self, cTo, extra):
+        """``(V, F, N, T)`` of each mesh, then of each instrument surface: T maps its vertices to the probe."""
+        eye = np.eye(4)
+        return [m + (cTo,) for m in self.meshes] + [m + (eye,) for m in extra]
+
+    def labels(self, cTo, extra=()):
+        """The label volume (nz, ny, nx) uint8, and the surface crossings ``[(u, w, v, face)]`` per mesh.
+
+        ``extra``: instrument surfaces ``(V, F, N)`` in the probe frame (:func:`tube_surface`), painted
+        after the meshes, the j-th with label ``len(meshes) + 1 + j``.
+        """
         nz, ny, nx = self.shape
         out = np.zeros(self.shape, np.uint8)
         hits = []
-        for i, (V, F, _N) in enumerate(self.meshes):
-            u, w, v, f = self._crossings(V, F, cTo)
+        for i, (V, F, _N, T) in enumerate(self._surfaces(cTo, extra)):
+            u, w, v, f = self._crossings(V, F, T)
             hits.append((u, w, v, f))
             if not len(u):
                 continue
@@ -289,8 +301,9 @@ class VolumeModel:
         np.negative(im, out=im)                                  # a · exp(−i ph)
         return idx, re, im
 
-    def synth(self, cTo, lab, hits):
-        """Envelope (float32) and B-mode (uint8) volumes (nz, ny, nx) at pose ``cTo`` from its labels."""
+    def synth(self, cTo, lab, hits, extra=()):
+        """Envelope (float32) and B-mode (uint8) volumes (nz, ny, nx) at pose ``cTo`` from its labels
+        (and the ``extra`` instrument surfaces of :meth:`labels`)."""
         import cv2
 
         from .us_speckle import SPECULAR_GAIN, log_compress
@@ -301,12 +314,12 @@ class VolumeModel:
         # Specular sources where the scan lines cross a surface: R against the tissue on the outer side.
         sp_idx, sp_amp, sp_y = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
         gain = SPECULAR_GAIN * self.ref / float(self.k_ax.max())
-        for i, ((u, w, v, f), (V, F, N)) in enumerate(zip(hits, self.meshes)):
+        for i, ((u, w, v, f), (V, F, N, T)) in enumerate(zip(hits, self._surfaces(cTo, extra))):
             inb = (v >= 0) & (v < ny - 1)
             if not inb.any():
                 continue
             u, w, v, f = u[inb], w[inb], v[inb], f[inb]
-            ny_c = N[f] @ cTo[1, :3]                              # the normal's y in the probe frame
+            ny_c = N[f] @ T[1, :3]                                # the normal's y in the probe frame
             # The outer side: above the crossing if the normal points up (−y), else below.
             r_out = np.where(ny_c < 0, np.floor(v), np.ceil(v) + 1).clip(0, ny - 1).astype(np.int64)
             Zo = tt.impedance[lab[w, r_out, u]]
@@ -347,6 +360,75 @@ class VolumeModel:
         return np.exp(loss, out=loss)
 
 
+def echo_radius(radius: float, voxel: float) -> float:
+    """Radius (m) at which an instrument of ``radius`` is drawn in a volume of ``voxel`` (m): at least a voxel.
+
+    A thinner shaft is crossed by one scan line per voxel row or by none, near its top (a bright
+    echo) or grazing its side (none, the normal across the beam): its echo would flicker as it
+    moves by a fraction of a voxel. Two scan lines over a two-voxel footprint keep an incidence
+    ``n_y² ≥ 3/4`` (within 1.3 dB), as the beam's width does for a real shaft.
+
+    Examples
+    --------
+    >>> echo_radius(0.0005, 0.001), echo_radius(0.0005, 0.0002)
+    (0.001, 0.0005)
+    """
+    return max(radius, voxel)
+
+
+def tube_surface(points, radius: float, sides: int = 8):
+    """A closed tube around a polyline: ``(V, F, N)`` vertices (m), faces and outward unit face normals.
+
+    Rings of ``sides`` vertices in the planes normal to the line (a parallel-transported frame:
+    no twist), capped flat at both ends; the ray parity of :meth:`VolumeModel.labels` needs a
+    closed surface.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 3)
+        Centre line (m), n ≥ 2, consecutive points distinct.
+    radius : float
+        Tube radius (m).
+    sides : int
+        Vertices per ring.
+
+    Examples
+    --------
+    >>> V, F, N = tube_surface([[0, 0, 0], [0, 0, 0.01]], 0.001)
+    >>> V.shape, F.shape, (np.round(N[-1], 12) + 0.0).tolist()    # the last face caps the tip end (+z)
+    ((18, 3), (32, 3), [0.0, 0.0, 1.0])
+    """
+    P = np.asarray(points, float)
+    n, S = len(P), sides
+    seg = np.diff(P, axis=0)
+    seg /= np.linalg.norm(seg, axis=1, keepdims=True)
+    T = np.vstack([seg[:1], seg[:-1] + seg[1:], seg[-1:]])   # tangents: mean of the adjacent segments
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    a = np.eye(3)[int(np.argmin(np.abs(T[0])))]
+    nrm = np.empty_like(P)
+    nrm[0] = a - (a @ T[0]) * T[0]
+    for i in range(1, n):                                    # parallel transport of the ring's normal
+        m = nrm[i - 1] - (nrm[i - 1] @ T[i]) * T[i]
+        nrm[i] = m
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    bin_ = np.cross(T, nrm)
+    phi = 2 * np.pi * np.arange(S) / S
+    ring = P[:, None] + radius * (np.cos(phi)[None, :, None] * nrm[:, None] + np.sin(phi)[None, :, None]
+                                  * bin_[:, None])
+    V = np.vstack([ring.reshape(-1, 3), P[0], P[-1]])
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(S), indexing="ij")
+    a0, a1 = i * S + j, i * S + (j + 1) % S
+    b0, b1 = a0 + S, a1 + S
+    side = np.stack([np.c_[a0.ravel(), a1.ravel(), b1.ravel()], np.c_[a0.ravel(), b1.ravel(), b0.ravel()]], 1)
+    c0, c1 = n * S, n * S + 1
+    js = np.arange(S)
+    F = np.vstack([side.reshape(-1, 3), np.c_[np.full(S, c0), (js + 1) % S, js],
+                   np.c_[np.full(S, c1), (n - 1) * S + js, (n - 1) * S + (js + 1) % S]]).astype(np.int64)
+    N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    return V, F, N
+
+
 @register("modality", "us3d")
 class Us3d(UsProbe):
     """3D ultrasound probe with a box field of view: label, envelope and B-mode volumes with coherent speckle.
@@ -371,31 +453,72 @@ class Us3d(UsProbe):
 
     Params = Us3dParams
     frame_type = Us3dFrame
+    sees_instruments = True
 
     def __init__(self, params: Us3dParams, phantom, rng):
         super().__init__(params, phantom, rng)
         self.model = VolumeModel(params, phantom.meshes(), self.speckle_seed)
+        self._models = {(): self.model}      # by the instruments' tissues: their labels follow the meshes'
+        self._seen_t, self._seen = [], []    # the instruments of each acquisition of the run, by time
 
-    def _frame(self, cTo, t, contact) -> Us3dFrame:
-        """The frame of the volume at ``cTo``; its volumes are made on demand."""
+    def acquire(self, cTo, t: float, ideal: bool = False, instruments=None) -> Us3dFrame:
+        """The volume with the phantom at ``cTo`` (4×4, probe frame) at ``t`` (s), and the ``instruments``
+        (:class:`~medvs.robot.base.Instrument`, probe frame) as thin tubes of their tissue (steel: a
+        bright line with its shadow). Raises StopRun ``contact_lost`` without contact.
+
+        ``instruments=None`` (a replay of the reports: plots, video) takes those of this probe's
+        latest acquisition at or before ``t``; none before its first (the desired view).
+        """
+        import bisect
+
+        frame = super().acquire(cTo, t, ideal)
+        if instruments is not None:
+            frame.instruments = list(instruments)
+            if not self._seen_t or t > self._seen_t[-1]:
+                self._seen_t.append(float(t))
+                self._seen.append(frame.instruments)
+        else:
+            i = bisect.bisect_right(self._seen_t, t)
+            frame.instruments = self._seen[i - 1] if i else None
+        return frame
+
+    def _model_for(self, instruments) -> VolumeModel:
+        key = tuple(i.tissue.model_dump_json() for i in instruments)
+        if key not in self._models:
+            self._models[key] = VolumeModel(self.params, self.phantom.meshes(), self.speckle_seed,
+                                            [i.tissue for i in instruments])
+        return self._models[key]
+
+    def _frame(self, cTo, t, contact, instruments=None) -> Us3dFrame:
+        """The frame of the volume at ``cTo``; its volumes are made on demand (with ``frame.instruments``)."""
         model = self.model
-        frame = Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact)
+        frame = Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact,
+                          instruments=instruments, instrument_label=len(model.meshes) + 1)
         hits = []
 
         def images(name):
+            ins = frame.instruments or []
+            m = self._model_for(ins) if ins else model
+            extra = [tube_surface(i.points, echo_radius(i.radius, model.voxel)) for i in ins]
             if "labels" not in frame.cache:
-                lab, h = model.labels(cTo)
+                lab, h = m.labels(cTo, extra)
                 frame.cache["labels"] = lab
                 hits.append(h)
             if name == "labels":
                 return frame.cache["labels"]
             if name not in ("envelope", "bmode"):
                 raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
-            frame.cache["envelope"], frame.cache["bmode"] = model.synth(cTo, frame.cache["labels"], hits[0])
+            frame.cache["envelope"], frame.cache["bmode"] = m.synth(cTo, frame.cache["labels"], hits[0], extra)
             return frame.cache[name]
 
+        def displace(cTc2):
+            cTc2 = np.asarray(cTc2, float)
+            c2Tc = np.linalg.inv(cTc2)
+            moved = None if frame.instruments is None else [i.moved(c2Tc) for i in frame.instruments]
+            return self._frame(c2Tc @ cTo, t, contact, moved)
+
         frame.images = images
-        frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
+        frame.displace = displace
         return frame
 
     # -- outputs ----------------------------------------------------------------------------------

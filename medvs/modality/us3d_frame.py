@@ -42,6 +42,12 @@ class Us3dFrame:
     displace : callable, optional
         ``displace(cTc2)`` → the frame of the same tissue at the same time seen
         from the probe displaced to ``cTc2`` (4×4, in this probe's frame).
+    instruments : list of Instrument, optional
+        The robots' instruments in the probe frame, imaged in the volumes
+        (:class:`~medvs.robot.base.Instrument`); None when the acquisition was
+        not told about them (the desired view, made before the run).
+    instrument_label : int
+        Label of the first instrument in the ``"labels"`` volume (the next ones follow).
     """
 
     t: float
@@ -54,6 +60,8 @@ class Us3dFrame:
     images: Optional[Callable[[str], np.ndarray]] = field(default=None, repr=False)
     displace: Optional[Callable[[np.ndarray], "Us3dFrame"]] = field(default=None, repr=False)
     cache: dict = field(default_factory=dict, repr=False)
+    instruments: Optional[list] = field(default=None, repr=False)
+    instrument_label: int = 0
 
     def image(self, name: str) -> np.ndarray:
         """``"bmode"``, ``"envelope"`` or ``"labels"`` (see :attr:`images`), cached."""

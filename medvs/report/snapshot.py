@@ -29,7 +29,13 @@ def snapshot_frames(sim, at: str = "start") -> dict:
     """
     if at == "desired":
         return {name: d.frame_star for name, d in sim.devices.items()}
-    return {name: d.modality.acquire(sim.world.poses(name, 0.0)[1], 0.0) for name, d in sim.devices.items()}
+    frames = {}
+    for name, d in sim.devices.items():
+        cTo = sim.world.poses(name, 0.0)[1]
+        # As the loop's first acquisition: with the robots' instruments for a device that images them.
+        frames[name] = d.modality.acquire(cTo, 0.0, instruments=sim.world.instruments(name)) \
+            if d.modality.sees_instruments else d.modality.acquire(cTo, 0.0)
+    return frames
 
 
 def _feature_entries(device, frame):

@@ -8,14 +8,56 @@ velocities for a flexible tip), then advances it by one control period.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 from pydantic import Field
 
+from ..phantom.phantom import Tissue
 from ..scenario.base import Pose, StrictModel
 
-__all__ = ["Robot", "RobotParams"]
+__all__ = ["Instrument", "Robot", "RobotParams", "STEEL"]
+
+#: A steel instrument's acoustics (as the needle of phantoms/us3d_needle.yaml): bright, shadowing.
+STEEL = Tissue(name="steel", color=[180, 180, 190], echogenicity=4.0, attenuation=20.0, impedance=45.0)
+
+
+@dataclass
+class Instrument:
+    """The geometry of an instrument a robot carries, as the devices may see it.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, 3)
+        The shaft's centre line, from its entry to its tip (m), n ≥ 2.
+    radius : float
+        Shaft radius (m).
+    tissue : Tissue
+        Its material (acoustics for ultrasound).
+    tip : ndarray, shape (4, 4)
+        The tip frame (the robot's effector): its roll about the shaft is what the
+        insertion device knows (its encoder), not what an image shows.
+
+    The frame of ``points`` and ``tip`` is the world's from :meth:`Robot.shape`, a device's
+    from :meth:`~medvs.sim.world.World.instruments`.
+
+    Examples
+    --------
+    >>> i = Instrument(np.array([[0.0, 0, 0], [0, 0, -0.01]]), 0.0005, STEEL, np.eye(4))
+    >>> i.moved(np.diag([1.0, 1.0, -1.0, 1.0])).points[:, 2].tolist()
+    [0.0, 0.01]
+    """
+
+    points: np.ndarray
+    radius: float
+    tissue: Tissue
+    tip: np.ndarray
+
+    def moved(self, aTb: np.ndarray) -> "Instrument":
+        """The same instrument with its geometry given in frame b expressed in frame a (``aTb``, 4×4)."""
+        R, t = aTb[:3, :3], aTb[:3, 3]
+        return Instrument(self.points @ R.T + t, self.radius, self.tissue, aTb @ self.tip)
 
 
 class RobotParams(StrictModel):
@@ -48,6 +90,11 @@ class Robot(ABC):
     #: an insertion device: its effector is a tool tip driven to the target, and its final pose
     #: error (the tip to where ``desired`` puts it) is the run's ``targeting_error_mm``
     inserts: bool = False
+
+    def shape(self) -> Optional[Instrument]:
+        """The instrument it carries, in the world frame now, for the devices that see instruments
+        (default: None, nothing to see)."""
+        return None
 
     def info(self) -> dict:
         """Facts of the run the robot alone knows, for ``metrics.json``'s ``robot_info`` (default: none)."""

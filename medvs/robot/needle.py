@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
 from pydantic import Field
@@ -34,9 +34,13 @@ from pydantic import Field
 from ..geometry import exp_twist
 from ..registry import register
 from ..scenario.base import NonNegFloat, PositiveFloat
-from .base import Robot, RobotParams
+from .base import STEEL, Instrument, Robot, RobotParams
 
 __all__ = ["Needle", "NeedleParams", "NEEDLE_PRESETS", "fit_circle", "needle_step_time"]
+
+#: Spacing (m) of the shaft polyline of :meth:`Needle.shape`: the chord of a 5 cm radius bends
+#: 0.6 µm from the arc over it, far under a voxel.
+SHAFT_STEP = 0.0005
 
 #: Radius of curvature (m) of a bevel-tip needle in gel, by preset name: the span
 #: 5–25 cm of references.md (Needles), from a very flexible to a stiffer shaft.
@@ -59,6 +63,12 @@ class NeedleParams(RobotParams):
     max_insertion_speed: PositiveFloat = Field(0.01, le=1.0, description="saturation of v (m/s); the "
                                                                          "needle is never retracted (v ≥ 0)")
     max_spin_rate: PositiveFloat = Field(20 * math.pi, le=1000.0, description="saturation |ω| (rad/s)")
+    shaft_radius: PositiveFloat = Field(0.0005, le=0.005, description="radius of the steel shaft (m; "
+                                                                      "shaft_radius_mm allowed), as imaging "
+                                                                      "devices see it")
+    start_depth: NonNegFloat = Field(0.0, le=0.5, description="straight shaft already behind the start tip "
+                                                              "(m; start_depth_mm allowed): inserted through "
+                                                              "a guide before the run")
 
 
 def _kappa(params) -> float:
@@ -113,6 +123,7 @@ class Needle(Robot):
         self._rng = np.random.default_rng(params.seed)
         self._segments = []  # κ of each inhomogeneity segment, drawn in insertion order
         self._path = [self.wTe[:3, 3].copy()]
+        self.wTe0 = self.wTe.copy()
         self._J = np.zeros((6, 2))
         self._J[2, 0], self._J[5, 1] = 1.0, 1.0
 
@@ -152,10 +163,36 @@ class Needle(Robot):
         """Tip positions in the world frame since the start, one per step, shape (n, 3) (m)."""
         return np.array(self._path)
 
-    def info(self) -> dict:
-        """Needle facts for metrics.json (``robot_info``): inserted and path lengths (mm), spins (turns)."""
+    def shape(self) -> Optional[Instrument]:
+        """The shaft in the world frame: the tip's path (the shaft follows its tip in the tissue) after
+        ``start_depth`` of straight shaft, every :data:`SHAFT_STEP` of it and the tip; None before any
+        shaft is in.
+
+        Examples
+        --------
+        >>> r = Needle(NeedleParams(start_depth=0.00225), np.eye(4), 0.01)
+        >>> r.command(np.array([0.01, 0.0]))
+        >>> for _ in range(10): r.advance(0.01)       # 1 mm more, bending 0.05 µm
+        >>> s = r.shape()                   # the guided 2.25 mm, then a point per 0.5 mm of arc, the tip
+        >>> np.round(s.points[:, 2] * 1e3, 3).tolist(), s.tissue.name
+        ([-2.25, 0.0, 0.3, 0.8, 1.0], 'steel')
+        """
         P = self.path
-        return {"insertion_mm": self.inserted * 1e3,
+        back = self.params.start_depth
+        if back > 0.0:
+            P = np.vstack([P[0] - back * self.wTe0[:3, 2], P])
+        arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+        if arc[-1] <= 0.0:
+            return None
+        keep = np.r_[True, np.diff(np.floor(arc / SHAFT_STEP)) > 0]
+        keep[-1] = True
+        return Instrument(P[keep], self.params.shaft_radius, STEEL, self.wTe.copy())
+
+    def info(self) -> dict:
+        """Needle facts for metrics.json (``robot_info``): the shaft length in the tissue (``start_depth``
+        and the run's insertion) and the tip's path length (mm), spins (turns)."""
+        P = self.path
+        return {"insertion_mm": (self.params.start_depth + self.inserted) * 1e3,
                 "path_length_mm": float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1))) * 1e3,
                 "spins": abs(self.spin) / (2 * math.pi),
                 "curvature_1_m": self.kappa}

@@ -35,7 +35,7 @@ class _Channel:
     """One device's clock in the loop: acquisitions in flight and the latest delivered measurement."""
 
     __slots__ = ("name", "run", "s_star", "pending", "current", "previous", "columns", "log_values", "features",
-                 "every", "delay")
+                 "every", "delay", "sees")
 
     def __init__(self, device_run, s_star, columns):
         self.name, self.run, self.s_star = device_run.name, device_run, s_star
@@ -43,6 +43,7 @@ class _Channel:
         # Looked up once: the loop calls them every tick.
         self.log_values, self.features = device_run.modality.log_values, device_run.stack.features
         self.every, self.delay = device_run.every, device_run.delay
+        self.sees = device_run.modality.sees_instruments
 
     def tick(self, k, t, cTo, world, wTo):
         """Acquire if due at tick ``k``; deliver what is due. True if a new measurement arrived.
@@ -54,7 +55,10 @@ class _Channel:
             if cTo is None:
                 cTo = inverse(world.device_pose(self.name)) @ wTo
             d = self.run
-            self.pending.append(_Measurement(k, d.stack, d.modality.acquire(cTo, t), self.s_star))
+            # The instruments as the robots hold them at tick k: world state, as the poses.
+            frame = d.modality.acquire(cTo, t, instruments=world.instruments(self.name)) if self.sees \
+                else d.modality.acquire(cTo, t)
+            self.pending.append(_Measurement(k, d.stack, frame, self.s_star))
         arrived = False
         while self.pending and self.pending[0].k + self.delay <= k:
             self.previous, self.current = self.current, self.pending.popleft()

@@ -94,6 +94,23 @@ class World:
             return wTc, inverse(wTc)
         return wTc, inverse(wTc) @ (self.phantom_pose(t) if wTo is None else wTo)
 
+    def instruments(self, name: str) -> list:
+        """The robots' instruments (:class:`~medvs.robot.base.Instrument`) now, in device ``name``'s frame.
+
+        World state at this tick, as the poses: what a device that sees instruments images.
+
+        Examples
+        --------
+        >>> from medvs.robot.needle import Needle, NeedleParams
+        >>> needle = Needle(NeedleParams(start_depth=0.01), np.diag([1.0, -1.0, -1.0, 1.0]), 0.01)  # pointing down
+        >>> cam = np.eye(4); cam[2, 3] = 0.1                      # a device 10 cm above the entry point
+        >>> w = World({"needle": needle}, {"us": Mounted("world", cam)}, Mounted("world", np.eye(4)))
+        >>> (w.instruments("us")[0].points * 1e3).round(9).tolist()  # the guided 10 mm, in the device frame
+        [[0.0, 0.0, -90.0], [0.0, 0.0, -100.0]]
+        """
+        cTw = inverse(self.device_pose(name))
+        return [s.moved(cTw) for s in (r.shape() for r in self.robots.values()) if s is not None]
+
     def W_hat(self, name: str) -> np.ndarray:
         """Estimated twist of device ``name`` relative to the phantom (device frame) per unit command
         of the commanded robot, ``Ŵ eJe``, shape (6, ndof).

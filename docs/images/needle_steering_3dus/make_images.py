@@ -1,7 +1,9 @@
 """The pictures of docs/scenarios/needle_steering_3dus.md: python docs/images/needle_steering_3dus/make_images.py
 
-Runs the scenario in feedback and open loop (κ = 1.3 κ̂), then draws both tip paths over the B-mode
-slice that a linear probe on the skin sees in the vertical plane through the entry point and the target.
+Runs the scenario in feedback and open loop (κ = 1.3 κ̂, the tip measured in the 3D volume), then draws
+both tip paths over the B-mode slice that a linear probe on the skin sees in the vertical plane through
+the entry point and the target; the 3D probe's slices through the measured tip at three times
+(us3d_views.png); and the tip and target measured in the volumes against the truth (us3d_tip_error.png).
 """
 from pathlib import Path
 
@@ -62,6 +64,56 @@ def main():
     plt.close(fig)
     for name, (s, m) in runs.items():
         print(name, m["status_detail"], f"targeting error {m['targeting_error_mm']:.3f} mm", m["robot_info"])
+    volume_figures(sim, plt)
+
+
+def volume_figures(sim, plt):
+    """The 3D probe's views through the measured tip, and the measurement errors, of the feedback run."""
+    d = sim.devices["probe"]
+    probe, feature = d.modality, d.stack.features[0]
+    times = probe._seen_t
+    frames = {t: probe.acquire(sim.world.poses("probe", t)[1], t) for t in times}
+    fig, axes = plt.subplots(3, 1, figsize=(9.0, 8.4))
+    for ax, t in zip(axes, (times[0], times[len(times) // 2], times[-1])):
+        ax.imshow(probe.view(frames[t], [feature], None), interpolation="nearest")
+        ax.set_title(f"t = {t:.2f} s: slices x-y | z-y | x-z through the measured tip (green: tip, axis, "
+                     "target centroid)", fontsize=8.5)
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(HERE / "us3d_views.png", dpi=110)
+    plt.close(fig)
+    rows = []
+    for t in times:
+        f = frames[t]
+        tip = f.instruments[0].tip
+        p, axis, _ = feature.needle(f)
+        s, _ = feature.measure(f)
+        true = (inverse(tip) @ f.cTo @ np.r_[sim.phantom.points[0], 1.0])[:3]   # in the true tip frame
+        rows.append([t, np.linalg.norm(p - tip[:3, 3]) * 1e3, np.degrees(np.arccos(min(1.0, axis @ tip[:3, 2]))),
+                     np.hypot(*s[:2]) * 1e3, np.hypot(*true[:2]) * 1e3])
+        f.cache.clear()                                      # one volume in memory at a time
+    R = np.array(rows)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 6.2), sharex=True)
+    a1.plot(R[:, 0], R[:, 1], ".-", ms=3, lw=0.8, label="tip position error (mm)")
+    a1.axhline(1.0, color="k", lw=0.8, ls=":", label="one voxel (1 mm)")
+    a1.set_ylabel("mm")
+    a1b = a1.twinx()
+    a1b.plot(R[:, 0], R[:, 2], ".", color="C1", ms=3, label="axis error (deg)")
+    a1b.set_ylabel("deg")
+    a1.legend(handles=a1.get_lines() + a1b.get_lines(), fontsize=8, loc="upper right")
+    a1.set_title("the needle measured in each volume (4 Hz) against the robot's tip", fontsize=9)
+    a1.grid(alpha=0.3)
+    a2.plot(R[:, 0], R[:, 3], ".-", ms=3, lw=0.8, label="measured in the volume")
+    a2.plot(R[:, 0], R[:, 4], lw=1.2, label="truth")
+    a2.set_ylabel("target to the tip axis (mm)")
+    a2.set_xlabel("t (s)")
+    a2.legend(fontsize=8)
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(HERE / "us3d_tip_error.png", dpi=110)
+    plt.close(fig)
+    print(f"tip error: median {np.median(R[:, 1]):.2f} mm, max {R[:, 1].max():.2f} mm; axis error: median "
+          f"{np.median(R[:, 2]):.2f}°, max {R[:, 2].max():.2f}°; {len(R)} volumes")
 
 
 if __name__ == "__main__":
