@@ -11,7 +11,7 @@
 # Environment: OUT (results folder, default results/lab4), SCN (folder of the
 # shipped scenarios, default the repository's scenarios/), MEDVS_PYTHON (the
 # Python interpreter that can `import medvs`, default python3). About 30 runs,
-# under a minute on two cores.
+# 2 minutes on two cores (the steering runs measure the tip in 3D ultrasound volumes).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
