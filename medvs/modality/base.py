@@ -139,6 +139,11 @@ class Modality(ABC):
         """An RGB uint8 picture of ``frame`` with what ``features`` measure drawn on it, or None."""
         return None
 
+    def views(self, frame, features, frame_star) -> dict:
+        """The pictures ``medvs snapshot`` writes, name → RGB uint8 (default: ``view`` alone, if any)."""
+        view = self.view(frame, features, frame_star)
+        return {} if view is None else {"view": view}
+
     def arrays(self, frame) -> dict:
         """Raw arrays of ``frame`` for ``medvs snapshot`` (name → ndarray; default: none)."""
         return {}

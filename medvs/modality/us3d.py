@@ -544,9 +544,19 @@ class Us3d(UsProbe):
         return [path]
 
     def view(self, frame, features, frame_star):
-        """Three orthogonal B-mode slices side by side, through the first feature point (or the centre):
-        the x–y plane (as a 2D probe sees), the z–y plane and the x–z plane (a C-scan at that depth),
-        with each feature's :meth:`overlay` (voxel coordinates u, v, w): measured (green), desired (red)."""
+        """The three orthogonal slices of :meth:`views` side by side, on a grey gap."""
+        return _side_by_side(list(self._slices(frame, features, frame_star).values()))
+
+    def views(self, frame, features, frame_star) -> dict:
+        """``view`` (:meth:`view`) and ``slice_xy``, ``slice_zy``, ``slice_xz`` (see :meth:`_slices`)."""
+        slices = self._slices(frame, features, frame_star)
+        return {"view": _side_by_side(list(slices.values())), **slices}
+
+    def _slices(self, frame, features, frame_star) -> dict:
+        """``slice_xy``, ``slice_zy``, ``slice_xz``: orthogonal B-mode slices through the first feature
+        point (or the centre): the x–y plane (as a 2D probe sees), the z–y plane and the x–z plane (a
+        C-scan at that depth), with each feature's :meth:`overlay` (voxel coordinates u, v, w): measured
+        (green), desired (red). RGB uint8 each."""
         import cv2
 
         vol = frame.image("bmode")
@@ -566,11 +576,11 @@ class Us3d(UsProbe):
         # Each panel: the slice and which two of (u, v, w) are its (column, row).
         panels = [(vol[cw], (0, 1)), (vol[:, :, cu].T, (2, 1)), (vol[:, cv, :], (0, 2))]
         scale = max(1, int(np.ceil(256 / max(nx, ny, nz))))
-        out = []
+        out = {}
         titles = (f"x-y, z = {(cw - frame.cw) * frame.voxel_size * 1e3:.1f} mm",
                   f"z-y, x = {(cu - frame.cu) * frame.voxel_size * 1e3:.1f} mm",
                   f"x-z, y = {cv * frame.voxel_size * 1e3:.1f} mm")
-        for (img, (ic, ir)), title in zip(panels, titles):
+        for (img, (ic, ir)), title, key in zip(panels, titles, ("slice_xy", "slice_zy", "slice_xz")):
             rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
                                cv2.COLOR_GRAY2BGR)
             cv2.putText(rgb, title, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1, cv2.LINE_AA)
@@ -581,13 +591,8 @@ class Us3d(UsProbe):
                 else:
                     for a, b in px:
                         cv2.drawMarker(rgb, (int(a), int(b)), colour, cv2.MARKER_CROSS, 10, 1)
-            out.append(rgb)
-        H = max(p.shape[0] for p in out)
-        gap = np.full((H, 4, 3), 64, np.uint8)
-        row = []
-        for p in out:
-            row += [np.pad(p, ((0, H - p.shape[0]), (0, 0), (0, 0))), gap]
-        return cv2.cvtColor(np.hstack(row[:-1]), cv2.COLOR_BGR2RGB)
+            out[key] = cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB)
+        return out
 
     def arrays(self, frame) -> dict:
         """``volume`` (uint8 B-mode), ``envelope`` (float32, linear) and ``labels`` (uint8), each (nz, ny, nx)."""
@@ -622,3 +627,13 @@ def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
         model.synth(cTo, lab, hits)
         times.append(time.perf_counter() - t0)
     return float(np.median(times[1:]))
+
+
+def _side_by_side(images):
+    """RGB images in a row, bottom-padded to one height, 4 grey pixels apart."""
+    H = max(p.shape[0] for p in images)
+    gap = np.full((H, 4, 3), 64, np.uint8)
+    row = []
+    for p in images:
+        row += [np.pad(p, ((0, H - p.shape[0]), (0, 0), (0, 0))), gap]
+    return np.hstack(row[:-1])

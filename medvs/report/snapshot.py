@@ -86,10 +86,9 @@ def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
         out = folder / name if several else folder
         out.mkdir(parents=True, exist_ok=True)
         files = []
-        view = d.modality.view(frame, d.stack.features, d.frame_star)
-        if view is not None:
-            cv2.imwrite(str(out / "view.png"), cv2.cvtColor(view, cv2.COLOR_RGB2BGR))
-            files.append("view.png")
+        for key, picture in d.modality.views(frame, d.stack.features, d.frame_star).items():
+            cv2.imwrite(str(out / f"{key}.png"), cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
+            files.append(f"{key}.png")
         for key, array in d.modality.arrays(frame).items():
             np.save(out / f"{key}.npy", array)
             files.append(f"{key}.npy")
