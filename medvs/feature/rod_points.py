@@ -23,14 +23,12 @@ from __future__ import annotations
 
 from typing import Literal
 
-import numpy as np
 from pydantic import Field
 
-from ..errors import ConfigError
 from ..modality.slice_frame import SliceFrame
 from ..registry import register
-from .base import Feature, FeatureParams
-from .us_points import MIN_ELONGATION, crossing_interaction, rod_axis
+from .base import FeatureParams
+from .us_points import CrossingPoints
 
 __all__ = ["RodPointsFeature"]
 
@@ -46,13 +44,14 @@ class RodPointsParams(FeatureParams):
 
 
 @register("feature", "rod_points")
-class RodPointsFeature(Feature):
+class RodPointsFeature(CrossingPoints):
     """Crossing points ``(x1, y1, x2, y2, …)`` (m, slice frame) of fiducial rods with a slice.
 
     See the module docstring for ``L`` and the two sources.
 
     Examples
     --------
+    >>> import numpy as np
     >>> from medvs.phantom import load_phantom
     >>> from medvs.modality.slice import Slice, SliceParams
     >>> from medvs.geometry import T_from_pose
@@ -71,42 +70,15 @@ class RodPointsFeature(Feature):
     Params = RodPointsParams
     frame_type = SliceFrame
 
-    def __init__(self, params, phantom):
-        super().__init__(params, phantom)
-        names = [m.name for m in phantom.spec.meshes]
-        self._check_names(params.markers, names, "mesh")
-        meshes = phantom.meshes()
-        for i, name in enumerate(params.markers):
-            k = rod_axis(meshes[names.index(name)][0])[3]
-            if k < MIN_ELONGATION:
-                raise ConfigError(phantom.file, f"markers.{i}", f"a rod (a thin mesh: length over radius ≥ "
-                                  f"{MIN_ELONGATION:g})", f"{name} ({k:.1f})")
-        self.dim = 2 * len(params.markers)
-        self.labels = [f"{n}_{c}" for n in params.markers for c in ("x", "y")]
-        self._star = None
-        self._track = None          # (time, detections (n, 2) m) of the run's last frame
-
-    def set_desired(self, frame):
-        """The desired frame is searched where the model puts the rods; it starts no track."""
-        self._star = frame
-
     def measure(self, frame):
         names = self.params.markers
         _xy, dirs = frame.model_points(names)     # FeatureLost for a rod (nearly) in the plane
         # The run's next frame continues the track; the desired frame and frames seen again
         # (a video, a plot) are searched where the model puts the rods.
-        ahead = frame is not self._star and (self._track is None or frame.t > self._track[0])
+        ahead = self.continues(frame)
         previous = self._track[1] if ahead and self._track is not None else None
         pts = frame.rod_points(names, self.params.source, previous)
         if ahead and self.params.source == "image":
             self._track = (frame.t, pts)
         s = pts.ravel()
         return s, (s.copy(), dirs)
-
-    def overlay(self, frame):
-        """The measured crossing points."""
-        return [("points", frame.to_pixels(self.measure(frame)[0].reshape(-1, 2)))]
-
-    def interaction(self, data):
-        s, dirs = data
-        return np.vstack([crossing_interaction(s[2 * i], s[2 * i + 1], d) for i, d in enumerate(dirs)])

@@ -38,7 +38,7 @@ from ..modality.slice_frame import SliceFrame
 from ..registry import register
 from .base import Feature, FeatureLost, FeatureParams
 from .thetau import thetau_interaction
-from .us_points import MIN_ELONGATION, rod_axis
+from .us_points import thin_axes
 
 __all__ = ["RodPoseFeature", "n_ends"]
 
@@ -113,16 +113,7 @@ class RodPoseFeature(Feature):
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
-        names = [m.name for m in phantom.spec.meshes]
-        self._check_names(params.markers, names, "mesh")
-        meshes = phantom.meshes()
-        axes = []
-        for i, name in enumerate(params.markers):
-            p0, d, _r, k = rod_axis(meshes[names.index(name)][0])
-            if k < MIN_ELONGATION:
-                raise ConfigError(phantom.file, f"markers.{i}", f"a rod (length over radius ≥ {MIN_ELONGATION:g})",
-                                  f"{name} ({k:.1f})")
-            axes.append((p0, d))
+        axes = [(p0, d) for p0, d, _r in thin_axes(phantom, params.markers, "a rod")]
         self.p0, self.d = np.array([a[0] for a in axes]), np.array([a[1] for a in axes])
         if params.method == "n_localizer":
             if len(axes) % 3 or len(axes) < 9:

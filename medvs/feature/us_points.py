@@ -55,7 +55,7 @@ from ..scenario.base import PositiveFloat
 from .base import Feature, FeatureLost, FeatureParams
 from .us_moments import section_moments
 
-__all__ = ["rod_axis", "crossing_interaction", "top_offset", "UsCrossingPointsFeature"]
+__all__ = ["rod_axis", "crossing_interaction", "top_offset", "thin_axes", "CrossingPoints", "UsCrossingPointsFeature"]
 
 #: Smallest |d_z| (the sine of the axis's angle to the plane) for which a crossing is measured.
 MIN_DZ = 0.1
@@ -138,6 +138,64 @@ def top_offset(d, radius):
     return np.array([-radius * radius * Minv_xy / h, -h])
 
 
+def thin_axes(phantom, markers, what="a thin mesh (a rod, a string, a jaw)"):
+    """The axes ``(p0, d, r)`` (phantom frame, m) of the named thin meshes of ``phantom`` (see :func:`rod_axis`).
+
+    Raises
+    ------
+    ConfigError
+        At ``markers.i`` for a name that is no mesh of the phantom, or a mesh whose
+        length over radius is under :data:`MIN_ELONGATION`.
+    """
+    names = [m.name for m in phantom.spec.meshes]
+    meshes = phantom.meshes()
+    axes = []
+    for i, name in enumerate(markers):
+        if name not in names:
+            raise ConfigError(phantom.file, f"markers.{i}", f"a mesh marker of phantom '{phantom.name}' "
+                              f"({', '.join(names)})", name)
+        p0, d, r, k = rod_axis(meshes[names.index(name)][0])
+        if k < MIN_ELONGATION:
+            raise ConfigError(phantom.file, f"markers.{i}", f"{what}: length over radius ≥ {MIN_ELONGATION:g}",
+                              f"{name} ({k:.1f})")
+        axes.append((p0, d, r))
+    return axes
+
+
+class CrossingPoints(Feature):
+    """Base of the features whose ``s`` is where thin objects' axes cross an image plane, (x, y) each (m).
+
+    Holds the objects' axes, the labels and the track: :meth:`continues` says
+    whether a frame is the run's next one (its search may start from the last
+    detections), and :meth:`interaction` is :func:`crossing_interaction` per
+    object. Subclasses give ``measure(frame)`` returning ``(s, (s, dirs))``.
+    """
+
+    def __init__(self, params, phantom):
+        super().__init__(params, phantom)
+        self.axes = thin_axes(phantom, params.markers)
+        self.dim = 2 * len(params.markers)
+        self.labels = [f"{n}_{c}" for n in params.markers for c in ("x", "y")]
+        self._star = None
+        self._track = None          # (time, detections (n, 2) m) of the run's last frame
+
+    def set_desired(self, frame):
+        """The desired frame is searched where the model puts the objects; it starts no track."""
+        self._star = frame
+
+    def continues(self, frame) -> bool:
+        """True for the run's next frame; False for the desired one and for frames seen again (video, plots)."""
+        return frame is not self._star and (self._track is None or frame.t > self._track[0])
+
+    def overlay(self, frame):
+        """The measured crossing points."""
+        return [("points", frame.to_pixels(self.measure(frame)[0].reshape(-1, 2)))]
+
+    def interaction(self, data):
+        s, dirs = data
+        return np.vstack([crossing_interaction(s[2 * i], s[2 * i + 1], d) for i, d in enumerate(dirs)])
+
+
 class UsCrossingPointsParams(FeatureParams):
     type: Literal["us_crossing_points"] = "us_crossing_points"
     markers: list[str] = Field(min_length=1, max_length=16,
@@ -154,7 +212,7 @@ class UsCrossingPointsParams(FeatureParams):
 
 
 @register("feature", "us_crossing_points")
-class UsCrossingPointsFeature(Feature):
+class UsCrossingPointsFeature(CrossingPoints):
     """Crossing points ``(x1, y1, x2, y2, …)`` (m, probe frame) of thin objects' axes with the image plane.
 
     See the module docstring for ``L`` and the two sources.
@@ -174,27 +232,6 @@ class UsCrossingPointsFeature(Feature):
 
     Params = UsCrossingPointsParams
     frame_type = UsFrame
-
-    def __init__(self, params, phantom):
-        super().__init__(params, phantom)
-        names = [m.name for m in phantom.spec.meshes]
-        self._check_names(params.markers, names, "mesh")
-        meshes = phantom.meshes()
-        self.axes = []
-        for i, name in enumerate(params.markers):
-            p0, d, r, k = rod_axis(meshes[names.index(name)][0])
-            if k < MIN_ELONGATION:
-                raise ConfigError(phantom.file, f"markers.{i}", f"a thin mesh (length over radius ≥ "
-                                  f"{MIN_ELONGATION:g}: a rod, a string, a jaw)", f"{name} ({k:.1f})")
-            self.axes.append((p0, d, r))
-        self.dim = 2 * len(params.markers)
-        self.labels = [f"{n}_{c}" for n in params.markers for c in ("x", "y")]
-        self._star = None
-        self._track = None          # (time, echo positions (n, 2) m) of the last frame of the run
-
-    def set_desired(self, frame):
-        """The desired frame is searched where the model puts the echoes; it starts no track."""
-        self._star = frame
 
     def _model(self, frame, i):
         """The model crossing (2,) and direction (3,) of object i in the probe frame (FeatureLost if parallel)."""
@@ -232,8 +269,8 @@ class UsCrossingPointsFeature(Feature):
         dirs = []
         # The run's next frame continues the track; the desired frame and frames seen again
         # (a video, a plot) are searched where the model puts the echoes.
-        track = self._track if frame is not self._star and self._track is not None \
-            and frame.t > self._track[0] else None
+        ahead = self.continues(frame)
+        track = self._track if ahead else None
         echoes = np.empty((len(self.params.markers), 2))
         for i, name in enumerate(self.params.markers):
             what = f"mesh {name}"
@@ -251,15 +288,6 @@ class UsCrossingPointsFeature(Feature):
                 xy = echoes[i] - top
             s[2 * i:2 * i + 2] = xy
             dirs.append(d)
-        if self.params.source == "image" and frame is not self._star and \
-                (self._track is None or frame.t > self._track[0]):
+        if self.params.source == "image" and ahead:
             self._track = (frame.t, echoes)
         return s, (s.copy(), dirs)
-
-    def overlay(self, frame):
-        """The measured crossing points."""
-        return [("points", frame.to_pixels(self.measure(frame)[0].reshape(-1, 2)))]
-
-    def interaction(self, data):
-        s, dirs = data
-        return np.vstack([crossing_interaction(s[2 * i], s[2 * i + 1], d) for i, d in enumerate(dirs)])
