@@ -15,6 +15,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..feature.base import FeatureLost
+from .lazy_images import LazyImages
 
 __all__ = ["SliceFrame", "MIN_DZ", "rod_crossing"]
 
@@ -52,7 +53,7 @@ def rod_crossing(cTo, p0, d):
 
 
 @dataclass
-class SliceFrame:
+class SliceFrame(LazyImages):
     """One slice: the section geometry (truth), the rods' axes and the rendered image (lazy).
 
     Attributes
@@ -101,14 +102,6 @@ class SliceFrame:
     def cv(self) -> float:
         """Row of y = 0 (pixels)."""
         return (self.shape[0] - 1) / 2
-
-    def image(self, name: str) -> np.ndarray:
-        """``"slice"``, ``"display"`` or ``"labels"`` (see :attr:`images`), cached."""
-        if name not in self.cache:
-            if self.images is None:
-                raise KeyError(f"this frame has no {name} image")
-            self.cache[name] = self.images(name)
-        return self.cache[name]
 
     def to_metric(self, uv: np.ndarray) -> np.ndarray:
         """Pixels (n, 2) → slice-frame (x, y) in metres (n, 2).

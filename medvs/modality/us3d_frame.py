@@ -14,11 +14,13 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from .lazy_images import LazyImages
+
 __all__ = ["Us3dFrame"]
 
 
 @dataclass
-class Us3dFrame:
+class Us3dFrame(LazyImages):
     """One volume acquisition: the truth pose and the volumes (lazy).
 
     Attributes
@@ -62,20 +64,6 @@ class Us3dFrame:
     cache: dict = field(default_factory=dict, repr=False)
     instruments: Optional[list] = field(default=None, repr=False)
     instrument_label: int = 0
-
-    def image(self, name: str) -> np.ndarray:
-        """``"bmode"``, ``"envelope"`` or ``"labels"`` (see :attr:`images`), cached."""
-        if name not in self.cache:
-            if self.images is None:
-                raise KeyError(f"this frame has no {name} volume")
-            self.cache[name] = self.images(name)
-        return self.cache[name]
-
-    def displaced(self, cTc2: np.ndarray) -> "Us3dFrame":
-        """The volume seen from the probe pose ``cTc2`` (4×4, in this probe's frame), same tissue, same time."""
-        if self.displace is None:
-            raise KeyError("this frame cannot be displaced")
-        return self.displace(cTc2)
 
     def to_metric(self, uvw: np.ndarray) -> np.ndarray:
         """Voxel coordinates (n, 3) as (u, v, w) → probe-frame (x, y, z) in metres (n, 3).

@@ -11,6 +11,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from .lazy_images import LazyImages
+
 __all__ = ["Section", "UsFrame"]
 
 
@@ -31,7 +33,7 @@ class Section:
 
 
 @dataclass
-class UsFrame:
+class UsFrame(LazyImages):
     """One B-mode acquisition: the section geometry (truth) and the images (lazy).
 
     Attributes
@@ -80,32 +82,6 @@ class UsFrame:
     images: Optional[Callable[[str], np.ndarray]] = field(default=None, repr=False)
     displace: Optional[Callable[[np.ndarray], "UsFrame"]] = field(default=None, repr=False)
     cache: dict = field(default_factory=dict, repr=False)
-
-    def image(self, name: str) -> np.ndarray:
-        """``"bmode"``, ``"envelope"`` or ``"labels"`` (see :attr:`images`), cached."""
-        if name not in self.cache:
-            if self.images is None:
-                raise KeyError(f"this frame has no {name} image")
-            self.cache[name] = self.images(name)
-        return self.cache[name]
-
-    def displaced(self, cTc2: np.ndarray) -> "UsFrame":
-        """The slice seen from the probe pose ``cTc2`` (4×4, in this probe's frame), same tissue, same time.
-
-        Examples
-        --------
-        >>> from medvs.modality.us2d import Us2d, Us2dParams
-        >>> from medvs.phantom import load_phantom
-        >>> from medvs.geometry import T_from_pose
-        >>> probe = Us2d(Us2dParams(depth=0.02, width=0.02), load_phantom("gel_box"), np.random.default_rng(0))
-        >>> f = probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0)
-        >>> g = f.displaced(T_from_pose([0.001, 0, 0], [0, 0, 0]))   # 1 mm along x
-        >>> round(float(g.cTo[0, 3] - f.cTo[0, 3]) * 1e3, 6)
-        -1.0
-        """
-        if self.displace is None:
-            raise KeyError("this frame cannot be displaced")
-        return self.displace(cTc2)
 
     def to_metric(self, uv: np.ndarray) -> np.ndarray:
         """Pixels (n, 2) → probe-frame (x, y) in metres (n, 2).
