@@ -100,13 +100,27 @@ def check_budget(scn, names, base_dir, file, limit_bytes, workers=None):
                           f"({n} parallel runs; --max-memory)", f"an estimated {per_run * n / 2**30:.3g} GiB")
 
 
-def _ignore_sigint():
-    # Workers leave Ctrl-C to the parent, which terminates them at once.
+_STOP = {signal.SIGINT, signal.SIGTERM}
+
+
+def _worker(job, conn):
+    # Ctrl-C reaches the whole process group; the parent handles it and kills the workers.
+    # The signals were blocked across the fork, so none finds the parent's handlers here.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
+    conn.send(_one_run(job))
+    conn.close()
 
 
 def _run_all(jobs, workers, progress):
+    """Results of ``_one_run`` over ``jobs``, in order, at most ``workers`` processes at once.
+
+    One process per run rather than ``multiprocessing.Pool``: a Pool respawns
+    workers that die, and after a SIGTERM to the whole process group its
+    ``terminate`` was seen waiting over 30 s in CI. Here the parent kills the
+    runs that are left and returns at once, whenever the signal lands.
+    """
     if workers <= 1:
         out = []
         for j in jobs:
@@ -114,20 +128,44 @@ def _run_all(jobs, workers, progress):
             if progress:
                 progress(len(out) / len(jobs))
         return out
-    pool = multiprocessing.get_context("fork").Pool(workers, initializer=_ignore_sigint)
+    from multiprocessing.connection import wait
+
+    ctx = multiprocessing.get_context("fork")
+    out, running, todo = [None] * len(jobs), {}, list(enumerate(jobs))[::-1]
     try:
-        out = []
-        for r in pool.imap(_one_run, jobs):
-            out.append(r)
-            if progress:
-                progress(len(out) / len(jobs))
-        pool.close()
+        while todo or running:
+            while todo and len(running) < workers:
+                i, job = todo.pop()
+                recv, send = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_worker, args=(job, send), daemon=True)
+                signal.pthread_sigmask(signal.SIG_BLOCK, _STOP)
+                try:
+                    proc.start()
+                    running[recv] = (i, proc)
+                finally:
+                    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)  # a pending Ctrl-C is raised here
+                    send.close()
+            for conn in wait(list(running)):
+                i, proc = running.pop(conn)
+                try:
+                    out[i] = conn.recv()
+                except EOFError:
+                    proc.join()
+                    if -proc.exitcode in _STOP:
+                        raise KeyboardInterrupt from None  # stopped from outside, like the parent
+                    raise RuntimeError(f"a comparison run died (exit code {proc.exitcode}; "
+                                       "-9 is a kill, often for lack of memory)") from None
+                finally:
+                    conn.close()
+                proc.join()
+                if progress:
+                    progress(sum(r is not None for r in out) / len(jobs))
         return out
-    except BaseException:
-        pool.terminate()  # Ctrl-C or SIGTERM: stop the workers now, not after their runs
-        raise
     finally:
-        pool.join()
+        for conn, (_, proc) in running.items():
+            proc.kill()  # Ctrl-C, SIGTERM or a dead run: stop the others now, not after their runs
+            proc.join()
+            conn.close()
 
 
 def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None, progress=None):

@@ -127,7 +127,8 @@ def test_user_strings_in_plot_titles_are_text_not_mathtext(tmp_path):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_compare_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig):
+@pytest.mark.parametrize("delay", [0.0, 1.0])  # while the runs start, and while they run
+def test_compare_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig, delay):
     out = tmp_path / "cmp"
     p = subprocess.Popen([sys.executable, "-m", "medvs.cli", "compare", str(ROOT / "scenarios" / "endoscope_breathing.yaml"),
                           "--controllers", "p,pi", "--out", str(out), "--set", "run.duration=3600", "--quiet"],
@@ -135,7 +136,7 @@ def test_compare_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig):
     deadline = time.monotonic() + 60
     while not list(tmp_path.glob(".*.partial")) and time.monotonic() < deadline:
         time.sleep(0.05)
-    time.sleep(1.0)  # the workers are running
+    time.sleep(delay)
     t0 = time.monotonic()
     os.killpg(p.pid, sig)  # as a terminal's Ctrl-C: the whole process group
     _, err = p.communicate(timeout=30)
@@ -148,3 +149,21 @@ def test_compare_refuses_an_empty_controller_list(capsys):
     for names in ("", ",", " , "):
         assert main(["compare", str(QUICK), "--controllers", names]) == 2
         assert "--controllers" in capsys.readouterr().err
+
+
+def _dies_or_sleeps(job):
+    if job == "dies":
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(3600)
+
+
+def test_compare_run_killed_ends_the_comparison_and_its_other_runs(monkeypatch):
+    import multiprocessing
+
+    from medvs import compare
+
+    monkeypatch.setattr(compare, "_one_run", _dies_or_sleeps)
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeError, match="exit code -9"):
+        compare._run_all(["sleeps", "dies"], 2, None)
+    assert time.monotonic() - t0 < 10 and multiprocessing.active_children() == []
