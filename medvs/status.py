@@ -9,10 +9,12 @@ from __future__ import annotations
 
 __all__ = ["STATUSES", "FAILED"]
 
-#: Every run ends with exactly one of these (docs/results.md says when); the last two are raised
-#: by the ultrasound probe and the force sensor (medvs.errors.StopRun).
+#: Every run ends with exactly one of these (docs/results.md says when); contact_lost and
+#: force_limit are raised by the ultrasound probe and the force sensor, collision and obstacle_hit
+#: by the tissue guard (medvs.errors.StopRun).
 STATUSES = ("converged", "completed", "diverged", "target_lost", "singular", "error", "contact_lost",
-            "force_limit")
+            "force_limit", "collision", "obstacle_hit")
 
 #: Statuses of a run that did not do its job: ``run --check`` exits 1 on them, ``compare`` counts them.
-FAILED = ("diverged", "target_lost", "singular", "error", "contact_lost", "force_limit")
+FAILED = ("diverged", "target_lost", "singular", "error", "contact_lost", "force_limit", "collision",
+          "obstacle_hit")

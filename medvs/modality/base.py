@@ -86,6 +86,10 @@ class Modality(ABC):
     #: whether it images the robots' instruments: then :meth:`acquire` takes ``instruments=``, the
     #: world's :meth:`~medvs.sim.world.World.instruments` in its frame (a needle in a 3D ultrasound volume)
     sees_instruments: bool = False
+    #: whether it is a body that must stay out of the tissue (a camera): its origin inside a closed
+    #: tissue mesh ends the run ``collision``. A probe presses into the tissue, a tip tracker or a
+    #: scanner's slice is in it by design.
+    solid: bool = False
     _scene = None
 
     def scene(self):

@@ -98,6 +98,7 @@ class Endoscope(Modality):
 
     Params = EndoscopeParams
     frame_type = CameraFrame
+    solid = True
 
     def __init__(self, params: EndoscopeParams, phantom, rng):
         super().__init__(params, phantom, rng)

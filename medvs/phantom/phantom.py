@@ -59,6 +59,9 @@ class Tissue(StrictModel):
                              description="intensity in a CT/MRI slice (CT number, HU): air −1000, water 0, "
                                          "soft tissue 40, bone 700–1900, aluminium ≈ 2500, −1024 … 30000")
     color: RGB = Field(default_factory=lambda: [200, 120, 110], description="RGB 0-255")
+    forbidden: bool = Field(False, description="an instrument must not enter it (a vessel, a nerve, bone): "
+                                               "a needle tip inside its closed mesh ends the run with status "
+                                               "obstacle_hit")
 
 
 class Primitive(StrictModel):

@@ -13,6 +13,7 @@ from ..errors import ConfigError, describe
 from ..feature.base import FeatureLost, FeatureStack
 from ..phantom import load_phantom
 from ..scenario.layout import SHORTHAND_DEVICE, Layout, Placement, layout
+from .guard import TissueGuard
 from .jacobian import JacobianEstimator, estimate_jacobian
 from .world import Mounted, World
 
@@ -74,6 +75,7 @@ class Simulation:
     jacobian: Optional[JacobianEstimator] = None   # task Jacobian estimated from data, if any
     wTo_start: Optional[np.ndarray] = None         # phantom rest pose in the world at t = 0
     wTc_star: Optional[np.ndarray] = None          # reference device's world pose at the desired pose
+    guard: Optional[TissueGuard] = None            # cameras out of the tissue, tips out of forbidden tissue
 
     @property
     def robot(self):
@@ -283,8 +285,9 @@ def _build(scn, base_dir, file):
     wTe_star = world.effector_for(lay.reference, scn.desired.cMo.T())
     ref = world.devices[lay.reference]
     wTc_star = wTe_star @ ref.T if ref.on == lay.robot else world.device_pose(lay.reference)
+    guard = TissueGuard(phantom, world.robots, [n for n, m in modalities.items() if m.solid])
     sim = Simulation(scn, lay, phantom, devices, world, stack, controller, s_star, L_star, dt,
-                     wTo_start=world.wTo, wTc_star=wTc_star)
+                     wTo_start=world.wTo, wTc_star=wTc_star, guard=guard if guard.active else None)
     if scn.jacobian.source == "estimated":
         if len(devices) > 1:
             raise ConfigError(file, "jacobian.source", "'model' with several devices (exploratory motions "

@@ -90,7 +90,8 @@ def run(sim, progress=None) -> Log:
     delivered measurement of every device, the task stacking their features,
     and the commanded robot integrates it, held, over Tc. The run stops on
     convergence (‖e‖ < stop_error), a lost feature (target_lost), a component
-    that ends the run (:class:`~medvs.errors.StopRun`), cond(Ĵ) > max_cond
+    that ends the run (:class:`~medvs.errors.StopRun`), a camera in the tissue
+    (collision) or a needle tip in a forbidden tissue (obstacle_hit), cond(Ĵ) > max_cond
     (singular), a non-finite or growing error (diverged), an exception
     (error), or at the end of the duration (completed).
     """
@@ -115,6 +116,7 @@ def run(sim, progress=None) -> Log:
     robots = list(world.robots.values())
     single_robot = len(robots) == 1
     est = sim.jacobian
+    guard = sim.guard
     # Commands of the last ticks, to know what motion separates two measurements (Broyden).
     recent_u = deque(maxlen=ref.delay + ref.every + 1)
     e0 = None
@@ -129,6 +131,8 @@ def run(sim, progress=None) -> Log:
                 t = k * dt
                 wTo = None if single else world.phantom_pose(t)
                 wTc, cTo = world.poses(ref.name, t, wTo)
+                if guard is not None:
+                    guard.check(world, world.phantom_pose(t) if wTo is None else wTo)
                 for c in channels:
                     arrived = c.tick(k, t, cTo if c is refc else None, world, wTo)
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
