@@ -109,6 +109,15 @@ def test_bad_override_is_a_clear_error(tmp_path):
     assert r.returncode == 2 and "features.3" in r.stderr
 
 
+def test_an_unknown_component_type_names_its_type_field_and_the_closest_type():
+    r = medvs("validate", QUICK, "--set", "features=[{type: pointz, markers: [F1]}]")
+    assert r.returncode == 2 and "features.0.type:" in r.stderr and "found 'pointz'" in r.stderr
+    assert "did you mean 'point'?" in r.stderr and "a mapping" not in r.stderr
+    r = medvs("validate", QUICK, "--set", "controller={type: zzz}")
+    assert r.returncode == 2 and "controller.type:" in r.stderr and "'repetitive'" in r.stderr
+    assert "did you mean" not in r.stderr
+
+
 def test_interrupted_run_leaves_no_folder(tmp_path):
     from medvs.report.folder import results_folder
 

@@ -87,8 +87,19 @@ def raise_first_error(exc, file: str):
     err = _first(exc.errors(include_url=False))
     kind = err["type"]
     ctx = err.get("ctx") or {}
-    if kind in ("literal_error", "union_tag_invalid"):
-        expected = "one of " + str(ctx.get("expected", ctx.get("expected_tags", "")))
+    path = _path(err["loc"])
+    if kind == "union_tag_invalid":
+        # The component's type names an unknown component: say which field, what it was, what is close.
+        import difflib
+
+        tags = [t.strip().strip("'") for t in str(ctx.get("expected_tags", "")).split(",")]
+        close = difflib.get_close_matches(str(ctx.get("tag")), tags, n=1)
+        path = f"{path}.{str(ctx.get('discriminator', 'type')).strip(chr(39))}"
+        expected = (f"a registered type{f' (did you mean {close[0]!r}?)' if close else ''}, one of "
+                    + ", ".join(repr(t) for t in tags))
+        raise ConfigError(file, path, expected, ctx.get("tag")) from None
+    if kind == "literal_error":
+        expected = "one of " + str(ctx.get("expected", ""))
     elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         op = {"greater_than": ">", "greater_than_equal": "≥", "less_than": "<",
               "less_than_equal": "≤"}[kind]
@@ -108,4 +119,4 @@ def raise_first_error(exc, file: str):
         found = None
     if isinstance(found, dict):
         found = "a mapping"
-    raise ConfigError(file, _path(err["loc"]), expected, found) from None
+    raise ConfigError(file, path, expected, found) from None
