@@ -248,3 +248,13 @@ def test_same_seed_same_insertion_another_seed_another_tissue():
     np.testing.assert_array_equal(a, b)
     c = _run("needle_steering_3dus", IDEAL, "robots.needle.seed=1")[0].robot.path
     assert np.max(np.abs(a[:len(c)][:1000] - c[:1000])) > 1e-5
+
+
+def test_a_needle_without_its_own_seed_follows_the_scenario_seed():
+    free = ("robots.needle.seed=null", "run.duration=4")
+    a, b = (_run("needle_steering_3dus", IDEAL, *free, "seed=3")[0].robot.path for _ in range(2))
+    np.testing.assert_array_equal(a, b)
+    c = _run("needle_steering_3dus", IDEAL, *free, "seed=4")[0].robot.path
+    assert np.max(np.abs(a - c)) > 1e-6       # another run seed, another tissue
+    pinned = [_run("needle_steering_3dus", IDEAL, "run.duration=4", f"seed={s}")[0].robot.path for s in (3, 4)]
+    np.testing.assert_array_equal(*pinned)    # the robot's own seed: one tissue whatever the run's seed

@@ -58,8 +58,10 @@ class NeedleParams(RobotParams):
                                                                 "inhomogeneity), ≤ 0.5; 0: uniform tissue")
     inhomogeneity_length: PositiveFloat = Field(0.005, le=1.0, description="insertion length (m) over "
                                                                            "which κ keeps one random value")
-    seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the inhomogeneity noise (same seed, same "
-                                                          "path)")
+    seed: Optional[int] = Field(None, ge=0, le=2**63 - 1,
+                                description="seed of the inhomogeneity noise (same seed, same path); null: "
+                                            "drawn from the scenario's seed, so that compare --seeds varies "
+                                            "the tissue")
     max_insertion_speed: PositiveFloat = Field(0.01, le=1.0, description="saturation of v (m/s); the "
                                                                          "needle is never retracted (v ≥ 0)")
     max_spin_rate: PositiveFloat = Field(20 * math.pi, le=1000.0, description="saturation |ω| (rad/s)")
@@ -120,7 +122,7 @@ class Needle(Robot):
         self.u_cmd = np.zeros(2)
         self.inserted = 0.0
         self.spin = 0.0
-        self._rng = np.random.default_rng(params.seed)
+        self._rng = np.random.default_rng(0 if params.seed is None else params.seed)
         self._segments = []  # κ of each inhomogeneity segment, drawn in insertion order
         self._path = [self.wTe[:3, 3].copy()]
         self.wTe0 = self.wTe.copy()
