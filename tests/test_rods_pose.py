@@ -192,3 +192,40 @@ def test_feature_image_points_and_lost(scanner):
     three._last = CTO
     with pytest.raises(FeatureLost, match="too_few_rods"):
         three.pose(frame)
+
+
+@pytest.mark.parametrize("frame", ["n_localizer", "z_frame"])
+def test_blobs_are_labelled_by_the_frame_pattern_alone(frame):
+    """identify_rods on shuffled noisy crossings at random poses finds every rod, with no pose given;
+    the frames are half-turn symmetric, so ``up`` reversed picks the other labelling."""
+    from medvs.feature.us_points import thin_axes
+    from medvs.geometry.rods import identify_rods
+    from medvs.phantom import load_phantom
+
+    ph = load_phantom(frame)
+    axes = thin_axes(ph, [m.name for m in ph.spec.meshes if m.name[0] in "nz"], "a rod")
+    p0, d = np.array([a[0] for a in axes]), np.array([a[1] for a in axes])
+    rng = np.random.default_rng(3)
+    for sTf in random_poses(20, seed=5):
+        q = crossings(sTf, p0, d)[0] + rng.normal(0, 5e-5, (len(p0), 2))   # 0.1 px blob noise
+        shuffle = rng.permutation(len(p0))
+        order, fit = identify_rods(q[shuffle], p0, d, tol=0.003, up=[0, 0, 1])
+        assert order is not None, fit
+        assert (shuffle[order] == np.arange(len(p0))).all()
+        assert pose_error(fit.sTf, sTf)[0] < 1e-3
+        other, fit = identify_rods(q[shuffle], p0, d, tol=0.003, up=[0, 0, -1])
+        assert other is not None and not (shuffle[other] == np.arange(len(p0))).all()
+        assert pose_error(fit.sTf, sTf)[1] > 3.0                            # half a turn away
+        assert identify_rods(q[shuffle], p0, d, tol=0.003)[0] is None      # ambiguous without up
+
+
+def test_a_first_slice_is_labelled_from_its_image_without_the_pose(scanner):
+    """The labelled blobs of rendered noisy slices are the rods' crossings (within a pixel), so the
+    pose a first slice gives does not come from the truth."""
+    from medvs.modality.slice import Slice, SliceParams
+
+    ph, _ = scanner
+    noisy = Slice(SliceParams(width=0.1, height=0.1), ph, np.random.default_rng(1))
+    for cTo in random_poses(5, seed=9):
+        f = noisy.acquire(cTo, 0.0)
+        assert np.abs(f.rod_points(N_RODS, "image") - f.rod_points(N_RODS, "ideal")).max() < f.pixel_size

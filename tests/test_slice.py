@@ -114,15 +114,24 @@ def test_a_rod_out_of_the_slice_or_parallel_to_it_is_lost(phantoms):
     # A 1 mm slab 29.3 mm up the frame: past the diagonals' ends (their end caps reach z = 28.7 mm),
     # still across the corner rods (up to 30 mm).
     f = scanner.acquire(T_from_pose([0, 0, -0.0293], [0, 0, 0]), 0.0)
-    assert f.rod_points(["z1", "z3"], "image").shape == (2, 2)
-    for source in ("ideal", "image"):
-        with pytest.raises(FeatureLost, match="z2"):
-            f.rod_points(["z1", "z2"], source)
+    with pytest.raises(FeatureLost, match="z2"):
+        f.rod_points(["z1", "z2"], "ideal")
+    # From the image, a first slice labels its blobs by the whole frame's pattern: four corner
+    # blobs for seven rods cannot be labelled. A tracker (previous detections) keeps z1 and z3.
+    with pytest.raises(FeatureLost, match="4 blobs in the slice for the frame's 7 rods"):
+        f.rod_points(["z1", "z3"], "image")
+    seen = f.rod_points(["z1", "z3"], "ideal")
+    assert np.abs(f.rod_points(["z1", "z3"], "image", previous=seen) - seen).max() < 0.3 * f.pixel_size
+    with pytest.raises(FeatureLost, match="rod z2: not seen"):    # its track 15 mm from every blob
+        f.rod_points(["z1", "z2"], "image", previous=np.vstack([seen[0], seen[0] + [0.015, 0.0]]))
+    with pytest.raises(FeatureLost, match="merged"):              # two tracks on one blob
+        f.rod_points(["z1", "z3"], "image", previous=np.vstack([seen[0], seen[0] + [0.001, 0.0]]))
     # Turned 90° about x: the corner rods lie in the slice plane.
     f = scanner.acquire(T_from_pose([0, 0, 0], [np.pi / 2, 0, 0]), 0.0)
-    for source in ("ideal", "image"):
-        with pytest.raises(FeatureLost, match="slice plane"):
-            f.rod_points(["z1"], source)
+    with pytest.raises(FeatureLost, match="slice plane"):
+        f.rod_points(["z1"], "ideal")
+    with pytest.raises(FeatureLost, match="blobs in the slice"):
+        f.rod_points(["z1"], "image")
 
 
 def test_a_prediction_too_far_from_every_blob_loses_the_rod(phantoms):

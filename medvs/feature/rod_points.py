@@ -15,9 +15,9 @@ the frame's ``cTo``, as Vitrani's controller knows its forceps.
 
 Sources: ``ideal``, the centroid of the rod's section by the mid-plane (its
 exact axis crossing); ``image``, the blobs of the rendered slice
-(:meth:`~medvs.modality.slice_frame.SliceFrame.rod_points`), associated to the
-rods by the nearest prediction: the previous detection of the run (a tracker),
-or on the run's first frame and the desired frame, the model.
+(:meth:`~medvs.modality.slice_frame.SliceFrame.rod_points`): on the run's first
+frame and the desired frame labelled by the frame's pattern alone (no pose
+assumed), then each rod tracked from its previous detection.
 """
 from __future__ import annotations
 
@@ -74,7 +74,7 @@ class RodPointsFeature(CrossingPoints):
         names = self.params.markers
         _xy, dirs = frame.model_points(names)     # FeatureLost for a rod (nearly) in the plane
         # The run's next frame continues the track; the desired frame and frames seen again
-        # (a video, a plot) are searched where the model puts the rods.
+        # (a video, a plot) are labelled afresh by the frame's pattern.
         ahead = self.continues(frame)
         previous = self._track[1] if ahead and self._track is not None else None
         pts = frame.rod_points(names, self.params.source, previous)

@@ -14,11 +14,11 @@ and ``thetau``: those read a camera frame's ``pose(method)`` (PnP on image
 points); a slice frame has no camera, and the rods' model (their axes, from
 the phantom's meshes) and the choice of method belong to this feature.
 
-The rod points come from ``SliceFrame.rod_points`` with its default
-association: each blob goes to the rod whose model crossing at the true pose
-is nearest (the operator labelling the rods' blobs in each scan); in
-look-then-move the frame moves by millimetres between looks, beyond a
-tracker's gate. The Gauss–Newton start is the linear one, or the previous
+The rod points come from ``SliceFrame.rod_points`` without a tracker: the
+blobs of each slice are labelled by the frame's pattern alone
+(:meth:`~medvs.modality.slice_frame.SliceFrame.labelled`, no pose assumed), as
+an operator labels the rods' blobs in each scan; in look-then-move the frame
+moves by millimetres between looks, beyond a tracker's gate. The Gauss–Newton start is the linear one, or the previous
 estimate when the linear start is singular.
 
 A pose the rods cannot give (too few rods, parallel ones, a singular N) raises

@@ -51,7 +51,7 @@ from .transforms import homogeneous, inverse, skew
 from .twist import exp_twist
 
 __all__ = ["RodPose", "MIN_RODS", "RANK_RTOL", "pose_from_rods", "pose_from_n_localizer",
-           "crossings", "jacobian_rank"]
+           "crossings", "jacobian_rank", "identify_rods"]
 
 #: Fewest rods for which a pose is given (3 reach rank 6 but leave no check of the root, see the module).
 MIN_RODS = 4
@@ -239,6 +239,95 @@ def pose_from_rods(q, p0, d, init=None, max_iter=50):
         return RodPose(None, rank, rms, "too_few_rods",
                        f"{n} rods: rank {rank} but no redundancy to reject a wrong root (≥ {MIN_RODS})")
     return RodPose(T, rank, rms, "ok")
+
+
+def _cyclic_order(points):
+    """Indices of 2D ``points`` (n, 2) by angle about their centroid."""
+    c = points - points.mean(0)
+    return np.argsort(np.arctan2(c[:, 1], c[:, 0]), kind="stable")
+
+
+def identify_rods(q, p0, d, tol, up=None):
+    """Which crossing is which rod, from the frame's pattern alone (no pose known): ``q[order]`` are the rods.
+
+    The rods of an N-localizer or a Z-frame are the sides of a polygon around the frame: a
+    slice through it (within the frame's extent, not along the rods) meets them in the
+    cyclic order they have about the frame's mean rod direction, or in the mirrored order
+    when it is seen from the other side. Each of the 2n cyclic assignments is fitted
+    (:func:`pose_from_rods`); the residual tells the right labelling from the others, as an
+    operator labelling the blobs of a scan would. A frame with a symmetry (the U of three
+    N's or Z's, turned half a turn) has two labellings that fit exactly, with poses half a
+    turn apart: ``up``, the way the frame is mounted, keeps the one that agrees with it.
+
+    Parameters
+    ----------
+    q : array_like, shape (n, 2)
+        The crossings found in the slice (m), in any order; one per rod.
+    p0, d : array_like, shape (n, 3)
+        The rods (fiducial frame, m): ``p0`` the middle of each rod (the centroid of its mesh), so that
+        the plane across the rods through their mean point crosses every rod within the frame.
+    tol : float
+        Largest RMS residual (m) of the right labelling: a few times the points' error.
+    up : array_like, shape (3,), optional
+        A direction of the fiducial frame known to point towards +z of the slice frame (within
+        90°): how the frame is mounted in the scanner. Without it, a symmetric frame is ambiguous.
+
+    Returns
+    -------
+    (ndarray of int, RodPose) or (None, str)
+        ``order`` (n,) and the pose fitted with it; or None and why.
+
+    Examples
+    --------
+    The Z-frame of :func:`pose_from_rods` (the rods by their middles), its crossings shuffled:
+
+    >>> from medvs.geometry import T_from_pose
+    >>> p0 = np.array([[0, 0, .025], [.05, 0, .025], [.05, .05, .025], [0, .05, .025],
+    ...                [.025, 0, .025], [.05, .025, .025], [.025, .05, .025]])
+    >>> d = np.array([[0, 0, 1]] * 4 + [[1, 0, 1], [0, 1, 1], [-1, 0, 1]], float)
+    >>> sTf = T_from_pose([-0.02, -0.02, -0.03], [0.2, -0.1, 0.05])
+    >>> q = crossings(sTf, p0, d)[0]
+    >>> shuffle = np.array([3, 6, 0, 5, 1, 4, 2])
+    >>> identify_rods(q[shuffle], p0, d, tol=1e-4)[1]     # this U has a half-turn symmetry
+    'two labellings of the 7 crossings fit the frame within 0.1 mm'
+    >>> order, r = identify_rods(q[shuffle], p0, d, tol=1e-4, up=[0, 0, 1])
+    >>> bool((shuffle[order] == np.arange(7)).all()), bool(np.abs(r.sTf - sTf).max() < 1e-12)
+    (True, True)
+    """
+    q, p0, d = (np.asarray(a, float) for a in (q, p0, d))
+    n = len(q)
+    if n < MIN_RODS or len(p0) != n:
+        return None, f"{n} crossings for {len(p0)} rods (at least {MIN_RODS}, one per rod)"
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    u = (d * np.sign(d @ d[0])[:, None]).sum(0)
+    u /= np.linalg.norm(u)                                  # the frame's mean rod direction
+    e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    m = p0.mean(0)
+    hits = p0 + (((m - p0) @ u) / (d @ u))[:, None] * d   # the rods' crossings with a plane across u
+    rods = _cyclic_order(np.c_[hits @ e1, hits @ e2])
+    blobs = _cyclic_order(q)
+    fits = []
+    for sense in (1, -1):
+        for shift in range(n):
+            order = np.empty(n, int)
+            order[rods] = blobs[(shift + sense * np.arange(n)) % n]
+            r = pose_from_rods(q[order], p0, d)
+            if r.status == "ok":
+                fits.append((r.rms, shift, sense, order, r))
+    fits.sort(key=lambda f: f[0])
+    if not fits or fits[0][0] > tol:
+        best = f"{fits[0][0] * 1e3:.3g} mm" if fits else "no labelling gave a pose"
+        return None, f"no labelling of the {n} crossings fits the frame within {tol * 1e3:.3g} mm ({best})"
+    good = [f for f in fits if f[0] <= tol]
+    if up is not None:
+        good = [f for f in good if (f[4].sTf[2, :3] @ np.asarray(up, float)) > 0]
+        if not good:
+            return None, f"the labellings that fit the {n} crossings turn the frame's 'up' away from the slice's +z"
+    if len(good) > 1:
+        return None, f"two labellings of the {n} crossings fit the frame within {tol * 1e3:.3g} mm"
+    return good[0][3], good[0][4]
 
 
 def pose_from_n_localizer(q, ns):

@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..registry import register
-from ..scenario.base import MAX_RATE_HZ, Rate
+from ..scenario.base import MAX_RATE_HZ, Rate, Vec3
 from .base import DeviceParams, Modality
 from .slice_frame import SliceFrame
 
@@ -56,7 +56,12 @@ class SliceParams(DeviceParams):
                                          "part of a rod's blob, −1024 … 30000")
     gate: float = Field(0.003, gt=0.0, le=0.05,
                         description="rod points from the image: largest distance (m, `gate_mm` allowed) from "
-                                    "a rod's prediction to its blob, ≤ 50 mm")
+                                    "a rod's prediction to its blob, and largest RMS residual of the labelling "
+                                    "of a first slice, ≤ 50 mm")
+    fiducial_up: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 1.0],
+                              description="a direction of the fiducial (phantom) frame that faces the scanner's "
+                                          "+z within 90°, how the frame is mounted: it tells apart the two "
+                                          "labellings of the blobs of a symmetric frame (a U of N's or Z's)")
     window: list[float] = Field(default_factory=lambda: [-1000.0, 1500.0], min_length=2, max_length=2,
                                 description="display window [black, white] (HU)")
 
@@ -128,7 +133,8 @@ class Slice(Modality):
                 sections[name] = s
         noisy = not ideal and p.mode == "image" and p.noise > 0
         noise = self.rng.standard_normal(self.shape, dtype=np.float32) * np.float32(p.noise) if noisy else None
-        frame = SliceFrame(t, cTo, p.pixel_size, self.shape, sections, self.axes, p.threshold, p.gate)
+        frame = SliceFrame(t, cTo, p.pixel_size, self.shape, sections, self.axes, p.threshold, p.gate,
+                           np.asarray(p.fiducial_up, float))
 
         def images(name):
             if name == "slice":

@@ -75,7 +75,11 @@ class SliceFrame(LazyImages):
     threshold : float
         Image level (the image's unit) above which a pixel belongs to a blob.
     gate : float
-        Largest distance (m) from a rod's prediction to its blob's centroid.
+        Largest distance (m) from a rod's prediction to its blob's centroid, and largest RMS
+        residual of the labelling of the blobs (:meth:`labelled`).
+    up : ndarray, shape (3,)
+        A phantom-frame direction that faces the slice frame's +z (how the fiducial frame is
+        mounted): it tells apart the labellings of a symmetric frame.
     images : callable, optional
         ``images(name)`` → ``"slice"`` (float32, the intensity: CT number, HU),
         ``"display"`` (uint8, windowed) or ``"labels"`` (uint8, 0 outside every
@@ -90,6 +94,7 @@ class SliceFrame(LazyImages):
     axes: dict = field(default_factory=dict)
     threshold: float = 0.0
     gate: float = 0.003
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     images: Optional[Callable[[str], np.ndarray]] = field(default=None, repr=False)
     cache: dict = field(default_factory=dict, repr=False)
 
@@ -166,19 +171,19 @@ class SliceFrame(LazyImages):
             exact axis crossing for a prism: an affine image of its
             cross-section). ``image``: the blobs of the rendered slice
             (threshold, connected components, intensity-weighted centroid
-            above :attr:`threshold`), each rod given the blob nearest its
-            prediction, within :attr:`gate`, unless another rod of the frame
-            (predicted by the model) is nearer that blob.
+            above :attr:`threshold`): without ``previous``, labelled by the
+            frame's pattern (:meth:`labelled`, no pose assumed); with it, each
+            rod given the blob nearest its previous detection, within
+            :attr:`gate`.
         previous : ndarray, shape (n, 2), optional
-            The predictions for ``image`` (a tracker's previous detections);
-            default: the model crossings at the true pose (a first frame).
+            A tracker's previous detections of the rods ``names`` (m).
 
         Raises
         ------
         FeatureLost
-            A rod not cut by the slice, parallel to it, with no blob within the
-            gate, or whose blob is nearer another rod's prediction (merged or
-            taken).
+            A rod not cut by the slice; for ``image``, blobs the frame's pattern
+            does not label, or a rod with no blob within the gate of its previous
+            detection, or whose blob another rod takes (merged).
 
         Examples
         --------
@@ -192,8 +197,8 @@ class SliceFrame(LazyImages):
         >>> bool(np.abs(d).max() < 0.3 * f.pixel_size)
         True
         """
-        xy, _dirs = self.model_points(names)
         if source == "ideal":
+            self.model_points(names)         # a rod (nearly) in the plane has no crossing
             out = np.empty((len(names), 2))
             from ..feature.us_moments import section_moments
 
@@ -206,25 +211,48 @@ class SliceFrame(LazyImages):
             return out
         if source != "image":
             raise ValueError(f"source is 'ideal' or 'image', not {source!r}")
+        if previous is None:
+            every = list(self.axes)
+            for name in names:
+                if name not in self.axes:
+                    raise KeyError(f"{name!r} is not a rod of this phantom ({', '.join(every) or 'none'})")
+            return self.labelled()[[every.index(n) for n in names]]
         blobs = self.blobs()
         if len(blobs) == 0:
             raise FeatureLost(f"rod {names[0]}", "not seen in the slice")
-        # Every rod of the frame that crosses the plane competes for the blobs: a blob goes to the
-        # rod predicted nearest it, so a rod that has left the slice does not take a neighbour's.
-        others = [n for n in self.axes if n not in names and abs(rod_crossing(self.cTo, *self.axes[n][:2])[1][2])
-                  >= MIN_DZ]
-        pred = np.vstack([xy if previous is None else np.asarray(previous, float).reshape(-1, 2),
-                          self.model_points(others)[0] if others else np.empty((0, 2))])
-        every = list(names) + others
-        dist = np.linalg.norm(pred[:, None, :] - blobs[None, :, :], axis=2)
-        k = np.argmin(dist[:len(names)], axis=1)
-        owner = np.argmin(dist, axis=0)
+        dist = np.linalg.norm(np.asarray(previous, float).reshape(-1, 2)[:, None, :] - blobs[None, :, :], axis=2)
+        k = np.argmin(dist, axis=1)
         for i, name in enumerate(names):
             if dist[i, k[i]] > self.gate:
                 raise FeatureLost(f"rod {name}", "not seen in the slice")
-            if owner[k[i]] != i:
-                raise FeatureLost(f"rod {name}", f"its nearest blob is rod {every[owner[k[i]]]}'s")
+        for i, name in enumerate(names):
+            if np.count_nonzero(k == k[i]) > 1:
+                raise FeatureLost(f"rod {name}", "its blob is another rod's too (merged)")
         return blobs[k]
+
+    def labelled(self) -> np.ndarray:
+        """The blob of every rod of the phantom (in :attr:`axes` order), (n, 2) m, labelled by the
+        frame's pattern alone (:func:`~medvs.geometry.rods.identify_rods` within :attr:`gate`, with
+        :attr:`up`): what an operator labelling a first scan does, with no pose assumed.
+
+        Raises
+        ------
+        FeatureLost
+            Not one blob per rod, or no single labelling that a pose fits.
+        """
+        if "labelled" not in self.cache:
+            from ..geometry.rods import identify_rods
+
+            blobs = self.blobs()
+            if len(blobs) != len(self.axes):
+                raise FeatureLost("rods", f"{len(blobs)} blobs in the slice for the frame's {len(self.axes)} rods")
+            p0 = np.array([a[0] for a in self.axes.values()])
+            d = np.array([a[1] for a in self.axes.values()])
+            order, fit = identify_rods(blobs, p0, d, self.gate, self.up)
+            if order is None:
+                raise FeatureLost("rods", fit)
+            self.cache["labelled"] = blobs[order]
+        return self.cache["labelled"]
 
     def blobs(self) -> np.ndarray:
         """Centroids (m, (k, 2)) of the bright blobs of the slice image, cached.
