@@ -87,8 +87,8 @@ class NeedleTracker(Modality):
             out[0], out[1] = float(np.hypot(X[0], X[1])) * 1e3, float(X[2]) * 1e3
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
-        """``needle<suffix>.png``: the tip path in two orthogonal world planes with the target,
-        the target's lateral distance and depth in the tip frame, and the bevel angle θ = ∫ω dt
+        """``needle<suffix>.png``: the tip path in two orthogonal world planes with the target (and
+        the forbidden tissues, projected), the target's lateral distance and depth in the tip frame, and the bevel angle θ = ∫ω dt
         (the second command of the needle it rides)."""
         if not features:
             return []
@@ -98,11 +98,18 @@ class NeedleTracker(Modality):
         k = log.n
         P = log.wTc[:k, :3, 3] * 1e3
         target = (log.wTc[0] @ np.append(features[0].true_target_in(log.cTo[0]), 1.0))[:3] * 1e3
+        wTo = log.wTc[0] @ log.cTo[0]
+        # Forbidden tissues (obstacles) in the world at the start, as their outlines in each view.
+        forbidden = [(tis.name, (np.asarray(m.vertices) @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3)
+                     for m, tis in self.phantom.meshes() if tis.forbidden]
         fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
         for ax, (i, j) in zip(axes[0], ((0, 2), (1, 2))):
             ax.plot(P[:, i], P[:, j], lw=1.5, label="tip path")
             ax.add_patch(plt.Circle((target[i], target[j]), features[0].radius * 1e3, color="C3", alpha=0.4,
                                     label="target"))
+            for tissue, V in forbidden:
+                ax.add_patch(plt.Polygon(_outline(V[:, [i, j]]), closed=True, color="0.25", alpha=0.35,
+                                         label=f"forbidden: {tissue} (projected)"))
             ax.plot(P[0, i], P[0, j], "ko", ms=4, label="entry")
             ax.set_xlabel(f"world {'xyz'[i]} (mm)")
             ax.set_ylabel(f"world {'xyz'[j]} (mm)")
@@ -155,3 +162,10 @@ class NeedleTracker(Modality):
         ax3.set_ylabel("θ (deg)")
         ax.legend(handles=h, fontsize=8, loc="upper right")
         ax.grid(alpha=0.3)
+
+
+def _outline(points):
+    """The convex outline (k, 2) of 2D ``points`` (n, 2): a mesh's shadow in a view (exact for a convex mesh)."""
+    import cv2
+
+    return cv2.convexHull(np.asarray(points, np.float32)).reshape(-1, 2)
