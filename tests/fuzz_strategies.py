@@ -156,8 +156,11 @@ WITH_PHANTOM = sorted(s for s in SCENARIOS if phantom_of(s))
 
 
 def marker_names(phantom: str) -> list[str]:
-    markers = PHANTOMS[phantom][1].get("markers", {})
-    return [m["name"] for kind in ("points", "lines", "patches") for m in markers.get(kind, [])]
+    """What a feature's ``marker(s)`` may name: the phantom's markers, and its meshes (rods, jaws, strings)."""
+    spec = PHANTOMS[phantom][1]
+    markers = spec.get("markers", {})
+    return [m["name"] for kind in ("points", "lines", "patches") for m in markers.get(kind, [])] + \
+        [m["name"] for m in spec.get("meshes", []) if "name" in m]
 
 
 def _dump(data) -> bytes:
