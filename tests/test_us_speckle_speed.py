@@ -8,7 +8,8 @@ import trimesh
 
 from medvs.geometry import T_from_pose
 from medvs.modality.us2d import Us2dParams
-from medvs.modality.us_speckle import SpeckleModel, fill_labels, plane_segments
+from medvs.modality.us_section import MeshCut, plane_sections
+from medvs.modality.us_speckle import SpeckleModel, fill_labels, label_map, plane_segments
 from medvs.phantom.phantom import Tissue
 
 #: The probe 2 mm into a phantom whose skin is z = 0, imaging the plane y = 0.
@@ -66,6 +67,46 @@ def test_fill_labels_is_the_even_odd_rule_also_with_hundreds_of_crossings_in_a_r
     assert expected[5].sum() == 2 * teeth     # two pixels inside each tooth on a row through them
     assert np.array_equal(out == 3, expected)
     assert set(np.unique(out)) == {0, 3}
+
+
+def test_label_map_paints_what_fill_labels_paints_mesh_after_mesh_also_past_eight_and_open():
+    # Eleven overlapping stars (two groups of 8 bits) and two open polylines (odd crossings in a row).
+    rng = np.random.default_rng(5)
+    cuts = []
+    for k in range(13):
+        n = int(rng.integers(5, 40))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        rad = rng.uniform(2, 14, n)
+        poly = np.column_stack([rad * np.cos(ang), rad * np.sin(ang)]) + rng.uniform([-10, 5], [10, 25])
+        P, Q = (poly[:-1], poly[1:]) if k in (4, 9) else (poly, np.roll(poly, -1, axis=0))
+        cuts.append((P * 1e-3, Q * 1e-3, None))
+    cuts.insert(3, (np.zeros((0, 2)), np.zeros((0, 2)), None))          # a mesh the plane misses
+    expected = np.zeros((30, 40), np.uint8)
+    for i, (P, Q, _n) in enumerate(cuts):
+        if len(P):
+            fill_labels(expected, P, Q, i + 1, 1e-3, 19.5)
+    assert len(np.unique(expected)) > 8
+    assert np.array_equal(label_map(expected.shape, cuts, 1e-3, 19.5), expected)
+
+
+def test_one_cut_of_all_the_meshes_gives_each_mesh_its_own_sections_and_segments():
+    # An icosphere whose equator lies in the plane (vertices at z = 0: the two conventions differ)
+    # beside a tilted box, cut as one concatenation.
+    ico = trimesh.creation.icosphere(subdivisions=3, radius=0.01)
+    bx = box([0.02, 0.01, 0.015], [0.03, 0.0, 0.001])
+    bx.apply_transform(T_from_pose([0, 0, 0], [0.3, 0.2, 0.1]))
+    meshes = [ico, bx]
+    assert (ico.vertices[:, 2] == 0).any()
+    offs = [0, len(ico.vertices)]
+    cut = MeshCut(np.vstack([m.vertices for m in meshes]), np.vstack([m.faces + o for m, o in zip(meshes, offs)]),
+                  np.vstack([m.face_normals for m in meshes]), np.eye(4),
+                  parts=[0, len(ico.faces), len(ico.faces) + len(bx.faces)])
+    for m, secs, segs in zip(meshes, cut.sections(), cut.segments()):
+        one = plane_sections(m, np.eye(4))
+        assert len(secs) == len(one) >= 1
+        assert all(np.array_equal(a.xy, b.xy) and np.array_equal(a.normals, b.normals) for a, b in zip(secs, one))
+        ref = plane_segments(m.vertices, m.faces, m.face_normals, np.eye(4))
+        assert all(np.array_equal(a, b) for a, b in zip(segs, ref))
 
 
 def model(tissues, boxes, **params):

@@ -90,14 +90,10 @@ class Us2d(UsProbe):
 
     def _frame(self, cTo: np.ndarray, t: float, contact: float) -> UsFrame:
         """The frame of the slice at ``cTo``; its images and its displaced slices are made on demand."""
-        from .us_section import plane_sections
-
-        sections = {}
-        for name, (mesh, _tis) in zip(self.mesh_names, self.phantom.meshes()):
-            s = plane_sections(mesh, cTo)
-            if s:
-                sections[name] = s
         model = self.model
+        # One pass over the meshes' faces for the sections now and the image's segments later.
+        mesh_cut = model.mesh_cut(cTo)
+        sections = {name: s for name, s in zip(self.mesh_names, mesh_cut.sections()) if s}
         p = self.params
         frame = UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact, p.geometry,
                         p.radius if p.geometry == "convex" else 0.0, p.fov if p.geometry == "convex" else 0.0)
@@ -105,7 +101,7 @@ class Us2d(UsProbe):
 
         def images(name):
             if not cuts:
-                cuts.append(model.cuts(cTo))
+                cuts.append(model.cuts(cTo, mesh_cut))
             if "labels" not in frame.cache:
                 frame.cache["labels"] = model.labels(cuts[0])
             if name == "labels":

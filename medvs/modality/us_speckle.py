@@ -40,7 +40,7 @@ import zlib
 import numpy as np
 
 __all__ = ["SPEED_OF_SOUND", "SpeckleModel", "TissueTables", "axial_sigma", "cell_hash", "fill_labels",
-           "log_compress", "phantom_seed", "plane_segments"]
+           "label_map", "log_compress", "phantom_seed", "plane_segments"]
 
 #: Speed of sound (m/s) assumed by the scan conversion and the phase.
 SPEED_OF_SOUND = 1540.0
@@ -60,14 +60,18 @@ _DB_NP = np.log(10.0) / 20.0
 HASH_PRIMES = (0x9E3779B1, 0x85EBCA77, 0xC2B2AE3D)
 KEEP_SALT = 0x5BD1E995
 
-def _mix32(x: np.ndarray) -> np.ndarray:
-    """A 32-bit integer finaliser (lowbias32): well-mixed bits for each uint32 of ``x``."""
+def _mix32(x: np.ndarray, out=None, tmp=None) -> np.ndarray:
+    """A 32-bit integer finaliser (lowbias32): well-mixed bits for each uint32 of ``x``.
+
+    ``out`` (may be ``x``: in place) and ``tmp`` (a scratch array of its size) spare the allocations.
+    """
     with np.errstate(over="ignore"):
-        x = x ^ (x >> np.uint32(16))
+        t = np.right_shift(x, np.uint32(16), out=tmp)
+        x = np.bitwise_xor(x, t, out=out)
         x *= np.uint32(0x7FEB352D)
-        x ^= x >> np.uint32(15)
+        x ^= np.right_shift(x, np.uint32(15), out=t)    # one scratch for the shifts
         x *= np.uint32(0x846CA68B)
-        x ^= x >> np.uint32(16)
+        x ^= np.right_shift(x, np.uint32(16), out=t)
     return x
 
 
@@ -174,7 +178,7 @@ def log_compress(env: np.ndarray, ref: float, dynamic_range_db: float) -> np.nda
     lg *= np.float32(255.0 / dynamic_range_db * 20.0 / np.log(10.0))
     lg += np.float32(255.0 * (dynamic_range_db - 20.0) / dynamic_range_db)
     np.clip(lg, 0.0, 255.0, out=lg)
-    return np.rint(lg).astype(np.uint8)
+    return np.rint(lg, out=lg).astype(np.uint8)
 
 
 def plane_segments(V: np.ndarray, F: np.ndarray, N: np.ndarray, cTo: np.ndarray):
@@ -206,28 +210,9 @@ def plane_segments(V: np.ndarray, F: np.ndarray, N: np.ndarray, cTo: np.ndarray)
     >>> len(P), round(float(np.abs(np.vstack([P, Q])).max()), 6)
     (8, 0.01)
     """
-    R, t = cTo[:3, :3], cTo[:3, 3]
-    z = V @ R[2] + t[2]
-    pos = (z >= 0.0).view(np.uint8)
-    npos = pos[F[:, 0]] + pos[F[:, 1]] + pos[F[:, 2]]      # vertices on the + side (faster than pos[F].sum(1))
-    cut = (npos == 1) | (npos == 2)
-    if not cut.any():
-        e = np.zeros((0, 2))
-        return e, e, np.zeros((0, 3))
-    Fc = F[cut]
-    fpc = pos[Fc]
-    # The lone vertex (the one on its own side) and the two others, keeping the cyclic order.
-    lone = np.where(npos[cut] == 1, np.argmax(fpc, 1), np.argmin(fpc, 1))
-    i0 = Fc[np.arange(len(Fc)), lone]
-    i1 = Fc[np.arange(len(Fc)), (lone + 1) % 3]
-    i2 = Fc[np.arange(len(Fc)), (lone + 2) % 3]
-    Vc = V @ R.T + t
-    z0, z1, z2 = z[i0], z[i1], z[i2]
-    a = (z0 / (z0 - z1))[:, None]
-    b = (z0 / (z0 - z2))[:, None]
-    P = Vc[i0, :2] + a * (Vc[i1, :2] - Vc[i0, :2])
-    Q = Vc[i0, :2] + b * (Vc[i2, :2] - Vc[i0, :2])
-    return P, Q, N[cut] @ R.T
+    from .us_section import MeshCut
+
+    return MeshCut(V, F, N, cTo).segments()[0]
 
 
 def fill_labels(out: np.ndarray, P: np.ndarray, Q: np.ndarray, label: int, pixel: float, cu: float) -> None:
@@ -244,23 +229,10 @@ def fill_labels(out: np.ndarray, P: np.ndarray, Q: np.ndarray, label: int, pixel
     [[0, 0, 0, 0, 0], [0, 2, 2, 2, 0], [0, 2, 2, 2, 0], [0, 2, 2, 2, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]
     """
     H, W = out.shape
-    y1, y2 = P[:, 1] / pixel, Q[:, 1] / pixel
-    x1, x2 = P[:, 0] / pixel + cu, Q[:, 0] / pixel + cu
-    lo = np.ceil(np.minimum(y1, y2))
-    hi = np.ceil(np.maximum(y1, y2))  # rows lo … hi − 1 cross the segment (half-open, no double count)
-    lo = np.clip(lo, 0, H).astype(np.int64)
-    hi = np.clip(hi, 0, H).astype(np.int64)
-    cnt = hi - lo
-    keep = cnt > 0
-    if not keep.any():
+    crossings = _row_crossings(P, Q, H, W, pixel, cu)
+    if crossings is None:
         return
-    cnt, lo = cnt[keep], lo[keep]
-    x1, x2, y1, y2 = x1[keep], x2[keep], y1[keep], y2[keep]
-    seg = np.repeat(np.arange(len(cnt)), cnt)
-    rows = lo[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(cnt) - cnt, cnt))
-    s = (rows - y1[seg]) / (y2[seg] - y1[seg])
-    x = x1[seg] + s * (x2[seg] - x1[seg])
-    cols = np.clip(np.ceil(x), 0, W).astype(np.int64)
+    rows, cols, _seg = crossings
     # Only the rows and columns the contour spans: a pixel left of every crossing of its row, or
     # right of every one (a closed contour crosses a row an even number of times), is outside.
     v0, v1 = int(rows.min()), int(rows.max()) + 1
@@ -271,6 +243,83 @@ def fill_labels(out: np.ndarray, P: np.ndarray, Q: np.ndarray, label: int, pixel
     tog = np.bincount((rows - v0) * w + (cols - u0), minlength=(v1 - v0) * w).reshape(v1 - v0, w)
     inside = (np.cumsum(tog[:, :-1], axis=1, dtype=np.uint8) & 1).view(bool)   # the parity survives mod 256
     out[v0:v1, u0:u1][inside] = label
+
+
+def _row_crossings(P, Q, H, W, pixel, cu):
+    """Where segments P–Q cross the pixel rows (half-open: no double count at a shared end).
+
+    Returns the row, the column ``ceil(x)`` (both clipped to the image, the column to 0 … W) and the
+    segment of every crossing, or None if there is none.
+    """
+    y1, y2 = P[:, 1] / pixel, Q[:, 1] / pixel
+    x1, x2 = P[:, 0] / pixel + cu, Q[:, 0] / pixel + cu
+    lo = np.ceil(np.minimum(y1, y2))
+    hi = np.ceil(np.maximum(y1, y2))  # rows lo … hi − 1 cross the segment
+    lo = np.clip(lo, 0, H).astype(np.int64)
+    hi = np.clip(hi, 0, H).astype(np.int64)
+    cnt = hi - lo
+    if not cnt.any():
+        return None
+    seg = np.repeat(np.arange(len(cnt)), cnt)
+    rows = lo[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    s = (rows - y1[seg]) / (y2[seg] - y1[seg])
+    x = x1[seg] + s * (x2[seg] - x1[seg])
+    cols = np.clip(np.ceil(x), 0, W).astype(np.int64)
+    return rows, cols, seg
+
+
+#: Highest set bit + 1 of a byte (0 for 0): the last of 8 meshes whose inside holds a pixel.
+_TOP_BIT = np.array([m.bit_length() for m in range(256)], np.uint8)
+
+
+def label_map(shape, cuts, pixel: float, cu: float) -> np.ndarray:
+    """The label map (H, W) uint8 of the cut segments: what :func:`fill_labels` of each mesh's
+    ``(P, Q, n)`` in ``cuts`` with label i + 1, in order, paints, bit for bit; 8 meshes at a time.
+
+    Each mesh owns a bit: the crossings toggle it in their pixel, and an XOR scan along the rows
+    leaves in every pixel the meshes whose inside holds it; the last of them labels the pixel.
+    One scan of the image for 8 meshes costs less than a fill per mesh.
+
+    Examples
+    --------
+    >>> sq = np.array([[-1.5, 0.5], [1.5, 0.5], [1.5, 3.5], [-1.5, 3.5]])
+    >>> inner = sq * [1 / 3, 1 / 3] + [0, 1.3]
+    >>> label_map((6, 5), [(sq, np.roll(sq, -1, 0), None), (inner, np.roll(inner, -1, 0), None)],
+    ...           1.0, 2.0).tolist()
+    [[0, 0, 0, 0, 0], [0, 1, 1, 1, 0], [0, 1, 2, 1, 0], [0, 1, 1, 1, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]
+    """
+    import cv2
+
+    H, W = shape
+    out = np.zeros(shape, np.uint8)
+    # The grid is stored column by column (the scan runs along its first axis, row after row of
+    # contiguous bytes); an odd row length avoids the power-of-two stride that slows the scan.
+    Hp = H | 1
+    for g0 in range(0, len(cuts), 8):
+        group = [(k, c) for k, c in enumerate(cuts[g0:g0 + 8]) if len(c[0])]
+        if not group:
+            continue
+        P = np.concatenate([c[0] for _, c in group])
+        Q = np.concatenate([c[1] for _, c in group])
+        crossings = _row_crossings(P, Q, H, W, pixel, cu)
+        if crossings is None:
+            continue
+        rows, cols, seg = crossings
+        nseg = [len(c[0]) for _, c in group]
+        bits = [1 << k for k, _ in group]
+        tog = np.zeros((W + 1, Hp), np.uint8)
+        np.bitwise_xor.at(tog.reshape(-1), cols * Hp + rows, np.repeat(np.array(bits, np.uint8), nseg)[seg])
+        # Crossings at columns ≤ u toggle pixel u (a crossing right of the image, at W, none).
+        inside = np.bitwise_xor.accumulate(tog[:W], axis=0, out=tog[:W])
+        # As fill_labels, nothing right of a mesh's last crossing (an open contour leaves rows odd).
+        ends = np.searchsorted(seg, np.cumsum([0] + nseg)).tolist()
+        for bit, u, v in zip(bits, ends[:-1], ends[1:]):
+            if v > u:
+                inside[int(cols[u:v].max()):] &= np.uint8(~bit & 0xFF)
+        lut = np.where(_TOP_BIT > 0, _TOP_BIT + g0, 0).astype(np.uint8)
+        lab = cv2.transpose(cv2.LUT(inside[:, :H], lut))
+        np.maximum(out, lab, out=out)      # later meshes have higher labels: they paint over
+    return out
 
 
 def _aligned(shape, dtype=np.float32, align=64):
@@ -320,9 +369,16 @@ class SpeckleModel:
             W = int(round(p.width / px))
         self.shape = (H, W)
         self.cu = (W - 1) / 2.0
-        # Meshes: vertices, faces, normals; tissue tables indexed by label (0 = outside).
-        self.meshes = [(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
-                        np.asarray(m.face_normals, float)) for m, _ in meshes]
+        # All the meshes as one (vertices, faces with their indices offset, normals), cut at once by
+        # :meth:`mesh_cut`; tissue tables indexed by label (0 = outside).
+        none = [(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros((0, 3)))]   # vstack needs one
+        V, F, N = zip(*[(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
+                         np.asarray(m.face_normals, float)) for m, _ in meshes] + none)
+        offsets = np.cumsum([0] + [len(v) for v in V])
+        F = np.vstack([f + o for f, o in zip(F, offsets)])
+        self._all = (np.vstack(V), F, np.vstack(N))
+        self._all_cols = tuple(np.ascontiguousarray(F[:, k]) for k in range(3))
+        self._all_parts = np.cumsum([0] + [len(m.faces) for m, _ in meshes])
         tt = self.tissue = TissueTables([t for _, t in meshes], p.f0_mhz, seed)
         self.seed, self.echo, self.cell, self.keep, self.sparse, self.keep32, self.impedance = \
             tt.seed32, tt.echo, tt.cell, tt.keep, tt.sparse, tt.keep32, tt.impedance
@@ -403,25 +459,28 @@ class SpeckleModel:
         r -= self.p.radius
         return (th + self.p.fov / 2) / self.dtheta, r / self.dr, r
 
-    def cuts(self, cTo):
-        """Per mesh, its plane segments (P, Q, normals)."""
-        return [plane_segments(V, F, N, cTo) for V, F, N in self.meshes]
+    def mesh_cut(self, cTo):
+        """The :class:`~medvs.modality.us_section.MeshCut` of all the meshes by the image plane at pose ``cTo``."""
+        from .us_section import MeshCut
+
+        return MeshCut(*self._all, cTo, self._all_cols, self._all_parts)
+
+    def cuts(self, cTo, mesh_cut=None):
+        """Per mesh, its plane segments (P, Q, normals), from ``mesh_cut`` if given (:meth:`mesh_cut`)."""
+        return (mesh_cut if mesh_cut is not None else self.mesh_cut(cTo)).segments()
 
     def labels(self, cuts) -> np.ndarray:
         """The Cartesian label map (H, W) uint8 from the cuts (a new array)."""
-        out = np.zeros(self.shape, np.uint8)
-        for i, (P, Q, _n) in enumerate(cuts):
-            if len(P):
-                fill_labels(out, P, Q, i + 1, self.pixel, self.cu)
-        return out
+        return label_map(self.shape, cuts, self.pixel, self.cu)
 
     # -- scatterers ---------------------------------------------------------------------------
     def scatterers(self, cTo):
-        """The scatterers near the plane: probe-frame x, y, z (float32, n each), 32 hash bits and a weight mask.
+        """The scatterers near the plane: probe-frame x, y, z (float32, n each), 32 hash bits and a mask.
 
         Bits 0–23 of the hash are the jitter of the scatterer in its cell (8 bits per phantom axis),
-        bits 24–31 its amplitude. ``inside`` (float32 0/1) marks those within the slab and
-        the image rectangle: the others are kept, weighted 0 (no compaction, no copies).
+        bits 24–31 its amplitude. ``inside`` (bool) marks those within the slab; the rectangle the
+        lattice columns are taken from is a few pixels wider than the scan grid, whose bounds
+        :meth:`synth` tests. The others are kept and weighted 0 (no compaction, no copies).
         """
         R, t = cTo[:3, :3], cTo[:3, 3]
         h = self.cell
@@ -436,16 +495,16 @@ class SpeckleModel:
         co = (corners - t) @ R                    # in the phantom frame
         ia = np.arange(np.floor(co[:, a].min() / h), np.ceil(co[:, a].max() / h) + 1)
         ib = np.arange(np.floor(co[:, b].min() / h), np.ceil(co[:, b].max() / h) + 1)
-        A, B = np.meshgrid(ia, ib, indexing="ij")
-        A, B = A.ravel(), B.ravel()
-        pa, pb = A * h, B * h
-        # Where each lattice column meets the plane z = 0, and whether that is near the image.
-        pc = -(nrm[a] * (pa + h / 2) + nrm[b] * (pb + h / 2) + t[2]) / nrm[c]
-        ma, mb = pa + h / 2, pb + h / 2
+        # Where each lattice column (ia × ib, broadcast) meets the plane z = 0, and whether that is
+        # near the image.
+        pa, pb = ia * h, ib * h
+        ma, mb = (pa + h / 2)[:, None], (pb + h / 2)[None, :]
+        pc = -(nrm[a] * ma + nrm[b] * mb + t[2]) / nrm[c]
         xc = ma * R[0, a] + mb * R[0, b] + pc * R[0, c] + t[0]
         yc = ma * R[1, a] + mb * R[1, b] + pc * R[1, c] + t[1]
         ok = (xc > x0 - 2 * h) & (xc < x1 + 2 * h) & (yc > y0 - 2 * h) & (yc < y1 + 2 * h)
-        A, B, pa, pb, pc = A[ok], B[ok], pa[ok], pb[ok], pc[ok]
+        ka, kb = np.nonzero(ok)
+        pa, pb, pc = pa[ka], pb[kb], pc[ok]
         half = (self.reach + h * (abs(nrm[a]) + abs(nrm[b]))) / abs(nrm[c])  # cells that may reach the slab
         k0 = np.floor((pc - half) / h)
         cnt = (np.floor((pc + half) / h) - k0 + 1).astype(np.int64)
@@ -459,8 +518,8 @@ class SpeckleModel:
         # part once per column.
         P = HASH_PRIMES
         with np.errstate(over="ignore"):
-            hcol = (A.astype(np.int64).astype(np.uint32) * np.uint32(P[a])) \
-                ^ (B.astype(np.int64).astype(np.uint32) * np.uint32(P[b])) ^ np.uint32(self.seed)
+            hcol = (ia.astype(np.int64).astype(np.uint32) * np.uint32(P[a]))[ka] \
+                ^ (ib.astype(np.int64).astype(np.uint32) * np.uint32(P[b]))[kb] ^ np.uint32(self.seed)
             x = Ki.view(np.uint32) * np.uint32(P[c])
             x ^= np.repeat(hcol, cnt)
         bits = _mix32(x)
@@ -484,7 +543,7 @@ class SpeckleModel:
                 base += tmp
             out.append(base)
         X, Y, Z = out
-        inside = (np.abs(Z) < self.reach) & (X > x0) & (X < x1) & (Y > y0) & (Y < y1)
+        inside = np.abs(Z, out=tmp) < self.reach
         return X, Y, Z, bits, inside
 
     # -- the image ------------------------------------------------------------------------------
@@ -524,10 +583,12 @@ class SpeckleModel:
         if self.sparse:                                     # tissues sparser than the lattice keep a share
             w *= _mix32(hb ^ np.uint32(KEEP_SALT)) < np.take(self.keep32, np.take(lab.reshape(-1), base))
         ph = r * np.float32(self.k2)
-        amp = np.empty(len(w), np.complex64)                # w · exp(−i ph)
-        np.multiply(w, np.cos(ph), out=amp.real)
-        np.multiply(w, np.sin(ph, out=ph), out=amp.imag)
-        np.negative(amp.imag, out=amp.imag)
+        re = np.cos(ph)                                     # w · exp(−i ph), made contiguous and
+        re *= w                                             # interleaved once (strided passes are slow)
+        im = np.sin(ph, out=ph)
+        im *= w
+        np.negative(im, out=im)
+        amp = cv2.merge([re, im]).reshape(-1).view(np.complex64)
         s_amp, s_base, s_corners = self._specular(cuts, lab)
         # Bilinear splat of the complex amplitudes: np.add.at, corner after corner, into a complex128
         # accumulator shifted by the corner's offset, in chunks whose weights stay in the cache. Each
@@ -572,9 +633,11 @@ class SpeckleModel:
 
         loss = cv2.LUT(lab, self.att_lut)
         # Boundary losses where the label changes down a scan line, from a table of label pairs
-        # (elsewhere the loss is log 1 = 0).
-        i, j = np.nonzero(lab[1:] != lab[:-1])
-        loss[i + 1, j] -= self.boundary_log[lab[i + 1, j], lab[i, j]]
+        # (elsewhere the loss is log 1 = 0); flat indices: a 2-D nonzero costs more than the rest.
+        above = np.flatnonzero(lab[1:] != lab[:-1])
+        below = above + lab.shape[1]
+        flat = lab.reshape(-1)
+        loss.reshape(-1)[below] -= self.boundary_log[flat[below], flat[above]]
         np.cumsum(loss, axis=0, out=loss)
         np.negative(loss, out=loss)
         return np.exp(loss, out=loss)
@@ -589,7 +652,7 @@ class SpeckleModel:
         P = np.concatenate([c[0] for _, c in have])
         Q = np.concatenate([c[1] for _, c in have])
         nrm = np.concatenate([c[2] for _, c in have])
-        Zi = np.concatenate([np.full(len(c[0]), self.impedance[i + 1]) for i, c in have])
+        Zi = np.repeat(self.impedance[[i + 1 for i, _ in have]], [len(c[0]) for _, c in have])
         # A segment whose two ends lie a pixel or more beyond the same side of the scan grid lies
         # wholly beyond it, since the region beyond a side is convex (not so beyond the far arc of
         # a fan, which is not tested): none of its sources would be kept.
@@ -597,7 +660,8 @@ class SpeckleModel:
         out = ((cP < -1) & (cQ < -1)) | ((cP > nl) & (cQ > nl)) | ((rP < -1) & (rQ < -1))
         if not self.convex:
             out |= (rP > ns) & (rQ > ns)
-        P, Q, nrm, Zi = P[~out], Q[~out], nrm[~out], Zi[~out]
+        keep = ~out
+        P, Q, nrm, Zi = P[keep], Q[keep], nrm[keep], Zi[keep]
         step = 0.5 * self.pixel
         D = Q - P
         cnt = np.maximum(1, np.ceil(np.hypot(D[:, 0], D[:, 1]) / step)).astype(np.int64)
