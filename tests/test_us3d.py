@@ -48,11 +48,44 @@ def test_same_scatterers_as_the_2d_probe(lesion):
     ph, _ = lesion
     m = Us2d(Us2dParams(depth=0.02, width=0.02), ph, None).model
     cTo = T_from_pose([0.001, -0.002, 0.0005], [1.5, 0.1, -0.2])
-    X, Y, Z, bits, inside = m.scatterers(cTo)
+    X, Y, Z, bits, *_, inside = m.scatterers(cTo)
     P = (np.column_stack([X, Y, Z])[inside] - cTo[:3, 3]) @ cTo[:3, :3]    # phantom frame
     I = np.floor(P / m.cell).astype(np.int32)
     assert len(I) > 10000
     assert np.array_equal(cell_hash(I[:, 0], I[:, 1], I[:, 2], m.seed), bits[inside])
+
+
+@pytest.mark.parametrize("rot", [[np.pi / 2, 0, 0], [1.2, 0.4, -0.3], [0.3, 2.0, 0.9]])
+def test_the_volume_adds_the_scatterers_of_cell_hash(lesion, rot):
+    """The 3D probe's scatterers, cell by cell those of cell_hash (the 2D probe's, above), each added at its
+    nearest voxel: against every cell of the lattice around the box, positions in float32 as the 2D probe's."""
+    ph, _ = lesion
+    m = Us3d(Us3dParams(width=0.012, depth=0.008, elevation=0.005, voxel_size=VOX), ph, None).model
+    cTo = T_from_pose([0.001, -0.002, 0.0005], rot)
+    lab, _ = m.labels(cTo)
+    acc = np.zeros(int(np.prod(m.padded)), np.complex128)
+    m._scatterers(cTo, lab, acc)
+    R, t, h, (nz, ny, nx) = cTo[:3, :3], cTo[:3, 3], m.tissue.cell, m.shape
+    box = np.array([[-m.cu, 0, -m.cw], [nx - 1 - m.cu, ny - 1, nz - 1 - m.cw]]) * VOX
+    co = (np.array([[x, y, z] for x in box[:, 0] for y in box[:, 1] for z in box[:, 2]]) - t) @ R
+    I = np.stack(np.meshgrid(*(np.arange(np.floor(lo / h) - 2, np.ceil(hi / h) + 3)
+                               for lo, hi in zip(co.min(0), co.max(0))), indexing="ij")).reshape(3, -1)
+    I = I.astype(np.int32)
+    bits = cell_hash(I[0], I[1], I[2], m.tissue.seed32)
+    jit = [((bits >> np.uint32(8 * j)) & np.uint32(255)).astype(np.float32) / np.float32(256) for j in range(3)]
+    P = np.stack([(jit[j] + I[j].astype(np.float32) + np.float32(1 / 512)) * np.float32(h) for j in range(3)])
+    g = (R / VOX).astype(np.float32) @ P + (t / VOX + [m.cu, 0.0, m.cw] + 0.5).astype(np.float32)[:, None]
+    u, v, w = np.floor(g).astype(np.int64)
+    ok = (u >= 0) & (u < nx) & (v >= 0) & (v < ny) & (w >= 0) & (w < nz)
+    assert ok.sum() > 3000
+    amp = (bits >> np.uint32(24)).astype(np.float32) * np.float32(2 * np.sqrt(3.0) / 255)
+    amp -= np.float32(np.sqrt(3.0))
+    amp = amp[ok] * m.echo32[lab[w[ok], v[ok], u[ok]]]
+    ph_ = (g[1][ok] - np.float32(0.5)) * np.float32(VOX * m.k2)
+    k = ((w[ok] + 1) * (ny + 2) + v[ok] + 1) * (nx + 2) + u[ok] + 1
+    ref = np.bincount(k, (np.cos(ph_) * amp).astype(np.float32), len(acc)) \
+        - 1j * np.bincount(k, (np.sin(ph_) * amp).astype(np.float32), len(acc))
+    assert np.allclose(acc, ref, rtol=1e-12, atol=0)
 
 
 def test_labels_match_the_2d_fill(lesion):

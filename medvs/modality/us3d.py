@@ -17,7 +17,7 @@ log compression.
    the voxels under it (even-odd, as the 2D scanline fill); meshes are painted
    in file order.
 2. **Scatterers** of the lattice cells inside the box (columns of cells along
-   the phantom axis with the widest extent, clipped to the box), each added to
+   the phantom axis nearest the probe's x, clipped to the box), each added to
    its nearest voxel as ``a · E(label) · exp(−2ik y)``: the phase keeps the
    sub-voxel depth.
 3. **Specular echoes** where a scan line crosses a mesh surface:
@@ -26,7 +26,7 @@ log compression.
    incidence.
 4. **PSF** separable: axial Gaussian envelope (bandwidth), lateral Gaussian of
    FWHM λ·F#, elevation Gaussian of FWHM ``elevation_fwhm`` (``cv2.sepFilter2D``
-   per slice, then once along z).
+   on the slices, then along z).
 5. **Along each scan line** the round-trip attenuation and the boundary losses
    ``1 − R²`` (a needle or a bone shadows what lies under it), TGC, envelope,
    log compression.
@@ -51,7 +51,8 @@ __all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface", "
 #: Largest volume side and voxel count: a volume costs ≈ 40 B a voxel to synthesise.
 MAX_SIDE_VOX = 256
 MAX_VOXELS = 160 ** 3
-#: Scatterers per chunk of the position arithmetic: its float32 temporaries stay in the L2 cache.
+#: Scatterers per chunk of the position arithmetic: its float32 temporaries stay in the L2 cache, and
+#: 256 i + ½ (i < 2¹⁵ a scatterer's index in its chunk) is exact in float32.
 SCATTER_CHUNK = 32768
 #: Off-grid shift of the scan-line positions (in voxels) in the triangle test: a line through a
 #: shared edge or vertex of an axis-aligned mesh would otherwise be counted by both triangles or by none.
@@ -98,6 +99,8 @@ class VolumeModel:
         (nz, ny, nx).
     cu, cw : float
         Column of x = 0 and slice of z = 0.
+    padded : (int, int, int)
+        (nz + 2, ny + 2, nx + 2): the volume and a voxel of pad a side, where the scatterers are added.
 
     Examples
     --------
@@ -130,6 +133,14 @@ class VolumeModel:
         Z = tt.impedance
         Rb = (Z[:, None] - Z[None, :]) / (Z[:, None] + Z[None, :])
         self.boundary_log = np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
+        # −(loss into label l from label l0 above it) at l·L + l0, a cv2.LUT table (L ≤ 16 labels).
+        L = len(Z)
+        self.pair_loss = np.zeros(256, np.float32)
+        if L * L <= 256:
+            self.pair_loss[:L * L] = -(self.att[:, None] - self.boundary_log).ravel()
+        self.echo_lut = np.zeros(256, np.float32)               # label → echogenicity, for cv2.LUT
+        self.echo_lut[:L] = self.echo32
+        self.padded = (nz + 2, ny + 2, nx + 2)                  # the volume and a voxel of pad a side
         lam = SPEED_OF_SOUND / (p.f0_mhz * 1e6)
         self.k_ax = _gaussian_kernel(axial_sigma(p.f0_mhz, p.bandwidth) / vox)
         self.k_lat = _gaussian_kernel(lam * p.f_number / 2.3548 / vox)
@@ -153,33 +164,38 @@ class VolumeModel:
         gv = Vc[:, 1] * inv
         nz, ny, nx = self.shape
         U, W = gu[F], gw[F]                                       # (m, 3)
-        u0 = np.clip(np.ceil(U.min(1)), 0, nx).astype(np.int64)
-        u1 = np.clip(np.floor(U.max(1)), -1, nx - 1).astype(np.int64)
-        w0 = np.clip(np.ceil(W.min(1)), 0, nz).astype(np.int64)
-        w1 = np.clip(np.floor(W.max(1)), -1, nz - 1).astype(np.int64)
+        lo_u, hi_u, lo_w, hi_w = (f(f(X[:, 0], X[:, 1]), X[:, 2])        # faster than X.min(1) for 3 columns
+                                  for X in (U, W) for f in (np.minimum, np.maximum))
+        u0 = np.clip(np.ceil(lo_u), 0, nx).astype(np.int64)
+        u1 = np.clip(np.floor(hi_u), -1, nx - 1).astype(np.int64)
+        w0 = np.clip(np.ceil(lo_w), 0, nz).astype(np.int64)
+        w1 = np.clip(np.floor(hi_w), -1, nz - 1).astype(np.int64)
         du, dw = u1 - u0 + 1, w1 - w0 + 1
-        keep = np.nonzero((du > 0) & (dw > 0))[0]
+        # The projected triangle, per face (a face seen edge-on, det = 0, is crossed by no line).
+        e1u, e1w = U[:, 1] - U[:, 0], W[:, 1] - W[:, 0]
+        e2u, e2w = U[:, 2] - U[:, 0], W[:, 2] - W[:, 0]
+        det = e1u * e2w - e1w * e2u
+        keep = np.nonzero((du > 0) & (dw > 0) & (det != 0))[0]
         if not len(keep):
             z = np.zeros(0, np.int64)
             return z, z, np.zeros(0), z
         du, dw = du[keep], dw[keep]
         cnt = du * dw
-        f = np.repeat(keep, cnt)
+        # The lines (u, w) of each face's bounding box; the face's values spread by np.repeat.
+        fk = np.repeat(np.arange(len(keep)), cnt)
         k = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)   # index in the bounding box
-        dur = np.repeat(du, cnt)
-        u = np.repeat(u0[keep], cnt) + k % dur
-        w = np.repeat(w0[keep], cnt) + k // dur
+        dk, rk = np.divmod(k, np.repeat(du, cnt))
+        u = np.repeat(u0[keep], cnt) + rk
+        w = np.repeat(w0[keep], cnt) + dk
+        e1u, e1w, e2u, e2w, det = (np.repeat(q[keep], cnt) for q in (e1u, e1w, e2u, e2w, det))
         # Barycentric coordinates of the line (u, w) in the projected triangle.
-        a0, a1, a2 = F[f, 0], F[f, 1], F[f, 2]
-        e1u, e1w = gu[a1] - gu[a0], gw[a1] - gw[a0]
-        e2u, e2w = gu[a2] - gu[a0], gw[a2] - gw[a0]
-        pu, pw = u - gu[a0], w - gw[a0]
-        det = e1u * e2w - e1w * e2u
+        pu, pw = u - np.repeat(U[keep, 0], cnt), w - np.repeat(W[keep, 0], cnt)
         with np.errstate(divide="ignore", invalid="ignore"):
             l1 = (pu * e2w - pw * e2u) / det
             l2 = (e1u * pw - e1w * pu) / det
-            hit = (l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1) & (det != 0)
-        l1, l2, f, u, w = l1[hit], l2[hit], f[hit], u[hit], w[hit]
+            hit = np.nonzero((l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1))[0]
+        l1, l2, fk, u, w = l1[hit], l2[hit], fk[hit], u[hit], w[hit]
+        f = keep[fk]
         a0 = F[f, 0]
         v = gv[a0] + l1 * (gv[F[f, 1]] - gv[a0]) + l2 * (gv[F[f, 2]] - gv[a0])
         return u, w, v, f
@@ -207,28 +223,35 @@ class VolumeModel:
             row = np.clip(np.ceil(v), 0, ny).astype(np.int64)
             w0, w1, u0, u1 = int(w.min()), int(w.max()) + 1, int(u.min()), int(u.max()) + 1
             sw, su = w1 - w0, u1 - u0
-            tog = np.bincount(((w - w0) * (ny + 1) + row) * su + (u - u0),
-                              minlength=sw * (ny + 1) * su).reshape(sw, ny + 1, su)
-            inside = (np.cumsum(tog[:, :ny], axis=1, dtype=np.uint8) & 1).view(bool)
-            out[w0:w1, :, u0:u1][inside] = i + 1
+            par = np.zeros((sw, ny + 1, su), np.uint8)
+            np.bitwise_xor.at(par.reshape(-1), ((w - w0) * (ny + 1) + row) * su + (u - u0), np.uint8(1))
+            for j in range(1, ny):                               # the parity down each line, row by row
+                np.bitwise_xor(par[:, j], par[:, j - 1], out=par[:, j])
+            np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=par[:, :ny].view(bool))
         return out, hits
 
     # -- the volume --------------------------------------------------------------------------------
-    def _scatterers(self, cTo, lab):
-        """The lattice scatterers in the box: flat voxel index and complex amplitude (real, imaginary
-        float64, as ``np.bincount`` takes them) ``a · E(label) · exp(−2ik y)`` of each."""
-        from .us_speckle import KEEP_SALT, _mix32, cell_hash
+    def _scatterers(self, cTo, lab, acc):
+        """Add the lattice scatterers near the box to ``acc`` (complex128, ``self.padded`` flat):
+        ``a · E(label) · exp(−2ik y)`` at each one's voxel in the volume padded by one voxel a side;
+        those outside the box are clipped into the pad, with weight 0."""
+        import cv2
+
+        from .us_speckle import HASH_PRIMES, KEEP_SALT, _mix32
 
         R, t = cTo[:3, :3], cTo[:3, 3]
         h, vox = self.tissue.cell, self.voxel
         nz, ny, nx = self.shape
+        _, py, px = self.padded
         lo = np.array([-(self.cu + 0.5) * vox, -0.5 * vox, -(self.cw + 0.5) * vox])
         hi = np.array([(nx - 0.5 - self.cu) * vox, (ny - 0.5) * vox, (nz - 0.5 - self.cw) * vox])
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         co = (corners - t) @ R                                    # in the phantom frame
         cmin, cmax = np.floor(co.min(0) / h), np.ceil(co.max(0) / h)
-        c = int(np.argmax(cmax - cmin))                           # columns along the widest phantom axis
-        a, b = [i for i in range(3) if i != c]
+        # Columns along the phantom axis nearest the probe's x (the voxels' contiguous axis), in rows
+        # along the one nearest its y: neighbouring cells add to neighbouring voxels, in the cache.
+        c = int(np.argmax(np.abs(R[0])))
+        a, b = sorted((i for i in range(3) if i != c), key=lambda i: abs(R[1, i]))
         A, B = np.meshgrid(np.arange(cmin[a], cmax[a] + 1), np.arange(cmin[b], cmax[b] + 1), indexing="ij")
         A, B = A.ravel(), B.ravel()
         # The stretch of each column inside the box grown by a cell (the jitter), slab by slab.
@@ -246,60 +269,89 @@ class VolumeModel:
             s0 = np.maximum(s0, np.minimum(ta, tb))
             s1 = np.minimum(s1, np.maximum(ta, tb))
         ok = s1 > s0
-        k0 = np.floor(s0[ok] / h).astype(np.int64)
-        cnt = np.floor(s1[ok] / h).astype(np.int64) - k0 + 1
-        Ia = np.repeat(A[ok].astype(np.int32), cnt)
-        Ib = np.repeat(B[ok].astype(np.int32), cnt)
-        Ic = np.arange(int(cnt.sum()), dtype=np.int32)
-        Ic += np.repeat((k0 - (np.cumsum(cnt) - cnt)).astype(np.int32), cnt)
-        I = [None] * 3
-        I[a], I[b], I[c] = Ia, Ib, Ic
-        n = len(Ic)
+        k0 = np.floor(s0[ok] / h)
+        cnt = (np.floor(s1[ok] / h) - k0 + 1).astype(np.int64)
+        if not len(cnt):
+            return
+        # Chunks of T × T neighbouring columns (≤ SCATTER_CHUNK cells): what a chunk adds to stays in
+        # the cache even when the columns run obliquely through the voxels. i is a cell's index in its
+        # chunk, i0 that of its column's first cell.
+        T = max(1, int(np.sqrt(SCATTER_CHUNK / cnt.max())))
+        tile = ((A[ok] - cmin[a]) // T) * ((cmax[b] - cmin[b]) // T + 1) + (B[ok] - cmin[b]) // T
+        order = np.argsort(tile, kind="stable")
+        A, B, k0, cnt, tile = A[ok][order], B[ok][order], k0[order], cnt[order], tile[order]
+        first = np.cumsum(cnt) - cnt
+        cut = np.r_[0, np.flatnonzero(np.diff(tile)) + 1, len(cnt)]
+        i0 = first - first[cut[:-1]].repeat(np.diff(cut))
+        big = int((first[cut[1:] - 1] + cnt[cut[1:] - 1] - first[cut[:-1]]).max())
         tt = self.tissue
-        labr = lab.reshape(-1)
-        re, im = np.empty(n), np.empty(n)
-        idx = np.empty(n, np.int64)
-        # The scatterer of cell I: (I + (byte + 0.5)/256)·h along each phantom axis (the 2D probe's),
-        # straight to voxel coordinates g = (R P + t)/voxel + (cu, 0, cw). In chunks whose temporaries
-        # stay in the cache: the arithmetic is bound by memory traffic otherwise.
+        # The hash of cell (I_a, I_b, k0 + i − i0) is cell_hash's (XOR is associative): the (a, b)
+        # part once per column, and the c part as a column's base plus i·prime (mod 2³²).
+        with np.errstate(over="ignore"):
+            hcol = (_u32(A) * np.uint32(HASH_PRIMES[a])) ^ (_u32(B) * np.uint32(HASH_PRIMES[b])) \
+                ^ np.uint32(tt.seed32)
+            hbase = _u32(k0 - i0) * np.uint32(HASH_PRIMES[c])
+            hstep = np.arange(big, dtype=np.uint32) * np.uint32(HASH_PRIMES[c])
+        # The scatterer of cell I: (I + (byte + 0.5)/256)·h along each phantom axis (the 2D probe's), as
+        # (byte + 256 I + 0.5)·(h/256): every partial sum is exact in float32 (integers below 2²⁴, the
+        # ½ last), so the product is the 2D probe's float32. Then straight to voxel coordinates
+        # g = (R P + t)/voxel + (cu, 0, cw).
+        Ca = (256.0 * A + 0.5).astype(np.float32)
+        Cb = (256.0 * B + 0.5).astype(np.float32)
+        Cc = (256.0 * (k0 - i0)).astype(np.float32)
+        Ci = np.arange(big, dtype=np.float32) * np.float32(256) + np.float32(0.5)
+        hsc = np.float32(np.float32(h) / np.float32(256.0))
         M = (R / vox).astype(np.float32)
         off = (t / vox + np.array([self.cu, 0.0, self.cw]) + 0.5).astype(np.float32)   # + ½: floor = rint
-        size = np.array([nx, ny, nz], np.float32)
-        for i0 in range(0, n, SCATTER_CHUNK):
-            sl = slice(i0, min(i0 + SCATTER_CHUNK, n))
-            bk = cell_hash(*(Ik[sl] for Ik in I), tt.seed32)
-            P = np.empty((3, len(bk)), np.float32)
-            for j in range(3):
-                P[j] = (bk >> np.uint32(8 * j)) & np.uint32(0xFF)
-                P[j] *= np.float32(1 / 256)
-                P[j] += I[j][sl].astype(np.float32)
-            P += np.float32(1 / 512)
-            P *= np.float32(h)
-            g = M @ P
+        # Clipped to the pad, a voxel coordinate gives its index in the padded volume exactly in float32.
+        clip_hi = np.array([[nx], [ny], [nz]], np.float32)
+        stride = np.array([[1.0, px, px * py]], np.float32)
+        corner = np.float32(1 + px + px * py)
+        labp = np.zeros(self.padded, np.uint8)
+        labp[1:-1, 1:-1, 1:-1] = lab
+        labp = labp.reshape(-1)
+        amp_scale, amp_off = np.float32(2 * np.sqrt(3.0) / 255), np.float32(np.sqrt(3.0))
+        ph_scale = np.float32(vox * self.k2)
+        x_buf = np.empty(big, np.dtype("<u4"))                  # little-endian: byte j is bits 8j … 8j + 7
+        tmp_u = np.empty(big, np.uint32)
+        P_buf, g_buf, by_buf = (np.empty(k * big, np.float32) for k in (3, 3, 4))
+        ik_buf, w_buf = np.empty(big, np.int64), np.empty(big, np.complex128)
+        lk_buf = np.empty(big, np.uint8)
+        for j0, j1 in zip(cut[:-1].tolist(), cut[1:].tolist()):
+            cs, nc = slice(j0, j1), cnt[j0:j1]
+            m = int(first[j1 - 1] + nc[-1] - first[j0])
+            x = x_buf[:m]
+            np.add(hbase[cs].repeat(nc), hstep[:m], out=x)
+            x ^= hcol[cs].repeat(nc)
+            _mix32(x, out=x, tmp=tmp_u[:m])
+            by = by_buf[:4 * m].reshape(m, 4)
+            by[...] = x.view(np.uint8).reshape(m, 4)             # the four bytes of the hash, as float32
+            P = P_buf[:3 * m].reshape(3, m)
+            for j, C in ((a, Ca), (b, Cb), (c, Cc)):
+                np.add(by[:, j], C[cs].repeat(nc), out=P[j])
+            P[c] += Ci[:m]
+            P *= hsc
+            g = np.matmul(M, P, out=g_buf[:3 * m].reshape(3, m))
             g += off[:, None]
-            ph = g[1] - np.float32(0.5)
-            ph *= np.float32(vox * self.k2)                      # 2k y
+            ph, amp, tmp = P                                     # P is spent: its memory for these
+            np.subtract(g[1], np.float32(0.5), out=ph)
+            ph *= ph_scale                                       # 2k y
             np.floor(g, out=g)
-            inside = ((g >= 0) & (g < size[:, None])).all(0)
-            g[:, ~inside] = 0                                    # out of the box: weight 0 at voxel 0
-            gi = g.astype(np.int64)
-            ik = idx[sl]
-            np.multiply(gi[2], ny, out=ik)
-            ik += gi[1]
-            ik *= nx
-            ik += gi[0]
-            lk = labr[ik]
-            amp = (bk >> np.uint32(24)).astype(np.float32)
-            amp *= np.float32(2 * np.sqrt(3.0) / 255)
-            amp -= np.float32(np.sqrt(3.0))                      # uniform amplitude, unit variance
-            amp *= self.echo32[lk]
-            amp *= inside
+            np.clip(g, np.float32(-1), clip_hi, out=g)
+            ik, w = ik_buf[:m], w_buf[:m]
+            np.add(np.matmul(stride, g).reshape(m), corner, out=ik, casting="unsafe")
+            np.multiply(by[:, 3], amp_scale, out=amp)
+            amp -= amp_off                                       # uniform amplitude, unit variance
+            lk = np.take(labp, ik, out=lk_buf[:m])               # the labels (1 B a voxel: in the cache)
+            amp *= cv2.LUT(lk.reshape(1, m), self.echo_lut, dst=tmp.reshape(1, m)).reshape(m)
             if tt.sparse:                                        # tissues sparser than the lattice keep a share
-                amp *= _mix32(bk ^ np.uint32(KEEP_SALT)) < tt.keep32[lk]
-            re[sl] = np.cos(ph) * amp
-            im[sl] = np.sin(ph) * amp
-        np.negative(im, out=im)                                  # a · exp(−i ph)
-        return idx, re, im
+                amp *= _mix32(x ^ np.uint32(KEEP_SALT)) < tt.keep32[lk]
+            np.multiply(np.cos(ph, out=tmp), amp, out=w.real, dtype=np.float32)
+            np.negative(amp, out=amp)                            # a · exp(−i ph)
+            np.multiply(np.sin(ph, out=tmp), amp, out=w.imag, dtype=np.float32)
+            # Chunk by chunk, in the cache. Float64 sums of float32 terms, exact unless they span over 2²⁸,
+            # so the order of the cells shows in no bit of the float32 image.
+            np.add.at(acc, ik, w)
 
     def synth(self, cTo, lab, hits, extra=()):
         """Envelope (float32) and B-mode (uint8) volumes (nz, ny, nx) at pose ``cTo`` from its labels
@@ -310,7 +362,9 @@ class VolumeModel:
 
         tt = self.tissue
         nz, ny, nx = self.shape
-        idx, re, im = self._scatterers(cTo, lab)
+        pz, py, px = self.padded
+        acc = np.zeros(pz * py * px, np.complex128)
+        self._scatterers(cTo, lab, acc)
         # Specular sources where the scan lines cross a surface: R against the tissue on the outer side.
         sp_idx, sp_amp, sp_y = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
         gain = SPECULAR_GAIN * self.ref / float(self.k_ax.max())
@@ -326,23 +380,26 @@ class VolumeModel:
             Zi = tt.impedance[i + 1]
             # The echo starts at the boundary: in the last voxel above it (ceil(v) − 1), before the
             # loss of crossing it, which applies from voxel ceil(v) down.
-            sp_idx.append((w * ny + (np.ceil(v).astype(np.int64) - 1).clip(0, ny - 1)) * nx + u)
+            sp_idx.append(((w + 1) * py + (np.ceil(v).astype(np.int64) - 1).clip(0, ny - 1) + 1) * px + u + 1)
             sp_amp.append(gain * np.abs(Zi - Zo) / (Zi + Zo) * ny_c * ny_c)
             sp_y.append(v * self.voxel)
         s_idx, s_amp, s_ph = (np.concatenate(q) for q in (sp_idx, sp_amp, sp_y))
         s_ph *= self.k2
-        n = nz * ny * nx
-        iq = np.empty((nz, ny, nx, 2), np.float32)
-        # The scatterers, then the specular sources, into each bin.
-        for k, (w, sw) in enumerate(((re, s_amp * np.cos(s_ph)), (im, -s_amp * np.sin(s_ph)))):
-            acc = np.bincount(idx, w, minlength=n)
-            np.add.at(acc, s_idx, sw)
-            iq[..., k] = acc.reshape(self.shape)
-        for k in range(nz):                                       # lateral and axial, slice by slice
-            iq[k] = cv2.sepFilter2D(iq[k], -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        # The specular sources after the scatterers, into each bin.
+        sw = np.empty(len(s_idx), np.complex128)
+        sw.real, sw.imag = s_amp * np.cos(s_ph), -s_amp * np.sin(s_ph)
+        np.add.at(acc, s_idx, sw)
+        # Lateral and axial: the slices stacked in one image, r zero rows (the axial border) around each.
+        r = len(self.k_ax) // 2
+        iq = np.empty((nz, ny + 2 * r, nx, 2), np.float32)
+        iq[:, :r] = iq[:, r + ny:] = 0.0
+        iq[:, r:r + ny] = acc.view(np.float64).reshape(self.padded + (2,))[1:-1, 1:-1, 1:-1]
+        del acc
+        iq = cv2.sepFilter2D(iq.reshape(-1, nx, 2), -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
         one = np.ones(1, np.float32)
-        flat = iq.reshape(nz, ny * nx, 2)                         # elevation: along the rows of this view
-        iq = cv2.sepFilter2D(flat, -1, one, self.k_el, borderType=cv2.BORDER_CONSTANT).reshape(iq.shape)
+        flat = iq.reshape(nz, -1, 2)                              # elevation: along the rows of this view
+        iq = cv2.sepFilter2D(flat, -1, one, self.k_el, borderType=cv2.BORDER_CONSTANT)
+        iq = iq.reshape(nz, ny + 2 * r, nx, 2)[:, r:r + ny]
         iq *= iq
         env = iq[..., 0] + iq[..., 1]
         np.sqrt(env, out=env)
@@ -352,12 +409,31 @@ class VolumeModel:
 
     def _transmission(self, lab):
         """Round-trip amplitude transmission (nz, ny, nx) float32 along +y: attenuation and boundary losses."""
-        loss = self.att[lab]
-        i, j, k = np.nonzero(lab[:, 1:] != lab[:, :-1])
-        loss[i, j + 1, k] -= self.boundary_log[lab[i, j + 1, k], lab[i, j, k]]
-        np.cumsum(loss, axis=1, out=loss)
-        np.negative(loss, out=loss)
+        import cv2
+
+        _, ny, nx = self.shape
+        L = len(self.att)
+        if L * L > 256:
+            loss = self.att[lab]
+            i, j, k = np.nonzero(lab[:, 1:] != lab[:, :-1])
+            loss[i, j + 1, k] -= self.boundary_log[lab[i, j + 1, k], lab[i, j, k]]
+            np.negative(loss, out=loss)
+        else:
+            # The loss into a voxel from the pair (its label, the label above it), one table lookup.
+            pair = np.empty(lab.shape, np.uint8)
+            np.multiply(lab, np.uint8(L), out=pair)
+            pair[:, 1:] += lab[:, :-1]
+            pair[:, 0] += lab[:, 0]
+            loss = cv2.LUT(pair.reshape(-1, nx), self.pair_loss).reshape(lab.shape)
+        # Down each scan line, row by row (np.cumsum along this axis is slower; the same float32 sums).
+        for j in range(1, ny):
+            np.add(loss[:, j], loss[:, j - 1], out=loss[:, j])
         return np.exp(loss, out=loss)
+
+
+def _u32(v):
+    """Integers (any dtype) as uint32, modulo 2³²: the bits of cell_hash's int32 view."""
+    return v.astype(np.int64).astype(np.uint32)
 
 
 def echo_radius(radius: float, voxel: float) -> float:
