@@ -120,27 +120,43 @@ def strict_json(path):
     return json.loads(Path(path).read_text(), parse_constant=refuse)
 
 
-def test_a_run_started_off_the_tissue_ends_contact_lost_without_nan(tmp_path, capsys):
-    from medvs.cli import main
-
+def _gel_scenario(tmp_path, start_mm, desired_mm):
+    """A us2d centroid scenario on the gel box, the probe at ``start_mm`` and ``desired_mm`` (t_mm)."""
     scn = {
-        "name": "us_lifted",
+        "name": "us_contact",
         "phantom": "gel_box",
         "device": {"type": "us2d", "rate_hz": 20.0},
         "robot": {"type": "ideal"},
         "features": [{"type": "us_centroid", "marker": "sphere"}],
         "controller": {"type": "p", "lambda": 0.5},
-        "start": {"cMo": {"t_mm": [3, 3, 0], "thetau_deg": [90, 0, 0]}},      # the face 3 mm above the gel
-        "desired": {"cMo": {"t_mm": [0, -2, 0], "thetau_deg": [90, 0, 0]}},
+        "start": {"cMo": {"t_mm": start_mm, "thetau_deg": [90, 0, 0]}},
+        "desired": {"cMo": {"t_mm": desired_mm, "thetau_deg": [90, 0, 0]}},
         "run": {"duration": 0.5},
     }
-    path = tmp_path / "lifted.yaml"
+    path = tmp_path / "contact.yaml"
     path.write_text(yaml.safe_dump(scn))
+    return path
+
+
+def test_a_run_started_off_the_tissue_ends_contact_lost_without_nan(tmp_path, capsys):
+    from medvs.cli import main
+
+    path = _gel_scenario(tmp_path, [3, 3, 0], [0, -2, 0])        # the face 3 mm above the gel
     out = tmp_path / "r"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
     m = strict_json(out / "metrics.json")
     assert m["status"] == "contact_lost", m
     assert "above the tissue" in m["status_detail"]
+
+
+def test_a_desired_pose_off_the_tissue_is_refused_naming_desired(tmp_path, capsys):
+    from medvs.cli import main
+
+    path = _gel_scenario(tmp_path, [0, -2, 0], [0, 0, 0])        # desired: the face on the skin, no contact
+    assert main(["run", str(path), "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "desired.cMo" in err and "0.00 mm above the tissue" in err and "-0.00" not in err
+    assert not (tmp_path / "r").exists()
 
 
 def test_snapshot_arrays_and_view(gel_probe):

@@ -9,7 +9,7 @@ from typing import Optional
 import numpy as np
 
 from .. import registry
-from ..errors import ConfigError, describe
+from ..errors import ConfigError, StopRun, describe
 from ..feature.base import FeatureLost, FeatureStack
 from ..phantom import load_phantom
 from ..scenario.layout import SHORTHAND_DEVICE, Layout, Placement, layout
@@ -186,7 +186,11 @@ def _desired_frames(scn, lay, world, modalities, phantom, file):
         device = (registry.get("modality", mod.params.type).cls(mod.params, phantom,
                                                                   component_rng(scn.seed, _stream(lay, name, "teach")))
                   if teach else mod)
-        frames[name] = device.acquire(cTo, 0.0, ideal=not teach)
+        try:
+            frames[name] = device.acquire(cTo, 0.0, ideal=not teach)
+        except StopRun as exc:  # e.g. a probe that does not touch the tissue there: no image to aim at
+            raise ConfigError(file, "desired.cMo", "a desired pose at which every device acquires an image",
+                              f"{name}: {exc}" if len(modalities) > 1 else str(exc)) from None
     return frames
 
 
