@@ -56,8 +56,9 @@ class NeedleParams(RobotParams):
                                   + ", ".join(f"{k} ({v * 100:g} cm)" for k, v in NEEDLE_PRESETS.items()))
     inhomogeneity: NonNegFloat = Field(0.0, le=0.5, description="relative std of κ along the path (tissue "
                                                                 "inhomogeneity), ≤ 0.5; 0: uniform tissue")
-    inhomogeneity_length: PositiveFloat = Field(0.005, le=1.0, description="insertion length (m) over "
-                                                                           "which κ keeps one random value")
+    inhomogeneity_length: float = Field(0.005, ge=1e-4, le=1.0,
+                                        description="insertion length (m) over which κ keeps one random "
+                                                    "value, 0.1 mm … 1 m (κ is drawn once per length)")
     seed: Optional[int] = Field(None, ge=0, le=2**63 - 1,
                                 description="seed of the inhomogeneity noise (same seed, same path); null: "
                                             "drawn from the scenario's seed, so that compare --seeds varies "
