@@ -296,7 +296,7 @@ def test_a_devices_form_scenario_written_with_plain_on_keys_is_valid(tmp_path, c
     ({"lap_on": "arms"}, "devices.lap.on", "arms"),                    # an unknown robot
     ({"device": ""}, "features.0.device", "more than one device"),      # two devices: which one?
     ({"device": "device: scope,"}, "features.0.device", "scope"),      # an unknown device
-    ({"robot": "holder"}, "controller.robot", "holder"),               # carries neither lap nor phantom
+    ({"robot": "holder"}, "controller.robot", "holder, which carries neither (devices.lap.on is arm"),
     ({"robot": "nobody"}, "controller.robot", "nobody"),
 ])
 def test_devices_form_mistakes_exit_2_naming_the_field(tmp_path, capsys, change, field, found):
