@@ -242,8 +242,12 @@ def layout(scn, file: str = "<scenario>") -> Layout:
     ref_on, ph_on = lay.placements[lay.reference].on, lay.phantom_at.on
     if (ref_on == lay.robot) == (ph_on == lay.robot):
         # Say where each one is: the fix is often in their placement, not in the robot's name.
-        where = (f"devices.{lay.reference}.on is {ref_on}, phantom.on is {ph_on}" if scn.devices
-                 else f"the mount puts the device on {ref_on}, the phantom on {ph_on}")
+        if scn.devices:
+            chosen = ("start.device" if scn.start.device
+                      else "the first device of the features, as start.device is unset")
+            where = f"devices.{lay.reference}.on is {ref_on}, phantom.on is {ph_on}; the reference is {chosen}"
+        else:
+            where = f"the mount puts the device on {ref_on}, the phantom on {ph_on}"
         raise ConfigError(file, "controller.robot", "a robot that carries either the reference device "
                           f"('{lay.reference}') or the phantom, not both or neither",
                           f"{lay.robot}, which carries {'both' if ref_on == lay.robot else 'neither'} "

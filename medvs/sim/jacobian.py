@@ -42,7 +42,10 @@ def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
     if spec.moves < n:
         raise ConfigError("<scenario>", "jacobian.moves", f"at least the robot's {n} DOF", spec.moves)
 
-    def measure(field="jacobian.amplitude", expected="exploratory motions that keep every feature in view"):
+    rtype = sim.layout.robots[sim.layout.robot].type
+    moves = f"exploratory motions of the {rtype} robot ({n} commands, in its own units) that keep every feature in view"
+
+    def measure(field="jacobian.amplitude", expected=moves):
         # Through the loop's own path: the device's mode, noise and believed intrinsics.
         _, cTo = sim.world.poses(sim.layout.reference, 0.0)
         try:
