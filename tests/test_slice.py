@@ -156,7 +156,7 @@ def test_noise_is_seeded_and_ideal_frames_have_none(phantoms):
 
 
 @pytest.mark.parametrize("bad", [{"pixel_size": 0.004, "width": 0.02}, {"width": 1.0}, {"window": [100, 0]},
-                                 {"thickness": 0.0}, {"noise": -1.0}, {"colour": 1}])
+                                 {"thickness": 0.0}, {"noise": -1.0}, {"colour": 1}, {"fiducial_up": [0, 0, 0]}])
 def test_bad_parameters_are_refused(bad):
     with pytest.raises(ValidationError):
         SliceParams(**bad)

@@ -22,7 +22,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate, Vec3
@@ -64,6 +64,13 @@ class SliceParams(DeviceParams):
                                           "labellings of the blobs of a symmetric frame (a U of N's or Z's)")
     window: list[float] = Field(default_factory=lambda: [-1000.0, 1500.0], min_length=2, max_length=2,
                                 description="display window [black, white] (HU)")
+
+    @field_validator("fiducial_up")
+    @classmethod
+    def _a_direction(cls, v):
+        if not np.linalg.norm(v) > 0:
+            raise ValueError("a direction: a vector of non-zero length")
+        return v
 
     @model_validator(mode="after")
     def _sizes(self):
