@@ -119,30 +119,13 @@ class Us2d(UsProbe):
         return frame
 
     # -- outputs ----------------------------------------------------------------------------------
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
-        """``bmode<suffix>.png``: what the probe saw at the first and at the last tick, features drawn."""
-        from ..report.mpl import pyplot
-
-        shots = self.start_end_views(name, log, features, frame_star)
-        if not shots:
-            return []
-        plt = pyplot()
+    def _show(self, ax, rgb):
+        """One B-mode view in millimetres of the probe frame."""
         H, W = self.model.shape
         px = self.model.pixel * 1e3
-        extent = (-self.model.cu * px, (W - self.model.cu) * px, H * px, 0.0)
-        fig, axes = plt.subplots(1, len(shots), figsize=(4.2 * len(shots) + 0.6, 4.6), squeeze=False)
-        for ax, (k, rgb), what in zip(axes[0], shots, ("start", "end")):
-            ax.imshow(rgb, extent=extent, interpolation="nearest")
-            ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
-            ax.set_xlabel("x lateral (mm)")
-            ax.set_ylabel("y depth (mm)")
-        fig.suptitle(f"{title}: B-mode, measured (green) and desired (red)" + (f" [{name}]" if suffix else ""),
-                     fontsize=10)
-        fig.tight_layout()
-        path = folder / f"bmode{suffix}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return [path]
+        ax.imshow(rgb, extent=(-self.model.cu * px, (W - self.model.cu) * px, H * px, 0.0), interpolation="nearest")
+        ax.set_xlabel("x lateral (mm)")
+        ax.set_ylabel("y depth (mm)")
 
     def view(self, frame, features, frame_star):
         """The B-mode image with the sections the features use and each feature's

@@ -530,6 +530,8 @@ class Us3d(UsProbe):
     Params = Us3dParams
     frame_type = Us3dFrame
     sees_instruments = True
+    plot_caption = ("B-mode slices x-y | z-y | x-z through the measured feature, measured (green) and "
+                    "desired (red)")
 
     def __init__(self, params: Us3dParams, phantom, rng):
         super().__init__(params, phantom, rng)
@@ -598,26 +600,10 @@ class Us3d(UsProbe):
         return frame
 
     # -- outputs ----------------------------------------------------------------------------------
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
-        """``bmode<suffix>.png``: the three slices of :meth:`view` at the first and at the last tick."""
-        from ..report.mpl import pyplot
-
-        shots = self.start_end_views(name, log, features, frame_star)
-        if not shots:
-            return []
-        plt = pyplot()
-        fig, axes = plt.subplots(len(shots), 1, figsize=(9.0, 3.3 * len(shots)), squeeze=False)
-        for ax, (k, rgb), what in zip(axes[:, 0], shots, ("start", "end")):
-            ax.imshow(rgb, interpolation="nearest")
-            ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
-            ax.axis("off")
-        fig.suptitle(f"{title}: B-mode slices x-y | z-y | x-z through the measured feature, measured (green) "
-                     "and desired (red)" + (f" [{name}]" if suffix else ""), fontsize=9)
-        fig.tight_layout()
-        path = folder / f"bmode{suffix}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return [path]
+    def _plot_axes(self, plt, n):
+        """The start and end rows of three slices each, stacked."""
+        fig, axes = plt.subplots(n, 1, figsize=(9.0, 3.3 * n), squeeze=False)
+        return fig, axes[:, 0]
 
     def view(self, frame, features, frame_star):
         """The three orthogonal slices of :meth:`views` side by side, on a grey gap."""

@@ -34,12 +34,15 @@ class UsProbe(Modality):
     """Base of the ultrasound probes (``us2d``, ``us3d``): contact column and start/end views.
 
     Subclasses give ``_frame(cTo, t, contact)`` (the frame of an acquisition
-    in contact, its images made on demand) and ``view``; frames carry
-    ``contact`` (m). Off the tissue there is no image: :meth:`acquire` ends
-    the run with ``contact_lost``.
+    in contact, its images made on demand), ``view`` and, for ``bmode.png``,
+    :attr:`plot_caption` and :meth:`_plot_axes`; frames carry ``contact`` (m).
+    Off the tissue there is no image: :meth:`acquire` ends the run with
+    ``contact_lost``.
     """
 
     look_axis = 1
+    #: what ``bmode.png`` shows, after the scenario's title
+    plot_caption = "B-mode, measured (green) and desired (red)"
 
     def __init__(self, params, phantom, rng):
         from .us_speckle import phantom_seed
@@ -91,3 +94,32 @@ class UsProbe(Modality):
                 except StopRun:
                     continue
         return shots
+
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+        """``bmode<suffix>.png``: what the probe saw (:meth:`view`) at the first and at the last tick."""
+        from ..report.mpl import pyplot
+
+        shots = self.start_end_views(name, log, features, frame_star)
+        if not shots:
+            return []
+        plt = pyplot()
+        fig, axes = self._plot_axes(plt, len(shots))
+        for ax, (k, rgb), what in zip(axes, shots, ("start", "end")):
+            self._show(ax, rgb)
+            ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
+        fig.suptitle(f"{title}: {self.plot_caption}" + (f" [{name}]" if suffix else ""), fontsize=9)
+        fig.tight_layout()
+        path = folder / f"bmode{suffix}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return [path]
+
+    def _plot_axes(self, plt, n):
+        """The figure and its ``n`` axes (start, end) for ``bmode.png``: side by side by default."""
+        fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 0.6, 4.6), squeeze=False)
+        return fig, axes[0]
+
+    def _show(self, ax, rgb):
+        """Draw one view ``rgb`` on ``ax``."""
+        ax.imshow(rgb, interpolation="nearest")
+        ax.axis("off")
