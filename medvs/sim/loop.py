@@ -129,10 +129,11 @@ def run(sim, progress=None) -> Log:
         try:
             for k in range(n):
                 t = k * dt
-                wTo = None if single else world.phantom_pose(t)
+                # The phantom's pose once a tick for whoever needs it: several devices, or the guard.
+                wTo = None if single and guard is None else world.phantom_pose(t)
                 wTc, cTo = world.poses(ref.name, t, wTo)
                 if guard is not None:
-                    guard.check(world, world.phantom_pose(t) if wTo is None else wTo)
+                    guard.check(world, wTo)
                 for c in channels:
                     arrived = c.tick(k, t, cTo if c is refc else None, world, wTo)
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
