@@ -645,7 +645,11 @@ class Us3d(UsProbe):
         for (img, (ic, ir)), title, key in zip(panels, titles, ("slice_xy", "slice_zy", "slice_xz")):
             rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
                                cv2.COLOR_GRAY2BGR)
-            cv2.putText(rgb, title, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1, cv2.LINE_AA)
+            # A panel too narrow for its title (a thin elevation) gets it on two lines.
+            fits = cv2.getTextSize(title, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)[0][0] <= rgb.shape[1] - 8
+            for i, line in enumerate([title] if fits else title.split(", ")):
+                cv2.putText(rgb, line, (4, 14 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1,
+                            cv2.LINE_AA)
             for kind, uvw, colour in drawn:
                 px = np.round((uvw[:, [ic, ir]] + 0.5) * scale - 0.5).astype(np.int32)
                 if kind in ("polygon", "polyline"):

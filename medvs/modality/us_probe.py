@@ -97,6 +97,8 @@ class UsProbe(Modality):
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``bmode<suffix>.png``: what the probe saw (:meth:`view`) at the first and at the last tick."""
+        import textwrap
+
         from ..report.mpl import pyplot
 
         shots = self.start_end_views(name, log, features, frame_star)
@@ -107,7 +109,8 @@ class UsProbe(Modality):
         for ax, (k, rgb), what in zip(axes, shots, ("start", "end")):
             self._show(ax, rgb)
             ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
-        fig.suptitle(f"{title}: {self.plot_caption}" + (f" [{name}]" if suffix else ""), fontsize=9)
+        caption = f"{title}: {self.plot_caption}" + (f" [{name}]" if suffix else "")
+        fig.suptitle("\n".join(textwrap.wrap(caption, 110)), fontsize=9)   # long titles (--set …) wrap
         fig.tight_layout()
         path = folder / f"bmode{suffix}.png"
         fig.savefig(path, dpi=110)
