@@ -128,10 +128,19 @@ def _run_all(jobs, workers, progress):
             if progress:
                 progress(len(out) / len(jobs))
         return out
+    import socket
+    import threading
     from multiprocessing.connection import wait
 
     ctx = multiprocessing.get_context("fork")
     out, running, todo = [None] * len(jobs), {}, list(enumerate(jobs))[::-1]
+    # A signal may be delivered to another thread (BLAS workers) while this one waits: the wakeup
+    # socket makes the wait return, and the signal's handler then runs here at once.
+    wake, wake_w = socket.socketpair()
+    wake.setblocking(False)
+    wake_w.setblocking(False)
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False) if main else None
     try:
         while todo or running:
             while todo and len(running) < workers:
@@ -145,7 +154,10 @@ def _run_all(jobs, workers, progress):
                 finally:
                     signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)  # a pending Ctrl-C is raised here
                     send.close()
-            for conn in wait(list(running)):
+            for conn in wait([*running, wake]):
+                if conn is wake:
+                    wake.recv(4096)
+                    continue
                 i, proc = running.pop(conn)
                 try:
                     out[i] = conn.recv()
@@ -162,6 +174,10 @@ def _run_all(jobs, workers, progress):
                     progress(sum(r is not None for r in out) / len(jobs))
         return out
     finally:
+        if main:
+            signal.set_wakeup_fd(previous)
+        wake.close()
+        wake_w.close()
         for conn, (_, proc) in running.items():
             proc.kill()  # Ctrl-C, SIGTERM or a dead run: stop the others now, not after their runs
             proc.join()
