@@ -134,25 +134,31 @@ def _run_all(jobs, workers, progress):
 
     ctx = multiprocessing.get_context("fork")
     out, running, todo = [None] * len(jobs), {}, list(enumerate(jobs))[::-1]
-    # A signal may be delivered to another thread (BLAS workers) while this one waits: the wakeup
-    # socket makes the wait return, and the signal's handler then runs here at once.
+    # Ctrl-C and SIGTERM only set a flag here. A handler that raises can run in the middle of
+    # ``Process.start`` (blocking the signal in this thread does not stop another thread from
+    # taking it and flagging it to this one), after the fork but before the run is recorded:
+    # that run, which ignores SIGINT, was left running and held the terminal's pipes open.
+    stopped = []
+    main = threading.current_thread() is threading.main_thread()
+    handlers = {s: signal.signal(s, lambda signum, frame: stopped.append(signum)) for s in _STOP} if main else {}
+    # A signal taken by another thread (BLAS workers) does not end this thread's wait; the wakeup
+    # socket does.
     wake, wake_w = socket.socketpair()
     wake.setblocking(False)
     wake_w.setblocking(False)
-    main = threading.current_thread() is threading.main_thread()
     previous = signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False) if main else None
     try:
-        while todo or running:
-            while todo and len(running) < workers:
+        while (todo or running) and not stopped:
+            while todo and len(running) < workers and not stopped:
                 i, job = todo.pop()
                 recv, send = ctx.Pipe(duplex=False)
                 proc = ctx.Process(target=_worker, args=(job, send), daemon=True)
-                signal.pthread_sigmask(signal.SIG_BLOCK, _STOP)
+                signal.pthread_sigmask(signal.SIG_BLOCK, _STOP)  # the child sets its handlers first
                 try:
                     proc.start()
                     running[recv] = (i, proc)
                 finally:
-                    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)  # a pending Ctrl-C is raised here
+                    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
                     send.close()
             for conn in wait([*running, wake]):
                 if conn is wake:
@@ -164,7 +170,8 @@ def _run_all(jobs, workers, progress):
                 except EOFError:
                     proc.join()
                     if -proc.exitcode in _STOP:
-                        raise KeyboardInterrupt from None  # stopped from outside, like the parent
+                        stopped.append(-proc.exitcode)  # stopped from outside, like the parent
+                        break
                     raise RuntimeError(f"a comparison run died (exit code {proc.exitcode}; "
                                        "-9 is a kill, often for lack of memory)") from None
                 finally:
@@ -172,7 +179,6 @@ def _run_all(jobs, workers, progress):
                 proc.join()
                 if progress:
                     progress(sum(r is not None for r in out) / len(jobs))
-        return out
     finally:
         if main:
             signal.set_wakeup_fd(previous)
@@ -182,6 +188,11 @@ def _run_all(jobs, workers, progress):
             proc.kill()  # Ctrl-C, SIGTERM or a dead run: stop the others now, not after their runs
             proc.join()
             conn.close()
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    if stopped:
+        raise KeyboardInterrupt
+    return out
 
 
 def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None, progress=None):

@@ -167,3 +167,47 @@ def test_compare_run_killed_ends_the_comparison_and_its_other_runs(monkeypatch):
     with pytest.raises(RuntimeError, match="exit code -9"):
         compare._run_all(["sleeps", "dies"], 2, None)
     assert time.monotonic() - t0 < 10 and multiprocessing.active_children() == []
+
+
+def test_compare_ctrl_c_taken_by_another_thread_while_a_run_starts_leaves_no_run(monkeypatch):
+    # The kernel gives a process-directed signal to any thread not blocking it; the main thread
+    # then runs the handler at its next bytecode, which may be inside Process.start after the fork.
+    import threading
+
+    from medvs import compare
+
+    monkeypatch.setattr(compare, "_one_run", _dies_or_sleeps)
+    idle = threading.Event()
+    other = threading.Thread(target=idle.wait)
+    other.start()
+    forked, fork = [], os.fork
+
+    def fork_then_ctrl_c():
+        pid = fork()
+        if pid:
+            forked.append(pid)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)  # the other thread takes it; this one meets it here, mid-start
+        return pid
+
+    monkeypatch.setattr(os, "fork", fork_then_ctrl_c)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            compare._run_all(["sleeps", "sleeps"], 2, None)
+        left = []
+        for pid in forked:
+            try:
+                os.kill(pid, 0)
+                left.append(pid)
+            except ProcessLookupError:
+                pass
+        assert forked and left == []
+    finally:
+        idle.set()
+        other.join()
+        for pid in forked:
+            try:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            except (ProcessLookupError, ChildProcessError):
+                pass
