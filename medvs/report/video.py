@@ -5,14 +5,46 @@ from pathlib import Path
 
 __all__ = ["write_video"]
 
+#: A picture smaller than this (px, its shorter side) is enlarged by a whole factor, pixel for pixel.
+MIN_SIDE = 480
+#: Height (px) of the dark bands above (time, ‖e‖) and below (the legend) the picture.
+BAND = 24
+MEASURED, DESIRED = (0, 200, 0), (0, 0, 255)  # BGR, as the devices' views draw them
+
+
+def _compose(img, title):
+    """One video frame (BGR uint8): ``img`` enlarged to :data:`MIN_SIDE`, between a title band and a legend band.
+
+    The text is not written on the picture, where a dark B-mode or a bright
+    endoscope image would hide it.
+    """
+    import cv2
+    import numpy as np
+
+    k = -(-MIN_SIDE // min(img.shape[:2]))
+    if k > 1:
+        img = cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
+    h, w = img.shape[:2]
+    out = np.full((h + 2 * BAND + h % 2, w + w % 2, 3), 30, np.uint8)  # even sides, as codecs want
+    out[BAND:BAND + h, :w] = img
+    font, white = cv2.FONT_HERSHEY_SIMPLEX, (235, 235, 235)
+    cv2.putText(out, title, (6, BAND - 7), font, 0.5, white, 1, cv2.LINE_AA)
+    y = out.shape[0] - BAND // 2
+    x = 6
+    for colour, text in ((MEASURED, "measured"), (DESIRED, "desired")):
+        cv2.rectangle(out, (x, y - 5), (x + 10, y + 5), colour, -1)
+        cv2.putText(out, text, (x + 15, y + 5), font, 0.45, white, 1, cv2.LINE_AA)
+        x += 30 + cv2.getTextSize(text, font, 0.45, 1)[0][0]
+    return out
+
 
 def write_video(log, sim, path: Path, fps: float = 15.0):
     """Write the run as an MP4 (OpenCV, mp4v), sub-sampled to ``fps`` frames per second.
 
     Each frame is the reference device's :meth:`~medvs.modality.base.Modality.view`
     of a fresh acquisition at the logged pose (a rendered camera image is
-    rendered again; an ideal-mode camera draws its markers); time and ‖e‖ are
-    printed on it.
+    rendered again; an ideal-mode camera draws its markers), enlarged if small
+    (:data:`MIN_SIDE`), with time and ‖e‖ above it and the legend below.
 
     Returns
     -------
@@ -31,7 +63,7 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
         return None
     ref = sim.reference
     step = max(1, int(round(1.0 / (sim.dt * fps))))  # log rows are control ticks
-    label = f"{ref.name} " if len(sim.devices) > 1 else ""
+    label = f"{ref.name}:   " if len(sim.devices) > 1 else ""
     writer = None
     for k in range(0, log.n, step):
         frame = ref.modality.acquire(log.cTo[k], float(log.t[k]))
@@ -39,13 +71,9 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
         if rgb is None:
             raise ValueError(f"device '{ref.name}' ({ref.modality.params.type}) has no picture to show; "
                              "make a device with images the reference (start.device)")
-        img = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+        img = _compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s   |e| = {log.enorm[k]:.2e}")
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
-        cv2.putText(img, f"{label}t={log.t[k]:.2f}s |e|={log.enorm[k]:.2e}", (5, 15),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-        cv2.putText(img, "green: measured  red: desired", (5, img.shape[0] - 6),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
         writer.write(img)
     if writer is not None:
         writer.release()
