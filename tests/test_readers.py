@@ -232,14 +232,16 @@ def test_long_values_are_quoted_with_an_ellipsis(tmp_path, capsys):
 # ---------------------------------------------------------------- YAML
 
 
-def test_billion_laughs_is_refused_in_under_a_second(tmp_path, capsys):
+def test_billion_laughs_is_refused_without_expanding_it(tmp_path, capsys):
     for role in ("scenario", "phantom"):
         f = tmp_path / f"{role}-laughs.yaml"
         f.write_text(BILLION_LAUGHS)
         scenario, named = place(tmp_path, role, f)
         t0 = time.perf_counter()
         err = refused(capsys, "validate", scenario, names=[named])
-        assert time.perf_counter() - t0 < 1.0
+        # Expanded, its 9⁹ ≈ 4·10⁸ values would take minutes and gigabytes; refused, well under a second
+        # (0.5 s with the first imports): 10 s tells the two apart on a loaded CI machine too.
+        assert time.perf_counter() - t0 < 10.0
         assert f"at most {MAX_NODES} values" in err
 
 

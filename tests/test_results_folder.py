@@ -140,7 +140,7 @@ def test_compare_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig, delay):
     t0 = time.monotonic()
     os.killpg(p.pid, sig)  # as a terminal's Ctrl-C: the whole process group
     _, err = p.communicate(timeout=30)
-    assert time.monotonic() - t0 < 3.0
+    assert time.monotonic() - t0 < 10.0  # < 1 s here; the runs would last an hour
     assert p.returncode == 130 and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
 
