@@ -15,7 +15,7 @@ from medvs.controller.base import TaskState
 from medvs.controller.needle_steering import NeedleSteering, required_curvature
 from medvs.feature.needle_target import NeedleTargetFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.metrics.summary import summarize
+from medvs.metrics.summary import pose_error, summarize
 from medvs.modality.needle_tracker import NeedleTracker, NeedleTrackerParams
 from medvs.phantom import load_phantom
 from medvs.robot.needle import NEEDLE_PRESETS, Needle, NeedleParams, fit_circle
@@ -224,6 +224,20 @@ def test_full_spinning_goes_straight():
     lateral = np.linalg.norm(P[:, :2], axis=1).max()
     # What remains is the tilt κv/ω of each spin's helix axis: 60 mm × 0.02/2π ≈ 0.19 mm.
     assert lateral < 0.3e-3
+
+
+def test_the_final_angle_of_a_needle_is_its_shaft_direction_not_its_spun_roll():
+    # One arc of curvature κ = 10 /m over 60 mm (to a tick, 0.02 mm): the shaft turns by κ s.
+    sim, log = _run("needle_duty_cycle_curvature", "controller.duty_cycle=0")
+    assert summarize(log, sim)["final_pose_error_deg"] == pytest.approx(math.degrees(0.6), abs=math.degrees(2e-4))
+    # Steered: the angle between the tip path's last and first steps, whatever the bevel's roll.
+    sim, log = _run("needle_steering_3dus", IDEAL)
+    P = sim.robot.path
+    d, d0 = P[-1] - P[-2], P[1] - P[0]
+    tangent = math.degrees(math.acos(d @ d0 / np.linalg.norm(d) / np.linalg.norm(d0)))
+    shaft = summarize(log, sim)["final_pose_error_deg"]
+    roll_too = math.degrees(pose_error(log.cTo[-1], sim.scenario.desired.cMo.T())[1])
+    assert tangent > 5 and shaft == pytest.approx(tangent, abs=0.1) and abs(roll_too - shaft) > 10
 
 
 #: The tip from the ideal tracker instead of the volume: the law's own behaviour, at a tenth of the time.

@@ -139,7 +139,7 @@ class NeedleSteering(Controller):
             raise StopRun("error", "needle_steering needs the target in the tip frame (one needle_target "
                                    "feature) and a needle robot (u = (v, ω))")
         if e[2] <= 0.0:
-            raise StopRun("completed", f"end of insertion: the tip passed the target's depth, "
+            raise StopRun("completed", f"end of insertion: the measured tip passed the target's depth, "
                                        f"{math.hypot(e[0], e[1]) * 1e3:.3g} mm off its axis")
         j = self._k % self._N
         if j == 0:
