@@ -240,6 +240,23 @@ def test_the_final_angle_of_a_needle_is_its_shaft_direction_not_its_spun_roll():
     assert tangent > 5 and shaft == pytest.approx(tangent, abs=0.1) and abs(roll_too - shaft) > 10
 
 
+def test_the_needle_plot_of_a_tip_tracker_that_feeds_no_feature_finds_the_target_from_the_desired_pose(tmp_path):
+    from medvs.cli import main
+
+    sim_3d, _ = _run("needle_steering_3dus", "run.duration=0.05")
+    sim_ideal, _ = _run("needle_steering_3dus", "run.duration=0.05", IDEAL)
+    tip, ideal = sim_3d.devices["tip"], sim_ideal.devices["tip"]
+    assert not tip.stack.features and ideal.stack.features
+    p, radius = tip.modality.plot_target(tip.stack.features, tip.frame_star)
+    p_ideal, radius_ideal = ideal.modality.plot_target(ideal.stack.features, ideal.frame_star)
+    np.testing.assert_allclose(p, p_ideal, atol=1e-12)
+    assert radius == radius_ideal > 0
+    out = tmp_path / "r"
+    assert main(["run", str(SCENARIOS / "needle_steering_3dus.yaml"), "--out", str(out), "--quiet",
+                 "--set", "run.duration=0.5"]) == 0
+    assert (out / "plots" / "needle_tip.png").stat().st_size > 20_000
+
+
 #: The tip from the ideal tracker instead of the volume: the law's own behaviour, at a tenth of the time.
 IDEAL = "features=[{type: needle_target, device: tip, marker: target}]"
 

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ..geometry import inverse
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, NonNegFloat, Rate
 from .base import DeviceParams, Modality
@@ -88,16 +89,24 @@ class NeedleTracker(Modality):
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``needle<suffix>.png``: the tip path in two orthogonal world planes with the target (and
-        the forbidden tissues, projected), the target's lateral distance and depth in the tip frame, and the bevel angle θ = ∫ω dt
-        (the second command of the needle it rides)."""
-        if not features:
+        the forbidden tissues, projected), the target's lateral distance and depth in the tip frame, and
+        the bevel angle θ = ∫ω dt (the second command of the needle it rides).
+
+        The target is the first feature's; when the tracker feeds no feature (the law reads the tip
+        from a 3D probe) it is where ``desired.cMo`` puts the tip, with the radius of the point marker
+        there. The log's poses must be this device's (it is ``start.device``).
+        """
+        target = self.plot_target(features, frame_star)
+        if target is None:
             return []
+        p, radius = target
         from ..report.mpl import pyplot
 
         plt = pyplot()
         k = log.n
         P = log.wTc[:k, :3, 3] * 1e3
-        target = (log.wTc[0] @ np.append(features[0].true_target_in(log.cTo[0]), 1.0))[:3] * 1e3
+        X = (log.cTo[:k, :3, :3] @ p + log.cTo[:k, :3, 3]) * 1e3  # the target in the tip frame (mm)
+        target = (log.wTc[0] @ np.append(X[0] * 1e-3, 1.0))[:3] * 1e3
         wTo = log.wTc[0] @ log.cTo[0]
         # Forbidden tissues (obstacles) in the world at the start, as their outlines in each view.
         forbidden = [(tis.name, (np.asarray(m.vertices) @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3)
@@ -105,8 +114,8 @@ class NeedleTracker(Modality):
         fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
         for ax, (i, j) in zip(axes[0], ((0, 2), (1, 2))):
             ax.plot(P[:, i], P[:, j], lw=1.5, label="tip path")
-            ax.add_patch(plt.Circle((target[i], target[j]), features[0].radius * 1e3, color="C3", alpha=0.4,
-                                    label="target"))
+            ax.add_patch(plt.Circle((target[i], target[j]), radius * 1e3, color="C3", alpha=0.4, label="target"))
+            ax.plot(target[i], target[j], "+", color="C3", ms=8)
             for tissue, V in forbidden:
                 ax.add_patch(plt.Polygon(_outline(V[:, [i, j]]), closed=True, color="0.25", alpha=0.35,
                                          label=f"forbidden: {tissue} (projected)"))
@@ -118,11 +127,11 @@ class NeedleTracker(Modality):
             ax.legend(fontsize=8, loc="best")
         t = log.t[:k]
         ax = axes[1, 0]
-        h = ax.plot(t, columns[:k, 0], lw=1.3, label="lateral distance of the target to the tip axis (mm)")
+        h = ax.plot(t, np.hypot(X[:, 0], X[:, 1]), lw=1.3, label="lateral distance of the target to the tip axis (mm)")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("lateral distance (mm)")
         ax2 = ax.twinx()
-        h += ax2.plot(t, columns[:k, 1], color="C1", lw=1.0, label="target depth ahead of the tip (mm)")
+        h += ax2.plot(t, X[:, 2], color="C1", lw=1.0, label="target depth ahead of the tip (mm)")
         ax2.set_ylabel("depth (mm)")
         ax.legend(handles=h, fontsize=8, loc="upper right")
         ax.grid(alpha=0.3)
@@ -134,6 +143,21 @@ class NeedleTracker(Modality):
         fig.savefig(path, dpi=110)
         plt.close(fig)
         return [path]
+
+    def plot_target(self, features, frame_star):
+        """``(p, radius)``: the target of the plot in the phantom frame (3,) m and its radius (m, 0 if unknown).
+
+        The first feature's target; without features, where the desired pose (``frame_star``)
+        puts the tip, with the radius of a point marker around it; None without either.
+        """
+        if features:
+            return features[0].p, features[0].radius
+        if frame_star is None:
+            return None
+        p = inverse(frame_star.cTo)[:3, 3]
+        around = [m.radius for m, x in zip(self.phantom.spec.markers.points, self.phantom.points)
+                  if np.linalg.norm(x - p) <= m.radius]
+        return p, (around[0] if around else 0.0)
 
     @staticmethod
     def _spin_plot(ax, t, w):
