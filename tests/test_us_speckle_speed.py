@@ -162,3 +162,22 @@ def test_no_tissue_in_the_field_of_view_gives_a_black_image(centre, cut):
     env, bmode = m.synth(PRESS, cuts, m.labels(cuts))
     assert env.shape == bmode.shape == m.shape
     assert not env.any() and not bmode.any()
+
+
+def test_the_buffers_kept_across_frames_give_each_pose_its_own_image_bit_for_bit():
+    # A first image (its buffers made), an oblique one (more scatterers), then the first pose again.
+    m = model([Tissue(), Tissue(echogenicity=0.3, attenuation=2.0, impedance=1.8)],
+              [((0.03, 0.03, 0.03), (0, 0, -0.015)), ((0.006, 0.006, 0.006), (0.001, 0, -0.008))])
+    poses = [PRESS, T_from_pose([0.001, -0.002, 0.001], [np.pi / 2 + 0.6, 0.3, 0.2]), PRESS]
+    images = []
+    for cTo in poses:
+        cuts = m.cuts(cTo)
+        env, bmode = m.synth(cTo, cuts, m.labels(cuts))
+        images.append((env.copy(), bmode.copy()))
+    assert not np.array_equal(images[0][0], images[1][0])
+    assert np.array_equal(images[0][0], images[2][0]) and np.array_equal(images[0][1], images[2][1])
+    # A label map of another shape than the scan grid gets its own transmission array.
+    lab = np.ones((7, 5), np.uint8)
+    got = m._transmission(lab)
+    assert got.shape == (7, 5) and got is not m._transmission(np.ones(m.shape, np.uint8))
+    assert np.allclose(got[:, 0], np.exp(-np.cumsum(np.full(7, m.att_lut[1], np.float32))))

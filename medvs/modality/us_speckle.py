@@ -430,7 +430,9 @@ class SpeckleModel:
         self._iq = _aligned((ns, nl, 2))
         self._acc = np.zeros(ns * nl, np.complex128)
         self._wn = np.empty(SPLAT_CHUNK, np.complex128)
-        self._labels = np.zeros((H, W), np.uint8)
+        self._loss = np.empty((ns, nl), np.float32)
+        self._loss_rows = list(self._loss)
+        self._amp = np.empty(0, np.complex64)
 
     # -- geometry ---------------------------------------------------------------------------
     def _fan_maps(self):
@@ -524,7 +526,9 @@ class SpeckleModel:
             x ^= np.repeat(hcol, cnt)
         bits = _mix32(x)
         f = np.float32(h / 256.0)
-        jit = [((bits >> np.uint32(8 * i)) & np.uint32(0xFF)).astype(np.float32) for i in range(3)]
+        # The bytes as int32 (same values): numpy converts int32 to float32 faster than uint32.
+        jit = [((bits >> np.uint32(8 * i) if i else bits) & np.uint32(0xFF)).view(np.int32).astype(np.float32)
+               for i in range(3)]
         ja, jb, jc = jit[a], jit[b], jit[c]
         ja *= f
         jb *= f
@@ -559,20 +563,24 @@ class SpeckleModel:
             lab = labels_cart
         X, Y, Z, hb, inside = self.scatterers(cTo)
         col, row, r = self.to_scan(X, Y)
-        inside &= (col >= 0) & (col < nl - 1) & (row >= 0) & (row < ns - 1)   # as for their floors
         c0 = np.floor(col)
         r0 = np.floor(row)
         fc, fr = col, row                                   # in place: the fractions of a cell
         fc -= c0
         fr -= r0
         # Outside: weight 0 at the nearest cell (adding ±0 changes no bin; spread out, they make
-        # no chain of additions to one bin as they would all at cell 0).
-        np.clip(c0, 0, nl - 2, out=c0)
-        np.clip(r0, 0, ns - 2, out=r0)
+        # no chain of additions to one bin as they would all at cell 0). Inside the grid: 0 ≤ col
+        # < nl − 1, i.e. floor(col) unchanged by the clip (a NaN compares unequal), and so for rows.
+        cc = np.clip(c0, 0, nl - 2)
+        inside &= cc == c0
+        c0 = cc
+        rc = np.clip(r0, 0, ns - 2)
+        inside &= rc == r0
+        r0 = rc
         r0 *= nl
         r0 += c0
         base = r0.astype(np.intp)
-        w = (hb >> np.uint32(24)).astype(np.float32)
+        w = (hb >> np.uint32(24)).view(np.int32).astype(np.float32)
         w *= np.float32(2 * np.sqrt(3.0) / 255)
         w -= np.float32(np.sqrt(3.0))                       # uniform amplitude, unit variance
         w *= np.take(cv2.LUT(lab, self.echo_lut).reshape(-1), base)
@@ -588,7 +596,10 @@ class SpeckleModel:
         im = np.sin(ph, out=ph)
         im *= w
         np.negative(im, out=im)
-        amp = cv2.merge([re, im]).reshape(-1).view(np.complex64)
+        if len(self._amp) < len(re):                       # kept across frames, with headroom
+            self._amp = np.empty(len(re) + len(re) // 4, np.complex64)
+        amp = self._amp[:len(re)]
+        cv2.merge([re.reshape(-1, 1), im.reshape(-1, 1)], dst=amp.view(np.float32).reshape(-1, 1, 2))
         s_amp, s_base, s_corners = self._specular(cuts, lab)
         # Bilinear splat of the complex amplitudes: np.add.at, corner after corner, into a complex128
         # accumulator shifted by the corner's offset, in chunks whose weights stay in the cache. Each
@@ -599,8 +610,9 @@ class SpeckleModel:
         acc.fill(0.0)
         b11 = fc * fr
         b01 = fc - b11
-        b10 = fr - b11
-        b00 = 1 - fc - b10
+        b10 = np.subtract(fr, b11, out=fr)                  # in place: fr and fc are not needed after
+        b00 = np.subtract(1, fc, out=fc)
+        b00 -= b10
         wn = self._wn
         for idx, corners, a in ((base, (b00, b01, b10, b11), amp), (s_base, s_corners, s_amp)):
             for off, b in zip((0, 1, nl, nl + 1), corners):
@@ -628,17 +640,22 @@ class SpeckleModel:
         return log_compress(env, self.ref, self.p.dynamic_range_db)
 
     def _transmission(self, lab):
-        """Round-trip amplitude transmission (ns, nl) float32: attenuation and boundary losses, cumulative."""
+        """Round-trip amplitude transmission (ns, nl) float32: attenuation and boundary losses, cumulative
+        (in a buffer of the model, which the next call overwrites)."""
         import cv2
 
-        loss = cv2.LUT(lab, self.att_lut)
+        loss = cv2.LUT(lab, self.att_lut, dst=self._loss)
         # Boundary losses where the label changes down a scan line, from a table of label pairs
         # (elsewhere the loss is log 1 = 0); flat indices: a 2-D nonzero costs more than the rest.
         above = np.flatnonzero(lab[1:] != lab[:-1])
         below = above + lab.shape[1]
         flat = lab.reshape(-1)
         loss.reshape(-1)[below] -= self.boundary_log[flat[below], flat[above]]
-        np.cumsum(loss, axis=0, out=loss)
+        # The cumulative sum down the lines row after row (np.cumsum along axis 0 walks each column
+        # with a long stride: 3 times slower), in the same order.
+        rows = self._loss_rows if loss is self._loss else list(loss)    # another shape: a new array
+        for prev, row in zip(rows[:-1], rows[1:]):
+            np.add(prev, row, out=row)
         np.negative(loss, out=loss)
         return np.exp(loss, out=loss)
 
