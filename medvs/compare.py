@@ -252,7 +252,7 @@ def write_csv(rows, path: Path):
 
 def write_plot(rows, curves, title, steady_after, path: Path):
     """comparison.png: ‖e‖ against time for every controller, and bars of the steady RMS error."""
-    from .report.mpl import plain_log_ticks, pyplot
+    from .report.mpl import plain_log_ticks, pyplot, save_figure
 
     plt = pyplot()
 
@@ -290,9 +290,7 @@ def write_plot(rows, curves, title, steady_after, path: Path):
     ax2.set_ylabel("RMS ‖e‖ over the steady window")
     ax2.set_title("steady-state RMS error (3D error in mm)")
     ax2.grid(alpha=0.3, axis="y", which="both")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def table(rows) -> str:

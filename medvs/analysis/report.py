@@ -135,7 +135,7 @@ def _table(rows, harmonics):
 
 
 def _plot(rows, harmonics, dt, title, path):
-    from ..report.mpl import plain_log_ticks, pyplot
+    from ..report.mpl import plain_log_ticks, pyplot, save_figure
 
     plt = pyplot()
 
@@ -158,6 +158,4 @@ def _plot(rows, harmonics, dt, title, path):
     ax.set_title(f"{title}: sensitivity, target motion → tracking error")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -85,7 +85,7 @@ def plot_image_trajectories(camera, tracks, title, path):
     """Image paths of what the features measure, start (○) and desired (×) marked."""
     from matplotlib.patches import Rectangle
 
-    from ..report.mpl import pyplot
+    from ..report.mpl import pyplot, save_figure
 
     plt = pyplot()
     fig = plt.figure(figsize=(7, 5.6))
@@ -107,9 +107,7 @@ def plot_image_trajectories(camera, tracks, title, path):
     ax.set_ylabel("v (px)")
     ax.set_title(f"{title}: feature trajectories in the image")
     ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _synthetic(camera, phantom, cTo):

@@ -144,7 +144,7 @@ class ForceSensor(Modality):
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``force<suffix>.png``: the measured force, its limit and the desired force of the features."""
-        from ..report.mpl import pyplot
+        from ..report.mpl import pyplot, save_figure
 
         plt = pyplot()
         k = log.n
@@ -159,8 +159,4 @@ class ForceSensor(Modality):
         ax.set_ylabel("force along the probe axis (N)")
         ax.set_title(f"{title}: contact force" + (f" [{name}]" if suffix else ""))
         ax.legend(fontsize=8, loc="best")
-        fig.tight_layout()
-        path = folder / f"force{suffix}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return [path]
+        return [save_figure(fig, folder / f"force{suffix}.png")]

@@ -100,7 +100,7 @@ class NeedleTracker(Modality):
         if target is None:
             return []
         p, radius = target
-        from ..report.mpl import pyplot
+        from ..report.mpl import pyplot, save_figure
 
         plt = pyplot()
         k = log.n
@@ -138,11 +138,7 @@ class NeedleTracker(Modality):
         if log.u.shape[1] == 2:  # on a needle, u = (v, ω): the spin pattern
             self._spin_plot(axes[1, 1], t, log.u[:k, 1])
         fig.suptitle(f"{title}: needle" + (f" [{name}]" if suffix else ""))
-        fig.tight_layout()
-        path = folder / f"needle{suffix}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return [path]
+        return [save_figure(fig, folder / f"needle{suffix}.png")]
 
     def plot_target(self, features, frame_star):
         """``(p, radius)``: the target of the plot in the phantom frame (3,) m and its radius (m, 0 if unknown).

@@ -210,7 +210,7 @@ class Slice(Modality):
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``slice<suffix>.png``: the slice at the first and at the last tick, features drawn, and the
         paths of the measured points (the logged ``s`` of the point features, yellow)."""
-        from ..report.mpl import pyplot
+        from ..report.mpl import pyplot, save_figure
 
         poses, n = log.device_poses[name], log.n
         if n == 0:
@@ -234,11 +234,7 @@ class Slice(Modality):
                     axes[0][1].plot(paths[:, j, 0], paths[:, j, 1], color="gold", lw=1.0)
         fig.suptitle(f"{title}: slice, measured (green), desired (red), paths (yellow)"
                      + (f" [{name}]" if suffix else ""), fontsize=10)
-        fig.tight_layout()
-        path = folder / f"slice{suffix}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return [path]
+        return [save_figure(fig, folder / f"slice{suffix}.png")]
 
     def view(self, frame, features, frame_star):
         """The windowed slice, magnified to ≥ 480 px, with each feature's

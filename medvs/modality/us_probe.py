@@ -99,7 +99,7 @@ class UsProbe(Modality):
         """``bmode<suffix>.png``: what the probe saw (:meth:`view`) at the first and at the last tick."""
         import textwrap
 
-        from ..report.mpl import pyplot
+        from ..report.mpl import pyplot, save_figure
 
         shots = self.start_end_views(name, log, features, frame_star)
         if not shots:
@@ -111,11 +111,7 @@ class UsProbe(Modality):
             ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
         caption = f"{title}: {self.plot_caption}" + (f" [{name}]" if suffix else "")
         fig.suptitle("\n".join(textwrap.wrap(caption, 110)), fontsize=9)   # long titles (--set …) wrap
-        fig.tight_layout()
-        path = folder / f"bmode{suffix}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return [path]
+        return [save_figure(fig, folder / f"bmode{suffix}.png")]
 
     def _plot_axes(self, plt, n):
         """The figure and its ``n`` axes (start, end) for ``bmode.png``: side by side by default."""

@@ -1,7 +1,7 @@
 """matplotlib, imported on first use and set up once for files (never a window)."""
 from __future__ import annotations
 
-__all__ = ["pyplot", "plain_log_ticks"]
+__all__ = ["pyplot", "plain_log_ticks", "save_figure"]
 
 
 def pyplot():
@@ -22,6 +22,22 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig, path, dpi=110):
+    """Lay ``fig`` out, write it to ``path`` (PNG at ``dpi``), close it and return ``path``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> fig = pyplot().figure()
+    >>> save_figure(fig, pathlib.Path(tempfile.mkdtemp()) / "a.png").stat().st_size > 0
+    True
+    """
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return path
 
 
 _SUPERSCRIPT = str.maketrans("0123456789-−+", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁻⁺")

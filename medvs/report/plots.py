@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .mpl import plain_log_ticks
+from .mpl import plain_log_ticks, save_figure
 
 __all__ = ["write_plots", "MAX_PLOT_POINTS"]
 
@@ -40,9 +40,7 @@ def plot_error(log, title, path):
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("‖e‖₂")
     ax2.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_velocity(log, title, path):
@@ -52,7 +50,7 @@ def plot_velocity(log, title, path):
     for j in range(3):
         ax1.plot(log.t, log.v[:, j] * 1e3, label=f"v{_AXES[j]}")
     ax1.set_ylabel("linear (mm/s)")
-    ax1.set_title(f"{title}: commanded device twist Ŵu (device frame, as the controller models it)")
+    ax1.set_title(f"{title}: commanded device twist Ŵu\n(device frame, as the controller models it)", fontsize=10)
     ax1.legend(fontsize=8, ncol=3)
     ax1.grid(alpha=0.3)
     ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
@@ -62,9 +60,7 @@ def plot_velocity(log, title, path):
     ax2.set_xlabel("time (s)")
     ax2.legend(fontsize=8, ncol=3)
     ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _triad(ax, T, scale, alpha=1.0):
@@ -129,9 +125,7 @@ def plot_trajectory_3d(log, sim, title, path):
     ax.view_init(elev=25, azim=azim)
     ax.set_title(f"{title}: paths (world frame; axes x red, y green, z blue)")
     ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def write_plots(log, sim, folder: Path, title=None):
