@@ -174,8 +174,10 @@ def summary_rows(m):
         ("feature error ‖e‖ initial → final", f"{_fmt(m.get('initial_feature_error'))} → "
                                              f"{_fmt(m.get('final_feature_error'))}"),
         ("RMS feature error", _fmt(m.get("rms_feature_error"))),
-        ("targeting error, shaft angle" if "targeting_error_mm" in m else "final pose error",
-         f"{_fmt(m.get('final_pose_error_mm'), ' mm')}, {_fmt(m.get('final_pose_error_deg'), ' deg')}"),
+        ("targeting error, shaft angle", f"{_fmt(m['targeting_error_mm'], ' mm')}, "
+                                         f"{_fmt(m['shaft_angle_deg'], ' deg')}") if "shaft_angle_deg" in m else
+        ("final pose error", f"{_fmt(m.get('final_pose_error_mm'), ' mm')}, "
+                             f"{_fmt(m.get('final_pose_error_deg'), ' deg')}"),
         ("device path / straight line", f"{_fmt(m.get('camera_path_length_mm'), ' mm')} / "
                                         f"{_fmt(m.get('camera_straight_line_mm'), ' mm')} "
                                         f"(ratio {_fmt(m.get('path_ratio'))})"),

@@ -226,17 +226,18 @@ def test_full_spinning_goes_straight():
     assert lateral < 0.3e-3
 
 
-def test_the_final_angle_of_a_needle_is_its_shaft_direction_not_its_spun_roll():
+def test_a_needle_reports_its_shaft_angle_beside_the_pose_error_with_its_spun_roll():
     # One arc of curvature κ = 10 /m over 60 mm (to a tick, 0.02 mm): the shaft turns by κ s.
     sim, log = _run("needle_duty_cycle_curvature", "controller.duty_cycle=0")
-    assert summarize(log, sim)["final_pose_error_deg"] == pytest.approx(math.degrees(0.6), abs=math.degrees(2e-4))
+    assert summarize(log, sim)["shaft_angle_deg"] == pytest.approx(math.degrees(0.6), abs=math.degrees(2e-4))
     # Steered: the angle between the tip path's last and first steps, whatever the bevel's roll.
     sim, log = _run("needle_steering_3dus", IDEAL)
     P = sim.robot.path
     d, d0 = P[-1] - P[-2], P[1] - P[0]
     tangent = math.degrees(math.acos(d @ d0 / np.linalg.norm(d) / np.linalg.norm(d0)))
-    shaft = summarize(log, sim)["final_pose_error_deg"]
-    roll_too = math.degrees(pose_error(log.cTo[-1], sim.scenario.desired.cMo.T())[1])
+    m = summarize(log, sim)
+    shaft, roll_too = m["shaft_angle_deg"], m["final_pose_error_deg"]
+    assert roll_too == pytest.approx(math.degrees(pose_error(log.cTo[-1], sim.scenario.desired.cMo.T())[1]))
     assert tangent > 5 and shaft == pytest.approx(tangent, abs=0.1) and abs(roll_too - shaft) > 10
 
 

@@ -33,10 +33,10 @@ CHANGED_ON_PURPOSE = {
     # The Jacobian is estimated through the loop's own path (rendered images, template
     # matching, believed intrinsics), no longer from the ideal geometry (issue 7, §3).
     "flexible_endoscope": "estimate_jacobian measures through the loop's path",
-    # A needle's final_pose_error_deg is the angle of its shaft, not of its roll, which the law
-    # spins (178.8° here was the bevel's roll); the end-of-insertion detail says the tip was measured.
-    "needle_steering_3dus": "final_pose_error_deg is the shaft's angle; detail says 'measured tip'",
-    "needle_duty_cycle_curvature": "final_pose_error_deg is the shaft's angle",
+    # A needle reports its shaft's angle (its pose error's 178.8° is mostly the roll the law spins);
+    # the end-of-insertion detail says the tip was measured.
+    "needle_steering_3dus": "new key shaft_angle_deg; detail says 'measured tip'",
+    "needle_duty_cycle_curvature": "new key shaft_angle_deg",
 }
 CHANGED = FIXTURES.parent / "regression_changed"
 

@@ -127,9 +127,6 @@ def _summarize(log, sim) -> dict:
         return out
     cdTo = sim.scenario.desired.cMo.T()
     terr, rerr = pose_error(log.cTo[-1], cdTo)
-    if sim.robot.inserts:  # the law spins the bevel about the shaft: its roll is no goal, its direction is
-        z, zd = log.cTo[-1][2, :3], cdTo[2, :3]  # the tip's z (the shaft) in the phantom frame
-        rerr = math.atan2(float(np.linalg.norm(np.cross(z, zd))), float(z @ zd))
     pos = log.wTc[:, :3, 3]
     path = float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
     straight = float(np.linalg.norm(pos[-1] - pos[0]))
@@ -162,6 +159,9 @@ def _summarize(log, sim) -> dict:
         out["robot_info"] = robot_info
     if sim.robot.inserts:  # the tip (the reference device) to where desired.cMo puts it: the target
         out["targeting_error_mm"] = terr * 1e3
+        # The law spins the bevel about the shaft: its roll is no goal, the shaft's direction is.
+        z, zd = log.cTo[-1][2, :3], cdTo[2, :3]  # the tip's z (the shaft) in the phantom frame
+        out["shaft_angle_deg"] = math.degrees(math.atan2(float(np.linalg.norm(np.cross(z, zd))), float(z @ zd)))
     steady = sim.scenario.run.steady_after
     out.update(tracking_metrics(log, cdTo, 0.5 * sim.scenario.run.duration if steady is None else steady))
     return out
