@@ -1,13 +1,14 @@
 import numpy as np
 
-from medvs.report.video import BAND, MIN_SIDE, _compose
+from medvs.modality.base import VIEW_MIN_SIDE
+from medvs.report.video import BAND, _compose
 
 
 def test_a_small_picture_is_enlarged_pixel_for_pixel_between_the_bands():
     img = np.random.default_rng(0).integers(0, 256, (150, 200, 3), dtype=np.uint8)
     out = _compose(img, "t = 0 s")
-    k = 4  # the smallest whole factor bringing 150 px to MIN_SIDE
-    assert 150 * (k - 1) < MIN_SIDE <= 150 * k
+    k = 3  # the smallest whole factor bringing the longer side, 200 px, to VIEW_MIN_SIDE
+    assert 200 * (k - 1) < VIEW_MIN_SIDE <= 200 * k
     assert out.shape == (150 * k + 2 * BAND, 200 * k, 3)
     pic = out[BAND:BAND + 150 * k]
     assert np.array_equal(pic[::k, ::k], img) and np.array_equal(pic[k - 1::k, k - 1::k], img)

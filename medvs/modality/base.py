@@ -17,11 +17,16 @@ from pydantic import Field
 
 from ..scenario.base import Pose, StrictModel
 
-__all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S"]
+__all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
+           "DESIRED_BGR", "VIEW_MIN_SIDE"]
 
 #: Longest latency in frames, and longest processing time (s): they size the loop's queues.
 MAX_DELAY_FRAMES = 1000
 MAX_PROCESSING_TIME_S = 10.0
+#: Colours (BGR) of every device view: what the features measure, and where they are at the desired pose.
+MEASURED_BGR, DESIRED_BGR = (0, 200, 0), (0, 0, 255)
+#: A view (or video frame) whose longer side is under this (px) is enlarged by a whole factor.
+VIEW_MIN_SIDE = 480
 
 
 class DeviceParams(StrictModel):

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .base import DESIRED_BGR, MEASURED_BGR
+
 __all__ = ["pixel_columns", "fill_pixels", "feature_tracks", "plot_image_trajectories", "draw_view"]
 
 
@@ -142,7 +144,7 @@ def draw_view(camera, phantom, features, frame, frame_star):
     fill_pixels(frame, features, row)
     for _name, px, star in feature_tracks(camera, phantom, features, row[None], frame.cTo[None], frame_star):
         if np.all(np.isfinite(star)):
-            cv2.drawMarker(img, tuple(int(round(c)) for c in star), (0, 0, 255), cv2.MARKER_CROSS, 12, 2)
+            cv2.drawMarker(img, tuple(int(round(c)) for c in star), DESIRED_BGR, cv2.MARKER_CROSS, 12, 2)
         if np.all(np.isfinite(px[0])):
-            cv2.circle(img, tuple(int(round(c)) for c in px[0]), 6, (0, 200, 0), 2)
+            cv2.circle(img, tuple(int(round(c)) for c in px[0]), 6, MEASURED_BGR, 2)
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)

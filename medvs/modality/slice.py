@@ -26,7 +26,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate, Vec3
-from .base import DeviceParams, Modality
+from .base import DESIRED_BGR, MEASURED_BGR, VIEW_MIN_SIDE, DeviceParams, Modality
 from .slice_frame import SliceFrame
 
 __all__ = ["Slice", "SliceParams", "SUPERSAMPLE"]
@@ -237,17 +237,17 @@ class Slice(Modality):
         return [save_figure(fig, folder / f"slice{suffix}.png")]
 
     def view(self, frame, features, frame_star):
-        """The windowed slice, magnified to ≥ 480 px, with each feature's
+        """The windowed slice, magnified to ≥ :data:`~medvs.modality.base.VIEW_MIN_SIDE` px, with each feature's
         :meth:`~medvs.feature.base.Feature.overlay`: measured (green), desired (red)."""
         import cv2
 
         from ..feature.base import FeatureLost
 
         H, W = frame.shape
-        k = max(1, int(np.ceil(480 / max(H, W))))
+        k = max(1, int(np.ceil(VIEW_MIN_SIDE / max(H, W))))
         img = cv2.cvtColor(cv2.resize(frame.image("display"), (W * k, H * k), interpolation=cv2.INTER_NEAREST),
                            cv2.COLOR_GRAY2BGR)
-        for fr, colour, size in ((frame_star, (0, 0, 255), 14), (frame, (0, 200, 0), 10)):
+        for fr, colour, size in ((frame_star, DESIRED_BGR, 14), (frame, MEASURED_BGR, 10)):
             if fr is None:
                 continue
             for f in features:

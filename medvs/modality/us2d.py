@@ -20,6 +20,7 @@ from pydantic import Field, model_validator
 from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
+from .base import DESIRED_BGR, MEASURED_BGR
 from .us_frame import UsFrame
 from .us_probe import UsProbe, UsProbeParams
 
@@ -134,7 +135,7 @@ class Us2d(UsProbe):
 
         img = cv2.cvtColor(frame.image("bmode"), cv2.COLOR_GRAY2BGR)
         used = {m for f in features for m in f.markers()} & set(self.mesh_names)
-        for fr, colour in ((frame_star, (0, 0, 255)), (frame, (0, 200, 0))):
+        for fr, colour in ((frame_star, DESIRED_BGR), (frame, MEASURED_BGR)):
             if fr is None:
                 continue
             shapes = [("polygon", frame.to_pixels(sec.xy)) for name in sorted(used)

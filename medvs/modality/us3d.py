@@ -43,6 +43,7 @@ from pydantic import Field, model_validator
 from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
+from .base import DESIRED_BGR, MEASURED_BGR
 from .us3d_frame import Us3dFrame
 from .us_probe import UsProbe, UsProbeParams
 
@@ -624,7 +625,7 @@ class Us3d(UsProbe):
         vol = frame.image("bmode")
         nz, ny, nx = vol.shape
         drawn = []
-        for fr, colour in ((frame_star, (0, 0, 255)), (frame, (0, 200, 0))):
+        for fr, colour in ((frame_star, DESIRED_BGR), (frame, MEASURED_BGR)):
             if fr is None:
                 continue
             for f in features:
@@ -632,7 +633,7 @@ class Us3d(UsProbe):
                     drawn += [(kind, np.asarray(uvw, float).reshape(-1, 3), colour) for kind, uvw in f.overlay(fr)]
                 except FeatureLost:  # not measurable in this frame: nothing to draw
                     continue
-        mine = [uvw for kind, uvw, c in drawn if c == (0, 200, 0) and kind == "points"]
+        mine = [uvw for kind, uvw, c in drawn if c == MEASURED_BGR and kind == "points"]
         cu, cv, cw = np.rint(mine[0][0]).astype(int) if mine else (nx // 2, ny // 2, nz // 2)
         cu, cv, cw = int(np.clip(cu, 0, nx - 1)), int(np.clip(cv, 0, ny - 1)), int(np.clip(cw, 0, nz - 1))
         # Each panel: the slice and which two of (u, v, w) are its (column, row).

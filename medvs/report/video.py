@@ -3,17 +3,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..modality.base import DESIRED_BGR, MEASURED_BGR, VIEW_MIN_SIDE
+
 __all__ = ["write_video"]
 
-#: A picture smaller than this (px, its shorter side) is enlarged by a whole factor, pixel for pixel.
-MIN_SIDE = 480
 #: Height (px) of the dark bands above (time, ‖e‖) and below (the legend) the picture.
 BAND = 24
-MEASURED, DESIRED = (0, 200, 0), (0, 0, 255)  # BGR, as the devices' views draw them
 
 
 def _compose(img, title):
-    """One video frame (BGR uint8): ``img`` enlarged to :data:`MIN_SIDE`, between a title band and a legend band.
+    """One video frame (BGR uint8): ``img`` enlarged to :data:`~medvs.modality.base.VIEW_MIN_SIDE` (its longer
+    side, as a slice view already is), between a title band and a legend band.
 
     The text is not written on the picture, where a dark B-mode or a bright
     endoscope image would hide it.
@@ -21,7 +21,7 @@ def _compose(img, title):
     import cv2
     import numpy as np
 
-    k = -(-MIN_SIDE // min(img.shape[:2]))
+    k = -(-VIEW_MIN_SIDE // max(img.shape[:2]))
     if k > 1:
         img = cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
     h, w = img.shape[:2]
@@ -31,7 +31,7 @@ def _compose(img, title):
     cv2.putText(out, title, (6, BAND - 7), font, 0.5, white, 1, cv2.LINE_AA)
     y = out.shape[0] - BAND // 2
     x = 6
-    for colour, text in ((MEASURED, "measured"), (DESIRED, "desired")):
+    for colour, text in ((MEASURED_BGR, "measured"), (DESIRED_BGR, "desired")):
         cv2.rectangle(out, (x, y - 5), (x + 10, y + 5), colour, -1)
         cv2.putText(out, text, (x + 15, y + 5), font, 0.45, white, 1, cv2.LINE_AA)
         x += 30 + cv2.getTextSize(text, font, 0.45, 1)[0][0]
@@ -44,7 +44,7 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
     Each frame is the reference device's :meth:`~medvs.modality.base.Modality.view`
     of a fresh acquisition at the logged pose (a rendered camera image is
     rendered again; an ideal-mode camera draws its markers), enlarged if small
-    (:data:`MIN_SIDE`), with time and ‖e‖ above it and the legend below.
+    (:data:`~medvs.modality.base.VIEW_MIN_SIDE`), with time and ‖e‖ above it and the legend below.
 
     Returns
     -------
