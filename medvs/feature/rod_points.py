@@ -67,6 +67,8 @@ class RodPointsFeature(CrossingPoints):
     ([-30.0, -30.0, -30.0, 10.0, -30.0, 30.0], [0.0, -1.0, 1.0, 0.01, 0.03, 0.03])
     """
 
+    thin_kind = "a rod"
+
     Params = RodPointsParams
     frame_type = SliceFrame
 

@@ -113,6 +113,7 @@ class RodPoseFeature(Feature):
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
+        self._check_names(params.markers, [m.name for m in phantom.spec.meshes], "mesh")
         axes = [(p0, d) for p0, d, _r in thin_axes(phantom, params.markers, "a rod")]
         self.p0, self.d = np.array([a[0] for a in axes]), np.array([a[1] for a in axes])
         if params.method == "n_localizer":

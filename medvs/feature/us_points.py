@@ -141,19 +141,18 @@ def top_offset(d, radius):
 def thin_axes(phantom, markers, what="a thin mesh (a rod, a string, a jaw)"):
     """The axes ``(p0, d, r)`` (phantom frame, m) of the named thin meshes of ``phantom`` (see :func:`rod_axis`).
 
+    ``markers`` must be mesh names of the phantom (:meth:`Feature._check_names
+    <medvs.feature.base.Feature._check_names>` first).
+
     Raises
     ------
     ConfigError
-        At ``markers.i`` for a name that is no mesh of the phantom, or a mesh whose
-        length over radius is under :data:`MIN_ELONGATION`.
+        At ``markers.i`` for a mesh whose length over radius is under :data:`MIN_ELONGATION`.
     """
     names = [m.name for m in phantom.spec.meshes]
     meshes = phantom.meshes()
     axes = []
     for i, name in enumerate(markers):
-        if name not in names:
-            raise ConfigError(phantom.file, f"markers.{i}", f"a mesh marker of phantom '{phantom.name}' "
-                              f"({', '.join(names)})", name)
         p0, d, r, k = rod_axis(meshes[names.index(name)][0])
         if k < MIN_ELONGATION:
             raise ConfigError(phantom.file, f"markers.{i}", f"{what}: length over radius ≥ {MIN_ELONGATION:g}",
@@ -171,16 +170,20 @@ class CrossingPoints(Feature):
     object. Subclasses give ``measure(frame)`` returning ``(s, (s, dirs))``.
     """
 
+    #: what the meshes must be, for the error on a mesh too short for an axis
+    thin_kind = "a thin mesh (a rod, a string, a jaw)"
+
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
-        self.axes = thin_axes(phantom, params.markers)
+        self._check_names(params.markers, [m.name for m in phantom.spec.meshes], "mesh")
+        self.axes = thin_axes(phantom, params.markers, self.thin_kind)
         self.dim = 2 * len(params.markers)
         self.labels = [f"{n}_{c}" for n in params.markers for c in ("x", "y")]
         self._star = None
         self._track = None          # (time, detections (n, 2) m) of the run's last frame
 
     def set_desired(self, frame):
-        """The desired frame is searched where the model puts the objects; it starts no track."""
+        """The desired frame starts no track (a subclass says how its first frame is searched)."""
         self._star = frame
 
     def continues(self, frame) -> bool:

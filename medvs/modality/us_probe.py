@@ -67,7 +67,7 @@ class UsProbe(Modality):
         contact = probe_contact(self.scene(), [tis for _, tis in self.phantom.meshes()], cTo)
         if not contact.depth > 0:
             gap = "no tissue under the probe" if not np.isfinite(contact.depth) \
-                else f"probe {-contact.depth * 1e3 + 0.0:.2f} mm above the tissue"
+                else f"probe {-contact.depth * 1e3 + 0.0:.2f} mm above the tissue"  # + 0.0: no "-0.00"
             raise StopRun("contact_lost", gap)
         return self._frame(np.array(cTo, float), t, contact.depth)
 

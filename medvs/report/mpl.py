@@ -27,6 +27,19 @@ def pyplot():
 def save_figure(fig, path, dpi=110):
     """Lay ``fig`` out, write it to ``path`` (PNG at ``dpi``), close it and return ``path``.
 
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : pathlib.Path
+        The PNG to write (its folder must exist).
+    dpi : float
+        Pixels per inch of the file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
     Examples
     --------
     >>> import tempfile, pathlib
