@@ -72,7 +72,10 @@ class Robot(ABC):
 
     Subclasses define ``Params`` (a :class:`RobotParams` subclass with a
     ``type`` literal), :attr:`ndof`, :attr:`wTe`, :attr:`u_cmd`,
-    :meth:`jacobian`, :meth:`command` and :meth:`advance`.
+    :meth:`jacobian`, :meth:`command` and :meth:`advance`. They are built as
+    ``cls(params, wTe, dt, rng)``: the effector's start pose in the world, the
+    control period (s) and the robot's stream of the scenario's seed (a
+    ``numpy.random.Generator``, for the noise of a robot that has some).
 
     Attributes
     ----------

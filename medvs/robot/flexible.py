@@ -187,7 +187,7 @@ class FlexibleEndoscope(VelocityRobot):
     Params = FlexibleEndoscopeParams
     ndof = 2
 
-    def __init__(self, params: FlexibleEndoscopeParams, wTe, dt: float):
+    def __init__(self, params: FlexibleEndoscopeParams, wTe, dt: float, rng=None):  # no noise: rng unused
         super().__init__(params, dt, ((params.max_joint_velocity, _max_abs),))
         self.q = np.array(params.q0, dtype=float)
         self.wTb = np.asarray(wTe, dtype=float) @ inverse(bending_pose(self.q, params.bending_length))

@@ -71,7 +71,7 @@ class IdealRobot(VelocityRobot):
     Params = IdealRobotParams
     ndof = 6
 
-    def __init__(self, params: IdealRobotParams, wTe, dt: float):
+    def __init__(self, params: IdealRobotParams, wTe, dt: float, rng=None):  # no noise: rng unused
         super().__init__(params, dt, ((params.max_linear_velocity, _linear_norm),
                                       (params.max_angular_velocity, _angular_norm)))
         self.wTe = np.array(wTe, dtype=float)

@@ -92,6 +92,9 @@ class Needle(Robot):
         Initial tip pose in the world frame (z along the shaft, into the tissue).
     dt : float
         Integration step (s): the control period.
+    rng : numpy.random.Generator, optional
+        Source of the inhomogeneity when ``params.seed`` is null (the robot's stream of the
+        scenario's seed; default: seed 0).
 
     Attributes
     ----------
@@ -116,14 +119,15 @@ class Needle(Robot):
     ndof = 2
     inserts = True
 
-    def __init__(self, params: NeedleParams, wTe, dt: float):
+    def __init__(self, params: NeedleParams, wTe, dt: float, rng=None):
         self.params = params
         self.wTe = np.array(wTe, dtype=float)
         self.kappa = _kappa(params)
         self.u_cmd = np.zeros(2)
         self.inserted = 0.0
         self.spin = 0.0
-        self._rng = np.random.default_rng(0 if params.seed is None else params.seed)
+        self._rng = np.random.default_rng(params.seed) if params.seed is not None else \
+            rng if rng is not None else np.random.default_rng(0)
         self._segments = []  # κ of each inhomogeneity segment, drawn in insertion order
         self._path = [self.wTe[:3, 3].copy()]
         self.wTe0 = self.wTe.copy()

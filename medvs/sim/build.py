@@ -198,15 +198,13 @@ def _robots(scn, lay, world_devices, phantom_at, dt):
     """The robots, each at its start pose; the commanded one placed by ``start.cMo``."""
     robots = {}
     for name, params in lay.robots.items():
-        if "seed" in type(params).model_fields and params.seed is None:  # its noise follows the run's seed
-            params = lay.robots[name] = params.model_copy(
-                update={"seed": int(component_rng(scn.seed, f"robot.{name}").integers(2**63 - 1))})
         wTe = params.start.T() if params.start is not None else np.eye(4)
-        robots[name] = registry.get("robot", params.type).cls(params, wTe, dt)
+        robots[name] = registry.get("robot", params.type).cls(params, wTe, dt, component_rng(scn.seed, f"robot.{name}"))
     world = World(robots, world_devices, phantom_at, (), lay.robot)
     wTe = world.effector_for(lay.reference, scn.start.cMo.T())
     params = lay.robots[lay.robot]
-    world.robots[lay.robot] = world.robot = registry.get("robot", params.type).cls(params, wTe, dt)
+    world.robots[lay.robot] = world.robot = registry.get("robot", params.type).cls(
+        params, wTe, dt, component_rng(scn.seed, f"robot.{lay.robot}"))
     return world
 
 
