@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
@@ -163,13 +163,14 @@ def test_tracker_noise_is_seeded_and_ideal_frames_have_none():
 
 # -- the law ------------------------------------------------------------------------------------------
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50, deadline=None, derandomize=True)  # the same cases in every CI run
 @given(x=st.floats(-0.05, 0.05), y=st.floats(-0.05, 0.05), z=st.floats(0.005, 0.12))
+@example(x=0.0, y=6.894796892673094e-10, z=0.03125)  # found by a random run: the old bound was too tight
 def test_required_curvature_is_the_circle_tangent_at_the_tip_through_the_target(x, y, z):
     r = math.hypot(x, y)
     k = required_curvature(x, y, z)
-    if r < 1e-9:
-        assert k == pytest.approx(0.0, abs=1e-6)
+    if r < 1e-9:  # the centre below is ill-conditioned; a circle through (r, z) bends at most 2r/z²
+        assert 0.0 <= k <= 2 * r / z ** 2 * (1 + 1e-12)
         return
     # Centre at 1/k from the tip, across the axis towards the target: the target is on the circle.
     centre = np.array([x, y, 0.0]) / r / k
