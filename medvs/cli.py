@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from . import __version__
-from .errors import ConfigError, describe
+from .errors import ConfigError, Interrupted, describe
 from .status import FAILED
 
 __all__ = ["main"]
@@ -362,7 +362,7 @@ COMMANDS = {"run": cmd_run, "validate": cmd_validate, "compare": cmd_compare, "a
 
 
 def _terminated(signum, frame):
-    raise KeyboardInterrupt  # SIGTERM cleans up like Ctrl-C: no .partial folder is left
+    raise Interrupted(signum)  # SIGTERM cleans up like Ctrl-C: no .partial folder is left
 
 
 def main(argv=None):
@@ -373,9 +373,11 @@ def main(argv=None):
     except ConfigError as exc:
         print(f"medvs: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("\nmedvs: interrupted; no results folder was written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        code = exc.exit_code if isinstance(exc, Interrupted) else 128 + signal.SIGINT
+        what = "terminated" if code == 128 + signal.SIGTERM else "interrupted"
+        print(f"\nmedvs: {what}; no results folder was written", file=sys.stderr)
+        return code
     except Exception as exc:  # noqa: BLE001 - a bug of ours: one line, the traceback on --verbose
         if getattr(args, "verbose", False):
             import traceback

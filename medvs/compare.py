@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import registry
-from .errors import ConfigError, describe
+from .errors import ConfigError, Interrupted, describe
 from .status import FAILED
 
 __all__ = ["controller_variants", "compare", "check_budget", "COLUMNS"]
@@ -191,7 +191,7 @@ def _run_all(jobs, workers, progress):
         for s, h in handlers.items():
             signal.signal(s, h)
     if stopped:
-        raise KeyboardInterrupt
+        raise Interrupted(stopped[0])
     return out
 
 

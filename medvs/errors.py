@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import reprlib
 
-__all__ = ["ConfigError", "StopRun", "QUOTE_LIMIT", "shorten", "describe"]
+__all__ = ["ConfigError", "StopRun", "Interrupted", "QUOTE_LIMIT", "shorten", "describe"]
 
 #: At most this many characters of a file name, a field path or a found value are
 #: quoted in a message, so that a hostile file cannot flood the terminal.
@@ -114,3 +114,30 @@ class StopRun(Exception):
     def __init__(self, status: str, detail: str):
         super().__init__(f"{status}: {detail}")
         self.status, self.detail = status, detail
+
+
+class Interrupted(KeyboardInterrupt):
+    """A command stopped by a signal: the CLI cleans up as for Ctrl-C and exits ``128 + signum``.
+
+    Shells, job schedulers and container runtimes read the exit code
+    ``128 + n`` as "killed by signal n": 130 for SIGINT (Ctrl-C), 143 for SIGTERM.
+
+    Parameters
+    ----------
+    signum : int
+        The signal that stopped the command.
+
+    Examples
+    --------
+    >>> import signal
+    >>> e = Interrupted(signal.SIGTERM); isinstance(e, KeyboardInterrupt), e.exit_code
+    (True, 143)
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum

@@ -98,18 +98,40 @@ def test_an_unusable_output_location_fails_before_the_simulation(tmp_path, monke
 
 
 def test_sigterm_cleans_up_like_ctrl_c(tmp_path):
-    out = tmp_path / "long"
+    p = _start_long_run(tmp_path / "long")
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=20)
+    assert p.returncode == 143 and "Traceback" not in err and "terminated" in err  # 128 + SIGTERM
+    assert list(tmp_path.iterdir()) == []
+
+
+def _start_long_run(out):
     p = subprocess.Popen([sys.executable, "-m", "medvs.cli", "run", str(QUICK), "--out", str(out),
                           "--set", "run.duration=3600", "--set", "run.stop_error=0", "--quiet"],
                          stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while not list(tmp_path.glob(".*.partial")) and time.monotonic() < deadline:
+    while not list(out.parent.glob(".*.partial")) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert list(tmp_path.glob(".*.partial")), "the run never started"
-    p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=20)
-    assert p.returncode == 130 and "Traceback" not in err
-    assert list(tmp_path.iterdir()) == []
+    assert list(out.parent.glob(".*.partial")), "the run never started"
+    return p
+
+
+def test_a_killed_runs_partial_folder_is_removed_by_the_next_run_only_when_its_process_is_gone(tmp_path):
+    import json
+
+    p = _start_long_run(tmp_path / "long")
+    p.kill()  # SIGKILL: no handler runs, the .partial stays
+    p.communicate(timeout=20)
+    (stale,) = tmp_path.glob(".*.partial")
+    assert json.loads((stale / MARKER).read_text())["pid"] == p.pid
+    alive = tmp_path / ".mine.alive.partial"  # a run still going (this process), whatever its name
+    alive.mkdir()
+    (alive / MARKER).write_text(json.dumps({"written_by": "medvs", "pid": os.getpid(),
+                                            "host": __import__("socket").gethostname()}))
+    users = user_folder(tmp_path / ".notes.partial")  # no marker: not ours
+    assert main(["run", str(QUICK), "--out", str(tmp_path / "next"), *SHORT]) == 0
+    assert not stale.exists()
+    assert alive.is_dir() and (users / "thesis.tex").read_text() == "years of work"
 
 
 def test_slug_is_a_single_safe_path_component():
@@ -141,7 +163,7 @@ def test_compare_stops_at_once_on_ctrl_c_or_sigterm(tmp_path, sig, delay):
     os.killpg(p.pid, sig)  # as a terminal's Ctrl-C: the whole process group
     _, err = p.communicate(timeout=30)
     assert time.monotonic() - t0 < 10.0  # < 1 s here; the runs would last an hour
-    assert p.returncode == 130 and "Traceback" not in err
+    assert p.returncode == 128 + sig and "Traceback" not in err  # 130 for Ctrl-C, 143 for SIGTERM
     assert list(tmp_path.iterdir()) == []
 
 

@@ -14,6 +14,7 @@ import json
 import os
 import re
 import shutil
+import socket
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,7 +22,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import ConfigError
 
-__all__ = ["MARKER", "slug", "default_out", "check_out", "resolve_out", "results_folder"]
+__all__ = ["MARKER", "slug", "default_out", "check_out", "resolve_out", "results_folder", "remove_stale_partials"]
 
 #: The file that marks a folder as written by medvs (and so replaceable by it).
 MARKER = ".medvs-results"
@@ -187,13 +188,70 @@ def results_folder(out: Path, force: bool = False):
         _remove_made(made)
         raise ConfigError("--out", str(out), "a writable location", exc.strerror) from None
     try:
-        (tmp / MARKER).write_text(json.dumps({"written_by": "medvs", "version": __version__}) + "\n")
+        (tmp / MARKER).write_text(json.dumps({"written_by": "medvs", "version": __version__, "pid": os.getpid(),
+                                              "host": socket.gethostname()}) + "\n")
+        remove_stale_partials(out.parent, keep=tmp)
         yield tmp
         _swap(out, tmp, force)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         _remove_made(made)
         raise
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_partials(parent: Path, keep: Path | None = None) -> list[Path]:
+    """Remove the ``.partial`` folders in ``parent`` left by medvs runs that no longer exist.
+
+    A run killed with SIGKILL (or by the OOM killer) cannot clean up after
+    itself. Only a real folder named ``.*.partial`` whose marker says medvs
+    wrote it, on this host, from a process id that no longer exists, is
+    removed; anything else, including the folder of a run still going, is kept.
+
+    Parameters
+    ----------
+    parent : Path
+        The folder to look in (the parent of a results folder about to be written).
+    keep : Path, optional
+        A folder never to remove (the caller's own).
+
+    Returns
+    -------
+    list of Path
+        The folders removed.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp()); (d / ".r.x.partial").mkdir()
+    >>> _ = (d / ".r.x.partial" / MARKER).write_text(json.dumps(
+    ...     {"written_by": "medvs", "pid": 2**22 + 1, "host": socket.gethostname()}))
+    >>> [p.name for p in remove_stale_partials(d)], list(d.iterdir())
+    (['.r.x.partial'], [])
+    """
+    removed = []
+    for p in Path(parent).glob(".*.partial"):
+        if p == keep or p.is_symlink() or not p.is_dir():
+            continue
+        try:
+            mark = json.loads((p / MARKER).read_text())
+            ours = (mark.get("written_by") == "medvs" and mark.get("host") == socket.gethostname()
+                    and isinstance(mark.get("pid"), int) and mark["pid"] > 0)
+        except (OSError, ValueError, AttributeError):
+            continue
+        if ours and not _alive(mark["pid"]):
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
 
 
 def _swap(out: Path, tmp: Path, force: bool) -> None:
