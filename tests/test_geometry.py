@@ -97,3 +97,78 @@ def test_pose_vector_round_trip():
     np.testing.assert_allclose(pose_from_T(T_from_pose(p[:3], p[3:])), p, atol=1e-12)
     np.testing.assert_allclose(inverse(T_from_pose(p[:3], p[3:])) @ T_from_pose(p[:3], p[3:]), np.eye(4),
                                atol=1e-15)
+
+
+# -- polygon coverage of a pixel grid ------------------------------------------------------------
+
+def _star(n=300, c=(0.37, 6.2)):
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    r = 3.3 + 0.8 * np.cos(3 * th)
+    return np.column_stack([r * np.cos(th) + c[0], r * np.sin(th) + c[1]])
+
+
+def test_polygon_coverage_is_the_covered_area():
+    """Summed, the fractions are the area (a hole subtracts); pixel by pixel they match a
+    64 × 64 supersampling, whose own error is at most the boundary's share of a sub-pixel row
+    and column, 2/64 of a pixel."""
+    from matplotlib.path import Path
+
+    from medvs.geometry.coverage import polygon_coverage
+    from medvs.geometry.polygon import polygon_moments
+
+    star = _star()
+    hole = 0.7 * np.column_stack([np.cos(np.linspace(0, -2 * np.pi, 100, endpoint=False)),
+                                  np.sin(np.linspace(0, -2 * np.pi, 100, endpoint=False))]) + [0.3, 6.0]
+    cov = polygon_coverage([star, hole], (14, 14), 1.0, 7.0)
+    area = polygon_moments(star, 0)[0, 0] - polygon_moments(hole[::-1], 0)[0, 0]
+    assert abs(cov.sum() - area) < 1e-12 * area
+    n = 64
+    g = (np.arange(14 * n) + 0.5) / n - 0.5                     # sub-pixel centres, grid units
+    X, Y = np.meshgrid(g - 7.0, g)
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    inside = Path(star).contains_points(pts) & ~Path(hole).contains_points(pts)
+    ref = inside.reshape(14, n, 14, n).mean(axis=(1, 3))
+    assert np.abs(cov - ref).max() < 2 / n
+
+
+@pytest.mark.parametrize("shift", [-5.0, 5.0, 30.0])
+def test_polygon_coverage_clipped_by_the_grid(shift):
+    """A region crossing the grid's left or right edge, or containing the whole grid: the pixels
+    inside it are covered all the same (nothing is lost with the part outside)."""
+    from medvs.geometry.coverage import polygon_coverage
+    from medvs.geometry.polygon import polygon_moments
+
+    big = np.array([[-40.0, -3.0], [40.0, -3.0], [40.0, 20.0], [-40.0, 20.0]])
+    assert np.abs(polygon_coverage([big], (14, 14), 1.0, 7.0) - 1.0).max() < 1e-12
+    star = _star() + [shift, 0.0]
+    cov = polygon_coverage([star], (30, 28), 0.5, 14.0)          # pixels of 0.5: x within ±7
+    # The part of the star inside the grid's x range [−7.25, 6.75], from the exact moments of the
+    # star clipped by that strip (Sutherland–Hodgman against two vertical lines).
+    clip = star
+    for x0, keep in ((-7.25, np.greater_equal), (6.75, np.less_equal)):
+        out = []
+        for a, b in zip(clip, np.roll(clip, -1, axis=0)):
+            ia, ib = keep(a[0], x0), keep(b[0], x0)
+            if ia:
+                out.append(a)
+            if ia != ib:
+                out.append(a + (x0 - a[0]) / (b[0] - a[0]) * (b - a))
+        clip = np.array(out) if out else np.zeros((0, 2))
+    area = polygon_moments(clip, 0)[0, 0] if len(clip) >= 3 else 0.0
+    assert abs(cov.sum() * 0.25 - area) < 1e-9, (cov.sum() * 0.25, area)
+
+
+def test_polygon_coverage_moves_continuously():
+    """A shift by a hundredth of a pixel moves the first moment of the fractions (taken at the pixel
+    centres) by that shift times the area, to within the pixel's share of the region's radius
+    (16.5 px here: 6 %; measured 0.25 %): the count of pixel centres would not change at all."""
+    from medvs.geometry.coverage import polygon_coverage
+
+    u = np.arange(70) - 35.0
+    m = []
+    for dx in (0.0, 0.01):
+        cov = polygon_coverage([5 * _star() + [dx, 0.0]], (70, 70), 1.0, 35.0)
+        m.append((cov.sum(), (cov * u).sum()))
+    (a0, m0), (a1, m1) = m
+    assert abs(a1 - a0) < 1e-12 * a0
+    assert abs((m1 - m0) / (0.01 * a0) - 1) < 1 / 16.5

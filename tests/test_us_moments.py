@@ -15,6 +15,7 @@ from medvs.feature.base import FeatureLost
 from medvs.feature.us_moments import (UsAreaFeature, UsCentroidFeature, UsInvariantsFeature, UsMomentsFeature,
                                       UsOrientationFeature, _polar_resample, section_moments)
 from medvs.geometry import T_from_pose, exp_twist, inverse
+from medvs.geometry.coverage import polygon_coverage
 from medvs.geometry.polygon import polygon_moments
 from medvs.modality.us_frame import UsFrame
 from medvs.modality.us_section import plane_sections
@@ -73,23 +74,26 @@ def frame(mesh, cTo, images=False, shape=(512, 512)):
             hit = (y0 <= y[v]) != (y1 <= y[v])
             xs = np.sort(x0[hit] + (y[v] - y0[hit]) * (x1[hit] - x0[hit]) / (y1[hit] - y0[hit]))
             lab[v, (np.searchsorted(xs, xu) % 2).astype(bool)] = 2
-        f.images = lambda name: lab
+        cov = np.zeros((2,) + f.shape)
+        cov[1] = polygon_coverage([sec.xy for sec in secs], f.shape, PIXEL, f.cu)
+        f.images = {"labels": lab, "coverage": cov}.get
     return f
 
 
-def numeric(feature, mesh, cTo, h):
+def numeric(feature, mesh, cTo, h, images=False):
     """Central differences of s for the probe twist: the probe moves by exp(±h e_k) in its own
-    frame, so the phantom seen from the new probe frame is exp(±h e_k)⁻¹ cTo (as tests/fdcheck.py)."""
+    frame, so the phantom seen from the new probe frame is exp(±h e_k)⁻¹ cTo (as tests/fdcheck.py).
+    ``h``: one step, or one per twist component."""
     cols = []
-    for k in range(6):
+    for k, hk in enumerate(np.broadcast_to(h, 6)):
         xi = np.zeros(6)
-        xi[k] = h
-        sp, _ = feature.measure(frame(mesh, inverse(exp_twist(xi)) @ cTo))
-        sm, _ = feature.measure(frame(mesh, inverse(exp_twist(-xi)) @ cTo))
+        xi[k] = hk
+        sp, _ = feature.measure(frame(mesh, inverse(exp_twist(xi)) @ cTo, images))
+        sm, _ = feature.measure(frame(mesh, inverse(exp_twist(-xi)) @ cTo, images))
         d = sp - sm
         for i in feature.angular:
             d[i] = (d[i] + np.pi / 2) % np.pi - np.pi / 2   # α is defined modulo π
-        cols.append(d / (2 * h))
+        cols.append(d / (2 * hk))
     return np.column_stack(cols)
 
 
@@ -335,6 +339,51 @@ def test_image_source_agrees_with_ideal(phantom, meshes):
         assert abs(s_m[5] / s_i[5] - 1) < 3e-2
         err = row_errors(image.interaction(d_m), ideal.interaction(d_i))
         assert np.all(err[[0, 1, 3]] < 1e-2) and err[4] < 0.1, err
+
+
+def test_image_source_follows_sub_pixel_motion(phantom, meshes):
+    """Moved by a tenth of a pixel, the image's features change as the exact section's do.
+
+    Central differences of the features from the image (probe steps of 0.02 mm, and rotations
+    moving points 50 mm away by as much) against those of the exact section at the same steps.
+    The partial-area label map weighs each boundary pixel by its covered fraction but treats that
+    part as spread over the whole pixel: its first moment is off by up to half a pixel, which moves
+    with the boundary, an error of order pixel/r ≈ 1 % of a row (r ≈ 15 mm) on the moments of
+    order ≤ 2 (measured ≤ 0.6 %). α and φ2 are small differences of such moments, whose
+    out-of-plane entries are small beside their largest ones: ≤ 25 % measured, 50 % allowed. The
+    labels of pixel centres alone change by whole pixels or not at all between two such steps:
+    their differences are off by 4 % to 30 times the row.
+    """
+    ideal = UsMomentsFeature(UsMomentsFeature.Params(marker="lesion"), phantom)
+    image = UsMomentsFeature(UsMomentsFeature.Params(marker="lesion", source="image"), phantom)
+    h = np.array([0.1 * PIXEL] * 3 + [0.1 * PIXEL / 0.05] * 3)
+    for pose in POSES:
+        cTo = T_from_pose(*pose)
+        err = row_errors(numeric(image, meshes["egg"], cTo, h, images=True),
+                         numeric(ideal, meshes["egg"], cTo, h, images=True))
+        assert np.all(err[[0, 1, 3, 4]] < 0.02) and np.all(err[[2, 5]] < 0.5), (pose, err)
+
+
+def test_lesion_positioning_decays_exponentially():
+    """The shipped us_lesion_positioning (image source) decays as its header says, to the stop.
+
+    With L exact, e follows ``e_{k+1} = (1 − λ dt) e_k``: ‖e(t)‖ = ‖e(0)‖ exp(−r t) with
+    r = −ln(1 − λ dt)/dt, the nonlinearity of the features over the 15 mm, 20° move aside
+    (measured: within 0.90 … 1.0003 of it). From the labels of pixel centres, the error stalled
+    near 1e-3 from 3 s to 5.3 s (21 times the exponential), then dropped to exactly 0 when the
+    pixels matched those of the desired pose.
+    """
+    import yaml
+
+    from shipped import SCENARIOS, shipped
+
+    spec = yaml.safe_load((SCENARIOS / "us_lesion_positioning.yaml").read_text())
+    lam, dt = spec["controller"]["lambda"], 1.0 / spec["device"]["rate_hz"]
+    run = shipped("us_lesion_positioning")
+    assert run.metrics["status"] == "converged"
+    ts = np.genfromtxt(run.folder / "timeseries.csv", delimiter=",", names=True)
+    ratio = ts["e_norm"] / (ts["e_norm"][0] * np.exp(np.log(1 - lam * dt) / dt * ts["t"]))
+    assert 0.5 < ratio.min() and ratio.max() < 2.0, (ratio.min(), ratio.max())
 
 
 def test_image_source_lost_when_the_section_leaves_the_image(phantom, meshes):

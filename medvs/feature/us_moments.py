@@ -420,20 +420,27 @@ def _smooth_chain(p, hole):
 
 
 def _image_region(frame, label, what):
-    """Moments (metres) of the pixels labelled ``label`` and the region's contours (metres, outer ones
-    counter-clockwise)."""
+    """Moments (metres) of the region labelled ``label``, each pixel weighted by its covered fraction,
+    and the region's contours (metres, outer ones counter-clockwise) from its label-map pixels.
+
+    The moments of the pixels whose centre is labelled change by steps of a pixel
+    as the boundary crosses pixel centres (at 0.2 mm pixels, ~1e-3 rad on the
+    orientation of a 20 mm lesion): the loop cannot regulate them below that,
+    and dithers until the pixels match those of the desired pose. The covered
+    fractions (the partial-area label map) vary continuously with the pose.
+    """
     import cv2
 
     mask = (frame.image("labels") == label).astype(np.uint8)
-    mo = cv2.moments(mask, binaryImage=True)
-    if mo["m00"] == 0:
+    if not mask.any():
         raise FeatureLost(what, "not in the image")
     if mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any():
         raise FeatureLost(what, "partly outside the image")
+    mo = cv2.moments(frame.image("coverage")[label - 1])
     M = np.zeros((ORDER + 1, ORDER + 1))
     for (p, q) in [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]:
         M[p, q] = mo[f"m{p}{q}"]
-    # cv2 sums pixel centres; integrate each pixel as a unit square instead.
+    # cv2 sums pixel centres; integrate each pixel as a uniformly weighted unit square instead.
     M[2, 0] += M[0, 0] / 12
     M[0, 2] += M[0, 0] / 12
     M[3, 0] += M[1, 0] / 4

@@ -103,6 +103,8 @@ class Us2d(UsProbe):
         def images(name):
             if not cuts:
                 cuts.append(model.cuts(cTo, mesh_cut))
+            if name == "coverage":
+                return self._coverage(frame)
             if "labels" not in frame.cache:
                 frame.cache["labels"] = model.labels(cuts[0])
             if name == "labels":
@@ -110,7 +112,8 @@ class Us2d(UsProbe):
             env, bmode = model.synth(cTo, cuts[0], frame.cache["labels"])
             frame.cache["envelope"], frame.cache["bmode"] = env, bmode
             if name not in ("envelope", "bmode"):
-                raise KeyError(f"a 2D ultrasound frame has labels, envelope and bmode images, not {name!r}")
+                raise KeyError(f"a 2D ultrasound frame has labels, coverage, envelope and bmode images, "
+                               f"not {name!r}")
             return frame.cache[name]
 
         frame.images = images
@@ -118,6 +121,29 @@ class Us2d(UsProbe):
         # sweeping its elevation, or a 3D probe, would see beside this plane.
         frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
         return frame
+
+    def _coverage(self, frame: UsFrame) -> np.ndarray:
+        """The partial-area label map, (meshes, H, W) float32: the fraction of each pixel's area
+        whose tissue is mesh i.
+
+        The sub-pixel counterpart of the label map: a mesh's own covered fraction
+        (:func:`~medvs.geometry.coverage.polygon_coverage` of its section) less
+        that of the meshes painted after it, which the label map paints over it.
+        Exact for the nested meshes of the phantoms (a later mesh inside an
+        earlier one, or apart from it); two later meshes overlapping each other
+        inside a pixel would be subtracted twice there (clipped at 0).
+        """
+        from ..geometry.coverage import polygon_coverage
+
+        out = np.zeros((len(self.mesh_names),) + tuple(frame.shape), np.float32)
+        later = np.zeros(frame.shape)                  # the meshes painted after the current one
+        for i in reversed(range(len(self.mesh_names))):
+            loops = [s.xy for s in frame.sections.get(self.mesh_names[i], [])]
+            if loops:
+                own = polygon_coverage(loops, frame.shape, frame.pixel_size, frame.cu)
+                np.clip(own - later, 0.0, 1.0, out=out[i], casting="same_kind")
+                later += own
+        return out
 
     # -- outputs ----------------------------------------------------------------------------------
     def _show(self, ax, rgb):
