@@ -352,7 +352,7 @@ def test_image_source_follows_sub_pixel_motion(phantom, meshes):
     order ≤ 2 (measured ≤ 0.6 %). α and φ2 are small differences of such moments, whose
     out-of-plane entries are small beside their largest ones: ≤ 25 % measured, 50 % allowed. The
     labels of pixel centres alone change by whole pixels or not at all between two such steps:
-    their differences are off by 4 % to 30 times the row.
+    their differences are off by 4 % to 75 times the row.
     """
     ideal = UsMomentsFeature(UsMomentsFeature.Params(marker="lesion"), phantom)
     image = UsMomentsFeature(UsMomentsFeature.Params(marker="lesion", source="image"), phantom)

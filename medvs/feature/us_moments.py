@@ -379,9 +379,10 @@ class UsSectionParams(FeatureParams):
                                     "'meshes')")
     source: Literal["ideal", "image"] = Field(
         "ideal", description="'ideal': the exact section polygons of the frame (the whole cut, also beyond "
-                             "the field of view); 'image': the pixels of the mesh's label in the label map "
-                             "(lost when they touch the image border; a mesh inside it, e.g. a lesion in "
-                             "an organ, is a hole there) and their contour (cv2.findContours)")
+                             "the field of view); 'image': the pixels of the mesh's label in the label map, "
+                             "each weighted by the fraction of its area the section covers (lost when they "
+                             "touch the image border; a mesh inside it, e.g. a lesion in an organ, is a hole "
+                             "there), and their contour (cv2.findContours)")
     normals: Literal["mesh", "estimated"] = Field(
         "mesh", description="the surface normals along the contour, for the out-of-plane terms of L: "
                             "'mesh': the mesh's (truth); 'estimated': fitted online from the successive "
