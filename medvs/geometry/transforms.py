@@ -168,18 +168,27 @@ def inverse(T):
 
     Parameters
     ----------
-    T : array_like, shape (4, 4)
+    T : array_like, shape (..., 4, 4)
+        One transform or a stack of them.
 
     Returns
     -------
-    ndarray, shape (4, 4)
+    ndarray, shape (..., 4, 4)
 
     Examples
     --------
     >>> T = T_from_pose([0.1, 0, 0], [0, 0, 1.0])
-    >>> np.allclose(inverse(T) @ T, np.eye(4))
-    True
+    >>> np.allclose(inverse(T) @ T, np.eye(4)), inverse(np.stack([T, T])).shape
+    (True, (2, 4, 4))
     """
+    T = np.asarray(T, dtype=float)
+    if T.ndim > 2:
+        Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+        Ti = np.zeros(T.shape)
+        Ti[..., :3, :3] = Rt
+        Ti[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, T[..., :3, 3])
+        Ti[..., 3, 3] = 1.0
+        return Ti
     Rt = T[:3, :3].T
     Ti = np.empty((4, 4))
     Ti[:3, :3] = Rt

@@ -29,9 +29,8 @@ def pose_error(cTo, cdTo):
     >>> pose_error(T_from_pose([0, 0, 0.3], [0, 0, 0]), T_from_pose([0, 0, 0.2], [0, 0, 0]))
     (0.09999999999999998, 0.0)
     """
-    cdTc = cdTo @ inverse(cTo)
-    c = 0.5 * (np.trace(cdTc[:3, :3]) - 1.0)
-    return float(np.linalg.norm(cdTc[:3, 3])), float(math.acos(min(1.0, max(-1.0, c))))
+    t, angle = pose_errors(cTo[None], cdTo[None])
+    return float(t[0]), float(angle[0])
 
 
 def settling_time(t, y, fraction=0.02):
@@ -52,10 +51,24 @@ def settling_time(t, y, fraction=0.02):
 
 
 def pose_errors(cTo, cdTo):
-    """Vectorised :func:`pose_error` over a time series: (k, 4, 4) → two arrays (m, rad)."""
-    cdTc = cdTo @ np.linalg.inv(cTo)
-    c = 0.5 * (np.trace(cdTc[:, :3, :3], axis1=1, axis2=2) - 1.0)
-    return np.linalg.norm(cdTc[:, :3, 3], axis=1), np.arccos(np.clip(c, -1.0, 1.0))
+    """Vectorised :func:`pose_error` over a time series: (k, 4, 4) → two arrays (m, rad).
+
+    The angle is ``atan2(sin θ, cos θ)`` from the antisymmetric part and the trace
+    of ``c*Rc``: ``arccos`` of the trace alone loses ``1e-16 / θ`` near θ = 0, so a
+    converged run's last digits would depend on how the CPU rounds.
+
+    Examples
+    --------
+    >>> from medvs.geometry import T_from_pose
+    >>> T = np.stack([T_from_pose([0, 0, 0.1], [0, 0, a]) for a in (1e-9, 0.5, 3.0)])
+    >>> t, a = pose_errors(T, np.eye(4)[None]); np.round(a, 15).tolist()
+    [1e-09, 0.5, 3.0]
+    """
+    cdTc = cdTo @ inverse(cTo)
+    R = cdTc[:, :3, :3]
+    c = 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0)
+    w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    return np.linalg.norm(cdTc[:, :3, 3], axis=1), np.arctan2(0.5 * np.linalg.norm(w, axis=1), c)
 
 
 TRACKING_KEYS = ("steady_window_s", "tracking_rms_error", "tracking_max_error", "tracking_rms_error_mm",
