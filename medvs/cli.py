@@ -164,28 +164,72 @@ def _fmt(x, unit="", digits=4):
     return f"{x}{unit}"
 
 
-def summary_rows(m):
-    """The lines of the terminal summary for a metrics dict."""
-    return [
-        ("status", f"{m['status']} ({m['status_detail']})"),
-        ("ticks / simulated time", f"{m['iterations']} / {_fmt(m['simulated_time_s'], ' s')}"),
-        ("convergence time", _fmt(m.get("convergence_time_s"), " s")),
-        ("settling time (2 %)", _fmt(m.get("settling_time_s"), " s")),
-        ("feature error ‖e‖ initial → final", f"{_fmt(m.get('initial_feature_error'))} → "
-                                             f"{_fmt(m.get('final_feature_error'))}"),
-        ("RMS feature error", _fmt(m.get("rms_feature_error"))),
-        ("targeting error, shaft angle", f"{_fmt(m['targeting_error_mm'], ' mm')}, "
-                                         f"{_fmt(m['shaft_angle_deg'], ' deg')}") if "shaft_angle_deg" in m else
-        ("final pose error", f"{_fmt(m.get('final_pose_error_mm'), ' mm')}, "
-                             f"{_fmt(m.get('final_pose_error_deg'), ' deg')}"),
-        ("device path / straight line", f"{_fmt(m.get('camera_path_length_mm'), ' mm')} / "
-                                        f"{_fmt(m.get('camera_straight_line_mm'), ' mm')} "
-                                        f"(ratio {_fmt(m.get('path_ratio'))})"),
-        ("max retreat along viewing axis", _fmt(m.get("max_retreat_mm"), " mm")),
-        ("max |v|, max |ω|", f"{_fmt(m.get('max_linear_velocity_mm_s'), ' mm/s')}, "
-                             f"{_fmt(m.get('max_angular_velocity_deg_s'), ' deg/s')}"),
-        ("max cond(Ĵ)", _fmt(m.get("max_cond_J"))),
-    ]
+def summary_rows(m, task="positioning", moves=True):
+    """The lines of the terminal summary: the rows that fit the run's task.
+
+    Parameters
+    ----------
+    m : dict
+        The run's metrics (metrics.json).
+    task : str
+        One of :data:`medvs.metrics.summary.TASKS`, as :func:`~medvs.metrics.summary.run_task`
+        decides it: a positioning shows its final pose error, a scan none (its
+        desired pose is no goal), an insertion its targeting error, a sweep
+        (no target) its insertion and duty cycle only.
+    moves : bool
+        False for a device the commanded robot does not carry: no path rows.
+
+    Returns
+    -------
+    list of (str, str)
+        Row name and value (docs/results.md#the-terminal-summary).
+
+    Examples
+    --------
+    >>> m = {"status": "completed", "status_detail": "…", "iterations": 3001, "simulated_time_s": 30.0,
+    ...      "robot_info": {"insertion_mm": 60.0, "path_length_mm": 60.1, "spins": 30, "curvature_1_m": 10.0},
+    ...      "controller_info": {"mode": "fixed", "mean_duty_cycle": 0.5}, "targeting_error_mm": 91.3}
+    >>> [name for name, _ in summary_rows(m, "sweep")][2:4]
+    ['insertion / needle path, spins', 'duty cycle, κ (1 − DC)']
+    >>> summary_rows(m, "sweep")[3][1]
+    '0.5, 5 /m'
+    """
+    needle = task in ("insertion", "sweep")
+    rows = [("status", f"{m['status']} ({m['status_detail']})"),
+            ("ticks / simulated time", f"{m['iterations']} / {_fmt(m['simulated_time_s'], ' s')}")]
+    if task != "sweep":  # its features only say where the tip is; nothing servoes them
+        rows += [
+            ("convergence time", _fmt(m.get("convergence_time_s"), " s")),
+            ("settling time (2 %)", _fmt(m.get("settling_time_s"), " s")),
+            ("feature error ‖e‖ initial → final", f"{_fmt(m.get('initial_feature_error'))} → "
+                                                 f"{_fmt(m.get('final_feature_error'))}"),
+            ("RMS feature error", _fmt(m.get("rms_feature_error")))]
+    if task == "positioning":
+        rows.append(("final pose error", f"{_fmt(m.get('final_pose_error_mm'), ' mm')}, "
+                                         f"{_fmt(m.get('final_pose_error_deg'), ' deg')}"))
+    if task == "insertion":
+        rows.append(("targeting error, shaft angle", f"{_fmt(m.get('targeting_error_mm'), ' mm')}, "
+                                                     f"{_fmt(m.get('shaft_angle_deg'), ' deg')}"))
+    if needle:
+        r = m.get("robot_info", {})
+        rows.append(("insertion / needle path, spins", f"{_fmt(r.get('insertion_mm'), ' mm')} / "
+                                                       f"{_fmt(r.get('path_length_mm'), ' mm')}, "
+                                                       f"{_fmt(r.get('spins'))}"))
+    if task == "sweep":
+        dc, k = m.get("controller_info", {}).get("mean_duty_cycle"), m.get("robot_info", {}).get("curvature_1_m")
+        rows.append(("duty cycle, κ (1 − DC)", f"{_fmt(dc)}, "
+                                               f"{_fmt(None if None in (dc, k) else k * (1 - dc), ' /m')}"))
+    if moves and not needle:  # a needle's own path is in its row above
+        rows.append(("device path / straight line", f"{_fmt(m.get('camera_path_length_mm'), ' mm')} / "
+                                                    f"{_fmt(m.get('camera_straight_line_mm'), ' mm')} "
+                                                    f"(ratio {_fmt(m.get('path_ratio'))})"))
+        if task == "positioning":
+            rows.append(("max retreat along viewing axis", _fmt(m.get("max_retreat_mm"), " mm")))
+    rows.append(("max |v|, max |ω|", f"{_fmt(m.get('max_linear_velocity_mm_s'), ' mm/s')}, "
+                                     f"{_fmt(m.get('max_angular_velocity_deg_s'), ' deg/s')}"))
+    if task != "sweep":
+        rows.append(("max cond(Ĵ)", _fmt(m.get("max_cond_J"))))
+    return rows
 
 
 def _title(name, overrides, width=70):
@@ -205,7 +249,7 @@ def _optional_output(metrics, what, write, *args):
 
 
 def cmd_run(args):
-    from .metrics.summary import summarize
+    from .metrics.summary import run_task, summarize
     from .report.folder import resolve_out, results_folder
     from .report.results import write_metrics, write_resolved, write_timeseries
     from .scenario.load import load_scenario
@@ -245,7 +289,7 @@ def cmd_run(args):
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))
-        print(_table(summary_rows(metrics)))
+        print(_table(summary_rows(metrics, *run_task(sim))))
         print(f"  results in {out}/")
     failed = metrics["status"] in FAILED if args.check else metrics["status"] == "error"
     return 1 if failed else 0
@@ -285,7 +329,7 @@ def cmd_compare(args):
         cmp.write_plot(rows, curves, scn.name, cmp.steady_start(scn), tmp / "comparison.png")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {len(names)} controllers × {args.seeds} seed(s), "
-              f"steady window from {cmp.steady_start(scn):g} s, {time.perf_counter() - t0:.1f} s")
+              f"steady window from {cmp.steady_start(scn):g} s, {time.perf_counter() - t0:.1f} s wall time")
         print(cmp.table(rows))
         print(f"  results in {out}/")
     return 0

@@ -114,6 +114,8 @@ class Controller:
 
     #: whether the run may stop on convergence at this tick (look-then-move: only at a look)
     may_stop = True
+    #: whether the law drives the error to zero; False for one that ignores it (a fixed duty cycle)
+    aims = True
 
     def __init__(self, params):
         self.params = params

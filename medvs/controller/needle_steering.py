@@ -100,6 +100,11 @@ class NeedleSteering(Controller):
         super().__init__(params)
         self.reset()
 
+    @property
+    def aims(self):
+        """False in the fixed mode: its duty cycle ignores the target."""
+        return self.params.mode != "fixed"
+
     def reset(self, dt=1.0, delay=0, dim=0, ndof=0, dynamics=None):
         super().reset(dt, delay, dim, ndof, dynamics)
         self._N = max(1, int(round(self.params.cycle_time / dt)))

@@ -69,6 +69,9 @@ class Feature(ABC):
     angular: tuple = ()
     #: the frame class it reads (a modality's ``frame_type`` must be this class or a subclass)
     frame_type: type = object
+    #: whether ``s*`` pins a place (where the features are at ``desired.cMo``); False for a relation
+    #: that holds along a path, as a force, a centring or an image quality do
+    pins_place: bool = True
 
     def __init__(self, params, phantom):
         self.params = params

@@ -51,6 +51,7 @@ class ForceFeature(Feature):
 
     Params = ForceParams
     frame_type = ForceFrame
+    pins_place = False  # a force holds on any spot of the surface
     dim = 1
 
     def __init__(self, params, phantom):

@@ -231,6 +231,7 @@ class UsConfidenceFeature(Feature):
 
     Params = UsConfidenceParams
     frame_type = UsFrame
+    pins_place = False  # s* = 0 wherever the probe is
     dim = 1
 
     def __init__(self, params, phantom):
@@ -375,6 +376,7 @@ class UsTargetAngleFeature(_UsMomentFeature):
     """
 
     Params = UsTargetAngleParams
+    pins_place = False  # a vessel centred on the axis anywhere along it
     dim = 1
     suffixes = ("theta",)
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..geometry import inverse
 
-__all__ = ["summarize", "pose_error", "settling_time"]
+__all__ = ["summarize", "pose_error", "settling_time", "run_task", "TASKS"]
 
 
 def pose_error(cTo, cdTo):
@@ -94,6 +94,51 @@ def tracking_metrics(log, cdTo, steady_after):
         "rms_linear_velocity_mm_s": float(math.sqrt(np.mean(np.sum(log.v[w, :3] ** 2, axis=1)))) * 1e3,
         "rms_angular_velocity_deg_s": math.degrees(math.sqrt(np.mean(np.sum(log.v[w, 3:] ** 2, axis=1)))),
     }
+
+
+#: The kinds of task a run does (docs/results.md#the-terminal-summary).
+TASKS = ("positioning", "scanning", "insertion", "sweep")
+
+
+def run_task(sim):
+    """What a run's scenario asks for, which decides the rows of its terminal summary.
+
+    The rule, first match wins:
+
+    - ``"sweep"``: the robot inserts a needle and the law ignores the target
+      (a fixed duty cycle): no target to miss;
+    - ``"insertion"``: the robot inserts a needle towards a target;
+    - ``"scanning"``: no feature pins a place (every ``s*`` is a relation that
+      holds along a path: a force, a centring, an image quality), so the
+      desired pose is no goal;
+    - ``"positioning"``: the rest, tracking a moving target included.
+
+    Parameters
+    ----------
+    sim : Simulation
+
+    Returns
+    -------
+    (str, bool)
+        One of :data:`TASKS`, and whether the reference device moves: False
+        when the commanded robot does not carry it (fixed in the world or on
+        a robot held still, as an eye-to-hand camera).
+
+    Examples
+    --------
+    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.sim.build import build
+    >>> run_task(build(load_scenario("scenarios/quickstart.yaml"), "scenarios"))
+    ('positioning', True)
+    >>> run_task(build(load_scenario("scenarios/us_force_pressing.yaml"), "scenarios"))
+    ('scanning', True)
+    """
+    moves = sim.layout.placements[sim.layout.reference].on == sim.layout.robot
+    if sim.robot.inserts:
+        return ("insertion" if sim.controller.aims else "sweep"), moves
+    if not any(f.pins_place for f in sim.stack.features):
+        return "scanning", moves
+    return "positioning", moves
 
 
 def _finite(x):
