@@ -18,7 +18,7 @@
 #       --out results/needle_steering_ideal                          # the ideal tip tracker instead
 # The run ends (status completed) when the measured tip passes the target's depth.
 # What to observe: targeting_error_mm and robot_info (path length, spins) in metrics.json,
-# controller_info.plan (t, DC, θ per cycle), bmode.png (the volume's slices through the tip at the start
+# controller_info.plan (t, DC, θ per cycle), bmode_probe.png (the volume's slices through the tip at the start
 # and the end, the fitted tip and axis in green), timeseries.csv (target_x/y/z: the target in the tip frame).
 name: needle_steering_3dus
 description: steer a bevel-tip needle to a 5 mm target 80 mm deep, κ believed 30 % low, the tip measured in a 3D ultrasound volume

@@ -10,7 +10,7 @@
 #   medvs run scenarios/stereo_ibvs.yaml --out results/stereo_ibvs_left \
 #     --set "features=[{type: point, device: left, markers: [P1, P2, P3, P4]}]"
 #                                                            # left camera only: target_lost
-# What to observe (image_trajectories_left.png, _right.png): the dots of the
+# What to observe (image_trajectories_left.png, image_trajectories_right.png): the dots of the
 # stereo run curve but stay well inside both images.
 name: stereo_ibvs
 description: stereo IBVS, 4 points in two cameras 80 mm apart, L̂ = L(s*)
