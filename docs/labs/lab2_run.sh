@@ -9,9 +9,7 @@
 #   OUT=/tmp/lab2 bash docs/labs/lab2_run.sh
 #
 # Environment: OUT (results folder, default results/lab2), SCN (folder of the
-# shipped scenarios, default the repository's scenarios/), MEDVS_PYTHON (the
-# Python interpreter that can `import medvs`, default python3: only used to
-# print the period found by the online estimate). About 80 simulated runs and
+# shipped scenarios, default the repository's scenarios/). About 80 simulated runs and
 # 10 analyses,
 # 5-6 minutes on two cores (the beating-heart comparisons take ~15 s each).
 # `medvs compare` already uses every core: nothing here runs in parallel.
@@ -54,31 +52,12 @@ comp breath_online   endoscope_breathing p,repetitive,predictive \
 comp breath_T3967    endoscope_breathing repetitive,predictive \
     --set controllers.repetitive.period=3.96667 --set controllers.predictive.period=3.96667
 
-# The period the online estimate ends with is not in any output file: ask the
-# controller object (needs the Python that has medvs: MEDVS_PYTHON, default python3).
-PY=${MEDVS_PYTHON:-python3}
-if "$PY" -c "import medvs" 2>/dev/null; then
-    # The same laws as controllers.repetitive / controllers.predictive, with period: null.
-    for law in repetitive predictive; do
-        extra=()
-        [ $law = predictive ] && extra=(controller.harmonics=3 controller.measurement_noise=1e-7)
-        echo "+ $PY (period estimate of $law)" >&2
-        "$PY" - "$SCN/endoscope_breathing.yaml" "controller.type=$law" "${extra[@]}" > "$OUT/period_$law.txt" <<'PY2'
-import sys
-from pathlib import Path
-from medvs.scenario.load import load_scenario
-from medvs.sim.build import build
-from medvs.sim.loop import run
-file = Path(sys.argv[1])
-sim = build(load_scenario(file, sys.argv[2:]), file.parent, str(file))
-run(sim)
-c = sim.controller
-print(f"{type(c).__name__}: estimated period N = {c.N} ticks = {c.N * sim.dt:.4g} s (true: 4 s = 120 ticks)")
-PY2
-    done
-else
-    echo "lab2_run.sh: $PY cannot import medvs (set MEDVS_PYTHON): online period not printed" >&2
-fi
+# The period the online estimate ends with is metrics.json's controller_info.period_s: one run
+# of each law as the scenario's controller (the same laws as controllers.repetitive /
+# controllers.predictive, with period: null).
+run period_repetitive endoscope_breathing --set "controller={type: repetitive, lambda: 4.0, period: null}"
+run period_predictive endoscope_breathing \
+    --set "controller={type: predictive, lambda: 4.0, period: null, harmonics: 3, measurement_noise: 1.0e-7}"
 
 # (d) The Q filter: q = 0.9 / 0.98 (default) / 0.99, and a constant Q (q_lowpass = 0).
 QVARIANTS=(--set "controllers.rep_q90={type: repetitive, lambda: 4, period: 4, q: 0.9}"
@@ -175,9 +154,11 @@ comparison("(c) Breathing (endoscope_breathing)", [
     ("period variability 10 %, 3 seeds", "breath_var10"), ("period estimated online", "breath_online"),
     ("controllers told T = 3.96667 s (119 ticks)", "breath_T3967")])
 for law in ("repetitive", "predictive"):
-    p = out / f"period_{law}.txt"
+    p = out / f"period_{law}" / "metrics.json"
     if p.exists():
-        print(f"\nOnline estimate ({law}, `controller.type={law}`): {p.read_text().strip()}")
+        T = json.loads(p.read_text())["controller_info"].get("period_s")
+        print(f"\nOnline estimate ({law}, `controller_info.period_s` of metrics.json): "
+              f"{f(T, 4)} s = {f(T * 30, 4)} ticks (true: 4 s = 120 ticks)")
 comparison("(d) The Q filter (endoscope_breathing)", [
     ("exact period", "q_exact"), ("period variability 5 %, 3 seeds", "q_var05")])
 comparison("(e) Beating heart (beating_heart)", [
