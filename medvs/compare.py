@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import registry
-from .errors import ConfigError, describe
+from .errors import ConfigError, describe, did_you_mean
 from .status import FAILED
 
 __all__ = ["controller_variants", "compare", "check_budget", "COLUMNS"]
@@ -35,7 +35,8 @@ def controller_variants(scn, names, file="<scenario>"):
             out.append((name, scn.controllers[name]))
             continue
         if name not in known:
-            raise ConfigError(file, "--controllers", f"a key of 'controllers' or one of {known}", name)
+            raise ConfigError(file, "--controllers", f"a key of 'controllers' or one of {known}", name,
+                              did_you_mean(name, [*scn.controllers, *known]))
         Params = registry.get("controller", name).params
         fields = {f.alias or k for k, f in Params.model_fields.items()}
         shared = {k: v for k, v in base.items() if k in fields and k != "type"}

@@ -1,9 +1,11 @@
 """Errors that the CLI turns into a clear message and exit code 2."""
 from __future__ import annotations
 
+import copy
+import os
 import reprlib
 
-__all__ = ["ConfigError", "StopRun", "QUOTE_LIMIT", "shorten", "describe"]
+__all__ = ["ConfigError", "FileNotFound", "StopRun", "QUOTE_LIMIT", "shorten", "describe", "closest", "did_you_mean"]
 
 #: At most this many characters of a file name, a field path or a found value are
 #: quoted in a message, so that a hostile file cannot flood the terminal.
@@ -68,31 +70,140 @@ def _quote(text, limit: int = QUOTE_LIMIT) -> str:
     return _printable(shorten(str(text), limit))
 
 
+def closest(name, candidates):
+    """The valid name nearest to the mistyped ``name``, or None when none is near.
+
+    A candidate that is ``name`` with a unit suffix (``f0`` → ``f0_mhz``) comes
+    first, the shortest such; otherwise the closest by :mod:`difflib`'s ratio
+    (at least 0.6: one wrong, missing or extra letter in a short word).
+
+    Parameters
+    ----------
+    name : str
+        What was written.
+    candidates : iterable of str
+        The valid names there.
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> closest("f0", ["f0_mhz", "fov_deg", "depth"]), closest("controler", ["controller", "controllers"])
+    ('f0_mhz', 'controller')
+    >>> closest("predictve", ["p", "pi", "predictive"]), closest("zzz", ["p", "pi"]) is None
+    ('predictive', True)
+    """
+    import difflib
+
+    name, candidates = str(name), [str(c) for c in candidates]
+    suffixed = sorted((c for c in candidates if c.startswith(name + "_")), key=len)
+    if name and suffixed:
+        return suffixed[0]
+    close = difflib.get_close_matches(name, candidates, n=1)
+    return close[0] if close else None
+
+
+def did_you_mean(name, candidates, suffix: str = ""):
+    """``"did you mean 'x'?"`` for the :func:`closest` candidate, or None: the hint of a :class:`ConfigError`.
+
+    ``suffix`` is added to the candidate: the unit suffix the mistyped key was written with.
+
+    Examples
+    --------
+    >>> did_you_mean("gel_boxx", ["gel_box", "liver"]), did_you_mean("tt", ["t", "rpy"], "_mm")
+    ("did you mean 'gel_box'?", "did you mean 't_mm'?")
+    """
+    best = closest(name, candidates)
+    return None if best is None else f"did you mean {_quote(best + suffix)!r}?"
+
+
 class ConfigError(Exception):
     """Bad input: names the file, the field path, what was expected and what was found.
 
     The message quotes at most :data:`QUOTE_LIMIT` characters of the file name,
     of the path and of what was found (and twice that of the expectation, which
     is medvs's own wording), with control characters escaped; the attributes
-    keep the full values.
+    keep the full values. A ``hint`` (the fix, e.g. :func:`did_you_mean`) ends
+    the message.
 
     Examples
     --------
     >>> str(ConfigError("s.yaml", "controller.lambda", "a number > 0", "-1"))
     "s.yaml: controller.lambda: expected a number > 0, found '-1'"
+    >>> str(ConfigError("s.yaml", "controler", "no such key", hint="did you mean 'controller'?"))
+    "s.yaml: controler: expected no such key; did you mean 'controller'?"
     >>> len(str(ConfigError("s.yaml", "name", "a short name", "x" * 10**6))) < 300
     True
     """
 
-    def __init__(self, file, path, expected, found=None):
-        self.file, self.path, self.expected, self.found = str(file), path, expected, found
-        msg = f"{_quote(self.file)}: {_quote(path or '(top level)')}: expected {_quote(expected, 2 * QUOTE_LIMIT)}"
-        if found is not None:
-            msg += f", found {shorten(_REPR.repr(found))}"
-        super().__init__(msg)
+    def __init__(self, file, path, expected, found=None, hint=None):
+        self.file, self.path, self.expected, self.found, self.hint = str(file), path, expected, found, hint
+        super().__init__(self._message())
+
+    def _message(self) -> str:
+        msg = (f"{_quote(self.file)}: {_quote(self.path or '(top level)')}: "
+               f"expected {_quote(self.expected, 2 * QUOTE_LIMIT)}")
+        if self.found is not None:
+            msg += f", found {shorten(_REPR.repr(self.found))}"
+        return msg + self._hint()
+
+    def _hint(self) -> str:
+        return f"; {_quote(self.hint, 2 * QUOTE_LIMIT)}" if self.hint else ""
+
+    def moved(self, file, path):
+        """The same error (its kind and hint kept) reported at another file and field path.
+
+        Examples
+        --------
+        >>> str(ConfigError("f.yaml", "markers.1", "a marker", "F9").moved("s.yaml", "features.0.markers.1"))
+        "s.yaml: features.0.markers.1: expected a marker, found 'F9'"
+        """
+        out = copy.copy(self)
+        out.file, out.path = str(file), path
+        out.args = (out._message(),)
+        return out
 
     def __reduce__(self):  # picklable, so that errors cross process pools intact
-        return (type(self), (self.file, self.path, self.expected, self.found))
+        return (type(self), (self.file, self.path, self.expected, self.found, self.hint))
+
+
+class FileNotFound(ConfigError):
+    """A file that does not exist: the scenario itself, or one that a scenario or a phantom names.
+
+    Parameters
+    ----------
+    file, path : str
+        The file and the field that name the missing file (``path`` empty when
+        the missing file is ``file`` itself, e.g. the scenario of the command line).
+    what : str
+        What it should be: ``"scenario file"``, ``"mesh file"``.
+    missing : str or Path
+        The path that was looked for; a relative one is also given absolute.
+
+    Examples
+    --------
+    >>> str(FileNotFound("/s/scn.yaml", "phantom", "phantom file", "/s/ph.yaml"))
+    '/s/scn.yaml: phantom: phantom file not found: /s/ph.yaml'
+    >>> str(FileNotFound("/s/scn.yaml", "", "scenario file", "/s/scn.yaml"))
+    '/s/scn.yaml: scenario file not found'
+    """
+
+    def __init__(self, file, path, what, missing, hint=None):
+        self.what, self.missing = what, str(missing)
+        super().__init__(file, path, f"an existing {what}", self.missing, hint)
+
+    def _message(self) -> str:
+        absolute = os.path.abspath(self.missing)
+        where = "" if absolute == self.missing else f" (looked for {_quote(absolute)})"
+        if not self.path and self.missing == self.file:
+            return f"{_quote(self.file)}: {self.what} not found{where}{self._hint()}"
+        return f"{_quote(self.file)}: {_quote(self.path or '(top level)')}: {self.what} not found: " \
+               f"{_quote(self.missing)}{where}{self._hint()}"
+
+    def __reduce__(self):
+        return (type(self), (self.file, self.path, self.what, self.missing, self.hint))
 
 
 class StopRun(Exception):

@@ -21,7 +21,7 @@ import errno
 import os
 import stat
 
-from .errors import ConfigError
+from .errors import ConfigError, FileNotFound
 
 __all__ = ["MAX_YAML_BYTES", "MAX_MESH_BYTES", "MAX_RECORDING_BYTES", "read_bytes", "decode_text",
            "read_text"]
@@ -64,8 +64,6 @@ def _os_problem(exc: OSError) -> str:
     >>> _os_problem(OSError(errno.ENAMETOOLONG, "File name too long"))
     'file name too long'
     """
-    if exc.errno == errno.ENOENT:
-        return "no such file"
     return os.strerror(exc.errno).lower() if exc.errno else type(exc).__name__
 
 
@@ -101,9 +99,11 @@ def read_bytes(path, limit: int, what: str) -> bytes:
 
     Raises
     ------
+    FileNotFound
+        When ``path`` does not exist (a :class:`ConfigError` that says so, with the path).
     ConfigError
-        Naming ``path``: an OS error (missing, permission denied, name too long,
-        a path under a file...), not a regular file, or larger than ``limit``.
+        Naming ``path``: another OS error (permission denied, name too long, a
+        path under a file...), not a regular file, or larger than ``limit``.
 
     Examples
     --------
@@ -123,8 +123,9 @@ def read_bytes(path, limit: int, what: str) -> bytes:
             _refuse_special(os.fstat(f.fileno()).st_mode, path, what)
             data = f.read(limit + 1)  # one byte more tells a file that grew (or a /proc file, size 0)
     except OSError as exc:
-        expected = f"an existing {what}" if exc.errno == errno.ENOENT else f"a readable {what}"
-        raise ConfigError(path, "", expected, _os_problem(exc)) from None
+        if exc.errno == errno.ENOENT:
+            raise FileNotFound(path, "", what, path) from None
+        raise ConfigError(path, "", f"a readable {what}", _os_problem(exc)) from None
     except ValueError:  # a NUL character in the name itself
         raise ConfigError(path, "", f"a {what} name", "a NUL character in the name") from None
     if len(data) > limit:

@@ -307,7 +307,7 @@ def test_recorded_sampling_matches_np_interp_and_slerp(tmp_path):
 
 
 def test_recorded_missing_file(tmp_path):
-    with pytest.raises(ConfigError, match="motion.file.*an existing CSV file"):
+    with pytest.raises(ConfigError, match="motion.file: recording file not found"):
         make(RecordedMotion, file=str(tmp_path / "nope.csv"))
 
 

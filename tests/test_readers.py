@@ -186,6 +186,20 @@ def test_permission_denied(tmp_path, capsys, role, monkeypatch):
     assert "permission denied" in err
 
 
+@pytest.mark.parametrize("relative", [False, True])
+def test_a_missing_file_is_said_to_be_not_found_with_its_path(tmp_path, capsys, monkeypatch, role, relative):
+    target = tmp_path / "sub" / ("gone.stl" if role == "mesh" else "gone.csv" if role == "recording" else "gone.yaml")
+    scenario, named = place(tmp_path, role, target)
+    if relative:  # the absolute path is added, where medvs looked
+        monkeypatch.chdir(tmp_path)
+        scenario = scenario.relative_to(tmp_path) if role == "scenario" else scenario
+    err = refused(capsys, "validate", scenario)
+    assert f"{role} file not found" in err and str(target) in err, err
+    field = {"scenario": None, "phantom": "phantom", "mesh": "meshes.0.file", "recording": "motion.0.file"}[role]
+    assert field is None or f": {field}: {role} file not found: " in err, err
+    assert "expected" not in err and "no such file" not in err
+
+
 @pytest.mark.parametrize("problem", ["name too long", "path under a file"])
 def test_os_errors_of_the_path(tmp_path, capsys, role, problem):
     suffix = ".stl" if role == "mesh" else ".yaml"
@@ -196,10 +210,7 @@ def test_os_errors_of_the_path(tmp_path, capsys, role, problem):
         target = tmp_path / "plain" / ("inside" + suffix)
     scenario, named = place(tmp_path, role, target)
     err = refused(capsys, "validate", scenario, names=[named])
-    if role == "recording":  # RecordedMotion tells a missing recording by its field
-        assert "motion.0.file: expected an existing CSV file" in err
-    else:
-        assert ("file name too long" if problem == "name too long" else "not a directory") in err
+    assert ("file name too long" if problem == "name too long" else "not a directory") in err
 
 
 def test_a_nul_in_a_file_name_is_the_field_s_fault(tmp_path, capsys):

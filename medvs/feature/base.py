@@ -14,7 +14,7 @@ from typing import Optional
 import numpy as np
 from pydantic import Field
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 from ..scenario.base import StrictModel
 
 __all__ = ["Feature", "FeatureParams", "FeatureLost", "FeatureStack", "wrap_angle"]
@@ -82,7 +82,7 @@ class Feature(ABC):
                 path = f"{field}.{i}" if field == "markers" else field
                 raise ConfigError(self.phantom.file, path,
                                   f"a {kind} marker of phantom '{self.phantom.name}' "
-                                  f"({', '.join(available) or 'none'})", n)
+                                  f"({', '.join(available) or 'none'})", n, did_you_mean(n, available))
 
     # -- the interface ----------------------------------------------------------
     dim: int = 0

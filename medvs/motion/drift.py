@@ -14,7 +14,7 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from ..scenario.base import MAX_ANGLE_RAD, RotationVector, StrictModel, Vec3
+from ..scenario.base import ANGLE_BOUND, RotationVector, StrictModel, Vec3
 from .base import Motion, displacement
 
 __all__ = ["DriftParams", "Drift", "StepParams", "Step"]
@@ -85,8 +85,8 @@ class StepParams(StrictModel):
     type: Literal["step"] = "step"
     translation: Vec3 = Field(default_factory=_zero, description="translation of the step (world frame, m)")
     thetau: RotationVector = Field(default_factory=_zero,
-                                   description="rotation vector θu of the step (rad), about center; each "
-                                               f"component within ±{MAX_ANGLE_RAD:g} rad")
+                                   description="rotation vector θu of the step (rad), about center; its "
+                                               f"angle {ANGLE_BOUND}")
     center: Vec3 = Field(default_factory=_zero, description="point the rotation is about (world frame, m)")
     time: float = Field(0.0, description="time of the step (s); identity before, the displacement from then on")
 

@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..registry import register
-from ..scenario.base import MAX_ANGLE_RAD, NonNegFloat, RotationVector, StrictModel, Vec3
+from ..scenario.base import ANGLE_BOUND, Angle, NonNegFloat, RotationVector, StrictModel, Vec3
 from .base import Motion, displacement
 from .lujan import CycleClock
 
@@ -112,11 +112,12 @@ class CardiacParams(StrictModel):
                                    description="translation amplitude vector a_k of harmonics k = 1, 2, … "
                                                "(m); default ≈ 10 mm peak-to-peak mostly along z; at most "
                                                f"{MAX_HARMONICS} harmonics")
-    phases: Optional[list[float]] = Field(None, max_length=MAX_HARMONICS,
-                                          description="phase φ_k of each harmonic (rad); zeros by default")
+    phases: Optional[list[Angle]] = Field(None, max_length=MAX_HARMONICS,
+                                          description=f"phase φ_k of each harmonic (rad), {ANGLE_BOUND}; "
+                                                      "zeros by default")
     rotation_amplitudes: Optional[list[RotationVector]] = Field(
         None, max_length=MAX_HARMONICS, description="θu amplitude vector of each harmonic (rad), sharing the "
-                                                    f"phases, each component within ±{MAX_ANGLE_RAD:g} rad; "
+                                                    f"phases, each angle {ANGLE_BOUND}; "
                                                     "none by default")
     rotation_center: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
                                   description="point the rotations are about (world frame, m)")
@@ -140,13 +141,13 @@ class HeartBreathingParams(CardiacParams):
                                                          "harmonics k = 1, 2, … (m); default ≈ 10 mm "
                                                          f"peak-to-peak along z; at most {MAX_HARMONICS} "
                                                          "harmonics")
-    breathing_phases: Optional[list[float]] = Field(None, max_length=MAX_HARMONICS,
+    breathing_phases: Optional[list[Angle]] = Field(None, max_length=MAX_HARMONICS,
                                                     description="phase of each respiratory harmonic "
-                                                                "(rad); zeros by default")
+                                                                f"(rad), {ANGLE_BOUND}; zeros by default")
     breathing_rotation_amplitudes: Optional[list[RotationVector]] = Field(
         None, max_length=MAX_HARMONICS,
-        description="θu amplitude vector of each respiratory harmonic (rad), each component within "
-                    f"±{MAX_ANGLE_RAD:g} rad; none by default")
+        description="θu amplitude vector of each respiratory harmonic (rad), each angle "
+                    f"{ANGLE_BOUND}; none by default")
     breathing_rate_variability: NonNegFloat = Field(0.0, le=1.0, description="relative std of each breath's "
                                                                              "period (0.1 = 10 %), seeded")
 

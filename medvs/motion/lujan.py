@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ..registry import register
-from ..scenario.base import MAX_ANGLE_RAD, MAX_DISTANCE_M, MAX_PERIOD_S, NonNegFloat, StrictModel, Vec3
+from ..scenario.base import ANGLE_BOUND, MAX_DISTANCE_M, Angle, MAX_PERIOD_S, NonNegFloat, StrictModel, Vec3
 from .base import Motion, displacement
 
 __all__ = ["CycleClock", "LujanParams", "LujanBreathing"]
@@ -140,16 +140,15 @@ class LujanParams(StrictModel):
     amplitude: NonNegFloat = Field(0.015, le=1.0, description="peak-to-peak excursion b (m); liver 10–20 mm; "
                                                               "≤ 1 m")
     n: int = Field(1, ge=1, le=6, description="shape exponent: z = z0 − b cos^{2n}(π t/τ − φ); 1–3 typical")
-    phase: float = Field(0.0, description="phase φ (rad); 0 starts at full inhale (z = z0 − b)")
+    phase: Angle = Field(0.0, description=f"phase φ (rad), {ANGLE_BOUND}; 0 starts at full inhale (z = z0 − b)")
     offset: float = Field(0.0, ge=-MAX_DISTANCE_M, le=MAX_DISTANCE_M,
                           description=f"exhale position z0 along the direction (m), within ±{MAX_DISTANCE_M:g} m")
     direction: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 1.0],
                             description="direction of the excursion in the world frame (normalised)")
     rotation_axis: Optional[Vec3] = Field(None, description="axis of the breathing rotation (world frame, "
                                                             "normalised); needed when rotation_amplitude ≠ 0")
-    rotation_amplitude: float = Field(0.0, ge=-MAX_ANGLE_RAD, le=MAX_ANGLE_RAD,
-                                      description="peak rotation θmax (rad): angle −θmax cos^{2n}(…), "
-                                                  f"within ±{MAX_ANGLE_RAD:g} rad")
+    rotation_amplitude: Angle = Field(0.0, description="peak rotation θmax (rad): angle −θmax cos^{2n}(…), "
+                                                       f"{ANGLE_BOUND}")
     rotation_center: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
                                   description="point the rotation is about (world frame, m)")
     period_variability: NonNegFloat = Field(0.0, le=1.0, description="relative std of each cycle's period "

@@ -12,7 +12,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ..errors import ConfigError
+from ..errors import ConfigError, FileNotFound
 from ..files import MAX_RECORDING_BYTES, read_text
 from ..registry import register
 from ..scenario.base import PositiveFloat, StrictModel, Vec3
@@ -161,8 +161,12 @@ class RecordedMotion(Motion):
     def __init__(self, params: RecordedParams, rng):
         super().__init__(params, rng)
         path = pathlib.Path(params.file)
-        if not os.path.isfile(path):  # never raises: Path.is_file does for a name too long
-            raise ConfigError(params.file, "motion.file", "an existing CSV file", str(path))
+        try:
+            os.lstat(path)
+        except FileNotFoundError:  # said by its field; any other problem of the path is read_text's to name
+            raise FileNotFound(params.file, "motion.file", "recording file", path) from None
+        except (OSError, ValueError):
+            pass
         t, values = read_trajectory(path)
         values[:, :3] *= params.scale
         self._t = t.tolist()

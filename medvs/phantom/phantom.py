@@ -14,7 +14,7 @@ from typing import Annotated, Literal, Optional
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
-from ..errors import ConfigError
+from ..errors import ConfigError, FileNotFound, did_you_mean
 from ..files import MAX_MESH_BYTES, read_bytes
 from ..scenario.base import MAX_MARKERS, Pose, PositiveFloat, StrictModel, Vec3
 from ..scenario.units import to_si
@@ -281,6 +281,8 @@ def load_mesh(path, scale: float = 1.0, T=None, file: str = "<phantom>", field: 
         raise ConfigError(file, field, "a mesh file ending in .stl, .obj or .ply", str(path))
     try:
         data = read_bytes(path, MAX_MESH_BYTES, "mesh file")
+    except FileNotFound as exc:
+        raise exc.moved(file, field) from None
     except ConfigError as exc:
         raise ConfigError(file, field, exc.expected, f"{path}: {exc.found}") from None
     mesh = _parse_mesh(data, suffix, path, file, field)
@@ -341,25 +343,42 @@ def load_phantom(ref: str, base_dir: Path | str = ".", context: str = "<scenario
     raw = read_yaml_mapping(path, "phantom file")
     from ..scenario.validate import raise_first_error
 
+    units = {}
+    data = to_si(raw, str(path), units=units)
     try:
-        spec = PhantomSpec.model_validate(to_si(raw, str(path)))
+        spec = PhantomSpec.model_validate(data)
     except ValidationError as exc:
-        raise_first_error(exc, str(path))
+        raise_first_error(exc, str(path), PhantomSpec, units)
     return Phantom(spec, path.parent, str(path))
 
 
 def _phantom_path(ref: str, base_dir, context: str) -> Path:
-    """The file of the phantom ``ref``: a path relative to ``base_dir``, else a shipped name."""
+    """The file of the phantom ``ref``: a path relative to ``base_dir``, else a shipped name.
+
+    A missing file is named with its path; a missing name, with the shipped
+    name nearest to it.
+
+    Examples
+    --------
+    >>> _phantom_path("gel_boxx", ".", "s.yaml")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    medvs.errors.ConfigError: s.yaml: phantom: expected a phantom file or a shipped phantom, one of ..., found 'gel_boxx'; did you mean 'gel_box'?
+    """
     shipped = shipped_phantoms()
+    name_expected = f"a phantom file or a shipped phantom, one of {', '.join(sorted(shipped))}"
     if not ref.strip():  # "" would name the scenario's own folder
-        raise ConfigError(context, "phantom", f"a phantom file or one of {sorted(shipped)}", ref)
+        raise ConfigError(context, "phantom", name_expected, ref)
     path = Path(base_dir) / ref
     if ref in shipped and not os.path.isfile(path):
         return shipped[ref]
     try:
         os.lstat(path)
     except FileNotFoundError:
-        raise ConfigError(context, "phantom", f"a phantom file or one of {sorted(shipped)}", ref) from None
+        hint = did_you_mean(Path(ref).stem, shipped)
+        if Path(ref).suffix or len(Path(ref).parts) > 1:  # written as a file
+            raise FileNotFound(context, "phantom", "phantom file", path, hint) from None
+        raise ConfigError(context, "phantom", name_expected, ref, hint) from None
     except ValueError:  # no file can have that name: the field is wrong
         raise ConfigError(context, "phantom", "a file name without NUL characters", ref) from None
     except OSError:  # a name too long, a path under a file...: the reader says which

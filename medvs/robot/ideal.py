@@ -9,7 +9,7 @@ from pydantic import Field
 
 from ..geometry import exp_twist, rotation_from_thetau
 from ..registry import register
-from ..scenario.base import MAX_ANGLE_RAD, PositiveFloat, RotationVector, StrictModel
+from ..scenario.base import ANGLE_BOUND, PositiveFloat, RotationVector, StrictModel
 from .base import RobotParams
 from .dynamics import DynamicsParams, VelocityRobot
 
@@ -30,7 +30,7 @@ class KinematicError(StrictModel):
     scale: float = Field(0.0, gt=-0.9, lt=1.0, description="relative gain error of the motion (0.1 = +10 %)")
     rotation: RotationVector = Field(default_factory=lambda: [0.0, 0.0, 0.0],
                                      description="θu (rad) of the rotation error applied to commanded twists, "
-                                                 f"each component within ±{MAX_ANGLE_RAD:g} rad")
+                                                 f"its angle {ANGLE_BOUND}")
 
 
 class IdealRobotParams(RobotParams):

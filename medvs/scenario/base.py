@@ -11,16 +11,17 @@ a robot cell.
 from __future__ import annotations
 
 import functools
+import math
 import typing
 from typing import Annotated, Optional
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-__all__ = ["StrictModel", "Vec3", "Translation", "RotationVector", "Pose", "PositiveFloat", "NonNegFloat",
+__all__ = ["StrictModel", "Vec3", "Translation", "RotationVector", "Angle", "Pose", "PositiveFloat", "NonNegFloat",
            "Rate", "Period", "MAX_RATE_HZ", "MAX_PERIOD_S", "MIN_PERIOD_S", "MAX_MARKERS", "MAX_COORDINATE",
-           "MAX_DISTANCE_M", "MAX_ANGLE_RAD"]
+           "MAX_DISTANCE_M", "MAX_ANGLE_RAD", "ANGLE_BOUND"]
 
 #: Fastest device or control rate (Hz): servo amplifiers run at 1–10 kHz, and an hour at
 #: this rate is 36 million control ticks, which the memory budget of a run then judges.
@@ -39,9 +40,12 @@ MAX_COORDINATE = 1e6
 #: Largest component of a pose translation (m): a robot cell; much farther, a phantom images to
 #: a single pixel and pose estimation fails.
 MAX_DISTANCE_M = 10.0
-#: Largest component of a rotation vector or angle (rad), 16 turns: beyond, sin and cos of the
-#: angle carry no digit of it.
-MAX_ANGLE_RAD = 100.0
+#: Largest angle (rad), one turn: the magnitude θ = ‖θu‖ of a rotation vector, each of roll, pitch
+#: and yaw, a phase. No rotation needs more, and a larger number in radians was meant in degrees
+#: (``thetau: [90, 0, 0]`` is 5157°): the error says so (:mod:`medvs.scenario.validate`).
+MAX_ANGLE_RAD = 2 * math.pi
+#: How the bound reads in descriptions.
+ANGLE_BOUND = "within ±2π rad (±360°)"
 
 
 def _vec3(bound: float):
@@ -49,9 +53,37 @@ def _vec3(bound: float):
     return Annotated[list[Annotated[float, Field(ge=-bound, le=bound)]], Field(min_length=3, max_length=3)]
 
 
+def _within_turn(angle: float) -> float:
+    """``angle`` (rad), or a validation error of type ``angle_beyond_turn`` beyond :data:`MAX_ANGLE_RAD`.
+
+    Examples
+    --------
+    >>> _within_turn(3.0)
+    3.0
+    >>> _within_turn(90.0)
+    Traceback (most recent call last):
+    ...
+    pydantic_core._pydantic_core.PydanticCustomError: an angle within ±2π rad (±360°)
+    """
+    if abs(angle) > MAX_ANGLE_RAD:
+        raise PydanticCustomError("angle_beyond_turn", "an angle " + ANGLE_BOUND, {"angle": angle})
+    return angle
+
+
+def _rotation_within_turn(thetau: list) -> list:
+    """``thetau`` if its angle ‖θu‖ is within a turn (math.hypot: no overflow for huge components)."""
+    _within_turn(math.hypot(*thetau))
+    return thetau
+
+
 Vec3 = _vec3(MAX_COORDINATE)
 Translation = _vec3(MAX_DISTANCE_M)
-RotationVector = _vec3(MAX_ANGLE_RAD)
+#: An angle (rad) within a turn.
+Angle = Annotated[float, AfterValidator(_within_turn)]
+#: A rotation vector θu (rad) whose angle ‖θu‖ is within a turn.
+RotationVector = Annotated[list[float], Field(min_length=3, max_length=3), AfterValidator(_rotation_within_turn)]
+#: Three angles (rad), each within a turn: roll, pitch, yaw.
+Angles3 = Annotated[list[Angle], Field(min_length=3, max_length=3)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Rate = Annotated[float, Field(gt=0, le=MAX_RATE_HZ)]
@@ -147,9 +179,9 @@ class Pose(StrictModel):
     t: Translation = Field(default_factory=lambda: [0.0, 0.0, 0.0],
                            description=f"translation (m), each component within ±{MAX_DISTANCE_M:g} m")
     thetau: Optional[RotationVector] = Field(
-        None, description=f"rotation vector θu (rad), each component within ±{MAX_ANGLE_RAD:g} rad")
-    rpy: Optional[RotationVector] = Field(
-        None, description=f"roll, pitch, yaw (rad), R = Rz Ry Rx, each within ±{MAX_ANGLE_RAD:g} rad")
+        None, description=f"rotation vector θu (rad), its angle ‖θu‖ {ANGLE_BOUND}")
+    rpy: Optional[Angles3] = Field(
+        None, description=f"roll, pitch, yaw (rad), R = Rz Ry Rx, each {ANGLE_BOUND}")
 
     @model_validator(mode="after")
     def _one_rotation(self):

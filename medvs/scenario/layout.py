@@ -19,7 +19,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 from .base import Pose, StrictModel
 
 __all__ = ["DEFAULT_ROBOT", "MountParams", "PhantomPlacement", "Placement", "Layout", "layout", "WORLD",
@@ -158,7 +158,8 @@ def _check_name(file, path, name):
 
 def _one_of(file, path, name, names, what):
     if name not in names:
-        raise ConfigError(file, path, f"one of the scenario's {what} ({', '.join(names)})", name)
+        raise ConfigError(file, path, f"one of the scenario's {what} ({', '.join(names)})", name,
+                          did_you_mean(name, names))
 
 
 def _devices_form(scn, file):

@@ -125,7 +125,9 @@ def validate_scenario(raw: dict, file: str = "<scenario>"):
     if isinstance(raw.get("robots"), dict):
         raw["robots"] = {k: {"type": DEFAULT_ROBOT, **v} if isinstance(v, dict) and "type" not in v else v
                          for k, v in raw["robots"].items()}
+    units = {}
+    data = to_si(raw, file, units=units)
     try:
-        return model.model_validate(to_si(raw, file))
+        return model.model_validate(data)
     except ValidationError as exc:
-        raise_first_error(exc, file)
+        raise_first_error(exc, file, model, units)

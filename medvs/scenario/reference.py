@@ -10,7 +10,7 @@ import typing
 from pydantic import BaseModel
 
 from .. import registry
-from .base import MAX_ANGLE_RAD, MAX_DISTANCE_M
+from .base import ANGLE_BOUND, MAX_DISTANCE_M
 from .layout import MountParams, PhantomPlacement
 from .model import (MAX_CONTROLLERS, MAX_FEATURES, MAX_MOTIONS, DesiredSpec, JacobianSpec, OutputSpec, RunSpec, StartSpec,
                     TimingSpec)
@@ -35,7 +35,7 @@ or `false` where a number is expected. Fields that drive the memory or the
 time of a run have upper bounds, given with their meaning below; at the top
 level, `features` holds at most {MAX_FEATURES} entries, `motion` at most {MAX_MOTIONS},
 `controllers` at most {MAX_CONTROLLERS}, and `seed` is 0 … 2⁶³ − 1. A pose's translation
-components lie within ±{MAX_DISTANCE_M:g} m and its rotation components within ±{MAX_ANGLE_RAD:g} rad; the
+components lie within ±{MAX_DISTANCE_M:g} m and its rotation angle {ANGLE_BOUND}; the
 components of other 3-vectors within ±10⁶. `medvs run` refuses a scenario
 whose estimated memory exceeds its budget (`--max-memory`, default 2 GiB)
 before the run starts, with the estimate and the fields that drive it:

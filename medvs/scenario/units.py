@@ -29,7 +29,7 @@ def _scale(value, factor, file, path):
     raise ConfigError(file, path, "a number or a list of numbers", value)
 
 
-def to_si(data, file="<scenario>", path=""):
+def to_si(data, file="<scenario>", path="", units=None):
     """Return a copy of ``data`` with ``*_mm`` and ``*_deg`` keys converted to SI.
 
     Parameters
@@ -40,6 +40,10 @@ def to_si(data, file="<scenario>", path=""):
         File name, for error messages.
     path : str
         Dotted path of ``data`` inside the file.
+    units : dict, optional
+        Filled with the dotted path of each converted key → the suffix it was
+        written with (``{"pose.t": "_mm"}``), so that messages can quote the
+        key as written.
 
     Returns
     -------
@@ -53,11 +57,14 @@ def to_si(data, file="<scenario>", path=""):
 
     Examples
     --------
-    >>> to_si({"pose": {"t_mm": [0, 0, 300], "thetau_deg": [180, 0, 0]}})
+    >>> units = {}
+    >>> to_si({"pose": {"t_mm": [0, 0, 300], "thetau_deg": [180, 0, 0]}}, units=units)
     {'pose': {'t': [0.0, 0.0, 0.3], 'thetau': [3.141592653589793, 0.0, 0.0]}}
+    >>> units
+    {'pose.t': '_mm', 'pose.thetau': '_deg'}
     """
     if isinstance(data, list):
-        return [to_si(v, file, f"{path}.{i}" if path else str(i)) for i, v in enumerate(data)]
+        return [to_si(v, file, f"{path}.{i}" if path else str(i), units) for i, v in enumerate(data)]
     if not isinstance(data, dict):
         return data
     out = {}
@@ -69,7 +76,9 @@ def to_si(data, file="<scenario>", path=""):
                 if base in data:
                     raise ConfigError(file, sub, f"either '{base}' or '{key}', not both", "both")
                 out[base] = _scale(value, factor, file, sub)
+                if units is not None:
+                    units[f"{path}.{base}" if path else base] = suffix
                 break
         else:
-            out[key] = to_si(value, file, sub)
+            out[key] = to_si(value, file, sub, units)
     return out

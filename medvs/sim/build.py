@@ -168,7 +168,7 @@ def _features(scn, lay, phantom, modalities, file):
         try:
             features.append(cls(fp, phantom))
         except ConfigError as exc:
-            raise ConfigError(file, f"features.{i}.{exc.path}", exc.expected, exc.found) from None
+            raise exc.moved(file, f"features.{i}.{exc.path}") from None
     return features
 
 
@@ -283,7 +283,7 @@ def _build(scn, base_dir, file):
         except ConfigError as exc:
             if exc.path != "motion.file":  # a problem inside the recording: its own file and row
                 raise
-            raise ConfigError(file, f"motion.{i}.file", exc.expected, exc.found) from None
+            raise exc.moved(file, f"motion.{i}.file") from None
     world.motions = motions
     controller = registry.get("controller", scn.controller.type).cls(scn.controller)
     _check_controller(scn, world.robot, devices, file)
@@ -300,6 +300,6 @@ def _build(scn, base_dir, file):
         try:
             J = estimate_jacobian(sim, scn.jacobian, component_rng(scn.seed, "jacobian"))
         except ConfigError as exc:
-            raise ConfigError(file, exc.path, exc.expected, exc.found) from None
+            raise exc.moved(file, exc.path) from None
         sim.jacobian = JacobianEstimator(J, scn.jacobian)
     return sim
