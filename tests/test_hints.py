@@ -94,3 +94,36 @@ def test_angles_of_motions_and_robots_are_bounded_too(capsys):
     err = refused(capsys, "validate", QUICK, "--set", "motion=[{type: lujan, phase: 10}]")
     assert ": motion.0.phase: " in err and "did you mean 'phase_deg'?" in err
     assert cli.main(["validate", "-q", str(QUICK), "--set", "motion=[{type: lujan, phase_deg: 350}]"]) == 0
+
+
+def test_the_issue_s_probe_4_m_away_is_refused_with_t_mm(tmp_path, capsys):
+    """``t: [-4, -2, 0]`` meant in mm ran to contact_lost at t = 0 and exited 0."""
+    f = copied(tmp_path, ROOT / "scenarios" / "us_intensity_positioning.yaml",
+               start={"cMo": {"t": [-4, -2, 0], "thetau_deg": [90, 0, 0]}})
+    for verb in ("validate", "run"):
+        err = refused(capsys, verb, f, "--out", tmp_path / "out") if verb == "run" else refused(capsys, verb, f)
+        assert ": start.cMo.t: expected a device within 1.41 m of the phantom (10 × its size, 141 mm" in err, err
+        assert "found \"device 4.46 m from the phantom's centre\"" in err and "did you mean 't_mm'?" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+# planar_4dots: its bounding box (meshes and markers) is 200 × 200 × 10 mm, 283 mm across, centred at z = −5 mm.
+@pytest.mark.parametrize("setting, field, hint", [
+    ("start.cMo={t_mm: [0, 0, 2900], rpy_deg: [180, 0, 0]}", "start.cMo.t_mm", None),  # 2.905 m > 2.83 m
+    ("desired.cMo={t: [0, 0, 3], rpy_deg: [180, 0, 0]}", "desired.cMo.t", "t_mm"),
+])
+def test_a_device_beyond_ten_phantom_sizes_names_its_pose(capsys, setting, field, hint):
+    err = refused(capsys, "validate", ROOT / "scenarios" / "ibvs_4points.yaml", "--set", setting)
+    assert f": {field}: expected a device within 2.83 m of the phantom" in err, err
+    assert (f"did you mean '{hint}'?" in err) if hint else "did you mean" not in err, err
+
+
+def test_a_device_within_ten_phantom_sizes_is_accepted():
+    within = "start.cMo={t_mm: [0, 0, 2800], rpy_deg: [180, 0, 0]}"  # 2.805 m < 2.83 m
+    assert cli.main(["validate", "-q", str(ROOT / "scenarios" / "ibvs_4points.yaml"), "--set", within]) == 0
+
+
+def test_a_second_device_far_away_names_its_own_pose(capsys):
+    err = refused(capsys, "validate", ROOT / "scenarios" / "stereo_ibvs.yaml",
+                  "--set", "devices.right.pose={t: [4, 0, 0]}")
+    assert ": devices.right.pose.t: " in err and "found \"right 4.03 m" in err and "did you mean 't_mm'?" in err, err

@@ -180,6 +180,21 @@ class Phantom:
                              for i, m in enumerate(spec.meshes) if m.file is not None}
         self._meshes = None
 
+    def bounds(self):
+        """Bounding box of the meshes and markers in the phantom frame (m), shape (2, 3): min, max.
+
+        None for a phantom with neither.
+
+        Examples
+        --------
+        >>> load_phantom("planar_4dots").bounds().round(3).tolist()
+        [[-0.1, -0.1, -0.01], [0.1, 0.1, 0.0]]
+        """
+        parts = [self.points, *(np.array(line[:2]) for line in self.lines.values()), *self.patches.values(),
+                 *(mesh.bounds for mesh, _ in self.meshes())]
+        pts = np.vstack([p.reshape(-1, 3) for p in parts])
+        return np.array([pts.min(axis=0), pts.max(axis=0)]) if len(pts) else None
+
     def point_index(self, name: str) -> int:
         """Index of the point marker ``name`` in :attr:`points`."""
         return self.point_names.index(name)

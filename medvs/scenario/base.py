@@ -21,7 +21,7 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 
 __all__ = ["StrictModel", "Vec3", "Translation", "RotationVector", "Angle", "Pose", "PositiveFloat", "NonNegFloat",
            "Rate", "Period", "MAX_RATE_HZ", "MAX_PERIOD_S", "MIN_PERIOD_S", "MAX_MARKERS", "MAX_COORDINATE",
-           "MAX_DISTANCE_M", "MAX_ANGLE_RAD", "ANGLE_BOUND"]
+           "MAX_DISTANCE_M", "MAX_ANGLE_RAD", "ANGLE_BOUND", "MAX_REACH", "MIN_PHANTOM_SIZE"]
 
 #: Fastest device or control rate (Hz): servo amplifiers run at 1–10 kHz, and an hour at
 #: this rate is 36 million control ticks, which the memory budget of a run then judges.
@@ -44,7 +44,13 @@ MAX_DISTANCE_M = 10.0
 #: and yaw, a phase. No rotation needs more, and a larger number in radians was meant in degrees
 #: (``thetau: [90, 0, 0]`` is 5157°): the error says so (:mod:`medvs.scenario.validate`).
 MAX_ANGLE_RAD = 2 * math.pi
-#: How the bound reads in descriptions.
+#: A device farther from the phantom than this many times the phantom's size is refused
+#: (:mod:`medvs.sim.build`): no modality images that far (the shipped scenarios stay within 1.7),
+#: and a pose in millimetres written as metres lands there.
+MAX_REACH = 10.0
+#: The size of a phantom smaller than this (m), for :data:`MAX_REACH`: one marker has no size.
+MIN_PHANTOM_SIZE = 0.1
+#: How the angle bound reads in descriptions.
 ANGLE_BOUND = "within ±2π rad (±360°)"
 
 

@@ -128,6 +128,8 @@ def validate_scenario(raw: dict, file: str = "<scenario>"):
     units = {}
     data = to_si(raw, file, units=units)
     try:
-        return model.model_validate(data)
+        scn = model.model_validate(data)
     except ValidationError as exc:
         raise_first_error(exc, file, model, units)
+    scn._units = units
+    return scn

@@ -4,7 +4,7 @@ from __future__ import annotations
 import functools
 from typing import Annotated, Literal, Optional, Union
 
-from pydantic import Field, create_model
+from pydantic import Field, PrivateAttr, create_model
 
 from .. import registry
 from .layout import MAX_DEVICES, MAX_ROBOTS, MountParams, PhantomPlacement
@@ -93,6 +93,14 @@ class OutputSpec(StrictModel):
     video_fps: PositiveFloat = Field(15.0, le=120.0, description="frames per second of the video, ≤ 120")
 
 
+class _Scenario(StrictModel):
+    """The scenario's base: it remembers the unit suffixes its file was written with."""
+
+    #: Dotted SI path → the suffix the key was written with (:func:`~medvs.scenario.units.to_si`),
+    #: set by :func:`~medvs.scenario.load.validate_scenario`: later checks quote keys as written.
+    _units: dict = PrivateAttr(default_factory=dict)
+
+
 def _union(seam):
     models = tuple(e.params for e in registry.entries(seam))
     if len(models) == 1:
@@ -117,7 +125,7 @@ def scenario_model():
     Motion = _union("motion")
     return create_model(
         "Scenario",
-        __base__=StrictModel,
+        __base__=_Scenario,
         name=(str, Field("scenario", description="name shown in reports")),
         description=(str, ""),
         seed=(int, Field(0, ge=0, le=2**63 - 1, description="seed of the run's random generator, "

@@ -10,7 +10,7 @@ import typing
 from pydantic import BaseModel
 
 from .. import registry
-from .base import ANGLE_BOUND, MAX_DISTANCE_M
+from .base import ANGLE_BOUND, MAX_DISTANCE_M, MAX_REACH, MIN_PHANTOM_SIZE
 from .layout import MountParams, PhantomPlacement
 from .model import (MAX_CONTROLLERS, MAX_FEATURES, MAX_MOTIONS, DesiredSpec, JacobianSpec, OutputSpec, RunSpec, StartSpec,
                     TimingSpec)
@@ -36,7 +36,14 @@ time of a run have upper bounds, given with their meaning below; at the top
 level, `features` holds at most {MAX_FEATURES} entries, `motion` at most {MAX_MOTIONS},
 `controllers` at most {MAX_CONTROLLERS}, and `seed` is 0 … 2⁶³ − 1. A pose's translation
 components lie within ±{MAX_DISTANCE_M:g} m and its rotation angle {ANGLE_BOUND}; the
-components of other 3-vectors within ±10⁶. `medvs run` refuses a scenario
+components of other 3-vectors within ±10⁶. An angle in radians beyond a turn is
+refused with its `_deg` form (`thetau: [90, 0, 0]` is 90 rad = 5157°: did you
+mean `thetau_deg`?). A device more than {MAX_REACH:g} times the phantom's size from the
+phantom's centre, at the start or the desired pose, is refused too, naming the
+pose that placed it (and `t_mm` when its `t` was likely meant in millimetres):
+the size is the diagonal of the bounding box of the phantom's meshes and
+markers, at least {MIN_PHANTOM_SIZE * 1e3:g} mm. An unknown key or name is answered with the
+nearest valid one. `medvs run` refuses a scenario
 whose estimated memory exceeds its budget (`--max-memory`, default 2 GiB)
 before the run starts, with the estimate and the fields that drive it:
 mostly `run.duration` × the control rate.

@@ -12,6 +12,7 @@ from .. import registry
 from ..errors import ConfigError, StopRun, describe
 from ..feature.base import FeatureLost, FeatureStack
 from ..phantom import load_phantom
+from ..scenario.base import MAX_REACH, MIN_PHANTOM_SIZE
 from ..scenario.layout import SHORTHAND_DEVICE, Layout, Placement, layout
 from .guard import TissueGuard
 from .jacobian import JacobianEstimator, estimate_jacobian
@@ -194,6 +195,39 @@ def _desired_frames(scn, lay, world, modalities, phantom, file):
     return frames
 
 
+def _check_reach(scn, lay, world, phantom, file):
+    """ConfigError for a device implausibly far from the phantom, at the start or the desired pose.
+
+    The phantom's size is the diagonal of the bounding box of its meshes and
+    markers, at least :data:`MIN_PHANTOM_SIZE`; a device may be up to
+    :data:`MAX_REACH` sizes from the box's centre. The error names the pose
+    that placed it, and ``t_mm`` when its ``t`` read as millimetres is near.
+    """
+    box = phantom.bounds()
+    if box is None:
+        return
+    size = max(float(np.linalg.norm(box[1] - box[0])), MIN_PHANTOM_SIZE)
+    centre, limit = np.append(box.mean(axis=0), 1.0), MAX_REACH * size
+    for when, wTe in (("start", world.robot.wTe),
+                      ("desired", world.effector_for(lay.reference, scn.desired.cMo.T()))):
+        for name in lay.devices:
+            distance = float(np.linalg.norm((world.view_with(name, wTe) @ centre)[:3]))
+            if distance <= limit:
+                continue
+            own = name == lay.reference or when == "desired"
+            pose = getattr(scn, when).cMo if own else lay.placements[name].pose
+            field = f"{when}.cMo.t" if own else f"devices.{name}.pose.t"
+            metres = float(np.linalg.norm(pose.t))
+            hint = None
+            if scn._units.get(field) == "_mm":
+                field += "_mm"
+            elif metres * 1e-3 <= limit:  # millimetres written as metres
+                hint = f"t is in metres ({metres:.3g} m here): did you mean 't_mm'?"
+            raise ConfigError(file, field, f"a device within {limit:.3g} m of the phantom ({MAX_REACH:g} × its "
+                              f"size, {size * 1e3:.0f} mm: the diagonal of its meshes' and markers' bounding box)",
+                              f"{name} {distance:.3g} m from the phantom's centre", hint)
+
+
 def _robots(scn, lay, world_devices, phantom_at, dt):
     """The robots, each at its start pose; the commanded one placed by ``start.cMo``."""
     robots = {}
@@ -254,6 +288,7 @@ def _build(scn, base_dir, file):
     if len(modalities) > 1:  # the same marker seen by two devices: each row named with its device
         stack.labels = [f"{dev}_{lab}" for f, dev in zip(features, lay.feature_devices) for lab in f.labels]
     world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt)
+    _check_reach(scn, lay, world, phantom, file)
     frames_star = _desired_frames(scn, lay, world, modalities, phantom, file)
     devices = {}
     for name, m in modalities.items():
