@@ -53,7 +53,7 @@ class Feature(ABC):
 
     Subclasses define ``Params`` (a :class:`FeatureParams` subclass with a
     ``type`` literal), :attr:`frame_type`, :attr:`dim`, :attr:`labels`,
-    :meth:`measure` and :meth:`interaction`. :meth:`error` is ``s − s*``
+    :attr:`units`, :meth:`measure` and :meth:`interaction`. :meth:`error` is ``s − s*``
     unless the feature holds angles; :meth:`set_desired` does nothing unless
     the feature keeps something of the desired frame.
 
@@ -87,6 +87,34 @@ class Feature(ABC):
     # -- the interface ----------------------------------------------------------
     dim: int = 0
     labels: list = []
+    #: SI unit of each component of ``s`` (``""``: none, e.g. normalised image coordinates), as
+    #: :attr:`dim` is their number; for a feature of n markers, one marker's units (repeated)
+    units: tuple = ()
+
+    def component_units(self) -> list:
+        """The unit of each of the :attr:`dim` components of ``s`` (:attr:`units`, repeated per marker).
+
+        Returns
+        -------
+        list of str
+            ``dim`` units (``""`` for none); the plots group the error by them.
+
+        Raises
+        ------
+        TypeError
+            When the feature class declares no :attr:`units`, or a number that does not divide ``dim``.
+
+        Examples
+        --------
+        >>> from medvs.phantom import load_phantom
+        >>> from medvs.feature.line import LineFeature
+        >>> LineFeature(LineFeature.Params(markers=["L1", "L2"]), load_phantom("planar_4dots")).component_units()
+        ['', 'rad', '', 'rad']
+        """
+        n = len(self.units)
+        if not n or self.dim % n:
+            raise TypeError(f"{type(self).__name__} declares units {self.units} for its {self.dim} components")
+        return list(self.units) * (self.dim // n)
 
     def markers(self) -> list:
         """Names of the phantom markers it measures (its ``markers`` or ``marker`` field; none for a pose)."""
@@ -138,7 +166,7 @@ class Feature(ABC):
 
 
 class FeatureStack:
-    """Stack of features: ``s``, ``e`` and ``L`` concatenated in scenario order.
+    """Stack of features: ``s``, ``e``, ``L``, labels and units concatenated in scenario order.
 
     Parameters
     ----------
@@ -150,8 +178,8 @@ class FeatureStack:
     >>> from medvs.feature.point import PointFeature
     >>> ph = load_phantom("planar_4dots")
     >>> stack = FeatureStack([PointFeature(PointFeature.Params(markers=["P1", "P2"]), ph)])
-    >>> stack.dim
-    4
+    >>> stack.dim, stack.units
+    (4, ['', '', '', ''])
     """
 
     def __init__(self, features):
@@ -164,6 +192,7 @@ class FeatureStack:
             self.slices.append(slice(k, k + d))
             k += d
         self.labels = [lab for f in self.features for lab in f.labels]
+        self.units = [u for f in self.features for u in f.component_units()]
 
     def measure(self, frame):
         """``(s, data)`` with ``s`` of shape (dim,) and one data item per feature (FeatureLost propagates)."""

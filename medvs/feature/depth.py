@@ -33,6 +33,7 @@ class DepthFeature(Feature):
 
     Params = DepthParams
     dim = 1
+    units = ("",)  # a log of a ratio
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -52,6 +52,7 @@ class ForceFeature(Feature):
     Params = ForceParams
     frame_type = ForceFrame
     dim = 1
+    units = ("N",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -134,6 +134,7 @@ class LineFeature(Feature):
     frame_type = CameraFrame
 
     Params = LineParams
+    units = ("", "rad")  # ρ in normalised image coordinates, θ
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

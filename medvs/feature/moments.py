@@ -259,6 +259,7 @@ class MomentAreaFeature(_MomentFeature):
     Params = MomentAreaParams
     dim = 1
     suffixes = ("a",)
+    units = ("",)  # normalised image units
 
     def _features(self, m):
         return _area(m)
@@ -271,6 +272,7 @@ class MomentCentroidFeature(_MomentFeature):
     Params = MomentCentroidParams
     dim = 2
     suffixes = ("xg", "yg")
+    units = ("", "")
 
     def _features(self, m):
         return _centroid(m)
@@ -290,6 +292,7 @@ class MomentOrientationFeature(_MomentFeature):
     dim = 1
     angular = (0,)
     suffixes = ("alpha",)
+    units = ("rad",)
 
     def _features(self, m):
         return _orientation(m, self.what)
@@ -315,6 +318,7 @@ class MomentNormalizedFeature(_MomentFeature):
     Params = MomentNormalizedParams
     dim = 3
     suffixes = ("xn", "yn", "an")
+    units = ("m",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -68,6 +68,7 @@ class PointFeature(Feature):
     frame_type = CameraFrame
 
     Params = PointParams
+    units = ("", "")  # normalised image coordinates
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

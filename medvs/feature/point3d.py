@@ -33,6 +33,7 @@ class Point3DFeature(Feature):
     frame_type = CameraFrame
 
     Params = Point3DParams
+    units = ("m",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -110,6 +110,7 @@ class RodPoseFeature(Feature):
     frame_type = SliceFrame
     dim = 6
     labels = ["tx", "ty", "tz", "tux", "tuy", "tuz"]
+    units = ("m", "m", "m", "rad", "rad", "rad")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

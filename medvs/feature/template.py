@@ -117,6 +117,7 @@ class TemplateFeature(_MomentFeature):
     Params = TemplateParams
     dim = 2
     suffixes = ("x", "y")
+    units = ("", "")  # normalised image coordinates
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -71,6 +71,7 @@ class Us3dTargetFeature(Feature):
     Params = Us3dTargetParams
     frame_type = Us3dFrame
     dim = 3
+    units = ("m",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
@@ -196,6 +197,7 @@ class Us3dNeedleFeature(Feature):
     Params = Us3dNeedleParams
     frame_type = Us3dFrame
     dim = 6
+    units = ("m", "m", "m", "", "", "")  # tip, unit axis
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
@@ -334,6 +336,7 @@ class Us3dIntensityFeature(Feature):
 
     Params = Us3dIntensityParams
     frame_type = Us3dFrame
+    units = ("grey level",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -232,6 +232,7 @@ class UsConfidenceFeature(Feature):
     Params = UsConfidenceParams
     frame_type = UsFrame
     dim = 1
+    units = ("rad",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
@@ -377,6 +378,7 @@ class UsTargetAngleFeature(_UsMomentFeature):
     Params = UsTargetAngleParams
     dim = 1
     suffixes = ("theta",)
+    units = ("rad",)
 
     def measure(self, frame):
         if frame.geometry != "convex":

@@ -193,6 +193,7 @@ class UsIntensityFeature(Feature):
 
     Params = UsIntensityParams
     frame_type = UsFrame
+    units = ("grey level",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
@@ -201,6 +202,8 @@ class UsIntensityFeature(Feature):
         nb, na = self.grid[0].shape
         self.dim = na * nb
         self.labels = [f"I_{j}_{i}" for j in range(nb) for i in range(na)]
+        if params.image == "envelope":
+            self.units = ("",)  # a linear amplitude
         self.L_star = None
 
     def _grid_pixels(self, frame):

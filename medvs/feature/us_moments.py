@@ -563,6 +563,7 @@ class UsCentroidFeature(_UsMomentFeature):
     Params = UsCentroidParams
     dim = 2
     suffixes = ("xg", "yg")
+    units = ("m", "m")
 
     def _features(self, m):
         return _centroid(m)
@@ -581,6 +582,7 @@ class UsOrientationFeature(_UsMomentFeature):
     dim = 1
     angular = (0,)
     suffixes = ("alpha",)
+    units = ("rad",)
 
     def _features(self, m):
         return _orientation(m, self.what)
@@ -596,6 +598,7 @@ class UsAreaFeature(_UsMomentFeature):
     Params = UsAreaParams
     dim = 1
     suffixes = ("sqrt_a",)
+    units = ("m",)
 
     def _features(self, m):
         return _sqrt_area(m)
@@ -631,6 +634,7 @@ class UsInvariantsFeature(_UsMomentFeature):
     Params = UsInvariantsParams
     dim = 2
     suffixes = ("phi1", "phi2")
+    units = ("", "")
 
     def _features(self, m):
         return _invariants(m)
@@ -648,6 +652,7 @@ class UsMomentsFeature(_UsMomentFeature):
     dim = 6
     angular = (2,)
     suffixes = ("xg", "yg", "alpha", "sqrt_a", "phi1", "phi2")
+    units = ("m", "m", "rad", "m", "", "")
 
     def _features(self, m):
         parts = [_centroid(m), _orientation(m, self.what), _sqrt_area(m), _invariants(m)]

@@ -172,6 +172,7 @@ class CrossingPoints(Feature):
 
     #: what the meshes must be, for the error on a mesh too short for an axis
     thin_kind = "a thin mesh (a rod, a string, a jaw)"
+    units = ("m", "m")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

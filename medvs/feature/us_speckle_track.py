@@ -241,6 +241,7 @@ class SpeckleInPlaneFeature(_SpeckleFeature):
     dim = 3
     angular = (2,)
     labels = ["speckle_tx", "speckle_ty", "speckle_theta"]
+    units = ("m", "m", "rad")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
@@ -320,6 +321,7 @@ class SpeckleElevationFeature(_SpeckleFeature):
     Params = SpeckleElevationParams
     dim = 1
     labels = ["speckle_elevation"]
+    units = ("m",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -144,17 +144,17 @@ class ForceSensor(Modality):
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``force<suffix>.png``: the measured force, its limit and the desired force of the features."""
-        from ..report.mpl import pyplot, save_figure
+        from ..report.mpl import limit_lines, pyplot, save_figure
 
         plt = pyplot()
         k = log.n
         fig, ax = plt.subplots(figsize=(7, 4))
         ax.plot(log.t[:k], columns[:k, 0], lw=1.3, label="measured F")
-        for f in features:
-            s_star, _ = f.measure(frame_star)
-            ax.axhline(float(s_star[0]), color="C3", ls="--", lw=1, label="F*")
-        if self.params.max_force is not None:
-            ax.axhline(self.params.max_force, color="0.3", ls=":", lw=1, label="max_force")
+        targets = [float(f.measure(frame_star)[0][0]) for f in features]
+        for F_star in targets:
+            ax.axhline(F_star, color="C3", ls="--", lw=1, label="F*")
+        limits = [] if self.params.max_force is None else [(self.params.max_force, "max_force")]
+        limit_lines(ax, np.concatenate([columns[:k, 0], targets]), limits, "N")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("force along the probe axis (N)")
         ax.set_title(f"{title}: contact force" + (f" [{name}]" if suffix else ""))

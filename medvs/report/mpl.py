@@ -1,7 +1,7 @@
 """matplotlib, imported on first use and set up once for files (never a window)."""
 from __future__ import annotations
 
-__all__ = ["pyplot", "plain_log_ticks", "save_figure"]
+__all__ = ["pyplot", "plain_log_ticks", "save_figure", "limit_lines"]
 
 
 def pyplot():
@@ -95,3 +95,50 @@ def plain_log_ticks(axis) -> None:
 
     axis.set_major_formatter(_Plain(axis.get_major_formatter()))
     axis.set_minor_formatter(_Plain(axis.get_minor_formatter()))
+
+
+def limit_lines(ax, data, limits, unit=""):
+    """Fit the y-range of ``ax`` to ``data`` and draw each limit as a horizontal line, labelled.
+
+    A limit near the data (the range widened to it spans at most four times
+    the data's) is drawn in the range; one farther is still drawn (outside the
+    visible range) and named at the edge of the axes it lies beyond, so that a
+    20 N safety limit does not flatten a 2 N trace.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    data : array_like
+        The plotted values (NaN ignored); the range follows them.
+    limits : list of (float, str)
+        Each limit's value (in the axis' unit) and its legend label.
+    unit : str
+        The axis' unit, for the note of a limit off the range.
+
+    Examples
+    --------
+    >>> fig = pyplot().figure(); ax = fig.add_subplot()
+    >>> _ = ax.plot([0, 1], [1.8, 2.1])
+    >>> limit_lines(ax, [1.8, 2.1], [(20.0, "max_force")], "N")
+    >>> lo, hi = ax.get_ylim(); bool(hi < 3), [t.get_text() for t in ax.texts]
+    (True, ['max_force 20 N ↑'])
+    >>> pyplot().close(fig)
+    """
+    import numpy as np
+
+    d = np.asarray(data, float)
+    d = d[np.isfinite(d)]
+    lo, hi = (float(d.min()), float(d.max())) if d.size else (0.0, 1.0)
+    span = hi - lo if hi > lo else max(abs(hi), 1e-12)
+    for value, _ in limits:
+        if max(hi, value) - min(lo, value) <= 4 * span:
+            lo, hi = min(lo, value), max(hi, value)
+    pad = 0.08 * (hi - lo if hi > lo else span)
+    ax.set_ylim(lo - pad, hi + pad)
+    for value, label in limits:
+        ax.axhline(value, color="0.3", ls=":", lw=1.2, label=label)
+        if not lo - pad <= value <= hi + pad:
+            above = value > hi
+            note = " ".join(w for w in (label, f"{value:g}", unit, "↑" if above else "↓") if w)
+            ax.text(0.99, 0.97 if above else 0.03, note, transform=ax.transAxes, ha="right",
+                    va="top" if above else "bottom", fontsize=8, color="0.3")

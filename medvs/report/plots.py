@@ -7,7 +7,7 @@ import numpy as np
 
 from .mpl import plain_log_ticks, save_figure
 
-__all__ = ["write_plots", "MAX_PLOT_POINTS"]
+__all__ = ["write_plots", "unit_groups", "MAX_PLOT_POINTS"]
 
 _AXES = ("x", "y", "z")
 
@@ -23,23 +23,82 @@ def _figure(*args, **kw):
     return plt, plt.figure(*args, **kw)
 
 
-def plot_error(log, title, path):
-    """Feature error components and norm against time (log scale for the norm)."""
-    plt, fig = _figure(figsize=(8, 6))
-    ax1 = fig.add_subplot(2, 1, 1)
-    for j, lab in enumerate(log.labels[:16]):
-        ax1.plot(log.t, log.e[:, j], lw=1, label=lab)
-    ax1.axhline(0, color="k", lw=0.5)
-    ax1.set_ylabel("e = s − s*  (feature units)")
-    ax1.set_title(f"{title}: feature error")
-    ax1.legend(fontsize=7, ncol=4, loc="upper right")
-    ax1.grid(alpha=0.3)
-    ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
-    ax2.semilogy(log.t, np.maximum(log.enorm, 1e-12), color="k")
-    plain_log_ticks(ax2.yaxis)
-    ax2.set_xlabel("time (s)")
-    ax2.set_ylabel("‖e‖₂")
-    ax2.grid(alpha=0.3, which="both")
+#: how a feature unit is drawn: its label and the factor from SI (millimetres and degrees read best)
+_SHOWN = {"m": ("mm", 1e3), "rad": ("deg", 180.0 / np.pi), "": ("no unit", 1.0)}
+#: curves drawn per panel at most (an intensity feature has hundreds of components)
+_MAX_CURVES = 16
+
+
+def unit_groups(units) -> list:
+    """The task components grouped by unit, in order of first appearance.
+
+    Parameters
+    ----------
+    units : list of str
+        The SI unit of each component (``""`` for none).
+
+    Returns
+    -------
+    list of (str, float, list of int)
+        ``(label, factor, indices)``: the unit as drawn, the factor from SI to it, the components.
+
+    Examples
+    --------
+    >>> unit_groups(["N", "rad", "", "rad"])
+    [('N', 1.0, [0]), ('deg', 57.29577951308232, [1, 3]), ('no unit', 1.0, [2])]
+    """
+    groups = {}
+    for j, u in enumerate(units):
+        groups.setdefault(u, []).append(j)
+    return [(*_SHOWN.get(u, (u, 1.0)), idx) for u, idx in groups.items()]
+
+
+def _positive(x):
+    """``x`` with its zeros (an exact match) as NaN, for a log axis that would otherwise plunge to 1e-300."""
+    return np.where(x > 0, x, np.nan)
+
+
+def plot_error(log, title, path, stop_error=None):
+    """The feature error against time: one panel per unit, then its norm on a log scale.
+
+    A norm over components of different units means nothing, so with several
+    units the last panel draws each unit's ‖e‖₂ over its own largest value;
+    with one unit it draws ‖e‖₂ in that unit and the ``stop_error`` (the
+    convergence threshold) as a line.
+    """
+    groups = unit_groups(log.units)
+    plt, fig = _figure(figsize=(8, 2.1 * len(groups) + 2.6))
+    axes = fig.subplots(len(groups) + 1, 1, sharex=True, height_ratios=[1.0] * len(groups) + [1.3])
+    for ax, (unit, k, idx) in zip(axes, groups):
+        for j in idx[:_MAX_CURVES]:
+            ax.plot(log.t, log.e[:, j] * k, lw=1, label=log.labels[j])
+        ax.axhline(0, color="k", lw=0.5, zorder=1)  # under the curves: one may lie on it
+        ax.set_ylabel(f"e ({unit})")
+        shown = f"first {_MAX_CURVES} of {len(idx)}" if len(idx) > _MAX_CURVES else ""
+        ax.legend(fontsize=7, ncol=1 + (min(len(idx), _MAX_CURVES) - 1) // 6, loc="upper left",
+                  bbox_to_anchor=(1.01, 1.0), title=shown or None, title_fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(f"{title}: feature error e = s − s*, one panel per unit")
+    ax = axes[-1]
+    if len(groups) == 1:
+        unit = groups[0][0]
+        ax.semilogy(log.t, _positive(log.enorm * groups[0][1]), color="k", label="‖e‖₂")
+        if stop_error is not None:
+            ax.axhline(stop_error * groups[0][1], color="C3", ls="--", lw=1, label="stop_error")
+        ax.set_ylabel(f"‖e‖₂ ({unit})")
+    else:
+        for unit, k, idx in groups:
+            n = np.linalg.norm(log.e[:, idx], axis=1)
+            top = np.nanmax(n) if len(n) else 0.0
+            if top > 0:
+                ax.semilogy(log.t, _positive(n / top), label=f"‖e‖ in {unit}")
+        ax.set_ylabel("‖e‖₂ / its largest")
+        ax.set_title("each unit's norm over its own largest value (the stop test's ‖e‖₂ adds them as they are)",
+                     fontsize=8)
+    plain_log_ticks(ax.yaxis)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_xlabel("time (s)")
+    ax.grid(alpha=0.3, which="both")
     save_figure(fig, path)
 
 
@@ -140,7 +199,7 @@ def write_plots(log, sim, folder: Path, title=None):
     log = log.thinned(MAX_PLOT_POINTS)
     out = {"error": folder / "error_norm.png", "velocity": folder / "velocity.png",
            "trajectory": folder / "trajectory_3d.png"}
-    plot_error(log, title, out["error"])
+    plot_error(log, title, out["error"], sim.scenario.run.stop_error)
     plot_velocity(log, title, out["velocity"])
     plot_trajectory_3d(log, sim, title, out["trajectory"])
     several = len(sim.devices) > 1

@@ -31,12 +31,15 @@ class Log:
         views are in :attr:`device_poses` too.
     s_star : ndarray, shape (m,), optional
         The desired features, the same at every tick.
+    units : list of str, optional
+        The SI unit of each task component (:meth:`~medvs.feature.base.Feature.component_units`;
+        default ``""``, none).
 
     Attributes (after :meth:`finish`, trimmed to the ticks run)
     ----------
     t : (k,) s
-    s, s_star, e : (k, m) feature units
-    enorm : (k,) ‖e‖₂
+    s, s_star, e : (k, m) in each component's unit (:attr:`units`)
+    enorm : (k,) ‖e‖₂ over all components, whatever their units (the stop test)
     v : (k, 6) commanded twist of the reference device in its frame (m/s, rad/s)
     u : (k, n) robot command
     wTc : (k, 4, 4) true pose of the reference device in the world frame
@@ -57,9 +60,11 @@ class Log:
     (3, 1)
     """
 
-    def __init__(self, n, labels, ndof, columns=None, robots=("robot",), reference="device", s_star=None):
+    def __init__(self, n, labels, ndof, columns=None, robots=("robot",), reference="device", s_star=None,
+                 units=None):
         m = len(labels)
         self.labels = list(labels)
+        self.units = list(units) if units is not None else [""] * m
         self.robots = list(robots)
         self.n = 0
         self.t = np.zeros(n)

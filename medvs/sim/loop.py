@@ -103,7 +103,8 @@ def run(sim, progress=None) -> Log:
     devices = list(sim.devices.values())
     ref = sim.reference
     columns = {d.name: d.modality.log_columns(d.stack.features) for d in devices}
-    log = Log(n, sim.stack.labels, robot.ndof, columns, list(world.robots), ref.name, sim.s_star)
+    log = Log(n, sim.stack.labels, robot.ndof, columns, list(world.robots), ref.name, sim.s_star,
+              sim.stack.units)
     channels = [_Channel(d, sim.s_star[d.rows], log.device_columns[d.name]) for d in devices]
     single = len(channels) == 1
     refc = next(c for c in channels if c.name == ref.name)
