@@ -318,7 +318,7 @@ class MomentNormalizedFeature(_MomentFeature):
     Params = MomentNormalizedParams
     dim = 3
     suffixes = ("xn", "yn", "an")
-    units = ("m",)
+    units = ("m", "m", "m")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

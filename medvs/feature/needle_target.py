@@ -43,7 +43,7 @@ class NeedleTargetFeature(Feature):
     Params = NeedleTargetParams
     frame_type = NeedleTipFrame
     dim = 3
-    units = ("m",)
+    units = ("m", "m", "m")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -80,7 +80,7 @@ class NeedleUs3dFeature(Us3dNeedleFeature):
     Params = NeedleUs3dParams
     frame_type = Us3dFrame
     dim = 3
-    units = ("m",)
+    units = ("m", "m", "m")
 
     def __init__(self, params, phantom):
         Feature.__init__(self, params, phantom)

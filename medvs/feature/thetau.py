@@ -64,7 +64,7 @@ class ThetaUFeature(Feature):
     Params = ThetaUParams
     dim = 3
     labels = ["tux", "tuy", "tuz"]
-    units = ("rad",)
+    units = ("rad", "rad", "rad")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -33,7 +33,7 @@ class TranslationFeature(Feature):
     Params = TranslationParams
     dim = 3
     labels = ["tx", "ty", "tz"]
-    units = ("m",)
+    units = ("m", "m", "m")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

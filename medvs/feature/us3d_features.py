@@ -71,7 +71,7 @@ class Us3dTargetFeature(Feature):
     Params = Us3dTargetParams
     frame_type = Us3dFrame
     dim = 3
-    units = ("m",)
+    units = ("m", "m", "m")
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
