@@ -18,7 +18,7 @@ from pydantic import Field
 from ..scenario.base import Pose, StrictModel
 
 __all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
-           "DESIRED_BGR", "VIEW_MIN_SIDE"]
+           "DESIRED_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "fit_lines"]
 
 #: Longest latency in frames, and longest processing time (s): they size the loop's queues.
 MAX_DELAY_FRAMES = 1000
@@ -27,6 +27,66 @@ MAX_PROCESSING_TIME_S = 10.0
 MEASURED_BGR, DESIRED_BGR = (0, 200, 0), (0, 0, 255)
 #: A view (or video frame) whose longer side is under this (px) is enlarged by a whole factor.
 VIEW_MIN_SIDE = 480
+#: cv2 font and scale of the text written beside a view (never on it, where the image would hide it)
+VIEW_FONT = (0, 0.45)  # cv2.FONT_HERSHEY_SIMPLEX, without importing cv2 here
+
+
+def visible_colours(img, bgr: bool = True) -> list:
+    """Which of the views' two colours show in ``img``: ``[(name, BGR)]``, measured before desired.
+
+    A colour counts when at least two pixels are within 40 grey levels of it
+    on every channel: a desired marker drawn under the measured one at the
+    same place is not seen, and a legend must not name it.
+
+    Parameters
+    ----------
+    img : ndarray, shape (h, w, 3), uint8
+    bgr : bool
+        Channel order of ``img`` (False: RGB, as :meth:`Modality.view` returns).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> img = np.full((4, 4, 3), 128, np.uint8); img[0, :2] = MEASURED_BGR
+    >>> visible_colours(img)
+    [('measured', (0, 200, 0))]
+    """
+    out = []
+    for name, colour in (("measured", MEASURED_BGR), ("desired", DESIRED_BGR)):
+        c = np.array(colour if bgr else colour[::-1], np.int16)
+        if np.count_nonzero(np.all(np.abs(img.astype(np.int16) - c) <= 40, axis=-1)) >= 2:
+            out.append((name, colour))
+    return out
+
+
+def fit_lines(text: str, width: int, sep: str = " ") -> list:
+    """``text`` broken at ``sep`` into lines that each fit ``width`` px in :data:`VIEW_FONT` (cv2).
+
+    A single word wider than ``width`` is cut and ends with "..." (cv2's fonts
+    are ASCII) rather than left to run off the picture.
+
+    Examples
+    --------
+    >>> fit_lines("x-y, z = 3.5 mm | z-y, x = -34.5 mm | x-z, y = 47.0 mm", 200, " | ")
+    ['x-y, z = 3.5 mm', 'z-y, x = -34.5 mm', 'x-z, y = 47.0 mm']
+    """
+    import cv2
+
+    font, scale = VIEW_FONT
+
+    def fits(line):
+        return cv2.getTextSize(line, font, scale, 1)[0][0] <= width
+
+    lines = []
+    for word in text.split(sep):
+        joined = f"{lines[-1]}{sep}{word}" if lines else word
+        if lines and fits(joined):
+            lines[-1] = joined
+            continue
+        while not fits(word) and len(word) > 3:
+            word = word[:-4] + "..."
+        lines.append(word)
+    return lines
 
 
 class DeviceParams(StrictModel):

@@ -120,13 +120,12 @@ class Us2d(UsProbe):
         return frame
 
     # -- outputs ----------------------------------------------------------------------------------
-    def _show(self, ax, rgb):
-        """One B-mode view in millimetres of the probe frame."""
+    def panels(self, frame, features, frame_star) -> list:
+        """The B-mode :meth:`view`, in mm of the probe frame (x lateral, y depth)."""
         H, W = self.model.shape
         px = self.model.pixel * 1e3
-        ax.imshow(rgb, extent=(-self.model.cu * px, (W - self.model.cu) * px, H * px, 0.0), interpolation="nearest")
-        ax.set_xlabel("x lateral (mm)")
-        ax.set_ylabel("y depth (mm)")
+        extent = (-self.model.cu * px, (W - self.model.cu) * px, H * px, 0.0)
+        return [("", self.view(frame, features, frame_star), extent, "x lateral (mm)", "y depth (mm)")]
 
     def view(self, frame, features, frame_star):
         """The B-mode image with the sections the features use and each feature's

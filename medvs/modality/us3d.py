@@ -43,7 +43,7 @@ from pydantic import Field, model_validator
 from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
-from .base import DESIRED_BGR, MEASURED_BGR
+from .base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, fit_lines
 from .us3d_frame import Us3dFrame
 from .us_probe import UsProbe, UsProbeParams
 
@@ -531,8 +531,7 @@ class Us3d(UsProbe):
     Params = Us3dParams
     frame_type = Us3dFrame
     sees_instruments = True
-    plot_caption = ("B-mode slices x-y | z-y | x-z through the measured feature, measured (green) and "
-                    "desired (red)")
+    plot_caption = "B-mode slices x-y | z-y | x-z through the first measured point"
 
     def __init__(self, params: Us3dParams, phantom, rng):
         super().__init__(params, phantom, rng)
@@ -601,25 +600,38 @@ class Us3d(UsProbe):
         return frame
 
     # -- outputs ----------------------------------------------------------------------------------
-    def _plot_axes(self, plt, n):
-        """The start and end rows of three slices each, stacked."""
-        fig, axes = plt.subplots(n, 1, figsize=(9.0, 3.3 * n), squeeze=False)
-        return fig, axes[:, 0]
-
     def view(self, frame, features, frame_star):
-        """The three orthogonal slices of :meth:`views` side by side, on a grey gap."""
-        return _side_by_side(list(self._slices(frame, features, frame_star).values()))
+        """The three orthogonal slices of :meth:`views` side by side, on a grey gap, under a band naming
+        them (beside the picture, where each fits: a thin elevation makes a narrow z-y slice)."""
+        import cv2
+
+        slices = self._slices(frame, features, frame_star)
+        row = _side_by_side([rgb for _, rgb, _ in slices.values()])
+        font, scale = VIEW_FONT
+        lines = fit_lines(" | ".join(t for t, _, _ in slices.values()), row.shape[1] - 8, " | ")
+        band = np.full((16 * len(lines) + 6, row.shape[1], 3), 30, np.uint8)
+        for i, line in enumerate(lines):
+            cv2.putText(band, line, (4, 16 + 16 * i), font, scale, (235, 235, 235), 1, cv2.LINE_AA)
+        return np.vstack([band, row])
 
     def views(self, frame, features, frame_star) -> dict:
         """``view`` (:meth:`view`) and ``slice_xy``, ``slice_zy``, ``slice_xz`` (see :meth:`_slices`)."""
-        slices = self._slices(frame, features, frame_star)
-        return {"view": _side_by_side(list(slices.values())), **slices}
+        return {"view": self.view(frame, features, frame_star),
+                **{key: rgb for key, (_, rgb, _) in self._slices(frame, features, frame_star).items()}}
+
+    def panels(self, frame, features, frame_star) -> list:
+        """The three slices of :meth:`_slices` in mm of the probe frame (x lateral, y depth, z elevation)."""
+        names = {"slice_xy": ("x lateral (mm)", "y depth (mm)"), "slice_zy": ("z elevation (mm)", "y depth (mm)"),
+                 "slice_xz": ("x lateral (mm)", "z elevation (mm)")}
+        return [(title, rgb, extent, *names[key])
+                for key, (title, rgb, extent) in self._slices(frame, features, frame_star).items()]
 
     def _slices(self, frame, features, frame_star) -> dict:
-        """``slice_xy``, ``slice_zy``, ``slice_xz``: orthogonal B-mode slices through the first feature
-        point (or the centre): the x–y plane (as a 2D probe sees), the z–y plane and the x–z plane (a
-        C-scan at that depth), with each feature's :meth:`overlay` (voxel coordinates u, v, w): measured
-        (green), desired (red). RGB uint8 each."""
+        """``slice_xy``, ``slice_zy``, ``slice_xz`` → ``(title, rgb, extent)``: orthogonal B-mode slices
+        through the first feature point (or the centre): the x–y plane (as a 2D probe sees), the z–y plane
+        and the x–z plane (a C-scan at that depth), with each feature's :meth:`overlay` (voxel coordinates
+        u, v, w) projected on them: measured (green), desired (red). RGB uint8, ``extent`` matplotlib's
+        ``(left, right, bottom, top)`` in mm."""
         import cv2
 
         vol = frame.image("bmode")
@@ -636,21 +648,19 @@ class Us3d(UsProbe):
         mine = [uvw for kind, uvw, c in drawn if c == MEASURED_BGR and kind == "points"]
         cu, cv, cw = np.rint(mine[0][0]).astype(int) if mine else (nx // 2, ny // 2, nz // 2)
         cu, cv, cw = int(np.clip(cu, 0, nx - 1)), int(np.clip(cv, 0, ny - 1)), int(np.clip(cw, 0, nz - 1))
-        # Each panel: the slice and which two of (u, v, w) are its (column, row).
-        panels = [(vol[cw], (0, 1)), (vol[:, :, cu].T, (2, 1)), (vol[:, cv, :], (0, 2))]
+        mm = frame.voxel_size * 1e3
+        # Each axis' (low, high) edge in mm, half a voxel beyond the first and last centres (Us3dFrame.to_metric).
+        u, v, w = ((-0.5 - frame.cu) * mm, (nx - 0.5 - frame.cu) * mm), (-0.5 * mm, (ny - 0.5) * mm), \
+            ((-0.5 - frame.cw) * mm, (nz - 0.5 - frame.cw) * mm)
+        # Each panel: the slice, which two of (u, v, w) are its (column, row), its extent.
+        panels = {"slice_xy": (vol[cw], (0, 1), (*u, v[1], v[0]), f"x-y, z = {(cw - frame.cw) * mm:.1f} mm"),
+                  "slice_zy": (vol[:, :, cu].T, (2, 1), (*w, v[1], v[0]), f"z-y, x = {(cu - frame.cu) * mm:.1f} mm"),
+                  "slice_xz": (vol[:, cv, :], (0, 2), (*u, w[1], w[0]), f"x-z, y = {cv * mm:.1f} mm")}
         scale = max(1, int(np.ceil(256 / max(nx, ny, nz))))
         out = {}
-        titles = (f"x-y, z = {(cw - frame.cw) * frame.voxel_size * 1e3:.1f} mm",
-                  f"z-y, x = {(cu - frame.cu) * frame.voxel_size * 1e3:.1f} mm",
-                  f"x-z, y = {cv * frame.voxel_size * 1e3:.1f} mm")
-        for (img, (ic, ir)), title, key in zip(panels, titles, ("slice_xy", "slice_zy", "slice_xz")):
+        for key, (img, (ic, ir), extent, title) in panels.items():
             rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
                                cv2.COLOR_GRAY2BGR)
-            # A panel too narrow for its title (a thin elevation) gets it on two lines.
-            fits = cv2.getTextSize(title, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)[0][0] <= rgb.shape[1] - 8
-            for i, line in enumerate([title] if fits else title.split(", ")):
-                cv2.putText(rgb, line, (4, 14 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1,
-                            cv2.LINE_AA)
             for kind, uvw, colour in drawn:
                 px = np.round((uvw[:, [ic, ir]] + 0.5) * scale - 0.5).astype(np.int32)
                 if kind in ("polygon", "polyline"):
@@ -658,7 +668,7 @@ class Us3d(UsProbe):
                 else:
                     for a, b in px:
                         cv2.drawMarker(rgb, (int(a), int(b)), colour, cv2.MARKER_CROSS, 10, 1)
-            out[key] = cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB)
+            out[key] = (title, cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB), extent)
         return out
 
     def arrays(self, frame) -> dict:

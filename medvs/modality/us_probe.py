@@ -35,14 +35,14 @@ class UsProbe(Modality):
 
     Subclasses give ``_frame(cTo, t, contact)`` (the frame of an acquisition
     in contact, its images made on demand), ``view`` and, for ``bmode.png``,
-    :attr:`plot_caption` and :meth:`_plot_axes`; frames carry ``contact`` (m).
+    :attr:`plot_caption` and :meth:`panels`; frames carry ``contact`` (m).
     Off the tissue there is no image: :meth:`acquire` ends the run with
     ``contact_lost``.
     """
 
     look_axis = 1
-    #: what ``bmode.png`` shows, after the scenario's title
-    plot_caption = "B-mode, measured (green) and desired (red)"
+    #: what ``bmode.png`` shows, after the scenario's title (its legend names the colours drawn)
+    plot_caption = "B-mode"
 
     def __init__(self, params, phantom, rng):
         from .us_speckle import phantom_seed
@@ -78,8 +78,15 @@ class UsProbe(Modality):
     def log_values(self, frame, features, out) -> None:
         out[0] = frame.contact * 1e3
 
+    def panels(self, frame, features, frame_star) -> list:
+        """The pictures of ``frame`` in ``bmode.png``: ``[(title, rgb, extent, xlabel, ylabel)]``.
+
+        ``extent`` is matplotlib's ``(left, right, bottom, top)`` in mm of the probe frame.
+        """
+        raise NotImplementedError
+
     def start_end_views(self, name, log, features, frame_star) -> list:
-        """``[(tick, rgb), …]``: the views at the first tick and at the last one that had contact.
+        """``[(tick, panels), …]``: the :meth:`panels` at the first tick and at the last one that had contact.
 
         The last tick may be the one that lost the contact: the last acquisition there was, up to
         five ticks earlier, is shown instead.
@@ -89,36 +96,38 @@ class UsProbe(Modality):
         for k in (0, n - 1):
             for j in range(k, max(k - 5, -1), -1) if k else (0,):
                 try:
-                    shots.append((j, self.view(self.acquire(poses[j], float(log.t[j])), features, frame_star)))
+                    shots.append((j, self.panels(self.acquire(poses[j], float(log.t[j])), features, frame_star)))
                     break
                 except StopRun:
                     continue
         return shots
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
-        """``bmode<suffix>.png``: what the probe saw (:meth:`view`) at the first and at the last tick."""
+        """``bmode<suffix>.png``: what the probe saw (:meth:`panels`) at the first and at the last tick,
+        in mm of the probe frame, with a legend of the colours drawn."""
         import textwrap
 
-        from ..report.mpl import pyplot, save_figure
+        from ..report.mpl import pyplot, save_figure, view_legend
 
         shots = self.start_end_views(name, log, features, frame_star)
         if not shots:
             return []
         plt = pyplot()
-        fig, axes = self._plot_axes(plt, len(shots))
-        for ax, (k, rgb), what in zip(axes, shots, ("start", "end")):
-            self._show(ax, rgb)
-            ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
+        rows, cols = (len(shots), len(shots[0][1])) if len(shots[0][1]) > 1 else (1, len(shots))
+        w = [p[2][1] - p[2][0] for p in shots[0][1]] * (len(shots) if rows == 1 else 1)
+        fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols + 1.4, 3.6 * rows + 0.5), squeeze=False,
+                                 width_ratios=w)
+        pictures = []
+        for i, ((k, panels), what) in enumerate(zip(shots, ("start", "end"))):
+            for j, (sub, rgb, extent, xlabel, ylabel) in enumerate(panels):
+                ax = axes[i, j] if rows > 1 else axes[0, i]
+                ax.imshow(rgb, extent=extent, interpolation="nearest")
+                ax.set_xlabel(xlabel, fontsize=8)
+                ax.set_ylabel(ylabel, fontsize=8)
+                ax.tick_params(labelsize=7)
+                ax.set_title(f"{what}: t = {log.t[k]:.2f} s" + (f"\n{sub}" if sub else ""), fontsize=9)
+                pictures.append(rgb)
+        view_legend(axes[0, -1], pictures)
         caption = f"{title}: {self.plot_caption}" + (f" [{name}]" if suffix else "")
-        fig.suptitle("\n".join(textwrap.wrap(caption, 110)), fontsize=9)   # long titles (--set …) wrap
+        fig.suptitle("\n".join(textwrap.wrap(caption, 100)), fontsize=9)   # long titles (--set …) wrap
         return [save_figure(fig, folder / f"bmode{suffix}.png")]
-
-    def _plot_axes(self, plt, n):
-        """The figure and its ``n`` axes (start, end) for ``bmode.png``: side by side by default."""
-        fig, axes = plt.subplots(1, n, figsize=(4.2 * n + 0.6, 4.6), squeeze=False)
-        return fig, axes[0]
-
-    def _show(self, ax, rgb):
-        """Draw one view ``rgb`` on ``ax``."""
-        ax.imshow(rgb, interpolation="nearest")
-        ax.axis("off")

@@ -1,7 +1,7 @@
 """matplotlib, imported on first use and set up once for files (never a window)."""
 from __future__ import annotations
 
-__all__ = ["pyplot", "plain_log_ticks", "save_figure", "limit_lines"]
+__all__ = ["pyplot", "plain_log_ticks", "save_figure", "limit_lines", "view_legend"]
 
 
 def pyplot():
@@ -142,3 +142,38 @@ def limit_lines(ax, data, limits, unit=""):
             note = " ".join(w for w in (label, f"{value:g}", unit, "↑" if above else "↓") if w)
             ax.text(0.99, 0.97 if above else 0.03, note, transform=ax.transAxes, ha="right",
                     va="top" if above else "bottom", fontsize=8, color="0.3")
+
+
+def view_legend(ax, pictures, extra=()):
+    """A legend beside ``ax`` naming the view colours seen in any of ``pictures`` (RGB), and ``extra``.
+
+    Only what is drawn is named: a desired outline hidden under the measured
+    one is not in the legend (:func:`~medvs.modality.base.visible_colours`).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The legend goes to its right, outside the picture.
+    pictures : list of ndarray (h, w, 3) uint8
+    extra : list of (str, colour)
+        More entries (a path drawn by matplotlib), colour as matplotlib takes it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fig = pyplot().figure(); ax = fig.add_subplot()
+    >>> img = np.full((8, 8, 3), 90, np.uint8); img[2, 2:5] = (255, 0, 0)   # a red (desired) mark
+    >>> [t.get_text() for t in view_legend(ax, [img]).get_texts()]
+    ['desired']
+    >>> pyplot().close(fig)
+    """
+    from matplotlib.patches import Patch
+
+    from ..modality.base import visible_colours
+
+    seen = {name: bgr for p in pictures for name, bgr in visible_colours(p, bgr=False)}
+    handles = [Patch(color=[c / 255 for c in bgr[::-1]], label=name) for name, bgr in seen.items()]
+    handles += [Patch(color=colour, label=name) for name, colour in extra]
+    if not handles:
+        handles = [Patch(color="none", label="no feature drawn")]
+    return ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)

@@ -1,7 +1,7 @@
 """``medvs snapshot``: what every device sees at one pose, without running the loop.
 
 For each device it writes the picture with the features drawn on it
-(``view.png``), the modality's raw arrays (``<name>.npy``, e.g. a rendered
+(``view.png``, enlarged and with a legend, as a video frame), the modality's raw arrays (``<name>.npy``, e.g. a rendered
 camera image), and one ``frame.json`` for all devices with the measured
 features, their interaction matrices and the device poses. With several
 devices each one's files go into a folder of its name.
@@ -15,6 +15,7 @@ import numpy as np
 
 from ..feature.base import FeatureLost
 from .results import json_safe
+from .video import compose
 
 __all__ = ["snapshot_frames", "write_snapshot"]
 
@@ -87,7 +88,8 @@ def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
         out.mkdir(parents=True, exist_ok=True)
         files = []
         for key, picture in d.modality.views(frame, d.stack.features, d.frame_star).items():
-            cv2.imwrite(str(out / f"{key}.png"), cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
+            caption = f"{name}: {key} at the {at} pose" if several else f"{key} at the {at} pose"
+            cv2.imwrite(str(out / f"{key}.png"), compose(cv2.cvtColor(picture, cv2.COLOR_RGB2BGR), caption))
             files.append(f"{key}.png")
         for key, array in d.modality.arrays(frame).items():
             np.save(out / f"{key}.npy", array)

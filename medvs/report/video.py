@@ -1,40 +1,51 @@
-"""video.mp4: what the reference device sees, with current (green) and desired (red) features overlaid."""
+"""video.mp4: what the reference device sees, with its measured and desired features overlaid and a legend."""
 from __future__ import annotations
 
 from pathlib import Path
 
-from ..modality.base import DESIRED_BGR, MEASURED_BGR, VIEW_MIN_SIDE
+from ..modality.base import VIEW_FONT, VIEW_MIN_SIDE, fit_lines, visible_colours
 
-__all__ = ["write_video"]
+__all__ = ["write_video", "compose"]
 
 #: Height (px) of the dark bands above (time, ‖e‖) and below (the legend) the picture.
 BAND = 24
 
 
-def _compose(img, title):
-    """One video frame (BGR uint8): ``img`` enlarged to :data:`~medvs.modality.base.VIEW_MIN_SIDE` (its longer
-    side, as a slice view already is), between a title band and a legend band.
+def compose(img, title):
+    """A picture framed for a reader (BGR uint8): ``img`` (BGR) enlarged to
+    :data:`~medvs.modality.base.VIEW_MIN_SIDE` (its longer side, as a slice view already is), between
+    a title band and a legend band naming the colours drawn on it.
 
-    The text is not written on the picture, where a dark B-mode or a bright
-    endoscope image would hide it.
+    The video's frames and the snapshot's pictures. The text is not written on
+    the picture, where a dark B-mode or a bright endoscope image would hide it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> out = compose(np.zeros((100, 120, 3), np.uint8), "t = 0 s")
+    >>> out.shape                      # enlarged 4 times, the bands above and below
+    (448, 480, 3)
     """
     import cv2
     import numpy as np
 
+    shown = visible_colours(img)
     k = -(-VIEW_MIN_SIDE // max(img.shape[:2]))
     if k > 1:
         img = cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
     h, w = img.shape[:2]
     out = np.full((h + 2 * BAND + h % 2, w + w % 2, 3), 30, np.uint8)  # even sides, as codecs want
     out[BAND:BAND + h, :w] = img
-    font, white = cv2.FONT_HERSHEY_SIMPLEX, (235, 235, 235)
-    cv2.putText(out, title, (6, BAND - 7), font, 0.5, white, 1, cv2.LINE_AA)
+    (font, scale), white = VIEW_FONT, (235, 235, 235)
+    cv2.putText(out, fit_lines(title, w - 12)[0], (6, BAND - 7), font, scale, white, 1, cv2.LINE_AA)
     y = out.shape[0] - BAND // 2
     x = 6
-    for colour, text in ((MEASURED_BGR, "measured"), (DESIRED_BGR, "desired")):
+    for text, colour in shown:
         cv2.rectangle(out, (x, y - 5), (x + 10, y + 5), colour, -1)
-        cv2.putText(out, text, (x + 15, y + 5), font, 0.45, white, 1, cv2.LINE_AA)
-        x += 30 + cv2.getTextSize(text, font, 0.45, 1)[0][0]
+        cv2.putText(out, text, (x + 15, y + 5), font, scale, white, 1, cv2.LINE_AA)
+        x += 30 + cv2.getTextSize(text, font, scale, 1)[0][0]
+    if not shown:
+        cv2.putText(out, "no feature drawn", (x, y + 5), font, scale, white, 1, cv2.LINE_AA)
     return out
 
 
@@ -71,7 +82,7 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
         if rgb is None:
             raise ValueError(f"device '{ref.name}' ({ref.modality.params.type}) has no picture to show; "
                              "make a device with images the reference (start.device)")
-        img = _compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s   |e| = {log.enorm[k]:.2e}")
+        img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s   |e| = {log.enorm[k]:.2e}")
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
         writer.write(img)

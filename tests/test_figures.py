@@ -1,0 +1,241 @@
+"""Figures that explain themselves: no text cut off, one unit per panel, limits as lines, pictures in mm
+with a legend naming only what is drawn."""
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from medvs import registry
+from medvs.geometry import T_from_pose
+from medvs.modality.base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, VIEW_MIN_SIDE, fit_lines
+from medvs.report.mpl import limit_lines, pyplot
+from medvs.sim.log import Log
+from shipped import SCENARIOS, shipped
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIOS.glob("*.yaml")))
+def test_no_text_of_a_shipped_scenario_plot_is_cut_off(name):
+    assert shipped(name).cut_texts == ()
+
+
+@pytest.fixture
+def saved(monkeypatch):
+    """The figures the plotting code saves, kept open to be read (save_figure is imported on each call)."""
+    import medvs.report.mpl as mpl
+    import medvs.report.plots as plots
+
+    figs = []
+
+    def keep(fig, path, dpi=110):
+        fig.canvas.draw()
+        figs.append(fig)
+        return path
+
+    monkeypatch.setattr(mpl, "save_figure", keep)
+    monkeypatch.setattr(plots, "save_figure", keep)
+    yield figs
+    for f in figs:
+        pyplot().close(f)
+
+
+# -- units -------------------------------------------------------------------------------------------
+def test_every_feature_type_declares_a_unit_for_its_components():
+    registry.load_all()
+    for entry in registry.entries("feature"):
+        units = entry.cls.units
+        assert units and all(isinstance(u, str) for u in units), entry.name
+        dim = entry.cls.__dict__.get("dim")
+        if isinstance(dim, int):   # a fixed size: one unit each
+            assert len(units) == dim, entry.name
+
+
+def test_us_force_scanning_declares_newtons_and_radians():
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = ROOT / "scenarios" / "us_force_scanning.yaml"
+    sim = build(load_scenario(path), path.parent, str(path))
+    assert sim.stack.units == ["N", "rad", "rad"]
+
+
+def _log(units, labels, e):
+    log = Log(len(e), labels, 6, units=units)
+    log.n = len(e)
+    log.t = np.linspace(0, 1, len(e))
+    log.e = np.asarray(e, float)
+    log.enorm = np.linalg.norm(log.e, axis=1)
+    return log
+
+
+def test_the_error_plot_puts_each_unit_on_its_own_panel(saved, tmp_path):
+    from medvs.report.plots import plot_error
+
+    t = np.linspace(0, 1, 50)[:, None]
+    e = np.hstack([-0.2 * np.exp(-5 * t), 0.04 * np.exp(-3 * t), 0.0 * t])   # N, rad, rad
+    plot_error(_log(["N", "rad", "rad"], ["force_F", "probe_qual", "probe_theta"], e), "s", tmp_path / "e.png")
+    axes = saved[0].axes
+    assert [a.get_ylabel() for a in axes] == ["e (N)", "e (deg)", "‖e‖₂ / its largest"]
+    assert [ln.get_label() for ln in axes[0].get_lines() if not ln.get_label().startswith("_")] == ["force_F"]
+    # The radians are drawn in degrees: 0.04 rad is 2.29°, on an axis that reaches it.
+    assert np.isclose(axes[1].get_lines()[0].get_ydata()[0], np.degrees(0.04))
+    assert axes[1].get_ylim()[1] > np.degrees(0.04) and axes[1].get_ylim()[1] < 2 * np.degrees(0.04)
+    # No norm mixes the units: one per unit, each over its own largest value (the zero one is not drawn).
+    norms = axes[2].get_lines()
+    assert [ln.get_label() for ln in norms] == ["‖e‖ in N", "‖e‖ in deg"]
+    assert all(np.isclose(np.nanmax(ln.get_ydata()), 1.0) for ln in norms)
+
+
+def test_one_unit_keeps_its_norm_and_draws_stop_error_as_a_line(saved, tmp_path):
+    from medvs.report.plots import plot_error
+
+    e = np.column_stack([np.geomspace(1e-2, 1e-6, 40), np.zeros(40)])
+    plot_error(_log(["", ""], ["P1_x", "P1_y"], e), "s", tmp_path / "e.png", stop_error=1e-4)
+    ax = saved[0].axes[-1]
+    assert ax.get_ylabel() == "‖e‖₂ (no unit)"
+    stop = [ln for ln in ax.get_lines() if ln.get_label() == "stop_error"]
+    assert len(stop) == 1 and np.allclose(stop[0].get_ydata(), 1e-4)
+
+
+# -- limits ------------------------------------------------------------------------------------------
+def test_a_far_limit_is_a_line_named_at_the_edge_and_the_range_follows_the_data():
+    fig = pyplot().figure()
+    ax = fig.add_subplot()
+    limit_lines(ax, [1.8, 2.0, 2.1], [(20.0, "max_force")], "N")
+    lo, hi = ax.get_ylim()
+    assert 1.7 < lo < 1.8 and 2.1 < hi < 2.2   # within 8 % of the 0.3 N span, not stretched to 20 N
+    line, = ax.get_lines()
+    assert np.allclose(line.get_ydata(), 20.0) and line.get_label() == "max_force"
+    assert [t.get_text() for t in ax.texts] == ["max_force 20 N ↑"]
+    pyplot().close(fig)
+
+
+def test_a_near_limit_is_in_the_range():
+    fig = pyplot().figure()
+    ax = fig.add_subplot()
+    limit_lines(ax, [0.0, 5.0], [(8.0, "max_force")], "N")
+    assert ax.get_ylim()[1] > 8.0 and not ax.texts
+    pyplot().close(fig)
+
+
+def test_the_force_plot_follows_the_trace_not_the_limit(saved, tmp_path):
+    from medvs.modality.force import ForceSensor, ForceSensorParams
+    from medvs.phantom import load_phantom
+
+    sensor = ForceSensor(ForceSensorParams(max_force=20.0), load_phantom("force_pad_soft"), np.random.default_rng(0))
+    t = np.linspace(0, 5, 100)
+    columns = np.column_stack([2.0 - 0.2 * np.exp(-10 * t), np.zeros_like(t)])
+    sensor.plots("force", SimpleNamespace(t=t, n=len(t)), columns, [], None, "s", tmp_path)
+    ax = saved[0].axes[0]
+    assert ax.get_ylim()[1] < 2.5 and any(np.allclose(ln.get_ydata(), 20.0) for ln in ax.get_lines())
+
+
+# -- pictures ----------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def us3d():
+    """A 3D probe over the lesion of lesion_gel, its target feature, and two acquisitions (at and off s*)."""
+    from medvs.feature.us3d_features import Us3dTargetFeature
+    from medvs.modality.us3d import Us3d, Us3dParams
+    from medvs.phantom import load_phantom
+
+    ph = load_phantom("lesion_gel")
+    probe = Us3d(Us3dParams(width=0.04, depth=0.04, elevation=0.03), ph, np.random.default_rng(0))
+    f = Us3dTargetFeature(Us3dTargetFeature.Params(marker="lesion"), ph)
+    cTo = T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0])
+    star = probe.acquire(cTo, 0.0)
+    off = probe.acquire(T_from_pose([0.004, 0.0, 0.0], [0, 0, 0]) @ cTo, 0.0)
+    return probe, f, star, off, cTo
+
+
+def _plot_bmode(probe, features, frame_star, poses, saved, tmp_path):
+    log = SimpleNamespace(device_poses={"probe": np.array(poses)}, n=len(poses), t=np.arange(len(poses), dtype=float))
+    probe.plots("probe", log, None, features, frame_star, "s", tmp_path)
+    fig = saved[-1]
+    pictures = [a for a in fig.axes if a.images]
+    legends = [a.get_legend() for a in fig.axes if a.get_legend() is not None]
+    return fig, pictures, [t.get_text() for lg in legends for t in lg.get_texts()]
+
+
+def test_the_3d_bmode_is_in_mm_of_the_probe_with_a_legend(us3d, saved, tmp_path):
+    probe, f, star, off, cTo = us3d
+    fig, pictures, legend = _plot_bmode(probe, [f], star, [off.cTo, cTo], saved, tmp_path)
+    assert len(pictures) == 6
+    for ax in pictures:
+        assert ax.get_xlabel().endswith("(mm)") and ax.get_ylabel().endswith("(mm)")
+    left, right, bottom, top = pictures[0].images[0].get_extent()
+    assert np.isclose(right - left, 40.0, atol=1.0) and np.isclose(bottom - top, 40.0, atol=1.0)  # width, depth
+    left, right, _, _ = pictures[1].images[0].get_extent()
+    assert np.isclose(right - left, 30.0, atol=1.0)  # the z-y slice spans the elevation
+    assert legend == ["measured", "desired"]
+    assert "(red)" not in fig._suptitle.get_text() and "(green)" not in fig._suptitle.get_text()
+
+
+def test_a_legend_does_not_name_a_colour_hidden_under_another(us3d, saved, tmp_path):
+    probe, f, star, _, cTo = us3d
+    _, _, legend = _plot_bmode(probe, [f], star, [cTo, cTo], saved, tmp_path)   # measured drawn over desired
+    assert legend == ["measured"]
+
+
+def test_the_3d_view_names_its_slices_in_a_band_where_each_line_fits(us3d):
+    import cv2
+
+    probe, f, star, off, _ = us3d
+    view = probe.view(off, [f], star)
+    slices = probe.views(off, [f], star)
+    band = view.shape[0] - slices["slice_xy"].shape[0]
+    assert band > 0 and np.all(view[:band, :, 0] == view[:band, :, 1])   # a grey band: no colour drawn on it
+    titles = [t for t, _, _ in probe._slices(off, [f], star).values()]
+    lines = fit_lines(" | ".join(titles), view.shape[1] - 8, " | ")
+    assert band == 16 * len(lines) + 6
+    for line in lines:
+        assert cv2.getTextSize(line, *VIEW_FONT, 1)[0][0] <= view.shape[1] - 8
+    # Nothing yellow (the old labels, written on the slices) is left on the pictures.
+    pic = slices["slice_zy"].astype(int)
+    assert not np.any((pic[..., 0] > 200) & (pic[..., 1] > 200) & (pic[..., 2] < 80))
+
+
+def test_fit_lines_breaks_and_cuts_what_would_overflow():
+    import cv2
+
+    width = 60
+    lines = fit_lines("z-y | x = -34.5 mm", width, " | ")
+    assert lines[0] == "z-y" and lines[1].endswith("...")
+    assert all(cv2.getTextSize(line, *VIEW_FONT, 1)[0][0] <= width for line in lines)
+
+
+def test_the_2d_bmode_cuts_no_label_and_is_in_mm():
+    r = shipped("us_lesion_positioning")
+    assert not [c for c in r.cut_texts if c.startswith("bmode")]
+    assert (r.folder / "plots" / "bmode.png").is_file()
+
+
+def test_the_video_legend_names_only_the_colours_drawn():
+    from medvs.report.video import BAND, compose
+
+    img = np.full((120, 160, 3), 100, np.uint8)
+    img[50:53, 40:80] = MEASURED_BGR
+    out = compose(img, "t = 0 s")
+    legend = out[-BAND:].astype(int)
+
+    def has(c):
+        return np.any(np.all(np.abs(legend - np.array(c)) <= 10, axis=-1))
+
+    assert has(MEASURED_BGR) and not has(DESIRED_BGR)
+
+
+def test_a_snapshot_view_is_enlarged_with_a_legend(tmp_path):
+    import cv2
+
+    from medvs.cli import main
+    from medvs.report.video import BAND
+
+    assert main(["snapshot", str(ROOT / "scenarios" / "us_lesion_positioning.yaml"), "--out", str(tmp_path / "snap")]) == 0
+    view = cv2.imread(str(tmp_path / "snap" / "view.png"))
+    raw = np.load(tmp_path / "snap" / "bmode.npy")
+    assert max(view.shape[:2]) >= VIEW_MIN_SIDE > max(raw.shape)        # enlarged by a whole factor
+    assert view.shape[0] - 2 * BAND in {k * raw.shape[0] + d for k in range(2, 5) for d in (0, 1)}
+    legend = view[-BAND:].astype(int)
+    for colour in (MEASURED_BGR, DESIRED_BGR):   # the start: both outlines drawn, both named
+        assert np.any(np.all(np.abs(legend - np.array(colour)) <= 10, axis=-1))
