@@ -210,7 +210,7 @@ class Slice(Modality):
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
         """``slice<suffix>.png``: the slice at the first and at the last tick, features drawn, and the
         paths of the measured points (the logged ``s`` of the point features, yellow)."""
-        from ..report.mpl import pyplot, save_figure
+        from ..report.mpl import pyplot, save_figure, view_legend
 
         poses, n = log.device_poses[name], log.n
         if n == 0:
@@ -220,20 +220,23 @@ class Slice(Modality):
         px = self.params.pixel_size * 1e3
         extent = (-W / 2 * px, W / 2 * px, H / 2 * px, -H / 2 * px)
         fig, axes = plt.subplots(1, 2, figsize=(9.6, 5.0), squeeze=False)
+        pictures = []
         for ax, k, what in zip(axes[0], (0, n - 1), ("start", "end")):
-            ax.imshow(self.view(self.acquire(poses[k], float(log.t[k])), features, frame_star), extent=extent,
-                      interpolation="nearest")
+            pictures.append(self.view(self.acquire(poses[k], float(log.t[k])), features, frame_star))
+            ax.imshow(pictures[-1], extent=extent, interpolation="nearest")
             ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
             ax.set_xlabel("x (mm)")
             ax.set_ylabel("y (mm)")
+        drew_paths = False
         for f in features:
             if f.labels and all(lab.endswith(("_x", "_y")) for lab in f.labels) and set(f.labels) <= set(log.labels):
+                drew_paths = True
                 idx = [log.labels.index(lab) for lab in f.labels]
                 paths = log.s[:n, idx].reshape(n, -1, 2) * 1e3
                 for j in range(paths.shape[1]):
                     axes[0][1].plot(paths[:, j, 0], paths[:, j, 1], color="gold", lw=1.0)
-        fig.suptitle(f"{title}: slice, measured (green), desired (red), paths (yellow)"
-                     + (f" [{name}]" if suffix else ""), fontsize=10)
+        view_legend(axes[0][1], pictures, [("measured path", "gold")] if drew_paths else [])
+        fig.suptitle(f"{title}: slice" + (f" [{name}]" if suffix else ""), fontsize=10)
         return [save_figure(fig, folder / f"slice{suffix}.png")]
 
     def view(self, frame, features, frame_star):
