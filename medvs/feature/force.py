@@ -53,6 +53,7 @@ class ForceFeature(Feature):
     frame_type = ForceFrame
     pins_place = False  # a force holds on any spot of the surface
     dim = 1
+    units = ("N",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)

@@ -233,6 +233,7 @@ class UsConfidenceFeature(Feature):
     frame_type = UsFrame
     pins_place = False  # s* = 0 wherever the probe is
     dim = 1
+    units = ("rad",)
 
     def __init__(self, params, phantom):
         super().__init__(params, phantom)
@@ -379,6 +380,7 @@ class UsTargetAngleFeature(_UsMomentFeature):
     pins_place = False  # a vessel centred on the axis anywhere along it
     dim = 1
     suffixes = ("theta",)
+    units = ("rad",)
 
     def measure(self, frame):
         if frame.geometry != "convex":
