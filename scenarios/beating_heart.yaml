@@ -9,7 +9,7 @@
 name: beating_heart
 description: 500 Hz camera on a beating heart (heart 1.2 Hz + breathing 0.25 Hz), 2 ticks latency
 seed: 0
-phantom: ../phantoms/heart_surface.yaml
+phantom: heart_surface
 device: {type: endoscope, mode: ideal, rate_hz: 500, pixel_noise: 0.05}
 timing: {delay_frames: 1, processing_time: 0.002}
 robot:

@@ -8,7 +8,7 @@
 name: constant_velocity
 description: IBVS on 4 points, target drifting at 5 mm/s, 30 Hz, 1 frame latency
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device: {type: endoscope, mode: ideal, rate_hz: 30}
 timing: {delay_frames: 1}
 motion:

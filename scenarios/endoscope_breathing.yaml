@@ -9,7 +9,7 @@
 name: endoscope_breathing
 description: Endoscope tracking a liver lesion under Lujan breathing, 30 Hz, 1 frame latency
 seed: 0
-phantom: ../phantoms/liver.yaml
+phantom: liver
 device:
   type: endoscope
   mode: ideal

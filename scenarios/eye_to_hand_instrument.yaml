@@ -19,7 +19,7 @@ robots:
 devices:
   lap: {type: endoscope, mode: ideal, rate_hz: 30, on: holder, pose: {t_mm: [0, 0, 0]}}
 # The instrument, held by the arm 200 mm behind its marker plate (eMo).
-phantom: {name: ../phantoms/instrument.yaml, on: arm, pose: {t_mm: [200, 0, 0]}}
+phantom: {name: instrument, on: arm, pose: {t_mm: [200, 0, 0]}}
 features:
   - {type: point, device: lap, markers: [M1, M2, M3, M4]}
 controller: {type: p, robot: arm, lambda: 1.0, interaction: current}

@@ -11,7 +11,7 @@
 name: flexible_endoscope
 description: 2-DOF flexible endoscope, estimated Jacobian, template tracking, breathing stomach wall
 seed: 0
-phantom: ../phantoms/stomach_wall.yaml
+phantom: stomach_wall
 device:
   type: endoscope
   mode: image

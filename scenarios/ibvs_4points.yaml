@@ -4,7 +4,7 @@
 name: ibvs_4points
 description: IBVS on 4 points, L at the current features, eye-in-hand endoscope
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device:
   type: endoscope
   mode: ideal

@@ -8,7 +8,7 @@
 name: ibvs_calibration_error
 description: IBVS, focal +10 %, hand-eye error 25° about x and z, teach-by-showing reference
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device:
   type: endoscope
   mode: ideal

@@ -7,7 +7,7 @@
 name: look_then_move
 description: Look-then-move with solvePnP poses and a 15 % / 5° robot kinematic-model error
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device:
   type: endoscope
   mode: ideal

@@ -5,7 +5,7 @@
 name: pbvs
 description: PBVS with s = (c*t_c, θu), pose by solvePnP on 4 points
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device:
   type: endoscope
   mode: ideal

@@ -8,7 +8,7 @@
 name: pbvs_calibration_error
 description: PBVS, focal +10 %, hand-eye error 25° about x and z, Euclidean reference
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device:
   type: endoscope
   mode: ideal

@@ -3,7 +3,7 @@
 name: quickstart
 description: IBVS on four liver fiducials with a simulated endoscope (ideal features, 0.2 px noise)
 seed: 1
-phantom: ../phantoms/liver.yaml
+phantom: liver
 device:
   type: endoscope
   mode: ideal

@@ -10,7 +10,7 @@
 name: rotation_optical_axis
 description: IBVS on 4 points, 80° rotation about the optical axis
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device:
   type: endoscope
   mode: ideal

@@ -5,7 +5,7 @@
 name: servo_2_5d
 description: 2.5D visual servoing, s = (x, y of P1, log(Z/Z*), θu), pose by solvePnP
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 device:
   type: endoscope
   mode: ideal

@@ -25,7 +25,7 @@ devices:
   ct: {type: slice, on: world, thickness_mm: 2.0, pixel_size: 0.0005, width_mm: 80, height_mm: 80,
        rate_hz: 5, noise: 10.0}
 # The Z-frame, held by the arm 80 mm above its effector (eMo), below its acrylic mount.
-phantom: {name: ../phantoms/z_frame.yaml, on: arm, pose: {t_mm: [0, 0, 80]}}
+phantom: {name: z_frame, on: arm, pose: {t_mm: [0, 0, 80]}}
 features:
   - {type: rod_points, device: ct, markers: [z1, z2, z3, z4, z5, z6, z7], source: image}
 controller: {type: p, robot: arm, lambda: 1.0, interaction: current}

@@ -27,7 +27,7 @@ devices:
   ct: {type: slice, on: world, thickness_mm: 2.0, pixel_size: 0.0005, width_mm: 100, height_mm: 100,
        rate_hz: 5, noise: 10.0}
 # The N-localizer, held by the robot 80 mm below its mounting plate (eMo).
-phantom: {name: ../phantoms/n_localizer.yaml, on: arm, pose: {t_mm: [0, 0, 80]}}
+phantom: {name: n_localizer, on: arm, pose: {t_mm: [0, 0, 80]}}
 features:
   - type: rod_pose
     device: ct

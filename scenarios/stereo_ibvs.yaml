@@ -15,7 +15,7 @@
 name: stereo_ibvs
 description: stereo IBVS, 4 points in two cameras 80 mm apart, L̂ = L(s*)
 seed: 0
-phantom: ../phantoms/planar_4dots.yaml
+phantom: planar_4dots
 robots:
   rig: {type: ideal}
 devices:

@@ -143,12 +143,28 @@ MAKE_LIVER = (ROOT / "phantoms" / "make_liver.py").read_bytes()
 
 
 def phantom_of(scenario: str) -> str | None:
-    """Stem of the shipped phantom file (``../phantoms/<stem>.yaml``) a shipped scenario uses, or None."""
+    """The shipped phantom a shipped scenario uses (by name, or by its file ``../phantoms/<name>.yaml``), or None."""
     ref = SCENARIOS[scenario][1].get("phantom")
     ref = ref.get("name") if isinstance(ref, dict) else ref  # {name: ..., on: ..., pose: ...}
-    if isinstance(ref, str) and ref.startswith("../phantoms/") and Path(ref).stem in PHANTOMS:
-        return Path(ref).stem
-    return None
+    if not isinstance(ref, str):
+        return None
+    name = Path(ref).stem if ref.startswith("../phantoms/") else ref
+    return name if name in PHANTOMS else None
+
+
+def reading_sandbox_phantom(scenario: str) -> dict:
+    """The tree of a shipped scenario with its phantom named by the sandbox's file ``../phantoms/<name>.yaml``.
+
+    A shipped scenario names its phantom by name, which resolves to the installed
+    file: a case that changes the sandbox's copy of the phantom needs the scenario to read that copy.
+    """
+    data = copy.deepcopy(SCENARIOS[scenario][1])
+    ref = f"../phantoms/{phantom_of(scenario)}.yaml"
+    if isinstance(data["phantom"], dict):
+        data["phantom"]["name"] = ref
+    else:
+        data["phantom"] = ref
+    return data
 
 
 #: The shipped scenarios whose phantom is a shipped phantom file, which a case may replace.
@@ -241,7 +257,8 @@ def _field_case(category, kind, target, scenario, path, data, run, plots=False):
         touches = (dotted,)
     else:
         ph = phantom_of(scenario)
-        files = _base_files([(scen_file, SCENARIOS[scenario][0]), (f"phantoms/{ph}.yaml", _dump(data))])
+        files = _base_files([(scen_file, _dump(reading_sandbox_phantom(scenario))),
+                             (f"phantoms/{ph}.yaml", _dump(data))])
         expect = (((f"{ph}.yaml",), prefixes(dotted)), _seen_in_scenario(scen_file))
         touches = ()
     return Case(category, kind, scen_file, files, expect, run=run, touches=touches, plots=plots,
@@ -377,7 +394,8 @@ def encodings(draw):
     elif where == "phantom":
         ph = phantom_of(scenario)
         name = f"{ph}.yaml"
-        files = [(scen_file, SCENARIOS[scenario][0]), (f"phantoms/{name}", transform(PHANTOMS[ph][0], r))]
+        files = [(scen_file, _dump(reading_sandbox_phantom(scenario))),
+                 (f"phantoms/{name}", transform(PHANTOMS[ph][0], r))]
     else:
         name = "breath.csv"
         csv = b"# a recorded breathing trace\nt,x,y,z\n0,0,0,0\n1,0.001,0,0\n2,0,0,0\n"
@@ -659,7 +677,7 @@ def meshes(draw):
     data = copy.deepcopy(PHANTOMS[ph][1])
     data["meshes"] = [{"name": "organ", "file": ref, "tissue": {"name": "liver", "color": [150, 60, 50]}}]
     scen_file = _scenario_file(scenario)
-    files = [(scen_file, SCENARIOS[scenario][0]), (f"phantoms/{ph}.yaml", _dump(data))] + extra
+    files = [(scen_file, _dump(reading_sandbox_phantom(scenario))), (f"phantoms/{ph}.yaml", _dump(data))] + extra
     mesh_name = Path(ref).name[:60]
     return Case("mesh", f"{kind} .{ext}" if special is None else kind, scen_file, _base_files(files),
                 (((mesh_name,), ()), ((f"{ph}.yaml",), prefixes("meshes.0.file")), _seen_in_scenario(scen_file)),
@@ -823,7 +841,7 @@ def schema_scenarios(draw):
     ph = phantom_of(base)
     hints = _hints(ph)
     how = draw(st.sampled_from(["whole", "sections", "sections", "phantom"]))
-    data = copy.deepcopy(SCENARIOS[base][1])
+    data = reading_sandbox_phantom(base)
     files = [_RECORDING]
     if how == "whole":
         data = draw(from_schema(scenario_schema, hints=hints))
