@@ -329,6 +329,96 @@ def cmd_schema(args):
     return 0
 
 
+#: Width of ``medvs list``: an 80-column terminal.
+LIST_WIDTH = 80
+#: Joins words that :func:`list_entry` keeps on one line; printed as a space.
+NBSP = "\xa0"
+
+
+def list_entry(name, text, rows=(), width=LIST_WIDTH):
+    """One entry of ``medvs list``: ``name``, then ``text`` and the labelled ``rows`` wrapped beside it.
+
+    Parameters
+    ----------
+    name : str
+        The component or phantom name; one longer than 20 characters gets a line of its own.
+    text : str
+        Its description, whitespace collapsed, wrapped whole (never cut).
+    rows : sequence of (label, value)
+        Lines after the text, each ``label: value`` wrapped under its value.
+    width : int
+        Longest line (characters).
+
+    Returns
+    -------
+    str
+        Lines of at most ``width`` characters (unless a single word is longer).
+
+    Examples
+    --------
+    >>> print(list_entry("pad", "A gel pad with two dots on top.", [("points", "P1, P2")], width=40))
+      pad                  A gel pad with
+                           two dots on top.
+                           points: P1, P2
+    """
+    import re
+    import textwrap
+
+    head, indent = f"  {name:20s} ", " " * 23
+    lines = [] if len(head) <= len(indent) else [head.rstrip()]
+
+    def fill(words, first, rest):  # textwrap breaks at ASCII spaces only: a no-break space holds
+        words = re.sub(r"[ \t\r\n]+", " ", words).strip()
+        return [line.replace(NBSP, " ") for line in textwrap.wrap(
+            words, width, initial_indent=first, subsequent_indent=rest, break_long_words=False,
+            break_on_hyphens=False)]
+
+    lines += fill(text, indent if lines else head, indent) or [head.rstrip()]
+    for label, value in rows:
+        lines += fill(value, f"{indent}{label}: ", indent + " " * (len(label) + 2))
+    return "\n".join(lines)
+
+
+def phantom_rows(spec):
+    """What a scenario's features may name in a phantom: its meshes, then its markers by kind.
+
+    Parameters
+    ----------
+    spec : medvs.phantom.PhantomSpec
+
+    Returns
+    -------
+    list of (label, value)
+        ``("meshes", ...)``: each run of meshes of one tissue, then in brackets
+        the tissue's name (unless it is the mesh's own) and ``forbidden`` for a
+        tissue a needle must not enter; then ``"point markers"``, ``"line
+        markers"`` and ``"patch markers"``, leaving out the kinds the phantom
+        has none of. :data:`NBSP` keeps a bracket on the line of its mesh.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> print(list_entry("needle_gel_vessel", "", phantom_rows(load_phantom("needle_gel_vessel").spec)))
+      needle_gel_vessel
+                           meshes: gel; target (inclusion); vessel (forbidden)
+                           point markers: target
+    """
+    from itertools import groupby
+
+    def tissue(m):
+        return m.tissue.name, m.tissue.forbidden
+
+    runs = []
+    for (name, forbidden), run in groupby(spec.meshes, tissue):
+        names = [m.name for m in run]
+        notes = ([name] if names != [name] else []) + (["forbidden"] if forbidden else [])
+        runs.append(", ".join(names) + (f"{NBSP}({f',{NBSP}'.join(notes)})" if notes else ""))
+    rows = [("meshes", "; ".join(runs))]
+    rows += [(f"{kind} markers", ", ".join(m.name for m in getattr(spec.markers, field)))
+             for kind, field in (("point", "points"), ("line", "lines"), ("patch", "patches"))]
+    return [(label, value) for label, value in rows if value]
+
+
 def cmd_list(args):
     from . import registry
     from .phantom import load_phantom, shipped_phantoms
@@ -336,11 +426,11 @@ def cmd_list(args):
     for seam in registry.SEAMS:
         print(f"{seam}:")
         for e in registry.entries(seam):
-            print(f"  {e.name:20s} {e.summary.replace('``', '')}")
-    print("phantom:")
+            print(list_entry(e.name, e.summary.replace("``", "")))
+    print("phantom (features name its meshes and markers in 'marker' or 'markers'):")
     for name in sorted(shipped_phantoms()):
-        desc = " ".join(load_phantom(name).spec.description.split())
-        print(f"  {name:20s} {desc[:100] + ('…' if len(desc) > 100 else '')}")
+        spec = load_phantom(name).spec
+        print(list_entry(name, spec.description, phantom_rows(spec)))
     return 0
 
 

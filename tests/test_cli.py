@@ -139,6 +139,42 @@ def test_list_and_schema():
     assert "features" in schema["properties"]
 
 
+def _list_entries(section):
+    """The entries of a ``medvs list`` section: name -> its lines joined, runs of spaces made one."""
+    entries = {}
+    for line in section:
+        if not line.startswith(" " * 3):  # "  name  text…" opens an entry, deeper lines continue it
+            name = line.split()[0]
+            entries[name] = []
+        entries[name].append(line)
+    return {name: " ".join(" ".join(lines).split()) for name, lines in entries.items()}
+
+
+def test_list_shows_each_phantom_whole_with_the_names_its_features_take(capsys):
+    from medvs.cli import main
+    from medvs.phantom import load_phantom, shipped_phantoms
+
+    assert main(["list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(map(len, lines)) <= 80  # an 80-column terminal, components included
+    start = next(i for i, line in enumerate(lines) if line.startswith("phantom"))
+    entries = _list_entries(lines[start + 1:])
+    assert sorted(entries) == sorted(shipped_phantoms())
+    for name, text in entries.items():
+        spec = load_phantom(name).spec
+        description = " ".join(spec.description.split())
+        assert text.startswith(f"{name} {description} meshes: "), name  # whole, not cut
+        rows = text[len(name) + len(description) + 2:]
+        for m in spec.meshes:
+            assert f" {m.name}" in f" {rows}".replace(",", " ").replace(";", " "), (name, m.name)
+        for kind, markers in (("point", spec.markers.points), ("line", spec.markers.lines),
+                              ("patch", spec.markers.patches)):
+            assert (f"{kind} markers: {', '.join(m.name for m in markers)}" in rows) == bool(markers), (name, kind)
+    assert entries["liver"].endswith("meshes: liver point markers: F1, F2, F3, F4, F5 patch markers: lesion")
+    assert "meshes: gel; target (inclusion); vessel (forbidden)" in entries["needle_gel_vessel"]
+    assert "meshes: body (soft_tissue); rib_left, rib_right (bone); vessel (blood)" in entries["scan_soft"]
+
+
 def test_scenario_format_reference_is_up_to_date():
     from medvs.scenario.reference import reference_markdown
 
