@@ -265,3 +265,19 @@ def test_refuses_a_mesh_that_is_not_thin_or_unknown(rods):
         UsCrossingPointsFeature(UsCrossingPointsFeature.Params(markers=["rod1", "block"]), rods)
     with pytest.raises(ConfigError, match="rod3"):
         UsCrossingPointsFeature(UsCrossingPointsFeature.Params(markers=["rod3"]), rods)
+
+
+def test_every_shipped_phantoms_primitives_are_closed_and_the_strings_are_thin():
+    """A sub-millimetre cylinder built in metres lost its end caps (trimesh's absolute face tolerance):
+    open, with a wrong inertia, so us_crossing_points refused crossed_strings' 0.25 mm strings as not thin."""
+    from medvs.phantom import load_phantom, shipped_phantoms
+
+    for name in shipped_phantoms():
+        ph = load_phantom(name)
+        for (mesh, _), spec in zip(ph.meshes(), ph.spec.meshes):
+            if spec.primitive is not None:
+                assert mesh.is_watertight, (name, spec.name)
+    strings = load_phantom("crossed_strings")
+    names = [m.name for m in strings.spec.meshes if m.name.startswith("s")]
+    f = UsCrossingPointsFeature(UsCrossingPointsFeature.Params(markers=names), strings)
+    assert f.dim == 2 * len(names) == 12

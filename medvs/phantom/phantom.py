@@ -223,7 +223,9 @@ def _primitive(m: MeshSpec):
     elif p.type == "sphere":
         mesh = trimesh.creation.icosphere(subdivisions=3, radius=p.radius)
     else:
-        mesh = trimesh.creation.cylinder(radius=p.radius, height=p.height)
+        # Built in millimetres, then scaled: trimesh drops faces whose area is under its absolute
+        # tolerance, which took the end caps off a 0.25 mm string built in metres (an open mesh).
+        mesh = trimesh.creation.cylinder(radius=p.radius * 1e3, height=p.height * 1e3).apply_scale(1e-3)
     return mesh.apply_transform(m.pose.T())
 
 
