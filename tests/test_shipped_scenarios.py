@@ -1,78 +1,53 @@
-"""Every shipped scenario runs, and its metrics show what its header (and docs page) says.
+"""Every shipped scenario runs, gives its stored metrics, and shows what its header (and docs page) says.
 
-The regression fixtures (tests/fixtures/regression/<name>.json) are the
-metrics.json of each shipped scenario as it ran before the modality-blind core
-(issue 7): the same scenario must give the same metrics, to 1e-9. A scenario
-changed on purpose since is named in :data:`CHANGED_ON_PURPOSE`, and checked
-against its new figures (tests/fixtures/regression_changed/<name>.json).
-The proof scenarios of issue 7 (stereo_ibvs, eye_to_hand_instrument) came with
-it: their fixtures are their figures when they were added.
+The regression fixtures (tests/fixtures/regression/<name>.json) hold each
+shipped scenario's metrics.json with a tolerance per number measured from the
+scenario's own sensitivity to a nudge of its poses (tests/regression.py says
+how, and writes them): they hold on any CPU's rounding and still catch a change
+of the physics, which :func:`test_a_planted_change_of_gain_or_latency_is_caught`
+checks. A fixture changed on purpose keeps the reason in its ``history``.
 """
-import functools
 import json
-import math
-from pathlib import Path
 
 import pytest
 
-from medvs.metrics.summary import summarize
 from medvs.scenario.load import load_scenario
-from medvs.sim.build import build
-from medvs.sim.loop import run
-
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+from regression import FIXTURES, SCENARIOS, differences, planted_changes, run_metrics
+from shipped import shipped
 
 
-FIXTURES = Path(__file__).resolve().parent / "fixtures" / "regression"
-
-#: Metrics keys that describe the machine or the build, not the run.
-NOT_COMPARED = {"wall_time_s", "medvs_version", "seed"}
-
-#: Changes made on purpose since the fixtures were stored: scenario → why.
-CHANGED_ON_PURPOSE = {
-    # The Jacobian is estimated through the loop's own path (rendered images, template
-    # matching, believed intrinsics), no longer from the ideal geometry (issue 7, §3).
-    "flexible_endoscope": "estimate_jacobian measures through the loop's path",
-    # A needle reports its shaft's angle (its pose error's 178.8° is mostly the roll the law spins);
-    # the end-of-insertion detail says the tip was measured.
-    "needle_steering_3dus": "new key shaft_angle_deg; detail says 'measured tip'",
-    "needle_duty_cycle_curvature": "new key shaft_angle_deg",
-}
-CHANGED = FIXTURES.parent / "regression_changed"
-
-
-@functools.lru_cache(maxsize=None)
 def metrics(name, *overrides):
-    path = SCENARIOS / f"{name}.yaml"
-    sim = build(load_scenario(path, overrides), path.parent, str(path))
-    return summarize(run(sim), sim)
+    """The metrics.json of ``medvs run scenarios/<name>.yaml`` (one run per session)."""
+    m = shipped(name, *overrides)
+    assert m.code == 0 and m.metrics, m.stdout
+    return m.metrics
 
 
-def _same(a, b, path=""):
-    """The paths where two JSON values differ (floats compared to 1e-9, relative or absolute)."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        return [d for k in sorted(set(a) | set(b)) for d in _same(a.get(k), b.get(k), f"{path}.{k}")]
-    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
-        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _same(x, y, f"{path}.{i}")]
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
-        return [] if math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-9) else [f"{path}: {a!r} != {b!r}"]
-    return [] if a == b else [f"{path}: {a!r} != {b!r}"]
+def fixture(name):
+    return json.loads((FIXTURES / f"{name}.json").read_text())
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in FIXTURES.glob("*.json")))
 def test_shipped_scenario_gives_its_stored_metrics(name):
-    want = json.loads(((CHANGED if name in CHANGED_ON_PURPOSE else FIXTURES) / f"{name}.json").read_text())
-    got = json.loads(json.dumps(metrics(name)))  # as metrics.json holds it
-    diff = _same({k: v for k, v in got.items() if k not in NOT_COMPARED},
-                 {k: v for k, v in want.items() if k not in NOT_COMPARED})
+    diff = differences(metrics(name), fixture(name))
     assert not diff, diff
 
 
-def test_a_change_on_purpose_does_change_the_figures():
-    for name in CHANGED_ON_PURPOSE:
-        old = json.loads((FIXTURES / f"{name}.json").read_text())
-        new = json.loads((CHANGED / f"{name}.json").read_text())
-        assert _same(old, new), f"{name} is listed as changed but its figures are the old ones"
+def test_the_fixture_helpers_examples():
+    import doctest
+
+    import regression
+
+    assert doctest.testmod(regression).failed == 0
+
+
+@pytest.mark.parametrize("name", ["pbvs", "ibvs_4points", "us_lesion_positioning"])
+def test_a_planted_change_of_gain_or_latency_is_caught(name):
+    """pbvs has the loosest tolerances (solvePnP's stop tick moves with the rounding); the others are typical."""
+    changes = planted_changes(name)
+    assert set(changes) == {"gain +1 %", "latency +1 tick"}
+    for what, overrides in changes.items():
+        assert differences(run_metrics(name, overrides), fixture(name)), what
 
 
 def test_every_shipped_scenario_has_a_regression_fixture():
