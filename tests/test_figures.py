@@ -239,3 +239,82 @@ def test_a_snapshot_view_is_enlarged_with_a_legend(tmp_path):
     legend = view[-BAND:].astype(int)
     for colour in (MEASURED_BGR, DESIRED_BGR):   # the start: both outlines drawn, both named
         assert np.any(np.all(np.abs(legend - np.array(colour)) <= 10, axis=-1))
+
+
+# -- the needle's target -----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def needle_sim():
+    """needle_steering_3dus built, and its probe's first acquisition (with the needle in the volume)."""
+    from medvs.report.snapshot import snapshot_frames
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = ROOT / "scenarios" / "needle_steering_3dus.yaml"
+    sim = build(load_scenario(path), path.parent, str(path))
+    return sim, snapshot_frames(sim)["probe"]
+
+
+def _colour_mask(rgb, bgr, tol=40):
+    return np.all(np.abs(rgb.astype(int) - np.array(bgr[::-1])) <= tol, axis=-1)
+
+
+def test_the_needle_target_is_a_ring_of_its_radius_in_its_own_colour(needle_sim):
+    from medvs.modality.base import TARGET_BGR
+
+    sim, frame = needle_sim
+    d = sim.devices["probe"]
+    f = d.stack.features[0]
+    c, r = f.target.sphere(frame)
+    assert np.isclose(r, 2.5e-3, rtol=0.25)                      # the 2.5 mm sphere, from its voxels
+    tip = f.needle(frame)[0]
+    assert np.linalg.norm(c - tip) > 0.05                         # at the start: far apart, so not confused
+    title, rgb, _ = d.modality._slices(frame, d.stack.features, d.frame_star)["slice_xy"]
+    scale = rgb.shape[1] / frame.shape[2]                          # px per voxel
+    u, v, _ = frame.to_voxels(c[None])[0]
+    cx, cy, R = (u + 0.5) * scale - 0.5, (v + 0.5) * scale - 0.5, r / frame.voxel_size * scale
+    cyan = _colour_mask(rgb, TARGET_BGR)
+    yy, xx = np.nonzero(cyan)
+    dist = np.hypot(xx - cx, yy - cy)
+    assert len(dist) > 2 * np.pi * R                               # a whole ring, 2 px thick
+    assert np.all(np.abs(dist - R) <= 2.5)                         # at the target's radius, and nowhere else
+    # The tip's cross is the measured colour, not the target's.
+    ut, vt, _ = frame.to_voxels(tip[None])[0]
+    tx, ty = int(round((ut + 0.5) * scale - 0.5)), int(round((vt + 0.5) * scale - 0.5))
+    around = (slice(max(ty - 3, 0), ty + 4), slice(max(tx - 3, 0), tx + 4))
+    assert _colour_mask(rgb, MEASURED_BGR)[around].any() and not cyan[around].any()
+
+
+def test_the_needle_bmode_legend_names_the_target(needle_sim, saved, tmp_path):
+    sim, frame = needle_sim
+    d = sim.devices["probe"]
+    _, _, legend = _plot_bmode(d.modality, d.stack.features, d.frame_star, [frame.cTo, frame.cTo], saved, tmp_path)
+    assert legend == ["measured", "target"]
+
+
+def test_the_video_shows_the_probe_when_the_reference_has_no_picture(needle_sim):
+    from medvs.modality.base import TARGET_BGR
+    from medvs.report.video import _shown_device, compose
+
+    sim, frame = needle_sim
+    assert sim.reference.name == "tip" and sim.reference.modality.view(None, [], None) is None
+    log = SimpleNamespace(device_poses={"tip": np.eye(4)[None], "probe": frame.cTo[None]}, t=np.zeros(1))
+    shown, rgb = _shown_device(log, sim)
+    assert shown.name == "probe"
+    legend = compose(rgb[..., ::-1].copy(), "t = 0 s")[-24:]
+    assert _colour_mask(legend, TARGET_BGR[::-1], 10).any()       # BGR picture: the legend's cyan key
+
+
+def test_the_needle_plot_marks_the_tip_at_the_end_apart_from_the_target(needle_sim, saved, tmp_path):
+    sim, _ = needle_sim
+    tip = sim.reference
+    k = 20
+    z = np.linspace(-0.01, -0.08, k)
+    wTc = np.tile(np.eye(4), (k, 1, 1))
+    wTc[:, 0, 3], wTc[:, 2, 3] = np.linspace(0, 0.012, k), z
+    cTo = np.linalg.inv(wTc)                                      # phantom frame = world frame
+    log = SimpleNamespace(n=k, t=np.linspace(0, 1, k), wTc=wTc, cTo=cTo, u=np.zeros((k, 2)))
+    tip.modality.plots("tip", log, None, tip.stack.features, tip.frame_star, "s", tmp_path)
+    ax = saved[-1].axes[0]
+    end, = [ln for ln in ax.get_lines() if ln.get_label() == "tip at the end"]
+    assert np.allclose([end.get_xdata()[0], end.get_ydata()[0]], [12.0, -80.0])
+    assert "target" in [t.get_text() for t in ax.get_legend().get_texts()]

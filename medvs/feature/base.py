@@ -131,8 +131,10 @@ class Feature(ABC):
         Returns
         -------
         list of (kind, uv)
-            ``kind`` is ``"polygon"`` (closed), ``"polyline"``, ``"points"`` (markers)
-            or ``"box"`` (``uv`` two opposite corners); ``uv`` an (n, 2) array of
+            ``kind`` is ``"polygon"`` (closed), ``"polyline"``, ``"points"`` (markers),
+            ``"box"`` (``uv`` two opposite corners) or ``"target"`` (a goal the feature
+            steers to, drawn as a ring in its own colour: ``uv`` its centre and a point
+            of its rim, :func:`~medvs.modality.base.draw_shape`); ``uv`` an (n, 2) array of
             pixel coordinates of ``frame``. A device that draws its features
             itself (the endoscope) does not ask.
         """

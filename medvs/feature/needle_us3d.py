@@ -119,9 +119,11 @@ class NeedleUs3dFeature(Us3dNeedleFeature):
         return _point_L(s)
 
     def overlay(self, frame):
+        """The tip (a cross) and 20 mm of the fitted axis behind it, and the target as a ``"target"`` ring of
+        the radius of its region's volume: the place the tip is steered to, not a second tip."""
         if frame.instruments is None:
             raise FeatureLost("needle", "occluded or not detected")
         p, d, _ = self.needle(frame)
-        c, _ = self.target.measure(frame)
+        c, r = self.target.sphere(frame)
         return [("points", frame.to_voxels(p[None])), ("polyline", frame.to_voxels(np.array([p - 0.02 * d, p]))),
-                ("points", frame.to_voxels(c[None]))]
+                ("target", frame.to_voxels(np.array([c, c + [r, 0.0, 0.0]])))]

@@ -98,6 +98,14 @@ class Us3dTargetFeature(Feature):
 
     def measure(self, frame):
         """``s`` = centroid (3,) in metres; FeatureLost when the region is empty or touches the volume's border."""
+        p, _ = self.sphere(frame)
+        return p, p
+
+    def sphere(self, frame):
+        """``(p, r)``: the region's centroid (3,) and the radius (m) of a sphere of its volume (for a picture).
+
+        Raises FeatureLost as :meth:`measure`.
+        """
         m = self._region(frame)
         w, v, u = np.nonzero(m)
         if len(u) < MIN_VOXELS:
@@ -107,7 +115,7 @@ class Us3dTargetFeature(Feature):
                 or w.max() == nz - 1:
             raise FeatureLost(f"mesh {self.params.marker}", "outside the image")
         p = frame.to_metric(np.array([[u.mean(), v.mean(), w.mean()]]))[0]
-        return p, p
+        return p, (3.0 * len(u) / (4.0 * np.pi)) ** (1.0 / 3.0) * frame.voxel_size
 
     def interaction(self, p):
         return _point_L(p)

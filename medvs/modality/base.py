@@ -18,13 +18,16 @@ from pydantic import Field
 from ..scenario.base import Pose, StrictModel
 
 __all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
-           "DESIRED_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "fit_lines"]
+           "DESIRED_BGR", "TARGET_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "fit_lines", "draw_shape"]
 
 #: Longest latency in frames, and longest processing time (s): they size the loop's queues.
 MAX_DELAY_FRAMES = 1000
 MAX_PROCESSING_TIME_S = 10.0
 #: Colours (BGR) of every device view: what the features measure, and where they are at the desired pose.
 MEASURED_BGR, DESIRED_BGR = (0, 200, 0), (0, 0, 255)
+#: Colour (BGR) of a goal a feature steers to but does not itself match to s* (a needle's target): cyan,
+#: which no grey level of a B-mode comes near and a red-green colour-blind reader tells from both.
+TARGET_BGR = (255, 255, 0)
 #: A view (or video frame) whose longer side is under this (px) is enlarged by a whole factor.
 VIEW_MIN_SIDE = 480
 #: cv2 font and scale of the text written beside a view (never on it, where the image would hide it)
@@ -32,7 +35,7 @@ VIEW_FONT = (0, 0.45)  # cv2.FONT_HERSHEY_SIMPLEX, without importing cv2 here
 
 
 def visible_colours(img, bgr: bool = True) -> list:
-    """Which of the views' two colours show in ``img``: ``[(name, BGR)]``, measured before desired.
+    """Which of the views' colours show in ``img``: ``[(name, BGR)]``, measured, desired, then target.
 
     A colour counts when at least two pixels are within 40 grey levels of it
     on every channel: a desired marker drawn under the measured one at the
@@ -52,11 +55,50 @@ def visible_colours(img, bgr: bool = True) -> list:
     [('measured', (0, 200, 0))]
     """
     out = []
-    for name, colour in (("measured", MEASURED_BGR), ("desired", DESIRED_BGR)):
+    for name, colour in (("measured", MEASURED_BGR), ("desired", DESIRED_BGR), ("target", TARGET_BGR)):
         c = np.array(colour if bgr else colour[::-1], np.int16)
         if np.count_nonzero(np.all(np.abs(img.astype(np.int16) - c) <= 40, axis=-1)) >= 2:
             out.append((name, colour))
     return out
+
+
+def draw_shape(img, kind, px, colour, marker=8):
+    """Draw one :meth:`~medvs.feature.base.Feature.overlay` shape on ``img`` (BGR uint8, in place).
+
+    Parameters
+    ----------
+    img : ndarray, shape (h, w, 3), uint8
+    kind : str
+        ``"polygon"``, ``"polyline"``, ``"box"`` (two corners), ``"target"`` (its centre and a point
+        of its rim: a ring of that radius in :data:`TARGET_BGR`, whatever ``colour``) or anything
+        else (``"points"``: a cross at each).
+    px : ndarray, shape (n, 2)
+        Pixel coordinates (column, row) in ``img``.
+    colour : tuple of int
+        BGR.
+    marker : int
+        Side (px) of a point's cross.
+
+    Examples
+    --------
+    >>> img = np.zeros((40, 40, 3), np.uint8)
+    >>> draw_shape(img, "target", np.array([[20, 20], [30, 20]]), MEASURED_BGR)
+    >>> tuple(int(c) for c in img[20, 30]), tuple(int(c) for c in img[20, 25])   # on the ring; inside it
+    ((255, 255, 0), (0, 0, 0))
+    """
+    import cv2
+
+    px = np.round(np.asarray(px, float)).astype(np.int32).reshape(-1, 2)
+    if kind in ("polygon", "polyline"):
+        cv2.polylines(img, [px], kind == "polygon", colour, 1, cv2.LINE_AA)
+    elif kind == "box":
+        cv2.rectangle(img, tuple(map(int, px[0])), tuple(map(int, px[1])), colour, 1)
+    elif kind == "target":
+        r = int(round(float(np.hypot(*(px[1] - px[0])))))
+        cv2.circle(img, tuple(map(int, px[0])), max(r, 3), TARGET_BGR, 2)   # not anti-aliased: no grey-blended rim
+    else:
+        for u, v in px:
+            cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, marker, 1)
 
 
 def fit_lines(text: str, width: int, sep: str = " ") -> list:

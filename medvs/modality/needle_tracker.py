@@ -120,6 +120,7 @@ class NeedleTracker(Modality):
                 ax.add_patch(plt.Polygon(_outline(V[:, [i, j]]), closed=True, color="0.25", alpha=0.35,
                                          label=f"forbidden: {tissue} (projected)"))
             ax.plot(P[0, i], P[0, j], "ko", ms=4, label="entry")
+            ax.plot(P[-1, i], P[-1, j], "x", color="C0", ms=7, mew=1.5, label="tip at the end")  # not the target's +
             ax.set_xlabel(f"world {'xyz'[i]} (mm)")
             ax.set_ylabel(f"world {'xyz'[j]} (mm)")
             ax.set_aspect("equal", adjustable="datalim")
@@ -180,7 +181,7 @@ class NeedleTracker(Modality):
         h += ax3.plot(t[held], theta[held], ".", color="C3", ms=2, label="held bevel angle θ (deg)")
         ax3.set_ylim(-185, 185)
         ax3.set_ylabel("θ (deg)")
-        ax.legend(handles=h, fontsize=8, loc="upper right")
+        ax.legend(handles=h, fontsize=8, loc="upper right", markerscale=4)   # θ's 2 px dots, seen in the key
         ax.grid(alpha=0.3)
 
 

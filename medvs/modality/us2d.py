@@ -20,7 +20,7 @@ from pydantic import Field, model_validator
 from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
-from .base import DESIRED_BGR, MEASURED_BGR
+from .base import DESIRED_BGR, MEASURED_BGR, draw_shape
 from .us_frame import UsFrame
 from .us_probe import UsProbe, UsProbeParams
 
@@ -173,14 +173,7 @@ class Us2d(UsProbe):
                 except FeatureLost:  # not measurable in this frame: nothing to draw
                     continue
             for kind, uv in shapes:
-                px = np.round(np.asarray(uv, float)).astype(np.int32).reshape(-1, 2)
-                if kind in ("polygon", "polyline"):
-                    cv2.polylines(img, [px], kind == "polygon", colour, 1, cv2.LINE_AA)
-                elif kind == "box":
-                    cv2.rectangle(img, tuple(map(int, px[0])), tuple(map(int, px[1])), colour, 1)
-                else:
-                    for u, v in px:
-                        cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, 8, 1)
+                draw_shape(img, kind, uv, colour)
         return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
     def arrays(self, frame) -> dict:

@@ -43,7 +43,7 @@ from pydantic import Field, model_validator
 from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
-from .base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, fit_lines
+from .base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines
 from .us3d_frame import Us3dFrame
 from .us_probe import UsProbe, UsProbeParams
 
@@ -630,7 +630,7 @@ class Us3d(UsProbe):
         """``slice_xy``, ``slice_zy``, ``slice_xz`` → ``(title, rgb, extent)``: orthogonal B-mode slices
         through the first feature point (or the centre): the x–y plane (as a 2D probe sees), the z–y plane
         and the x–z plane (a C-scan at that depth), with each feature's :meth:`overlay` (voxel coordinates
-        u, v, w) projected on them: measured (green), desired (red). RGB uint8, ``extent`` matplotlib's
+        u, v, w) projected on them: measured (green), desired (red), a target ring (cyan). RGB uint8, ``extent`` matplotlib's
         ``(left, right, bottom, top)`` in mm."""
         import cv2
 
@@ -662,12 +662,10 @@ class Us3d(UsProbe):
             rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
                                cv2.COLOR_GRAY2BGR)
             for kind, uvw, colour in drawn:
-                px = np.round((uvw[:, [ic, ir]] + 0.5) * scale - 0.5).astype(np.int32)
-                if kind in ("polygon", "polyline"):
-                    cv2.polylines(rgb, [px], kind == "polygon", colour, 1, cv2.LINE_AA)
-                else:
-                    for a, b in px:
-                        cv2.drawMarker(rgb, (int(a), int(b)), colour, cv2.MARKER_CROSS, 10, 1)
+                uv = uvw[:, [ic, ir]]
+                if kind == "target":   # the rim point in this slice's plane: the ring keeps the 3D radius
+                    uv = np.array([uv[0], uv[0] + [np.linalg.norm(uvw[1] - uvw[0]), 0.0]])
+                draw_shape(rgb, kind, (uv + 0.5) * scale - 0.5, colour, 10)
             out[key] = (title, cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB), extent)
         return out
 
@@ -707,10 +705,10 @@ def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
 
 
 def _side_by_side(images):
-    """RGB images in a row, bottom-padded to one height, 4 grey pixels apart."""
+    """RGB images in a row, bottom-padded to one height with the grey of the 4 pixels between them."""
     H = max(p.shape[0] for p in images)
     gap = np.full((H, 4, 3), 64, np.uint8)
     row = []
     for p in images:
-        row += [np.pad(p, ((0, H - p.shape[0]), (0, 0), (0, 0))), gap]
+        row += [np.pad(p, ((0, H - p.shape[0]), (0, 0), (0, 0)), constant_values=64), gap]   # not black: no shadow
     return np.hstack(row[:-1])

@@ -52,10 +52,13 @@ def compose(img, title):
 def write_video(log, sim, path: Path, fps: float = 15.0):
     """Write the run as an MP4 (OpenCV, mp4v), sub-sampled to ``fps`` frames per second.
 
-    Each frame is the reference device's :meth:`~medvs.modality.base.Modality.view`
-    of a fresh acquisition at the logged pose (a rendered camera image is
-    rendered again; an ideal-mode camera draws its markers), enlarged if small
-    (:data:`~medvs.modality.base.VIEW_MIN_SIDE`), with time and ‖e‖ above it and the legend below.
+    Each frame is a device's :meth:`~medvs.modality.base.Modality.view` of a
+    fresh acquisition at the logged pose (a rendered camera image is rendered
+    again; an ideal-mode camera draws its markers), enlarged if small
+    (:data:`~medvs.modality.base.VIEW_MIN_SIDE`), with time and ‖e‖ above it and
+    the legend below. The device is the reference, or when it has no picture
+    (a needle's tip tracker) the first device that has one (the 3D probe
+    watching the insertion), named in the title.
 
     Returns
     -------
@@ -65,23 +68,21 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
     Raises
     ------
     ValueError
-        When the reference device has no picture to show (a force sensor):
+        When no device has a picture to show (a force sensor alone):
         ``medvs run`` then says so in a warning.
     """
     import cv2
 
     if log.n == 0:
         return None
-    ref = sim.reference
+    shown, first = _shown_device(log, sim)
     step = max(1, int(round(1.0 / (sim.dt * fps))))  # log rows are control ticks
-    label = f"{ref.name}:   " if len(sim.devices) > 1 else ""
+    label = f"{shown.name}:   " if len(sim.devices) > 1 else ""
     writer = None
     for k in range(0, log.n, step):
-        frame = ref.modality.acquire(log.cTo[k], float(log.t[k]))
-        rgb = ref.modality.view(frame, ref.stack.features, ref.frame_star)
-        if rgb is None:
-            raise ValueError(f"device '{ref.name}' ({ref.modality.params.type}) has no picture to show; "
-                             "make a device with images the reference (start.device)")
+        rgb = first if k == 0 else shown.modality.view(shown.modality.acquire(log.device_poses[shown.name][k],
+                                                                              float(log.t[k])),
+                                                       shown.stack.features, shown.frame_star)
         img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s   |e| = {log.enorm[k]:.2e}")
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
@@ -89,3 +90,15 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
     if writer is not None:
         writer.release()
     return Path(path)
+
+
+def _shown_device(log, sim):
+    """The device the video shows (the reference first) and its view at the first tick."""
+    ref = sim.reference
+    for d in [ref] + [d for d in sim.devices.values() if d is not ref]:
+        rgb = d.modality.view(d.modality.acquire(log.device_poses[d.name][0], float(log.t[0])), d.stack.features,
+                              d.frame_star)
+        if rgb is not None:
+            return d, rgb
+    raise ValueError(f"no device of this run has a picture to show (the reference '{ref.name}' is a "
+                     f"{ref.modality.params.type}); add one with images, e.g. an endoscope or a probe")
