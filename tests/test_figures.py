@@ -318,3 +318,64 @@ def test_the_needle_plot_marks_the_tip_at_the_end_apart_from_the_target(needle_s
     end, = [ln for ln in ax.get_lines() if ln.get_label() == "tip at the end"]
     assert np.allclose([end.get_xdata()[0], end.get_ydata()[0]], [12.0, -80.0])
     assert "target" in [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+# -- scale bars --------------------------------------------------------------------------------------
+def _bar_px(framed):
+    """Length (px) of the longest run of the bar's white in the legend band, on two rows at once."""
+    from medvs.report.video import BAND
+
+    white = np.all(framed[-BAND:] == 235, axis=-1)
+    both = white[1:] & white[:-1]
+    best = 0
+    for row in both:
+        run = 0
+        for on in row:
+            run = run + 1 if on else 0
+            best = max(best, run)
+    return best
+
+
+@pytest.mark.parametrize("scenario, device, key", [("us_lesion_positioning", "device", "view"),
+                                                   ("needle_steering_3dus", "probe", "slice_xy"),
+                                                   ("slice_rods_ibvs", "ct", "view")])
+def test_a_framed_view_has_a_scale_bar_of_its_pixel_size(scenario, device, key):
+    from medvs.report.snapshot import snapshot_frames
+    from medvs.report.video import compose
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = ROOT / "scenarios" / f"{scenario}.yaml"
+    sim = build(load_scenario(path), path.parent, str(path))
+    d = sim.devices[device]
+    frame = snapshot_frames(sim)[device]
+    picture = d.modality.views(frame, d.stack.features, d.frame_star)[key]
+    mm_per_px, note = d.modality.view_scale()
+    # The pixel size against the device's field of view: its width (mm) spans the picture's columns.
+    assert np.isclose(mm_per_px * picture.shape[1], d.modality.params.width * 1e3, atol=2 * mm_per_px)
+    framed = compose(picture[..., ::-1].copy(), "t", (mm_per_px, note))
+    k = -(-VIEW_MIN_SIDE // max(picture.shape[:2]))            # compose's enlargement
+    px_mm = mm_per_px / k                                       # mm per pixel of the framed picture
+    bar_mm = _bar_px(framed) * px_mm
+    exponent = np.floor(np.log10(bar_mm))
+    m = min((1, 2, 5, 10), key=lambda m: abs(bar_mm / 10 ** exponent - m))
+    assert abs(bar_mm - m * 10 ** exponent) < 1.5 * px_mm         # a round length, to a pixel
+    # The longest round length in a quarter of the width: the next one (×2 or ×2.5) would not fit.
+    assert _bar_px(framed) <= framed.shape[1] / 4 + 1 < {1: 2, 2: 2.5, 5: 2, 10: 2}[m] * _bar_px(framed)
+
+
+def test_the_endoscope_view_gives_its_focal_length_and_field_of_view_not_a_bar():
+    from medvs.report.video import compose
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = ROOT / "scenarios" / "quickstart.yaml"
+    sim = build(load_scenario(path), path.parent, str(path))
+    cam = sim.reference.modality.camera
+    mm_per_px, note = sim.reference.modality.view_scale()
+    assert mm_per_px is None
+    fov = np.degrees(2 * np.arctan(cam.width / (2 * cam.fx)))
+    assert note == f"f = {cam.fx:.0f} px, FOV {fov:.0f} x {np.degrees(2 * np.arctan(cam.height / (2 * cam.fy))):.0f} deg"
+    assert 50 < fov < 60                                        # quickstart: 320 px at f = 300 px
+    framed = compose(np.full((cam.height, cam.width, 3), 200, np.uint8), "t", (mm_per_px, note))
+    assert _bar_px(framed) < 20                                 # text, no bar

@@ -250,6 +250,12 @@ class Modality(ABC):
         """An RGB uint8 picture of ``frame`` with what ``features`` measure drawn on it, or None."""
         return None
 
+    def view_scale(self) -> tuple:
+        """``(mm_per_px, note)``: the side (mm) of one pixel of :meth:`view` for the framed picture's scale
+        bar (None: no single metric scale, as in a perspective image), and a note on the scale written
+        where the bar would be ("" for none). Default: ``(None, "")``."""
+        return None, ""
+
     def views(self, frame, features, frame_star) -> dict:
         """The pictures ``medvs snapshot`` writes, name → RGB uint8 (default: ``view`` alone, if any)."""
         view = self.view(frame, features, frame_star)

@@ -127,6 +127,13 @@ class Endoscope(Modality):
         """The image (rendered, or drawn in ideal mode) with measured (green) and desired (red) features."""
         return draw_view(self.camera, self.phantom, features, frame, frame_star)
 
+    def view_scale(self) -> tuple:
+        """No mm bar: a pinhole image's mm per pixel is depth / f, different for each depth in the scene;
+        the note gives the focal length and the field of view, from which a size at a depth follows."""
+        c = self.camera
+        fov = [np.degrees(2 * np.arctan(n / (2 * f))) for n, f in ((c.width, c.fx), (c.height, c.fy))]
+        return None, f"f = {c.fx:.0f} px, FOV {fov[0]:.0f} x {fov[1]:.0f} deg"
+
     def arrays(self, frame) -> dict:
         """``image``: the rendered RGB image (image mode only)."""
         return {} if frame.image is None else {"image": frame.image}

@@ -153,6 +153,10 @@ class Us2d(UsProbe):
         extent = (-self.model.cu * px, (W - self.model.cu) * px, H * px, 0.0)
         return [("", self.view(frame, features, frame_star), extent, "x lateral (mm)", "y depth (mm)")]
 
+    def view_scale(self) -> tuple:
+        """The probe's pixel size (mm): the view is the B-mode image, pixel for pixel."""
+        return self.model.pixel * 1e3, ""
+
     def view(self, frame, features, frame_star):
         """The B-mode image with the sections the features use and each feature's
         :meth:`~medvs.feature.base.Feature.overlay`: measured (green), desired (red)."""

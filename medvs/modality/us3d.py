@@ -614,6 +614,14 @@ class Us3d(UsProbe):
             cv2.putText(band, line, (4, 16 + 16 * i), font, scale, (235, 235, 235), 1, cv2.LINE_AA)
         return np.vstack([band, row])
 
+    def _px_per_voxel(self) -> int:
+        """Whole magnification of the slices in :meth:`view`: the longest axis to at least 256 px."""
+        return max(1, int(np.ceil(256 / max(self.model.shape))))
+
+    def view_scale(self) -> tuple:
+        """The voxel size (mm) over the slices' magnification."""
+        return self.model.voxel * 1e3 / self._px_per_voxel(), ""
+
     def views(self, frame, features, frame_star) -> dict:
         """``view`` (:meth:`view`) and ``slice_xy``, ``slice_zy``, ``slice_xz`` (see :meth:`_slices`)."""
         return {"view": self.view(frame, features, frame_star),
@@ -656,7 +664,7 @@ class Us3d(UsProbe):
         panels = {"slice_xy": (vol[cw], (0, 1), (*u, v[1], v[0]), f"x-y, z = {(cw - frame.cw) * mm:.1f} mm"),
                   "slice_zy": (vol[:, :, cu].T, (2, 1), (*w, v[1], v[0]), f"z-y, x = {(cu - frame.cu) * mm:.1f} mm"),
                   "slice_xz": (vol[:, cv, :], (0, 2), (*u, w[1], w[0]), f"x-z, y = {cv * mm:.1f} mm")}
-        scale = max(1, int(np.ceil(256 / max(nx, ny, nz))))
+        scale = self._px_per_voxel()
         out = {}
         for key, (img, (ic, ir), extent, title) in panels.items():
             rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),

@@ -89,7 +89,8 @@ def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
         files = []
         for key, picture in d.modality.views(frame, d.stack.features, d.frame_star).items():
             caption = f"{name}: {key} at the {at} pose" if several else f"{key} at the {at} pose"
-            cv2.imwrite(str(out / f"{key}.png"), compose(cv2.cvtColor(picture, cv2.COLOR_RGB2BGR), caption))
+            cv2.imwrite(str(out / f"{key}.png"), compose(cv2.cvtColor(picture, cv2.COLOR_RGB2BGR), caption,
+                                                         d.modality.view_scale()))
             files.append(f"{key}.png")
         for key, array in d.modality.arrays(frame).items():
             np.save(out / f"{key}.npy", array)

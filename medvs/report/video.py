@@ -5,25 +5,64 @@ from pathlib import Path
 
 from ..modality.base import VIEW_FONT, VIEW_MIN_SIDE, fit_lines, visible_colours
 
-__all__ = ["write_video", "compose"]
+__all__ = ["write_video", "compose", "scale_bar"]
 
 #: Height (px) of the dark bands above (time, ‖e‖) and below (the legend) the picture.
 BAND = 24
 
 
-def compose(img, title):
+def scale_bar(mm_per_px: float, max_px: float) -> tuple:
+    """The longest round length (1, 2 or 5 × 10ⁿ mm) whose bar fits in ``max_px`` pixels of ``mm_per_px``.
+
+    Parameters
+    ----------
+    mm_per_px : float
+        Side of one pixel of the picture (mm).
+    max_px : float
+        Longest bar allowed (px).
+
+    Returns
+    -------
+    (float, int)
+        Its length in mm and in pixels (rounded).
+
+    Examples
+    --------
+    >>> scale_bar(0.2, 120)            # 20 mm would be 100 px, 50 mm 250 px
+    (20.0, 100)
+    >>> scale_bar(1 / 3, 120)
+    (20.0, 60)
+    """
+    import math
+
+    top = max_px * mm_per_px
+    n = math.floor(math.log10(top))
+    mm = max(m * 10.0 ** e for e in (n - 1, n) for m in (1, 2, 5) if m * 10.0 ** e <= top)
+    return mm, int(round(mm / mm_per_px))
+
+
+def compose(img, title, scale=(None, "")):
     """A picture framed for a reader (BGR uint8): ``img`` (BGR) enlarged to
     :data:`~medvs.modality.base.VIEW_MIN_SIDE` (its longer side, as a slice view already is), between
-    a title band and a legend band naming the colours drawn on it.
+    a title band and a legend band naming the colours drawn on it, with a scale bar at its right.
 
     The video's frames and the snapshot's pictures. The text is not written on
     the picture, where a dark B-mode or a bright endoscope image would hide it.
 
+    Parameters
+    ----------
+    img : ndarray (h, w, 3) uint8, BGR
+    title : str
+    scale : (float or None, str)
+        The device's :meth:`~medvs.modality.base.Modality.view_scale`: mm per pixel of ``img``, for a
+        bar of a round length (:func:`scale_bar`, at most a quarter of the width), and a note written
+        instead when there is none (an endoscope's focal length).
+
     Examples
     --------
     >>> import numpy as np
-    >>> out = compose(np.zeros((100, 120, 3), np.uint8), "t = 0 s")
-    >>> out.shape                      # enlarged 4 times, the bands above and below
+    >>> out = compose(np.zeros((100, 120, 3), np.uint8), "t = 0 s", (0.5, ""))
+    >>> out.shape                      # enlarged 4 times, the bands above and below; a 20 mm bar of 160 px
     (448, 480, 3)
     """
     import cv2
@@ -36,16 +75,28 @@ def compose(img, title):
     h, w = img.shape[:2]
     out = np.full((h + 2 * BAND + h % 2, w + w % 2, 3), 30, np.uint8)  # even sides, as codecs want
     out[BAND:BAND + h, :w] = img
-    (font, scale), white = VIEW_FONT, (235, 235, 235)
-    cv2.putText(out, fit_lines(title, w - 12)[0], (6, BAND - 7), font, scale, white, 1, cv2.LINE_AA)
+    (font, size), white = VIEW_FONT, (235, 235, 235)
+    cv2.putText(out, fit_lines(title, w - 12)[0], (6, BAND - 7), font, size, white, 1, cv2.LINE_AA)
     y = out.shape[0] - BAND // 2
     x = 6
     for text, colour in shown:
         cv2.rectangle(out, (x, y - 5), (x + 10, y + 5), colour, -1)
-        cv2.putText(out, text, (x + 15, y + 5), font, scale, white, 1, cv2.LINE_AA)
-        x += 30 + cv2.getTextSize(text, font, scale, 1)[0][0]
+        cv2.putText(out, text, (x + 15, y + 5), font, size, white, 1, cv2.LINE_AA)
+        x += 30 + cv2.getTextSize(text, font, size, 1)[0][0]
     if not shown:
-        cv2.putText(out, "no feature drawn", (x, y + 5), font, scale, white, 1, cv2.LINE_AA)
+        cv2.putText(out, "no feature drawn", (x, y + 5), font, size, white, 1, cv2.LINE_AA)
+        x += 20 + cv2.getTextSize("no feature drawn", font, size, 1)[0][0]
+    mm_per_px, note = scale
+    if mm_per_px is not None:
+        mm, n = scale_bar(mm_per_px / k, max(min(w / 4, w - x - 80), 10))   # 80 px: its label, clear of the legend
+        label = f"{mm:g} mm"
+        cv2.rectangle(out, (w - 6 - n, y - 1), (w - 7, y), white, -1)   # 2 px high, its length exact
+        cv2.putText(out, label, (w - 12 - n - cv2.getTextSize(label, font, size, 1)[0][0], y + 5), font, size,
+                    white, 1, cv2.LINE_AA)
+    elif note:
+        line = fit_lines(note, w - x - 12)[0]
+        cv2.putText(out, line, (w - 6 - cv2.getTextSize(line, font, size, 1)[0][0], y + 5), font, size, white, 1,
+                    cv2.LINE_AA)
     return out
 
 
@@ -83,7 +134,8 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
         rgb = first if k == 0 else shown.modality.view(shown.modality.acquire(log.device_poses[shown.name][k],
                                                                               float(log.t[k])),
                                                        shown.stack.features, shown.frame_star)
-        img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s   |e| = {log.enorm[k]:.2e}")
+        img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s   |e| = {log.enorm[k]:.2e}",
+                      shown.modality.view_scale())
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
         writer.write(img)
