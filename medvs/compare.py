@@ -15,7 +15,7 @@ from .status import FAILED
 __all__ = ["controller_variants", "compare", "check_budget", "COLUMNS"]
 
 #: comparison.csv columns (feature units unless the name says otherwise).
-COLUMNS = ["controller", "rms_error", "rms_error_std", "max_error", "rms_error_mm", "max_error_mm",
+COLUMNS = ["controller", "rms_error", "rms_error_std", "max_error", "rms_error_mm", "rms_error_mm_std", "max_error_mm",
            "settling_time_s", "control_effort_rms", "runs", "failed", "statuses"]
 
 
@@ -62,9 +62,9 @@ def _one_run(args):
         log = run(sim)
         m = summarize(log, sim)
     except Exception as exc:  # noqa: BLE001 - reported as this run's status
-        return {"status": "error", "status_detail": describe(exc)}, np.zeros(0), np.zeros(0), np.zeros(0)
+        return {"status": "error", "status_detail": describe(exc)}, np.zeros(0), np.zeros(0), np.zeros(0), []
     err_m, _ = pose_errors(log.cTo, scn.desired.cMo.T()) if log.n else (np.zeros(0), None)
-    return m, log.t, log.enorm, err_m * 1e3
+    return m, log.t, log.enorm, err_m * 1e3, log.units
 
 
 def _mean_std(values):
@@ -213,7 +213,7 @@ def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None, 
         run produced the quantity; ``failed`` counts the others, whose statuses
         are in ``statuses``).
     curves : dict
-        Controller name → (t, ‖e‖, 3D error mm) of the first seed.
+        Controller name → (t, ‖e‖, 3D error mm, the units of e's components) of the first seed.
     """
     variants, jobs = _jobs(scn, names, seeds, base_dir, file)
     for _, params in variants:
@@ -228,7 +228,7 @@ def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None, 
         rows.append({
             "controller": name, "rms_error": rms, "rms_error_std": rms_std,
             "max_error": _mean_std([m.get("tracking_max_error") for m in ms])[0],
-            "rms_error_mm": _mean_std([m.get("tracking_rms_error_mm") for m in ms])[0],
+            **dict(zip(("rms_error_mm", "rms_error_mm_std"), _mean_std([m.get("tracking_rms_error_mm") for m in ms]))),
             "max_error_mm": _mean_std([m.get("tracking_max_error_mm") for m in ms])[0],
             "settling_time_s": _mean_std([m.get("tracking_settling_time_s") for m in ms])[0],
             "control_effort_rms": _mean_std([m.get("control_effort_rms") for m in ms])[0],
@@ -252,44 +252,55 @@ def write_csv(rows, path: Path):
 
 
 def write_plot(rows, curves, title, steady_after, path: Path):
-    """comparison.png: ‖e‖ against time for every controller, and bars of the steady RMS error."""
+    """comparison.png: the true 3D position error (mm) and ‖e‖₂ (its unit named, or said to mix
+    units) against time for every controller, and bars of the steady RMS 3D error (mm)."""
     from .report.mpl import plain_log_ticks, pyplot, save_figure
+    from .report.plots import _positive, norm_label
 
     plt = pyplot()
-
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [2.2, 1]})
+    fig = plt.figure(figsize=(12, 7.0))
+    grid = fig.add_gridspec(2, 2, width_ratios=[2.2, 1])
+    ax_mm = fig.add_subplot(grid[0, 0])
+    ax_e = fig.add_subplot(grid[1, 0], sharex=ax_mm)
+    ax2 = fig.add_subplot(grid[:, 1])
     ran = {name: c for name, c in curves.items() if len(c[0])}  # a failed first seed has no curve
-    for name, (t, enorm, _mm) in ran.items():
-        ax1.plot(t, enorm, lw=1.0, label=name)
-    if ran:
-        ax1.axvspan(steady_after, max(t[-1] for t, _, _ in ran.values()), color="0.9", zorder=0,
-                    label="steady window")
-    ax1.set_yscale("log")
-    plain_log_ticks(ax1.yaxis)
-    ax1.set_xlabel("time (s)")
-    ax1.set_ylabel("‖e‖₂ (feature units)")
-    ax1.set_title(f"{title}: tracking error (first seed)")
-    ax1.grid(alpha=0.3, which="both")
-    ax1.legend(fontsize=8)
+    label, k = norm_label(next(iter(ran.values()))[3] if ran else [])
+    for name, (t, enorm, mm, _) in ran.items():
+        ax_mm.plot(t, mm, lw=1.0, label=name)
+        ax_e.plot(t, _positive(enorm * k), lw=1.0, label=name)
+    for ax in (ax_mm, ax_e):
+        if ran:
+            ax.axvspan(steady_after, max(c[0][-1] for c in ran.values()), color="0.9", zorder=0,
+                       label="steady window")
+        ax.set_yscale("log")
+        plain_log_ticks(ax.yaxis)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax_mm.set_ylabel("3D position error (mm)")
+    ax_mm.set_title(f"{title}: tracking error (first seed)\ntrue position error of the reference device",
+                    fontsize=10)
+    ax_e.set_ylabel(label)
+    ax_e.set_title("measured feature error e = s − s*", fontsize=9)
+    ax_e.set_xlabel("time (s)")
     names = [r["controller"] for r in rows]
-    rms = [r["rms_error"] or 0.0 for r in rows]
-    err = [r["rms_error_std"] or 0.0 for r in rows]
-    bars = ax2.bar(names, rms, yerr=err if any(err) else None, color=[f"C{i}" for i in range(len(rows))],
-                   capsize=4)
+    mm = [r["rms_error_mm"] or 0.0 for r in rows]
+    err = [r["rms_error_mm_std"] or 0.0 for r in rows]
+    bars = ax2.bar(names, mm, yerr=err if any(err) else None, color=[f"C{i}" for i in range(len(rows))], capsize=4)
     for b, r in zip(bars, rows):
-        mm = r["rms_error_mm"]
-        ax2.annotate(f"{r['rms_error']:.2g}\n({mm:.2g} mm)" if mm is not None and r["rms_error"] else "",
+        e = r["rms_error"]
+        ax2.annotate(f"{r['rms_error_mm']:.2g} mm" + (f"\n‖e‖ {e * k:.2g}" if e is not None else "")
+                     if r["rms_error_mm"] else "",
                      (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom", fontsize=8)
-    positive = [x for x in rms if x > 0]
+    positive = [x for x in mm if x > 0]
     if positive:  # log scale, with room above the tallest bar for its label
         ax2.set_yscale("log")
         plain_log_ticks(ax2.yaxis)
-        ax2.set_ylim(min(positive) / 3, max(positive) * 4)
+        ax2.set_ylim(min(positive) / 3, max(positive) * 6)
     else:  # no run reached the steady window
         ax2.text(0.5, 0.5, "no steady-window data\n(run shorter than run.steady_after?)", ha="center",
                  va="center", transform=ax2.transAxes)
-    ax2.set_ylabel("RMS ‖e‖ over the steady window")
-    ax2.set_title("steady-state RMS error (3D error in mm)")
+    ax2.set_ylabel("RMS 3D position error (mm)")
+    ax2.set_title(f"steady-window RMS\n(labels: also RMS {label})", fontsize=9)
     ax2.grid(alpha=0.3, axis="y", which="both")
     save_figure(fig, path)
 

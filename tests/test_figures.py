@@ -379,3 +379,56 @@ def test_the_endoscope_view_gives_its_focal_length_and_field_of_view_not_a_bar()
     assert 50 < fov < 60                                        # quickstart: 320 px at f = 300 px
     framed = compose(np.full((cam.height, cam.width, 3), 200, np.uint8), "t", (mm_per_px, note))
     assert _bar_px(framed) < 20                                 # text, no bar
+
+
+# -- comparison and velocity plots -------------------------------------------------------------------
+def _compare_rows(names):
+    return [{"controller": n, "rms_error": 0.01 * (i + 1), "rms_error_std": 0.0, "rms_error_mm": 2.0 * (i + 1),
+             "rms_error_mm_std": 0.1} for i, n in enumerate(names)]
+
+
+@pytest.mark.parametrize("units, label, k", [(["m", "m", "m"], "‖e‖₂ (mm)", 1e3),
+                                             (["N", "rad", "rad"], "‖e‖₂ mixing N, rad (SI values, no unit)", 1.0)])
+def test_the_comparison_plots_mm_and_names_the_unit_of_e(saved, tmp_path, units, label, k):
+    from medvs.compare import write_plot
+
+    t = np.linspace(0, 10, 50)
+    curves = {n: (t, 0.01 * np.exp(-t), 5.0 * np.exp(-t), units) for n in ("p", "pi")}
+    write_plot(_compare_rows(["p", "pi"]), curves, "s", 5.0, tmp_path / "c.png")
+    ax_mm, ax_e, bars = saved[-1].axes
+    assert ax_mm.get_ylabel() == "3D position error (mm)" and np.allclose(ax_mm.get_lines()[0].get_ydata(), 5 * np.exp(-t))
+    assert ax_e.get_ylabel() == label and np.allclose(ax_e.get_lines()[0].get_ydata(), 0.01 * k * np.exp(-t))
+    assert bars.get_ylabel() == "RMS 3D position error (mm)"
+    assert [p.get_height() for p in bars.patches] == [2.0, 4.0]    # the mm, not the feature-unit RMS
+    assert "feature units" not in " ".join(a.get_ylabel() for a in saved[-1].axes)
+
+
+def _velocity_log(k=40):
+    t = np.linspace(0, 2, k)
+    u = np.zeros((k, 6))
+    u[:, 0], u[:, 4] = 0.03 * np.exp(-t), 0.2 * np.exp(-t)         # 30 mm/s and 0.2 rad/s at the start
+    v = u.copy()
+    v[:, 0] *= 1.5                                                  # a device off the effector: faster
+    return SimpleNamespace(t=t, u=u, v=v)
+
+
+def test_velocity_limits_are_drawn_on_the_effector_speed_they_cap(saved, tmp_path):
+    from medvs.report.plots import plot_velocity
+
+    log = _velocity_log()
+    plot_velocity(log, "s", tmp_path / "v.png", (0.05, None))
+    axes = saved[-1].axes
+    assert len(axes) == 3                                           # the twist (2) and |v| alone: ω not limited
+    for ax in axes[:2]:                                             # no limit on the device twist
+        assert not [ln for ln in ax.get_lines() if ln.get_label().startswith("max_")]
+    speed, limit = axes[2].get_lines()
+    assert np.allclose(speed.get_ydata(), np.linalg.norm(log.u[:, :3], axis=1) * 1e3)
+    assert limit.get_label() == "max_linear_velocity" and np.allclose(limit.get_ydata(), 50.0)
+    assert axes[2].get_ylabel() == "|v| (mm/s)"
+
+
+def test_velocity_without_limits_draws_the_twist_only(saved, tmp_path):
+    from medvs.report.plots import plot_velocity
+
+    plot_velocity(_velocity_log(), "s", tmp_path / "v.png")
+    assert [a.get_ylabel() for a in saved[-1].axes] == ["linear (mm/s)", "angular (deg/s)"]

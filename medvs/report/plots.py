@@ -5,9 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .mpl import plain_log_ticks, save_figure
+from .mpl import limit_lines, plain_log_ticks, save_figure
 
-__all__ = ["write_plots", "unit_groups", "MAX_PLOT_POINTS"]
+__all__ = ["write_plots", "unit_groups", "norm_label", "MAX_PLOT_POINTS"]
 
 _AXES = ("x", "y", "z")
 
@@ -53,6 +53,25 @@ def unit_groups(units) -> list:
     return [(*_SHOWN.get(u, (u, 1.0)), idx) for u, idx in groups.items()]
 
 
+def norm_label(units) -> tuple:
+    """The axis label of ‖e‖₂ over components of ``units`` (SI) and the factor from SI to it.
+
+    One unit: ‖e‖₂ in it (as :func:`unit_groups` draws it). Mixed units: the SI values summed as
+    they are (what the stop test reads), said so, since newtons plus radians have no unit.
+
+    Examples
+    --------
+    >>> norm_label(["m", "m", "m"])
+    ('‖e‖₂ (mm)', 1000.0)
+    >>> norm_label(["N", "rad", "rad"])
+    ('‖e‖₂ mixing N, rad (SI values, no unit)', 1.0)
+    """
+    groups = unit_groups(units)
+    if len(groups) == 1:
+        return f"‖e‖₂ ({groups[0][0]})", groups[0][1]
+    return f"‖e‖₂ mixing {', '.join(dict.fromkeys(u or 'unitless' for u in units))} (SI values, no unit)", 1.0
+
+
 def _positive(x):
     """``x`` with its zeros (an exact match) as NaN, for a log axis that would otherwise plunge to 1e-300."""
     return np.where(x > 0, x, np.nan)
@@ -81,11 +100,11 @@ def plot_error(log, title, path, stop_error=None):
     axes[0].set_title(f"{title}: feature error e = s − s*, one panel per unit")
     ax = axes[-1]
     if len(groups) == 1:
-        unit = groups[0][0]
-        ax.semilogy(log.t, _positive(log.enorm * groups[0][1]), color="k", label="‖e‖₂")
+        label, k = norm_label(log.units)
+        ax.semilogy(log.t, _positive(log.enorm * k), color="k", label="‖e‖₂")
         if stop_error is not None:
-            ax.axhline(stop_error * groups[0][1], color="C3", ls="--", lw=1, label="stop_error")
-        ax.set_ylabel(f"‖e‖₂ ({unit})")
+            ax.axhline(stop_error * k, color="C3", ls="--", lw=1, label="stop_error")
+        ax.set_ylabel(label)
     else:
         for unit, k, idx in groups:
             n = np.linalg.norm(log.e[:, idx], axis=1)
@@ -102,23 +121,44 @@ def plot_error(log, title, path, stop_error=None):
     save_figure(fig, path)
 
 
-def plot_velocity(log, title, path):
-    """Commanded device twist: linear (mm/s) and angular (deg/s) components."""
-    plt, fig = _figure(figsize=(8, 5.5))
-    ax1 = fig.add_subplot(2, 1, 1)
+def plot_velocity(log, title, path, limits=(None, None)):
+    """Commanded device twist: linear (mm/s) and angular (deg/s) components; and, under a robot's
+    velocity limits, the speeds they cap.
+
+    The limits (a 6-DOF robot's ``max_linear_velocity``, ``max_angular_velocity``) cap the norms of the
+    effector command ``u``, not the device twist ``Ŵu`` above (a device off the effector's origin moves
+    at another speed): each set limit gets a panel of that norm with the limit drawn as a line.
+
+    Parameters
+    ----------
+    limits : (float or None, float or None)
+        The commanded robot's |v| limit (m/s) and |ω| limit (rad/s).
+    """
+    capped = [(j, lim) for j, lim in enumerate(limits) if lim is not None] if log.u.shape[1] == 6 else []
+    plt, fig = _figure(figsize=(8, 5.5 + 2.0 * len(capped)))
+    axes = fig.subplots(2 + len(capped), 1, sharex=True)
+    ax1, ax2 = axes[:2]
     for j in range(3):
         ax1.plot(log.t, log.v[:, j] * 1e3, label=f"v{_AXES[j]}")
     ax1.set_ylabel("linear (mm/s)")
     ax1.set_title(f"{title}: commanded device twist Ŵu\n(device frame, as the controller models it)", fontsize=10)
     ax1.legend(fontsize=8, ncol=3)
     ax1.grid(alpha=0.3)
-    ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
     for j in range(3):
         ax2.plot(log.t, np.degrees(log.v[:, 3 + j]), label=f"ω{_AXES[j]}")
     ax2.set_ylabel("angular (deg/s)")
-    ax2.set_xlabel("time (s)")
     ax2.legend(fontsize=8, ncol=3)
     ax2.grid(alpha=0.3)
+    for ax, (j, lim) in zip(axes[2:], capped):
+        unit, k, name = (("mm/s", 1e3, "max_linear_velocity"), ("deg/s", 180.0 / np.pi, "max_angular_velocity"))[j]
+        speed = np.linalg.norm(log.u[:, 3 * j:3 * j + 3], axis=1) * k
+        ax.plot(log.t, speed, color="k", lw=1.0, label=f"effector {'|v|' if j == 0 else '|ω|'}")
+        limit_lines(ax, speed, [(lim * k, name)], unit)
+        ax.set_ylabel(f"{'|v|' if j == 0 else '|ω|'} ({unit})")
+        ax.set_title("the effector command u, whose norm the robot's limit caps", fontsize=9)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
     save_figure(fig, path)
 
 
@@ -200,7 +240,9 @@ def write_plots(log, sim, folder: Path, title=None):
     out = {"error": folder / "error_norm.png", "velocity": folder / "velocity.png",
            "trajectory": folder / "trajectory_3d.png"}
     plot_error(log, title, out["error"], sim.scenario.run.stop_error)
-    plot_velocity(log, title, out["velocity"])
+    robot = sim.layout.robots[sim.layout.robot]
+    plot_velocity(log, title, out["velocity"], (getattr(robot, "max_linear_velocity", None),
+                                                getattr(robot, "max_angular_velocity", None)))
     plot_trajectory_3d(log, sim, title, out["trajectory"])
     several = len(sim.devices) > 1
     for name, d in sim.devices.items():
