@@ -239,3 +239,196 @@ def test_a_snapshot_view_is_enlarged_with_a_legend(tmp_path):
     legend = view[-BAND:].astype(int)
     for colour in (MEASURED_BGR, DESIRED_BGR):   # the start: both outlines drawn, both named
         assert np.any(np.all(np.abs(legend - np.array(colour)) <= 10, axis=-1))
+
+
+# -- the needle's target -----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def needle_sim():
+    """needle_steering_3dus built, and its probe's first acquisition (with the needle in the volume)."""
+    from medvs.report.snapshot import snapshot_frames
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = ROOT / "scenarios" / "needle_steering_3dus.yaml"
+    sim = build(load_scenario(path), path.parent, str(path))
+    return sim, snapshot_frames(sim)["probe"]
+
+
+def _colour_mask(rgb, bgr, tol=40):
+    return np.all(np.abs(rgb.astype(int) - np.array(bgr[::-1])) <= tol, axis=-1)
+
+
+def test_the_needle_target_is_a_ring_of_its_radius_in_its_own_colour(needle_sim):
+    from medvs.modality.base import TARGET_BGR
+
+    sim, frame = needle_sim
+    d = sim.devices["probe"]
+    f = d.stack.features[0]
+    c, r = f.target.sphere(frame)
+    assert np.isclose(r, 2.5e-3, rtol=0.25)                      # the 2.5 mm sphere, from its voxels
+    tip = f.needle(frame)[0]
+    assert np.linalg.norm(c - tip) > 0.05                         # at the start: far apart, so not confused
+    title, rgb, _ = d.modality._slices(frame, d.stack.features, d.frame_star)["slice_xy"]
+    scale = rgb.shape[1] / frame.shape[2]                          # px per voxel
+    u, v, _ = frame.to_voxels(c[None])[0]
+    cx, cy, R = (u + 0.5) * scale - 0.5, (v + 0.5) * scale - 0.5, r / frame.voxel_size * scale
+    cyan = _colour_mask(rgb, TARGET_BGR)
+    yy, xx = np.nonzero(cyan)
+    dist = np.hypot(xx - cx, yy - cy)
+    assert len(dist) > 2 * np.pi * R                               # a whole ring, 2 px thick
+    assert np.all(np.abs(dist - R) <= 2.5)                         # at the target's radius, and nowhere else
+    # The tip's cross is the measured colour, not the target's.
+    ut, vt, _ = frame.to_voxels(tip[None])[0]
+    tx, ty = int(round((ut + 0.5) * scale - 0.5)), int(round((vt + 0.5) * scale - 0.5))
+    around = (slice(max(ty - 3, 0), ty + 4), slice(max(tx - 3, 0), tx + 4))
+    assert _colour_mask(rgb, MEASURED_BGR)[around].any() and not cyan[around].any()
+
+
+def test_the_needle_bmode_legend_names_the_target(needle_sim, saved, tmp_path):
+    sim, frame = needle_sim
+    d = sim.devices["probe"]
+    _, _, legend = _plot_bmode(d.modality, d.stack.features, d.frame_star, [frame.cTo, frame.cTo], saved, tmp_path)
+    assert legend == ["measured", "target"]
+
+
+def test_the_video_shows_the_probe_when_the_reference_has_no_picture(needle_sim):
+    from medvs.modality.base import TARGET_BGR
+    from medvs.report.video import _shown_device, compose
+
+    sim, frame = needle_sim
+    assert sim.reference.name == "tip" and sim.reference.modality.view(None, [], None) is None
+    log = SimpleNamespace(device_poses={"tip": np.eye(4)[None], "probe": frame.cTo[None]}, t=np.zeros(1))
+    shown, rgb = _shown_device(log, sim)
+    assert shown.name == "probe"
+    legend = compose(rgb[..., ::-1].copy(), "t = 0 s")[-24:]
+    assert _colour_mask(legend, TARGET_BGR[::-1], 10).any()       # BGR picture: the legend's cyan key
+
+
+def test_the_needle_plot_marks_the_tip_at_the_end_apart_from_the_target(needle_sim, saved, tmp_path):
+    sim, _ = needle_sim
+    tip = sim.reference
+    k = 20
+    z = np.linspace(-0.01, -0.08, k)
+    wTc = np.tile(np.eye(4), (k, 1, 1))
+    wTc[:, 0, 3], wTc[:, 2, 3] = np.linspace(0, 0.012, k), z
+    cTo = np.linalg.inv(wTc)                                      # phantom frame = world frame
+    log = SimpleNamespace(n=k, t=np.linspace(0, 1, k), wTc=wTc, cTo=cTo, u=np.zeros((k, 2)))
+    tip.modality.plots("tip", log, None, tip.stack.features, tip.frame_star, "s", tmp_path)
+    ax = saved[-1].axes[0]
+    end, = [ln for ln in ax.get_lines() if ln.get_label() == "tip at the end"]
+    assert np.allclose([end.get_xdata()[0], end.get_ydata()[0]], [12.0, -80.0])
+    assert "target" in [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+# -- scale bars --------------------------------------------------------------------------------------
+def _bar_px(framed):
+    """Length (px) of the longest run of the bar's white in the legend band, on two rows at once."""
+    from medvs.report.video import BAND
+
+    white = np.all(framed[-BAND:] == 235, axis=-1)
+    both = white[1:] & white[:-1]
+    best = 0
+    for row in both:
+        run = 0
+        for on in row:
+            run = run + 1 if on else 0
+            best = max(best, run)
+    return best
+
+
+@pytest.mark.parametrize("scenario, device, key", [("us_lesion_positioning", "device", "view"),
+                                                   ("needle_steering_3dus", "probe", "slice_xy"),
+                                                   ("slice_rods_ibvs", "ct", "view")])
+def test_a_framed_view_has_a_scale_bar_of_its_pixel_size(scenario, device, key):
+    from medvs.report.snapshot import snapshot_frames
+    from medvs.report.video import compose
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = ROOT / "scenarios" / f"{scenario}.yaml"
+    sim = build(load_scenario(path), path.parent, str(path))
+    d = sim.devices[device]
+    frame = snapshot_frames(sim)[device]
+    picture = d.modality.views(frame, d.stack.features, d.frame_star)[key]
+    mm_per_px, note = d.modality.view_scale()
+    # The pixel size against the device's field of view: its width (mm) spans the picture's columns.
+    assert np.isclose(mm_per_px * picture.shape[1], d.modality.params.width * 1e3, atol=2 * mm_per_px)
+    framed = compose(picture[..., ::-1].copy(), "t", (mm_per_px, note))
+    k = -(-VIEW_MIN_SIDE // max(picture.shape[:2]))            # compose's enlargement
+    px_mm = mm_per_px / k                                       # mm per pixel of the framed picture
+    bar_mm = _bar_px(framed) * px_mm
+    exponent = np.floor(np.log10(bar_mm))
+    m = min((1, 2, 5, 10), key=lambda m: abs(bar_mm / 10 ** exponent - m))
+    assert abs(bar_mm - m * 10 ** exponent) < 1.5 * px_mm         # a round length, to a pixel
+    # The longest round length in a quarter of the width: the next one (×2 or ×2.5) would not fit.
+    assert _bar_px(framed) <= framed.shape[1] / 4 + 1 < {1: 2, 2: 2.5, 5: 2, 10: 2}[m] * _bar_px(framed)
+
+
+def test_the_endoscope_view_gives_its_focal_length_and_field_of_view_not_a_bar():
+    from medvs.report.video import compose
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = ROOT / "scenarios" / "quickstart.yaml"
+    sim = build(load_scenario(path), path.parent, str(path))
+    cam = sim.reference.modality.camera
+    mm_per_px, note = sim.reference.modality.view_scale()
+    assert mm_per_px is None
+    fov = np.degrees(2 * np.arctan(cam.width / (2 * cam.fx)))
+    assert note == f"f = {cam.fx:.0f} px, FOV {fov:.0f} x {np.degrees(2 * np.arctan(cam.height / (2 * cam.fy))):.0f} deg"
+    assert 50 < fov < 60                                        # quickstart: 320 px at f = 300 px
+    framed = compose(np.full((cam.height, cam.width, 3), 200, np.uint8), "t", (mm_per_px, note))
+    assert _bar_px(framed) < 20                                 # text, no bar
+
+
+# -- comparison and velocity plots -------------------------------------------------------------------
+def _compare_rows(names):
+    return [{"controller": n, "rms_error": 0.01 * (i + 1), "rms_error_std": 0.0, "rms_error_mm": 2.0 * (i + 1),
+             "rms_error_mm_std": 0.1} for i, n in enumerate(names)]
+
+
+@pytest.mark.parametrize("units, label, k", [(["m", "m", "m"], "‖e‖₂ (mm)", 1e3),
+                                             (["N", "rad", "rad"], "‖e‖₂ mixing N, rad (SI values, no unit)", 1.0)])
+def test_the_comparison_plots_mm_and_names_the_unit_of_e(saved, tmp_path, units, label, k):
+    from medvs.compare import write_plot
+
+    t = np.linspace(0, 10, 50)
+    curves = {n: (t, 0.01 * np.exp(-t), 5.0 * np.exp(-t), units) for n in ("p", "pi")}
+    write_plot(_compare_rows(["p", "pi"]), curves, "s", 5.0, tmp_path / "c.png")
+    ax_mm, ax_e, bars = saved[-1].axes
+    assert ax_mm.get_ylabel() == "3D position error (mm)" and np.allclose(ax_mm.get_lines()[0].get_ydata(), 5 * np.exp(-t))
+    assert ax_e.get_ylabel() == label and np.allclose(ax_e.get_lines()[0].get_ydata(), 0.01 * k * np.exp(-t))
+    assert bars.get_ylabel() == "RMS 3D position error (mm)"
+    assert [p.get_height() for p in bars.patches] == [2.0, 4.0]    # the mm, not the feature-unit RMS
+    assert "feature units" not in " ".join(a.get_ylabel() for a in saved[-1].axes)
+
+
+def _velocity_log(k=40):
+    t = np.linspace(0, 2, k)
+    u = np.zeros((k, 6))
+    u[:, 0], u[:, 4] = 0.03 * np.exp(-t), 0.2 * np.exp(-t)         # 30 mm/s and 0.2 rad/s at the start
+    v = u.copy()
+    v[:, 0] *= 1.5                                                  # a device off the effector: faster
+    return SimpleNamespace(t=t, u=u, v=v)
+
+
+def test_velocity_limits_are_drawn_on_the_effector_speed_they_cap(saved, tmp_path):
+    from medvs.report.plots import plot_velocity
+
+    log = _velocity_log()
+    plot_velocity(log, "s", tmp_path / "v.png", (0.05, None))
+    axes = saved[-1].axes
+    assert len(axes) == 3                                           # the twist (2) and |v| alone: ω not limited
+    for ax in axes[:2]:                                             # no limit on the device twist
+        assert not [ln for ln in ax.get_lines() if ln.get_label().startswith("max_")]
+    speed, limit = axes[2].get_lines()
+    assert np.allclose(speed.get_ydata(), np.linalg.norm(log.u[:, :3], axis=1) * 1e3)
+    assert limit.get_label() == "max_linear_velocity" and np.allclose(limit.get_ydata(), 50.0)
+    assert axes[2].get_ylabel() == "|v| (mm/s)"
+
+
+def test_velocity_without_limits_draws_the_twist_only(saved, tmp_path):
+    from medvs.report.plots import plot_velocity
+
+    plot_velocity(_velocity_log(), "s", tmp_path / "v.png")
+    assert [a.get_ylabel() for a in saved[-1].axes] == ["linear (mm/s)", "angular (deg/s)"]
