@@ -38,3 +38,12 @@ def test_snapshot_at_the_desired_pose_measures_s_star(tmp_path):
     assert main(["snapshot", str(path), "--at", "desired", "--out", str(tmp_path / "d")]) == 0
     f = json.loads((tmp_path / "d" / "frame.json").read_text())["devices"]["device"]["features"][0]
     assert np.allclose(f["s"], f["s_star"], atol=1e-12) and np.allclose(f["e"], 0, atol=1e-12)
+
+
+def test_a_device_with_nothing_to_show_gets_no_folder(tmp_path):
+    """needle_steering_3dus: the probe writes its volume and views; the tip tracker has no picture or array."""
+    path = ROOT / "scenarios" / "needle_steering_3dus.yaml"
+    assert main(["snapshot", str(path), "--out", str(tmp_path / "s"), "--quiet"]) == 0
+    info = json.loads((tmp_path / "s" / "frame.json").read_text())
+    assert info["devices"]["tip"]["files"] == [] and not (tmp_path / "s" / "tip").exists()
+    assert info["devices"]["probe"]["files"] and (tmp_path / "s" / "probe").is_dir()

@@ -85,14 +85,16 @@ def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
     for name, frame in snapshot_frames(sim, at).items():
         d = sim.devices[name]
         out = folder / name if several else folder
-        out.mkdir(parents=True, exist_ok=True)
+        views, arrays = d.modality.views(frame, d.stack.features, d.frame_star), d.modality.arrays(frame)
+        if views or arrays:  # a device with nothing to show (a needle tip tracker) gets no empty folder
+            out.mkdir(parents=True, exist_ok=True)
         files = []
-        for key, picture in d.modality.views(frame, d.stack.features, d.frame_star).items():
+        for key, picture in views.items():
             caption = f"{name}: {key} at the {at} pose" if several else f"{key} at the {at} pose"
             cv2.imwrite(str(out / f"{key}.png"), compose(cv2.cvtColor(picture, cv2.COLOR_RGB2BGR), caption,
                                                          d.modality.view_scale()))
             files.append(f"{key}.png")
-        for key, array in d.modality.arrays(frame).items():
+        for key, array in arrays.items():
             np.save(out / f"{key}.npy", array)
             files.append(f"{key}.npy")
         info["devices"][name] = {
