@@ -30,6 +30,17 @@ def test_pbvs_rotation_angle_decays_geometrically_about_a_fixed_axis():
     np.testing.assert_allclose(axes, np.repeat(axes[:1], log.n, axis=0), atol=1e-9)
 
 
+def test_pbvs_on_a_pnp_pose_decays_geometrically_down_to_the_stop():
+    """The pose from solvePnP is exact on noise-free points, even face-on at the goal: with
+    OpenCV's refinement alone it was 1e-8 off there, a floor that made ‖e‖ jitter by ±4 % a tick
+    near 1e-6 (the stop) instead of falling by (1 − λTe) each tick."""
+    pnp = [{**f, "pose": "pnp"} for f in PBVS]
+    log, _ = simulate(features=pnp, run={"duration": 20.0, "stop_error": 1e-7})
+    assert log.status == "converged"
+    late = np.log(log.enorm[log.enorm < 1e-4])  # 1e-4 → 1e-7: 260 ticks, the last ones face-on
+    np.testing.assert_allclose(np.diff(late), np.log(1 - 0.8 / 30.0), atol=1e-6)
+
+
 def test_pbvs_camera_path_is_a_straight_line():
     log, sim = simulate(features=PBVS)
     m = summarize(log, sim)

@@ -136,8 +136,55 @@ class CameraFrame:
                 return None
             ok, rvec, tvec = cv2.solvePnP(obj, img, self.camera.K, dist, rvec, tvec,
                                           useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+            if ok:
+                rvec, tvec = _gauss_newton(obj, img, self.camera.K, dist, rvec, tvec)
         except cv2.error:  # degenerate points (e.g. all on one pixel): no pose, not a crash
             return None
         if not ok or not np.all(np.isfinite(tvec)):
             return None
         return homogeneous(rotation_from_thetau(rvec.ravel()), tvec.ravel())
+
+
+def _gauss_newton(obj, img, K, dist, rvec, tvec, steps=2):
+    """``steps`` Gauss-Newton steps on the reprojection error, from OpenCV's pose.
+
+    OpenCV's Levenberg-Marquardt stops at a float32 tolerance: a square seen
+    face-on (a PBVS goal) came out about 1e-8 m and 1e-8 rad off, a noise that
+    no law can servo below and whose stopping tick then followed the CPU's
+    rounding. From there the steps, with the Jacobian of ``cv2.projectPoints``,
+    converge quadratically to the least-squares pose (1e-15 on exact points).
+
+    Parameters
+    ----------
+    obj : ndarray, shape (n, 3)
+        Points in the object frame (m).
+    img : ndarray, shape (n, 2)
+        Their measured pixels.
+    K, dist : ndarray
+        Intrinsics (3, 3) and distortion coefficients.
+    rvec, tvec : ndarray, shape (3, 1)
+        The pose to refine: θu (rad) and translation (m) of the object in the camera frame.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The refined ``rvec``, ``tvec``, shape (3, 1) each.
+
+    Examples
+    --------
+    >>> import cv2
+    >>> obj = np.array([[-.1, -.1, 0], [.1, -.1, 0], [.1, .1, 0], [-.1, .1, 0]])
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> r, t = np.array([[3.1], [0.01], [0.0]]), np.array([[0.001], [0.0], [0.3]])
+    >>> img = cv2.projectPoints(obj, r, t, K, None)[0].reshape(-1, 2)
+    >>> r2, t2 = _gauss_newton(obj, img, K, np.zeros(5), r + 1e-6, t - 1e-7)
+    >>> bool(np.abs(r2 - r).max() < 1e-13 and np.abs(t2 - t).max() < 1e-14)
+    True
+    """
+    import cv2
+
+    for _ in range(steps):
+        px, J = cv2.projectPoints(obj, rvec, tvec, K, dist)
+        step = np.linalg.lstsq(J[:, :6], (img - px.reshape(-1, 2)).ravel(), rcond=None)[0]
+        rvec, tvec = rvec + step[:3, None], tvec + step[3:, None]
+    return rvec, tvec
