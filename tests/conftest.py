@@ -14,8 +14,11 @@ def blas_lines():
     differently.
     """
     import numpy
-    from threadpoolctl import threadpool_info
 
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:  # the test extra not installed: say so rather than stop the session
+        return [f"numpy {numpy.__version__}; BLAS unknown (pip install threadpoolctl, or '.[test]')"]
     env = ", ".join(f"{k}={os.environ[k]}" for k in ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS",
                                                      "OMP_NUM_THREADS") if k in os.environ) or "none set"
     lines = [f"numpy {numpy.__version__}; BLAS environment: {env}"]

@@ -7,16 +7,19 @@ shipped scenario's metrics, files, terminal output or figures share that one run
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
 import functools
 import io
 import json
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 _ROOT = Path(tempfile.mkdtemp(prefix="medvs-shipped-"))
+atexit.register(shutil.rmtree, _ROOT, ignore_errors=True)  # tens of MB a session
 
 
 @dataclass(frozen=True)

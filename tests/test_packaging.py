@@ -1,4 +1,5 @@
 """The installed package has every sub-package and the shipped phantoms."""
+import os
 import tomllib
 from pathlib import Path
 
@@ -15,3 +16,17 @@ def test_shipped_phantoms_are_installed():
     from medvs.phantom import shipped_phantoms
 
     assert {"liver", "planar_4dots", "heart_surface", "stomach_wall"} <= set(shipped_phantoms())
+
+
+def test_a_test_run_starts_with_the_numpy_and_blas_configuration():
+    """CI's first lines say which numpy and which BLAS kernel the numbers came from."""
+    import subprocess
+    import sys
+
+    import numpy
+
+    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--collect-only",
+                          str(Path(__file__).parent / "test_geometry.py")], capture_output=True, text=True,
+                         env=os.environ | {"OPENBLAS_CORETYPE": "Sandybridge"}, check=True).stdout.splitlines()
+    assert out[0] == f"numpy {numpy.__version__}; BLAS environment: OPENBLAS_CORETYPE=Sandybridge"
+    assert out[1].startswith("BLAS openblas") and "kernel Sandybridge" in out[1]

@@ -110,9 +110,11 @@ def _start_long_run(out):
                           "--set", "run.duration=3600", "--set", "run.stop_error=0", "--quiet"],
                          stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while not list(out.parent.glob(".*.partial")) and time.monotonic() < deadline:
+    # The marker, not the folder: a kill between mkdtemp and the marker's write would leave a folder
+    # that rightly is not ours to remove.
+    while not list(out.parent.glob(f".*.partial/{MARKER}")) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert list(out.parent.glob(".*.partial")), "the run never started"
+    assert list(out.parent.glob(f".*.partial/{MARKER}")), "the run never started"
     return p
 
 
