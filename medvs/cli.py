@@ -512,6 +512,11 @@ def main(argv=None):
         what = "terminated" if code == 128 + signal.SIGTERM else "interrupted"
         print(f"\nmedvs: {what}; no results folder was written", file=sys.stderr)
         return code
+    except BrokenPipeError:  # output piped into head & co: not an error of ours (before Exception)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as exc:  # noqa: BLE001 - a bug of ours: one line, the traceback on --verbose
         if getattr(args, "verbose", False):
             import traceback
@@ -520,11 +525,6 @@ def main(argv=None):
         print(f"medvs: internal error: {describe(exc)} (please report it; --verbose shows where)",
               file=sys.stderr)
         return 3
-    except BrokenPipeError:  # output piped into head & co: not an error of ours
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
     finally:
         signal.signal(signal.SIGTERM, previous)
 

@@ -247,3 +247,15 @@ def test_compare_applies_set_controller_to_the_named_controllers(tmp_path):
            (tmp_path / "c", tmp_path / "d")]
     # A ramp: P lags by v / λ, so a larger λ must shrink the lag (were the --set ignored they would be equal).
     assert rms[0] < 0.8 * rms[1], rms
+
+
+def test_output_piped_into_head_is_not_an_internal_error():
+    """`medvs list | head -3`: the closed pipe ends the command quietly, exit 0 (it was 'internal error')."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "medvs.cli", "list"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.readline()
+    p.stdout.close()  # as head does after its lines
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 0 and "internal error" not in err and "Traceback" not in err, err
