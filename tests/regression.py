@@ -8,16 +8,18 @@ was written, from runs that differ from the nominal one only at rounding level:
   (about 1e-10 m and 1e-10 rad, a million times what a CPU's rounding moves
   them), with random signs: this bounds how rounding grows through the loop;
 - one run per entry of :data:`ARITHMETICS`, the same scenario computed with
-  other rounding: another OpenBLAS kernel (its own summation order and fused
-  multiply-adds), and OpenCV without its SIMD code on one thread. A pose nudge
-  does not reach what follows a quantisation (a rendered image's pixels), and
-  OpenCV's float32 image arithmetic rounds far above float64.
+  other rounding: OpenCV without its SIMD code, on one thread, and OpenBLAS on
+  one thread. A pose nudge does not reach what follows a quantisation (a
+  rendered image's pixels), and OpenCV's float32 image arithmetic rounds far
+  above float64. No other OpenBLAS kernel is used, which leaves every kernel
+  but the machine's own to check the fixtures with.
 
 The tolerance of a number is :data:`SAFETY` times the largest change seen, but
 at least :data:`FLOOR` relative (or absolute, at zero). A change of the physics
 (a gain 1 % off, one more tick of latency) moves the numbers by far more.
 Strings (status, details) and the keys must match exactly, but for the numbers
-printed in a string, each compared as a number within one unit of its last digit.
+printed in a string, each compared as a number, a computed one (three
+significant digits or more) within one unit of its last digit.
 
 Write or refresh the fixtures with::
 
@@ -47,11 +49,10 @@ FIXTURES = Path(__file__).resolve().parent / "fixtures" / "regression"
 NOT_COMPARED = {"wall_time_s", "medvs_version", "seed", "warnings"}
 #: How far the start and desired poses are moved: millimetres and degrees.
 NUDGE = {"t_mm": 1e-7, "deg": 6e-9}
-DRAWS = 4
+DRAWS = 6
 #: Other rounding: environment variables of the run's process, and whether OpenCV runs without SIMD on one thread.
-#: The kernels Haswell, Sandybridge and Nehalem are left for checking the fixtures, not for making them.
-ARITHMETICS = {"openblas-katmai": ({"OPENBLAS_CORETYPE": "Katmai", "OPENBLAS_NUM_THREADS": "1"}, False),
-               "opencv-plain": ({}, True)}
+#: No other OpenBLAS kernel is used, so that every kernel but the machine's own is left for checking the fixtures.
+ARITHMETICS = {"opencv-plain": ({"OPENBLAS_NUM_THREADS": "1"}, True)}
 SAFETY = 10.0
 FLOOR = 1e-12
 
@@ -79,8 +80,19 @@ _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
 def _printed_unit(text):
-    """One unit of the last digit of a printed number: '9.57e-07' → 1e-09, '19.467' → 0.001."""
+    """One unit of the last digit of a computed printed number: '9.57e-07' → 1e-09, '19.467' → 0.001.
+
+    A number of one or two significant digits ('1e-06', '0.5', the 3 of 'P3')
+    is a setting or a name, not a computed value rounded for print: 0.
+
+    Examples
+    --------
+    >>> _printed_unit("9.57e-07"), _printed_unit("19.467"), _printed_unit("1e-06"), _printed_unit("3")
+    (1e-09, 0.001, 0.0, 0.0)
+    """
     mantissa, _, exponent = text.lower().partition("e")
+    if len(mantissa.lstrip("+-").replace(".", "").lstrip("0")) < 3:
+        return 0.0
     decimals = len(mantissa.partition(".")[2])
     return 10.0 ** (int(exponent or 0) - decimals)
 
