@@ -106,18 +106,18 @@ def closest(name, candidates):
     return close[0] if close else None
 
 
-def did_you_mean(name, candidates, suffix: str = ""):
+def did_you_mean(name, candidates, respell=None):
     """``"did you mean 'x'?"`` for the :func:`closest` candidate, or None: the hint of a :class:`ConfigError`.
 
-    ``suffix`` is added to the candidate: the unit suffix the mistyped key was written with.
+    ``respell`` maps the candidate to the form offered, e.g. a key to its unit-suffixed form.
 
     Examples
     --------
-    >>> did_you_mean("gel_boxx", ["gel_box", "liver"]), did_you_mean("tt", ["t", "rpy"], "_mm")
+    >>> did_you_mean("gel_boxx", ["gel_box", "liver"]), did_you_mean("tt", ["t", "rpy"], lambda k: k + "_mm")
     ("did you mean 'gel_box'?", "did you mean 't_mm'?")
     """
     best = closest(name, candidates)
-    return None if best is None else f"did you mean {_quote(best + suffix)!r}?"
+    return None if best is None else f"did you mean {_quote(respell(best) if respell else best)!r}?"
 
 
 class ConfigError(Exception):
@@ -133,8 +133,8 @@ class ConfigError(Exception):
     --------
     >>> str(ConfigError("s.yaml", "controller.lambda", "a number > 0", "-1"))
     "s.yaml: controller.lambda: expected a number > 0, found '-1'"
-    >>> str(ConfigError("s.yaml", "controler", "no such key", hint="did you mean 'controller'?"))
-    "s.yaml: controler: expected no such key; did you mean 'controller'?"
+    >>> str(ConfigError("s.yaml", "controler", "a known key", hint="did you mean 'controller'?"))
+    "s.yaml: controler: expected a known key; did you mean 'controller'?"
     >>> len(str(ConfigError("s.yaml", "name", "a short name", "x" * 10**6))) < 300
     True
     """

@@ -58,7 +58,7 @@ def test_set_overrides_a_field(tmp_path):
 
 
 BAD = {
-    "unknown key": ("controler:\n  type: p\n", "controler", "unknown field"),
+    "unknown key": ("controler:\n  type: p\n", "controler", "expected a known key; did you mean 'controller'?"),
     "wrong type": ("run:\n  duration: soon\n", "run.duration", "a number"),
     "out of range": ("controller:\n  type: p\n  lambda: -1\n", "controller.lambda", "> 0"),
     "unknown type": ("controller:\n  type: pid\n", "controller", "one of"),

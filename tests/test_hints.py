@@ -62,7 +62,91 @@ def test_a_mistyped_name_gets_the_nearest_valid_one(capsys, source, setting, fie
 
 def test_no_suggestion_when_nothing_is_near(capsys):
     err = refused(capsys, "validate", QUICK, "--set", "xyzzy=1")
-    assert ": xyzzy: expected no such key" in err and "did you mean" not in err
+    assert ": xyzzy: expected a known key" in err and "did you mean" not in err
+
+
+@pytest.mark.parametrize("setting, field, hint", [
+    ("start.cMo.t_dg=[0, 0, 100]", "start.cMo.t_dg", "t_mm"),   # a length has one suffix: _mm, never _deg
+    ("start.cMo.thetau_rad=[3, 0, 0]", "start.cMo.thetau_rad", "thetau"),  # radians are the key itself
+    ("start.cMo.thetau_dg=[90, 0, 0]", "start.cMo.thetau_dg", "thetau_deg"),
+    ("start.cMo.thetaa_mm=[90, 0, 0]", "start.cMo.thetaa_mm", "thetau_deg"),  # the nearest key, in its own unit
+    ("controller.lamda_mm=2", "controller.lamda_mm", "lambda"),   # a gain (1/s) takes no suffix
+])
+def test_a_mistyped_key_is_offered_only_in_its_own_unit(capsys, setting, field, hint):
+    err = refused(capsys, "validate", QUICK, "--set", setting)
+    assert f": {field}: expected a known key; did you mean '{hint}'?" in err, err
+
+
+@pytest.mark.parametrize("source, setting, field, expected, found, hint", [
+    # t_deg validated: a translation scaled by π/180 as if in degrees
+    (QUICK, "start.cMo={t_deg: [0, 0, 300], thetau_deg: [180, 0, 0]}", "start.cMo.t_deg",
+     "t in m or t_mm in mm", "_deg, an angle suffix", "t_mm"),
+    # thetau_mm validated: a rotation scaled by 1e-3 as if in millimetres
+    (QUICK, "start.cMo={t_mm: [0, 0, 300], thetau_mm: [180, 0, 0]}", "start.cMo.thetau_mm",
+     "thetau in rad or thetau_deg in deg", "_mm, a length suffix", "thetau_deg"),
+    (QUICK, "controller={type: p, lambda_mm: 500}", "controller.lambda_mm",
+     "lambda without a unit suffix", "_mm, a length suffix", "lambda"),
+    (QUICK, "motion=[{type: drift, velocity_deg: [1, 0, 0]}]", "motion.0.velocity_deg",
+     "velocity in m/s or velocity_mm in mm/s", "_deg, an angle suffix", "velocity_mm"),
+    (US2D, "device.fov_mm=60", "device.fov_mm", "fov in rad or fov_deg in deg", "_mm, a length suffix", "fov_deg"),
+])
+def test_a_suffix_of_another_dimension_is_refused(tmp_path, capsys, source, setting, field, expected, found, hint):
+    for verb in ("validate", "run"):
+        args = ("--out", tmp_path / "out") if verb == "run" else ()
+        err = refused(capsys, verb, source, "--set", setting, *args)
+        assert f"{source}: {field}: expected {expected}" in err and f"found '{found}'" in err, err
+        assert err.rstrip().endswith(f"; did you mean '{hint}'?"), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_phantom_file_s_suffix_must_fit_its_field_too(tmp_path, capsys):
+    text = (ROOT / "phantoms" / "gel_box.yaml").read_text()
+    assert "radius_mm: 7" in text
+    ph = tmp_path / "gel.yaml"
+    ph.write_text(text.replace("radius_mm: 7", "radius_deg: 7"))
+    err = refused(capsys, "validate", QUICK, "--set", f"phantom={ph}")
+    assert f"{ph}: meshes.1.primitive.radius_deg: expected radius in m or radius_mm in mm" in err, err
+
+
+def test_a_field_of_two_units_takes_either_suffix():
+    """us_confidence's target is an angle for a convex probe, a lateral position for a linear one."""
+    from medvs.scenario.units import suffixes_for
+    from medvs.feature.us_confidence import UsConfidenceParams
+    assert suffixes_for(UsConfidenceParams.model_fields["target"].description) == ("_mm", "_deg")
+
+
+def test_every_field_that_says_a_suffix_is_allowed_takes_it():
+    """A description's "x_mm allowed" and the unit it gives agree (the unit decides what validates)."""
+    import re
+    import typing
+
+    from pydantic import BaseModel
+
+    from medvs.phantom.phantom import PhantomSpec
+    from medvs.scenario.model import scenario_model
+    from medvs.scenario.units import field_suffixes
+
+    seen, said = set(), 0
+
+    def walk(model):
+        nonlocal said
+        if model in seen:
+            return
+        seen.add(model)
+        for name, f in model.model_fields.items():
+            for suffix in re.findall(rf"\b{re.escape(f.alias or name)}(_mm|_deg)`? allowed", f.description or ""):
+                said += 1
+                assert suffix in field_suffixes(f), (model.__name__, name, f.description)
+            stack = [f.annotation]
+            while stack:
+                ann = stack.pop()
+                if isinstance(ann, type) and issubclass(ann, BaseModel):
+                    walk(ann)
+                stack += typing.get_args(ann)
+
+    walk(scenario_model())
+    walk(PhantomSpec)
+    assert said >= 20  # the descriptions were found
 
 
 @pytest.mark.parametrize("verb", ["compare", "analyze"])

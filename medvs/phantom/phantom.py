@@ -12,12 +12,11 @@ from pathlib import Path
 from typing import Annotated, Literal, Optional
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from ..errors import ConfigError, FileNotFound, did_you_mean
 from ..files import MAX_MESH_BYTES, read_bytes
 from ..scenario.base import MAX_MARKERS, Pose, PositiveFloat, StrictModel, Vec3
-from ..scenario.units import to_si
 from ..scenario.yaml_io import read_yaml_mapping
 
 __all__ = ["Phantom", "PhantomSpec", "load_phantom", "load_mesh", "shipped_phantoms", "MESH_SUFFIXES"]
@@ -68,9 +67,9 @@ class Primitive(StrictModel):
     """A trimesh primitive: ``box`` (extents), ``sphere`` (radius), ``cylinder`` (radius, height)."""
 
     type: Literal["box", "sphere", "cylinder"]
-    extents: Optional[Vec3] = None
-    radius: Optional[PositiveFloat] = None
-    height: Optional[PositiveFloat] = None
+    extents: Optional[Vec3] = Field(None, description="box: side lengths along x, y, z (m)")
+    radius: Optional[PositiveFloat] = Field(None, description="sphere, cylinder: radius (m)")
+    height: Optional[PositiveFloat] = Field(None, description="cylinder: length along z (m)")
 
     @model_validator(mode="after")
     def _needs(self):
@@ -103,8 +102,8 @@ class PointMarker(StrictModel):
     """A fiducial point (rendered as a disc of ``radius`` facing +z of the phantom)."""
 
     name: str
-    position: Vec3
-    radius: PositiveFloat = 0.004
+    position: Vec3 = Field(description="centre in the phantom frame (m)")
+    radius: PositiveFloat = Field(0.004, description="radius of the disc (m)")
     color: RGB = Field(default_factory=lambda: [20, 20, 20])
 
 
@@ -112,10 +111,10 @@ class LineMarker(StrictModel):
     """A straight line through ``start`` and ``end``, lying in the plane of normal ``normal``."""
 
     name: str
-    start: Vec3
-    end: Vec3
-    normal: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 1.0])
-    width: PositiveFloat = 0.002
+    start: Vec3 = Field(description="one end in the phantom frame (m)")
+    end: Vec3 = Field(description="the other end (m)")
+    normal: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 1.0], description="normal of its plane (unitless)")
+    width: PositiveFloat = Field(0.002, description="width of the drawn line (m)")
     color: RGB = Field(default_factory=lambda: [20, 20, 20])
 
 
@@ -358,14 +357,9 @@ def load_phantom(ref: str, base_dir: Path | str = ".", context: str = "<scenario
     """
     path = _phantom_path(ref, base_dir, context)
     raw = read_yaml_mapping(path, "phantom file")
-    from ..scenario.validate import raise_first_error
+    from ..scenario.validate import validate_si
 
-    units = {}
-    data = to_si(raw, str(path), units=units)
-    try:
-        spec = PhantomSpec.model_validate(data)
-    except ValidationError as exc:
-        raise_first_error(exc, str(path), PhantomSpec, units)
+    spec, _ = validate_si(PhantomSpec, raw, str(path))
     return Phantom(spec, path.parent, str(path))
 
 

@@ -4,13 +4,10 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-from pydantic import ValidationError
-
 from ..errors import ConfigError
 from .layout import DEFAULT_ROBOT
 from .model import scenario_model
-from .units import to_si
-from .validate import raise_first_error
+from .validate import validate_si
 from .yaml_io import MAX_DEPTH, load_yaml, read_yaml_mapping
 
 __all__ = ["load_scenario", "validate_scenario", "apply_override", "read_yaml"]
@@ -125,11 +122,6 @@ def validate_scenario(raw: dict, file: str = "<scenario>"):
     if isinstance(raw.get("robots"), dict):
         raw["robots"] = {k: {"type": DEFAULT_ROBOT, **v} if isinstance(v, dict) and "type" not in v else v
                          for k, v in raw["robots"].items()}
-    units = {}
-    data = to_si(raw, file, units=units)
-    try:
-        scn = model.model_validate(data)
-    except ValidationError as exc:
-        raise_first_error(exc, file, model, units)
+    scn, units = validate_si(model, raw, file)
     scn._units = units
     return scn

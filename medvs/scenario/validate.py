@@ -1,25 +1,27 @@
 """Turning pydantic validation errors into one clear :class:`ConfigError`, with the fix when there is one.
 
 An unknown key or component type is answered with the nearest valid one
-(:func:`medvs.errors.closest`), and an angle beyond a turn written in radians
-with its ``_deg`` form. Other errors name the field in SI, as the value found is
-converted (``start.cMo.t``, found in metres, for ``t_mm``).
+(:func:`medvs.errors.closest`), in the unit of its field, and an angle beyond a
+turn written in radians with its ``_deg`` form. A unit suffix that does not fit
+its field's unit (``thetau_mm``) is refused before validation
+(:func:`check_suffixes`). Other errors name the field in SI, as the value found
+is converted (``start.cMo.t``, found in metres, for ``t_mm``).
 """
 from __future__ import annotations
 
 import math
 import typing
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError, did_you_mean
-from .base import ANGLE_BOUND, _numeric_keys
-from .units import SUFFIXES
+from .base import ANGLE_BOUND
+from .units import SI_UNITS, field_suffixes, respelled, to_si, units_in
 
-__all__ = ["raise_first_error"]
+__all__ = ["raise_first_error", "check_suffixes", "validate_si"]
 
 _EXPECTED = {
-    "extra_forbidden": "no such key (unknown field)",
+    "extra_forbidden": "a known key",
     "missing": "this required field",
     "float_parsing": "a number",
     "float_type": "a number",
@@ -129,23 +131,141 @@ def _step(ann, part):
     return None
 
 
-def _keys_at(model, loc) -> list:
-    """The keys of the mapping at ``loc`` in ``model`` (numeric ones also with each unit suffix).
+def _keys_at(model, loc) -> dict:
+    """The keys of the mapping at ``loc`` in ``model``, each with the unit suffixes its field takes.
 
     Examples
     --------
     >>> from medvs.scenario.layout import PhantomPlacement
     >>> _keys_at(PhantomPlacement, ("pose",))
-    ['t', 'thetau', 'rpy', 't_mm', 't_deg', 'thetau_mm', 'thetau_deg', 'rpy_mm', 'rpy_deg']
+    {'t': ('_mm',), 'thetau': ('_deg',), 'rpy': ('_deg',)}
     """
     ann = model
     for part in loc:
         ann = _step(ann, part)
     ann = _unwrap(ann)
     if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
-        return []
-    keys = [f.alias or k for k, f in ann.model_fields.items()]
-    return keys + [k + suffix for k in keys if k in _numeric_keys(ann) for suffix in SUFFIXES]
+        return {}
+    return {f.alias or k: field_suffixes(f) for k, f in ann.model_fields.items()}
+
+
+def _key_hint(name: str, suffix: str, keys: dict):
+    """The hint for the unknown key ``name`` (SI, written with ``suffix``) among ``keys`` (:func:`_keys_at`).
+
+    A key's name followed by a wrong unit (``t_dg``, ``thetau_rad``) is that key in
+    its own unit; any other name gets the nearest key, in the unit it was written in.
+
+    Examples
+    --------
+    >>> keys = {"t": ("_mm",), "thetau": ("_deg",), "rpy": ("_deg",)}
+    >>> _key_hint("t_dg", "", keys), _key_hint("thetau_rad", "", keys), _key_hint("tt", "_mm", keys)
+    ("did you mean 't_mm'?", "did you mean 'thetau'?", "did you mean 't_mm'?")
+    """
+    if not suffix:
+        base = next((name[:i] for i in range(len(name) - 1, 0, -1) if name[i] == "_" and name[:i] in keys), None)
+        if base is not None:
+            name, suffix = base, name[len(base):]
+    return did_you_mean(name, keys, lambda key: respelled(key, keys[key], suffix))
+
+
+def _field_at(model, data, path: str):
+    """The model field at the dotted SI ``path`` of the mapping ``data`` that ``model`` validates, or None.
+
+    A union is resolved by the ``type`` of the data there; a path that no field
+    holds gives None (validation then names the unknown key or type).
+
+    Examples
+    --------
+    >>> from medvs.scenario.model import scenario_model
+    >>> _field_at(scenario_model(), {"start": {"cMo": {"t": [0, 0, 1]}}}, "start.cMo.t").description
+    'translation (m), each component within ±10 m'
+    >>> _field_at(scenario_model(), {"controller": {"type": "p", "lambda": 1}}, "controller.lambda").description
+    'proportional gain λ (1/s)'
+    """
+    ann, field = model, None
+    for part in path.split("."):
+        ann = _unwrap(ann)
+        if typing.get_origin(ann) is typing.Union:
+            models = [a for a in typing.get_args(ann) if isinstance(a, type) and issubclass(a, BaseModel)]
+            ann = models[0] if len(models) == 1 else _step(ann, data.get("type") if isinstance(data, dict) else None)
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            field = next((f for k, f in ann.model_fields.items() if part in (k, f.alias)), None)
+            if field is None:
+                return None
+            ann = field.annotation
+        elif typing.get_origin(ann) in (list, tuple, dict) and typing.get_args(ann):
+            field, ann = None, typing.get_args(ann)[-1]
+        else:
+            return None
+        data = data[int(part)] if isinstance(data, list) else data.get(part) if isinstance(data, dict) else None
+    return field
+
+
+def check_suffixes(model, data, units: dict, file: str):
+    """Raise a :class:`ConfigError` for the first unit suffix that does not fit its field's unit.
+
+    Parameters
+    ----------
+    model : pydantic model class
+        The model that will validate ``data``.
+    data : dict
+        The file's mapping, converted by :func:`~medvs.scenario.units.to_si`.
+    units : dict
+        The suffixes it converted, dotted SI path → suffix.
+    file : str
+        The file, for the message.
+
+    Examples
+    --------
+    >>> from medvs.scenario.base import Pose
+    >>> check_suffixes(Pose, {"t": [0, 0, 0.3]}, {"t": "_mm"}, "s.yaml")
+    >>> check_suffixes(Pose, {"t": [0, 0, 0.3]}, {"t": "_deg"}, "s.yaml")
+    Traceback (most recent call last):
+    ...
+    medvs.errors.ConfigError: s.yaml: t_deg: expected t in m or t_mm in mm, found '_deg, an angle suffix'; did you mean 't_mm'?
+    """
+    for path, suffix in units.items():
+        field = _field_at(model, data, path)
+        if field is None or suffix in field_suffixes(field):
+            continue
+        key, allowed = path.rsplit(".", 1)[-1], field_suffixes(field)
+        if allowed:  # one: a field taking both suffixes takes every suffix
+            si, scaled, _ = SI_UNITS[allowed[0]]
+            unit = next(u for u in units_in(field.description) if u.split("/")[0] == si)
+            expected = f"{key} in {unit} or {key}{allowed[0]} in {scaled}{unit[len(si):]}"
+        else:
+            expected = f"{key} without a unit suffix (its unit is not m or rad)"
+        raise ConfigError(file, _written(path, units), expected, f"{suffix}, {SI_UNITS[suffix][2]} suffix",
+                          f"did you mean {respelled(key, allowed, suffix)!r}?")
+
+
+def validate_si(model, raw: dict, file: str):
+    """``raw`` converted to SI (:func:`~medvs.scenario.units.to_si`), its suffixes checked and validated by ``model``.
+
+    Returns
+    -------
+    obj : model instance
+    units : dict
+        The suffixes converted, dotted SI path → suffix.
+
+    Raises
+    ------
+    ConfigError
+        The first error, as :func:`raise_first_error` words it.
+
+    Examples
+    --------
+    >>> from medvs.scenario.base import Pose
+    >>> pose, units = validate_si(Pose, {"t_mm": [0, 0, 300]}, "s.yaml"); pose.t, units
+    ([0.0, 0.0, 0.3], {'t': '_mm'})
+    """
+    units = {}
+    data = to_si(raw, file, units=units)
+    check_suffixes(model, data, units, file)
+    try:
+        return model.model_validate(data), units
+    except ValidationError as exc:
+        raise_first_error(exc, file, model, units)
 
 
 def _angle_error(file, path, angle, units):
@@ -216,9 +336,9 @@ def raise_first_error(exc, file: str, model=None, units=None):
     if kind == "angle_beyond_turn":
         raise _angle_error(file, path, ctx["angle"], units) from None
     if kind == "extra_forbidden":
-        keys = _keys_at(model, err["loc"][:-1]) if model is not None else []
+        keys = _keys_at(model, err["loc"][:-1]) if model is not None else {}
         raise ConfigError(file, _written(path, units), _EXPECTED[kind], None,
-                          did_you_mean(err["loc"][-1], keys, units.get(path, ""))) from None
+                          _key_hint(err["loc"][-1], units.get(path, ""), keys)) from None
     if kind == "literal_error":
         expected = "one of " + str(ctx.get("expected", ""))
     elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
