@@ -164,7 +164,7 @@ def _fmt(x, unit="", digits=4):
     return f"{x}{unit}"
 
 
-def summary_rows(m, task="positioning", moves=True):
+def summary_rows(m, task="positioning", moves=True, by_unit=()):
     """The lines of the terminal summary: the rows that fit the run's task.
 
     Parameters
@@ -178,6 +178,10 @@ def summary_rows(m, task="positioning", moves=True):
         (no target) its insertion and duty cycle only.
     moves : bool
         False for a device the commanded robot does not carry: no path rows.
+    by_unit : list of (str, float, float, float)
+        :func:`~medvs.metrics.summary.error_by_unit` of the run's log. With more than one unit the
+        feature error is printed per unit, labelled, in place of ‖e‖₂ and its settling time, which
+        add newtons and radians.
 
     Returns
     -------
@@ -190,20 +194,30 @@ def summary_rows(m, task="positioning", moves=True):
     ...      "robot_info": {"insertion_mm": 60.0, "path_length_mm": 60.1, "spins": 30, "curvature_1_m": 10.0},
     ...      "controller_info": {"mode": "fixed", "mean_duty_cycle": 0.5}, "targeting_error_mm": 91.3}
     >>> [name for name, _ in summary_rows(m, "sweep")][2:4]
-    ['insertion / needle path, spins', 'duty cycle, κ (1 − DC)']
+    ['shaft in tissue (start depth included) / tip path, spins', 'duty cycle, κ (1 − DC)']
     >>> summary_rows(m, "sweep")[3][1]
     '0.5, 5 /m'
+    >>> s = {"status": "completed", "status_detail": "…", "iterations": 501, "simulated_time_s": 5.0}
+    >>> by_unit = [("N", 2.0, 0.005, 0.1), ("deg", 11.0, 0.3, 2.0)]
+    >>> summary_rows(s, "scanning", by_unit=by_unit)[2:4]
+    [('feature error ‖e‖ in N: initial → final, RMS', '2 → 0.005, 0.1'),
+     ('feature error ‖e‖ in deg: initial → final, RMS', '11 → 0.3, 2')]
     """
     needle = task in ("insertion", "sweep")
     rows = [("status", f"{m['status']} ({m['status_detail']})"),
             ("ticks / simulated time", f"{m['iterations']} / {_fmt(m['simulated_time_s'], ' s')}")]
     if task != "sweep":  # its features only say where the tip is; nothing servoes them
-        rows += [
-            ("convergence time", _fmt(m.get("convergence_time_s"), " s")),
-            ("settling time (2 %)", _fmt(m.get("settling_time_s"), " s")),
-            ("feature error ‖e‖ initial → final", f"{_fmt(m.get('initial_feature_error'))} → "
-                                                 f"{_fmt(m.get('final_feature_error'))}"),
-            ("RMS feature error", _fmt(m.get("rms_feature_error")))]
+        if task != "scanning" or m["status"] == "converged":  # a scan is not meant to converge
+            rows.append(("convergence time", _fmt(m.get("convergence_time_s"), " s")))
+        if len(by_unit) > 1:
+            rows += [(f"feature error ‖e‖ in {unit}: initial → final, RMS", f"{_fmt(a)} → {_fmt(b)}, {_fmt(r)}")
+                     for unit, a, b, r in by_unit]
+        else:
+            rows += [
+                ("settling time (2 %)", _fmt(m.get("settling_time_s"), " s")),
+                ("feature error ‖e‖ initial → final", f"{_fmt(m.get('initial_feature_error'))} → "
+                                                     f"{_fmt(m.get('final_feature_error'))}"),
+                ("RMS feature error", _fmt(m.get("rms_feature_error")))]
     if task == "positioning":
         rows.append(("final pose error", f"{_fmt(m.get('final_pose_error_mm'), ' mm')}, "
                                          f"{_fmt(m.get('final_pose_error_deg'), ' deg')}"))
@@ -212,9 +226,9 @@ def summary_rows(m, task="positioning", moves=True):
                                                      f"{_fmt(m.get('shaft_angle_deg'), ' deg')}"))
     if needle:
         r = m.get("robot_info", {})
-        rows.append(("insertion / needle path, spins", f"{_fmt(r.get('insertion_mm'), ' mm')} / "
-                                                       f"{_fmt(r.get('path_length_mm'), ' mm')}, "
-                                                       f"{_fmt(r.get('spins'))}"))
+        rows.append(("shaft in tissue (start depth included) / tip path, spins",
+                     f"{_fmt(r.get('insertion_mm'), ' mm')} / {_fmt(r.get('path_length_mm'), ' mm')}, "
+                     f"{_fmt(r.get('spins'))}"))
     if task == "sweep":
         dc, k = m.get("controller_info", {}).get("mean_duty_cycle"), m.get("robot_info", {}).get("curvature_1_m")
         rows.append(("duty cycle, κ (1 − DC)", f"{_fmt(dc)}, "
@@ -249,7 +263,7 @@ def _optional_output(metrics, what, write, *args):
 
 
 def cmd_run(args):
-    from .metrics.summary import run_task, summarize
+    from .metrics.summary import error_by_unit, run_task, summarize
     from .report.folder import resolve_out, results_folder
     from .report.results import write_metrics, write_resolved, write_timeseries
     from .scenario.load import load_scenario
@@ -289,7 +303,7 @@ def cmd_run(args):
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))
-        print(_table(summary_rows(metrics, *run_task(sim))))
+        print(_table(summary_rows(metrics, *run_task(sim), by_unit=error_by_unit(log) if log.n else ())))
         print(f"  results in {out}/")
     failed = metrics["status"] in FAILED if args.check else metrics["status"] == "error"
     return 1 if failed else 0

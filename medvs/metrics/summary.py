@@ -7,7 +7,7 @@ import numpy as np
 
 from ..geometry import inverse
 
-__all__ = ["summarize", "pose_error", "settling_time", "run_task", "TASKS"]
+__all__ = ["summarize", "pose_error", "settling_time", "run_task", "error_by_unit", "TASKS"]
 
 
 def pose_error(cTo, cdTo):
@@ -139,11 +139,14 @@ def run_task(sim):
 
     Examples
     --------
+    >>> from pathlib import Path
+    >>> import medvs
     >>> from medvs.scenario.load import load_scenario
     >>> from medvs.sim.build import build
-    >>> run_task(build(load_scenario("scenarios/quickstart.yaml"), "scenarios"))
+    >>> shipped = Path(medvs.__file__).resolve().parents[1] / "scenarios"  # whatever the cwd
+    >>> run_task(build(load_scenario(shipped / "quickstart.yaml"), shipped))
     ('positioning', True)
-    >>> run_task(build(load_scenario("scenarios/us_force_pressing.yaml"), "scenarios"))
+    >>> run_task(build(load_scenario(shipped / "us_force_pressing.yaml"), shipped))
     ('scanning', True)
     """
     moves = sim.layout.placements[sim.layout.reference].on == sim.layout.robot
@@ -152,6 +155,38 @@ def run_task(sim):
     if not any(f.pins_place for f in sim.stack.features):
         return "scanning", moves
     return "positioning", moves
+
+
+def error_by_unit(log):
+    """‖e‖₂ of each unit's components, initial, final and RMS over the run, in the unit the plots draw.
+
+    A norm adding newtons and radians has no unit; one per unit does.
+
+    Parameters
+    ----------
+    log : Log
+        Its ``units`` (one SI unit per component) and ``e``, shape (k, m).
+
+    Returns
+    -------
+    list of (str, float, float, float)
+        ``(unit, initial, final, rms)`` per unit in order of first appearance
+        (:func:`medvs.report.plots.unit_groups`: m as mm, rad as deg).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> log = SimpleNamespace(units=["N", "rad"], e=np.array([[2.0, 0.1], [0.5, 0.0]]))
+    >>> [(u, a, b, round(r, 3)) for u, a, b, r in error_by_unit(log)]
+    [('N', 2.0, 0.5, 1.458), ('deg', 5.729577951308233, 0.0, 4.051)]
+    """
+    from ..report.plots import unit_groups
+
+    out = []
+    for unit, k, idx in unit_groups(log.units):
+        n = np.linalg.norm(log.e[:, idx], axis=1) * k
+        out.append((unit, float(n[0]), float(n[-1]), float(math.sqrt(np.mean(n**2)))))
+    return out
 
 
 def _finite(x):
