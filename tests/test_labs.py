@@ -18,11 +18,14 @@ a bound that does not come from this machine's figures: a closed form, a
 stability bound, the resolution of an estimator.
 """
 import contextlib
+import functools
 import io
 import json
 import math
+import os
 import re
 import shlex
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -43,6 +46,9 @@ def lab_commands(md):
         s = line.strip()
         if s.startswith("```"):
             fenced = s == "```sh"
+            continue
+        if s.startswith("$ medvs "):  # a command shown with its output
+            out.append(s[2:])
             continue
         if not fenced:
             continue
@@ -94,6 +100,7 @@ def test_commands_are_read_as_written():
     assert validation(argv) == (["validate", "s.yaml", "--set", "a=[1, 2]"], [])
     # Nothing a reader would have to fill in: no placeholder, no shell variable.
     assert not [c for _, c in COMMANDS if "$" in c or re.search(r"=[A-Z]+\b", c)]
+    assert not [(md.name, v) for md in LABS for v in re.findall(r"\$[A-Z]\w*", md.read_text())]
 
 
 @pytest.mark.parametrize("lab, command", COMMANDS, ids=[f"{lab[:4]}:{c[6:70]}" for lab, c in COMMANDS])
@@ -142,14 +149,13 @@ CHECKS = {
                    and abs(_metrics(d)["tracking_rms_error"] - (0.1 / 3) / 27) < 0.05 * (0.1 / 3) / 27),
     "medvs run scenarios/constant_velocity.yaml --set timing.delay_frames=1 --set controller.lambda=33":
         lambda d: _metrics(d)["status"] == "diverged",
-    # Lab 2 (c): the period each law estimates online, in metrics.json: quoted 3.967 s = 119 ticks,
-    # within one tick (the estimator's resolution, 1/30 s) of the true 4 s.
+    # Lab 2 (c): the period each law estimates online, in metrics.json, within one tick (the
+    # estimator's resolution, 1/30 s) of the true 4 s; the lab's quoted value is checked by QUOTES.
     'medvs run scenarios/endoscope_breathing.yaml --set "controller={type: repetitive, lambda: 4.0, period: null}"':
-        lambda d: (round(_metrics(d)["controller_info"]["period_s"] * 30) == 119
-                   and abs(_metrics(d)["controller_info"]["period_s"] - 4) <= 1 / 30 + 1e-9),
+        lambda d: abs(_metrics(d)["controller_info"]["period_s"] - 4) <= 1 / 30 + 1e-9,
     'medvs run scenarios/endoscope_breathing.yaml --set "controller={type: predictive, lambda: 4.0, period: null, '
     'harmonics: 3, measurement_noise: 1.0e-7}"':
-        lambda d: round(_metrics(d)["controller_info"]["period_s"] * 30) == 119,
+        lambda d: abs(_metrics(d)["controller_info"]["period_s"] - 4) <= 1 / 30 + 1e-9,
     # Lab 3 (c): the force loop's pole 1 − λf Te k/k̂ (Te = 10 ms, k = k̂) leaves the unit circle at
     # λf = 200: 190 converges (quoted), 210 loses the contact (quoted).
     "medvs run scenarios/us_force_pressing.yaml --set controller.lambda_f=190":
@@ -163,9 +169,93 @@ def test_every_checked_command_is_in_a_lab():
     assert set(CHECKS) <= {c for _, c in COMMANDS}
 
 
-@pytest.mark.parametrize("command", list(CHECKS), ids=[c[6:80] for c in CHECKS])
-def test_the_numbers_a_lab_quotes_come_from_its_command(command, tmp_path, monkeypatch):
-    monkeypatch.chdir(ROOT)
-    code, out = medvs(with_out(shlex.split(command)[1:], tmp_path / "out"))
+@functools.cache
+def ran(command):
+    """The results folder of a lab command run once for the session (QUOTES and CHECKS share it)."""
+    folder = Path(tempfile.mkdtemp(prefix="medvs-lab-")) / "out"
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        code, out = medvs(with_out(shlex.split(command)[1:], folder))
+    finally:
+        os.chdir(cwd)
     assert code == 0, out
-    assert CHECKS[command](tmp_path / "out"), _metrics(tmp_path / "out")
+    return folder
+
+
+@pytest.mark.parametrize("command", list(CHECKS), ids=[c[6:80] for c in CHECKS])
+def test_the_runs_a_lab_quotes_obey_their_bounds(command):
+    assert CHECKS[command](ran(command)), _metrics(ran(command))
+
+
+# The numbers a lab quotes, read from its page. Before a table, a comment
+#     <!-- quotes
+#     row 3: medvs run …                  (the command of the table's 3rd data row)
+#     column status: status               (the cell's first word is metrics["status"])
+#     column ticks: iterations ± 1 (why)  (each number of the cell within ± of the key's value)
+#     -->
+# and before a sentence, <!-- quote: medvs run … => key ± tol (why) --> (its first number).
+# A key is a dotted path into metrics.json; several keys, comma-separated, for a cell of several
+# numbers; a tolerance "5 %" is relative. Each tolerance's reason is written beside it.
+NUMBER = re.compile(r"[-+−]?\d+(?:\.\d+)?(?:e[-+−]?\d+)?")
+TOL = r"(?P<keys>[\w.,\s]+?)(?:\s*±\s*(?P<tol>[\d.e/+-]+)\s*(?P<rel>%)?)?\s*(?:\(.*\))?\s*$"
+
+
+def _tolerance(m):
+    tol = m["tol"]
+    num = float(eval(tol, {})) if tol else 0.0  # "1/30" reads as one tick
+    return [k.strip() for k in m["keys"].split(",")], num / 100 if m["rel"] else num, bool(m["rel"])
+
+
+def _cells(row):
+    return [c.strip() for c in row.strip().strip("|").split("|")]
+
+
+def lab_quotes(md):
+    """(lab, command, keys, tolerance, relative, quoted text) of every quoted number on a lab page."""
+    text, out = md.read_text(), []
+    for block in re.finditer(r"<!-- quotes\n(.*?)-->\n((?:\|[^\n]*\n)+)", text, re.S):
+        spec, table = block.group(1), block.group(2).splitlines()
+        header, rows = _cells(table[0]), [_cells(r) for r in table[2:]]
+        commands = {int(n): c.strip() for n, c in re.findall(r"^row (\d+): (medvs .*)$", spec, re.M)}
+        for name, rest in re.findall(r"^column (.+?): (.*)$", spec, re.M):
+            keys, tol, rel = _tolerance(re.match(TOL, rest))
+            for n, command in commands.items():
+                out.append((md.name, command, keys, tol, rel, rows[n - 1][header.index(name)]))
+    for q in re.finditer(r"<!-- quote: (medvs .*?) => (.*?) -->\n+(.*)", text):
+        keys, tol, rel = _tolerance(re.match(TOL, q.group(2)))
+        out.append((md.name, q.group(1), keys, tol, rel, NUMBER.search(q.group(3)).group(0)))
+    return out
+
+
+QUOTES = [q for md in LABS for q in lab_quotes(md)]
+
+
+def _value(metrics, key):
+    for part in key.split("."):
+        metrics = metrics[part]
+    return metrics
+
+
+def test_the_quotes_are_read_from_the_pages():
+    by = {(lab, c, tuple(k)) for lab, c, k, *_ in QUOTES}
+    assert ("lab3_ultrasound.md", "medvs run scenarios/us_lesion_positioning.yaml",
+            ("final_pose_error_mm", "final_pose_error_deg")) in by
+    assert len(QUOTES) > 50
+    assert {c for _, c, *_ in QUOTES} <= {c for _, c in COMMANDS}  # every quoted run is a lab command
+
+
+@pytest.mark.parametrize("lab, command, keys, tol, rel, quoted", QUOTES,
+                         ids=[f"{q[0][:4]}:{q[1][6:60]}:{q[2][0]}" for q in QUOTES])
+def test_the_numbers_a_lab_quotes_come_from_its_command(lab, command, keys, tol, rel, quoted):
+    m = _metrics(ran(command))
+    if keys == ["status"]:
+        assert quoted.split()[0] == m["status"], (lab, command)
+        return
+    if quoted == "—":  # the table gives no number (a diverged run's steady error): nothing quoted
+        return
+    numbers = NUMBER.findall(quoted)
+    assert len(numbers) == len(keys), (lab, command, quoted)
+    for text, key in zip(numbers, keys):
+        q, v = float(text.replace("−", "-")), _value(m, key)
+        assert abs(q - v) <= tol * (abs(v) if rel else 1.0), f"{lab}: {command}: {key} quoted {text}, ran {v}"
