@@ -196,15 +196,24 @@ def test_the_runs_a_lab_quotes_obey_their_bounds(command):
 #     -->
 # and before a sentence, <!-- quote: medvs run … => key ± tol (why) --> (its first number).
 # A key is a dotted path into metrics.json; several keys, comma-separated, for a cell of several
-# numbers; a tolerance "5 %" is relative. Each tolerance's reason is written beside it.
+# numbers, each with its own tolerance or sharing the next one's; a tolerance "5 %" is relative.
+# Each tolerance's reason is written beside it.
 NUMBER = re.compile(r"[-+−]?\d+(?:\.\d+)?(?:e[-+−]?\d+)?")
-TOL = r"(?P<keys>[\w.,\s]+?)(?:\s*±\s*(?P<tol>[\d.e/+-]+)\s*(?P<rel>%)?)?\s*(?:\(.*\))?\s*$"
 
 
-def _tolerance(m):
-    tol = m["tol"]
-    num = float(eval(tol, {})) if tol else 0.0  # "1/30" reads as one tick
-    return [k.strip() for k in m["keys"].split(",")], num / 100 if m["rel"] else num, bool(m["rel"])
+def _tolerance(spec):
+    """Keys and their (tolerance, relative) of ``key ± tol (why)``; ``a ± t1, b ± t2`` gives each its
+    own, ``a, b ± t`` both the same."""
+    keys, tols = [], []
+    for item in re.sub(r"\s*\(.*\)\s*$", "", spec).split(","):
+        m = re.fullmatch(r"\s*(?P<key>[\w.]+)(?:\s*±\s*(?P<tol>[\d.e/+-]+)\s*(?P<rel>%)?)?\s*", item)
+        num = float(eval(m["tol"], {})) if m["tol"] else None  # "1/30" reads as one tick
+        keys.append(m["key"])
+        tols.append(None if num is None else (num / 100 if m["rel"] else num, bool(m["rel"])))
+    last = (0.0, False)
+    for i in reversed(range(len(tols))):  # a key without its own tolerance takes the next one's
+        tols[i] = last = tols[i] or last
+    return keys, tols
 
 
 def _cells(row):
@@ -219,12 +228,12 @@ def lab_quotes(md):
         header, rows = _cells(table[0]), [_cells(r) for r in table[2:]]
         commands = {int(n): c.strip() for n, c in re.findall(r"^row (\d+): (medvs .*)$", spec, re.M)}
         for name, rest in re.findall(r"^column (.+?): (.*)$", spec, re.M):
-            keys, tol, rel = _tolerance(re.match(TOL, rest))
+            keys, tols = _tolerance(rest)
             for n, command in commands.items():
-                out.append((md.name, command, keys, tol, rel, rows[n - 1][header.index(name)]))
+                out.append((md.name, command, keys, tols, rows[n - 1][header.index(name)]))
     for q in re.finditer(r"<!-- quote: (medvs .*?) => (.*?) -->\n+(.*)", text):
-        keys, tol, rel = _tolerance(re.match(TOL, q.group(2)))
-        out.append((md.name, q.group(1), keys, tol, rel, NUMBER.search(q.group(3)).group(0)))
+        keys, tols = _tolerance(q.group(2))
+        out.append((md.name, q.group(1), keys, tols, NUMBER.search(q.group(3)).group(0)))
     return out
 
 
@@ -238,6 +247,8 @@ def _value(metrics, key):
 
 
 def test_the_quotes_are_read_from_the_pages():
+    assert _tolerance("a ± 0.05, b ± 5 % (why, and how)") == (["a", "b"], [(0.05, False), (0.05, True)])
+    assert _tolerance("a, b ± 1/30") == (["a", "b"], [(1 / 30, False)] * 2)
     by = {(lab, c, tuple(k)) for lab, c, k, *_ in QUOTES}
     assert ("lab3_ultrasound.md", "medvs run scenarios/us_lesion_positioning.yaml",
             ("final_pose_error_mm", "final_pose_error_deg")) in by
@@ -245,9 +256,9 @@ def test_the_quotes_are_read_from_the_pages():
     assert {c for _, c, *_ in QUOTES} <= {c for _, c in COMMANDS}  # every quoted run is a lab command
 
 
-@pytest.mark.parametrize("lab, command, keys, tol, rel, quoted", QUOTES,
+@pytest.mark.parametrize("lab, command, keys, tols, quoted", QUOTES,
                          ids=[f"{q[0][:4]}:{q[1][6:60]}:{q[2][0]}" for q in QUOTES])
-def test_the_numbers_a_lab_quotes_come_from_its_command(lab, command, keys, tol, rel, quoted):
+def test_the_numbers_a_lab_quotes_come_from_its_command(lab, command, keys, tols, quoted):
     m = _metrics(ran(command))
     if keys == ["status"]:
         assert quoted.split()[0] == m["status"], (lab, command)
@@ -256,6 +267,6 @@ def test_the_numbers_a_lab_quotes_come_from_its_command(lab, command, keys, tol,
         return
     numbers = NUMBER.findall(quoted)
     assert len(numbers) == len(keys), (lab, command, quoted)
-    for text, key in zip(numbers, keys):
+    for text, key, (tol, rel) in zip(numbers, keys, tols):
         q, v = float(text.replace("−", "-")), _value(m, key)
         assert abs(q - v) <= tol * (abs(v) if rel else 1.0), f"{lab}: {command}: {key} quoted {text}, ran {v}"
