@@ -255,7 +255,7 @@ def write_plot(rows, curves, title, steady_after, path: Path):
     """comparison.png: the true 3D position error (mm) and ‖e‖₂ (its unit named, or said to mix
     units) against time for every controller, and bars of the steady RMS 3D error (mm)."""
     from .report.mpl import plain_log_ticks, pyplot, save_figure
-    from .report.plots import _positive, norm_label
+    from .report.plots import norm_label, positive
 
     plt = pyplot()
     fig = plt.figure(figsize=(12, 7.0))
@@ -267,7 +267,7 @@ def write_plot(rows, curves, title, steady_after, path: Path):
     label, k = norm_label(next(iter(ran.values()))[3] if ran else [])
     for name, (t, enorm, mm, _) in ran.items():
         ax_mm.plot(t, mm, lw=1.0, label=name)
-        ax_e.plot(t, _positive(enorm * k), lw=1.0, label=name)
+        ax_e.plot(t, positive(enorm * k), lw=1.0, label=name)
     for ax in (ax_mm, ax_e):
         if ran:
             ax.axvspan(steady_after, max(c[0][-1] for c in ran.values()), color="0.9", zorder=0,

@@ -206,9 +206,34 @@ def test_fit_lines_breaks_and_cuts_what_would_overflow():
 
 
 def test_the_2d_bmode_cuts_no_label_and_is_in_mm():
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
     r = shipped("us_lesion_positioning")
     assert not [c for c in r.cut_texts if c.startswith("bmode")]
     assert (r.folder / "plots" / "bmode.png").is_file()
+    path = SCENARIOS / "us_lesion_positioning.yaml"
+    scn = load_scenario(path, [])
+    probe = next(iter(build(scn, path.parent, str(path)).devices.values())).modality
+    frame = probe.acquire(scn.start.cMo.T(), 0.0)
+    (_, rgb, (left, right, bottom, top), xlabel, ylabel), = probe.panels(frame, [], None)
+    H, W = rgb.shape[:2]
+    mm = probe.params.pixel_size * 1e3
+    # The extent spans the image in mm: in m it would be 1e-3 of this, in px 1/mm of it.
+    assert (right - left, bottom - top) == pytest.approx((W * mm, H * mm), rel=1e-9)
+    assert xlabel.endswith("(mm)") and ylabel.endswith("(mm)")
+
+
+def test_a_long_video_title_keeps_its_error_norm():
+    import cv2
+
+    from medvs.modality.base import fit_line
+
+    tail = "   |e| = 1.23e-04"
+    line = fit_line("a_probe_with_a_long_name:   t = 12.34 s", 200, tail)
+    assert line.endswith("..." + tail)
+    assert cv2.getTextSize(line, *VIEW_FONT, 1)[0][0] <= 200
+    assert fit_line("t = 0.00 s", 400, tail) == "t = 0.00 s" + tail
 
 
 def test_the_video_legend_names_only_the_colours_drawn():

@@ -18,7 +18,8 @@ from pydantic import Field
 from ..scenario.base import Pose, StrictModel
 
 __all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
-           "DESIRED_BGR", "TARGET_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "fit_lines", "draw_shape"]
+           "DESIRED_BGR", "TARGET_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "magnification", "fit_line",
+           "fit_lines", "draw_shape"]
 
 #: Longest latency in frames, and longest processing time (s): they size the loop's queues.
 MAX_DELAY_FRAMES = 1000
@@ -32,6 +33,26 @@ TARGET_BGR = (255, 255, 0)
 VIEW_MIN_SIDE = 480
 #: cv2 font and scale of the text written beside a view (never on it, where the image would hide it)
 VIEW_FONT = (0, 0.45)  # cv2.FONT_HERSHEY_SIMPLEX, without importing cv2 here
+
+
+def magnification(shape, min_side: int = VIEW_MIN_SIDE) -> int:
+    """The whole factor that enlarges a picture of ``shape`` until its longer side is at least ``min_side`` px.
+
+    Whole, so that each pixel becomes a square of pixels (nearest-neighbour), never blurred or uneven.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        The picture's (rows, columns) in px (more axes, a volume's, count as sides too).
+    min_side : int
+        Length (px) the longer side reaches; 1 is returned for a picture already that long.
+
+    Examples
+    --------
+    >>> magnification((100, 120)), magnification((80, 80, 40), 256), magnification((600, 800))
+    (4, 4, 1)
+    """
+    return max(1, -(-int(min_side) // int(max(shape))))
 
 
 def visible_colours(img, bgr: bool = True) -> list:
@@ -101,6 +122,25 @@ def draw_shape(img, kind, px, colour, marker=8):
             cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, marker, 1)
 
 
+def fit_line(text: str, width: int, tail: str = "") -> str:
+    """``text + tail`` on one line of at most ``width`` px in :data:`VIEW_FONT` (cv2): ``text`` cut short
+    and ended with "..." (cv2's fonts are ASCII) when it does not fit, ``tail`` kept whole.
+
+    Examples
+    --------
+    >>> fit_line("probe: t = 1.25 s", 130, "   |e| = 1.0e-03")
+    'probe...   |e| = 1.0e-03'
+    >>> fit_line("t = 1.25 s", 400, "   |e| = 1.0e-03")
+    't = 1.25 s   |e| = 1.0e-03'
+    """
+    import cv2
+
+    font, scale = VIEW_FONT
+    while cv2.getTextSize(text + tail, font, scale, 1)[0][0] > width and len(text) > 3:
+        text = text[:-4] + "..."
+    return text + tail
+
+
 def fit_lines(text: str, width: int, sep: str = " ") -> list:
     """``text`` broken at ``sep`` into lines that each fit ``width`` px in :data:`VIEW_FONT` (cv2).
 
@@ -112,22 +152,13 @@ def fit_lines(text: str, width: int, sep: str = " ") -> list:
     >>> fit_lines("x-y, z = 3.5 mm | z-y, x = -34.5 mm | x-z, y = 47.0 mm", 200, " | ")
     ['x-y, z = 3.5 mm', 'z-y, x = -34.5 mm', 'x-z, y = 47.0 mm']
     """
-    import cv2
-
-    font, scale = VIEW_FONT
-
-    def fits(line):
-        return cv2.getTextSize(line, font, scale, 1)[0][0] <= width
-
     lines = []
     for word in text.split(sep):
         joined = f"{lines[-1]}{sep}{word}" if lines else word
-        if lines and fits(joined):
+        if lines and fit_line(joined, width) == joined:
             lines[-1] = joined
             continue
-        while not fits(word) and len(word) > 3:
-            word = word[:-4] + "..."
-        lines.append(word)
+        lines.append(fit_line(word, width))
     return lines
 
 

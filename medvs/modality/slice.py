@@ -26,7 +26,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate, Vec3
-from .base import DESIRED_BGR, MEASURED_BGR, VIEW_MIN_SIDE, DeviceParams, Modality
+from .base import DESIRED_BGR, MEASURED_BGR, DeviceParams, Modality, magnification
 from .slice_frame import SliceFrame
 
 __all__ = ["Slice", "SliceParams", "SUPERSAMPLE"]
@@ -239,13 +239,9 @@ class Slice(Modality):
         fig.suptitle(f"{title}: slice" + (f" [{name}]" if suffix else ""), fontsize=10)
         return [save_figure(fig, folder / f"slice{suffix}.png")]
 
-    def _magnification(self) -> int:
-        """Whole factor by which :meth:`view` enlarges the slice: its longer side to ≥ VIEW_MIN_SIDE px."""
-        return max(1, int(np.ceil(VIEW_MIN_SIDE / max(self.shape))))
-
     def view_scale(self) -> tuple:
         """The slice's pixel size (mm) over the view's magnification."""
-        return self.params.pixel_size * 1e3 / self._magnification(), ""
+        return self.params.pixel_size * 1e3 / magnification(self.shape), ""
 
     def view(self, frame, features, frame_star):
         """The windowed slice, magnified to ≥ :data:`~medvs.modality.base.VIEW_MIN_SIDE` px, with each feature's
@@ -255,7 +251,7 @@ class Slice(Modality):
         from ..feature.base import FeatureLost
 
         H, W = frame.shape
-        k = self._magnification()
+        k = magnification(self.shape)
         img = cv2.cvtColor(cv2.resize(frame.image("display"), (W * k, H * k), interpolation=cv2.INTER_NEAREST),
                            cv2.COLOR_GRAY2BGR)
         for fr, colour, size in ((frame_star, DESIRED_BGR, 14), (frame, MEASURED_BGR, 10)):

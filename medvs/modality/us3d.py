@@ -43,7 +43,7 @@ from pydantic import Field, model_validator
 from ..feature.base import FeatureLost
 from ..registry import register
 from ..scenario.base import MAX_RATE_HZ, Rate
-from .base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines
+from .base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines, magnification
 from .us3d_frame import Us3dFrame
 from .us_probe import UsProbe, UsProbeParams
 
@@ -52,6 +52,8 @@ __all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface", "
 #: Largest volume side and voxel count: a volume costs ≈ 40 B a voxel to synthesise.
 MAX_SIDE_VOX = 256
 MAX_VOXELS = 160 ** 3
+#: Each slice of a view is enlarged by a whole factor until its volume's longest axis is this long (px).
+SLICE_MIN_SIDE = 256
 #: Scatterers per chunk of the position arithmetic: its float32 temporaries stay in the L2 cache, and
 #: 256 i + ½ (i < 2¹⁵ a scatterer's index in its chunk) is exact in float32.
 SCATTER_CHUNK = 32768
@@ -603,9 +605,12 @@ class Us3d(UsProbe):
     def view(self, frame, features, frame_star):
         """The three orthogonal slices of :meth:`views` side by side, on a grey gap, under a band naming
         them (beside the picture, where each fits: a thin elevation makes a narrow z-y slice)."""
+        return self._beside(self._slices(frame, features, frame_star))
+
+    def _beside(self, slices) -> np.ndarray:
+        """The slices of :meth:`_slices` side by side under the band naming them (RGB uint8), for :meth:`view`."""
         import cv2
 
-        slices = self._slices(frame, features, frame_star)
         row = _side_by_side([rgb for _, rgb, _ in slices.values()])
         font, scale = VIEW_FONT
         lines = fit_lines(" | ".join(t for t, _, _ in slices.values()), row.shape[1] - 8, " | ")
@@ -614,18 +619,14 @@ class Us3d(UsProbe):
             cv2.putText(band, line, (4, 16 + 16 * i), font, scale, (235, 235, 235), 1, cv2.LINE_AA)
         return np.vstack([band, row])
 
-    def _px_per_voxel(self) -> int:
-        """Whole magnification of the slices in :meth:`view`: the longest axis to at least 256 px."""
-        return max(1, int(np.ceil(256 / max(self.model.shape))))
-
     def view_scale(self) -> tuple:
         """The voxel size (mm) over the slices' magnification."""
-        return self.model.voxel * 1e3 / self._px_per_voxel(), ""
+        return self.model.voxel * 1e3 / magnification(self.model.shape, SLICE_MIN_SIDE), ""
 
     def views(self, frame, features, frame_star) -> dict:
         """``view`` (:meth:`view`) and ``slice_xy``, ``slice_zy``, ``slice_xz`` (see :meth:`_slices`)."""
-        return {"view": self.view(frame, features, frame_star),
-                **{key: rgb for key, (_, rgb, _) in self._slices(frame, features, frame_star).items()}}
+        slices = self._slices(frame, features, frame_star)
+        return {"view": self._beside(slices), **{key: rgb for key, (_, rgb, _) in slices.items()}}
 
     def panels(self, frame, features, frame_star) -> list:
         """The three slices of :meth:`_slices` in mm of the probe frame (x lateral, y depth, z elevation)."""
@@ -664,7 +665,7 @@ class Us3d(UsProbe):
         panels = {"slice_xy": (vol[cw], (0, 1), (*u, v[1], v[0]), f"x-y, z = {(cw - frame.cw) * mm:.1f} mm"),
                   "slice_zy": (vol[:, :, cu].T, (2, 1), (*w, v[1], v[0]), f"z-y, x = {(cu - frame.cu) * mm:.1f} mm"),
                   "slice_xz": (vol[:, cv, :], (0, 2), (*u, w[1], w[0]), f"x-z, y = {cv * mm:.1f} mm")}
-        scale = self._px_per_voxel()
+        scale = magnification(self.model.shape, SLICE_MIN_SIDE)
         out = {}
         for key, (img, (ic, ir), extent, title) in panels.items():
             rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),

@@ -72,8 +72,14 @@ def norm_label(units) -> tuple:
     return f"‖e‖₂ mixing {', '.join(dict.fromkeys(u or 'unitless' for u in units))} (SI values, no unit)", 1.0
 
 
-def _positive(x):
-    """``x`` with its zeros (an exact match) as NaN, for a log axis that would otherwise plunge to 1e-300."""
+def positive(x):
+    """``x`` with its zeros (an exact match) as NaN, for a log axis that would otherwise plunge to 1e-300.
+
+    Examples
+    --------
+    >>> positive(np.array([1e-3, 0.0]))
+    array([0.001,   nan])
+    """
     return np.where(x > 0, x, np.nan)
 
 
@@ -101,7 +107,7 @@ def plot_error(log, title, path, stop_error=None):
     ax = axes[-1]
     if len(groups) == 1:
         label, k = norm_label(log.units)
-        ax.semilogy(log.t, _positive(log.enorm * k), color="k", label="‖e‖₂")
+        ax.semilogy(log.t, positive(log.enorm * k), color="k", label="‖e‖₂")
         if stop_error is not None:
             ax.axhline(stop_error * k, color="C3", ls="--", lw=1, label="stop_error")
         ax.set_ylabel(label)
@@ -110,7 +116,7 @@ def plot_error(log, title, path, stop_error=None):
             n = np.linalg.norm(log.e[:, idx], axis=1)
             top = np.nanmax(n) if len(n) else 0.0
             if top > 0:
-                ax.semilogy(log.t, _positive(n / top), label=f"‖e‖ in {unit}")
+                ax.semilogy(log.t, positive(n / top), label=f"‖e‖ in {unit}")
         ax.set_ylabel("‖e‖₂ / its largest")
         ax.set_title("each unit's norm over its own largest value (the stop test's ‖e‖₂ adds them as they are)",
                      fontsize=8)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..modality.base import VIEW_FONT, VIEW_MIN_SIDE, fit_lines, visible_colours
+from ..modality.base import VIEW_FONT, fit_line, magnification, visible_colours
 
 __all__ = ["write_video", "compose", "scale_bar"]
 
@@ -41,7 +41,7 @@ def scale_bar(mm_per_px: float, max_px: float) -> tuple:
     return mm, int(round(mm / mm_per_px))
 
 
-def compose(img, title, scale=(None, "")):
+def compose(img, title, scale=(None, ""), tail=""):
     """A picture framed for a reader (BGR uint8): ``img`` (BGR) enlarged to
     :data:`~medvs.modality.base.VIEW_MIN_SIDE` (its longer side, as a slice view already is), between
     a title band and a legend band naming the colours drawn on it, with a scale bar at its right.
@@ -53,10 +53,13 @@ def compose(img, title, scale=(None, "")):
     ----------
     img : ndarray (h, w, 3) uint8, BGR
     title : str
+        Cut short with "..." when ``title + tail`` is wider than the picture (:func:`~medvs.modality.base.fit_line`).
     scale : (float or None, str)
         The device's :meth:`~medvs.modality.base.Modality.view_scale`: mm per pixel of ``img``, for a
         bar of a round length (:func:`scale_bar`, at most a quarter of the width), and a note written
         instead when there is none (an endoscope's focal length).
+    tail : str
+        Written whole after the title (the video's ‖e‖), however long the title.
 
     Examples
     --------
@@ -69,14 +72,14 @@ def compose(img, title, scale=(None, "")):
     import numpy as np
 
     shown = visible_colours(img)
-    k = -(-VIEW_MIN_SIDE // max(img.shape[:2]))
+    k = magnification(img.shape[:2])
     if k > 1:
         img = cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
     h, w = img.shape[:2]
     out = np.full((h + 2 * BAND + h % 2, w + w % 2, 3), 30, np.uint8)  # even sides, as codecs want
     out[BAND:BAND + h, :w] = img
     (font, size), white = VIEW_FONT, (235, 235, 235)
-    cv2.putText(out, fit_lines(title, w - 12)[0], (6, BAND - 7), font, size, white, 1, cv2.LINE_AA)
+    cv2.putText(out, fit_line(title, w - 12, tail), (6, BAND - 7), font, size, white, 1, cv2.LINE_AA)
     y = out.shape[0] - BAND // 2
     x = 6
     for text, colour in shown:
@@ -94,7 +97,7 @@ def compose(img, title, scale=(None, "")):
         cv2.putText(out, label, (w - 12 - n - cv2.getTextSize(label, font, size, 1)[0][0], y + 5), font, size,
                     white, 1, cv2.LINE_AA)
     elif note:
-        line = fit_lines(note, w - x - 12)[0]
+        line = fit_line(note, w - x - 12)
         cv2.putText(out, line, (w - 6 - cv2.getTextSize(line, font, size, 1)[0][0], y + 5), font, size, white, 1,
                     cv2.LINE_AA)
     return out
@@ -134,8 +137,8 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
         rgb = first if k == 0 else shown.modality.view(shown.modality.acquire(log.device_poses[shown.name][k],
                                                                               float(log.t[k])),
                                                        shown.stack.features, shown.frame_star)
-        img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s   |e| = {log.enorm[k]:.2e}",
-                      shown.modality.view_scale())
+        img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s",
+                      shown.modality.view_scale(), f"   |e| = {log.enorm[k]:.2e}")
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
         writer.write(img)
