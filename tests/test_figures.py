@@ -21,6 +21,12 @@ def test_no_text_of_a_shipped_scenario_plot_is_cut_off(name):
     assert shipped(name).cut_texts == ()
 
 
+def test_titles_with_long_overrides_are_wrapped_not_cut():
+    """The title holds the --set overrides, of any length; the axes move left for a legend."""
+    r = shipped("quickstart", "controller.lambda=0.5", "run.duration=1", "device.pixel_noise=0.3")
+    assert r.code == 0 and r.cut_texts == ()
+
+
 @pytest.fixture
 def saved(monkeypatch):
     """The figures the plotting code saves, kept open to be read (save_figure is imported on each call)."""

@@ -48,9 +48,41 @@ def save_figure(fig, path, dpi=110):
     True
     """
     fig.tight_layout()
+    wrap_titles(fig)  # where the layout put the axes, then lay out the taller titles again
+    fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     pyplot().close(fig)
     return path
+
+
+def wrap_titles(fig, margin_px=4.0):
+    """Wrap every figure and axes title of ``fig`` that is wider than the room it has in the figure.
+
+    A title holds the scenario's name and its ``--set`` overrides, of any
+    length; a centred title has twice the distance from its centre to the
+    nearer edge of the figure.
+
+    Examples
+    --------
+    >>> fig = pyplot().figure(figsize=(4, 3)); ax = fig.add_subplot()
+    >>> _ = ax.set_title("word " * 30); wrap_titles(fig); ax.get_title().count("\n") > 0
+    True
+    """
+    import textwrap
+
+    renderer = fig.canvas.get_renderer()
+    titles = [fig._suptitle] + [t for ax in fig.axes for t in (ax.title, ax._left_title, ax._right_title)]
+    for t in (t for t in titles if t is not None and t.get_text().strip()):
+        bb = t.get_window_extent(renderer)
+        centre = 0.5 * (bb.x0 + bb.x1)
+        room = 2.0 * min(centre - fig.bbox.x0, fig.bbox.x1 - centre) - 2.0 * margin_px
+        if bb.width <= room or room <= 0:
+            continue
+        lines = t.get_text().split("\n")
+        chars = int(max(map(len, lines)) * room / bb.width)
+        while chars > 12 and t.get_window_extent(renderer).width > room:  # glyphs differ in width: measure
+            t.set_text("\n".join(textwrap.fill(line, chars, break_on_hyphens=False) for line in lines))
+            chars = int(0.9 * chars)
 
 
 _SUPERSCRIPT = str.maketrans("0123456789-−+", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁻⁺")
