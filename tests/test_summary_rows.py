@@ -144,4 +144,4 @@ def test_run_tasks_example_runs_from_any_folder(tmp_path, monkeypatch):
     finder = doctest.DocTestFinder()
     test, = [t for t in finder.find(medvs.metrics.summary) if t.name.endswith(".run_task")]
     result = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE).run(test, out=lambda _: None)
-    assert result.failed == 0 and result.attempted >= 4
+    assert result.failed == 0 and result.attempted >= 4  # its imports, scenario and task

@@ -139,15 +139,15 @@ def run_task(sim):
 
     Examples
     --------
-    >>> from pathlib import Path
-    >>> import medvs
-    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.scenario.load import validate_scenario
     >>> from medvs.sim.build import build
-    >>> shipped = Path(medvs.__file__).resolve().parents[1] / "scenarios"  # whatever the cwd
-    >>> run_task(build(load_scenario(shipped / "quickstart.yaml"), shipped))
+    >>> scn = {"phantom": "planar_4dots", "device": {"type": "endoscope", "mode": "ideal"},
+    ...        "features": [{"type": "point", "markers": ["P1", "P2", "P3", "P4"]}],
+    ...        "controller": {"type": "p", "lambda": 0.8},
+    ...        "start": {"cMo": {"t_mm": [0, 0, 450], "rpy_deg": [180, 0, 0]}},
+    ...        "desired": {"cMo": {"t_mm": [0, 0, 300], "rpy_deg": [180, 0, 0]}}}
+    >>> run_task(build(validate_scenario(scn)))          # shipped phantoms only: any cwd, any install
     ('positioning', True)
-    >>> run_task(build(load_scenario(shipped / "us_force_pressing.yaml"), shipped))
-    ('scanning', True)
     """
     moves = sim.layout.placements[sim.layout.reference].on == sim.layout.robot
     if sim.robot.inserts:

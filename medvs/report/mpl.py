@@ -65,7 +65,7 @@ def wrap_titles(fig, margin_px=4.0):
     Examples
     --------
     >>> fig = pyplot().figure(figsize=(4, 3)); ax = fig.add_subplot()
-    >>> _ = ax.set_title("word " * 30); wrap_titles(fig); ax.get_title().count("\n") > 0
+    >>> _ = ax.set_title("word " * 30); wrap_titles(fig); len(ax.get_title().splitlines()) > 1
     True
     """
     import textwrap
