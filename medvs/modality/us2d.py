@@ -122,28 +122,9 @@ class Us2d(UsProbe):
         frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
         return frame
 
-    def _coverage(self, frame: UsFrame) -> np.ndarray:
-        """The partial-area label map, (meshes, H, W) float32: the fraction of each pixel's area
-        whose tissue is mesh i.
-
-        The sub-pixel counterpart of the label map: a mesh's own covered fraction
-        (:func:`~medvs.geometry.coverage.polygon_coverage` of its section) less
-        that of the meshes painted after it, which the label map paints over it.
-        Exact for the nested meshes of the phantoms (a later mesh inside an
-        earlier one, or apart from it); two later meshes overlapping each other
-        inside a pixel would be subtracted twice there (clipped at 0).
-        """
-        from ..geometry.coverage import polygon_coverage
-
-        out = np.zeros((len(self.mesh_names),) + tuple(frame.shape), np.float32)
-        later = np.zeros(frame.shape)                  # the meshes painted after the current one
-        for i in reversed(range(len(self.mesh_names))):
-            loops = [s.xy for s in frame.sections.get(self.mesh_names[i], [])]
-            if loops:
-                own = polygon_coverage(loops, frame.shape, frame.pixel_size, frame.cu)
-                np.clip(own - later, 0.0, 1.0, out=out[i], casting="same_kind")
-                later += own
-        return out
+    def _coverage(self, frame: UsFrame) -> "Coverage":
+        """The partial-area label map of ``frame``, made one mesh at a time (:class:`Coverage`)."""
+        return Coverage(frame, self.mesh_names)
 
     # -- outputs ----------------------------------------------------------------------------------
     def panels(self, frame, features, frame_star) -> list:
@@ -189,3 +170,66 @@ class Us2d(UsProbe):
         """≈ 14 B a pixel for one slice (labels, envelope, B-mode, IQ), 3 more for a drawn view."""
         H, W = self.model.shape
         return H * W * (14 + (3 if video else 0))
+
+
+class Coverage:
+    """The partial-area label map: ``cov[i]``, (H, W) float32, the fraction of each pixel's area
+    whose tissue is mesh ``i``; made on first access, as a feature needs one mesh of many.
+
+    The sub-pixel counterpart of the label map: a mesh's own covered fraction
+    (:func:`~medvs.geometry.coverage.polygon_coverage` of its section) less
+    that of the meshes painted after it (which the label map paints over it)
+    whose sections come near it. Exact for the nested meshes of the phantoms (a
+    later mesh inside an earlier one, or apart from it); two later meshes
+    overlapping each other inside a pixel would be subtracted twice there
+    (clipped at 0).
+
+    Parameters
+    ----------
+    frame : UsFrame
+        The slice: its sections (m), grid and pixel size.
+    mesh_names : list of str
+        The meshes in painting order.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> sq = lambda a: SimpleNamespace(xy=np.array([[-a, 0.0], [a, 0.0], [a, 2 * a], [-a, 2 * a]]))
+    >>> f = SimpleNamespace(shape=(20, 20), pixel_size=1e-3, cu=9.5,
+    ...                     sections={"outer": [sq(6e-3)], "inner": [sq(2e-3)]})
+    >>> cov = Coverage(f, ["outer", "inner"])
+    >>> round(float(cov[0].sum()) * 1e-6, 9), round(float(cov[1].sum()) * 1e-6, 9)   # m²: 12×12 − 4×4, 4×4 mm
+    (0.000128, 1.6e-05)
+    """
+
+    def __init__(self, frame, mesh_names):
+        self.frame, self.names, self._own = frame, list(mesh_names), {}
+        self._boxes = {}
+        for i, name in enumerate(self.names):
+            loops = frame.sections.get(name, [])
+            if loops:
+                xy = np.concatenate([s.xy for s in loops])
+                self._boxes[i] = (xy.min(axis=0), xy.max(axis=0))
+
+    def __len__(self):
+        return len(self.names)
+
+    def _own_of(self, i):
+        from ..geometry.coverage import polygon_coverage
+
+        if i not in self._own:
+            f = self.frame
+            self._own[i] = polygon_coverage([s.xy for s in f.sections[self.names[i]]], f.shape, f.pixel_size, f.cu)
+        return self._own[i]
+
+    def __getitem__(self, i):
+        i = int(i)
+        if i not in self._boxes:
+            return np.zeros(tuple(self.frame.shape), np.float32)
+        lo, hi = self._boxes[i]
+        pad = self.frame.pixel_size  # a pixel shared across the gap between two sections
+        out = self._own_of(i).copy()
+        for j in range(i + 1, len(self.names)):
+            if j in self._boxes and np.all(self._boxes[j][0] <= hi + pad) and np.all(self._boxes[j][1] >= lo - pad):
+                out -= self._own_of(j)
+        return np.clip(out, 0.0, 1.0).astype(np.float32)

@@ -61,9 +61,9 @@ class UsFrame(LazyImages):
         ``images(name)`` → the array ``"bmode"`` (uint8), ``"envelope"``
         (float32, linear amplitude before log compression), ``"labels"``
         (uint8 tissue label map: 0 outside every mesh, i + 1 inside mesh i)
-        or ``"coverage"`` (float32, (meshes, H, W): the fraction of each
-        pixel's area whose tissue is mesh i, the label map's partial-area
-        counterpart); computed on first access and cached.
+        or ``"coverage"`` (indexed by mesh i, each (H, W) float32: the
+        fraction of each pixel's area whose tissue is mesh i, the label map's
+        partial-area counterpart); computed on first access and cached.
     displace : callable, optional
         ``displace(cTc2)`` → the :class:`UsFrame` of the same tissue at the same
         time seen by the probe displaced to pose ``cTc2`` (4×4, the displaced
