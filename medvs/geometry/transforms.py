@@ -182,7 +182,7 @@ def inverse(T):
     (True, (2, 4, 4))
     """
     T = np.asarray(T, dtype=float)
-    if T.ndim > 2:
+    if T.ndim > 2:  # a stack (a run's poses); one 4×4, every tick, keeps the cheaper path below
         Rt = np.swapaxes(T[..., :3, :3], -1, -2)
         Ti = np.zeros(T.shape)
         Ti[..., :3, :3] = Rt

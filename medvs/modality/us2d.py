@@ -104,7 +104,7 @@ class Us2d(UsProbe):
             if not cuts:
                 cuts.append(model.cuts(cTo, mesh_cut))
             if name == "coverage":
-                return self._coverage(frame)
+                return Coverage(frame, self.mesh_names)
             if "labels" not in frame.cache:
                 frame.cache["labels"] = model.labels(cuts[0])
             if name == "labels":
@@ -121,10 +121,6 @@ class Us2d(UsProbe):
         # sweeping its elevation, or a 3D probe, would see beside this plane.
         frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
         return frame
-
-    def _coverage(self, frame: UsFrame) -> "Coverage":
-        """The partial-area label map of ``frame``, made one mesh at a time (:class:`Coverage`)."""
-        return Coverage(frame, self.mesh_names)
 
     # -- outputs ----------------------------------------------------------------------------------
     def panels(self, frame, features, frame_star) -> list:
@@ -210,9 +206,6 @@ class Coverage:
             if loops:
                 xy = np.concatenate([s.xy for s in loops])
                 self._boxes[i] = (xy.min(axis=0), xy.max(axis=0))
-
-    def __len__(self):
-        return len(self.names)
 
     def _own_of(self, i):
         from ..geometry.coverage import polygon_coverage
