@@ -177,7 +177,7 @@ def us2d_slice_time(repeat=5, frames=20):
     import numpy as np
 
     from .geometry import T_from_pose
-    from .modality.us2d import Us2d, Us2dParams
+    from .modality.ultrasound.us2d import Us2d, Us2dParams
     from .phantom import load_phantom
 
     phantom = load_phantom("abdomen")
@@ -202,7 +202,7 @@ def run_benchmarks(repeat=5) -> dict:
     dict
         Figure name → value (units in the name).
     """
-    from .modality.us3d import us3d_volume_time
+    from .modality.ultrasound.us3d import us3d_volume_time
     from .robot.needle import needle_step_time
 
     return {

@@ -83,8 +83,8 @@ def load_all() -> None:
         return
     for package in SEAMS.values():
         pkg = importlib.import_module(package)
-        for info in pkgutil.iter_modules(pkg.__path__):
-            importlib.import_module(f"{package}.{info.name}")
+        for info in pkgutil.walk_packages(pkg.__path__, f"{package}."):
+            importlib.import_module(info.name)
     _loaded = True
 
 

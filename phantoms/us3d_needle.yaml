@@ -1,7 +1,7 @@
 name: us3d_needle
 description: >
   A straight steel needle (1 mm, 34.9 mm long) in a gel tank (80 x 80 x 60 mm, top face
-  z = 0), for the needle features of a 3D ultrasound probe (medvs/feature/us3d_features.py).
+  z = 0), for the needle features of a 3D ultrasound probe (medvs/feature/ultrasound/volume.py).
   It runs from (-25, -12, -20.8) mm, outside a 40 mm volume, to its tip at (6, 4, -22) mm,
   oblique to both the lateral and the elevation axes of a probe at the top
   (cTo = {t_mm: [0, -2, 0], thetau_deg: [90, 0, 0]}) but nearly parallel to its face (2 deg):

@@ -10,12 +10,12 @@ import pytest
 from fdcheck import analytic_interaction, numeric_interaction, relative_error
 from medvs.errors import ConfigError
 from medvs.feature.base import FeatureLost
-from medvs.feature.line import LineFeature
-from medvs.feature.moments import (MomentAreaFeature, MomentCentroidFeature, MomentNormalizedFeature,
+from medvs.feature.camera.line import LineFeature
+from medvs.feature.camera.moments import (MomentAreaFeature, MomentCentroidFeature, MomentNormalizedFeature,
                                    MomentOrientationFeature, normalized_moments)
 from medvs.geometry import T_from_pose, homogeneous, inverse
 from medvs.geometry.polygon import polygon_moments
-from medvs.modality.endoscope import Endoscope, EndoscopeParams
+from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.phantom import load_phantom
 
 # Top view, then oblique views (0.3–0.6 rad between the optical axis and the

@@ -127,7 +127,7 @@ def test_a_near_limit_is_in_the_range():
 
 
 def test_the_force_plot_follows_the_trace_not_the_limit(saved, tmp_path):
-    from medvs.modality.force import ForceSensor, ForceSensorParams
+    from medvs.modality.sensor.force import ForceSensor, ForceSensorParams
     from medvs.phantom import load_phantom
 
     sensor = ForceSensor(ForceSensorParams(max_force=20.0), load_phantom("force_pad_soft"), np.random.default_rng(0))
@@ -142,8 +142,8 @@ def test_the_force_plot_follows_the_trace_not_the_limit(saved, tmp_path):
 @pytest.fixture(scope="module")
 def us3d():
     """A 3D probe over the lesion of lesion_gel, its target feature, and two acquisitions (at and off s*)."""
-    from medvs.feature.us3d_features import Us3dTargetFeature
-    from medvs.modality.us3d import Us3d, Us3dParams
+    from medvs.feature.ultrasound.volume import Us3dTargetFeature
+    from medvs.modality.ultrasound.us3d import Us3d, Us3dParams
     from medvs.phantom import load_phantom
 
     ph = load_phantom("lesion_gel")

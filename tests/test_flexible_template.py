@@ -10,10 +10,10 @@ from fdcheck import numeric_interaction, relative_error
 from medvs import registry
 from medvs.errors import ConfigError
 from medvs.feature.base import FeatureLost
-from medvs.feature.point import point_interaction
-from medvs.feature.template import TemplateFeature
+from medvs.feature.camera.point import point_interaction
+from medvs.feature.camera.template import TemplateFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse, log_transform, rotation_from_thetau
-from medvs.modality.endoscope import Endoscope, EndoscopeParams
+from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.phantom import load_phantom
 from medvs.robot.flexible import FlexibleEndoscope, bending_jacobian, bending_pose
 

@@ -10,9 +10,9 @@ from medvs.cli import main
 from medvs.controller.hybrid import Hierarchical, HierarchicalParams
 from medvs.controller.base import TaskState
 from medvs.errors import StopRun
-from medvs.feature.force import ForceFeature
+from medvs.feature.sensor.force import ForceFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.modality.force import ForceSensor, ForceSensorParams
+from medvs.modality.sensor.force import ForceSensor, ForceSensorParams
 from medvs.phantom import load_phantom
 from medvs.scenario.load import read_yaml, validate_scenario
 from medvs.sim.build import build

@@ -21,7 +21,7 @@ def _interaction(feature, noise=0.0, phantom="planar_4dots"):
 
 
 def test_point_depth_desired_is_the_constant_depth_at_the_desired_pose():
-    from medvs.feature.point import point_interaction
+    from medvs.feature.camera.point import point_interaction
 
     markers = ["P1", "P2", "P3", "P4"]
     f, sim, frame, s, L = _interaction({"type": "point", "markers": markers, "depth": "desired"})

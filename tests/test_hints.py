@@ -111,7 +111,7 @@ def test_a_phantom_file_s_suffix_must_fit_its_field_too(tmp_path, capsys):
 def test_a_field_of_two_units_takes_either_suffix():
     """us_confidence's target is an angle for a convex probe, a lateral position for a linear one."""
     from medvs.scenario.units import suffixes_for
-    from medvs.feature.us_confidence import UsConfidenceParams
+    from medvs.feature.ultrasound.confidence import UsConfidenceParams
     assert suffixes_for(UsConfidenceParams.model_fields["target"].description) == ("_mm", "_deg")
 
 

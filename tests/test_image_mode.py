@@ -4,10 +4,10 @@ import pytest
 
 from medvs.geometry import T_from_pose
 from medvs.geometry.polygon import polygon_moments
-from medvs.modality.camera import CameraModel
-from medvs.modality.endoscope import Endoscope, EndoscopeParams
-from medvs.modality.extract import MarkerTracker
-from medvs.modality.render import PhantomScene
+from medvs.modality.camera.model import CameraModel
+from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
+from medvs.modality.camera.extract import MarkerTracker
+from medvs.modality.camera.render import PhantomScene
 from medvs.phantom import load_phantom
 
 CAM = CameraModel(300, 300, 160, 120, 320, 240)

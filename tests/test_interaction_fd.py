@@ -3,13 +3,13 @@ import numpy as np
 import pytest
 
 from fdcheck import analytic_interaction, numeric_interaction, relative_error
-from medvs.feature.depth import DepthFeature
-from medvs.feature.point import PointFeature
-from medvs.feature.point3d import Point3DFeature
-from medvs.feature.thetau import ThetaUFeature
-from medvs.feature.translation import TranslationFeature
+from medvs.feature.camera.depth import DepthFeature
+from medvs.feature.camera.point import PointFeature
+from medvs.feature.camera.point3d import Point3DFeature
+from medvs.feature.camera.thetau import ThetaUFeature
+from medvs.feature.camera.translation import TranslationFeature
 from medvs.geometry import T_from_pose
-from medvs.modality.endoscope import Endoscope, EndoscopeParams
+from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.phantom import load_phantom
 
 POSES = [
@@ -67,7 +67,7 @@ def test_thetau_large_rotation(setup):
 
 def test_point_interaction_closed_form():
     """On the optical axis at depth Z: ẋ = −vx/Z − ωy, ẏ = −vy/Z + ωx."""
-    from medvs.feature.point import point_interaction
+    from medvs.feature.camera.point import point_interaction
 
     L = point_interaction(np.array([0.0]), np.array([0.0]), np.array([0.5]))
     np.testing.assert_allclose(L, [[-2, 0, 0, 0, -1, 0], [0, -2, 0, 1, 0, 0]], atol=0)

@@ -13,10 +13,10 @@ from pydantic import ValidationError
 from fdcheck import numeric_interaction, relative_error
 from medvs.controller.base import TaskState
 from medvs.controller.needle_steering import NeedleSteering, required_curvature
-from medvs.feature.needle_target import NeedleTargetFeature
+from medvs.feature.sensor.needle_target import NeedleTargetFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
 from medvs.metrics.summary import pose_error, summarize
-from medvs.modality.needle_tracker import NeedleTracker, NeedleTrackerParams
+from medvs.modality.sensor.needle_tracker import NeedleTracker, NeedleTrackerParams
 from medvs.phantom import load_phantom
 from medvs.robot.needle import NEEDLE_PRESETS, Needle, NeedleParams, fit_circle
 from medvs.scenario.load import load_scenario

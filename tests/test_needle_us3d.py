@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from medvs.feature.needle_target import NeedleTargetFeature
-from medvs.feature.needle_us3d import NeedleUs3dFeature
+from medvs.feature.sensor.needle_target import NeedleTargetFeature
+from medvs.feature.ultrasound.needle3d import NeedleUs3dFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.modality.needle_tracker import NeedleTipFrame
-from medvs.modality.us3d import Us3d, Us3dParams, tube_surface
+from medvs.modality.sensor.needle_tracker import NeedleTipFrame
+from medvs.modality.ultrasound.us3d import Us3d, Us3dParams, tube_surface
 from medvs.phantom import load_phantom
 from medvs.robot.needle import Needle, NeedleParams
 from medvs.sim.world import Mounted, World

@@ -15,9 +15,9 @@ from fdcheck import analytic_interaction, numeric_interaction, relative_error
 
 from medvs.errors import ConfigError
 from medvs.feature.base import FeatureLost
-from medvs.feature.rod_points import RodPointsFeature
+from medvs.feature.slice.rod_points import RodPointsFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.modality.slice import Slice, SliceParams
+from medvs.modality.slice.scanner import Slice, SliceParams
 from medvs.phantom import load_phantom
 
 Z_RODS = ["z1", "z2", "z3", "z4", "z5", "z6", "z7"]

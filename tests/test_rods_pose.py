@@ -129,7 +129,7 @@ N_RODS = [f"n{i}{c}" for i in (1, 2, 3) for c in "adb"]
 
 @pytest.fixture(scope="module")
 def scanner():
-    from medvs.modality.slice import Slice, SliceParams
+    from medvs.modality.slice.scanner import Slice, SliceParams
     from medvs.phantom import load_phantom
 
     ph = load_phantom("n_localizer")
@@ -137,7 +137,7 @@ def scanner():
 
 
 def feature(ph, **kw):
-    from medvs.feature.rod_pose import RodPoseFeature
+    from medvs.feature.slice.rod_pose import RodPoseFeature
 
     return RodPoseFeature(RodPoseFeature.Params(**{"markers": N_RODS, "source": "ideal", **kw}), ph)
 
@@ -167,7 +167,7 @@ def test_feature_interaction_against_finite_differences(scanner, method):
 
 def test_feature_image_points_and_lost(scanner):
     from medvs.feature.base import FeatureLost
-    from medvs.modality.slice import Slice, SliceParams
+    from medvs.modality.slice.scanner import Slice, SliceParams
 
     ph, sc = scanner
     noisy = Slice(SliceParams(width=0.1, height=0.1), ph, np.random.default_rng(1))   # 10 HU noise
@@ -198,7 +198,7 @@ def test_feature_image_points_and_lost(scanner):
 def test_blobs_are_labelled_by_the_frame_pattern_alone(frame):
     """identify_rods on shuffled noisy crossings at random poses finds every rod, with no pose given;
     the frames are half-turn symmetric, so ``up`` reversed picks the other labelling."""
-    from medvs.feature.us_points import thin_axes
+    from medvs.feature.ultrasound.points import thin_axes
     from medvs.geometry.rods import identify_rods
     from medvs.phantom import load_phantom
 
@@ -222,7 +222,7 @@ def test_blobs_are_labelled_by_the_frame_pattern_alone(frame):
 def test_a_first_slice_is_labelled_from_its_image_without_the_pose(scanner):
     """The labelled blobs of rendered noisy slices are the rods' crossings (within a pixel), so the
     pose a first slice gives does not come from the truth."""
-    from medvs.modality.slice import Slice, SliceParams
+    from medvs.modality.slice.scanner import Slice, SliceParams
 
     ph, _ = scanner
     noisy = Slice(SliceParams(width=0.1, height=0.1), ph, np.random.default_rng(1))

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from medvs.cli import main
-from medvs.feature.point import PointFeature
+from medvs.feature.camera.point import PointFeature
 from scenarios_util import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

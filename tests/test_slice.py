@@ -11,8 +11,8 @@ pytest.importorskip("cv2")
 
 from medvs.feature.base import FeatureLost
 from medvs.geometry import T_from_pose
-from medvs.modality.slice import Slice, SliceParams
-from medvs.modality.slice_frame import SliceFrame, rod_crossing
+from medvs.modality.slice.scanner import Slice, SliceParams
+from medvs.modality.slice.frame import SliceFrame, rod_crossing
 from medvs.phantom import load_phantom
 from medvs.phantom.phantom import Phantom, PhantomSpec
 

@@ -8,7 +8,7 @@ import yaml
 
 from medvs.errors import StopRun
 from medvs.geometry import T_from_pose
-from medvs.modality.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.phantom import load_phantom
 
 #: The probe at the top of a phantom whose skin is z = 0, looking along −z, 2 mm into the tissue.

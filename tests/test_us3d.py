@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from medvs.errors import StopRun
-from medvs.feature.us3d_features import Us3dIntensityFeature, Us3dNeedleFeature, Us3dTargetFeature
+from medvs.feature.ultrasound.volume import Us3dIntensityFeature, Us3dNeedleFeature, Us3dTargetFeature
 from medvs.geometry import T_from_pose, exp_twist
-from medvs.modality.us2d import Us2d, Us2dParams
-from medvs.modality.us3d import Us3d, Us3dParams
-from medvs.modality.us3d_frame import Us3dFrame
-from medvs.modality.us_speckle import cell_hash, fill_labels, plane_segments
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us3d import Us3d, Us3dParams
+from medvs.modality.ultrasound.frame3d import Us3dFrame
+from medvs.modality.ultrasound.speckle import cell_hash, fill_labels, plane_segments
 from medvs.phantom import load_phantom
 
 VOX = 0.0005

@@ -14,10 +14,10 @@ pytest.importorskip("cv2")
 
 from fdcheck import relative_error
 
-from medvs.feature.us_confidence import (UsConfidenceFeature, UsTargetAngleFeature, barycentre_interaction,
+from medvs.feature.ultrasound.confidence import (UsConfidenceFeature, UsTargetAngleFeature, barycentre_interaction,
                                          confidence_map)
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.modality.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.phantom import load_phantom
 from medvs.scenario.load import load_scenario
 from medvs.sim.build import build

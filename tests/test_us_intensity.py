@@ -6,10 +6,10 @@ import pytest
 from pydantic import ValidationError
 
 from medvs.feature.base import FeatureLost
-from medvs.feature.us_intensity import UsIntensityFeature
+from medvs.feature.ultrasound.intensity import UsIntensityFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.modality.us2d import Us2d, Us2dParams
-from medvs.modality.us_frame import UsFrame
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.frame import UsFrame
 from medvs.phantom import load_phantom
 
 PX = 2e-4

@@ -12,13 +12,13 @@ trimesh = pytest.importorskip("trimesh")
 
 from medvs.errors import ConfigError
 from medvs.feature.base import FeatureLost
-from medvs.feature.us_moments import (UsAreaFeature, UsCentroidFeature, UsInvariantsFeature, UsMomentsFeature,
+from medvs.feature.ultrasound.moments import (UsAreaFeature, UsCentroidFeature, UsInvariantsFeature, UsMomentsFeature,
                                       UsOrientationFeature, _polar_resample, section_moments)
 from medvs.geometry import T_from_pose, exp_twist, inverse
 from medvs.geometry.coverage import polygon_coverage
 from medvs.geometry.polygon import polygon_moments
-from medvs.modality.us_frame import UsFrame
-from medvs.modality.us_section import plane_sections
+from medvs.modality.ultrasound.frame import UsFrame
+from medvs.modality.ultrasound.section import plane_sections
 from medvs.phantom.phantom import Phantom, PhantomSpec
 
 R = 0.02          # sphere radius (m)

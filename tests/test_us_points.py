@@ -13,12 +13,12 @@ trimesh = pytest.importorskip("trimesh")
 
 from medvs.errors import ConfigError
 from medvs.feature.base import FeatureLost
-from medvs.feature.us_moments import UsCentroidFeature, section_moments
-from medvs.feature.us_points import UsCrossingPointsFeature, rod_axis, top_offset
+from medvs.feature.ultrasound.moments import UsCentroidFeature, section_moments
+from medvs.feature.ultrasound.points import UsCrossingPointsFeature, rod_axis, top_offset
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.modality.us2d import Us2d, Us2dParams
-from medvs.modality.us_frame import UsFrame
-from medvs.modality.us_section import plane_sections
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.frame import UsFrame
+from medvs.modality.ultrasound.section import plane_sections
 from medvs.phantom import load_phantom
 from medvs.phantom.phantom import Phantom, PhantomSpec
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from medvs.feature.base import FeatureLost
-from medvs.feature.us_speckle_track import SpeckleElevationFeature, SpeckleInPlaneFeature, rigid_fit
+from medvs.feature.ultrasound.speckle_track import SpeckleElevationFeature, SpeckleInPlaneFeature, rigid_fit
 from medvs.geometry import T_from_pose, exp_twist
-from medvs.modality.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.phantom import load_phantom
 
 PX = 0.0002

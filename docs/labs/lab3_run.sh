@@ -28,9 +28,9 @@ LAB=lab3_run.sh
 echo "+ $PY (sphere sections)" >&2
 "$PY" - > "$OUT/sphere.md" <<'PY'
 import numpy as np
-from medvs.feature.us_moments import UsAreaFeature, UsMomentsFeature
+from medvs.feature.ultrasound.moments import UsAreaFeature, UsMomentsFeature
 from medvs.geometry import T_from_pose
-from medvs.modality.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.phantom import load_phantom
 
 ph = load_phantom("gel_box")                    # sphere: radius 7 mm, centre (−12, 0, −22) mm
@@ -58,9 +58,9 @@ PY
 echo "+ $PY (speckle decorrelation)" >&2
 "$PY" - > "$OUT/speckle.md" <<'PY'
 import numpy as np
-from medvs.feature.us_speckle_track import SpeckleElevationFeature
+from medvs.feature.ultrasound.speckle_track import SpeckleElevationFeature
 from medvs.geometry import T_from_pose
-from medvs.modality.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.phantom import load_phantom
 
 ph = load_phantom("gel_box")

@@ -27,7 +27,7 @@ LAB=lab4_run.sh
 echo "+ $PY (pose from rods)" >&2
 "$PY" - > "$OUT/rods.md" <<'PY'
 import numpy as np
-from medvs.feature.us_points import rod_axis
+from medvs.feature.ultrasound.points import rod_axis
 from medvs.geometry import T_from_pose, inverse
 from medvs.geometry.rods import pose_from_n_localizer, pose_from_rods
 from medvs.phantom import load_phantom

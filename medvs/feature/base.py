@@ -110,7 +110,7 @@ class Feature(ABC):
         Examples
         --------
         >>> from medvs.phantom import load_phantom
-        >>> from medvs.feature.line import LineFeature
+        >>> from medvs.feature.camera.line import LineFeature
         >>> LineFeature(LineFeature.Params(markers=["L1", "L2"]), load_phantom("planar_4dots")).component_units()
         ['', 'rad', '', 'rad']
         """
@@ -180,7 +180,7 @@ class FeatureStack:
     Examples
     --------
     >>> from medvs.phantom import load_phantom
-    >>> from medvs.feature.point import PointFeature
+    >>> from medvs.feature.camera.point import PointFeature
     >>> ph = load_phantom("planar_4dots")
     >>> stack = FeatureStack([PointFeature(PointFeature.Params(markers=["P1", "P2"]), ph)])
     >>> stack.dim, stack.units

@@ -112,9 +112,9 @@ def _jacobian(c, ds):
     """Jacobian (2n, 6) of the crossings w.r.t. ``δ`` in ``sTf ← exp(δ) sTf`` (δ in the slice frame).
 
     Moving the rods by δ is moving the slice by −δ: the negative of the crossing
-    interaction (:func:`medvs.feature.us_points.crossing_interaction`).
+    interaction (:func:`medvs.feature.ultrasound.points.crossing_interaction`).
     """
-    from ..feature.us_points import crossing_interaction
+    from ..feature.ultrasound.points import crossing_interaction
 
     return -np.vstack([crossing_interaction(x, y, di) for (x, y), di in zip(c, ds)])
 
@@ -134,7 +134,7 @@ def jacobian_rank(J, points):
     --------
     Two crossings of rods along z: a planar motion only (vx, vy, ωz).
 
-    >>> from medvs.feature.us_points import crossing_interaction
+    >>> from medvs.feature.ultrasound.points import crossing_interaction
     >>> J = np.vstack([crossing_interaction(x, 0.0, [0, 0, 1]) for x in (-0.01, 0.01)])
     >>> jacobian_rank(J, np.array([[-0.01, 0.0], [0.01, 0.0]]))
     3

@@ -53,7 +53,7 @@ def probe_contact(scene, tissues, cTo: np.ndarray) -> Contact:
     --------
     >>> from medvs.phantom import load_phantom
     >>> from medvs.geometry import T_from_pose
-    >>> from medvs.modality.render import PhantomScene
+    >>> from medvs.modality.camera.render import PhantomScene
     >>> ph = load_phantom("planar_4dots")                       # a pad whose top face is z = −0.05 mm
     >>> cTo = T_from_pose([0, -0.00205, 0], [np.pi / 2, 0, 0])  # probe y along the phantom's −z, 2 mm in
     >>> c = probe_contact(PhantomScene(ph), [t for _, t in ph.meshes()], cTo)

@@ -30,7 +30,7 @@ class LazyImages:
 
         Examples
         --------
-        >>> from medvs.modality.us2d import Us2d, Us2dParams
+        >>> from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
         >>> from medvs.phantom import load_phantom
         >>> from medvs.geometry import T_from_pose
         >>> probe = Us2d(Us2dParams(depth=0.02, width=0.02), load_phantom("gel_box"), np.random.default_rng(0))

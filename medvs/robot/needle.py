@@ -249,9 +249,9 @@ def needle_step_time(steps: int = 2000) -> float:
     """
     from ..controller.base import TaskState
     from ..controller.needle_steering import NeedleSteering
-    from ..feature.needle_target import NeedleTargetFeature
+    from ..feature.sensor.needle_target import NeedleTargetFeature
     from ..geometry import T_from_pose, inverse
-    from ..modality.needle_tracker import NeedleTipFrame
+    from ..modality.sensor.needle_tracker import NeedleTipFrame
     from ..phantom import load_phantom
 
     dt = 0.01

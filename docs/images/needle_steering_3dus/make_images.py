@@ -11,7 +11,7 @@ import numpy as np
 
 from medvs.geometry import inverse
 from medvs.metrics.summary import summarize
-from medvs.modality.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.report.mpl import pyplot
 from medvs.scenario.load import load_scenario
 from medvs.sim.build import build

@@ -1,0 +1,212 @@
+"""A target patch tracked in the image by template matching (Ott et al. 2011).
+
+The feature is the image position ``s = (x, y)`` (normalised coordinates) of
+a reference point of a patch: its image centroid when the template is
+grabbed, then that point moved by the template's displacement, found by
+normalised cross-correlation (``cv2.matchTemplate``, ``TM_CCOEFF_NORMED``)
+in a window around its previous location, with a parabolic sub-pixel peak.
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from ...registry import register
+from ..base import FeatureLost
+from .line import plane_in_camera
+from .moments import PatchParams, _centroid, _MomentFeature
+from .point import point_interaction
+from .pose_source import geometry_pose
+
+__all__ = ["TemplateFeature"]
+
+#: Templates at least this many pixels on each side are first searched at half
+#: resolution; smaller ones are cheap enough at full resolution.
+COARSE_MIN = 32
+#: Half-size (px) of the full-resolution refinement around the coarse match.
+REFINE = 3
+
+
+class TemplateParams(PatchParams):
+    type: Literal["template"] = "template"
+    marker: str = Field(description="the patch marker of the phantom whose image is tracked")
+    margin: int = Field(6, ge=0, le=200, description="surroundings included in the template around "
+                                                     "the patch's box (px), ≤ 200")
+    search_radius: int = Field(40, ge=REFINE, le=1000,
+                               description=f"largest frame-to-frame motion searched (px), {REFINE} … 1000")
+    min_score: float = Field(0.6, gt=-1.0, le=1.0, description="lowest correlation of a match; below it "
+                                                               "the target is lost")
+
+
+def _parabola_peak(lo, mid, hi):
+    """Offset (−0.5 … 0.5 samples) of the vertex of the parabola through 3 samples around a maximum."""
+    curv = lo - 2.0 * mid + hi
+    return 0.5 * (lo - hi) / curv if curv < 0.0 else 0.0
+
+
+def _pixel_centroid(m):
+    """Centroid ``(m10, m01)/m00`` (px) of 4×4 pixel moments, shape (2,)."""
+    return np.array([m[1, 0], m[0, 1]]) / m[0, 0]
+
+
+def _gray(rgb):
+    import cv2
+
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+
+
+@register("feature", "template")
+class TemplateFeature(_MomentFeature):
+    """Position (x, y) of a patch tracked by template matching, in normalised coordinates.
+
+    **Image frames** (``frame.image`` set): the template (grey levels) is
+    grabbed from the *first* image frame :meth:`measure` sees, around the
+    patch: the box of its ellipse of inertia (the ellipse with the patch's
+    second-order moments) grown by ``margin``. The reference point is the
+    patch centroid ``(m10, m01)/m00`` of ``frame.patch_moments_px`` in that
+    frame. In teach-by-showing runs that first frame is the *desired* one:
+    this is intended (the surgeon shows the target once, as in Ott et al.), so
+    ``search_radius`` must then cover the image motion between the desired and
+    the start views. Afterwards ``s`` is the reference point plus the
+    template's displacement, searched within ±``search_radius`` px of its
+    previous location; the template is never updated (no drift), so large
+    rotations about the optical axis or scale changes lower the score. The
+    tracked point then follows a fixed point of the surface (to the matching's
+    accuracy, a few hundredths of a pixel to a few tenths), and ``L`` is
+    :func:`~medvs.feature.camera.point.point_interaction` at ``(x, y)`` with ``Z``
+    the depth of the patch plane along that ray (the pose that ``plane`` names: true, desired or PnP).
+
+    **Ideal frames** (``frame.image`` None, e.g. ``ideal`` mode or the
+    desired frame of a ``pose`` reference): ``s`` is the patch centroid, so
+    the same scenario runs in both modes. An image centroid does not move
+    like an image point (perspective: the rotation columns differ by
+    ``4 μ11/m00`` and ``4 μ20/m00`` terms), so ``L`` is then the exact
+    centroid interaction of :class:`~medvs.feature.camera.moments.MomentCentroidFeature`
+    (exact for an undistorted camera).
+
+    Raises :class:`FeatureLost` when the patch is not visible in the grab
+    frame, the best correlation is below ``min_score`` (occluded, out of the
+    window, changed appearance), or the peak lies on the edge of the search
+    window (moved by more than ``search_radius`` px, or reaching the image
+    border).
+
+    Notes
+    -----
+    Templates of at least :data:`COARSE_MIN` px a side are searched at half
+    resolution (``cv2.pyrDown``) then refined at full resolution within
+    ±:data:`REFINE` px: about 0.3-0.6 ms a frame at 320×240 with the default
+    40 px radius, for templates of 50-110 px.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
+    >>> ph = load_phantom("planar_4dots")
+    >>> cam = Endoscope(EndoscopeParams(mode="image"), ph, np.random.default_rng(0))
+    >>> f = TemplateFeature(TemplateFeature.Params(marker="Q"), ph)
+    >>> cTo = T_from_pose([0, 0, 0.3], [np.pi, 0, 0])
+    >>> s0, _ = f.measure(cam.acquire(cTo, 0.0))          # grabs the template
+    >>> s1, _ = f.measure(cam.acquire(T_from_pose([0.003, 0, 0], [0, 0, 0]) @ cTo, 0.1))
+    >>> abs(float((s1 - s0)[0] * 300) - 3.0) < 0.5         # 3 mm at 0.3 m: 3 px to the right, to ½ px
+    True
+    """
+
+    Params = TemplateParams
+    dim = 2
+    suffixes = ("x", "y")
+    units = ("", "")  # normalised image coordinates
+
+    def __init__(self, params, phantom):
+        super().__init__(params, phantom)
+        self._template = None  # grey template (h, w), uint8
+        self._ref = None       # (2,) px: patch centroid in the grab frame
+        self._grab_at = None   # (2,) px: template top-left corner in the grab frame
+        self._at = None        # (2,) px: template top-left corner at the latest match
+        self._coarse = None    # half-resolution template, for large templates
+
+    def measure(self, frame):
+        if frame.image is None:
+            m, plane = self._moments(frame)
+            uv = _pixel_centroid(frame.patch_moments_px[self.params.marker])
+            xy = frame.camera.normalize(uv[None, :])[0]
+            return xy, ("centroid", (_centroid(m)[1], m, plane))
+        if self._template is None:
+            self._grab(frame)
+        uv = self._ref + self._match(frame.image) - self._grab_at
+        xy = frame.camera.normalize(uv[None, :])[0]
+        n, d = plane_in_camera(geometry_pose(self.params.plane, frame, self._cTo_star), self.normal, self.point,
+                               self.what)
+        Z = d / (n[0] * xy[0] + n[1] * xy[1] + n[2])
+        if not Z > 0.0:
+            raise FeatureLost(self.what, "tracked point not in front of the camera")
+        return xy, ("point", (xy[:1], xy[1:], np.array([Z])))
+
+    def interaction(self, data):
+        kind, payload = data
+        return point_interaction(*payload) if kind == "point" else super().interaction(payload)
+
+    def _grab(self, frame):
+        """Take the template around the patch and its centroid as the reference point."""
+        import cv2
+
+        m = frame.patch_moments_px[self.params.marker]
+        if m is None:
+            raise FeatureLost(self.what, "not visible in the frame the template is grabbed from")
+        a, c = m[0, 0], _pixel_centroid(m)
+        # Half-sizes of the ellipse of inertia's box: 2 σ per axis (exact for an ellipse).
+        half = 2.0 * np.sqrt(np.maximum([m[2, 0] / a - c[0] ** 2, m[0, 2] / a - c[1] ** 2], 0.0))
+        half += self.params.margin
+        lo = np.floor(c - half).astype(int)
+        hi = np.ceil(c + half).astype(int) + 1
+        H, W = frame.image.shape[:2]
+        if lo.min() < 0 or hi[0] > W or hi[1] > H:
+            raise FeatureLost(self.what, "too close to the image border to grab the template")
+        template = _gray(frame.image[lo[1]:hi[1], lo[0]:hi[0]])
+        if template.min() == template.max():
+            # Correlation is undefined on a uniform template (the patch's grey matches the tissue's).
+            raise FeatureLost(self.what, "template without contrast "
+                                         "(patch and surroundings share a grey level)")
+        self._template, self._ref, self._grab_at, self._at = template, c, lo.astype(float), lo.astype(float)
+        self._coarse = cv2.pyrDown(template) if min(template.shape) >= COARSE_MIN else None
+
+    def _match(self, image):
+        """Top-left corner (px, sub-pixel) of the best match within ±search_radius of the last one."""
+        import cv2
+
+        r = self.params.search_radius
+        h, w = self._template.shape
+        H, W = image.shape[:2]
+        x0, y0 = (int(round(v)) - r for v in self._at)
+        u0, v0 = max(x0, 0), max(y0, 0)
+        u1, v1 = min(x0 + w + 2 * r, W), min(y0 + h + 2 * r, H)
+        if u1 - u0 < w + 2 * REFINE or v1 - v0 < h + 2 * REFINE:
+            raise FeatureLost(self.what, "search window outside the image")
+        g = _gray(image[v0:v1, u0:u1])
+        if self._coarse is not None:
+            # Search at half resolution (a quarter of the pixels, a quarter of the
+            # template), then refine at full resolution within ±REFINE px.
+            i, j = self._best(cv2.matchTemplate(cv2.pyrDown(g), self._coarse, cv2.TM_CCOEFF_NORMED))
+            a0, b0 = max(2 * i - REFINE, 0), max(2 * j - REFINE, 0)
+            u0, v0 = u0 + a0, v0 + b0
+            g = g[b0:2 * j + h + REFINE, a0:2 * i + w + REFINE]
+        R = cv2.matchTemplate(g, self._template, cv2.TM_CCOEFF_NORMED)
+        i, j = self._best(R)
+        self._at = np.array([u0 + i + _parabola_peak(*R[j, i - 1:i + 2].tolist()),
+                             v0 + j + _parabola_peak(*R[j - 1:j + 2, i].tolist())])
+        return self._at
+
+    def _best(self, R):
+        """Integer peak ``(i, j)`` (column, row) of the map R; FeatureLost if weak or on its edge."""
+        import cv2
+
+        _, score, _, (i, j) = cv2.minMaxLoc(R)
+        if not score >= self.params.min_score:
+            raise FeatureLost(self.what, f"template correlation {score:.2f} < min_score "
+                                         f"{self.params.min_score:g} (occluded or out of the window)")
+        if i in (0, R.shape[1] - 1) or j in (0, R.shape[0] - 1):
+            raise FeatureLost(self.what, f"match on the edge of the search window (moved by more than "
+                                         f"{self.params.search_radius} px, or reaching the image border)")
+        return i, j

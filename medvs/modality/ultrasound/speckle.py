@@ -1,0 +1,730 @@
+"""B-mode image formation by the convolution model: tissue-fixed scatterers, coherent IQ sum, separable PSF.
+
+The recipe of ../shared/design/references.md (Ultrasound), after COLE (Gao et
+al. 2009):
+
+1. **Label map.** The image plane cuts each closed mesh (vectorised plane–
+   triangle crossings); an even-odd fill of the crossing segments gives the
+   tissue label of every pixel (0 outside every mesh, i + 1 inside mesh i; a
+   later mesh is painted over an earlier one, so list nested meshes outside-in).
+2. **Scatterers fixed in the tissue frame.** The phantom frame is tiled by a
+   lattice of cubic cells of side ``h``; each cell holds one scatterer whose
+   jitter, amplitude and presence come from a hash of the cell index and a
+   seed: nothing is stored, and the same cell always gives the same
+   scatterer. Only the cells within a few elevation beam widths of the plane
+   are visited (columns along the phantom axis most normal to the plane).
+   A tissue of density ρ keeps a cell with probability ρ h³.
+3. **Coherent sum.** Each scatterer adds the complex amplitude
+   ``a · E(label) · exp(−z²/2σe²) · exp(−2ik r)`` (r its depth along its scan
+   line, z its elevation) to the baseband IQ grid, splatted bilinearly (one
+   ``np.add.at`` per corner into a complex128 grid); boundaries add specular
+   echoes along the cut segments, ``R = (Z₂ − Z₁)/(Z₂ + Z₁)`` times
+   ``|cos θ|²`` of the incidence angle. One
+   2-channel ``cv2.sepFilter2D`` applies the PSF: axial Gaussian envelope of
+   the pulse (its width from the fractional bandwidth), lateral Gaussian of
+   FWHM λ·F#.
+4. **Along each scan line**: round-trip attenuation ``exp(−2 Σ α f0 dr)``
+   through the tissues met, and transmission losses ``(1 − R²)`` at every
+   boundary crossed (hence the shadow behind a bone or a calcification).
+5. **Envelope** ``|IQ|``, time-gain compensation of a nominal attenuation,
+   log compression to the dynamic range, 8 bits.
+
+A convex probe is synthesised on its fan grid (columns = scan lines, rows =
+depth along them) and scan-converted to the Cartesian image with
+``cv2.remap``.
+"""
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+__all__ = ["SPEED_OF_SOUND", "SpeckleModel", "TissueTables", "axial_sigma", "cell_hash", "fill_labels",
+           "label_map", "log_compress", "phantom_seed", "plane_segments"]
+
+#: Speed of sound (m/s) assumed by the scan conversion and the phase.
+SPEED_OF_SOUND = 1540.0
+#: Half-thickness of the visited slab, in elevation σ: the two-way amplitude profile is 14 % there,
+#: and the slab holds erf(2) = 99.5 % of the echo energy.
+ELEVATION_REACH = 2.0
+#: Smallest lattice cell (m): it bounds the number of scatterers a frame visits.
+MIN_CELL = 3.0e-4
+#: Specular echo of a boundary of reflection coefficient 1 at normal incidence, relative to
+#: the RMS speckle of a tissue of echogenicity 1 (an R = 0.05 capsule stands ≈ 13 dB out).
+SPECULAR_GAIN = 90.0
+#: Sources splatted per np.add.at call: their weights (16 B each) stay in the L2 cache.
+SPLAT_CHUNK = 16384
+#: dB → nepers for amplitudes.
+_DB_NP = np.log(10.0) / 20.0
+#: Multipliers of the cell hash, one per phantom axis, and the salt of a scatterer's presence draw.
+HASH_PRIMES = (0x9E3779B1, 0x85EBCA77, 0xC2B2AE3D)
+KEEP_SALT = 0x5BD1E995
+
+def _mix32(x: np.ndarray, out=None, tmp=None) -> np.ndarray:
+    """A 32-bit integer finaliser (lowbias32): well-mixed bits for each uint32 of ``x``.
+
+    ``out`` (may be ``x``: in place) and ``tmp`` (a scratch array of its size) spare the allocations.
+    """
+    with np.errstate(over="ignore"):
+        t = np.right_shift(x, np.uint32(16), out=tmp)
+        x = np.bitwise_xor(x, t, out=out)
+        x *= np.uint32(0x7FEB352D)
+        x ^= np.right_shift(x, np.uint32(15), out=t)    # one scratch for the shifts
+        x *= np.uint32(0x846CA68B)
+        x ^= np.right_shift(x, np.uint32(16), out=t)
+    return x
+
+
+def cell_hash(I0: np.ndarray, I1: np.ndarray, I2: np.ndarray, seed32: int) -> np.ndarray:
+    """The 32 hash bits of lattice cells (I0, I1, I2): the scatterer every probe sees in that cell of the tissue.
+
+    Bits 8i … 8i + 7 (i = 0, 1, 2) place the scatterer in its cell along phantom axis i,
+    at ``(I_i + (byte + 0.5)/256)·h``; bits 24–31 set its amplitude (uniform, unit variance);
+    ``_mix32(bits ^ KEEP_SALT)`` against :attr:`TissueTables.keep32` its presence.
+    :meth:`SpeckleModel.scatterers` computes the same bits column by column.
+
+    Parameters
+    ----------
+    I0, I1, I2 : ndarray of int32 (broadcastable)
+        Cell indices along the phantom axes.
+    seed32 : int
+        The 32-bit seed (:attr:`TissueTables.seed32`).
+
+    Examples
+    --------
+    >>> b = cell_hash(np.array([0, 0], np.int32), np.int32(1), np.int32(-2), 7)
+    >>> b.dtype, bool(b[0] == b[1])
+    (dtype('uint32'), True)
+    """
+    u = [np.asarray(i, np.int32).view(np.uint32) for i in (I0, I1, I2)]
+    with np.errstate(over="ignore"):
+        x = u[0] * np.uint32(HASH_PRIMES[0])
+        x ^= u[1] * np.uint32(HASH_PRIMES[1])
+        x ^= u[2] * np.uint32(HASH_PRIMES[2])
+        x ^= np.uint32(seed32)
+    return _mix32(x)
+
+
+class TissueTables:
+    """The tissue properties a synthesiser needs, by label (0 outside, i + 1 mesh i), and the scatterer lattice.
+
+    Parameters
+    ----------
+    tissues : list of Tissue
+        The phantom's tissues in mesh order.
+    f0_mhz : float
+        Centre frequency (MHz) of the attenuation.
+    seed : int
+        The speckle seed (:func:`phantom_seed`).
+
+    Attributes
+    ----------
+    echo, impedance, alpha_np : ndarray (n + 1,)
+        Echogenicity, impedance (MRayl; outside: water coupling) and attenuation at f0 (Np/m, amplitude).
+    cell : float
+        Lattice side h (m): one cell per scatterer of the densest tissue, no smaller than ``MIN_CELL``.
+    keep, keep32 : ndarray (n + 1,)
+        Presence probability ρ h³, and as a 32-bit threshold of the presence hash.
+    sparse : bool
+        Whether some tissue keeps only a share of the cells.
+    seed32 : int
+        The 32-bit seed of :func:`cell_hash`.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> tt = TissueTables([t for _, t in load_phantom("lesion_gel").meshes()], 3.5, 1)
+    >>> round(float(tt.cell) * 1e3, 3), tt.echo.tolist()
+    (0.464, [0.0, 1.0, 0.4])
+    """
+
+    def __init__(self, tissues, f0_mhz: float, seed: int):
+        self.seed32 = (seed ^ (seed >> 32)) & 0xFFFFFFFF     # the hash is 32-bit
+        self.echo = np.array([0.0] + [t.echogenicity for t in tissues])
+        dens = np.array([0.0] + [t.scatterer_density for t in tissues]) * 1e9  # per m³
+        dmax = max(dens.max(), 1.0)
+        self.cell = max(MIN_CELL, dmax ** (-1 / 3))
+        self.keep = np.minimum(1.0, dens * self.cell ** 3)
+        self.sparse = bool(np.any(self.keep[1:] < 1.0))
+        self.keep32 = np.minimum(self.keep * 2.0 ** 32, 2.0 ** 32 - 1).astype(np.uint32)
+        self.impedance = np.array([1.48] + [t.impedance for t in tissues])
+        self.alpha_np = np.array([0.0] + [t.attenuation for t in tissues]) * f0_mhz * 100.0 * _DB_NP
+
+
+def axial_sigma(f0_mhz: float, bandwidth: float) -> float:
+    """σ (m) of the Gaussian axial envelope of the two-way pulse, from f0 and the −6 dB fractional bandwidth.
+
+    Examples
+    --------
+    >>> round(float(axial_sigma(3.5, 0.6)) * 1e6, 1)
+    137.4
+    """
+    sigma_f = bandwidth * f0_mhz * 1e6 / (2.0 * np.sqrt(2.0 * np.log(2.0)))
+    return SPEED_OF_SOUND / (2.0 * np.pi * sigma_f) / 2.0
+
+
+def log_compress(env: np.ndarray, ref: float, dynamic_range_db: float) -> np.ndarray:
+    """Log compression of an envelope to uint8: 0 dB at ``ref`` sits 20 dB under white.
+
+    Examples
+    --------
+    >>> log_compress(np.array([1.0, 10.0, 1e-9], np.float32), 1.0, 60.0).tolist()
+    [170, 255, 0]
+    """
+    lg = np.maximum(env, np.float32(1e-30))
+    lg *= np.float32(1.0 / ref)
+    np.log(lg, out=lg)
+    # 20 log10(e / ref) = lg · 20 / ln 10; white at +20 dB, black at 20 − DR dB.
+    lg *= np.float32(255.0 / dynamic_range_db * 20.0 / np.log(10.0))
+    lg += np.float32(255.0 * (dynamic_range_db - 20.0) / dynamic_range_db)
+    np.clip(lg, 0.0, 255.0, out=lg)
+    return np.rint(lg, out=lg).astype(np.uint8)
+
+
+def plane_segments(V: np.ndarray, F: np.ndarray, N: np.ndarray, cTo: np.ndarray):
+    """Where the plane z = 0 of the probe cuts a mesh: segments and their outward normals.
+
+    Parameters
+    ----------
+    V : ndarray (n, 3)
+        Vertices in the phantom frame.
+    F : ndarray (m, 3)
+        Triangles.
+    N : ndarray (m, 3)
+        Outward face normals in the phantom frame.
+    cTo : ndarray (4, 4)
+        Phantom pose in the probe frame.
+
+    Returns
+    -------
+    P, Q : ndarray (k, 2)
+        Segment ends (x, y) in the probe frame (m).
+    n : ndarray (k, 3)
+        Outward normals of the cut faces, in the probe frame.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> m = trimesh.creation.box(extents=[0.02, 0.02, 0.02])
+    >>> P, Q, n = plane_segments(m.vertices, m.faces, m.face_normals, np.eye(4))
+    >>> len(P), round(float(np.abs(np.vstack([P, Q])).max()), 6)
+    (8, 0.01)
+    """
+    from .section import MeshCut
+
+    return MeshCut(V, F, N, cTo).segments()[0]
+
+
+def fill_labels(out: np.ndarray, P: np.ndarray, Q: np.ndarray, label: int, pixel: float, cu: float) -> None:
+    """Paint ``label`` into ``out`` (H, W uint8) inside the closed contour made of segments P–Q (even-odd).
+
+    Pixel (u, v) is the point x = (u − cu)·pixel, y = v·pixel.
+
+    Examples
+    --------
+    >>> out = np.zeros((6, 6), np.uint8)
+    >>> sq = np.array([[-1.5, 0.5], [1.5, 0.5], [1.5, 3.5], [-1.5, 3.5]])
+    >>> fill_labels(out, sq, np.roll(sq, -1, 0), 2, 1.0, 2.0)
+    >>> out[:, :5].tolist()
+    [[0, 0, 0, 0, 0], [0, 2, 2, 2, 0], [0, 2, 2, 2, 0], [0, 2, 2, 2, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]
+    """
+    H, W = out.shape
+    crossings = _row_crossings(P, Q, H, W, pixel, cu)
+    if crossings is None:
+        return
+    rows, cols, _seg = crossings
+    # Only the rows and columns the contour spans: a pixel left of every crossing of its row, or
+    # right of every one (a closed contour crosses a row an even number of times), is outside.
+    v0, v1 = int(rows.min()), int(rows.max()) + 1
+    u0, u1 = int(cols.min()), int(cols.max())
+    if u1 <= u0:
+        return
+    w = u1 - u0 + 1
+    tog = np.bincount((rows - v0) * w + (cols - u0), minlength=(v1 - v0) * w).reshape(v1 - v0, w)
+    inside = (np.cumsum(tog[:, :-1], axis=1, dtype=np.uint8) & 1).view(bool)   # the parity survives mod 256
+    out[v0:v1, u0:u1][inside] = label
+
+
+def _row_crossings(P, Q, H, W, pixel, cu):
+    """Where segments P–Q cross the pixel rows (half-open: no double count at a shared end).
+
+    Returns the row, the column ``ceil(x)`` (both clipped to the image, the column to 0 … W) and the
+    segment of every crossing, or None if there is none.
+    """
+    y1, y2 = P[:, 1] / pixel, Q[:, 1] / pixel
+    x1, x2 = P[:, 0] / pixel + cu, Q[:, 0] / pixel + cu
+    lo = np.ceil(np.minimum(y1, y2))
+    hi = np.ceil(np.maximum(y1, y2))  # rows lo … hi − 1 cross the segment
+    lo = np.clip(lo, 0, H).astype(np.int64)
+    hi = np.clip(hi, 0, H).astype(np.int64)
+    cnt = hi - lo
+    if not cnt.any():
+        return None
+    seg = np.repeat(np.arange(len(cnt)), cnt)
+    rows = lo[seg] + (np.arange(len(seg)) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+    s = (rows - y1[seg]) / (y2[seg] - y1[seg])
+    x = x1[seg] + s * (x2[seg] - x1[seg])
+    cols = np.clip(np.ceil(x), 0, W).astype(np.int64)
+    return rows, cols, seg
+
+
+#: Highest set bit + 1 of a byte (0 for 0): the last of 8 meshes whose inside holds a pixel.
+_TOP_BIT = np.array([m.bit_length() for m in range(256)], np.uint8)
+
+
+def label_map(shape, cuts, pixel: float, cu: float) -> np.ndarray:
+    """The label map (H, W) uint8 of the cut segments: what :func:`fill_labels` of each mesh's
+    ``(P, Q, n)`` in ``cuts`` with label i + 1, in order, paints, bit for bit; 8 meshes at a time.
+
+    Each mesh owns a bit: the crossings toggle it in their pixel, and an XOR scan along the rows
+    leaves in every pixel the meshes whose inside holds it; the last of them labels the pixel.
+    One scan of the image for 8 meshes costs less than a fill per mesh.
+
+    Examples
+    --------
+    >>> sq = np.array([[-1.5, 0.5], [1.5, 0.5], [1.5, 3.5], [-1.5, 3.5]])
+    >>> inner = sq * [1 / 3, 1 / 3] + [0, 1.3]
+    >>> label_map((6, 5), [(sq, np.roll(sq, -1, 0), None), (inner, np.roll(inner, -1, 0), None)],
+    ...           1.0, 2.0).tolist()
+    [[0, 0, 0, 0, 0], [0, 1, 1, 1, 0], [0, 1, 2, 1, 0], [0, 1, 1, 1, 0], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]]
+    """
+    import cv2
+
+    H, W = shape
+    out = np.zeros(shape, np.uint8)
+    # The grid is stored column by column (the scan runs along its first axis, row after row of
+    # contiguous bytes); an odd row length avoids the power-of-two stride that slows the scan.
+    Hp = H | 1
+    for g0 in range(0, len(cuts), 8):
+        group = [(k, c) for k, c in enumerate(cuts[g0:g0 + 8]) if len(c[0])]
+        if not group:
+            continue
+        P = np.concatenate([c[0] for _, c in group])
+        Q = np.concatenate([c[1] for _, c in group])
+        crossings = _row_crossings(P, Q, H, W, pixel, cu)
+        if crossings is None:
+            continue
+        rows, cols, seg = crossings
+        nseg = [len(c[0]) for _, c in group]
+        bits = [1 << k for k, _ in group]
+        tog = np.zeros((W + 1, Hp), np.uint8)
+        np.bitwise_xor.at(tog.reshape(-1), cols * Hp + rows, np.repeat(np.array(bits, np.uint8), nseg)[seg])
+        # Crossings at columns ≤ u toggle pixel u (a crossing right of the image, at W, none).
+        inside = np.bitwise_xor.accumulate(tog[:W], axis=0, out=tog[:W])
+        # As fill_labels, nothing right of a mesh's last crossing (an open contour leaves rows odd).
+        ends = np.searchsorted(seg, np.cumsum([0] + nseg)).tolist()
+        for bit, u, v in zip(bits, ends[:-1], ends[1:]):
+            if v > u:
+                inside[int(cols[u:v].max()):] &= np.uint8(~bit & 0xFF)
+        lut = np.where(_TOP_BIT > 0, _TOP_BIT + g0, 0).astype(np.uint8)
+        lab = cv2.transpose(cv2.LUT(inside[:, :H], lut))
+        np.maximum(out, lab, out=out)      # later meshes have higher labels: they paint over
+    return out
+
+
+def _aligned(shape, dtype=np.float32, align=64):
+    """A zeroed array whose data starts on an ``align``-byte boundary."""
+    n = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    raw = np.zeros(n + align, np.uint8)
+    off = (-raw.ctypes.data) % align
+    return raw[off:off + n].view(dtype).reshape(shape)
+
+
+def _gaussian_kernel(sigma_px: float) -> np.ndarray:
+    half = max(1, int(np.ceil(3.0 * sigma_px)))
+    x = np.arange(-half, half + 1, dtype=np.float64)
+    k = np.exp(-0.5 * (x / max(sigma_px, 1e-3)) ** 2)
+    return (k / k.sum()).astype(np.float32)
+
+
+class SpeckleModel:
+    """The B-mode synthesiser of one probe and one phantom (buffers and tables made once).
+
+    Parameters
+    ----------
+    p : Us2dParams
+        The probe.
+    meshes : list of (trimesh.Trimesh, Tissue)
+        The phantom's meshes in the phantom frame (``phantom.meshes()``).
+    seed : int
+        Seeds the scatterer hash: the same seed and cell, the same scatterer.
+
+    Attributes
+    ----------
+    shape : (int, int)
+        Cartesian image (H, W).
+    cu : float
+        Column of x = 0.
+    """
+
+    def __init__(self, p, meshes, seed: int):
+        self.p = p
+        px = self.pixel = p.pixel_size
+        H = int(round(p.depth / px))
+        self.convex = p.geometry == "convex"
+        if self.convex:
+            half = (p.radius + p.depth) * np.sin(p.fov / 2)
+            W = 2 * int(np.ceil(half / px)) + 1
+        else:
+            W = int(round(p.width / px))
+        self.shape = (H, W)
+        self.cu = (W - 1) / 2.0
+        # All the meshes as one (vertices, faces with their indices offset, normals), cut at once by
+        # :meth:`mesh_cut`; tissue tables indexed by label (0 = outside).
+        none = [(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros((0, 3)))]   # vstack needs one
+        V, F, N = zip(*[(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
+                         np.asarray(m.face_normals, float)) for m, _ in meshes] + none)
+        offsets = np.cumsum([0] + [len(v) for v in V])
+        F = np.vstack([f + o for f, o in zip(F, offsets)])
+        self._all = (np.vstack(V), F, np.vstack(N))
+        self._all_cols = tuple(np.ascontiguousarray(F[:, k]) for k in range(3))
+        self._all_parts = np.cumsum([0] + [len(m.faces) for m, _ in meshes])
+        tt = self.tissue = TissueTables([t for _, t in meshes], p.f0_mhz, seed)
+        self.seed, self.echo, self.cell, self.keep, self.sparse, self.keep32, self.impedance = \
+            tt.seed32, tt.echo, tt.cell, tt.keep, tt.sparse, tt.keep32, tt.impedance
+        self.echo_lut = np.zeros(256, np.float32)              # label → echogenicity, for cv2.LUT
+        self.echo_lut[:len(self.echo)] = self.echo
+        f0 = p.f0_mhz * 1e6
+        lam = SPEED_OF_SOUND / f0
+        self.k2 = 4.0 * np.pi / lam                                # round-trip wavenumber 2k
+        alpha_np = tt.alpha_np
+        # Scan grid: the Cartesian grid (linear) or the fan (columns = lines, rows = depth).
+        if self.convex:
+            self.n_lines, self.n_samples = W, H
+            self.dtheta = p.fov / (W - 1)
+            self.dr = p.depth / H
+            self._fan_maps()
+        else:
+            self.n_lines, self.n_samples = W, H
+            self.dr = px
+        dr = self.dr
+        # Round-trip amplitude loss per sample (Np) by label, a table for cv2.LUT.
+        self.att_lut = np.zeros(256, np.float32)
+        self.att_lut[:len(alpha_np)] = 2.0 * alpha_np * dr
+        # log of the transmission 1 − R² into label l from label l0 above it: boundary_log[l, l0].
+        Z = self.impedance
+        Rb = (Z[:, None] - Z[None, :]) / (Z[:, None] + Z[None, :])
+        self.boundary_log = np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
+        # PSF, in scan-grid samples.
+        sigma_r = axial_sigma(p.f0_mhz, p.bandwidth)
+        self.k_ax = _gaussian_kernel(sigma_r / dr)
+        lat_fwhm = lam * p.f_number
+        # A convex probe's lines fan out: its lateral σ in lines is taken at mid-depth.
+        lat_px = lat_fwhm / 2.3548 / (px if not self.convex else (p.radius + p.depth / 2) * self.dtheta)
+        self.k_lat = _gaussian_kernel(lat_px)
+        self.sigma_e = p.elevation_fwhm / 2.3548
+        self.reach = ELEVATION_REACH * self.sigma_e
+        # RMS envelope of echogenicity-1 tissue (bilinear splat: E[w²] = 4/9 per scatterer):
+        # the 0 dB of the log compression sits 20 dB under white.
+        e_w2 = self.sigma_e * np.sqrt(np.pi)     # ∫ exp(−z²/σe²) dz
+        area = (px * dr) if not self.convex else dr * (p.radius + p.depth / 2) * self.dtheta
+        var = area * e_w2 / self.cell ** 3 * (4.0 / 9.0) * float((self.k_ax ** 2).sum()) \
+            * float((self.k_lat ** 2).sum())
+        self.ref = np.sqrt(var)
+        r = (np.arange(self.n_samples) * dr).astype(np.float32)
+        self.tgc = np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * _DB_NP * r).astype(np.float32)[:, None] \
+            if p.tgc else np.ones((self.n_samples, 1), np.float32)
+        ns, nl = self.n_samples, self.n_lines
+        # 64-byte aligned: OpenCV's vector paths round differently at another alignment, and the
+        # same pose must give the same image bit for bit whatever device instance made it.
+        self._iq = _aligned((ns, nl, 2))
+        self._acc = np.zeros(ns * nl, np.complex128)
+        self._wn = np.empty(SPLAT_CHUNK, np.complex128)
+        self._loss = np.empty((ns, nl), np.float32)
+        self._loss_rows = list(self._loss)
+        self._amp = np.empty(0, np.complex64)
+
+    # -- geometry ---------------------------------------------------------------------------
+    def _fan_maps(self):
+        """cv2.remap tables: fan → Cartesian (for the image) and Cartesian → fan (for the labels)."""
+        p, (H, W), px = self.p, self.shape, self.pixel
+        u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+        x, y = (u - self.cu) * px, v * px
+        th = np.arctan2(x, y + p.radius)
+        r = np.hypot(x, y + p.radius) - p.radius
+        self.map_to_cart = (((th + p.fov / 2) / self.dtheta).astype(np.float32),
+                            (r / self.dr).astype(np.float32))
+        col, row = np.meshgrid(np.arange(self.n_lines, dtype=np.float64),
+                               np.arange(self.n_samples, dtype=np.float64))
+        th = col * self.dtheta - p.fov / 2
+        rr = p.radius + row * self.dr
+        self.map_to_fan = ((rr * np.sin(th) / px + self.cu).astype(np.float32),
+                           ((rr * np.cos(th) - p.radius) / px).astype(np.float32))
+
+    def to_scan(self, x, y):
+        """Probe-frame (x, y) → scan-grid (column, row) and depth r along the line."""
+        if not self.convex:
+            return x * (1 / self.pixel) + self.cu, y * (1 / self.dr), y
+        yc = y + self.p.radius                  # depth from the centre of the array's arc
+        th = np.arctan2(x, yc)
+        r = np.hypot(x, yc)
+        r -= self.p.radius
+        return (th + self.p.fov / 2) / self.dtheta, r / self.dr, r
+
+    def mesh_cut(self, cTo):
+        """The :class:`~medvs.modality.ultrasound.section.MeshCut` of all the meshes by the image plane at pose ``cTo``."""
+        from .section import MeshCut
+
+        return MeshCut(*self._all, cTo, self._all_cols, self._all_parts)
+
+    def cuts(self, cTo, mesh_cut=None):
+        """Per mesh, its plane segments (P, Q, normals), from ``mesh_cut`` if given (:meth:`mesh_cut`)."""
+        return (mesh_cut if mesh_cut is not None else self.mesh_cut(cTo)).segments()
+
+    def labels(self, cuts) -> np.ndarray:
+        """The Cartesian label map (H, W) uint8 from the cuts (a new array)."""
+        return label_map(self.shape, cuts, self.pixel, self.cu)
+
+    # -- scatterers ---------------------------------------------------------------------------
+    def scatterers(self, cTo):
+        """The scatterers near the plane: probe-frame x, y, z (float32, n each), 32 hash bits and a mask.
+
+        Bits 0–23 of the hash are the jitter of the scatterer in its cell (8 bits per phantom axis),
+        bits 24–31 its amplitude. ``inside`` (bool) marks those within the slab; the rectangle the
+        lattice columns are taken from is a few pixels wider than the scan grid, whose bounds
+        :meth:`synth` tests. The others are kept and weighted 0 (no compaction, no copies).
+        """
+        R, t = cTo[:3, :3], cTo[:3, 3]
+        h = self.cell
+        nrm = R[2]                                # the plane normal in the phantom frame
+        c = int(np.argmax(np.abs(nrm)))
+        a, b = [i for i in range(3) if i != c]
+        H, W = self.shape
+        m = 4 * self.pixel
+        x0, x1 = -self.cu * self.pixel - m, (W - 1 - self.cu) * self.pixel + m
+        y0, y1 = -m - (self.p.radius * (1 - np.cos(self.p.fov / 2)) if self.convex else 0.0), H * self.pixel + m
+        corners = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (-self.reach, self.reach)])
+        co = (corners - t) @ R                    # in the phantom frame
+        ia = np.arange(np.floor(co[:, a].min() / h), np.ceil(co[:, a].max() / h) + 1)
+        ib = np.arange(np.floor(co[:, b].min() / h), np.ceil(co[:, b].max() / h) + 1)
+        # Where each lattice column (ia × ib, broadcast) meets the plane z = 0, and whether that is
+        # near the image.
+        pa, pb = ia * h, ib * h
+        ma, mb = (pa + h / 2)[:, None], (pb + h / 2)[None, :]
+        pc = -(nrm[a] * ma + nrm[b] * mb + t[2]) / nrm[c]
+        xc = ma * R[0, a] + mb * R[0, b] + pc * R[0, c] + t[0]
+        yc = ma * R[1, a] + mb * R[1, b] + pc * R[1, c] + t[1]
+        ok = (xc > x0 - 2 * h) & (xc < x1 + 2 * h) & (yc > y0 - 2 * h) & (yc < y1 + 2 * h)
+        ka, kb = np.nonzero(ok)
+        pa, pb, pc = pa[ka], pb[kb], pc[ok]
+        half = (self.reach + h * (abs(nrm[a]) + abs(nrm[b]))) / abs(nrm[c])  # cells that may reach the slab
+        k0 = np.floor((pc - half) / h)
+        cnt = (np.floor((pc + half) / h) - k0 + 1).astype(np.int64)
+        # Cell index along each column (exact integers); column values are spread by np.repeat,
+        # which is faster than a gather.
+        Ki = np.arange(int(cnt.sum()), dtype=np.int32)
+        Ki += np.repeat((k0 - (np.cumsum(cnt) - cnt)).astype(np.int32), cnt)
+        K = Ki.astype(np.float32)
+        # The hash of cell (i0, i1, i2) of the phantom frame, whichever axis the columns run
+        # along (the multipliers and the jitter bits belong to the phantom's axes): the (a, b)
+        # part once per column.
+        P = HASH_PRIMES
+        with np.errstate(over="ignore"):
+            hcol = (ia.astype(np.int64).astype(np.uint32) * np.uint32(P[a]))[ka] \
+                ^ (ib.astype(np.int64).astype(np.uint32) * np.uint32(P[b]))[kb] ^ np.uint32(self.seed)
+            x = Ki.view(np.uint32) * np.uint32(P[c])
+            x ^= np.repeat(hcol, cnt)
+        bits = _mix32(x)
+        f = np.float32(h / 256.0)
+        # The bytes as int32 (same values): numpy converts int32 to float32 faster than uint32.
+        jit = [((bits >> np.uint32(8 * i) if i else bits) & np.uint32(0xFF)).view(np.int32).astype(np.float32)
+               for i in range(3)]
+        ja, jb, jc = jit[a], jit[b], jit[c]
+        ja *= f
+        jb *= f
+        jc *= f
+        K *= np.float32(h)
+        K += np.float32(h / 512)
+        jc += K                                         # the c coordinate of the scatterer
+        ja += np.float32(h / 512)
+        jb += np.float32(h / 512)
+        out = []
+        tmp = K                                         # reused: K is not needed any more
+        for i in range(3):                              # probe coordinate i, column part + cell part
+            base = np.repeat((R[i, a] * pa + R[i, b] * pb + t[i]).astype(np.float32), cnt)
+            for Rk, j in ((R[i, a], ja), (R[i, b], jb), (R[i, c], jc)):
+                np.multiply(j, np.float32(Rk), out=tmp)
+                base += tmp
+            out.append(base)
+        X, Y, Z = out
+        inside = np.abs(Z, out=tmp) < self.reach
+        return X, Y, Z, bits, inside
+
+    # -- the image ------------------------------------------------------------------------------
+    def synth(self, cTo, cuts, labels_cart):
+        """Envelope (H, W float32, linear, before log compression) and B-mode (uint8) at pose ``cTo``."""
+        import cv2
+
+        ns, nl = self.n_samples, self.n_lines
+        if self.convex:
+            lab = cv2.remap(labels_cart, *self.map_to_fan, cv2.INTER_NEAREST,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        else:
+            lab = labels_cart
+        X, Y, Z, hb, inside = self.scatterers(cTo)
+        col, row, r = self.to_scan(X, Y)
+        c0 = np.floor(col)
+        r0 = np.floor(row)
+        fc, fr = col, row                                   # in place: the fractions of a cell
+        fc -= c0
+        fr -= r0
+        # Outside: weight 0 at the nearest cell (adding ±0 changes no bin; spread out, they make
+        # no chain of additions to one bin as they would all at cell 0). Inside the grid: 0 ≤ col
+        # < nl − 1, i.e. floor(col) unchanged by the clip (a NaN compares unequal), and so for rows.
+        cc = np.clip(c0, 0, nl - 2)
+        inside &= cc == c0
+        c0 = cc
+        rc = np.clip(r0, 0, ns - 2)
+        inside &= rc == r0
+        r0 = rc
+        r0 *= nl
+        r0 += c0
+        base = r0.astype(np.intp)
+        w = (hb >> np.uint32(24)).view(np.int32).astype(np.float32)
+        w *= np.float32(2 * np.sqrt(3.0) / 255)
+        w -= np.float32(np.sqrt(3.0))                       # uniform amplitude, unit variance
+        w *= np.take(cv2.LUT(lab, self.echo_lut).reshape(-1), base)
+        w *= inside
+        Z *= Z
+        Z *= np.float32(-0.5 / self.sigma_e ** 2)
+        w *= np.exp(Z, out=Z)                               # the elevation profile
+        if self.sparse:                                     # tissues sparser than the lattice keep a share
+            w *= _mix32(hb ^ np.uint32(KEEP_SALT)) < np.take(self.keep32, np.take(lab.reshape(-1), base))
+        ph = r * np.float32(self.k2)
+        re = np.cos(ph)                                     # w · exp(−i ph), made contiguous and
+        re *= w                                             # interleaved once (strided passes are slow)
+        im = np.sin(ph, out=ph)
+        im *= w
+        np.negative(im, out=im)
+        if len(self._amp) < len(re):                       # kept across frames, with headroom
+            self._amp = np.empty(len(re) + len(re) // 4, np.complex64)
+        amp = self._amp[:len(re)]
+        cv2.merge([re.reshape(-1, 1), im.reshape(-1, 1)], dst=amp.view(np.float32).reshape(-1, 1, 2))
+        s_amp, s_base, s_corners = self._specular(cuts, lab)
+        # Bilinear splat of the complex amplitudes: np.add.at, corner after corner, into a complex128
+        # accumulator shifted by the corner's offset, in chunks whose weights stay in the cache. Each
+        # bin adds its sources in the same order as one bincount of the four corners of every
+        # scatterer, then of every specular source, would (the sum is rounded to float32 once, at
+        # the end); a real weight times a complex amplitude rounds each part once, as real products do.
+        acc = self._acc
+        acc.fill(0.0)
+        b11 = fc * fr
+        b01 = fc - b11
+        b10 = np.subtract(fr, b11, out=fr)                  # in place: fr and fc are not needed after
+        b00 = np.subtract(1, fc, out=fc)
+        b00 -= b10
+        wn = self._wn
+        for idx, corners, a in ((base, (b00, b01, b10, b11), amp), (s_base, s_corners, s_amp)):
+            for off, b in zip((0, 1, nl, nl + 1), corners):
+                for i in range(0, len(idx), SPLAT_CHUNK):
+                    j = min(i + SPLAT_CHUNK, len(idx))
+                    np.multiply(b[i:j], a[i:j], out=wn[:j - i])
+                    np.add.at(acc[off:], idx[i:j], wn[:j - i])
+        iq = self._iq
+        iq.view(np.complex64)[..., 0] = acc.reshape(ns, nl)
+        iq = cv2.sepFilter2D(iq, -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        # numpy, not cv2.magnitude: OpenCV's vector and scalar paths round differently and which
+        # one a pixel takes depends on the alignment of a temporary: not reproducible bit for bit.
+        iq *= iq
+        env = iq[..., 0] + iq[..., 1]
+        np.sqrt(env, out=env)
+        env *= self._transmission(lab)
+        env *= self.tgc
+        if self.convex:
+            env = cv2.remap(env, *self.map_to_cart, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                            borderValue=0.0)
+        return env, self.compress(env)
+
+    def compress(self, env):
+        """Log compression of an envelope to the dynamic range, uint8 (0 dB of tissue 20 dB under white)."""
+        return log_compress(env, self.ref, self.p.dynamic_range_db)
+
+    def _transmission(self, lab):
+        """Round-trip amplitude transmission (ns, nl) float32: attenuation and boundary losses, cumulative
+        (in a buffer of the model, which the next call overwrites)."""
+        import cv2
+
+        loss = cv2.LUT(lab, self.att_lut, dst=self._loss)
+        # Boundary losses where the label changes down a scan line, from a table of label pairs
+        # (elsewhere the loss is log 1 = 0); flat indices: a 2-D nonzero costs more than the rest.
+        above = np.flatnonzero(lab[1:] != lab[:-1])
+        below = above + lab.shape[1]
+        flat = lab.reshape(-1)
+        loss.reshape(-1)[below] -= self.boundary_log[flat[below], flat[above]]
+        # The cumulative sum down the lines row after row (np.cumsum along axis 0 walks each column
+        # with a long stride: 3 times slower), in the same order.
+        rows = self._loss_rows if loss is self._loss else list(loss)    # another shape: a new array
+        for prev, row in zip(rows[:-1], rows[1:]):
+            np.add(prev, row, out=row)
+        np.negative(loss, out=loss)
+        return np.exp(loss, out=loss)
+
+    def _specular(self, cuts, lab):
+        """Specular boundary sources: complex amplitudes, flat index of the top-left pixel and the
+        four bilinear weights (top-left, top-right, bottom-left, bottom-right)."""
+        ns, nl = self.n_samples, self.n_lines
+        have = [(i, c) for i, c in enumerate(cuts) if len(c[0])]
+        if not have:
+            return np.zeros(0, np.complex128), np.zeros(0, np.intp), [np.zeros(0)] * 4
+        P = np.concatenate([c[0] for _, c in have])
+        Q = np.concatenate([c[1] for _, c in have])
+        nrm = np.concatenate([c[2] for _, c in have])
+        Zi = np.repeat(self.impedance[[i + 1 for i, _ in have]], [len(c[0]) for _, c in have])
+        # A segment whose two ends lie a pixel or more beyond the same side of the scan grid lies
+        # wholly beyond it, since the region beyond a side is convex (not so beyond the far arc of
+        # a fan, which is not tested): none of its sources would be kept.
+        (cP, rP, _), (cQ, rQ, _) = self.to_scan(P[:, 0], P[:, 1]), self.to_scan(Q[:, 0], Q[:, 1])
+        out = ((cP < -1) & (cQ < -1)) | ((cP > nl) & (cQ > nl)) | ((rP < -1) & (rQ < -1))
+        if not self.convex:
+            out |= (rP > ns) & (rQ > ns)
+        keep = ~out
+        P, Q, nrm, Zi = P[keep], Q[keep], nrm[keep], Zi[keep]
+        step = 0.5 * self.pixel
+        D = Q - P
+        cnt = np.maximum(1, np.ceil(np.hypot(D[:, 0], D[:, 1]) / step)).astype(np.int64)
+        # Sources at the middles of cnt equal parts of each segment; per-segment values are
+        # spread by np.repeat.
+        s = (np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt) + 0.5) / np.repeat(cnt, cnt)
+        x = np.repeat(P[:, 0], cnt) + s * np.repeat(D[:, 0], cnt)
+        y = np.repeat(P[:, 1], cnt) + s * np.repeat(D[:, 1], cnt)
+        col, row, r = self.to_scan(x, y)
+        nx, ny = np.repeat(nrm[:, 0], cnt), np.repeat(nrm[:, 1], cnt)
+        # |cos| of the incidence: the beam runs along +y (linear) or radially (convex).
+        if self.convex:
+            cos = np.abs(nx * x + ny * (y + self.p.radius)) / (r + self.p.radius)
+        else:
+            cos = np.abs(ny)
+        # The tissue outside: the label two pixels out along the in-plane normal.
+        k = 2 * self.pixel / np.maximum(np.hypot(nx, ny), 1e-12)
+        oc, orow, _ = self.to_scan(x + nx * k, y + ny * k)
+        oc = np.clip(np.rint(oc), 0, nl - 1).astype(np.intp)
+        orow = np.clip(np.rint(orow), 0, ns - 1).astype(np.intp)
+        Zo = self.impedance[lab[orow, oc]]
+        Zs = np.repeat(Zi, cnt)
+        Rc = np.abs(Zs - Zo) / (Zs + Zo)
+        c0, r0 = np.floor(col), np.floor(row)
+        fc, fr = col - c0, row - r0
+        ok = (c0 >= 0) & (c0 < nl - 1) & (r0 >= 0) & (r0 < ns - 1)
+        # Strength per unit length of boundary: a line at normal incidence peaks at
+        # SPECULAR_GAIN · R times the RMS speckle of echogenicity-1 tissue.
+        amp = (SPECULAR_GAIN * self.ref / float(self.k_ax.max()) * step / self.pixel) * Rc * cos * cos
+        amp, r, fc, fr = amp[ok], r[ok], fc[ok], fr[ok]
+        ph = self.k2 * r
+        bidx = (r0[ok] * nl + c0[ok]).astype(np.intp)
+        b11 = fc * fr
+        sa = np.empty(len(amp), np.complex128)             # amp · exp(−i ph)
+        np.multiply(amp, np.cos(ph), out=sa.real)
+        np.multiply(amp, np.sin(ph), out=sa.imag)
+        np.negative(sa.imag, out=sa.imag)
+        return sa, bidx, [1 - fc - fr + b11, fc - b11, fr - b11, b11]
+
+
+def phantom_seed(phantom_name: str) -> int:
+    """The default speckle seed of a phantom: its scatterers belong to the tissue, not to a probe.
+
+    Examples
+    --------
+    >>> phantom_seed("abdomen") == phantom_seed("abdomen")
+    True
+    """
+    return zlib.crc32(phantom_name.encode("utf-8"))

@@ -1,0 +1,723 @@
+"""3D ultrasound probe (matrix or motorised array, box field of view): B-mode volumes with coherent speckle.
+
+Probe frame as the 2D probe: x lateral, y axial (depth, +y into the tissue), z
+elevation; the probe face is y = 0 and the field of view the box
+``|x| ≤ width/2, 0 ≤ y ≤ depth, |z| ≤ elevation/2`` sampled by cubic voxels
+(:class:`~medvs.modality.ultrasound.frame3d.Us3dFrame` for the indexing). Every voxel
+column (u, w) is a scan line along +y.
+
+The volume is made by the 2D probe's convolution model
+(:mod:`medvs.modality.ultrasound.speckle`), in 3D and with the same tissue: the same
+tissue tables, the same scatterer lattice and hash (a 2D probe and a 3D probe
+of the same phantom see the same scatterers), the same specular law and the same
+log compression.
+
+1. **Labels** by ray parity along each scan line: every triangle is rasterised
+   on the (x, z) grid of the columns, its crossing depth toggles the parity of
+   the voxels under it (even-odd, as the 2D scanline fill); meshes are painted
+   in file order.
+2. **Scatterers** of the lattice cells inside the box (columns of cells along
+   the phantom axis nearest the probe's x, clipped to the box), each added to
+   its nearest voxel as ``a · E(label) · exp(−2ik y)``: the phase keeps the
+   sub-voxel depth.
+3. **Specular echoes** where a scan line crosses a mesh surface:
+   ``R = |Z₂ − Z₁|/(Z₂ + Z₁)`` times cos² of the incidence (|n_y|²), one source
+   per column and crossing, as the 2D probe's line sources add up at normal
+   incidence.
+4. **PSF** separable: axial Gaussian envelope (bandwidth), lateral Gaussian of
+   FWHM λ·F#, elevation Gaussian of FWHM ``elevation_fwhm`` (``cv2.sepFilter2D``
+   on the slices, then along z).
+5. **Along each scan line** the round-trip attenuation and the boundary losses
+   ``1 − R²`` (a needle or a bone shadows what lies under it), TGC, envelope,
+   log compression.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from ...feature.base import FeatureLost
+from ...registry import register
+from ...scenario.base import MAX_RATE_HZ, Rate
+from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines, magnification
+from .frame3d import Us3dFrame
+from .probe import UsProbe, UsProbeParams
+
+__all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface", "us3d_volume_time"]
+
+#: Largest volume side and voxel count: a volume costs ≈ 40 B a voxel to synthesise.
+MAX_SIDE_VOX = 256
+MAX_VOXELS = 160 ** 3
+#: Each slice of a view is enlarged by a whole factor until its volume's longest axis is this long (px).
+SLICE_MIN_SIDE = 256
+#: Scatterers per chunk of the position arithmetic: its float32 temporaries stay in the L2 cache, and
+#: 256 i + ½ (i < 2¹⁵ a scatterer's index in its chunk) is exact in float32.
+SCATTER_CHUNK = 32768
+#: Off-grid shift of the scan-line positions (in voxels) in the triangle test: a line through a
+#: shared edge or vertex of an axis-aligned mesh would otherwise be counted by both triangles or by none.
+_LINE_JITTER = (1.234567e-6, 2.345678e-6)
+
+
+class Us3dParams(UsProbeParams):
+    type: Literal["us3d"] = "us3d"
+    mode: Literal["ideal", "image"] = Field(
+        "ideal", description="ideal: features from the label volume; image: from the B-mode volume")
+    width: float = Field(0.032, gt=0.0, le=0.2, description="lateral extent x of the box field of view (m)")
+    depth: float = Field(0.032, gt=0.0, le=0.2, description="axial extent y (m), from the probe face")
+    elevation: float = Field(0.032, gt=0.0, le=0.2, description="elevation extent z (m)")
+    voxel_size: float = Field(0.0005, ge=1e-4, le=0.005, description="cubic voxel side (m), 0.1 … 5 mm")
+    f0_mhz: float = Field(2.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
+    f_number: float = Field(3.0, ge=0.5, le=20.0, description="F# of the lateral focus: lateral FWHM = λ·F#")
+    rate_hz: Rate = Field(10.0, description=f"volume rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+
+    @model_validator(mode="after")
+    def _voxels(self):
+        n = [round(e / self.voxel_size) for e in (self.width, self.depth, self.elevation)]
+        if max(n) > MAX_SIDE_VOX or math.prod(n) > MAX_VOXELS or min(n) < 8:
+            raise ValueError(f"width, depth and elevation over voxel_size make a volume of 8 … {MAX_SIDE_VOX} "
+                             f"voxels a side and ≤ {MAX_VOXELS} voxels, not {n[0]} × {n[1]} × {n[2]}")
+        return self
+
+
+class VolumeModel:
+    """The B-mode volume synthesiser of one 3D probe and one phantom (tables and kernels made once).
+
+    Parameters
+    ----------
+    p : Us3dParams
+    meshes : list of (trimesh.Trimesh, Tissue)
+        The phantom's meshes (``phantom.meshes()``).
+    seed : int
+        The speckle seed (the 2D probe's: :func:`~medvs.modality.ultrasound.speckle.phantom_seed`).
+    instrument_tissues : list of Tissue
+        The tissues of the instruments given to :meth:`labels` and :meth:`synth` (``extra``), in order.
+
+    Attributes
+    ----------
+    shape : (int, int, int)
+        (nz, ny, nx).
+    cu, cw : float
+        Column of x = 0 and slice of z = 0.
+    padded : (int, int, int)
+        (nz + 2, ny + 2, nx + 2): the volume and a voxel of pad a side, where the scatterers are added.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> ph = load_phantom("lesion_gel")
+    >>> m = VolumeModel(Us3dParams(width=0.01, depth=0.01, elevation=0.01), ph.meshes(), 1)
+    >>> lab, hits = m.labels(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]))
+    >>> lab.shape, np.unique(lab).tolist()                # a 10 mm box of gel, above the lesion
+    ((20, 20, 20), [1])
+    >>> [len(h[0]) for h in hits]      # each of the 400 scan lines crosses both meshes twice, beyond the box
+    [800, 800]
+    """
+
+    def __init__(self, p, meshes, seed: int, instrument_tissues=()):
+        from .speckle import SPEED_OF_SOUND, TissueTables, _gaussian_kernel, axial_sigma
+
+        self.p = p
+        vox = self.voxel = p.voxel_size
+        nx, ny, nz = (int(round(e / vox)) for e in (p.width, p.depth, p.elevation))
+        self.shape = (nz, ny, nx)
+        self.cu, self.cw = (nx - 1) / 2.0, (nz - 1) / 2.0
+        self.meshes = [(np.asarray(m.vertices, float), np.asarray(m.faces, np.int64),
+                        np.asarray(m.face_normals, float)) for m, _ in meshes]
+        # Instruments are labelled after the meshes, in the order of their tissues here.
+        tt = self.tissue = TissueTables([t for _, t in meshes] + list(instrument_tissues), p.f0_mhz, seed)
+        self.k2 = 4.0 * np.pi * p.f0_mhz * 1e6 / SPEED_OF_SOUND      # round-trip wavenumber 2k
+        self.echo32 = tt.echo.astype(np.float32)
+        self.att = (2.0 * tt.alpha_np * vox).astype(np.float32)      # round-trip loss per voxel (Np)
+        Z = tt.impedance
+        Rb = (Z[:, None] - Z[None, :]) / (Z[:, None] + Z[None, :])
+        self.boundary_log = np.log(np.maximum(1.0 - Rb * Rb, 1e-6)).astype(np.float32)
+        # −(loss into label l from label l0 above it) at l·L + l0, a cv2.LUT table (L ≤ 16 labels).
+        L = len(Z)
+        self.pair_loss = np.zeros(256, np.float32)
+        if L * L <= 256:
+            self.pair_loss[:L * L] = -(self.att[:, None] - self.boundary_log).ravel()
+        self.echo_lut = np.zeros(256, np.float32)               # label → echogenicity, for cv2.LUT
+        self.echo_lut[:L] = self.echo32
+        self.padded = (nz + 2, ny + 2, nx + 2)                  # the volume and a voxel of pad a side
+        lam = SPEED_OF_SOUND / (p.f0_mhz * 1e6)
+        self.k_ax = _gaussian_kernel(axial_sigma(p.f0_mhz, p.bandwidth) / vox)
+        self.k_lat = _gaussian_kernel(lam * p.f_number / 2.3548 / vox)
+        self.k_el = _gaussian_kernel(p.elevation_fwhm / 2.3548 / vox)
+        # RMS envelope of echogenicity-1 tissue: (voxel / cell)³ unit-variance scatterers per voxel
+        # through the three kernels; the 0 dB of the log compression sits 20 dB under white.
+        self.ref = float(np.sqrt((vox / tt.cell) ** 3 * (self.k_ax ** 2).sum() * (self.k_lat ** 2).sum()
+                                 * (self.k_el ** 2).sum()))
+        y = np.arange(ny) * vox
+        self.tgc = (np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * np.log(10.0) / 20.0 * y) if p.tgc
+                    else np.ones(ny)).astype(np.float32)[None, :, None]
+
+    # -- labels ------------------------------------------------------------------------------------
+    def _crossings(self, V, F, cTo):
+        """Where the scan lines cross the mesh surface: column u, slice w, depth v (voxels), face index."""
+        R, t = cTo[:3, :3], cTo[:3, 3]
+        Vc = V @ R.T + t
+        inv = 1.0 / self.voxel
+        gu = Vc[:, 0] * inv + self.cu - _LINE_JITTER[0]
+        gw = Vc[:, 2] * inv + self.cw - _LINE_JITTER[1]
+        gv = Vc[:, 1] * inv
+        nz, ny, nx = self.shape
+        U, W = gu[F], gw[F]                                       # (m, 3)
+        lo_u, hi_u, lo_w, hi_w = (f(f(X[:, 0], X[:, 1]), X[:, 2])        # faster than X.min(1) for 3 columns
+                                  for X in (U, W) for f in (np.minimum, np.maximum))
+        u0 = np.clip(np.ceil(lo_u), 0, nx).astype(np.int64)
+        u1 = np.clip(np.floor(hi_u), -1, nx - 1).astype(np.int64)
+        w0 = np.clip(np.ceil(lo_w), 0, nz).astype(np.int64)
+        w1 = np.clip(np.floor(hi_w), -1, nz - 1).astype(np.int64)
+        du, dw = u1 - u0 + 1, w1 - w0 + 1
+        # The projected triangle, per face (a face seen edge-on, det = 0, is crossed by no line).
+        e1u, e1w = U[:, 1] - U[:, 0], W[:, 1] - W[:, 0]
+        e2u, e2w = U[:, 2] - U[:, 0], W[:, 2] - W[:, 0]
+        det = e1u * e2w - e1w * e2u
+        keep = np.nonzero((du > 0) & (dw > 0) & (det != 0))[0]
+        if not len(keep):
+            z = np.zeros(0, np.int64)
+            return z, z, np.zeros(0), z
+        du, dw = du[keep], dw[keep]
+        cnt = du * dw
+        # The lines (u, w) of each face's bounding box; the face's values spread by np.repeat.
+        fk = np.repeat(np.arange(len(keep)), cnt)
+        k = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)   # index in the bounding box
+        dk, rk = np.divmod(k, np.repeat(du, cnt))
+        u = np.repeat(u0[keep], cnt) + rk
+        w = np.repeat(w0[keep], cnt) + dk
+        e1u, e1w, e2u, e2w, det = (np.repeat(q[keep], cnt) for q in (e1u, e1w, e2u, e2w, det))
+        # Barycentric coordinates of the line (u, w) in the projected triangle.
+        pu, pw = u - np.repeat(U[keep, 0], cnt), w - np.repeat(W[keep, 0], cnt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            l1 = (pu * e2w - pw * e2u) / det
+            l2 = (e1u * pw - e1w * pu) / det
+            hit = np.nonzero((l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1))[0]
+        l1, l2, fk, u, w = l1[hit], l2[hit], fk[hit], u[hit], w[hit]
+        f = keep[fk]
+        a0 = F[f, 0]
+        v = gv[a0] + l1 * (gv[F[f, 1]] - gv[a0]) + l2 * (gv[F[f, 2]] - gv[a0])
+        return u, w, v, f
+
+    def _surfaces(self, cTo, extra):
+        """``(V, F, N, T)`` of each mesh, then of each instrument surface: T maps its vertices to the probe."""
+        eye = np.eye(4)
+        return [m + (cTo,) for m in self.meshes] + [m + (eye,) for m in extra]
+
+    def labels(self, cTo, extra=()):
+        """The label volume (nz, ny, nx) uint8, and the surface crossings ``[(u, w, v, face)]`` per mesh.
+
+        ``extra``: instrument surfaces ``(V, F, N)`` in the probe frame (:func:`tube_surface`), painted
+        after the meshes, the j-th with label ``len(meshes) + 1 + j``.
+        """
+        nz, ny, nx = self.shape
+        out = np.zeros(self.shape, np.uint8)
+        hits = []
+        for i, (V, F, _N, T) in enumerate(self._surfaces(cTo, extra)):
+            u, w, v, f = self._crossings(V, F, T)
+            hits.append((u, w, v, f))
+            if not len(u):
+                continue
+            # Even-odd along each scan line: a crossing at depth v toggles the voxels from ceil(v) down.
+            row = np.clip(np.ceil(v), 0, ny).astype(np.int64)
+            w0, w1, u0, u1 = int(w.min()), int(w.max()) + 1, int(u.min()), int(u.max()) + 1
+            sw, su = w1 - w0, u1 - u0
+            par = np.zeros((sw, ny + 1, su), np.uint8)
+            np.bitwise_xor.at(par.reshape(-1), ((w - w0) * (ny + 1) + row) * su + (u - u0), np.uint8(1))
+            for j in range(1, ny):                               # the parity down each line, row by row
+                np.bitwise_xor(par[:, j], par[:, j - 1], out=par[:, j])
+            np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=par[:, :ny].view(bool))
+        return out, hits
+
+    # -- the volume --------------------------------------------------------------------------------
+    def _scatterers(self, cTo, lab, acc):
+        """Add the lattice scatterers near the box to ``acc`` (complex128, ``self.padded`` flat):
+        ``a · E(label) · exp(−2ik y)`` at each one's voxel in the volume padded by one voxel a side;
+        those outside the box are clipped into the pad, with weight 0."""
+        import cv2
+
+        from .speckle import HASH_PRIMES, KEEP_SALT, _mix32
+
+        R, t = cTo[:3, :3], cTo[:3, 3]
+        h, vox = self.tissue.cell, self.voxel
+        nz, ny, nx = self.shape
+        _, py, px = self.padded
+        lo = np.array([-(self.cu + 0.5) * vox, -0.5 * vox, -(self.cw + 0.5) * vox])
+        hi = np.array([(nx - 0.5 - self.cu) * vox, (ny - 0.5) * vox, (nz - 0.5 - self.cw) * vox])
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        co = (corners - t) @ R                                    # in the phantom frame
+        cmin, cmax = np.floor(co.min(0) / h), np.ceil(co.max(0) / h)
+        # Columns along the phantom axis nearest the probe's x (the voxels' contiguous axis), in rows
+        # along the one nearest its y: neighbouring cells add to neighbouring voxels, in the cache.
+        c = int(np.argmax(np.abs(R[0])))
+        a, b = sorted((i for i in range(3) if i != c), key=lambda i: abs(R[1, i]))
+        A, B = np.meshgrid(np.arange(cmin[a], cmax[a] + 1), np.arange(cmin[b], cmax[b] + 1), indexing="ij")
+        A, B = A.ravel(), B.ravel()
+        # The stretch of each column inside the box grown by a cell (the jitter), slab by slab.
+        q0 = np.outer((A + 0.5) * h, R[:, a]) + np.outer((B + 0.5) * h, R[:, b]) + t     # (n, 3) at s = 0
+        s0 = np.full(len(A), -np.inf)
+        s1 = np.full(len(A), np.inf)
+        grow = h * np.sqrt(3.0)
+        for i in range(3):
+            d = R[i, c]
+            if abs(d) < 1e-12:
+                out = (q0[:, i] < lo[i] - grow) | (q0[:, i] > hi[i] + grow)
+                s1[out] = -np.inf
+                continue
+            ta, tb = (lo[i] - grow - q0[:, i]) / d, (hi[i] + grow - q0[:, i]) / d
+            s0 = np.maximum(s0, np.minimum(ta, tb))
+            s1 = np.minimum(s1, np.maximum(ta, tb))
+        ok = s1 > s0
+        k0 = np.floor(s0[ok] / h)
+        cnt = (np.floor(s1[ok] / h) - k0 + 1).astype(np.int64)
+        if not len(cnt):
+            return
+        # Chunks of T × T neighbouring columns (≤ SCATTER_CHUNK cells): what a chunk adds to stays in
+        # the cache even when the columns run obliquely through the voxels. i is a cell's index in its
+        # chunk, i0 that of its column's first cell.
+        T = max(1, int(np.sqrt(SCATTER_CHUNK / cnt.max())))
+        tile = ((A[ok] - cmin[a]) // T) * ((cmax[b] - cmin[b]) // T + 1) + (B[ok] - cmin[b]) // T
+        order = np.argsort(tile, kind="stable")
+        A, B, k0, cnt, tile = A[ok][order], B[ok][order], k0[order], cnt[order], tile[order]
+        first = np.cumsum(cnt) - cnt
+        cut = np.r_[0, np.flatnonzero(np.diff(tile)) + 1, len(cnt)]
+        i0 = first - first[cut[:-1]].repeat(np.diff(cut))
+        big = int((first[cut[1:] - 1] + cnt[cut[1:] - 1] - first[cut[:-1]]).max())
+        tt = self.tissue
+        # The hash of cell (I_a, I_b, k0 + i − i0) is cell_hash's (XOR is associative): the (a, b)
+        # part once per column, and the c part as a column's base plus i·prime (mod 2³²).
+        with np.errstate(over="ignore"):
+            hcol = (_u32(A) * np.uint32(HASH_PRIMES[a])) ^ (_u32(B) * np.uint32(HASH_PRIMES[b])) \
+                ^ np.uint32(tt.seed32)
+            hbase = _u32(k0 - i0) * np.uint32(HASH_PRIMES[c])
+            hstep = np.arange(big, dtype=np.uint32) * np.uint32(HASH_PRIMES[c])
+        # The scatterer of cell I: (I + (byte + 0.5)/256)·h along each phantom axis (the 2D probe's), as
+        # (byte + 256 I + 0.5)·(h/256): every partial sum is exact in float32 (integers below 2²⁴, the
+        # ½ last), so the product is the 2D probe's float32. Then straight to voxel coordinates
+        # g = (R P + t)/voxel + (cu, 0, cw).
+        Ca = (256.0 * A + 0.5).astype(np.float32)
+        Cb = (256.0 * B + 0.5).astype(np.float32)
+        Cc = (256.0 * (k0 - i0)).astype(np.float32)
+        Ci = np.arange(big, dtype=np.float32) * np.float32(256) + np.float32(0.5)
+        hsc = np.float32(np.float32(h) / np.float32(256.0))
+        M = (R / vox).astype(np.float32)
+        off = (t / vox + np.array([self.cu, 0.0, self.cw]) + 0.5).astype(np.float32)   # + ½: floor = rint
+        # Clipped to the pad, a voxel coordinate gives its index in the padded volume exactly in float32.
+        clip_hi = np.array([[nx], [ny], [nz]], np.float32)
+        stride = np.array([[1.0, px, px * py]], np.float32)
+        corner = np.float32(1 + px + px * py)
+        labp = np.zeros(self.padded, np.uint8)
+        labp[1:-1, 1:-1, 1:-1] = lab
+        labp = labp.reshape(-1)
+        amp_scale, amp_off = np.float32(2 * np.sqrt(3.0) / 255), np.float32(np.sqrt(3.0))
+        ph_scale = np.float32(vox * self.k2)
+        x_buf = np.empty(big, np.dtype("<u4"))                  # little-endian: byte j is bits 8j … 8j + 7
+        tmp_u = np.empty(big, np.uint32)
+        P_buf, g_buf, by_buf = (np.empty(k * big, np.float32) for k in (3, 3, 4))
+        ik_buf, w_buf = np.empty(big, np.int64), np.empty(big, np.complex128)
+        lk_buf = np.empty(big, np.uint8)
+        for j0, j1 in zip(cut[:-1].tolist(), cut[1:].tolist()):
+            cs, nc = slice(j0, j1), cnt[j0:j1]
+            m = int(first[j1 - 1] + nc[-1] - first[j0])
+            x = x_buf[:m]
+            np.add(hbase[cs].repeat(nc), hstep[:m], out=x)
+            x ^= hcol[cs].repeat(nc)
+            _mix32(x, out=x, tmp=tmp_u[:m])
+            by = by_buf[:4 * m].reshape(m, 4)
+            by[...] = x.view(np.uint8).reshape(m, 4)             # the four bytes of the hash, as float32
+            P = P_buf[:3 * m].reshape(3, m)
+            for j, C in ((a, Ca), (b, Cb), (c, Cc)):
+                np.add(by[:, j], C[cs].repeat(nc), out=P[j])
+            P[c] += Ci[:m]
+            P *= hsc
+            g = np.matmul(M, P, out=g_buf[:3 * m].reshape(3, m))
+            g += off[:, None]
+            ph, amp, tmp = P                                     # P is spent: its memory for these
+            np.subtract(g[1], np.float32(0.5), out=ph)
+            ph *= ph_scale                                       # 2k y
+            np.floor(g, out=g)
+            np.clip(g, np.float32(-1), clip_hi, out=g)
+            ik, w = ik_buf[:m], w_buf[:m]
+            np.add(np.matmul(stride, g).reshape(m), corner, out=ik, casting="unsafe")
+            np.multiply(by[:, 3], amp_scale, out=amp)
+            amp -= amp_off                                       # uniform amplitude, unit variance
+            lk = np.take(labp, ik, out=lk_buf[:m])               # the labels (1 B a voxel: in the cache)
+            amp *= cv2.LUT(lk.reshape(1, m), self.echo_lut, dst=tmp.reshape(1, m)).reshape(m)
+            if tt.sparse:                                        # tissues sparser than the lattice keep a share
+                amp *= _mix32(x ^ np.uint32(KEEP_SALT)) < tt.keep32[lk]
+            np.multiply(np.cos(ph, out=tmp), amp, out=w.real, dtype=np.float32)
+            np.negative(amp, out=amp)                            # a · exp(−i ph)
+            np.multiply(np.sin(ph, out=tmp), amp, out=w.imag, dtype=np.float32)
+            # Chunk by chunk, in the cache. Float64 sums of float32 terms, exact unless they span over 2²⁸,
+            # so the order of the cells shows in no bit of the float32 image.
+            np.add.at(acc, ik, w)
+
+    def synth(self, cTo, lab, hits, extra=()):
+        """Envelope (float32) and B-mode (uint8) volumes (nz, ny, nx) at pose ``cTo`` from its labels
+        (and the ``extra`` instrument surfaces of :meth:`labels`)."""
+        import cv2
+
+        from .speckle import SPECULAR_GAIN, log_compress
+
+        tt = self.tissue
+        nz, ny, nx = self.shape
+        pz, py, px = self.padded
+        acc = np.zeros(pz * py * px, np.complex128)
+        self._scatterers(cTo, lab, acc)
+        # Specular sources where the scan lines cross a surface: R against the tissue on the outer side.
+        sp_idx, sp_amp, sp_y = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
+        gain = SPECULAR_GAIN * self.ref / float(self.k_ax.max())
+        for i, ((u, w, v, f), (V, F, N, T)) in enumerate(zip(hits, self._surfaces(cTo, extra))):
+            inb = (v >= 0) & (v < ny - 1)
+            if not inb.any():
+                continue
+            u, w, v, f = u[inb], w[inb], v[inb], f[inb]
+            ny_c = N[f] @ T[1, :3]                                # the normal's y in the probe frame
+            # The outer side: above the crossing if the normal points up (−y), else below.
+            r_out = np.where(ny_c < 0, np.floor(v), np.ceil(v) + 1).clip(0, ny - 1).astype(np.int64)
+            Zo = tt.impedance[lab[w, r_out, u]]
+            Zi = tt.impedance[i + 1]
+            # The echo starts at the boundary: in the last voxel above it (ceil(v) − 1), before the
+            # loss of crossing it, which applies from voxel ceil(v) down.
+            sp_idx.append(((w + 1) * py + (np.ceil(v).astype(np.int64) - 1).clip(0, ny - 1) + 1) * px + u + 1)
+            sp_amp.append(gain * np.abs(Zi - Zo) / (Zi + Zo) * ny_c * ny_c)
+            sp_y.append(v * self.voxel)
+        s_idx, s_amp, s_ph = (np.concatenate(q) for q in (sp_idx, sp_amp, sp_y))
+        s_ph *= self.k2
+        # The specular sources after the scatterers, into each bin.
+        sw = np.empty(len(s_idx), np.complex128)
+        sw.real, sw.imag = s_amp * np.cos(s_ph), -s_amp * np.sin(s_ph)
+        np.add.at(acc, s_idx, sw)
+        # Lateral and axial: the slices stacked in one image, r zero rows (the axial border) around each.
+        r = len(self.k_ax) // 2
+        iq = np.empty((nz, ny + 2 * r, nx, 2), np.float32)
+        iq[:, :r] = iq[:, r + ny:] = 0.0
+        iq[:, r:r + ny] = acc.view(np.float64).reshape(self.padded + (2,))[1:-1, 1:-1, 1:-1]
+        del acc
+        iq = cv2.sepFilter2D(iq.reshape(-1, nx, 2), -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        one = np.ones(1, np.float32)
+        flat = iq.reshape(nz, -1, 2)                              # elevation: along the rows of this view
+        iq = cv2.sepFilter2D(flat, -1, one, self.k_el, borderType=cv2.BORDER_CONSTANT)
+        iq = iq.reshape(nz, ny + 2 * r, nx, 2)[:, r:r + ny]
+        iq *= iq
+        env = iq[..., 0] + iq[..., 1]
+        np.sqrt(env, out=env)
+        env *= self._transmission(lab)
+        env *= self.tgc
+        return env, log_compress(env, self.ref, self.p.dynamic_range_db)
+
+    def _transmission(self, lab):
+        """Round-trip amplitude transmission (nz, ny, nx) float32 along +y: attenuation and boundary losses."""
+        import cv2
+
+        _, ny, nx = self.shape
+        L = len(self.att)
+        if L * L > 256:
+            loss = self.att[lab]
+            i, j, k = np.nonzero(lab[:, 1:] != lab[:, :-1])
+            loss[i, j + 1, k] -= self.boundary_log[lab[i, j + 1, k], lab[i, j, k]]
+            np.negative(loss, out=loss)
+        else:
+            # The loss into a voxel from the pair (its label, the label above it), one table lookup.
+            pair = np.empty(lab.shape, np.uint8)
+            np.multiply(lab, np.uint8(L), out=pair)
+            pair[:, 1:] += lab[:, :-1]
+            pair[:, 0] += lab[:, 0]
+            loss = cv2.LUT(pair.reshape(-1, nx), self.pair_loss).reshape(lab.shape)
+        # Down each scan line, row by row (np.cumsum along this axis is slower; the same float32 sums).
+        for j in range(1, ny):
+            np.add(loss[:, j], loss[:, j - 1], out=loss[:, j])
+        return np.exp(loss, out=loss)
+
+
+def _u32(v):
+    """Integers (any dtype) as uint32, modulo 2³²: the bits of cell_hash's int32 view."""
+    return v.astype(np.int64).astype(np.uint32)
+
+
+def echo_radius(radius: float, voxel: float) -> float:
+    """Radius (m) at which an instrument of ``radius`` is drawn in a volume of ``voxel`` (m): at least a voxel.
+
+    A thinner shaft is crossed by one scan line per voxel row or by none, near its top (a bright
+    echo) or grazing its side (none, the normal across the beam): its echo would flicker as it
+    moves by a fraction of a voxel. Two scan lines over a two-voxel footprint keep an incidence
+    ``n_y² ≥ 3/4`` (within 1.3 dB), as the beam's width does for a real shaft.
+
+    Examples
+    --------
+    >>> echo_radius(0.0005, 0.001), echo_radius(0.0005, 0.0002)
+    (0.001, 0.0005)
+    """
+    return max(radius, voxel)
+
+
+def tube_surface(points, radius: float, sides: int = 8):
+    """A closed tube around a polyline: ``(V, F, N)`` vertices (m), faces and outward unit face normals.
+
+    Rings of ``sides`` vertices in the planes normal to the line (a parallel-transported frame:
+    no twist), capped flat at both ends; the ray parity of :meth:`VolumeModel.labels` needs a
+    closed surface.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 3)
+        Centre line (m), n ≥ 2, consecutive points distinct.
+    radius : float
+        Tube radius (m).
+    sides : int
+        Vertices per ring.
+
+    Examples
+    --------
+    >>> V, F, N = tube_surface([[0, 0, 0], [0, 0, 0.01]], 0.001)
+    >>> V.shape, F.shape, (np.round(N[-1], 12) + 0.0).tolist()    # the last face caps the tip end (+z)
+    ((18, 3), (32, 3), [0.0, 0.0, 1.0])
+    """
+    P = np.asarray(points, float)
+    n, S = len(P), sides
+    seg = np.diff(P, axis=0)
+    seg /= np.linalg.norm(seg, axis=1, keepdims=True)
+    T = np.vstack([seg[:1], seg[:-1] + seg[1:], seg[-1:]])   # tangents: mean of the adjacent segments
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    a = np.eye(3)[int(np.argmin(np.abs(T[0])))]
+    nrm = np.empty_like(P)
+    nrm[0] = a - (a @ T[0]) * T[0]
+    for i in range(1, n):                                    # parallel transport of the ring's normal
+        m = nrm[i - 1] - (nrm[i - 1] @ T[i]) * T[i]
+        nrm[i] = m
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    bin_ = np.cross(T, nrm)
+    phi = 2 * np.pi * np.arange(S) / S
+    ring = P[:, None] + radius * (np.cos(phi)[None, :, None] * nrm[:, None] + np.sin(phi)[None, :, None]
+                                  * bin_[:, None])
+    V = np.vstack([ring.reshape(-1, 3), P[0], P[-1]])
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(S), indexing="ij")
+    a0, a1 = i * S + j, i * S + (j + 1) % S
+    b0, b1 = a0 + S, a1 + S
+    side = np.stack([np.c_[a0.ravel(), a1.ravel(), b1.ravel()], np.c_[a0.ravel(), b1.ravel(), b0.ravel()]], 1)
+    c0, c1 = n * S, n * S + 1
+    js = np.arange(S)
+    F = np.vstack([side.reshape(-1, 3), np.c_[np.full(S, c0), (js + 1) % S, js],
+                   np.c_[np.full(S, c1), (n - 1) * S + js, (n - 1) * S + (js + 1) % S]]).astype(np.int64)
+    N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    return V, F, N
+
+
+@register("modality", "us3d")
+class Us3d(UsProbe):
+    """3D ultrasound probe with a box field of view: label, envelope and B-mode volumes with coherent speckle.
+
+    Parameters
+    ----------
+    params : Us3dParams
+    phantom : Phantom
+    rng : numpy.random.Generator
+        Unused (the speckle belongs to the tissue: ``speckle_seed``).
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> probe = Us3d(Us3dParams(width=0.016, depth=0.016, elevation=0.016), load_phantom("gel_box"),
+    ...              np.random.default_rng(0))
+    >>> f = probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0)
+    >>> round(f.contact * 1e3, 3), f.image("bmode").shape, f.image("bmode").dtype
+    (2.0, (32, 32, 32), dtype('uint8'))
+    """
+
+    Params = Us3dParams
+    frame_type = Us3dFrame
+    sees_instruments = True
+    plot_caption = "B-mode slices x-y | z-y | x-z through the first measured point"
+
+    def __init__(self, params: Us3dParams, phantom, rng):
+        super().__init__(params, phantom, rng)
+        self.model = VolumeModel(params, phantom.meshes(), self.speckle_seed)
+        self._models = {(): self.model}      # by the instruments' tissues: their labels follow the meshes'
+        self._seen_t, self._seen = [], []    # the instruments of each acquisition of the run, by time
+
+    def acquire(self, cTo, t: float, ideal: bool = False, instruments=None) -> Us3dFrame:
+        """The volume with the phantom at ``cTo`` (4×4, probe frame) at ``t`` (s), and the ``instruments``
+        (:class:`~medvs.robot.base.Instrument`, probe frame) as thin tubes of their tissue (steel: a
+        bright line with its shadow). Raises StopRun ``contact_lost`` without contact.
+
+        ``instruments=None`` (a replay of the reports: plots, video) takes those of this probe's
+        latest acquisition at or before ``t``; none before its first (the desired view).
+        """
+        import bisect
+
+        frame = super().acquire(cTo, t, ideal)
+        if instruments is not None:
+            frame.instruments = list(instruments)
+            if not self._seen_t or t > self._seen_t[-1]:
+                self._seen_t.append(float(t))
+                self._seen.append(frame.instruments)
+        else:
+            i = bisect.bisect_right(self._seen_t, t)
+            frame.instruments = self._seen[i - 1] if i else None
+        return frame
+
+    def _model_for(self, instruments) -> VolumeModel:
+        key = tuple(i.tissue.model_dump_json() for i in instruments)
+        if key not in self._models:
+            self._models[key] = VolumeModel(self.params, self.phantom.meshes(), self.speckle_seed,
+                                            [i.tissue for i in instruments])
+        return self._models[key]
+
+    def _frame(self, cTo, t, contact, instruments=None) -> Us3dFrame:
+        """The frame of the volume at ``cTo``; its volumes are made on demand (with ``frame.instruments``)."""
+        model = self.model
+        frame = Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact,
+                          instruments=instruments, instrument_label=len(model.meshes) + 1)
+        hits = []
+
+        def images(name):
+            ins = frame.instruments or []
+            m = self._model_for(ins) if ins else model
+            extra = [tube_surface(i.points, echo_radius(i.radius, model.voxel)) for i in ins]
+            if "labels" not in frame.cache:
+                lab, h = m.labels(cTo, extra)
+                frame.cache["labels"] = lab
+                hits.append(h)
+            if name == "labels":
+                return frame.cache["labels"]
+            if name not in ("envelope", "bmode"):
+                raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
+            frame.cache["envelope"], frame.cache["bmode"] = m.synth(cTo, frame.cache["labels"], hits[0], extra)
+            return frame.cache[name]
+
+        def displace(cTc2):
+            cTc2 = np.asarray(cTc2, float)
+            c2Tc = np.linalg.inv(cTc2)
+            moved = None if frame.instruments is None else [i.moved(c2Tc) for i in frame.instruments]
+            return self._frame(c2Tc @ cTo, t, contact, moved)
+
+        frame.images = images
+        frame.displace = displace
+        return frame
+
+    # -- outputs ----------------------------------------------------------------------------------
+    def view(self, frame, features, frame_star):
+        """The three orthogonal slices of :meth:`views` side by side, on a grey gap, under a band naming
+        them (beside the picture, where each fits: a thin elevation makes a narrow z-y slice)."""
+        return self._beside(self._slices(frame, features, frame_star))
+
+    def _beside(self, slices) -> np.ndarray:
+        """The slices of :meth:`_slices` side by side under the band naming them (RGB uint8), for :meth:`view`."""
+        import cv2
+
+        row = _side_by_side([rgb for _, rgb, _ in slices.values()])
+        font, scale = VIEW_FONT
+        lines = fit_lines(" | ".join(t for t, _, _ in slices.values()), row.shape[1] - 8, " | ")
+        band = np.full((16 * len(lines) + 6, row.shape[1], 3), 30, np.uint8)
+        for i, line in enumerate(lines):
+            cv2.putText(band, line, (4, 16 + 16 * i), font, scale, (235, 235, 235), 1, cv2.LINE_AA)
+        return np.vstack([band, row])
+
+    def view_scale(self) -> tuple:
+        """The voxel size (mm) over the slices' magnification."""
+        return self.model.voxel * 1e3 / magnification(self.model.shape, SLICE_MIN_SIDE), ""
+
+    def views(self, frame, features, frame_star) -> dict:
+        """``view`` (:meth:`view`) and ``slice_xy``, ``slice_zy``, ``slice_xz`` (see :meth:`_slices`)."""
+        slices = self._slices(frame, features, frame_star)
+        return {"view": self._beside(slices), **{key: rgb for key, (_, rgb, _) in slices.items()}}
+
+    def panels(self, frame, features, frame_star) -> list:
+        """The three slices of :meth:`_slices` in mm of the probe frame (x lateral, y depth, z elevation)."""
+        names = {"slice_xy": ("x lateral (mm)", "y depth (mm)"), "slice_zy": ("z elevation (mm)", "y depth (mm)"),
+                 "slice_xz": ("x lateral (mm)", "z elevation (mm)")}
+        return [(title, rgb, extent, *names[key])
+                for key, (title, rgb, extent) in self._slices(frame, features, frame_star).items()]
+
+    def _slices(self, frame, features, frame_star) -> dict:
+        """``slice_xy``, ``slice_zy``, ``slice_xz`` → ``(title, rgb, extent)``: orthogonal B-mode slices
+        through the first feature point (or the centre): the x–y plane (as a 2D probe sees), the z–y plane
+        and the x–z plane (a C-scan at that depth), with each feature's :meth:`overlay` (voxel coordinates
+        u, v, w) projected on them: measured (green), desired (red), a target ring (cyan). RGB uint8, ``extent`` matplotlib's
+        ``(left, right, bottom, top)`` in mm."""
+        import cv2
+
+        vol = frame.image("bmode")
+        nz, ny, nx = vol.shape
+        drawn = []
+        for fr, colour in ((frame_star, DESIRED_BGR), (frame, MEASURED_BGR)):
+            if fr is None:
+                continue
+            for f in features:
+                try:
+                    drawn += [(kind, np.asarray(uvw, float).reshape(-1, 3), colour) for kind, uvw in f.overlay(fr)]
+                except FeatureLost:  # not measurable in this frame: nothing to draw
+                    continue
+        mine = [uvw for kind, uvw, c in drawn if c == MEASURED_BGR and kind == "points"]
+        cu, cv, cw = np.rint(mine[0][0]).astype(int) if mine else (nx // 2, ny // 2, nz // 2)
+        cu, cv, cw = int(np.clip(cu, 0, nx - 1)), int(np.clip(cv, 0, ny - 1)), int(np.clip(cw, 0, nz - 1))
+        mm = frame.voxel_size * 1e3
+        # Each axis' (low, high) edge in mm, half a voxel beyond the first and last centres (Us3dFrame.to_metric).
+        u, v, w = ((-0.5 - frame.cu) * mm, (nx - 0.5 - frame.cu) * mm), (-0.5 * mm, (ny - 0.5) * mm), \
+            ((-0.5 - frame.cw) * mm, (nz - 0.5 - frame.cw) * mm)
+        # Each panel: the slice, which two of (u, v, w) are its (column, row), its extent.
+        panels = {"slice_xy": (vol[cw], (0, 1), (*u, v[1], v[0]), f"x-y, z = {(cw - frame.cw) * mm:.1f} mm"),
+                  "slice_zy": (vol[:, :, cu].T, (2, 1), (*w, v[1], v[0]), f"z-y, x = {(cu - frame.cu) * mm:.1f} mm"),
+                  "slice_xz": (vol[:, cv, :], (0, 2), (*u, w[1], w[0]), f"x-z, y = {cv * mm:.1f} mm")}
+        scale = magnification(self.model.shape, SLICE_MIN_SIDE)
+        out = {}
+        for key, (img, (ic, ir), extent, title) in panels.items():
+            rgb = cv2.cvtColor(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
+                               cv2.COLOR_GRAY2BGR)
+            for kind, uvw, colour in drawn:
+                uv = uvw[:, [ic, ir]]
+                if kind == "target":   # the rim point in this slice's plane: the ring keeps the 3D radius
+                    uv = np.array([uv[0], uv[0] + [np.linalg.norm(uvw[1] - uvw[0]), 0.0]])
+                draw_shape(rgb, kind, (uv + 0.5) * scale - 0.5, colour, 10)
+            out[key] = (title, cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB), extent)
+        return out
+
+    def arrays(self, frame) -> dict:
+        """``volume`` (uint8 B-mode), ``envelope`` (float32, linear) and ``labels`` (uint8), each (nz, ny, nx)."""
+        return {"volume": frame.image("bmode"), "envelope": frame.image("envelope"),
+                "labels": frame.image("labels")}
+
+    def frame_bytes(self, video: bool = False) -> int:
+        """≈ 14 B a voxel for one volume (labels, envelope, B-mode, IQ)."""
+        return int(np.prod(self.model.shape)) * 14 + (3 * 256 * 800 if video else 0)
+
+
+def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
+    """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
+
+    Labels, scatterers, PSF, shadowing and log compression; the probe on the skin above the lesion.
+
+    Examples
+    --------
+    >>> us3d_volume_time(16, 1) > 0
+    True
+    """
+    from ...geometry import T_from_pose
+    from ...phantom import load_phantom
+
+    e = n * 0.0005
+    model = VolumeModel(Us3dParams(width=e, depth=e, elevation=e), load_phantom("lesion_gel").meshes(), 1)
+    cTo = T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0])
+    times = []
+    for _ in range(repeats + 1):
+        t0 = time.perf_counter()
+        lab, hits = model.labels(cTo)
+        model.synth(cTo, lab, hits)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times[1:]))
+
+
+def _side_by_side(images):
+    """RGB images in a row, bottom-padded to one height with the grey of the 4 pixels between them."""
+    H = max(p.shape[0] for p in images)
+    gap = np.full((H, 4, 3), 64, np.uint8)
+    row = []
+    for p in images:
+        row += [np.pad(p, ((0, H - p.shape[0]), (0, 0), (0, 0)), constant_values=64), gap]   # not black: no shadow
+    return np.hstack(row[:-1])
