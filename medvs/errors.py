@@ -5,7 +5,7 @@ import copy
 import os
 import reprlib
 
-__all__ = ["ConfigError", "FileNotFound", "StopRun", "Interrupted", "QUOTE_LIMIT", "shorten", "describe", "closest",
+__all__ = ["ConfigError", "FileNotFound", "StopRun", "FeatureLost", "Interrupted", "QUOTE_LIMIT", "shorten", "describe", "closest",
            "did_you_mean"]
 
 #: At most this many characters of a file name, a field path or a found value are
@@ -226,6 +226,29 @@ class StopRun(Exception):
     def __init__(self, status: str, detail: str):
         super().__init__(f"{status}: {detail}")
         self.status, self.detail = status, detail
+
+
+class FeatureLost(Exception):
+    """Raised by a feature's ``measure`` when the feature cannot be measured in a frame.
+
+    The loop ends the run as ``target_lost``; a view draws nothing for the lost feature.
+
+    Parameters
+    ----------
+    what : str
+        The marker or quantity that was lost, e.g. ``"point P3"``.
+    reason : str
+        ``"outside the image"``, ``"occluded or not detected"``, ``"pose not estimable"``.
+
+    Examples
+    --------
+    >>> str(FeatureLost("point P3", "outside the image"))
+    'point P3: outside the image'
+    """
+
+    def __init__(self, what: str, reason: str):
+        super().__init__(f"{what}: {reason}")
+        self.what, self.reason = what, reason
 
 
 class Interrupted(KeyboardInterrupt):

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from fdcheck import analytic_interaction, numeric_interaction, relative_error
-from medvs.errors import ConfigError
-from medvs.feature.base import FeatureLost
+from medvs.errors import ConfigError, FeatureLost
 from medvs.feature.camera.line import LineFeature
 from medvs.feature.camera.moments import (MomentAreaFeature, MomentCentroidFeature, MomentNormalizedFeature,
                                    MomentOrientationFeature, normalized_moments)

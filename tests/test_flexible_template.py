@@ -8,8 +8,7 @@ from pydantic import ValidationError
 
 from fdcheck import numeric_interaction, relative_error
 from medvs import registry
-from medvs.errors import ConfigError
-from medvs.feature.base import FeatureLost
+from medvs.errors import ConfigError, FeatureLost
 from medvs.feature.camera.point import point_interaction
 from medvs.feature.camera.template import TemplateFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse, log_transform, rotation_from_thetau

@@ -13,8 +13,7 @@ pytest.importorskip("cv2")
 
 from fdcheck import analytic_interaction, numeric_interaction, relative_error
 
-from medvs.errors import ConfigError
-from medvs.feature.base import FeatureLost
+from medvs.errors import ConfigError, FeatureLost
 from medvs.feature.slice.rod_points import RodPointsFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
 from medvs.modality.slice.scanner import Slice, SliceParams

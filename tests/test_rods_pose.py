@@ -166,7 +166,7 @@ def test_feature_interaction_against_finite_differences(scanner, method):
 
 
 def test_feature_image_points_and_lost(scanner):
-    from medvs.feature.base import FeatureLost
+    from medvs.errors import FeatureLost
     from medvs.modality.slice.scanner import Slice, SliceParams
 
     ph, sc = scanner

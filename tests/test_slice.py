@@ -9,7 +9,7 @@ from pydantic import ValidationError
 pytest.importorskip("trimesh")
 pytest.importorskip("cv2")
 
-from medvs.feature.base import FeatureLost
+from medvs.errors import FeatureLost
 from medvs.geometry import T_from_pose
 from medvs.modality.slice.scanner import Slice, SliceParams
 from medvs.modality.slice.frame import SliceFrame, rod_crossing

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from medvs.feature.base import FeatureLost
+from medvs.errors import FeatureLost
 from medvs.feature.ultrasound.intensity import UsIntensityFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
 from medvs.modality.ultrasound.us2d import Us2d, Us2dParams

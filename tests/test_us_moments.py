@@ -10,8 +10,7 @@ import pytest
 
 trimesh = pytest.importorskip("trimesh")
 
-from medvs.errors import ConfigError
-from medvs.feature.base import FeatureLost
+from medvs.errors import ConfigError, FeatureLost
 from medvs.feature.ultrasound.moments import (UsAreaFeature, UsCentroidFeature, UsInvariantsFeature, UsMomentsFeature,
                                       UsOrientationFeature, _polar_resample, section_moments)
 from medvs.geometry import T_from_pose, exp_twist, inverse

@@ -11,8 +11,7 @@ import pytest
 
 trimesh = pytest.importorskip("trimesh")
 
-from medvs.errors import ConfigError
-from medvs.feature.base import FeatureLost
+from medvs.errors import ConfigError, FeatureLost
 from medvs.feature.ultrasound.moments import UsCentroidFeature, section_moments
 from medvs.feature.ultrasound.points import UsCrossingPointsFeature, rod_axis, top_offset
 from medvs.geometry import T_from_pose, exp_twist, inverse

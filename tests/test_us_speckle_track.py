@@ -4,7 +4,7 @@ self-calibrated elevation decorrelation curve and its inversion."""
 import numpy as np
 import pytest
 
-from medvs.feature.base import FeatureLost
+from medvs.errors import FeatureLost
 from medvs.feature.ultrasound.speckle_track import SpeckleElevationFeature, SpeckleInPlaneFeature, rigid_fit
 from medvs.geometry import T_from_pose, exp_twist
 from medvs.modality.ultrasound.us2d import Us2d, Us2dParams

@@ -14,10 +14,10 @@ from typing import Optional
 import numpy as np
 from pydantic import Field
 
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, FeatureLost, did_you_mean
 from ..scenario.base import StrictModel
 
-__all__ = ["Feature", "FeatureParams", "FeatureLost", "FeatureStack", "wrap_angle"]
+__all__ = ["Feature", "FeatureParams", "FeatureStack", "wrap_angle"]
 
 
 class FeatureParams(StrictModel):
@@ -25,22 +25,6 @@ class FeatureParams(StrictModel):
 
     device: Optional[str] = Field(None, description="the device whose frames the feature reads (a key of "
                                                     "'devices'; may be left out when there is one device)")
-
-
-class FeatureLost(Exception):
-    """Raised by :meth:`Feature.measure` when the feature cannot be measured.
-
-    Parameters
-    ----------
-    what : str
-        The marker or quantity that was lost, e.g. ``"point P3"``.
-    reason : str
-        ``"outside the image"``, ``"occluded or not detected"``, ``"pose not estimable"``.
-    """
-
-    def __init__(self, what: str, reason: str):
-        super().__init__(f"{what}: {reason}")
-        self.what, self.reason = what, reason
 
 
 def wrap_angle(a):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..feature.base import FeatureLost
+from ..errors import FeatureLost
 from .results import json_safe
 from .video import compose
 

@@ -9,8 +9,8 @@ from typing import Optional
 import numpy as np
 
 from .. import registry
-from ..errors import ConfigError, StopRun, describe
-from ..feature.base import FeatureLost, FeatureStack
+from ..errors import ConfigError, FeatureLost, StopRun, describe
+from ..feature.base import FeatureStack
 from ..phantom import load_phantom
 from ..scenario.base import MAX_REACH, MIN_PHANTOM_SIZE
 from ..scenario.layout import SHORTHAND_DEVICE, Layout, Placement, layout

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..feature.base import FeatureLost
+from ..errors import ConfigError, FeatureLost
 from ..scenario.model import JacobianSpec
 
 __all__ = ["JacobianEstimator", "estimate_jacobian"]

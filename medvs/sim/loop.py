@@ -7,8 +7,7 @@ from collections import deque
 import numpy as np
 
 from ..controller.base import TaskState
-from ..errors import StopRun, describe
-from ..feature.base import FeatureLost
+from ..errors import FeatureLost, StopRun, describe
 from ..geometry import inverse
 from .log import Log
 

@@ -7,9 +7,10 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
 __all__ = ["DepthFeature"]

@@ -13,11 +13,12 @@ from typing import Literal, Optional
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...geometry.polygon import binomial_basis, newell_normal
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
-from ..base import Feature, FeatureLost, FeatureParams, wrap_angle
+from ..base import Feature, FeatureParams, wrap_angle
 from .line import plane_in_camera
 from .pose_source import GeometrySource, geometry_field, geometry_pose
 

@@ -6,10 +6,11 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ...scenario.base import MAX_MARKERS
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from .pose_source import GeometrySource, geometry_field, geometry_pose
 
 __all__ = ["PointFeature", "point_interaction"]

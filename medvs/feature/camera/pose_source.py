@@ -5,7 +5,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from ..base import FeatureLost
+from ...errors import FeatureLost
 
 __all__ = ["PoseSource", "GeometrySource", "frame_pose", "pose_field", "geometry_field", "geometry_pose"]
 

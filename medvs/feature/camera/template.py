@@ -13,8 +13,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...registry import register
-from ..base import FeatureLost
 from .line import plane_in_camera
 from .moments import PatchParams, _centroid, _MomentFeature
 from .point import point_interaction

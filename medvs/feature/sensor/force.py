@@ -6,10 +6,11 @@ from typing import Literal, Optional, Union
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...modality.sensor.force import ForceFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 
 __all__ = ["ForceFeature"]
 

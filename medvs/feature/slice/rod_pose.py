@@ -31,12 +31,12 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ...errors import ConfigError
+from ...errors import ConfigError, FeatureLost
 from ...geometry import inverse, thetau_from_rotation
 from ...geometry.rods import pose_from_n_localizer, pose_from_rods
 from ...modality.slice.frame import SliceFrame
 from ...registry import register
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from ..camera.thetau import thetau_interaction
 from ..ultrasound.points import thin_axes
 

@@ -85,10 +85,10 @@ from typing import Literal, Optional
 import numpy as np
 from pydantic import Field, model_validator
 
-from ...errors import StopRun
+from ...errors import FeatureLost, StopRun
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from .moments import UsSectionParams, _centroid, _UsMomentFeature
 
 __all__ = ["confidence_map", "barycentre_interaction", "UsConfidenceFeature", "UsTargetAngleFeature"]

@@ -50,10 +50,11 @@ from typing import Annotated, Literal, Optional
 import numpy as np
 from pydantic import Field, model_validator
 
+from ...errors import FeatureLost
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import StrictModel
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from .roi import Roi, default_roi
 
 __all__ = ["UsIntensityFeature", "intensity_interaction", "elevation_shift"]

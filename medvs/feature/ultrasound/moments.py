@@ -51,11 +51,12 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...geometry.polygon import binomial_basis, polygon_moments
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
-from ..base import Feature, FeatureLost, FeatureParams, wrap_angle
+from ..base import Feature, FeatureParams, wrap_angle
 
 __all__ = [
     "section_moments", "contour_integrals", "section_moment_interaction", "NormalEstimator",

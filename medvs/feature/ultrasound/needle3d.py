@@ -26,11 +26,12 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ...modality.ultrasound.us3d import echo_radius
+from ...errors import FeatureLost
 from ...modality.ultrasound.frame3d import Us3dFrame
+from ...modality.ultrasound.us3d import echo_radius
 from ...registry import register
 from ...scenario.base import Vec3
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from .volume import Us3dNeedleFeature, Us3dTargetFeature, _mesh_label, _point_L
 
 __all__ = ["NeedleUs3dFeature"]

@@ -48,11 +48,11 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ...errors import ConfigError
+from ...errors import ConfigError, FeatureLost
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from .moments import section_moments
 
 __all__ = ["rod_axis", "crossing_interaction", "top_offset", "thin_axes", "CrossingPoints", "UsCrossingPointsFeature"]

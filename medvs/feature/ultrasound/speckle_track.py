@@ -64,9 +64,10 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 from ..camera.template import _parabola_peak
 from .roi import Roi, default_roi
 

@@ -16,11 +16,12 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 
+from ...errors import FeatureLost
 from ...geometry import skew
 from ...modality.ultrasound.frame3d import Us3dFrame
 from ...registry import register
 from ...scenario.base import Vec3
-from ..base import Feature, FeatureLost, FeatureParams
+from ..base import Feature, FeatureParams
 
 __all__ = ["Us3dTargetFeature", "Us3dNeedleFeature", "Us3dIntensityFeature", "fit_line_ransac"]
 

@@ -14,7 +14,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ...feature.base import FeatureLost
+from ...errors import FeatureLost
 from ..lazy_images import LazyImages
 
 __all__ = ["SliceFrame", "MIN_DZ", "rod_crossing"]
@@ -147,7 +147,7 @@ class SliceFrame(LazyImages):
         >>> f.model_points(["r"])
         Traceback (most recent call last):
         ...
-        medvs.feature.base.FeatureLost: rod r: its axis lies (nearly) in the slice plane
+        medvs.errors.FeatureLost: rod r: its axis lies (nearly) in the slice plane
         """
         xy, dirs = np.empty((len(names), 2)), np.empty((len(names), 3))
         for i, name in enumerate(names):

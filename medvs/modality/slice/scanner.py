@@ -248,7 +248,7 @@ class Slice(Modality):
         :meth:`~medvs.feature.base.Feature.overlay`: measured (green), desired (red)."""
         import cv2
 
-        from ...feature.base import FeatureLost
+        from ...errors import FeatureLost
 
         H, W = frame.shape
         k = magnification(self.shape)

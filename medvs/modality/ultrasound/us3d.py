@@ -40,7 +40,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from ...feature.base import FeatureLost
+from ...errors import FeatureLost
 from ...registry import register
 from ...scenario.base import MAX_RATE_HZ, Rate
 from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines, magnification
