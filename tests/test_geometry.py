@@ -113,7 +113,7 @@ def test_polygon_coverage_is_the_covered_area():
     and column, 2/64 of a pixel."""
     from matplotlib.path import Path
 
-    from medvs.geometry.coverage import polygon_coverage
+    from medvs.sections.coverage import polygon_coverage
     from medvs.geometry.polygon import polygon_moments
 
     star = _star()
@@ -135,7 +135,7 @@ def test_polygon_coverage_is_the_covered_area():
 def test_polygon_coverage_clipped_by_the_grid(shift):
     """A region crossing the grid's left or right edge, or containing the whole grid: the pixels
     inside it are covered all the same (nothing is lost with the part outside)."""
-    from medvs.geometry.coverage import polygon_coverage
+    from medvs.sections.coverage import polygon_coverage
     from medvs.geometry.polygon import polygon_moments
 
     big = np.array([[-40.0, -3.0], [40.0, -3.0], [40.0, 20.0], [-40.0, 20.0]])
@@ -162,7 +162,7 @@ def test_polygon_coverage_moves_continuously():
     """A shift by a hundredth of a pixel moves the first moment of the fractions (taken at the pixel
     centres) by that shift times the area, to within the pixel's share of the region's radius
     (16.5 px here: 6 %; measured 0.25 %): the count of pixel centres would not change at all."""
-    from medvs.geometry.coverage import polygon_coverage
+    from medvs.sections.coverage import polygon_coverage
 
     u = np.arange(70) - 35.0
     m = []

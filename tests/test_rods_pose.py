@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.geometry.rods import _jacobian, crossings, pose_from_n_localizer, pose_from_rods
+from medvs.sections.rods import _jacobian, crossings, pose_from_n_localizer, pose_from_rods
 
 
 def n_localizer(half=0.035, gap=0.025, h=0.03):
@@ -198,8 +198,8 @@ def test_feature_image_points_and_lost(scanner):
 def test_blobs_are_labelled_by_the_frame_pattern_alone(frame):
     """identify_rods on shuffled noisy crossings at random poses finds every rod, with no pose given;
     the frames are half-turn symmetric, so ``up`` reversed picks the other labelling."""
-    from medvs.feature.ultrasound.points import thin_axes
-    from medvs.geometry.rods import identify_rods
+    from medvs.sections.crossings import thin_axes
+    from medvs.sections.rods import identify_rods
     from medvs.phantom import load_phantom
 
     ph = load_phantom(frame)

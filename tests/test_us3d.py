@@ -9,7 +9,9 @@ from medvs.geometry import T_from_pose, exp_twist
 from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.modality.ultrasound.us3d import Us3d, Us3dParams
 from medvs.modality.ultrasound.frame3d import Us3dFrame
-from medvs.modality.ultrasound.speckle import cell_hash, fill_labels, plane_segments
+from medvs.modality.ultrasound.speckle import cell_hash
+from medvs.sections.cut import plane_segments
+from medvs.sections.labels import fill_labels
 from medvs.phantom import load_phantom
 
 VOX = 0.0005

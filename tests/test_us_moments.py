@@ -14,10 +14,10 @@ from medvs.errors import ConfigError, FeatureLost
 from medvs.feature.ultrasound.moments import (UsAreaFeature, UsCentroidFeature, UsInvariantsFeature, UsMomentsFeature,
                                       UsOrientationFeature, _polar_resample, section_moments)
 from medvs.geometry import T_from_pose, exp_twist, inverse
-from medvs.geometry.coverage import polygon_coverage
+from medvs.sections.coverage import polygon_coverage
 from medvs.geometry.polygon import polygon_moments
 from medvs.modality.ultrasound.frame import UsFrame
-from medvs.modality.ultrasound.section import plane_sections
+from medvs.sections.cut import plane_sections
 from medvs.phantom.phantom import Phantom, PhantomSpec
 
 R = 0.02          # sphere radius (m)

@@ -12,12 +12,14 @@ import pytest
 trimesh = pytest.importorskip("trimesh")
 
 from medvs.errors import ConfigError, FeatureLost
-from medvs.feature.ultrasound.moments import UsCentroidFeature, section_moments
-from medvs.feature.ultrasound.points import UsCrossingPointsFeature, rod_axis, top_offset
+from medvs.feature.ultrasound.moments import UsCentroidFeature
+from medvs.feature.ultrasound.points import UsCrossingPointsFeature, top_offset
 from medvs.geometry import T_from_pose, exp_twist, inverse
 from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.modality.ultrasound.frame import UsFrame
-from medvs.modality.ultrasound.section import plane_sections
+from medvs.sections.crossings import rod_axis
+from medvs.sections.cut import plane_sections
+from medvs.sections.moments import section_moments
 from medvs.phantom import load_phantom
 from medvs.phantom.phantom import Phantom, PhantomSpec
 

@@ -8,8 +8,9 @@ import trimesh
 
 from medvs.geometry import T_from_pose
 from medvs.modality.ultrasound.us2d import Us2dParams
-from medvs.modality.ultrasound.section import MeshCut, plane_sections
-from medvs.modality.ultrasound.speckle import SpeckleModel, fill_labels, label_map, plane_segments
+from medvs.modality.ultrasound.speckle import SpeckleModel
+from medvs.sections.cut import MeshCut, plane_sections, plane_segments
+from medvs.sections.labels import fill_labels, label_map
 from medvs.phantom.phantom import Tissue
 
 #: The probe 2 mm into a phantom whose skin is z = 0, imaging the plane y = 0.

@@ -17,7 +17,7 @@ from pydantic import Field
 from ..errors import ConfigError, FeatureLost, did_you_mean
 from ..scenario.base import StrictModel
 
-__all__ = ["Feature", "FeatureParams", "FeatureStack", "wrap_angle"]
+__all__ = ["Feature", "FeatureParams", "FeatureStack", "parabola_peak", "wrap_angle"]
 
 
 class FeatureParams(StrictModel):
@@ -25,6 +25,20 @@ class FeatureParams(StrictModel):
 
     device: Optional[str] = Field(None, description="the device whose frames the feature reads (a key of "
                                                     "'devices'; may be left out when there is one device)")
+
+
+def parabola_peak(lo, mid, hi):
+    """Offset (−0.5 … 0.5 samples) of the vertex of the parabola through 3 samples around a maximum.
+
+    The sub-pixel peak of a correlation map, along one axis (0 when the samples do not curve down).
+
+    Examples
+    --------
+    >>> parabola_peak(0.25, 1.0, 0.75), parabola_peak(1.0, 1.0, 1.0)    # towards the higher neighbour
+    (0.25, 0.0)
+    """
+    curv = lo - 2.0 * mid + hi
+    return 0.5 * (lo - hi) / curv if curv < 0.0 else 0.0
 
 
 def wrap_angle(a):

@@ -8,11 +8,12 @@ from .transforms import (
     rotation_from_thetau,
     skew,
     thetau_from_rotation,
+    thetau_interaction,
 )
 from .twist import exp_twist, integrate, log_transform, twist_transform
 
 __all__ = [
     "T_from_pose", "homogeneous", "inverse", "pose_from_T", "rotation_from_rpy",
-    "rotation_from_thetau", "skew", "thetau_from_rotation", "exp_twist", "integrate",
+    "rotation_from_thetau", "skew", "thetau_from_rotation", "thetau_interaction", "exp_twist", "integrate",
     "log_transform", "twist_transform",
 ]

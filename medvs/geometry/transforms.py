@@ -14,6 +14,7 @@ __all__ = [
     "skew",
     "rotation_from_thetau",
     "thetau_from_rotation",
+    "thetau_interaction",
     "rotation_from_rpy",
     "homogeneous",
     "inverse",
@@ -109,6 +110,37 @@ def thetau_from_rotation(R):
     if w @ u < 0:
         u = -u
     return theta * u / np.linalg.norm(u)
+
+
+def thetau_interaction(tu):
+    """``Lω`` of ``s = θu(c*Rc)``, so that ``ṡ = Lω ω`` (ω of the camera, camera frame).
+
+    ``Lω = I + (θ/2)[u]× + (1 − sinc θ / sinc²(θ/2)) [u]×²`` (checked against
+    finite differences in the tests; texts using θu of ``cRc*`` flip the signs).
+
+    Parameters
+    ----------
+    tu : ndarray, shape (3,)
+        θu of ``c*Rc`` (rad).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+
+    Examples
+    --------
+    >>> thetau_interaction(np.zeros(3))
+    array([[1., 0., 0.],
+           [0., 1., 0.],
+           [0., 0., 1.]])
+    """
+    theta = math.sqrt(tu @ tu)
+    if theta < 1e-9:
+        return np.eye(3)
+    U = skew(tu / theta)
+    sinc = math.sin(theta) / theta
+    sinc_half = math.sin(theta / 2) / (theta / 2)
+    return np.eye(3) + (theta / 2) * U + (1 - sinc / sinc_half**2) * (U @ U)
 
 
 def rotation_from_rpy(rpy):

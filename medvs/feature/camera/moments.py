@@ -18,6 +18,7 @@ from ...geometry.polygon import binomial_basis, newell_normal
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
+from ...sections.moments import centroid, orientation, unit_moment
 from ..base import Feature, FeatureParams, wrap_angle
 from .line import plane_in_camera
 from .pose_source import GeometrySource, geometry_field, geometry_pose
@@ -27,7 +28,7 @@ __all__ = [
     "MomentOrientationFeature", "MomentNormalizedFeature",
 ]
 
-#: The moments (i, j) the features are built from, in the column order of ∂s/∂m.
+#: The moments (i, j) the features are built from: the rows of their interaction (:func:`_interaction_tensors`).
 ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
 
 
@@ -126,6 +127,9 @@ def moment_interaction(m, i, j, A, B, C):
     ], axis=-1)
 
 
+_ROWS, _COLS = (np.array(c) for c in zip(*ORDERS))
+
+
 @functools.lru_cache(maxsize=8)
 def _interaction_tensors(orders, k):
     """``(T0, TA, TB, TC)`` with ``L = (T0 + A TA + B TB + C TC) @ m.ravel()`` for ``orders``.
@@ -141,32 +145,10 @@ def _interaction_tensors(orders, k):
     return T[0], T[1] - T[0], T[2] - T[0], T[3] - T[0]
 
 
-# -- features of the moments and their gradients ∂s/∂m (columns: ORDERS) ------------
+# -- features of the moments and their gradients ∂s/∂m, shape (dim, k + 1, k + 1) ---------
 
 def _area(m):
-    return m[0, 0], np.array([1.0, 0, 0, 0, 0, 0])
-
-
-def _centroid(m):
-    a = m[0, 0]
-    xg, yg = m[1, 0] / a, m[0, 1] / a
-    G = np.array([[-xg, 1, 0, 0, 0, 0], [-yg, 0, 1, 0, 0, 0]]) / a
-    return np.array([xg, yg]), G
-
-
-def _orientation(m, what):
-    a = m[0, 0]
-    xg, yg = m[1, 0] / a, m[0, 1] / a
-    # Centred moments μ20, μ02, μ11 and their gradients.
-    mu20, mu02, mu11 = m[2, 0] - a * xg * xg, m[0, 2] - a * yg * yg, m[1, 1] - a * xg * yg
-    g20 = np.array([xg * xg, -2 * xg, 0, 1, 0, 0])
-    g02 = np.array([yg * yg, 0, -2 * yg, 0, 0, 1])
-    g11 = np.array([xg * yg, -yg, -xg, 0, 1, 0])
-    p, q = 2 * mu11, mu20 - mu02
-    r2 = p * p + q * q
-    if r2 < 1e-12 * (mu20 + mu02) ** 2:
-        raise FeatureLost(what, "orientation undefined (isotropic second-order moments)")
-    return 0.5 * np.arctan2(p, q), (q * 2 * g11 - p * (g20 - g02)) / (2 * r2)
+    return np.array([m[0, 0]]), unit_moment(0, 0, m.shape[0] - 1)[None]
 
 
 # -- the features ------------------------------------------------------------------
@@ -204,7 +186,7 @@ class _MomentFeature(Feature):
     """Base of the patch-moment features: moments, plane and chain rule.
 
     Subclasses set ``Params``, ``dim``, ``suffixes`` and ``_features(m)``
-    returning ``(s, ∂s/∂m)`` with ``∂s/∂m`` of shape (dim, 6) on :data:`ORDERS`.
+    returning ``(s, ∂s/∂m)`` with ``∂s/∂m`` of shape (dim, k + 1, k + 1), nought but on :data:`ORDERS`.
     """
 
     frame_type = CameraFrame
@@ -243,14 +225,14 @@ class _MomentFeature(Feature):
     def measure(self, frame):
         m, plane = self._moments(frame)
         s, G = self._features(m)
-        return np.atleast_1d(s), (G, m, plane)
+        return s, (G, m, plane)
 
     def interaction(self, data):
         G, m, plane = data
         T0, TA, TB, TC = _interaction_tensors(ORDERS, m.shape[0] - 1)
         A, B, C = plane
         Lm = (T0 + A * TA + B * TB + C * TC) @ m.ravel()
-        return np.atleast_2d(G) @ Lm
+        return G[:, _ROWS, _COLS] @ Lm
 
 
 @register("feature", "moment_area")
@@ -276,7 +258,7 @@ class MomentCentroidFeature(_MomentFeature):
     units = ("", "")
 
     def _features(self, m):
-        return _centroid(m)
+        return centroid(m)
 
 
 @register("feature", "moment_orientation")
@@ -296,7 +278,7 @@ class MomentOrientationFeature(_MomentFeature):
     units = ("rad",)
 
     def _features(self, m):
-        return _orientation(m, self.what)
+        return orientation(m, self.what)
 
     def error(self, s, s_star):
         return wrap_angle(2 * (s - s_star)) / 2
@@ -332,15 +314,15 @@ class MomentNormalizedFeature(_MomentFeature):
         if self.params.desired_area is None:
             self.a_star = m[0, 0]
         if self.params.desired_depth is None:
-            (xg, yg), _ = _centroid(m)
+            (xg, yg), _ = centroid(m)
             self.Z_star = 1.0 / (A * xg + B * yg + C)
 
     def _features(self, m):
         if self.Z_star is None or self.a_star is None:
             raise RuntimeError("moment_normalized needs desired_depth and desired_area, "
                                "or set_desired() with the desired frame")
-        a, ga = _area(m)
-        c, gc = _centroid(m)
+        (a,), ga = _area(m)
+        c, gc = centroid(m)
         an = self.Z_star * np.sqrt(self.a_star / a)
         g_an = -an / (2 * a) * ga
-        return np.append(an * c, an), np.vstack([np.outer(c, g_an) + an * gc, g_an])
+        return np.append(an * c, an), np.concatenate([c[:, None, None] * g_an + an * gc, g_an])

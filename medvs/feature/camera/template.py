@@ -15,8 +15,10 @@ from pydantic import Field
 
 from ...errors import FeatureLost
 from ...registry import register
+from ...sections.moments import centroid
+from ..base import parabola_peak
 from .line import plane_in_camera
-from .moments import PatchParams, _centroid, _MomentFeature
+from .moments import PatchParams, _MomentFeature
 from .point import point_interaction
 from .pose_source import geometry_pose
 
@@ -38,12 +40,6 @@ class TemplateParams(PatchParams):
                                description=f"largest frame-to-frame motion searched (px), {REFINE} … 1000")
     min_score: float = Field(0.6, gt=-1.0, le=1.0, description="lowest correlation of a match; below it "
                                                                "the target is lost")
-
-
-def _parabola_peak(lo, mid, hi):
-    """Offset (−0.5 … 0.5 samples) of the vertex of the parabola through 3 samples around a maximum."""
-    curv = lo - 2.0 * mid + hi
-    return 0.5 * (lo - hi) / curv if curv < 0.0 else 0.0
 
 
 def _pixel_centroid(m):
@@ -132,7 +128,7 @@ class TemplateFeature(_MomentFeature):
             m, plane = self._moments(frame)
             uv = _pixel_centroid(frame.patch_moments_px[self.params.marker])
             xy = frame.camera.normalize(uv[None, :])[0]
-            return xy, ("centroid", (_centroid(m)[1], m, plane))
+            return xy, ("centroid", (centroid(m)[1], m, plane))
         if self._template is None:
             self._grab(frame)
         uv = self._ref + self._match(frame.image) - self._grab_at
@@ -194,8 +190,8 @@ class TemplateFeature(_MomentFeature):
             g = g[b0:2 * j + h + REFINE, a0:2 * i + w + REFINE]
         R = cv2.matchTemplate(g, self._template, cv2.TM_CCOEFF_NORMED)
         i, j = self._best(R)
-        self._at = np.array([u0 + i + _parabola_peak(*R[j, i - 1:i + 2].tolist()),
-                             v0 + j + _parabola_peak(*R[j - 1:j + 2, i].tolist())])
+        self._at = np.array([u0 + i + parabola_peak(*R[j, i - 1:i + 2].tolist()),
+                             v0 + j + parabola_peak(*R[j - 1:j + 2, i].tolist())])
         return self._at
 
     def _best(self, R):

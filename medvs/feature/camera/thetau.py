@@ -1,49 +1,17 @@
 """θu feature: the rotation between the current and the desired camera frames."""
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import numpy as np
 
-from ...geometry import inverse, skew, thetau_from_rotation
+from ...geometry import inverse, thetau_from_rotation, thetau_interaction
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ..base import Feature, FeatureParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
-__all__ = ["ThetaUFeature", "thetau_interaction"]
-
-
-def thetau_interaction(tu):
-    """``Lω`` of ``s = θu(c*Rc)``, so that ``ṡ = Lω ω`` (ω of the camera, camera frame).
-
-    ``Lω = I + (θ/2)[u]× + (1 − sinc θ / sinc²(θ/2)) [u]×²`` (checked against
-    finite differences in the tests; texts using θu of ``cRc*`` flip the signs).
-
-    Parameters
-    ----------
-    tu : ndarray, shape (3,)
-        θu of ``c*Rc`` (rad).
-
-    Returns
-    -------
-    ndarray, shape (3, 3)
-
-    Examples
-    --------
-    >>> thetau_interaction(np.zeros(3))
-    array([[1., 0., 0.],
-           [0., 1., 0.],
-           [0., 0., 1.]])
-    """
-    theta = math.sqrt(tu @ tu)
-    if theta < 1e-9:
-        return np.eye(3)
-    U = skew(tu / theta)
-    sinc = math.sin(theta) / theta
-    sinc_half = math.sin(theta / 2) / (theta / 2)
-    return np.eye(3) + (theta / 2) * U + (1 - sinc / sinc_half**2) * (U @ U)
+__all__ = ["ThetaUFeature"]
 
 
 class ThetaUParams(FeatureParams):
@@ -55,7 +23,7 @@ class ThetaUParams(FeatureParams):
 class ThetaUFeature(Feature):
     """Rotation θu of c*Rc (rad), from the current and desired poses; s* = 0.
 
-    ``L = [0₃ | Lω]`` (:func:`thetau_interaction`). The desired pose comes from
+    ``L = [0₃ | Lω]`` (:func:`~medvs.geometry.transforms.thetau_interaction`). The desired pose comes from
     the desired frame (:meth:`set_desired`), estimated with the same method.
     """
 

@@ -4,7 +4,7 @@ The feature is ``s = (x1, y1, x2, y2, …)``, the crossing of each rod's axis
 with the slice plane z = 0, in metres in the slice frame
 (:mod:`medvs.modality.slice.frame`: x along the columns, y along the rows).
 Its interaction matrix is that of a thin straight object crossing a plane,
-:func:`medvs.feature.ultrasound.points.crossing_interaction`: the crossing slides along
+:func:`medvs.sections.crossings.crossing_interaction`: the crossing slides along
 the rod to stay in the plane, ``L_x = [−1, 0, a, a y, −a x, y]``,
 ``L_y = [0, −1, b, b y, −b x, −x]`` with ``(a, b) = d_xy / d_z`` from the
 rod's direction ``d`` in the slice frame. ``L`` is for the twist of the
@@ -28,7 +28,7 @@ from pydantic import Field
 from ...modality.slice.frame import SliceFrame
 from ...registry import register
 from ..base import FeatureParams
-from ..ultrasound.points import CrossingPoints
+from ..crossings import CrossingPoints
 
 __all__ = ["RodPointsFeature"]
 

@@ -1,12 +1,12 @@
 """Pose of a fiducial frame of rods from one slice, as a PBVS feature (look-then-move, RCM-PAKY).
 
 The slice (CT, MRI) measures where the rods cross it (``SliceFrame.rod_points``);
-:mod:`medvs.geometry.rods` turns the points into the pose ``cTo`` of the
+:mod:`medvs.sections.rods` turns the points into the pose ``cTo`` of the
 fiducial (phantom) frame in the slice frame c, by least squares on all the
 rods or by the N-localizer's distance ratios. The feature is then that of
 PBVS with ``translation`` (camera_in_desired) and ``thetau``:
 ``s = (c*t_c, θu(c*R_c))`` with ``c*Tc = c*To · cTo⁻¹``, ``s* = 0``, and
-``L = [[c*R_c, 0], [0, Lω(θu)]]`` (:func:`medvs.feature.camera.thetau.thetau_interaction`).
+``L = [[c*R_c, 0], [0, Lω(θu)]]`` (:func:`medvs.geometry.transforms.thetau_interaction`).
 The desired pose c*To is estimated the same way from the desired frame.
 
 Why a feature of its own rather than a third pose source of ``translation``
@@ -32,13 +32,12 @@ import numpy as np
 from pydantic import Field
 
 from ...errors import ConfigError, FeatureLost
-from ...geometry import inverse, thetau_from_rotation
-from ...geometry.rods import pose_from_n_localizer, pose_from_rods
+from ...geometry import inverse, thetau_from_rotation, thetau_interaction
 from ...modality.slice.frame import SliceFrame
 from ...registry import register
+from ...sections.crossings import thin_axes
+from ...sections.rods import pose_from_n_localizer, pose_from_rods
 from ..base import Feature, FeatureParams
-from ..camera.thetau import thetau_interaction
-from ..ultrasound.points import thin_axes
 
 __all__ = ["RodPoseFeature", "n_ends"]
 

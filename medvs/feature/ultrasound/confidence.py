@@ -88,8 +88,9 @@ from pydantic import Field, model_validator
 from ...errors import FeatureLost, StopRun
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
+from ...sections.moments import centroid
 from ..base import Feature, FeatureParams
-from .moments import UsSectionParams, _centroid, _UsMomentFeature
+from .moments import UsSectionParams, _UsMomentFeature
 
 __all__ = ["confidence_map", "barycentre_interaction", "UsConfidenceFeature", "UsTargetAngleFeature"]
 
@@ -390,7 +391,7 @@ class UsTargetAngleFeature(_UsMomentFeature):
         return super().measure(frame)
 
     def _features(self, m):
-        (xg, yg), (gx, gy) = _centroid(m)
+        (xg, yg), (gx, gy) = centroid(m)
         Y = yg + self._radius
         rho2 = xg * xg + Y * Y
         return np.array([math.atan2(xg, Y)]), ((Y * gx - xg * gy) / rho2)[None]

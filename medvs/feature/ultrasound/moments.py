@@ -23,7 +23,7 @@ the equatorial section zc = 0: tests/test_us_moments.py checks both, and every
 L against finite differences of the simulator's sections.
 
 With ``normals: mesh`` the normals come from the mesh: the section of
-:func:`plane_sections` gives, for every contour edge, the outward normal of the
+:func:`~medvs.sections.cut.plane_sections` gives, for every contour edge, the outward normal of the
 mesh face it lies in, so K is constant along each edge and the contour
 integrals are exact (per-edge Gauss–Legendre): ``L`` is then the exact
 derivative of the polygonal section the simulator itself produces. That is
@@ -52,14 +52,15 @@ import numpy as np
 from pydantic import Field
 
 from ...errors import FeatureLost
-from ...geometry.polygon import binomial_basis, polygon_moments
+from ...geometry.polygon import binomial_basis
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
+from ...sections.moments import central_moments, centroid, orientation, section_moments, signed_area, unit_moment
 from ..base import Feature, FeatureParams, wrap_angle
 
 __all__ = [
-    "section_moments", "contour_integrals", "section_moment_interaction", "NormalEstimator",
+    "contour_integrals", "section_moment_interaction", "NormalEstimator",
     "UsCentroidFeature", "UsOrientationFeature", "UsAreaFeature", "UsInvariantsFeature",
     "UsMomentsFeature",
 ]
@@ -73,38 +74,6 @@ _GL_W = np.array([5.0, 8.0, 5.0]) / 18.0
 SMOOTH_PX = 9
 #: K is clipped to this magnitude where the surface is (nearly) tangent to the plane.
 K_MAX = 1e3
-
-
-def _signed_area(xy):
-    x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-
-
-def section_moments(sections, order=ORDER):
-    """Moments ``m[i, j] = ∬ x^i y^j`` of the region bounded by the loops (holes subtract).
-
-    Parameters
-    ----------
-    sections : list of Section
-        Counter-clockwise outer loops and clockwise holes (as :func:`plane_sections` gives them).
-    order : int
-
-    Returns
-    -------
-    ndarray, shape (order + 1, order + 1)
-
-    Examples
-    --------
-    >>> from medvs.modality.ultrasound.frame import Section
-    >>> sq = lambda s: Section(np.array([[0, 0], [s, 0], [s, s], [0, s]], float), np.zeros((4, 3)))
-    >>> hole = sq(1.0); hole.xy = hole.xy[::-1] + 1.0          # clockwise: a hole
-    >>> section_moments([sq(3.0), hole])[0, 0]                  # 9 − 1
-    np.float64(8.0)
-    """
-    m = np.zeros((order + 1, order + 1))
-    for s in sections:
-        m += np.sign(_signed_area(s.xy)) * polygon_moments(s.xy, order)
-    return m
 
 
 def contour_integrals(xy, normals, order=ORDER + 1):
@@ -188,61 +157,15 @@ def section_moment_interaction(m, c):
 
 # -- features of the moments and their gradients ∂s/∂m, shape (dim, k + 1, k + 1) ------
 
-def _unit(p, q):
-    e = np.zeros((ORDER + 1, ORDER + 1))
-    e[p, q] = 1.0
-    return e
-
-
-def _centroid(m):
-    a = m[0, 0]
-    xg, yg = m[1, 0] / a, m[0, 1] / a
-    gx = (_unit(1, 0) - xg * _unit(0, 0)) / a
-    gy = (_unit(0, 1) - yg * _unit(0, 0)) / a
-    return np.array([xg, yg]), np.stack([gx, gy])
-
-
-def _central(m):
-    """Central moments μ (k+1, k+1) and their gradients ∂μ_pq/∂m, shape (k+1, k+1, k+1, k+1).
-
-    ``μ = Bx m Byᵀ`` with the binomial bases of the shifts −xg, −yg, and
-    ``∂μ_pq/∂xg = −p μ_{p−1,q}``, ``∂μ_pq/∂yg = −q μ_{p,q−1}``.
-    """
-    k = m.shape[0] - 1
-    (xg, yg), (gx, gy) = _centroid(m)
-    Bx, By = binomial_basis(-xg, k), binomial_basis(-yg, k)
-    mu = Bx @ m @ By.T
-    n = np.arange(k + 1)
-    mu[n[:, None] + n[None, :] > k] = 0.0
-    G = np.einsum("pk,ql->pqkl", Bx, By)
-    for p in range(k + 1):
-        for q in range(k + 1 - p):
-            if p:
-                G[p, q] -= p * mu[p - 1, q] * gx
-            if q:
-                G[p, q] -= q * mu[p, q - 1] * gy
-    return mu, G
-
-
-def _orientation(m, what):
-    mu, G = _central(m)
-    P, Q = 2 * mu[1, 1], mu[2, 0] - mu[0, 2]
-    r2 = P * P + Q * Q
-    if r2 < 1e-12 * (mu[2, 0] + mu[0, 2]) ** 2:
-        raise FeatureLost(what, "orientation undefined (isotropic second-order moments)")
-    g = (Q * 2 * G[1, 1] - P * (G[2, 0] - G[0, 2])) / (2 * r2)
-    return np.array([0.5 * np.arctan2(P, Q)]), g[None]
-
-
 def _sqrt_area(m):
     r = np.sqrt(m[0, 0])
-    return np.array([r]), (_unit(0, 0) / (2 * r))[None]
+    return np.array([r]), (unit_moment(0, 0, ORDER) / (2 * r))[None]
 
 
 def _invariants(m):
     """φ1 (second order, elongation) and φ2 (third order, asymmetry); see :class:`UsInvariantsFeature`."""
     a = m[0, 0]
-    mu, G = _central(m)
+    mu, G = central_moments(m)
     Q, P, S = mu[2, 0] - mu[0, 2], 2 * mu[1, 1], mu[2, 0] + mu[0, 2]
     dQ, dP, dS = G[2, 0] - G[0, 2], 2 * G[1, 1], G[2, 0] + G[0, 2]
     phi1 = (Q * Q + P * P) / (S * S)
@@ -250,7 +173,7 @@ def _invariants(m):
     U, W = mu[3, 0] - 3 * mu[1, 2], 3 * mu[2, 1] - mu[0, 3]
     dU, dW = G[3, 0] - 3 * G[1, 2], 3 * G[2, 1] - G[0, 3]
     phi2 = (U * U + W * W) / a ** 5
-    g2 = 2 * (U * dU + W * dW) / a ** 5 - 5 * phi2 / a * _unit(0, 0)
+    g2 = 2 * (U * dU + W * dW) / a ** 5 - 5 * phi2 / a * unit_moment(0, 0, ORDER)
     return np.array([phi1, phi2]), np.stack([g1, g2])
 
 
@@ -343,7 +266,7 @@ class NormalEstimator:
         p = _polar_resample(xy, g, self.angles)      # counter-clockwise, whatever the orientation of xy
         if record:
             self._update(p, cTo)
-        d = (np.roll(xy, -1, axis=0) - xy) * np.sign(_signed_area(xy))     # counter-clockwise edges
+        d = (np.roll(xy, -1, axis=0) - xy) * np.sign(signed_area(xy))     # counter-clockwise edges
         c = 0.5 * (xy + np.roll(xy, -1, axis=0)) - g
         K = np.interp(np.mod(np.arctan2(c[:, 1], c[:, 0]), 2 * np.pi), self.angles, self.K, period=2 * np.pi)
         out = np.column_stack([d[:, 1], -d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
@@ -575,7 +498,7 @@ class UsCentroidFeature(_UsMomentFeature):
     units = ("m", "m")
 
     def _features(self, m):
-        return _centroid(m)
+        return centroid(m)
 
 
 @register("feature", "us_orientation")
@@ -594,7 +517,7 @@ class UsOrientationFeature(_UsMomentFeature):
     units = ("rad",)
 
     def _features(self, m):
-        return _orientation(m, self.what)
+        return orientation(m, self.what)
 
     def error(self, s, s_star):
         return wrap_angle(2 * (s - s_star)) / 2
@@ -664,7 +587,7 @@ class UsMomentsFeature(_UsMomentFeature):
     units = ("m", "m", "rad", "m", "", "")
 
     def _features(self, m):
-        parts = [_centroid(m), _orientation(m, self.what), _sqrt_area(m), _invariants(m)]
+        parts = [centroid(m), orientation(m, self.what), _sqrt_area(m), _invariants(m)]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
     def error(self, s, s_star):

@@ -48,77 +48,18 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ...errors import ConfigError, FeatureLost
+from ...errors import FeatureLost
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
-from ..base import Feature, FeatureParams
-from .moments import section_moments
+from ...sections.moments import section_moments
+from ..base import FeatureParams
+from ..crossings import CrossingPoints
 
-__all__ = ["rod_axis", "crossing_interaction", "top_offset", "thin_axes", "CrossingPoints", "UsCrossingPointsFeature"]
+__all__ = ["top_offset", "UsCrossingPointsFeature"]
 
 #: Smallest |d_z| (the sine of the axis's angle to the plane) for which a crossing is measured.
 MIN_DZ = 0.1
-#: Least length-to-radius ratio of a "thin" mesh, from its inertia (a rod of length ℓ, radius r: ℓ/r).
-MIN_ELONGATION = 5.0
-
-
-def rod_axis(mesh):
-    """The axis of a thin mesh: centre of mass, unit direction and radius (phantom frame, m).
-
-    The direction is the principal axis of least inertia; the radius is that of
-    the solid cylinder with the same inertia about it, ``r = sqrt(2 I_axis / V)``.
-
-    Parameters
-    ----------
-    mesh : trimesh.Trimesh
-        A closed mesh (unit density: its mass is its volume).
-
-    Returns
-    -------
-    p0 : ndarray, shape (3,)
-    d : ndarray, shape (3,)
-    radius : float
-    elongation : float
-        Length over radius of the cylinder of the same inertia (∞-like for a string).
-
-    Examples
-    --------
-    >>> import trimesh
-    >>> rod = trimesh.creation.cylinder(radius=0.001, height=0.04, sections=64)
-    >>> p0, d, r, k = rod_axis(rod)
-    >>> np.round(np.abs(d), 6).tolist(), round(r * 1e3, 2), round(k)
-    ([0.0, 0.0, 1.0], 1.0, 40)
-    """
-    w, V = np.linalg.eigh(mesh.moment_inertia)
-    m = mesh.volume
-    r2 = 2.0 * w[0] / m
-    length2 = max(12.0 * w[2:].mean() / m - 3.0 * r2, 0.0)        # I_perp = m (3 r² + ℓ²) / 12
-    return np.asarray(mesh.center_mass, float), V[:, 0], float(np.sqrt(r2)), float(np.sqrt(length2 / r2))
-
-
-def crossing_interaction(x, y, d):
-    """Interaction matrix (2, 6) of the crossing point ``(x, y)`` (m) of an axis of direction ``d``.
-
-    Parameters
-    ----------
-    x, y : float
-        The crossing point in the probe frame (m).
-    d : array_like, shape (3,)
-        The axis direction in the probe frame (any length, ``d_z ≠ 0``).
-
-    Examples
-    --------
-    An axis along the elevation z: only the in-plane motion moves the point.
-
-    >>> crossing_interaction(0.01, 0.03, [0, 0, 1]).tolist()
-    [[-1.0, 0.0, 0.0, 0.0, -0.0, 0.03], [0.0, -1.0, 0.0, 0.0, -0.0, -0.01]]
-    """
-    a, b = d[0] / d[2], d[1] / d[2]
-    return np.array([[-1.0, 0.0, a, a * y, -a * x, y],
-                     [0.0, -1.0, b, b * y, -b * x, -x]])
-
-
 def top_offset(d, radius):
     """Offset (m) from the centre of a cylinder's section to its point nearest the probe (least y).
 
@@ -136,68 +77,6 @@ def top_offset(d, radius):
     Minv_xy, Minv_yy = d[0] * d[1] / d[2] ** 2, 1.0 + d[1] ** 2 / d[2] ** 2
     h = radius * np.sqrt(Minv_yy)
     return np.array([-radius * radius * Minv_xy / h, -h])
-
-
-def thin_axes(phantom, markers, what="a thin mesh (a rod, a string, a jaw)"):
-    """The axes ``(p0, d, r)`` (phantom frame, m) of the named thin meshes of ``phantom`` (see :func:`rod_axis`).
-
-    ``markers`` must be mesh names of the phantom (:meth:`Feature._check_names
-    <medvs.feature.base.Feature._check_names>` first).
-
-    Raises
-    ------
-    ConfigError
-        At ``markers.i`` for a mesh whose length over radius is under :data:`MIN_ELONGATION`.
-    """
-    names = [m.name for m in phantom.spec.meshes]
-    meshes = phantom.meshes()
-    axes = []
-    for i, name in enumerate(markers):
-        p0, d, r, k = rod_axis(meshes[names.index(name)][0])
-        if k < MIN_ELONGATION:
-            raise ConfigError(phantom.file, f"markers.{i}", f"{what}: length over radius ≥ {MIN_ELONGATION:g}",
-                              f"{name} ({k:.1f})")
-        axes.append((p0, d, r))
-    return axes
-
-
-class CrossingPoints(Feature):
-    """Base of the features whose ``s`` is where thin objects' axes cross an image plane, (x, y) each (m).
-
-    Holds the objects' axes, the labels and the track: :meth:`continues` says
-    whether a frame is the run's next one (its search may start from the last
-    detections), and :meth:`interaction` is :func:`crossing_interaction` per
-    object. Subclasses give ``measure(frame)`` returning ``(s, (s, dirs))``.
-    """
-
-    #: what the meshes must be, for the error on a mesh too short for an axis
-    thin_kind = "a thin mesh (a rod, a string, a jaw)"
-    units = ("m", "m")
-
-    def __init__(self, params, phantom):
-        super().__init__(params, phantom)
-        self._check_names(params.markers, [m.name for m in phantom.spec.meshes], "mesh")
-        self.axes = thin_axes(phantom, params.markers, self.thin_kind)
-        self.dim = 2 * len(params.markers)
-        self.labels = [f"{n}_{c}" for n in params.markers for c in ("x", "y")]
-        self._star = None
-        self._track = None          # (time, detections (n, 2) m) of the run's last frame
-
-    def set_desired(self, frame):
-        """The desired frame starts no track (a subclass says how its first frame is searched)."""
-        self._star = frame
-
-    def continues(self, frame) -> bool:
-        """True for the run's next frame; False for the desired one and for frames seen again (video, plots)."""
-        return frame is not self._star and (self._track is None or frame.t > self._track[0])
-
-    def overlay(self, frame):
-        """The measured crossing points."""
-        return [("points", frame.to_pixels(self.measure(frame)[0].reshape(-1, 2)))]
-
-    def interaction(self, data):
-        s, dirs = data
-        return np.vstack([crossing_interaction(s[2 * i], s[2 * i + 1], d) for i, d in enumerate(dirs)])
 
 
 class UsCrossingPointsParams(FeatureParams):

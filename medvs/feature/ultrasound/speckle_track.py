@@ -67,8 +67,7 @@ from pydantic import Field
 from ...errors import FeatureLost
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
-from ..base import Feature, FeatureParams
-from ..camera.template import _parabola_peak
+from ..base import Feature, FeatureParams, parabola_peak
 from .roi import Roi, default_roi
 
 __all__ = ["SpeckleInPlaneFeature", "SpeckleElevationFeature", "rigid_fit"]
@@ -186,8 +185,8 @@ class _Patches:
             j, i = np.unravel_index(int(np.argmax(r)), r.shape)
             score[k] = r[j, i]
             if 0 < i < 2 * m and 0 < j < 2 * m:      # a 3×3 around the peak, inside the window
-                q[k] = (u - m + i + _parabola_peak(*r[j, i - 1:i + 2].tolist()),
-                        v - m + j + _parabola_peak(*r[j - 1:j + 2, i].tolist()))
+                q[k] = (u - m + i + parabola_peak(*r[j, i - 1:i + 2].tolist()),
+                        v - m + j + parabola_peak(*r[j - 1:j + 2, i].tolist()))
         ok = np.isfinite(q[:, 0])
         q[ok] = frame.to_metric(q[ok] + (P - 1) / 2.0)
         return q, score

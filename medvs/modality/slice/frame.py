@@ -15,6 +15,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from ...errors import FeatureLost
+from ...sections.moments import section_moments
+from ...sections.rods import identify_rods
 from ..lazy_images import LazyImages
 
 __all__ = ["SliceFrame", "MIN_DZ", "rod_crossing"]
@@ -67,11 +69,11 @@ class SliceFrame(LazyImages):
     shape : (int, int)
         Image (height, width) in pixels.
     sections : dict
-        Mesh name → list of :class:`~medvs.modality.ultrasound.frame.Section` where the
+        Mesh name → list of :class:`~medvs.sections.cut.Section` where the
         mid-plane z = 0 cuts it (absent when it misses it).
     axes : dict
         Rod mesh name → ``(p0, d, radius)``: a point and the unit direction of
-        its axis and its radius, phantom frame (m) (:func:`medvs.feature.ultrasound.points.rod_axis`).
+        its axis and its radius, phantom frame (m) (:func:`medvs.sections.crossings.rod_axis`).
     threshold : float
         Image level (the image's unit) above which a pixel belongs to a blob.
     gate : float
@@ -200,8 +202,6 @@ class SliceFrame(LazyImages):
         if source == "ideal":
             self.model_points(names)         # a rod (nearly) in the plane has no crossing
             out = np.empty((len(names), 2))
-            from ...feature.ultrasound.moments import section_moments
-
             for i, name in enumerate(names):
                 sections = self.sections.get(name)
                 if not sections:
@@ -232,7 +232,7 @@ class SliceFrame(LazyImages):
 
     def labelled(self) -> np.ndarray:
         """The blob of every rod of the phantom (in :attr:`axes` order), (n, 2) m, labelled by the
-        frame's pattern alone (:func:`~medvs.geometry.rods.identify_rods` within :attr:`gate`, with
+        frame's pattern alone (:func:`~medvs.sections.rods.identify_rods` within :attr:`gate`, with
         :attr:`up`): what an operator labelling a first scan does, with no pose assumed.
 
         Raises
@@ -241,8 +241,6 @@ class SliceFrame(LazyImages):
             Not one blob per rod, or no single labelling that a pose fits.
         """
         if "labelled" not in self.cache:
-            from ...geometry.rods import identify_rods
-
             blobs = self.blobs()
             if len(blobs) != len(self.axes):
                 raise FeatureLost("rods", f"{len(blobs)} blobs in the slice for the frame's {len(self.axes)} rods")

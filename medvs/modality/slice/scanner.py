@@ -8,8 +8,8 @@ world``) and the fiducial frame rides on a robot (RCM-PAKY, docs/slice.md).
 The image. A pixel's intensity is the CT number of what fills its voxel — the
 pixel square times the slice thickness — averaged over the voxel (partial
 volume): the slab is sampled by ``n_z`` planes at the midpoints of equal
-slices of the thickness, and each plane's label map (:func:`plane_segments`,
-:func:`fill_labels` of the ultrasound model) is filled on a grid
+slices of the thickness, and each plane's label map
+(:func:`~medvs.sections.cut.plane_segments`, :func:`~medvs.sections.labels.fill_labels`) is filled on a grid
 :data:`SUPERSAMPLE` times finer than the pixels, then block-averaged. A rod
 crossing the slab obliquely thus gives its section smeared along its
 projection by ``thickness · |d_xy| / |d_z|``; the samples are symmetric about
@@ -26,6 +26,9 @@ from pydantic import Field, field_validator, model_validator
 
 from ...registry import register
 from ...scenario.base import MAX_RATE_HZ, Rate, Vec3
+from ...sections.crossings import MIN_ELONGATION, rod_axis
+from ...sections.cut import plane_sections, plane_segments
+from ...sections.labels import fill_labels
 from ..base import DESIRED_BGR, MEASURED_BGR, DeviceParams, Modality, magnification
 from .frame import SliceFrame
 
@@ -109,8 +112,6 @@ class Slice(Modality):
     look_axis = 2
 
     def __init__(self, params: SliceParams, phantom, rng):
-        from ...feature.ultrasound.points import MIN_ELONGATION, rod_axis
-
         super().__init__(params, phantom, rng)
         p = params
         self.shape = (int(round(p.height / p.pixel_size)), int(round(p.width / p.pixel_size)))
@@ -129,8 +130,6 @@ class Slice(Modality):
 
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> SliceFrame:
         """The slice with the phantom at pose ``cTo`` in the slice frame, at time ``t`` (never fails)."""
-        from ..ultrasound.section import plane_sections
-
         cTo = np.array(cTo, float)
         p = self.params
         sections = {}
@@ -159,8 +158,6 @@ class Slice(Modality):
 
     def labels(self, cTo: np.ndarray, s: int) -> np.ndarray:
         """The label map (H·s, W·s) uint8 of the plane z = 0 at pose ``cTo``, on a grid ``s`` times finer."""
-        from ..ultrasound.speckle import fill_labels, plane_segments
-
         H, W = self.shape
         fine = self.params.pixel_size / s
         cu, cv = s * (W - 1) / 2 + (s - 1) / 2, s * (H - 1) / 2 + (s - 1) / 2

@@ -13,23 +13,7 @@ import numpy as np
 
 from ..lazy_images import LazyImages
 
-__all__ = ["Section", "UsFrame"]
-
-
-@dataclass
-class Section:
-    """One closed contour where the image plane cuts a closed mesh.
-
-    Attributes
-    ----------
-    xy : ndarray, shape (n, 2)
-        Contour vertices in the probe frame (m), counter-clockwise seen from +z.
-    normals : ndarray, shape (n, 3)
-        Outward unit normals of the mesh surface at the vertices, in the probe frame.
-    """
-
-    xy: np.ndarray
-    normals: np.ndarray
+__all__ = ["UsFrame"]
 
 
 @dataclass
@@ -49,7 +33,7 @@ class UsFrame(LazyImages):
     cu : float
         Column of the probe axis (x = 0), in pixels.
     sections : dict
-        Mesh name → list of :class:`Section` (several contours if the plane
+        Mesh name → list of :class:`~medvs.sections.cut.Section` (several contours if the plane
         cuts the mesh several times); absent when the plane misses it.
     contact : float
         Penetration of the probe face into the tissue along +y (m), ≥ 0 in contact.

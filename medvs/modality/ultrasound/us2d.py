@@ -3,7 +3,7 @@
 Probe frame: x lateral, y axial (depth, +y into the tissue), z elevation; the
 image plane is z = 0 and the probe face is y = 0 (for a convex probe, the apex
 of its arc). Each acquisition gives a :class:`~medvs.modality.ultrasound.frame.UsFrame`:
-the sections of every mesh (truth, :mod:`medvs.modality.ultrasound.section`), the
+the sections of every mesh (truth, :mod:`medvs.sections.cut`), the
 contact of the probe (:mod:`medvs.modality.contact`) and, on demand, the label
 map, the envelope and the B-mode image (:mod:`medvs.modality.ultrasound.speckle`).
 Without contact there is no image: the acquisition ends the run with status
@@ -20,6 +20,7 @@ from pydantic import Field, model_validator
 from ...errors import FeatureLost
 from ...registry import register
 from ...scenario.base import MAX_RATE_HZ, Rate
+from ...sections.coverage import polygon_coverage
 from ..base import DESIRED_BGR, MEASURED_BGR, draw_shape
 from .frame import UsFrame
 from .probe import UsProbe, UsProbeParams
@@ -173,7 +174,7 @@ class Coverage:
     whose tissue is mesh ``i``; made on first access, as a feature needs one mesh of many.
 
     The sub-pixel counterpart of the label map: a mesh's own covered fraction
-    (:func:`~medvs.geometry.coverage.polygon_coverage` of its section) less
+    (:func:`~medvs.sections.coverage.polygon_coverage` of its section) less
     that of the meshes painted after it (which the label map paints over it)
     whose sections come near it. Exact for the nested meshes of the phantoms (a
     later mesh inside an earlier one, or apart from it); two later meshes
@@ -208,8 +209,6 @@ class Coverage:
                 self._boxes[i] = (xy.min(axis=0), xy.max(axis=0))
 
     def _own_of(self, i):
-        from ...geometry.coverage import polygon_coverage
-
         if i not in self._own:
             f = self.frame
             self._own[i] = polygon_coverage([s.xy for s in f.sections[self.names[i]]], f.shape, f.pixel_size, f.cu)

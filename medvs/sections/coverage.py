@@ -20,7 +20,7 @@ def polygon_coverage(loops, shape, pixel, cu):
     """Fraction of each pixel's area inside the region bounded by closed loops (non-zero winding).
 
     Pixel (u, v) is the square of side ``pixel`` centred on x = (u − cu)·pixel,
-    y = v·pixel (the :class:`~medvs.modality.ultrasound.frame.UsFrame` grid). Every edge
+    y = v·pixel (the grid of a 2D probe's :class:`~medvs.modality.ultrasound.frame.UsFrame`). Every edge
     is split where it crosses the pixel rows and columns; each piece adds, in
     its row, its signed height times the part of its pixel right of it, and its
     whole height to the pixels further right (the accumulation of a scanline

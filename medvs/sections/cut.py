@@ -1,6 +1,7 @@
-"""Where the image plane of a 2D probe cuts a closed mesh: the section contours and their normals.
+"""Where a plane cuts a closed mesh: the section contours and their normals, and the cut segments.
 
-The plane is z = 0 of the probe frame (x lateral, y axial, z elevation). The cut
+The plane is z = 0 of the device frame (a 2D probe: x lateral, y axial, z
+elevation; a CT/MRI slice: x along the columns, y along the rows). The cut
 is vectorised over the faces: a face is crossed when its vertices lie on both
 sides of the plane; each crossed face holds one segment of the section, from the
 crossing on its edge that goes from z > 0 to z ≤ 0 to the crossing on its edge
@@ -12,11 +13,27 @@ segments are chained into closed loops through the crossed edges they share.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .frame import Section
+__all__ = ["Section", "MeshCut", "plane_sections", "plane_segments"]
 
-__all__ = ["MeshCut", "plane_sections"]
+
+@dataclass
+class Section:
+    """One closed contour where the plane cuts a closed mesh.
+
+    Attributes
+    ----------
+    xy : ndarray, shape (n, 2)
+        Contour vertices in the device frame (m), counter-clockwise seen from +z.
+    normals : ndarray, shape (n, 3)
+        Outward unit normals of the mesh surface at the vertices, in the device frame.
+    """
+
+    xy: np.ndarray
+    normals: np.ndarray
 
 
 def plane_sections(mesh, cTo) -> list:
@@ -59,6 +76,38 @@ def plane_sections(mesh, cTo) -> list:
     cTo = np.asarray(cTo, dtype=float)
     return MeshCut(np.asarray(mesh.vertices), np.asarray(mesh.faces), np.asarray(mesh.face_normals),
                    cTo).sections()[0]
+
+
+def plane_segments(V: np.ndarray, F: np.ndarray, N: np.ndarray, cTo: np.ndarray):
+    """Where the plane z = 0 of the probe cuts a mesh: segments and their outward normals.
+
+    Parameters
+    ----------
+    V : ndarray (n, 3)
+        Vertices in the phantom frame.
+    F : ndarray (m, 3)
+        Triangles.
+    N : ndarray (m, 3)
+        Outward face normals in the phantom frame.
+    cTo : ndarray (4, 4)
+        Phantom pose in the probe frame.
+
+    Returns
+    -------
+    P, Q : ndarray (k, 2)
+        Segment ends (x, y) in the probe frame (m).
+    n : ndarray (k, 3)
+        Outward normals of the cut faces, in the probe frame.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> m = trimesh.creation.box(extents=[0.02, 0.02, 0.02])
+    >>> P, Q, n = plane_segments(m.vertices, m.faces, m.face_normals, np.eye(4))
+    >>> len(P), round(float(np.abs(np.vstack([P, Q])).max()), 6)
+    (8, 0.01)
+    """
+    return MeshCut(V, F, N, cTo).segments()[0]
 
 
 def _code_tables():

@@ -47,8 +47,9 @@ from typing import Optional
 
 import numpy as np
 
-from .transforms import homogeneous, inverse, skew
-from .twist import exp_twist
+from ..geometry.transforms import homogeneous, inverse, skew
+from ..geometry.twist import exp_twist
+from .crossings import crossing_interaction
 
 __all__ = ["RodPose", "MIN_RODS", "RANK_RTOL", "pose_from_rods", "pose_from_n_localizer",
            "crossings", "jacobian_rank", "identify_rods"]
@@ -112,10 +113,8 @@ def _jacobian(c, ds):
     """Jacobian (2n, 6) of the crossings w.r.t. ``δ`` in ``sTf ← exp(δ) sTf`` (δ in the slice frame).
 
     Moving the rods by δ is moving the slice by −δ: the negative of the crossing
-    interaction (:func:`medvs.feature.ultrasound.points.crossing_interaction`).
+    interaction (:func:`medvs.sections.crossings.crossing_interaction`).
     """
-    from ..feature.ultrasound.points import crossing_interaction
-
     return -np.vstack([crossing_interaction(x, y, di) for (x, y), di in zip(c, ds)])
 
 
@@ -134,7 +133,6 @@ def jacobian_rank(J, points):
     --------
     Two crossings of rods along z: a planar motion only (vx, vy, ωz).
 
-    >>> from medvs.feature.ultrasound.points import crossing_interaction
     >>> J = np.vstack([crossing_interaction(x, 0.0, [0, 0, 1]) for x in (-0.01, 0.01)])
     >>> jacobian_rank(J, np.array([[-0.01, 0.0], [0.01, 0.0]]))
     3
