@@ -33,11 +33,12 @@ compare_breathing_s
 """
 from __future__ import annotations
 
+import math
 import statistics
 import time
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
-           "us2d_slice_time"]
+           "us2d_slice_time", "needle_step_time"]
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
@@ -194,6 +195,43 @@ def us2d_slice_time(repeat=5, frames=20):
     return statistics.median(times)
 
 
+def needle_step_time(steps: int = 2000) -> float:
+    """Mean wall time (µs) of one needle step: ideal tip measurement, the steering law and the kinematics.
+
+    What ``medvs bench`` reports as ``needle_step_us`` (target ≤ 200 µs).
+
+    Examples
+    --------
+    >>> needle_step_time(50) > 0
+    True
+    """
+    import numpy as np
+
+    from .controller.base import TaskState
+    from .controller.needle_steering import NeedleSteering
+    from .feature.sensor.needle_target import NeedleTargetFeature
+    from .geometry import T_from_pose, inverse
+    from .modality.sensor.needle_tracker import NeedleTipFrame
+    from .phantom import load_phantom
+    from .robot.needle import Needle, NeedleParams
+
+    dt = 0.01
+    # The shipped steering set-up: the tip at the gel surface, pointing down (−z of the phantom).
+    robot = Needle(NeedleParams(), T_from_pose([0, 0, 0], [math.pi, 0, 0]), dt)
+    ctrl = NeedleSteering(NeedleSteering.Params(radius_of_curvature=0.12))
+    ctrl.reset(dt, 0, 3, 2)
+    feature = NeedleTargetFeature(NeedleTargetFeature.Params(marker="target"), load_phantom("needle_gel"))
+    W = robot.jacobian()
+    t0 = time.perf_counter()
+    for k in range(steps):
+        s, X = feature.measure(NeedleTipFrame(k * dt, inverse(robot.wTe), np.zeros(3)))
+        if s[2] <= 0.0:
+            break
+        robot.command(ctrl.step(TaskState(k * dt, dt, s, feature.interaction(X), None, W)))
+        robot.advance(dt)
+    return (time.perf_counter() - t0) / (k + 1) * 1e6
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -203,7 +241,6 @@ def run_benchmarks(repeat=5) -> dict:
         Figure name → value (units in the name).
     """
     from .modality.ultrasound.us3d import us3d_volume_time
-    from .robot.needle import needle_step_time
 
     return {
         "ibvs4_ideal_step_us": round(_step_time(bench_scenario(), repeat) * 1e6, 1),

@@ -71,3 +71,9 @@ def test_geometry_imports_nothing_of_medvs():
     bad = [(a, b) for a, b in EDGES if a.startswith("medvs.geometry") and not b.startswith("medvs.geometry")]
     assert bad == []
 
+
+
+def test_robots_know_no_law_and_no_device():
+    bad = [(a, b) for a, b in EDGES if a.startswith("medvs.robot")
+           and b.startswith(("medvs.controller", "medvs.modality", "medvs.feature"))]
+    assert bad == []

@@ -25,7 +25,6 @@ pattern (:mod:`medvs.controller.needle_steering`): the robot only integrates
 from __future__ import annotations
 
 import math
-import time
 from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
@@ -36,7 +35,7 @@ from ..registry import register
 from ..scenario.base import NonNegFloat, PositiveFloat
 from .base import STEEL, Instrument, Robot, RobotParams
 
-__all__ = ["Needle", "NeedleParams", "NEEDLE_PRESETS", "fit_circle", "needle_step_time"]
+__all__ = ["Needle", "NeedleParams", "NEEDLE_PRESETS", "fit_circle"]
 
 #: Spacing (m) of the shaft polyline of :meth:`Needle.shape`: the chord of a 5 cm radius bends
 #: 0.6 µm from the arc over it, far under a voxel.
@@ -235,37 +234,3 @@ def fit_circle(P):
     A = np.c_[2 * Q, np.ones(len(Q))]
     (a, b, c), *_ = np.linalg.lstsq(A, (Q ** 2).sum(axis=1), rcond=None)
     return m + a * e1 + b * e2, math.sqrt(c + a * a + b * b), n
-
-
-def needle_step_time(steps: int = 2000) -> float:
-    """Mean wall time (µs) of one needle step: ideal tip measurement, the steering law and the kinematics.
-
-    What ``medvs bench`` reports as ``needle_step_us`` (target ≤ 200 µs).
-
-    Examples
-    --------
-    >>> needle_step_time(50) > 0
-    True
-    """
-    from ..controller.base import TaskState
-    from ..controller.needle_steering import NeedleSteering
-    from ..feature.sensor.needle_target import NeedleTargetFeature
-    from ..geometry import T_from_pose, inverse
-    from ..modality.sensor.needle_tracker import NeedleTipFrame
-    from ..phantom import load_phantom
-
-    dt = 0.01
-    # The shipped steering set-up: the tip at the gel surface, pointing down (−z of the phantom).
-    robot = Needle(NeedleParams(), T_from_pose([0, 0, 0], [math.pi, 0, 0]), dt)
-    ctrl = NeedleSteering(NeedleSteering.Params(radius_of_curvature=0.12))
-    ctrl.reset(dt, 0, 3, 2)
-    feature = NeedleTargetFeature(NeedleTargetFeature.Params(marker="target"), load_phantom("needle_gel"))
-    W = robot.jacobian()
-    t0 = time.perf_counter()
-    for k in range(steps):
-        s, X = feature.measure(NeedleTipFrame(k * dt, inverse(robot.wTe), np.zeros(3)))
-        if s[2] <= 0.0:
-            break
-        robot.command(ctrl.step(TaskState(k * dt, dt, s, feature.interaction(X), None, W)))
-        robot.advance(dt)
-    return (time.perf_counter() - t0) / (k + 1) * 1e6
