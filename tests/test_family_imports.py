@@ -61,9 +61,9 @@ def test_no_device_imports_a_feature():
     assert bad == []
 
 
-def test_sections_import_only_geometry_and_errors():
-    bad = [(a, b) for a, b in EDGES if a.startswith("medvs.sections")
-           and not b.startswith(("medvs.sections", "medvs.geometry", "medvs.errors"))]
+@pytest.mark.parametrize("part", ["medvs.sections", "medvs.scene"])
+def test_shared_parts_below_the_devices_import_only_geometry_and_errors(part):
+    bad = [(a, b) for a, b in EDGES if a.startswith(part) and not b.startswith((part, "medvs.geometry", "medvs.errors"))]
     assert bad == []
 
 

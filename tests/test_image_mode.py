@@ -7,7 +7,8 @@ from medvs.geometry.polygon import polygon_moments
 from medvs.modality.camera.model import CameraModel
 from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.modality.camera.extract import MarkerTracker
-from medvs.modality.camera.render import PhantomScene
+from medvs.modality.camera.render import render
+from medvs.scene.scene import PhantomScene
 from medvs.phantom import load_phantom
 
 CAM = CameraModel(300, 300, 160, 120, 320, 240)
@@ -47,7 +48,7 @@ def _measure(ph, scene, cam, cTo):
     """Render one image and extract it with a fresh tracker (initialised on the true pixels)."""
     uv_true = cam.project(_camera_points(ph, cTo))
     tracker = MarkerTracker(ph, 0.0, np.random.default_rng(0))
-    uv, visible, moments = tracker.extract(scene.render(cam, cTo), uv_true, np.ones(len(uv_true), bool))
+    uv, visible, moments = tracker.extract(render(scene, cam, cTo), uv_true, np.ones(len(uv_true), bool))
     return uv, visible, moments, uv_true
 
 
@@ -64,7 +65,7 @@ def test_blob_centroids_match_projection(planar, cam, k):
 
 def test_render_image_content(planar):
     ph, scene = planar
-    img = scene.render(CAM, TOP)
+    img = render(scene, CAM, TOP)
     assert img.shape == (240, 320, 3) and img.dtype == np.uint8
     pad = ph.spec.meshes[0].tissue.color
     assert img[120 + 40, 160].tolist() == pad  # between the dots and the patch
@@ -113,7 +114,7 @@ def test_marker_leaving_and_reentering_the_image(planar):
     for s in shifts:
         cTo = T_from_pose([s, 0, 0.3], [np.pi, 0, 0])
         uv_true = CAM.project(_camera_points(ph, cTo))
-        uv, visible, _ = tracker.extract(scene.render(CAM, cTo), uv_true, np.ones(4, bool))
+        uv, visible, _ = tracker.extract(render(scene, CAM, cTo), uv_true, np.ones(4, bool))
         cut = ~CAM.inside(uv_true, margin=radius_px + 1)
         assert not visible[cut].any()  # cut or outside: never reported
         assert np.all(np.isnan(uv[~visible]))
@@ -151,7 +152,7 @@ def test_ambiguous_and_jumping_markers_are_invisible():
 
 def test_pixel_noise_on_centroids(planar):
     ph, scene = planar
-    img = scene.render(CAM, TOP)
+    img = render(scene, CAM, TOP)
     uv_true = CAM.project(_camera_points(ph, TOP))
     tracker = MarkerTracker(ph, 0.5, np.random.default_rng(1))
     err = np.vstack([tracker.extract(img, uv_true, np.ones(4, bool))[0] - uv_true for _ in range(200)])

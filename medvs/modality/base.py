@@ -233,7 +233,7 @@ class Modality(ABC):
     def scene(self):
         """The pybullet scene of ``self.phantom``, built on first use (rendering, occlusion and contact rays)."""
         if self._scene is None:
-            from .camera.render import PhantomScene
+            from ..scene.scene import PhantomScene
 
             self._scene = PhantomScene(self.phantom)
         return self._scene

@@ -215,8 +215,9 @@ class Endoscope(Modality):
 
     def _acquire_image(self, cTo, t):
         from .extract import MarkerTracker
+        from .render import render
 
-        image = self.scene().render(self.camera, cTo)
+        image = render(self.scene(), self.camera, cTo)
         Xc, Z, front, uv_true = self._geometry(cTo)
         if self._tracker is None:
             self._tracker = MarkerTracker(self.phantom, self.params.pixel_noise, self.rng)

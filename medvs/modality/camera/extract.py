@@ -1,6 +1,6 @@
 """Image processing of rendered endoscope images: marker blobs and patch moments.
 
-Images come from :class:`medvs.modality.camera.render.PhantomScene`, rendered with
+Images come from :func:`medvs.modality.camera.render.render`, rendered with
 flat colours, so markers are segmented by their colour in the phantom spec.
 Pixel coordinates follow :mod:`medvs.modality.camera.model`: u right, v down, origin
 at the centre of the top-left pixel (OpenCV's convention for moments).
@@ -82,11 +82,12 @@ class MarkerTracker:
     >>> from medvs.phantom import load_phantom
     >>> from medvs.geometry import T_from_pose
     >>> from medvs.modality.camera.model import CameraModel
-    >>> from medvs.modality.camera.render import PhantomScene
+    >>> from medvs.modality.camera.render import render
+    >>> from medvs.scene.scene import PhantomScene
     >>> ph = load_phantom("planar_4dots")
     >>> cam = CameraModel(300, 300, 160, 120, 320, 240)
     >>> cTo = T_from_pose([0, 0, 0.3], [np.pi, 0, 0])
-    >>> image = PhantomScene(ph).render(cam, cTo)
+    >>> image = render(PhantomScene(ph), cam, cTo)
     >>> uv_true = cam.project(ph.points @ cTo[:3, :3].T + cTo[:3, 3])
     >>> tracker = MarkerTracker(ph, 0.0, np.random.default_rng(0))
     >>> uv, visible, moments = tracker.extract(image, uv_true, np.ones(4, bool))
@@ -124,7 +125,7 @@ class MarkerTracker:
         Parameters
         ----------
         image : ndarray, shape (H, W, 3), uint8
-            RGB image rendered by :class:`~medvs.modality.camera.render.PhantomScene`.
+            RGB image rendered by :func:`~medvs.modality.camera.render.render`.
         uv_true : ndarray, shape (n, 2)
             Ideal projections of the point markers (NaN rows where ``front`` is
             False). Read on the first call only, to initialise the tracking.

@@ -25,7 +25,7 @@ from ...errors import StopRun
 from ...registry import register
 from ...scenario.base import MAX_RATE_HZ, NonNegFloat, PositiveFloat, Rate
 from ..base import DeviceParams, Modality
-from ..contact import probe_contact
+from ...scene.contact import probe_contact
 
 __all__ = ["ForceFrame", "ForceSensor", "ForceSensorParams"]
 

@@ -62,7 +62,7 @@ class UsProbe(Modality):
         """
         import numpy as np
 
-        from ..contact import probe_contact
+        from ...scene.contact import probe_contact
 
         contact = probe_contact(self.scene(), [tis for _, tis in self.phantom.meshes()], cTo)
         if not contact.depth > 0:

@@ -4,7 +4,7 @@ Probe frame: x lateral, y axial (depth, +y into the tissue), z elevation; the
 image plane is z = 0 and the probe face is y = 0 (for a convex probe, the apex
 of its arc). Each acquisition gives a :class:`~medvs.modality.ultrasound.frame.UsFrame`:
 the sections of every mesh (truth, :mod:`medvs.sections.cut`), the
-contact of the probe (:mod:`medvs.modality.contact`) and, on demand, the label
+contact of the probe (:mod:`medvs.scene.contact`) and, on demand, the label
 map, the envelope and the B-mode image (:mod:`medvs.modality.ultrasound.speckle`).
 Without contact there is no image: the acquisition ends the run with status
 ``contact_lost``.

@@ -39,7 +39,7 @@ def probe_contact(scene, tissues, cTo: np.ndarray) -> Contact:
     Parameters
     ----------
     scene : PhantomScene
-        The phantom's pybullet scene (:meth:`PhantomScene.first_hit`).
+        The phantom's pybullet scene (:meth:`~medvs.scene.scene.PhantomScene.first_hit`).
     tissues : list of Tissue
         The tissue of each mesh, in ``phantom.meshes()`` order.
     cTo : ndarray, shape (4, 4)
@@ -53,7 +53,7 @@ def probe_contact(scene, tissues, cTo: np.ndarray) -> Contact:
     --------
     >>> from medvs.phantom import load_phantom
     >>> from medvs.geometry import T_from_pose
-    >>> from medvs.modality.camera.render import PhantomScene
+    >>> from medvs.scene.scene import PhantomScene
     >>> ph = load_phantom("planar_4dots")                       # a pad whose top face is z = −0.05 mm
     >>> cTo = T_from_pose([0, -0.00205, 0], [np.pi / 2, 0, 0])  # probe y along the phantom's −z, 2 mm in
     >>> c = probe_contact(PhantomScene(ph), [t for _, t in ph.meshes()], cTo)
