@@ -14,10 +14,10 @@ from typing import Optional
 import numpy as np
 from pydantic import Field
 
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, FeatureLost, did_you_mean
 from ..scenario.base import StrictModel
 
-__all__ = ["Feature", "FeatureParams", "FeatureLost", "FeatureStack", "wrap_angle"]
+__all__ = ["Feature", "FeatureParams", "FeatureStack", "parabola_peak", "wrap_angle"]
 
 
 class FeatureParams(StrictModel):
@@ -27,20 +27,18 @@ class FeatureParams(StrictModel):
                                                     "'devices'; may be left out when there is one device)")
 
 
-class FeatureLost(Exception):
-    """Raised by :meth:`Feature.measure` when the feature cannot be measured.
+def parabola_peak(lo, mid, hi):
+    """Offset (−0.5 … 0.5 samples) of the vertex of the parabola through 3 samples around a maximum.
 
-    Parameters
-    ----------
-    what : str
-        The marker or quantity that was lost, e.g. ``"point P3"``.
-    reason : str
-        ``"outside the image"``, ``"occluded or not detected"``, ``"pose not estimable"``.
+    The sub-pixel peak of a correlation map, along one axis (0 when the samples do not curve down).
+
+    Examples
+    --------
+    >>> parabola_peak(0.25, 1.0, 0.75), parabola_peak(1.0, 1.0, 1.0)    # towards the higher neighbour
+    (0.25, 0.0)
     """
-
-    def __init__(self, what: str, reason: str):
-        super().__init__(f"{what}: {reason}")
-        self.what, self.reason = what, reason
+    curv = lo - 2.0 * mid + hi
+    return 0.5 * (lo - hi) / curv if curv < 0.0 else 0.0
 
 
 def wrap_angle(a):

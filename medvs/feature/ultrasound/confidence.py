@@ -85,11 +85,12 @@ from typing import Literal, Optional
 import numpy as np
 from pydantic import Field, model_validator
 
-from ...errors import StopRun
+from ...errors import FeatureLost, StopRun
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
-from ..base import Feature, FeatureLost, FeatureParams
-from .moments import UsSectionParams, _centroid, _UsMomentFeature
+from ...sections.moments import centroid
+from ..base import Feature, FeatureParams
+from .moments import UsSectionParams, _UsMomentFeature
 
 __all__ = ["confidence_map", "barycentre_interaction", "UsConfidenceFeature", "UsTargetAngleFeature"]
 
@@ -390,7 +391,7 @@ class UsTargetAngleFeature(_UsMomentFeature):
         return super().measure(frame)
 
     def _features(self, m):
-        (xg, yg), (gx, gy) = _centroid(m)
+        (xg, yg), (gx, gy) = centroid(m)
         Y = yg + self._radius
         rho2 = xg * xg + Y * Y
         return np.array([math.atan2(xg, Y)]), ((Y * gx - xg * gy) / rho2)[None]
