@@ -274,11 +274,16 @@ def cmd_run(args):
     scn = load_scenario(args.file, args.overrides)
     out = resolve_out(args.out, args.force, scn.name, str(args.file))
     sim = build(scn, args.file.parent, str(args.file))
-    check_memory(sim, args.max_memory, str(args.file), video=args.video or scn.output.video)
+    video = args.video or scn.output.video or args.video_device is not None
+    if args.video_device is not None:
+        from .report.video import video_device
+
+        video_device(sim, args.video_device)  # a bad name fails before the run
+    check_memory(sim, args.max_memory, str(args.file), video=video)
     if args.verbose:
         for name, d in sim.devices.items():
-            print(f"  device {name}: {d.modality.params.type} at {d.modality.rate_hz:g} Hz, every {d.every} "
-                  f"tick(s), latency {d.delay} tick(s), {d.stack.dim} feature values", file=sys.stderr)
+            print(f"  device {name}: {d.modality.params.type} at {d.clock.rate_hz:g} Hz, every {d.clock.every} "
+                  f"tick(s), latency {d.clock.delay} tick(s), {d.stack.dim} feature values", file=sys.stderr)
         print(f"  control period {sim.dt * 1e3:.4g} ms, commanding robot {sim.layout.robot} "
               f"({sim.robot.ndof} DOF)", file=sys.stderr)
     with results_folder(out, args.force) as tmp:

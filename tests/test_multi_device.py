@@ -215,7 +215,7 @@ def test_each_measurement_reaches_the_controller_at_its_own_rate_and_latency(fas
     for name, (rate, frames) in (("fast", fast), ("slow", slow)):
         every = int(round(1 / (rate * dt)))
         expected[name] = (every, frames * every)
-        assert (sim.devices[name].every, sim.devices[name].delay) == expected[name]
+        assert (sim.devices[name].clock.every, sim.devices[name].clock.delay) == expected[name]
     acquired = {name: [] for name in sim.devices}  # device → [(tick, e of its rows)]
     for name, d in sim.devices.items():
         def acquire(cTo, t, ideal=False, _d=d, _name=name, _acq=d.modality.acquire):

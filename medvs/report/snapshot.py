@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..feature.base import FeatureLost
+from ..sim.acquire import acquire
 from .results import json_safe
 from .video import compose
 
@@ -30,13 +31,7 @@ def snapshot_frames(sim, at: str = "start") -> dict:
     """
     if at == "desired":
         return {name: d.frame_star for name, d in sim.devices.items()}
-    frames = {}
-    for name, d in sim.devices.items():
-        cTo = sim.world.poses(name, 0.0)[1]
-        # As the loop's first acquisition: with the robots' instruments for a device that images them.
-        frames[name] = d.modality.acquire(cTo, 0.0, instruments=sim.world.instruments(name)) \
-            if d.modality.sees_instruments else d.modality.acquire(cTo, 0.0)
-    return frames
+    return {name: acquire(d, 0, sim.world.poses(name, 0.0)[1], sim.world) for name, d in sim.devices.items()}
 
 
 def _feature_entries(device, frame):

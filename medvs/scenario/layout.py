@@ -13,6 +13,7 @@ the scenario layer asks which form was written.
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Literal
@@ -22,7 +23,7 @@ from pydantic import Field
 from ..errors import ConfigError, did_you_mean
 from .base import Pose, StrictModel
 
-__all__ = ["DEFAULT_ROBOT", "MountParams", "PhantomPlacement", "Placement", "Layout", "layout", "WORLD",
+__all__ = ["DEFAULT_ROBOT", "MountParams", "PhantomPlacement", "Placement", "Clock", "Layout", "layout", "WORLD",
            "SHORTHAND_ROBOT", "SHORTHAND_DEVICE", "MAX_ROBOTS", "MAX_DEVICES"]
 
 #: The name of the world frame where ``on:`` expects a robot.
@@ -83,6 +84,88 @@ class Placement:
     error: Pose
 
 
+def latency_ticks(delay_frames: int, processing_time: float, every: int, dt: float) -> int:
+    """Control ticks between an acquisition and its delivery: ``delay_frames · every + ⌈processing_time / dt⌉``.
+
+    Parameters
+    ----------
+    delay_frames : int
+        Whole frames of the device that the measurement waits.
+    processing_time : float
+        Processing time (s), rounded up to whole control ticks.
+    every : int
+        Control ticks between two acquisitions of the device.
+    dt : float
+        Control period (s).
+
+    Examples
+    --------
+    >>> latency_ticks(2, 0.015, 3, 0.01)   # 2 frames of 3 ticks, then 15 ms: 2 more ticks
+    8
+    """
+    return delay_frames * every + int(math.ceil(processing_time / dt - 1e-9))
+
+
+@dataclass(frozen=True)
+class Clock:
+    """One device's clock in the control loop, every source of its latency resolved.
+
+    Attributes
+    ----------
+    rate_hz : float
+        Acquisition rate (Hz).
+    dt : float
+        Control period (s).
+    every : int
+        Control ticks between two acquisitions (it acquires at ticks k with k mod every = 0).
+    delay_frames : int
+        Latency in frames: ``devices.X.delay_frames``, else ``timing.delay_frames``.
+    processing_time : float
+        Processing time (s): ``devices.X.processing_time``, else ``timing.processing_time``.
+    delay : int
+        Latency in control ticks (:func:`latency_ticks`).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as model   # a controller's ``model``: what it believes
+    >>> c = Clock.at(10.0, 2, 0.0, 30.0, "s.yaml", "devices.slow.rate_hz")
+    >>> c.every, c.delay, round(c.time(6), 12), c.assumed(model(delay_frames=0, processing_time=None))
+    (3, 6, 0.2, 0)
+    """
+
+    rate_hz: float
+    dt: float
+    every: int
+    delay_frames: int
+    processing_time: float
+    delay: int
+
+    @classmethod
+    def at(cls, rate_hz, delay_frames, processing_time, control_hz, file, field) -> "Clock":
+        """The clock of a device at ``rate_hz`` in a loop at ``control_hz``; ConfigError (at ``field``
+        of ``file``) unless ``control_hz`` is a whole multiple of ``rate_hz``."""
+        every = control_hz / rate_hz
+        if abs(every - round(every)) > 1e-6 or round(every) < 1:
+            raise ConfigError(file, field, f"an integer multiple of every device rate ({rate_hz:g} Hz here)",
+                              control_hz)
+        every, dt = int(round(every)), 1.0 / control_hz
+        return cls(rate_hz, dt, every, delay_frames, processing_time,
+                   latency_ticks(delay_frames, processing_time, every, dt))
+
+    def time(self, k: int) -> float:
+        """Time (s) of control tick ``k``."""
+        return k * self.dt
+
+    def assumed(self, model) -> int:
+        """The latency (control ticks) a controller with ``model`` (its ``ControllerModel``) believes:
+        its ``delay_frames`` and ``processing_time`` where given, this clock's elsewhere."""
+        if model.delay_frames is None and model.processing_time is None:
+            return self.delay
+        frames = self.delay_frames if model.delay_frames is None else model.delay_frames
+        processing = self.processing_time if model.processing_time is None else model.processing_time
+        return latency_ticks(frames, processing, self.every, self.dt)
+
+
 @dataclass(frozen=True)
 class Layout:
     """The named parts of a scenario, whichever form it was written in.
@@ -105,8 +188,9 @@ class Layout:
         The robot the controller commands.
     reference : str
         The device in whose frame ``start.cMo`` and ``desired.cMo`` are given.
-    delays : dict
-        Device name → ``(delay_frames, processing_time)``.
+    clocks : dict
+        Device name → its :class:`Clock` (the control rate is ``timing.control_rate_hz``, else the
+        fastest device's rate).
     """
 
     robots: dict
@@ -117,7 +201,7 @@ class Layout:
     feature_devices: tuple
     robot: str
     reference: str
-    delays: dict
+    clocks: dict
 
 
 def _shorthand(scn, file):
@@ -138,10 +222,22 @@ def _shorthand(scn, file):
         dev = Placement(WORLD, m.wMc, m.error)
         ph = Placement(SHORTHAND_ROBOT, m.eMo, ident)
     robot = scn.robot if scn.robot is not None else _default_robot()
-    tm = scn.timing
     return Layout({SHORTHAND_ROBOT: robot}, {SHORTHAND_DEVICE: scn.device}, {SHORTHAND_DEVICE: dev},
                   scn.phantom, ph, (SHORTHAND_DEVICE,) * len(scn.features), SHORTHAND_ROBOT, SHORTHAND_DEVICE,
-                  {SHORTHAND_DEVICE: (tm.delay_frames, tm.processing_time)})
+                  _clocks(scn, {SHORTHAND_DEVICE: scn.device}, file))
+
+
+def _clocks(scn, devices, file):
+    """Device name → :class:`Clock`: each device's latency is its own entry's, else ``timing``'s."""
+    tm = scn.timing
+    control_hz = tm.control_rate_hz or max(d.rate_hz for d in devices.values())
+    clocks = {}
+    for name, d in devices.items():
+        field = "timing.control_rate_hz" if tm.control_rate_hz else f"devices.{name}.rate_hz"
+        clocks[name] = Clock.at(d.rate_hz, tm.delay_frames if d.delay_frames is None else d.delay_frames,
+                                tm.processing_time if d.processing_time is None else d.processing_time,
+                                control_hz, file, field)
+    return clocks
 
 
 def _default_robot():
@@ -171,8 +267,7 @@ def _devices_form(scn, file):
     for name in robots:
         _check_name(file, f"robots.{name}", name)
     carriers = [*robots, WORLD]
-    placements, delays = {}, {}
-    tm = scn.timing
+    placements = {}
     for name, d in scn.devices.items():
         _check_name(file, f"devices.{name}", name)
         on = d.on
@@ -183,8 +278,6 @@ def _devices_form(scn, file):
             on = next(iter(robots))
         _one_of(file, f"devices.{name}.on", on, carriers, "robots or 'world'")
         placements[name] = Placement(on, d.pose, d.pose_error)
-        delays[name] = (tm.delay_frames if d.delay_frames is None else d.delay_frames,
-                        tm.processing_time if d.processing_time is None else d.processing_time)
     ph = scn.phantom
     if isinstance(ph, str):
         ref, at = ph, Placement(WORLD, Pose(), Pose())
@@ -212,7 +305,7 @@ def _devices_form(scn, file):
     reference = scn.start.device or feature_devices[0]
     _one_of(file, "start.device", reference, names, "devices")
     return Layout(robots, dict(scn.devices), placements, ref, at, tuple(feature_devices), robot, reference,
-                  delays)
+                  _clocks(scn, scn.devices, file))
 
 
 def layout(scn, file: str = "<scenario>") -> Layout:

@@ -108,7 +108,7 @@ def _latency_part(sim) -> Part:
     """Measurements wait out the latency in a queue, and the commands since the last one are kept."""
     dim, cols, ndof, _, _ = _log_shape(sim)
     n = ticks(sim.scenario.run.duration, sim.dt)
-    waiting = sum(min(d.delay // d.every + 1, n // d.every + 1) for d in sim.devices.values())
+    waiting = sum(min(d.clock.delay // d.clock.every + 1, n // d.clock.every + 1) for d in sim.devices.values())
     commands = min(sim.delay + sim.frame_every + 1, n)
     # A waiting measurement holds s, e, L (8 dim values) and its frame (about its logged columns).
     size = waiting * (8 * (8 * dim + cols) + cols + 5 * _OBJECT) + commands * (8 * ndof + _OBJECT)

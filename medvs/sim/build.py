@@ -1,8 +1,7 @@
 """From a validated scenario to the objects of one run (the world and its parts)."""
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
 
@@ -13,7 +12,8 @@ from ..errors import ConfigError, StopRun, describe
 from ..feature.base import FeatureLost, FeatureStack
 from ..phantom import load_phantom
 from ..scenario.base import MAX_REACH, MIN_PHANTOM_SIZE
-from ..scenario.layout import SHORTHAND_DEVICE, Layout, Placement, layout
+from ..scenario.layout import SHORTHAND_DEVICE, Clock, Layout, Placement, layout
+from .acquire import Seen, acquire
 from .guard import TissueGuard
 from .jacobian import JacobianEstimator, estimate_jacobian
 from .world import Mounted, World
@@ -38,25 +38,25 @@ class DeviceRun:
     ----------
     name : str
     modality : Modality
-    every : int
-        Control ticks between two acquisitions.
-    delay : int
-        Latency of a measurement, in control ticks (delay frames + processing time).
+    clock : Clock
+        Its rate, the control ticks between two acquisitions and its latency.
     stack : FeatureStack
         Its features, in scenario order.
     rows : slice or ndarray of int
-        Where its features sit in the whole task vector.
+        Where its features sit in the whole task vector (a slice when they are contiguous).
     frame_star : Frame
         What it saw at the desired pose.
+    seen : Seen
+        The instruments of each acquisition of the run (:func:`~medvs.sim.acquire.acquire`).
     """
 
     name: str
     modality: object
-    every: int
-    delay: int
+    clock: Clock
     stack: FeatureStack
     rows: object
-    frame_star: object
+    frame_star: object = None
+    seen: Seen = field(default_factory=Seen)
 
 
 @dataclass
@@ -99,11 +99,11 @@ class Simulation:
 
     @property
     def frame_every(self) -> int:
-        return self.reference.every
+        return self.reference.clock.every
 
     @property
     def delay(self) -> int:
-        return self.reference.delay
+        return self.reference.clock.delay
 
     def believed(self, params=None):
         """``(delay ticks, dynamics)`` a controller assumes: its ``model``, else the truth.
@@ -112,15 +112,9 @@ class Simulation:
         the truth is the reference device's latency and the commanded robot's
         velocity-loop dynamics.
         """
-        m, d = (params or self.scenario.controller).model, self.reference
-        frames, processing = self.layout.delays[d.name]
-        delay = d.delay
-        if m.delay_frames is not None or m.processing_time is not None:
-            frames = frames if m.delay_frames is None else m.delay_frames
-            processing = processing if m.processing_time is None else m.processing_time
-            delay = frames * d.every + int(math.ceil(processing / self.dt - 1e-9))
+        m = (params or self.scenario.controller).model
         dynamics = m.dynamics if m.dynamics is not None else self.true_dynamics
-        return delay, dynamics
+        return self.reference.clock.assumed(m), dynamics
 
     @property
     def true_dynamics(self):
@@ -133,17 +127,6 @@ def _stream(lay, name, role):
     return role if name == SHORTHAND_DEVICE and len(lay.devices) == 1 else f"{role}.{name}"
 
 
-def _ticks(rate_hz, delay_frames, processing_time, control_hz, file, field):
-    """Control ticks between two acquisitions and of the latency, for a device at ``rate_hz``."""
-    every = control_hz / rate_hz
-    if abs(every - round(every)) > 1e-6 or round(every) < 1:
-        raise ConfigError(file, field, f"an integer multiple of every device rate ({rate_hz:g} Hz here)",
-                          control_hz)
-    every = int(round(every))
-    dt = 1.0 / control_hz
-    return every, delay_frames * every + int(math.ceil(processing_time / dt - 1e-9))
-
-
 def _check_controller(scn, robot, devices, file):
     """Consistency of the controller with the robot and the timing (ConfigError otherwise)."""
     for path, params in [("controller", scn.controller)] + [(f"controllers.{k}", v)
@@ -152,7 +135,7 @@ def _check_controller(scn, robot, devices, file):
         if sec is not None and len(sec.velocity) != robot.ndof:
             raise ConfigError(file, f"{path}.secondary.velocity", f"{robot.ndof} values (the robot's DOF)",
                               sec.velocity)
-        if getattr(params, "feedforward", False) and any(d.every > 1 for d in devices.values()):
+        if getattr(params, "feedforward", False) and any(d.clock.every > 1 for d in devices.values()):
             raise ConfigError(file, f"{path}.feedforward", "false when the control rate exceeds a device "
                               "rate (the velocity estimate needs a new image every tick)", True)
 
@@ -173,26 +156,24 @@ def _features(scn, lay, phantom, modalities, file):
     return features
 
 
-def _desired_frames(scn, lay, world, modalities, phantom, file):
-    """What each device sees at the desired pose: the commanded robot moved there, the rest as at t = 0."""
+def _set_desired_frames(scn, lay, world, devices, phantom, file):
+    """What each device sees at the desired pose (``frame_star``): the commanded robot moved there, the
+    rest as at t = 0, and no instruments (where they would be there is not known before the run)."""
     cdTo = scn.desired.cMo.T()
-    frames = {}
     wTe_star = world.effector_for(lay.reference, cdTo)
-    for name, mod in modalities.items():
+    for name, d in devices.items():
         # The reference device's pose as written, not through the world: no rounding.
         cTo = cdTo if name == lay.reference else world.view_with(name, wTe_star)
         # Teach by showing uses its own device instance, so that image trackers start
         # afresh at the start pose.
         teach = scn.desired.source == "teach"
-        device = (registry.get("modality", mod.params.type).cls(mod.params, phantom,
-                                                                  component_rng(scn.seed, _stream(lay, name, "teach")))
-                  if teach else mod)
+        device = replace(d, modality=registry.get("modality", d.modality.params.type).cls(
+            d.modality.params, phantom, component_rng(scn.seed, _stream(lay, name, "teach")))) if teach else d
         try:
-            frames[name] = device.acquire(cTo, 0.0, ideal=not teach)
+            d.frame_star = acquire(device, 0, cTo, ideal=not teach)
         except StopRun as exc:  # e.g. a probe that does not touch the tissue there: no image to aim at
             raise ConfigError(file, "desired.cMo", "a desired pose at which every device acquires an image",
-                              f"{name}: {exc}" if len(modalities) > 1 else str(exc)) from None
-    return frames
+                              f"{name}: {exc}" if len(devices) > 1 else str(exc)) from None
 
 
 def _check_reach(scn, lay, world, phantom, file):
@@ -242,6 +223,16 @@ def _robots(scn, lay, world_devices, phantom_at, dt):
     return world
 
 
+def _rows(stack, idx):
+    """Where features ``idx`` (in scenario order) sit in ``stack``'s task vector: a slice when contiguous."""
+    rows = np.concatenate([np.arange(stack.slices[i].start, stack.slices[i].stop) for i in idx] or [[]]).astype(int)
+    if len(rows) == 0:
+        return slice(0, 0)
+    if rows[-1] - rows[0] == len(rows) - 1:  # increasing, so contiguous
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return rows
+
+
 def _mounted(p: Placement) -> Mounted:
     T = p.pose.T()
     return Mounted(p.on, T, T @ p.error.T())
@@ -277,28 +268,19 @@ def _build(scn, base_dir, file):
     modalities = {name: registry.get("modality", params.type).cls(params, phantom,
                                                                    component_rng(scn.seed, _stream(lay, name, "device")))
                   for name, params in lay.devices.items()}
-    control_hz = scn.timing.control_rate_hz or max(m.rate_hz for m in modalities.values())
-    timing = {}
-    for name, m in modalities.items():
-        field = "timing.control_rate_hz" if scn.timing.control_rate_hz else f"devices.{name}.rate_hz"
-        timing[name] = _ticks(m.rate_hz, *lay.delays[name], control_hz, file, field)
-    dt = 1.0 / control_hz
+    dt = lay.clocks[lay.reference].dt
     features = _features(scn, lay, phantom, modalities, file)
     stack = FeatureStack(features)
     if len(modalities) > 1:  # the same marker seen by two devices: each row named with its device
         stack.labels = [f"{dev}_{lab}" for f, dev in zip(features, lay.feature_devices) for lab in f.labels]
     world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt)
     _check_reach(scn, lay, world, phantom, file)
-    frames_star = _desired_frames(scn, lay, world, modalities, phantom, file)
     devices = {}
     for name, m in modalities.items():
         idx = [i for i, d in enumerate(lay.feature_devices) if d == name]
-        rows = np.concatenate([np.arange(stack.slices[i].start, stack.slices[i].stop) for i in idx]) if idx \
-            else np.zeros(0, int)
-        if len(modalities) == 1:
-            rows = slice(0, stack.dim)
-        devices[name] = DeviceRun(name, m, *timing[name], FeatureStack([features[i] for i in idx]), rows,
-                                  frames_star[name])
+        devices[name] = DeviceRun(name, m, lay.clocks[name], FeatureStack([features[i] for i in idx]),
+                                  _rows(stack, idx))
+    _set_desired_frames(scn, lay, world, devices, phantom, file)
     s_star, L_star = np.empty(stack.dim), np.empty((stack.dim, 6))
     for d in devices.values():
         try:

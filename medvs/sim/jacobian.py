@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..feature.base import FeatureLost
 from ..scenario.model import JacobianSpec
+from .acquire import acquire
 
 __all__ = ["JacobianEstimator", "estimate_jacobian"]
 
@@ -49,7 +50,7 @@ def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
         # Through the loop's own path: the device's mode, noise and believed intrinsics.
         _, cTo = sim.world.poses(sim.layout.reference, 0.0)
         try:
-            return stack.measure(sim.device.acquire(cTo, 0.0))[0]
+            return stack.measure(acquire(sim.reference, 0, cTo, sim.world))[0]
         except FeatureLost as exc:
             raise ConfigError("<scenario>", field, expected, str(exc)) from None
 

@@ -10,6 +10,7 @@ from ..controller.base import TaskState
 from ..errors import StopRun, describe
 from ..feature.base import FeatureLost
 from ..geometry import inverse
+from .acquire import acquire
 from .log import Log
 
 __all__ = ["run"]
@@ -35,17 +36,16 @@ class _Channel:
     """One device's clock in the loop: acquisitions in flight and the latest delivered measurement."""
 
     __slots__ = ("name", "run", "s_star", "pending", "current", "previous", "columns", "log_values", "features",
-                 "every", "delay", "sees")
+                 "rows", "every", "delay")
 
     def __init__(self, device_run, s_star, columns):
         self.name, self.run, self.s_star = device_run.name, device_run, s_star
         self.pending, self.current, self.previous, self.columns = deque(), None, None, columns
         # Looked up once: the loop calls them every tick.
         self.log_values, self.features = device_run.modality.log_values, device_run.stack.features
-        self.every, self.delay = device_run.every, device_run.delay
-        self.sees = device_run.modality.sees_instruments
+        self.rows, self.every, self.delay = device_run.rows, device_run.clock.every, device_run.clock.delay
 
-    def tick(self, k, t, cTo, world, wTo):
+    def tick(self, k, cTo, world, wTo):
         """Acquire if due at tick ``k``; deliver what is due. True if a new measurement arrived.
 
         ``cTo`` is the phantom pose in this device's frame, or None to compute
@@ -55,10 +55,7 @@ class _Channel:
             if cTo is None:
                 cTo = inverse(world.device_pose(self.name)) @ wTo
             d = self.run
-            # The instruments as the robots hold them at tick k: world state, as the poses.
-            frame = d.modality.acquire(cTo, t, instruments=world.instruments(self.name)) if self.sees \
-                else d.modality.acquire(cTo, t)
-            self.pending.append(_Measurement(k, d.stack, frame, self.s_star))
+            self.pending.append(_Measurement(k, d.stack, acquire(d, k, cTo, world), self.s_star))
         arrived = False
         while self.pending and self.pending[0].k + self.delay <= k:
             self.previous, self.current = self.current, self.pending.popleft()
@@ -105,21 +102,22 @@ def run(sim, progress=None) -> Log:
     columns = {d.name: d.modality.log_columns(d.stack.features) for d in devices}
     log = Log(n, sim.stack.labels, robot.ndof, columns, list(world.robots), ref.name, sim.s_star,
               sim.stack.units)
+    for d in devices:
+        d.seen.clear()
     channels = [_Channel(d, sim.s_star[d.rows], log.device_columns[d.name]) for d in devices]
-    single = len(channels) == 1
     refc = next(c for c in channels if c.name == ref.name)
+    others = [c for c in channels if c is not refc]
     L_star = sim.L_star
     delay, dynamics = sim.believed()
     ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
     ctrl.bind_features(sim.stack.slices)
-    # Several devices: the task is assembled in place from each device's rows.
-    e_all, s_all, L_all = np.empty(sim.stack.dim), np.empty(sim.stack.dim), np.empty((sim.stack.dim, 6))
+    dim = sim.stack.dim
     robots = list(world.robots.values())
     single_robot = len(robots) == 1
     est = sim.jacobian
     guard = sim.guard
     # Commands of the last ticks, to know what motion separates two measurements (Broyden).
-    recent_u = deque(maxlen=ref.delay + ref.every + 1)
+    recent_u = deque(maxlen=refc.delay + refc.every + 1)
     e0 = None
     status, detail = "completed", "reached the end of the duration"
     every = max(1, n // 20)
@@ -130,46 +128,42 @@ def run(sim, progress=None) -> Log:
         try:
             for k in range(n):
                 t = k * dt
-                # The phantom's pose once a tick for whoever needs it: several devices, or the guard.
-                wTo = None if single and guard is None else world.phantom_pose(t)
+                # The phantom's pose once a tick for whoever needs it: the other devices, the guard.
+                wTo = world.phantom_pose(t)
                 wTc, cTo = world.poses(ref.name, t, wTo)
                 if guard is not None:
                     guard.check(world, wTo)
                 for c in channels:
-                    arrived = c.tick(k, t, cTo if c is refc else None, world, wTo)
+                    arrived = c.tick(k, cTo if c is refc else None, world, wTo)
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
                             and c.current.lost is None:
                         # The robot moved by the commands of ticks previous.k … current.k − 1.
                         lags = range(k - c.current.k + 1, k - c.previous.k + 1)
                         dr = sum((recent_u[-lag] for lag in lags if lag <= len(recent_u)), np.zeros(robot.ndof))
                         est.update(c.current.s - c.previous.s, dr * dt)
-                if (refc.current is None) if single else any(c.current is None for c in channels):
+                if any(c.current is None for c in channels):
                     # a first image is still being processed
                     robot.command(zero)
                     recent_u.append(zero)
                     for r in robots:
                         r.advance(dt)
                     continue
-                lost = (refc if refc.current.lost is not None else None) if single else \
-                    next((c for c in channels if c.current.lost is not None), None)
+                lost = next((c for c in channels if c.current.lost is not None), None)
                 if lost is not None:
-                    where = "" if single else f"{lost.name}: "
+                    where = f"{lost.name}: " if others else ""
                     status, detail = "target_lost", f"{where}{lost.current.lost} at t = {lost.current.k * dt:.3f} s"
                     break
-                if single:
-                    cur = refc.current
-                    s, e, L, blocks, age = cur.s, cur.e, cur.L, None, k - cur.k
-                    W = world.W_hat(ref.name)
-                else:
-                    blocks = []
-                    for c in channels:
-                        rows = c.run.rows
-                        s_all[rows], e_all[rows], L_all[rows] = c.current.s, c.current.e, c.current.L
-                        blocks.append((rows, world.W_hat(c.name)))
-                        if c is refc:
-                            W = blocks[-1][1]
-                    s, e, L, blocks = s_all, e_all, L_all, tuple(blocks)
-                    age = max(k - c.current.k for c in channels)
+                # The task from each device's rows, new arrays each tick: a law may keep them.
+                s, e, L = np.empty(dim), np.empty(dim), np.empty((dim, 6))
+                blocks = []
+                for c in channels:
+                    cur = c.current
+                    s[c.rows], e[c.rows], L[c.rows] = cur.s, cur.e, cur.L
+                    blocks.append((c.rows, world.W_hat(c.name)))
+                    if c is refc:
+                        W = blocks[-1][1]
+                blocks = tuple(blocks)
+                age = max(k - c.current.k for c in channels)
                 task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks)
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
@@ -182,8 +176,7 @@ def run(sim, progress=None) -> Log:
                 u = robot.u_cmd  # after saturation: what the robot was really asked
                 recent_u.append(u)
                 row = log.n
-                views = () if single else [(c.name, inverse(world.device_pose(c.name)) @ wTo)
-                                           for c in channels if c is not refc]
+                views = [(c.name, inverse(world.device_pose(c.name)) @ wTo) for c in others]
                 log.record(t, s, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond,
                            (robot.wTe,) if single_robot else [r.wTe for r in robots], views)
                 for c in channels:
