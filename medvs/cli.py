@@ -72,6 +72,9 @@ def _parser():
     output(r, "results/<scenario name>")
     budget(r)
     r.add_argument("--video", action="store_true", help="also write video.mp4")
+    r.add_argument("--video-device", metavar="NAME",
+                   help="the device the video shows (implies --video; default: the reference device if it "
+                        "has pictures, else the first device that has)")
     r.add_argument("--check", action="store_true",
                    help="exit 1 when the run ends with a failure status: anything but converged or completed")
 
@@ -301,10 +304,11 @@ def cmd_run(args):
 
             _optional_output(metrics, "plots", write_plots, log, sim, tmp / "plots",
                              _title(scn.name, args.overrides))
-        if (args.video or scn.output.video) and log.n:
+        if video and log.n:
             from .report.video import write_video
 
-            _optional_output(metrics, "video", write_video, log, sim, tmp / "video.mp4", scn.output.video_fps)
+            _optional_output(metrics, "video", write_video, log, sim, tmp / "video.mp4", scn.output.video_fps,
+                             args.video_device)
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))

@@ -281,6 +281,11 @@ class Modality(ABC):
         """An RGB uint8 picture of ``frame`` with what ``features`` measure drawn on it, or None."""
         return None
 
+    @property
+    def pictured(self) -> bool:
+        """Whether :meth:`view` draws a picture (the video shows only such a device): one that defines it."""
+        return type(self).view is not Modality.view
+
     def view_scale(self) -> tuple:
         """``(mm_per_px, note)``: the side (mm) of one pixel of :meth:`view` for the framed picture's scale
         bar (None: no single metric scale, as in a perspective image), and a note on the scale written

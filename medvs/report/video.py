@@ -5,7 +5,7 @@ from pathlib import Path
 
 from ..modality.base import VIEW_FONT, fit_line, magnification, visible_colours
 
-__all__ = ["write_video", "compose", "scale_bar"]
+__all__ = ["write_video", "video_device", "video_frame", "compose", "scale_bar"]
 
 #: Height (px) of the dark bands above (time, ‖e‖) and below (the legend) the picture.
 BAND = 24
@@ -103,16 +103,68 @@ def compose(img, title, scale=(None, ""), tail=""):
     return out
 
 
-def write_video(log, sim, path: Path, fps: float = 15.0):
+def video_device(sim, name=None):
+    """The device (a :class:`~medvs.sim.build.DeviceRun`) whose pictures the video shows.
+
+    Parameters
+    ----------
+    sim : Simulation
+    name : str, optional
+        ``--video-device``. Default: the reference device if it has pictures
+        (:attr:`~medvs.modality.base.Modality.pictured`), else the first one that has
+        (the 3D probe watching a needle whose tip tracker is the reference).
+
+    Raises
+    ------
+    ConfigError
+        ``name`` is not a device of the run with pictures (the error names those that have).
+    ValueError
+        No device has pictures (a force sensor alone): ``medvs run`` says so in a warning.
+
+    Examples
+    --------
+    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.sim.build import build
+    >>> video_device(build(load_scenario("scenarios/quickstart.yaml"))).name
+    'device'
+    """
+    from ..errors import ConfigError, did_you_mean
+
+    ref = sim.reference
+    pictured = [d for d in [ref, *(d for d in sim.devices.values() if d is not ref)] if d.modality.pictured]
+    names = [d.name for d in pictured]
+    if name is None:
+        if not pictured:
+            raise ValueError(f"no device of this run has a picture to show (the reference '{ref.name}' is a "
+                             f"{ref.modality.params.type}); add one with images, e.g. an endoscope or a probe")
+        return pictured[0]
+    if name not in names:
+        raise ConfigError("--video-device", "", "a device of the scenario with pictures ("
+                          f"{', '.join(names) or 'none has'})", name, did_you_mean(name, names))
+    return sim.devices[name]
+
+
+def video_frame(log, sim, device, row: int):
+    """The frame the video shows of ``device`` at ``log`` row ``row``: acquired again at that tick's logged
+    pose, with the instruments of its latest acquisition in the run (:func:`~medvs.sim.acquire.acquire`).
+
+    At a tick where the device acquired in the run it is that acquisition, as the loop measured it
+    (a rendered camera image is rendered again, a noisy device draws its noise again).
+    """
+    from ..sim.acquire import acquire
+
+    k = int(round(float(log.t[row]) / sim.dt))
+    return acquire(device, k, log.device_poses[device.name][row])
+
+
+def write_video(log, sim, path: Path, fps: float = 15.0, device=None):
     """Write the run as an MP4 (OpenCV, mp4v), sub-sampled to ``fps`` frames per second.
 
-    Each frame is a device's :meth:`~medvs.modality.base.Modality.view` of a
-    fresh acquisition at the logged pose (a rendered camera image is rendered
-    again; an ideal-mode camera draws its markers), enlarged if small
-    (:data:`~medvs.modality.base.VIEW_MIN_SIDE`), with time and ‖e‖ above it and
-    the legend below. The device is the reference, or when it has no picture
-    (a needle's tip tracker) the first device that has one (the 3D probe
-    watching the insertion), named in the title.
+    Each frame is a device's :meth:`~medvs.modality.base.Modality.view` of its
+    :func:`video_frame`, enlarged if small (:data:`~medvs.modality.base.VIEW_MIN_SIDE`),
+    with time and ‖e‖ above it and the legend below. The device is ``device``
+    (a name, ``--video-device``) or :func:`video_device`'s default, named in the title
+    when the run has several.
 
     Returns
     -------
@@ -121,39 +173,25 @@ def write_video(log, sim, path: Path, fps: float = 15.0):
 
     Raises
     ------
-    ValueError
-        When no device has a picture to show (a force sensor alone):
-        ``medvs run`` then says so in a warning.
+    ConfigError, ValueError
+        As :func:`video_device`.
     """
     import cv2
 
     if log.n == 0:
         return None
-    shown, first = _shown_device(log, sim)
+    shown = video_device(sim, device)
+    m = shown.modality
     step = max(1, int(round(1.0 / (sim.dt * fps))))  # log rows are control ticks
     label = f"{shown.name}:   " if len(sim.devices) > 1 else ""
     writer = None
-    for k in range(0, log.n, step):
-        rgb = first if k == 0 else shown.modality.view(shown.modality.acquire(log.device_poses[shown.name][k],
-                                                                              float(log.t[k])),
-                                                       shown.stack.features, shown.frame_star)
-        img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[k]:.2f} s",
-                      shown.modality.view_scale(), f"   |e| = {log.enorm[k]:.2e}")
+    for row in range(0, log.n, step):
+        rgb = m.view(video_frame(log, sim, shown, row), shown.stack.features, shown.frame_star)
+        img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[row]:.2f} s", m.view_scale(),
+                      f"   |e| = {log.enorm[row]:.2e}")
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
         writer.write(img)
     if writer is not None:
         writer.release()
     return Path(path)
-
-
-def _shown_device(log, sim):
-    """The device the video shows (the reference first) and its view at the first tick."""
-    ref = sim.reference
-    for d in [ref] + [d for d in sim.devices.values() if d is not ref]:
-        rgb = d.modality.view(d.modality.acquire(log.device_poses[d.name][0], float(log.t[0])), d.stack.features,
-                              d.frame_star)
-        if rgb is not None:
-            return d, rgb
-    raise ValueError(f"no device of this run has a picture to show (the reference '{ref.name}' is a "
-                     f"{ref.modality.params.type}); add one with images, e.g. an endoscope or a probe")
