@@ -72,6 +72,9 @@ def _parser():
     output(r, "results/<scenario name>")
     budget(r)
     r.add_argument("--video", action="store_true", help="also write video.mp4")
+    r.add_argument("--video-device", metavar="NAME",
+                   help="the device the video shows (implies --video; default: the reference device if it "
+                        "has pictures, else the first device that has)")
     r.add_argument("--check", action="store_true",
                    help="exit 1 when the run ends with a failure status: anything but converged or completed")
 
@@ -274,11 +277,16 @@ def cmd_run(args):
     scn = load_scenario(args.file, args.overrides)
     out = resolve_out(args.out, args.force, scn.name, str(args.file))
     sim = build(scn, args.file.parent, str(args.file))
-    check_memory(sim, args.max_memory, str(args.file), video=args.video or scn.output.video)
+    video = args.video or scn.output.video or args.video_device is not None
+    if args.video_device is not None:
+        from .report.video import video_device
+
+        video_device(sim, args.video_device)  # a bad name fails before the run
+    check_memory(sim, args.max_memory, str(args.file), video=video)
     if args.verbose:
         for name, d in sim.devices.items():
-            print(f"  device {name}: {d.modality.params.type} at {d.modality.rate_hz:g} Hz, every {d.every} "
-                  f"tick(s), latency {d.delay} tick(s), {d.stack.dim} feature values", file=sys.stderr)
+            print(f"  device {name}: {d.modality.params.type} at {d.clock.rate_hz:g} Hz, every {d.clock.every} "
+                  f"tick(s), latency {d.clock.delay} tick(s), {d.stack.dim} feature values", file=sys.stderr)
         print(f"  control period {sim.dt * 1e3:.4g} ms, commanding robot {sim.layout.robot} "
               f"({sim.robot.ndof} DOF)", file=sys.stderr)
     with results_folder(out, args.force) as tmp:
@@ -296,10 +304,11 @@ def cmd_run(args):
 
             _optional_output(metrics, "plots", write_plots, log, sim, tmp / "plots",
                              _title(scn.name, args.overrides))
-        if (args.video or scn.output.video) and log.n:
+        if video and log.n:
             from .report.video import write_video
 
-            _optional_output(metrics, "video", write_video, log, sim, tmp / "video.mp4", scn.output.video_fps)
+            _optional_output(metrics, "video", write_video, log, sim, tmp / "video.mp4", scn.output.video_fps,
+                             args.video_device)
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))
