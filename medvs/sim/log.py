@@ -99,10 +99,31 @@ class Log:
         """
         return 8 * (1 + 3 * dim + 1 + 6 + ndof + 32 + 1 + 16 * n_robots + 16 * (n_devices - 1) + n_columns)
 
-    def record(self, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=()):
-        """Append one control tick; ``views`` are ``(device, cTo)`` of the other devices.
+    def record(self, *, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=()):
+        """Append one control tick, each series by its name (the attributes above, one row of each).
+
+        Keyword-only: eleven same-shaped arrays by position were one swap away
+        from a wrong log, and a call by names costs the loop nothing measurable
+        (no record object is built each tick).
+
+        Parameters
+        ----------
+        t, s, e, enorm, v, u, wTc, cTo, cond
+            This tick's row of the series of the same name.
+        robots_wTe : sequence of ndarray (4, 4)
+            Every robot's effector pose, in :attr:`robots` order.
+        views : iterable of (str, ndarray (4, 4))
+            ``(device, cTo)`` of the devices other than the reference.
 
         The device columns are filled in place by their modality.
+
+        Examples
+        --------
+        >>> log = Log(2, ["x"], 1, robots=["arm"])
+        >>> log.record(t=0.0, s=[1.0], e=[0.5], enorm=0.5, v=np.zeros(6), u=[0.1], wTc=np.eye(4),
+        ...            cTo=np.eye(4), cond=1.0, robots_wTe=[np.eye(4)])
+        >>> log.n, log.e[0].tolist()
+        (1, [0.5])
         """
         k = self.n
         self.t[k] = t

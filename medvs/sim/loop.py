@@ -184,8 +184,8 @@ def run(sim, progress=None) -> Log:
                 row = log.n
                 views = () if single else [(c.name, inverse(world.device_pose(c.name)) @ wTo)
                                            for c in channels if c is not refc]
-                log.record(t, s, e, enorm, task.W @ u, u, wTc, cTo, ctrl.cond,
-                           (robot.wTe,) if single_robot else [r.wTe for r in robots], views)
+                log.record(t=t, s=s, e=e, enorm=enorm, v=task.W @ u, u=u, wTc=wTc, cTo=cTo, cond=ctrl.cond,
+                           robots_wTe=(robot.wTe,) if single_robot else [r.wTe for r in robots], views=views)
                 for c in channels:
                     c.log_values(c.current.frame, c.features, c.columns[row])
                 if e0 is None:
