@@ -91,8 +91,7 @@ def _lti_vs_code(make, dt, delay, freq, dynamics=None):
     simulated = float(np.hypot(*np.linalg.lstsq(basis, e[w], rcond=None)[0]))
     c = make()
     c.reset(dt, delay, 1, 1, dynamics)
-    if hasattr(c, "lead_ticks"):
-        c.m = c.lead_ticks()
+    c.settle()
     return simulated, abs(s_response(c.loop_controller(dt), plant_tf(dt, delay, dynamics), [freq], dt)[0])
 
 

@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-__all__ = ["plant_tf", "plant_response", "sensitivity", "closed_loop_poles", "margins", "repetitive_lead", "delay_stability_bound",
-           "frequency_response", "simulate_channel"]
+__all__ = ["plant_tf", "sensitivity", "closed_loop_poles", "margins", "delay_stability_bound", "frequency_response",
+           "simulate_channel"]
 
 
 def _z(dt):
@@ -48,6 +48,14 @@ def plant_tf(dt, delay=0, dynamics=None):
     >>> G = plant_tf(0.1, 1)
     >>> [float(c) for c in G.den[0][0]]
     [1.0, -1.0, 0.0]
+
+    Controllers tune themselves on its closed form,
+    :func:`~medvs.controller.feedback.plant_response`, which is the same:
+
+    >>> from medvs.controller.feedback import plant_response
+    >>> G = plant_tf(0.01, 2)
+    >>> bool(np.allclose(plant_response([1.0, 5.0], 0.01, 2), frequency_response(G, [1.0, 5.0], 0.01)))
+    True
     """
     import control
 
@@ -59,28 +67,6 @@ def plant_tf(dt, delay=0, dynamics=None):
         from ..robot.dynamics import VelocityDynamics
 
         G = G * VelocityDynamics(dynamics, 1, dt).transfer_function()
-    return G
-
-
-def plant_response(freqs_hz, dt, delay=0, dynamics=None):
-    """``G(e^{jωTe})`` of the plant, in closed form (no python-control import).
-
-    Controllers tune themselves with it at the start of a run, where importing
-    python-control would cost more than the whole run. Equal to
-    ``frequency_response(plant_tf(dt, delay), freqs_hz, dt)``.
-
-    Examples
-    --------
-    >>> G = plant_tf(0.01, 2)
-    >>> bool(np.allclose(plant_response([1.0, 5.0], 0.01, 2), frequency_response(G, [1.0, 5.0], 0.01)))
-    True
-    """
-    z = np.exp(1j * 2 * np.pi * np.asarray(freqs_hz) * dt)
-    G = dt * z ** (-delay) / (z - 1)
-    if dynamics is not None and dynamics.type != "none":
-        from ..robot.dynamics import VelocityDynamics
-
-        G = G * VelocityDynamics(dynamics, 1, dt).response(freqs_hz)
     return G
 
 
@@ -118,42 +104,6 @@ def frequency_response(sys, freqs_hz, dt):
     z = np.exp(1j * 2 * np.pi * np.asarray(freqs_hz, dtype=float) * dt)
     num, den = np.asarray(sys.num[0][0], float), np.asarray(sys.den[0][0], float)
     return np.polyval(num, z) / np.polyval(den, z)
-
-
-def repetitive_lead(controller, dt, delay, candidates, dynamics=None, n=4000):
-    """Phase lead m (ticks) of a repetitive controller that minimises the peak of ``|S|``.
-
-    At the harmonics the rejection is set by Q, whatever m; between them the
-    sensitivity peaks, and how high depends on how well ``z^m`` lines the
-    memory up with the closed-loop delay. The best m keeps that peak lowest.
-
-    Parameters
-    ----------
-    controller : Repetitive
-        Its ``m`` is set to each candidate in turn (its own frequency response is used).
-    dt : float
-    delay : int
-        Latency D of the plant (:func:`plant_response`).
-    candidates : iterable of int
-    dynamics : DynamicsParams, optional
-        Robot velocity loop of the plant model.
-    n : int
-        Frequencies of the grid up to Nyquist.
-
-    Returns
-    -------
-    (int, float)
-        The best m and its peak sensitivity.
-    """
-    f = np.linspace(0.0, 0.5 / dt, n, endpoint=False)[1:]
-    Gj = plant_response(f, dt, delay, dynamics)
-    best = None
-    for m in candidates:
-        controller.m = m
-        peak = float(np.max(1.0 / np.abs(1.0 + controller.frequency_response(f, dt) * Gj)))
-        if best is None or peak < best[1]:
-            best = (m, peak)
-    return best
 
 
 def margins(Lj, f):

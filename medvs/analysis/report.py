@@ -66,8 +66,7 @@ def _prepared(entry, params, dt, delay, dynamics):
     """A controller object ready for :meth:`loop_controller` (period and lead resolved)."""
     ctrl = entry.cls(params)
     ctrl.reset(dt, delay, 1, 1, dynamics)
-    if hasattr(ctrl, "lead_ticks") and ctrl.N is not None:
-        ctrl.m = ctrl.lead_ticks()
+    ctrl.settle()
     return ctrl
 
 
@@ -89,9 +88,6 @@ def analyze(args) -> int:
     rows = []
     for name, params in _controllers(scn, names, str(args.file)):
         ctrl = _prepared(registry.get("controller", params.type), params, dt, *sim.believed(params))
-        if not hasattr(ctrl, "loop_controller"):
-            rows.append((name, params, {"skipped": "not a linear feedback law"}))
-            continue
         try:
             rows.append((name, params, loop_analysis(ctrl, dt, delay, dynamics, harmonics)))
         except NotImplementedError as exc:

@@ -116,6 +116,8 @@ class Controller:
     may_stop = True
     #: whether the law drives the error to zero; False for one that ignores it (a fixed duty cycle)
     aims = True
+    #: ticks of history the online period estimate copies each time it runs (0: no online estimate)
+    period_window = 0
 
     def __init__(self, params):
         self.params = params
@@ -156,6 +158,41 @@ class Controller:
     def info(self) -> dict:
         """Controller-specific facts for metrics.json (``controller_info``); none by default."""
         return {}
+
+    def memory(self) -> list:
+        """The arrays the law keeps across ticks, allocated by :meth:`reset` (default: none).
+
+        Each is ``(rows, dim)``: its rows reach a period or the latency back.
+        The memory budget (:mod:`medvs.sim.budget`) sizes a run's controller
+        by them before the run, from a copy reset with ``dim = 0``.
+
+        Examples
+        --------
+        >>> from medvs.controller.repetitive import Repetitive, RepetitiveParams
+        >>> c = Repetitive(RepetitiveParams(period=1.0, period_range=[0.3, 1.0]))
+        >>> c.reset(0.01, 2, 0, 6)             # 100 ticks a period, 2 of latency, no width
+        >>> [a.shape for a in c.memory()]      # errors, own motion, disturbance; r: a period back
+        [(108, 0), (108, 0), (108, 0), (104, 0)]
+        """
+        return []
+
+    def settle(self) -> None:
+        """Settle now what the law would settle at its first tick (default: nothing to settle).
+
+        Called after :meth:`reset` by the loop analysis, so that the linear
+        model (:meth:`loop_controller`) is that of the law that runs: a
+        repetitive law's phase lead, for one.
+        """
+
+    def loop_controller(self, dt):
+        """``C(z)``, the law's linear model on one feature channel (python-control).
+
+        Raises
+        ------
+        NotImplementedError
+            For a law that is no linear feedback (the default; :mod:`medvs.analysis` skips it).
+        """
+        raise NotImplementedError("not a linear feedback law")
 
     def bind_features(self, rows) -> None:
         """Told once, before a run, where each feature sits in the task vector (default: ignored).

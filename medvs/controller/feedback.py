@@ -19,7 +19,8 @@ from pydantic import Field, model_validator
 from ..scenario.base import MAX_PERIOD_S, MIN_PERIOD_S, Period, PositiveFloat, StrictModel
 from .base import Controller, TaskLawParams
 
-__all__ = ["FeedbackParams", "PeriodicParams", "FeedbackController", "History", "estimate_period"]
+__all__ = ["FeedbackParams", "PeriodicParams", "FeedbackController", "History", "estimate_period",
+           "plant_response"]
 
 
 class SecondaryTask(StrictModel):
@@ -138,6 +139,44 @@ def estimate_period(x, n_min, n_max):
     return int(lags[i])
 
 
+def plant_response(freqs_hz, dt, delay=0, dynamics=None):
+    """``G(e^{jωTe})`` of the plant, in closed form (no python-control import).
+
+    The plant of one feature channel, ``G(z) = Te R(z) z^(−D) / (z − 1)``:
+    controllers tune themselves with it at the start of a run, where importing
+    python-control would cost more than the whole run. It equals the response
+    of :func:`medvs.analysis.loop.plant_tf` (checked there).
+
+    Parameters
+    ----------
+    freqs_hz : array_like, shape (n,)
+        Frequencies (Hz), below Nyquist ``0.5 / dt``.
+    dt : float
+        Control period Te (s).
+    delay : int
+        Measurement latency D (ticks).
+    dynamics : DynamicsParams, optional
+        Robot velocity loop ``R(z)``; ideal when None.
+
+    Returns
+    -------
+    ndarray of complex, shape (n,)
+
+    Examples
+    --------
+    >>> G = plant_response([2.5], 0.1)      # a quarter of the sampling rate: z = j
+    >>> np.round(G, 12).tolist()            # Te / (j − 1)
+    [(-0.05-0.05j)]
+    """
+    z = np.exp(1j * 2 * np.pi * np.asarray(freqs_hz) * dt)
+    G = dt * z ** (-delay) / (z - 1)
+    if dynamics is not None and dynamics.type != "none":
+        from ..robot.dynamics import VelocityDynamics
+
+        G = G * VelocityDynamics(dynamics, 1, dt).response(freqs_hz)
+    return G
+
+
 class FeedbackController(Controller):
     """``u = −Ĵ⁺ (c[k] + ff[k]) + (I − Ĵ⁺Ĵ) u₂``; subclasses give ``c[k]`` by :meth:`demand`.
 
@@ -162,10 +201,12 @@ class FeedbackController(Controller):
         size = self.history_ticks + delay + 2
         self.dist = History(size, dim)
         self.O = np.zeros(dim)
-        period = getattr(self.params, "period", None)
-        range_ = getattr(self.params, "period_range", None)
+        periodic = isinstance(self.params, PeriodicParams)  # an internal model of the disturbance's period
+        period = self.params.period if periodic else None
+        range_ = self.params.period_range if periodic else None
         self.N = None if period is None else period / dt  # period in ticks (laws may round it)
-        self._next_estimate = None if period is not None or range_ is None else 3 * int(round(range_[1] / dt))
+        self.period_window = 0 if period is not None or range_ is None else 3 * int(round(range_[1] / dt))
+        self._next_estimate = self.period_window or None
         # Bookkeeping only for the laws that read it: P and PI skip it in the inner loop.
         self._track_dist = range_ is not None
         self._track_own = self._track_dist or self.uses_own_motion or self.params.feedforward
@@ -179,6 +220,10 @@ class FeedbackController(Controller):
         self._u2 = None if self.params.secondary is None else np.asarray(self.params.secondary.velocity)
         if self._u2 is not None and len(self._u2) != ndof:
             raise ValueError(f"secondary.velocity has {len(self._u2)} values, the robot takes {ndof}")
+
+    def memory(self):
+        """The histories of errors, own motion and disturbance, each ``(rows, dim)``."""
+        return [self.e_hist.buf, self.own.buf, self.dist.buf]
 
     def demand(self, task) -> np.ndarray:
         """Feature-space velocity demand ``c[k]`` (feature units/s), shape (m,)."""
@@ -232,7 +277,7 @@ class FeedbackController(Controller):
         if self._next_estimate is None or k < self._next_estimate:
             return False
         lo, hi = (int(round(T / self.dt)) for T in self.params.period_range)
-        window = np.array([self.dist[lag] for lag in range(min(3 * hi, k + 1))][::-1])
+        window = np.array([self.dist[lag] for lag in range(min(self.period_window, k + 1))][::-1])
         N = estimate_period(window, max(2, lo), hi)
         self._next_estimate = k + (N or hi)
         if N is None or N == self.N:

@@ -8,7 +8,7 @@ from pydantic import Field
 
 from ..registry import register
 from ..scenario.base import PositiveFloat
-from .feedback import FeedbackController, PeriodicParams, History
+from .feedback import FeedbackController, History, PeriodicParams, plant_response
 
 __all__ = ["Repetitive"]
 
@@ -52,15 +52,22 @@ class Repetitive(FeedbackController):
         self.r_hist = History(n_hist, dim)
         self.m = None
 
+    def memory(self):
+        """The feedback histories and the repetitive memory ``r``, each ``(rows, dim)``."""
+        return [*super().memory(), self.r_hist.buf]
+
     def lead_ticks(self):
         """Phase lead m (ticks): given, or the one that keeps the peak of |S| lowest (robustness)."""
         if self.params.lead != "auto":
             return int(min(self.params.lead, self.N - 2))
-        from ..analysis.loop import repetitive_lead
-
         # Up to a few closed-loop time constants plus the latency is where the best lead lies.
         span = self.delay + 2 + int(3 / (self.params.lambda_ * self.dt))
-        return repetitive_lead(self, self.dt, self.delay, range(min(span, self.N - 1)), self.dynamics)[0]
+        return _best_lead(self, self.dt, self.delay, range(min(span, self.N - 1)), self.dynamics)[0]
+
+    def settle(self):
+        """The lead, once the period is known: the law's linear model is then the one that runs."""
+        if self.N is not None:
+            self.m = self.lead_ticks()
 
     def demand(self, task):
         if self.track_period():
@@ -109,6 +116,42 @@ class Repetitive(FeedbackController):
         num = np.zeros(den_len)
         num[: den_len - m] = p.kr * qz[m:]
         return p.lambda_ * (1 + _tf_z_inverse(num, one - qz, dt))
+
+
+def _best_lead(controller, dt, delay, candidates, dynamics=None, n=4000):
+    """Phase lead m (ticks) of a repetitive controller that minimises the peak of ``|S|``.
+
+    At the harmonics the rejection is set by Q, whatever m; between them the
+    sensitivity peaks, and how high depends on how well ``z^m`` lines the
+    memory up with the closed-loop delay. The best m keeps that peak lowest.
+
+    Parameters
+    ----------
+    controller : Repetitive
+        Its ``m`` is set to each candidate in turn (its own frequency response is used).
+    dt : float
+    delay : int
+        Latency D of the plant (:func:`plant_response`).
+    candidates : iterable of int
+    dynamics : DynamicsParams, optional
+        Robot velocity loop of the plant model.
+    n : int
+        Frequencies of the grid up to Nyquist.
+
+    Returns
+    -------
+    (int, float)
+        The best m and its peak sensitivity.
+    """
+    f = np.linspace(0.0, 0.5 / dt, n, endpoint=False)[1:]
+    Gj = plant_response(f, dt, delay, dynamics)
+    best = None
+    for m in candidates:
+        controller.m = m
+        peak = float(np.max(1.0 / np.abs(1.0 + controller.frequency_response(f, dt) * Gj)))
+        if best is None or peak < best[1]:
+            best = (m, peak)
+    return best
 
 
 def _tf_z_inverse(num, den, dt):
