@@ -110,6 +110,42 @@ def _parser():
     return p
 
 
+def metrics_inputs(sim) -> dict:
+    """What the metrics read of a built simulation: ``summarize(log, **metrics_inputs(sim))``.
+
+    Examples
+    --------
+    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.sim.build import build
+    >>> sorted(metrics_inputs(build(load_scenario("scenarios/quickstart.yaml"), "scenarios")))
+    ['controller', 'look_axis', 'robot', 'scenario']
+    """
+    return {"scenario": sim.scenario, "controller": sim.controller, "robot": sim.robot,
+            "look_axis": sim.device.look_axis}
+
+
+def budget_inputs(sim, video: bool = False) -> dict:
+    """What the memory budget reads of a built simulation, and the plots' point cap it is handed.
+
+    ``video``: whether a video is written besides what ``output.video`` says (``--video``).
+    See :func:`medvs.sim.budget.memory_parts`.
+
+    Examples
+    --------
+    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.sim.build import build
+    >>> budget_inputs(build(load_scenario("scenarios/quickstart.yaml"), "scenarios"))["max_plot_points"]
+    20000
+    """
+    from .report.plots import MAX_PLOT_POINTS
+
+    delay, dynamics = sim.believed()
+    return {"scenario": sim.scenario, "devices": sim.devices, "reference": sim.layout.reference,
+            "controller": sim.controller, "delay": delay, "dynamics": dynamics, "dt": sim.dt,
+            "ndof": sim.robot.ndof, "n_robots": len(sim.world.robots), "max_plot_points": MAX_PLOT_POINTS,
+            "video": video}
+
+
 def _load(file, overrides):
     from .scenario.load import load_scenario
     from .sim.build import build
@@ -123,8 +159,8 @@ def cmd_validate(args):
 
     scn, sim = _load(args.file, args.overrides)
     lay = layout(scn, str(args.file))
-    devices = ", ".join(f"{n} ({p.type}{'/' + p.mode if hasattr(p, 'mode') else ''} on {lay.placements[n].on})"
-                        for n, p in lay.devices.items())
+    devices = ", ".join(f"{n} ({p.type}{'/' + p.mode if 'mode' in type(p).model_fields else ''} on "
+                        f"{lay.placements[n].on})" for n, p in lay.devices.items())
     if args.quiet:
         return 0
     print(f"{args.file}: valid scenario '{scn.name}' ({len(scn.features)} feature entries, "
@@ -234,8 +270,8 @@ def summary_rows(m, task="positioning", moves=True, by_unit=()):
         rows.append(("duty cycle, κ (1 − DC)", f"{_fmt(dc)}, "
                                                f"{_fmt(None if None in (dc, k) else k * (1 - dc), ' /m')}"))
     if moves and not needle:  # a needle's own path is in its row above
-        rows.append(("device path / straight line", f"{_fmt(m.get('camera_path_length_mm'), ' mm')} / "
-                                                    f"{_fmt(m.get('camera_straight_line_mm'), ' mm')} "
+        rows.append(("device path / straight line", f"{_fmt(m.get('device_path_length_mm'), ' mm')} / "
+                                                    f"{_fmt(m.get('device_straight_line_mm'), ' mm')} "
                                                     f"(ratio {_fmt(m.get('path_ratio'))})"))
         if task == "positioning":
             rows.append(("max retreat along viewing axis", _fmt(m.get("max_retreat_mm"), " mm")))
@@ -252,10 +288,10 @@ def _title(name, overrides, width=70):
     return text if len(text) <= width else text[: width - 1] + "…"
 
 
-def _optional_output(metrics, what, write, *args):
+def _optional_output(metrics, what, write, *args, **kwargs):
     """Write a plot or video; a failure is a warning in metrics.json, not a lost run."""
     try:
-        write(*args)
+        write(*args, **kwargs)
     except Exception as exc:  # noqa: BLE001 - the metrics of the run are still worth having
         text = describe(exc)
         metrics.setdefault("warnings", []).append(f"{what} not written: {text}")
@@ -274,7 +310,7 @@ def cmd_run(args):
     scn = load_scenario(args.file, args.overrides)
     out = resolve_out(args.out, args.force, scn.name, str(args.file))
     sim = build(scn, args.file.parent, str(args.file))
-    check_memory(sim, args.max_memory, str(args.file), video=args.video or scn.output.video)
+    check_memory(args.max_memory, str(args.file), **budget_inputs(sim, args.video))
     if args.verbose:
         for name, d in sim.devices.items():
             print(f"  device {name}: {d.modality.params.type} at {d.modality.rate_hz:g} Hz, every {d.every} "
@@ -286,16 +322,18 @@ def cmd_run(args):
         log = run(sim, _progress(args.quiet))
         wall = time.perf_counter() - t0
         _clear_progress(args.quiet)
-        metrics = summarize(log, sim)
+        metrics = summarize(log, **metrics_inputs(sim))
         metrics.update(seed=scn.seed, wall_time_s=round(wall, 3), medvs_version=__version__)
         write_resolved(scn, tmp / "scenario.resolved.yaml", args.file.parent)
         if scn.output.timeseries:
-            write_timeseries(log, sim, tmp / "timeseries.csv")
+            write_timeseries(log, tmp / "timeseries.csv")
         if scn.output.plots and log.n:
             from .report.plots import write_plots
 
-            _optional_output(metrics, "plots", write_plots, log, sim, tmp / "plots",
-                             _title(scn.name, args.overrides))
+            _optional_output(metrics, "plots", write_plots, log, tmp / "plots", title=_title(scn.name, args.overrides),
+                             stop_error=scn.run.stop_error, devices=sim.devices, phantom=sim.phantom,
+                             mount=sim.world.phantom, wTo_start=sim.wTo_start, wTc_star=sim.wTc_star,
+                             robot=sim.layout.robot, velocity_limits=sim.robot.velocity_limits())
         if (args.video or scn.output.video) and log.n:
             from .report.video import write_video
 
@@ -303,7 +341,8 @@ def cmd_run(args):
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))
-        print(_table(summary_rows(metrics, *run_task(sim), by_unit=error_by_unit(log) if log.n else ())))
+        task = run_task(sim.layout, sim.robot, sim.controller, sim.stack.features)
+        print(_table(summary_rows(metrics, *task, by_unit=error_by_unit(log) if log.n else ())))
         print(f"  results in {out}/")
     failed = metrics["status"] in FAILED if args.check else metrics["status"] == "error"
     return 1 if failed else 0
@@ -472,8 +511,9 @@ def phantom_rows(spec):
         notes = ([name] if names != [name] else []) + (["forbidden"] if forbidden else [])
         runs.append(", ".join(names) + (f"{NBSP}({f',{NBSP}'.join(notes)})" if notes else ""))
     rows = [("meshes", "; ".join(runs))]
-    rows += [(f"{kind} markers", ", ".join(m.name for m in getattr(spec.markers, field)))
-             for kind, field in (("point", "points"), ("line", "lines"), ("patch", "patches"))]
+    marks = spec.markers
+    rows += [(f"{kind} markers", ", ".join(m.name for m in of_kind))
+             for kind, of_kind in (("point", marks.points), ("line", marks.lines), ("patch", marks.patches))]
     return [(label, value) for label, value in rows if value]
 
 
@@ -532,7 +572,7 @@ def main(argv=None):
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except Exception as exc:  # noqa: BLE001 - a bug of ours: one line, the traceback on --verbose
-        if getattr(args, "verbose", False):
+        if args.verbose:  # every verb has it
             import traceback
 
             traceback.print_exc()

@@ -50,6 +50,7 @@ def _one_run(args):
     Whatever goes wrong inside one run is that run's status, so one failed
     seed is a row of the table, not the end of the comparison.
     """
+    from .cli import metrics_inputs
     from .metrics.summary import pose_errors, summarize
     from .scenario.load import validate_scenario
     from .sim.build import build
@@ -60,7 +61,7 @@ def _one_run(args):
         scn = validate_scenario(raw, file)
         sim = build(scn, base_dir, file)
         log = run(sim)
-        m = summarize(log, sim)
+        m = summarize(log, **metrics_inputs(sim))
     except Exception as exc:  # noqa: BLE001 - reported as this run's status
         return {"status": "error", "status_detail": describe(exc)}, np.zeros(0), np.zeros(0), np.zeros(0), []
     err_m, _ = pose_errors(log.cTo, scn.desired.cMo.T()) if log.n else (np.zeros(0), None)
@@ -88,13 +89,14 @@ def check_budget(scn, names, base_dir, file, limit_bytes, workers=None):
     Each controller's run is built (not run) and estimated by
     :func:`medvs.sim.budget.check_memory`; ``workers`` runs are in memory at once.
     """
+    from .cli import budget_inputs
+    from .scenario.load import validate_scenario
     from .sim.budget import estimate_memory
     from .sim.build import build
 
-    from .scenario.load import validate_scenario
-
     variants, jobs = _jobs(scn, names, 1, base_dir, file)
-    per_run = max(estimate_memory(build(validate_scenario(raw, file), base_dir, file)) for raw, _, _ in jobs)
+    per_run = max(estimate_memory(**budget_inputs(build(validate_scenario(raw, file), base_dir, file)))
+                  for raw, _, _ in jobs)
     n = workers or min(len(jobs), os.cpu_count() or 1)
     if per_run * n > limit_bytes:
         raise ConfigError(file, "run.duration", f"runs within the memory budget of {limit_bytes / 2**30:.3g} GiB "

@@ -3,7 +3,7 @@
 # 'arm', and the law commands 'arm' (Ŵ = −cVe: the target moves, not the
 # camera) until the plate is 135 mm in front of the laparoscope, the jaw tip
 # 4 mm above the organ below.
-# What to observe: the laparoscope does not move (camera_path_length_mm 0, the holder's
+# What to observe: the laparoscope does not move (device_path_length_mm 0, the holder's
 # effector fixed in trajectory_3d.png) while the arm's effector, 200 mm back
 # along the shaft, swings the instrument in; the dots go straight to their
 # desired positions in the image, as in eye-in-hand IBVS.

@@ -14,7 +14,7 @@
 # What to observe (timeseries.csv): force_force_N at 2 N (within 0.04 N after 0.1 s),
 # e_probe_vessel_theta ≈ 0 (within 0.001°), e_probe_qual (rad) from 2.4° to 0 in 0.44 s, then within
 # 0.7° (it trails the sliding ribs); the probe turns about the vessel, +3° then down to −15° as
-# the window slides (cam_tu*: θu of the probe in the world). docs/scenarios/us_force_scanning.md
+# the window slides (device_tu*: θu of the probe in the world). docs/scenarios/us_force_scanning.md
 # shows the B-mode with the confidence map, and these curves.
 name: us_force_scanning
 description: scanning along the body with a convex probe - contact force and vessel centring first, image confidence in their null space

@@ -197,6 +197,7 @@ def _metrics_elsewhere(name, env, opencv_plain):
 
 def run_metrics(name, overrides=()):
     """The metrics of one run of a shipped scenario, as metrics.json holds them."""
+    from medvs.cli import metrics_inputs
     from medvs.metrics.summary import summarize
     from medvs.scenario.load import load_scenario
     from medvs.sim.build import build
@@ -204,7 +205,7 @@ def run_metrics(name, overrides=()):
 
     path = SCENARIOS / f"{name}.yaml"
     sim = build(load_scenario(path, list(overrides)), path.parent, str(path))
-    return json.loads(json.dumps(summarize(run(sim), sim)))
+    return json.loads(json.dumps(summarize(run(sim), **metrics_inputs(sim))))
 
 
 def measure(name, draws=DRAWS, seed=0):

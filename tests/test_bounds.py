@@ -13,7 +13,7 @@ import yaml
 from pydantic import ValidationError
 
 from medvs import registry
-from medvs.cli import main
+from medvs.cli import budget_inputs, main, metrics_inputs
 from medvs.errors import ConfigError
 from medvs.phantom.phantom import PhantomSpec
 from medvs.scenario.load import validate_scenario
@@ -418,7 +418,7 @@ def test_controller_estimate_matches_its_histories():
     """A repetitive law with an 8 s period at 1 kHz keeps about 8000 ticks in each of its histories."""
     sim = _sim(device={"rate_hz": 1000.0}, controller={"type": "repetitive", "period": 8.0},
                timing={"delay_frames": 50})
-    part = next(p for p in budget.memory_parts(sim) if p.what.startswith("controller"))
+    part = next(p for p in budget.memory_parts(**budget_inputs(sim)) if p.what.startswith("controller"))
     ctrl = sim.controller
     real = _traced(lambda: ctrl.reset(sim.dt, sim.delay, sim.stack.dim, sim.robot.ndof, None))
     assert real > 1e6 and 1 / 1.5 < part.bytes / real < 1.5
@@ -431,8 +431,8 @@ def test_run_estimate_bounds_a_short_run():
 
     sim = _sim(device={"rate_hz": 1000.0, "check_occlusion": False}, run={"duration": 2.0, "stop_error": 0},
                output={"plots": False}, features=[{"type": "point", "markers": ["P1", "P2", "P3", "P4"] * 4}])
-    estimate = budget.estimate_memory(sim)
-    real = _traced(lambda: summarize(run(sim), sim))
+    estimate = budget.estimate_memory(**budget_inputs(sim))
+    real = _traced(lambda: summarize(run(sim), **metrics_inputs(sim)))
     assert 1 / 1.5 < estimate / real < 1.5
 
 
@@ -451,11 +451,14 @@ def test_plot_memory_stops_growing_where_plots_are_thinned(tmp_path):
         log.t, log.n = np.arange(n) * sim.dt, n
         return log
 
-    write_plots(stretched(100), sim, tmp_path / "warm", "t")  # imports and fonts, once
+    pieces = {"title": "t", "stop_error": sim.scenario.run.stop_error, "devices": sim.devices,
+              "phantom": sim.phantom, "mount": sim.world.phantom, "wTo_start": sim.wTo_start,
+              "wTc_star": sim.wTc_star, "robot": sim.layout.robot}
+    write_plots(stretched(100), tmp_path / "warm", **pieces)  # imports and fonts, once
     peaks = []
     for n in (3 * MAX_PLOT_POINTS, 12 * MAX_PLOT_POINTS):
         log = stretched(n)
-        peaks.append(_traced(lambda: write_plots(log, sim, tmp_path / str(n), "t")))
+        peaks.append(_traced(lambda: write_plots(log, tmp_path / str(n), **pieces)))
     assert peaks[1] < 2 * peaks[0]  # four times the ticks: unthinned plots would hold about four times more
 
 
@@ -473,15 +476,15 @@ def test_an_hour_at_10_khz_exits_2_with_the_estimate_before_allocating(tmp_path,
 
 def test_max_memory_raises_and_lowers_the_budget(tmp_path, capsys):
     sim = _sim(device={"rate_hz": 1000.0}, run={"duration": 600.0})
-    estimate = budget.estimate_memory(sim)
-    assert budget.check_memory(sim, estimate + 1) == estimate
+    estimate = budget.estimate_memory(**budget_inputs(sim))
+    assert budget.check_memory(estimate + 1, **budget_inputs(sim)) == estimate
     with pytest.raises(ConfigError) as info:
-        budget.check_memory(sim, estimate // 2, "s.yaml")
+        budget.check_memory(estimate // 2, "s.yaml", **budget_inputs(sim))
     assert info.value.path == "run" and "run.duration 600 s × 1000 Hz" in info.value.found
 
 
 def test_latency_and_images_are_counted():
     slow = _sim(timing={"processing_time": 10.0}, device={"rate_hz": 1000.0}, run={"duration": 60.0})
-    assert any("latency" in p.what and p.bytes > 10000 * 8 * 8 for p in budget.memory_parts(slow))
+    assert any("latency" in p.what and p.bytes > 10000 * 8 * 8 for p in budget.memory_parts(**budget_inputs(slow)))
     image = _sim(device={"mode": "image", "intrinsics": {"width": 1920, "height": 1080, "cx": 960, "cy": 540}})
-    assert any("frame" in p.what and p.bytes > 1920 * 1080 * 40 for p in budget.memory_parts(image))
+    assert any("frame" in p.what and p.bytes > 1920 * 1080 * 40 for p in budget.memory_parts(**budget_inputs(image)))

@@ -30,8 +30,8 @@ def test_run_quickstart_writes_a_complete_results_folder(tmp_path):
     assert "status" in r.stdout and "converged" in r.stdout
     m = json.loads((out / "metrics.json").read_text())
     for key in ("status", "convergence_time_s", "final_feature_error", "rms_feature_error",
-                "final_pose_error_mm", "final_pose_error_deg", "camera_path_length_mm",
-                "camera_straight_line_mm", "max_linear_velocity_mm_s", "max_cond_J", "seed"):
+                "final_pose_error_mm", "final_pose_error_deg", "device_path_length_mm",
+                "device_straight_line_mm", "max_linear_velocity_mm_s", "max_cond_J", "seed"):
         assert key in m
     assert m["status"] == "converged" and m["final_pose_error_mm"] < 5.0
     csv = (out / "timeseries.csv").read_text()

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from medvs.cli import metrics_inputs
 from medvs.controller.base import TaskState
 from medvs.controller.proportional import Proportional, ProportionalParams, adaptive_gain
 from medvs.metrics.summary import pose_error, summarize
@@ -43,7 +44,7 @@ def test_pbvs_on_a_pnp_pose_decays_geometrically_down_to_the_stop():
 
 def test_pbvs_camera_path_is_a_straight_line():
     log, sim = simulate(features=PBVS)
-    m = summarize(log, sim)
+    m = summarize(log, **metrics_inputs(sim))
     assert log.status == "converged"
     # Straight up to the screw motion within each tick of the exp-map integration.
     assert m["path_ratio"] == pytest.approx(1.0, abs=1e-4)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from medvs.cli import main
+from medvs.cli import main, metrics_inputs
 from medvs.geometry import T_from_pose
 from medvs.metrics.summary import summarize
 from medvs.phantom import load_phantom
@@ -27,7 +27,7 @@ IDEAL = ("phantom=needle_gel_vessel", "features=[{type: needle_target, device: t
 def _steer(*overrides):
     sim = build(load_scenario(STEERING, [*IDEAL, *overrides]), STEERING.parent, str(STEERING))
     log = run(sim)
-    return sim, log, summarize(log, sim)
+    return sim, log, summarize(log, **metrics_inputs(sim))
 
 
 def test_a_straight_needle_stops_where_it_enters_the_forbidden_vessel():

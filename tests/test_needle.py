@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from fdcheck import numeric_interaction, relative_error
+from medvs.cli import metrics_inputs
 from medvs.controller.base import TaskState
 from medvs.controller.needle_steering import NeedleSteering, required_curvature
 from medvs.feature.sensor.needle_target import NeedleTargetFeature
@@ -37,7 +38,7 @@ def _run(name, *overrides):
 @functools.lru_cache(maxsize=None)
 def steering(*overrides):
     sim, log = _run("needle_steering_3dus", *overrides)
-    return summarize(log, sim)
+    return summarize(log, **metrics_inputs(sim))
 
 
 # -- kinematics ---------------------------------------------------------------------------------------
@@ -230,13 +231,14 @@ def test_full_spinning_goes_straight():
 def test_a_needle_reports_its_shaft_angle_beside_the_pose_error_with_its_spun_roll():
     # One arc of curvature κ = 10 /m over 60 mm (to a tick, 0.02 mm): the shaft turns by κ s.
     sim, log = _run("needle_duty_cycle_curvature", "controller.duty_cycle=0")
-    assert summarize(log, sim)["shaft_angle_deg"] == pytest.approx(math.degrees(0.6), abs=math.degrees(2e-4))
+    assert summarize(log, **metrics_inputs(sim))["shaft_angle_deg"] == pytest.approx(math.degrees(0.6),
+                                                                                  abs=math.degrees(2e-4))
     # Steered: the angle between the tip path's last and first steps, whatever the bevel's roll.
     sim, log = _run("needle_steering_3dus", IDEAL)
     P = sim.robot.path
     d, d0 = P[-1] - P[-2], P[1] - P[0]
     tangent = math.degrees(math.acos(d @ d0 / np.linalg.norm(d) / np.linalg.norm(d0)))
-    m = summarize(log, sim)
+    m = summarize(log, **metrics_inputs(sim))
     shaft, roll_too = m["shaft_angle_deg"], m["final_pose_error_deg"]
     assert roll_too == pytest.approx(math.degrees(pose_error(log.cTo[-1], sim.scenario.desired.cMo.T())[1]))
     assert tangent > 5 and shaft == pytest.approx(tangent, abs=0.1) and abs(roll_too - shaft) > 10

@@ -73,7 +73,7 @@ CLAIMS = {
     "stereo_ibvs": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05,
     # The laparoscope does not move; the instrument reaches its target.
     "eye_to_hand_instrument": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05
-    and m["camera_path_length_mm"] == 0.0,
+    and m["device_path_length_mm"] == 0.0,
     # Force pressing on the soft pad converges; the stiff variant is in tests/test_force.py.
     "us_force_pressing": lambda m: m["status"] == "converged" and m["final_feature_error"] < 1e-4
     and m["convergence_time_s"] < 0.5,

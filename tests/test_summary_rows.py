@@ -27,7 +27,8 @@ def rows(stdout):
 
 def task(name, *overrides):
     path = SCENARIOS / f"{name}.yaml"
-    return run_task(build(load_scenario(path, overrides), path.parent, str(path)))
+    sim = build(load_scenario(path, overrides), path.parent, str(path))
+    return run_task(sim.layout, sim.robot, sim.controller, sim.stack.features)
 
 
 @pytest.mark.parametrize("name, kind, moves", [

@@ -121,7 +121,7 @@ def image_and_path(name):
         (ua, va), (ub, vb) = p[0], p[-1]
         L = math.hypot(ub - ua, vb - va) or 1.0
         dev = max(dev or 0.0, max(abs((u - ua) * (vb - va) - (v - va) * (ub - ua)) / L for u, v in p))
-    cam = [tuple(1e3 * float(r[c]) for c in ("cam_x", "cam_y", "cam_z")) for r in rows]
+    cam = [tuple(1e3 * float(r[c]) for c in ("device_x", "device_y", "device_z")) for r in rows]
     a, b = cam[0], cam[-1]
     ab = [y - x for x, y in zip(a, b)]
     n = math.sqrt(sum(c * c for c in ab))

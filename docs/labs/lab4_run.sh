@@ -142,7 +142,7 @@ for dc in ("0", "0.25", "0.5", "0.75", "0.9", "1"):
     if r:
         info = r.get("robot_info") or {}
         rows = list(csv.DictReader(open(out / f"dc_{dc}" / "timeseries.csv")))
-        tip = np.array([[float(row[f"cam_{a}"]) for a in "xyz"] for row in rows])
+        tip = np.array([[float(row[f"device_{a}"]) for a in "xyz"] for row in rows])
         law = 10 * (1 - float(dc))
         if law > 0:
             fitted = 1 / fit_circle(tip)[1]

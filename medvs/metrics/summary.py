@@ -113,7 +113,7 @@ def tracking_metrics(log, cdTo, steady_after):
 TASKS = ("positioning", "scanning", "insertion", "sweep")
 
 
-def run_task(sim):
+def run_task(layout, robot, controller, features):
     """What a run's scenario asks for, which decides the rows of its terminal summary.
 
     The rule, first match wins:
@@ -128,7 +128,14 @@ def run_task(sim):
 
     Parameters
     ----------
-    sim : Simulation
+    layout : Layout
+        Where the reference device is, and which robot is commanded.
+    robot : Robot
+        The commanded robot (:attr:`~medvs.robot.base.Robot.inserts`).
+    controller : Controller
+        Its law (:attr:`~medvs.controller.base.Controller.aims`).
+    features : list of Feature
+        Every feature of the run (:attr:`~medvs.feature.base.Feature.pins_place`).
 
     Returns
     -------
@@ -146,13 +153,14 @@ def run_task(sim):
     ...        "controller": {"type": "p", "lambda": 0.8},
     ...        "start": {"cMo": {"t_mm": [0, 0, 450], "rpy_deg": [180, 0, 0]}},
     ...        "desired": {"cMo": {"t_mm": [0, 0, 300], "rpy_deg": [180, 0, 0]}}}
-    >>> run_task(build(validate_scenario(scn)))          # shipped phantoms only: any cwd, any install
+    >>> sim = build(validate_scenario(scn))          # shipped phantoms only: any cwd, any install
+    >>> run_task(sim.layout, sim.robot, sim.controller, sim.stack.features)
     ('positioning', True)
     """
-    moves = sim.layout.placements[sim.layout.reference].on == sim.layout.robot
-    if sim.robot.inserts:
-        return ("insertion" if sim.controller.aims else "sweep"), moves
-    if not any(f.pins_place for f in sim.stack.features):
+    moves = layout.placements[layout.reference].on == layout.robot
+    if robot.inserts:
+        return ("insertion" if controller.aims else "sweep"), moves
+    if not any(f.pins_place for f in features):
         return "scanning", moves
     return "positioning", moves
 
@@ -194,13 +202,22 @@ def _finite(x):
     return x if math.isfinite(x) else None
 
 
-def summarize(log, sim) -> dict:
+def summarize(log, *, scenario, controller, robot, look_axis) -> dict:
     """Metrics of a finished run.
 
     Parameters
     ----------
     log : Log
-    sim : Simulation
+    scenario : Scenario
+        Its ``desired.cMo`` and steady window (``run.steady_after``, ``run.duration``).
+    controller : Controller
+        Its own facts (:meth:`~medvs.controller.base.Controller.info`).
+    robot : Robot
+        The commanded robot: its facts and metrics (:meth:`~medvs.robot.base.Robot.info`,
+        :meth:`~medvs.robot.base.Robot.metrics`).
+    look_axis : int
+        The reference device's viewing axis (0, 1, 2: x, y, z of its frame), along which
+        ``max_retreat_mm`` is measured.
 
     Returns
     -------
@@ -209,16 +226,16 @@ def summarize(log, sim) -> dict:
         docs/results.md.
     """
     with np.errstate(all="ignore"):  # a diverged run's overflow becomes null in metrics.json
-        return _summarize(log, sim)
+        return _summarize(log, scenario, controller, robot, look_axis)
 
 
-def _summarize(log, sim) -> dict:
+def _summarize(log, scenario, controller, robot, look_axis) -> dict:
     k = log.n
     out = {"status": log.status, "status_detail": log.status_detail, "iterations": int(k),
            "simulated_time_s": float(log.t[-1]) if k else 0.0}
     if k == 0:
         return out
-    cdTo = sim.scenario.desired.cMo.T()
+    cdTo = scenario.desired.cMo.T()
     terr, rerr = pose_error(log.cTo[-1], cdTo)
     pos = log.wTc[:, :3, 3]
     path = float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
@@ -227,7 +244,7 @@ def _summarize(log, sim) -> dict:
     ang = np.linalg.norm(log.v[:, 3:], axis=1)
     # Excursion along the initial viewing axis (a camera's optical axis, a probe's depth axis),
     # positive when the device backs away.
-    axis0 = log.wTc[0, :3, sim.device.look_axis]
+    axis0 = log.wTc[0, :3, look_axis]
     retreat = float(np.max(-(pos - pos[0]) @ axis0))
     out.update({
         "convergence_time_s": float(log.t[-1]) if log.status == "converged" else None,
@@ -237,8 +254,8 @@ def _summarize(log, sim) -> dict:
         "rms_feature_error": float(math.sqrt(np.mean(log.enorm**2))),
         "final_pose_error_mm": terr * 1e3,
         "final_pose_error_deg": math.degrees(rerr),
-        "camera_path_length_mm": path * 1e3,
-        "camera_straight_line_mm": straight * 1e3,
+        "device_path_length_mm": path * 1e3,
+        "device_straight_line_mm": straight * 1e3,
         # A ratio to a near-zero straight line (pure rotation) says nothing.
         "path_ratio": _finite(path / straight) if straight > 1e-3 else None,
         "max_retreat_mm": round(max(0.0, retreat) * 1e3, 9),  # no 1e-30 from rounding noise
@@ -246,15 +263,11 @@ def _summarize(log, sim) -> dict:
         "max_angular_velocity_deg_s": math.degrees(float(ang.max())),
         "max_cond_J": _finite(log.cond.max()),
     })
-    out["controller_info"] = sim.controller.info()
-    robot_info = sim.robot.info()
+    out["controller_info"] = controller.info()
+    robot_info = robot.info()
     if robot_info:  # a robot's own facts: a needle's insertion depth and spins
         out["robot_info"] = robot_info
-    if sim.robot.inserts:  # the tip (the reference device) to where desired.cMo puts it: the target
-        out["targeting_error_mm"] = terr * 1e3
-        # The law spins the bevel about the shaft: its roll is no goal, the shaft's direction is.
-        z, zd = log.cTo[-1][2, :3], cdTo[2, :3]  # the tip's z (the shaft) in the phantom frame
-        out["shaft_angle_deg"] = math.degrees(math.atan2(float(np.linalg.norm(np.cross(z, zd))), float(z @ zd)))
-    steady = sim.scenario.run.steady_after
-    out.update(tracking_metrics(log, cdTo, 0.5 * sim.scenario.run.duration if steady is None else steady))
+    out.update(robot.metrics(log.cTo[-1], cdTo))  # a needle's targeting error
+    steady = scenario.run.steady_after
+    out.update(tracking_metrics(log, cdTo, 0.5 * scenario.run.duration if steady is None else steady))
     return out

@@ -175,30 +175,41 @@ def _triad(ax, T, scale, alpha=1.0):
         ax.plot(*np.column_stack([a, b]) * 1e3, color=c, lw=2, alpha=alpha)
 
 
-def plot_trajectory_3d(log, sim, title, path):
-    """Paths in the world frame: the reference device, every robot's effector, the phantom."""
+def plot_trajectory_3d(log, phantom, mount, wTo_start, wTc_star, robot, title, path):
+    """Paths in the world frame: the reference device, every robot's effector, the phantom.
+
+    Parameters
+    ----------
+    log : Log
+    phantom : Phantom
+        Its meshes and markers, drawn at ``wTo_start``.
+    mount : Mount
+        Where the phantom is: ``on`` a robot (then drawn at the end too, at ``T`` on its effector)
+        or the world.
+    wTo_start, wTc_star : ndarray, shape (4, 4)
+        The phantom at t = 0 and the reference device at the desired pose, in the world.
+    robot : str
+        The commanded robot.
+    """
     plt, fig = _figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     extent = []
-    wTo = sim.wTo_start
+    wTo = wTo_start
     poses = [(wTo, 0.35)]
-    carrier = sim.layout.phantom_at.on
-    if carrier in log.robots:  # a carried phantom (an instrument): at the start, faded, and at the end
-        poses = [(wTo, 0.12), (log.robots_wTe[-1, log.robots.index(carrier)] @ sim.world.phantom.T, 0.45)]
+    if mount.on in log.robots:  # a carried phantom (an instrument): at the start, faded, and at the end
+        poses = [(wTo, 0.12), (log.robots_wTe[-1, log.robots.index(mount.on)] @ mount.T, 0.45)]
     for T, alpha in poses:
-        for mesh, tissue in sim.phantom.meshes():
+        for mesh, tissue in phantom.meshes():
             m = mesh.copy().apply_transform(T)
             extent.append(m.bounds * 1e3)
             ax.plot_trisurf(*(m.vertices * 1e3).T, triangles=m.faces, color=np.array(tissue.color) / 255,
                             alpha=alpha, linewidth=0)
-    P = (sim.phantom.points @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3
+    P = (phantom.points @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3
     if len(P):
         ax.scatter(*P.T, color="k", s=12, label="markers (at start)")
     pos = log.wTc[:, :3, 3] * 1e3
-    device = sim.layout.reference
-    ax.plot(*pos.T, color="C0", lw=2, label=f"{device} path")
+    ax.plot(*pos.T, color="C0", lw=2, label=f"{log.reference} path")
     ax.scatter(*pos[0], color="C0", marker="o", s=40, label="start")
-    wTc_star = sim.wTc_star
     ax.scatter(*wTc_star[:3, 3] * 1e3, color="C3", marker="x", s=60, label="desired")
     ax.plot(*np.column_stack([pos[0], wTc_star[:3, 3] * 1e3]), color="0.5", ls="--", lw=1,
             label="straight line")
@@ -206,7 +217,7 @@ def plot_trajectory_3d(log, sim, title, path):
     _triad(ax, log.wTc[0], scale, 0.5)
     _triad(ax, wTc_star, scale)
     robot_paths = []
-    if len(sim.world.robots) > 1:  # every arm, so that who moves is seen
+    if len(log.robots) > 1:  # every arm, so that who moves is seen
         for j, name in enumerate(log.robots):
             rp = log.robots_wTe[:, j, :3, 3] * 1e3
             ax.plot(*rp.T, color=f"C{j + 4}", lw=1.5, ls=":", label=f"robot {name} effector")
@@ -224,7 +235,7 @@ def plot_trajectory_3d(log, sim, title, path):
     # Look across the path, not along it: the default view can line up with it.
     d = pos[-1] - pos[0]
     if np.hypot(d[0], d[1]) < 1e-6 and robot_paths:  # a fixed device: look across the moving arm
-        arm = robot_paths[log.robots.index(sim.layout.robot)]  # the commanded one: the others may not move
+        arm = robot_paths[log.robots.index(robot)]  # the commanded one: the others may not move
         d = arm[-1] - arm[0]
     azim = np.degrees(np.arctan2(d[1], d[0])) + 90.0 if np.hypot(d[0], d[1]) > 1e-6 else -60.0
     ax.view_init(elev=25, azim=azim)
@@ -233,25 +244,43 @@ def plot_trajectory_3d(log, sim, title, path):
     save_figure(fig, path)
 
 
-def write_plots(log, sim, folder: Path, title=None):
+def write_plots(log, folder: Path, *, title, stop_error, devices, phantom, mount, wTo_start, wTc_star, robot,
+                velocity_limits=(None, None)):
     """Write the standard plots, then each device's own, into ``folder``; returns their paths.
 
-    ``title`` (default: the scenario name) heads every plot; ``medvs run``
-    appends its ``--set`` overrides so that variants are told apart.
+    Parameters
+    ----------
+    log : Log
+        The finished run; drawn thinned to :data:`MAX_PLOT_POINTS` rows.
+    folder : Path
+    title : str
+        Heads every plot: ``medvs run`` gives the scenario name and its ``--set`` overrides, so
+        that variants are told apart.
+    stop_error : float
+        The convergence threshold (``run.stop_error``), drawn on ‖e‖.
+    devices : dict
+        Device name → :class:`~medvs.sim.build.DeviceRun`: each modality draws its own plots of
+        its features.
+    phantom, mount, wTo_start, wTc_star, robot
+        As :func:`plot_trajectory_3d` reads them.
+    velocity_limits : (float or None, float or None)
+        The commanded robot's (:meth:`~medvs.robot.base.Robot.velocity_limits`).
+
+    Returns
+    -------
+    dict
+        Plot name → path; a device's are ``"<device>:<stem>"``.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    title = title or sim.scenario.name
     log = log.thinned(MAX_PLOT_POINTS)
     out = {"error": folder / "error_norm.png", "velocity": folder / "velocity.png",
            "trajectory": folder / "trajectory_3d.png"}
-    plot_error(log, title, out["error"], sim.scenario.run.stop_error)
-    robot = sim.layout.robots[sim.layout.robot]
-    plot_velocity(log, title, out["velocity"], (getattr(robot, "max_linear_velocity", None),
-                                                getattr(robot, "max_angular_velocity", None)))
-    plot_trajectory_3d(log, sim, title, out["trajectory"])
-    several = len(sim.devices) > 1
-    for name, d in sim.devices.items():
+    plot_error(log, title, out["error"], stop_error)
+    plot_velocity(log, title, out["velocity"], velocity_limits)
+    plot_trajectory_3d(log, phantom, mount, wTo_start, wTc_star, robot, title, out["trajectory"])
+    several = len(devices) > 1
+    for name, d in devices.items():
         paths = d.modality.plots(name, log, log.device_columns[name], d.stack.features, d.frame_star, title,
                                  folder, f"_{name}" if several else "")
         out.update({f"{name}:{p.stem}": p for p in paths})

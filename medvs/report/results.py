@@ -23,7 +23,7 @@ def _cells(a):
     return ["" if not np.isfinite(x) else repr(float(x)) for x in a]
 
 
-def write_timeseries(log, sim, path: Path):
+def write_timeseries(log, path: Path):
     """timeseries.csv: one row a control tick (see docs/results.md for the columns).
 
     After the task columns come each device's own (a camera's ``px_*``),
@@ -36,7 +36,7 @@ def write_timeseries(log, sim, path: Path):
               + [f"e_{l}" for l in labels] + ["e_norm"]
               + [f"v_{c}" for c in ("x", "y", "z", "wx", "wy", "wz")]
               + [f"u_{j}" for j in range(log.u.shape[1])]
-              + [f"cam_{c}" for c in ("x", "y", "z", "tux", "tuy", "tuz")]
+              + [f"device_{c}" for c in ("x", "y", "z", "tux", "tuy", "tuz")]
               + ["cond_J"] + device_header)
     with open(path, "w") as fh:
         fh.write(",".join(header) + "\n")

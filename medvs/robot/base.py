@@ -103,6 +103,42 @@ class Robot(ABC):
         """Facts of the run the robot alone knows, for ``metrics.json``'s ``robot_info`` (default: none)."""
         return {}
 
+    def velocity_limits(self) -> tuple:
+        """The saturations of a 6-DOF command's norms, ``(|v| m/s, |ω| rad/s)``, None where unset
+        (default: none), which the velocity plot draws.
+
+        Examples
+        --------
+        >>> from medvs.robot.ideal import IdealRobot, IdealRobotParams
+        >>> IdealRobot(IdealRobotParams(max_linear_velocity=0.05), np.eye(4), 0.01).velocity_limits()
+        (0.05, None)
+        """
+        return None, None
+
+    def metrics(self, cTo: np.ndarray, cdTo: np.ndarray) -> dict:
+        """The run's metrics the robot's own task defines, for ``metrics.json`` (default: none).
+
+        Parameters
+        ----------
+        cTo : ndarray, shape (4, 4)
+            The phantom's true pose in the reference device's frame at the last tick.
+        cdTo : ndarray, shape (4, 4)
+            The same at the desired pose (``desired.cMo``).
+
+        Returns
+        -------
+        dict
+            Keys documented in docs/results.md; none for a carrier, whose final
+            pose error is the run's.
+
+        Examples
+        --------
+        >>> from medvs.robot.ideal import IdealRobot, IdealRobotParams
+        >>> IdealRobot(IdealRobotParams(), np.eye(4), 0.01).metrics(np.eye(4), np.eye(4))
+        {}
+        """
+        return {}
+
     @abstractmethod
     def jacobian(self) -> np.ndarray:
         """``eJe``: effector twist (effector frame, m/s and rad/s) per unit command, shape (6, ndof)."""

@@ -85,6 +85,10 @@ class IdealRobot(VelocityRobot):
     _J = np.eye(6)
     _J.flags.writeable = False
 
+    def velocity_limits(self):
+        """``(max_linear_velocity, max_angular_velocity)`` of its parameters (m/s, rad/s; None: unset)."""
+        return self.params.max_linear_velocity, self.params.max_angular_velocity
+
     def jacobian(self) -> np.ndarray:
         """``eJe``: effector twist per unit command, identity for this carrier, shape (6, 6)."""
         return self._J

@@ -31,7 +31,7 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Field
 
-from ..geometry import exp_twist
+from ..geometry import exp_twist, inverse
 from ..registry import register
 from ..scenario.base import NonNegFloat, PositiveFloat
 from .base import STEEL, Instrument, Robot, RobotParams
@@ -203,6 +203,27 @@ class Needle(Robot):
                 "path_length_mm": float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1))) * 1e3,
                 "spins": abs(self.spin) / (2 * math.pi),
                 "curvature_1_m": self.kappa}
+
+
+    def metrics(self, cTo, cdTo) -> dict:
+        """The tip (the reference device) to where ``desired.cMo`` puts it, the target, at the end.
+
+        ``targeting_error_mm`` is the tip's distance to it (mm); ``shaft_angle_deg`` the angle
+        between the shaft (the tip's z) and its desired direction (deg): the law spins the bevel
+        about the shaft, so its roll is no goal.
+
+        Examples
+        --------
+        >>> from medvs.geometry import T_from_pose
+        >>> n = Needle(NeedleParams(), np.eye(4), 0.01)
+        >>> m = n.metrics(T_from_pose([0, 0.003, 0.004], [0, 0, 0]), T_from_pose([0, 0, 0], [0.1, 0, 0]))
+        >>> round(m["targeting_error_mm"], 9), round(m["shaft_angle_deg"], 6)
+        (5.0, 5.729578)
+        """
+        z, zd = cTo[2, :3], cdTo[2, :3]  # the tip's z (the shaft) in the phantom frame
+        return {"targeting_error_mm": float(np.linalg.norm((cdTo @ inverse(cTo))[:3, 3])) * 1e3,
+                "shaft_angle_deg": math.degrees(math.atan2(float(np.linalg.norm(np.cross(z, zd))),
+                                                           float(z @ zd)))}
 
 
 def fit_circle(P):

@@ -1,4 +1,4 @@
-"""The memory a run will allocate, estimated from the built simulation before it starts.
+"""The memory a run will allocate, estimated from the pieces of the built simulation before it starts.
 
 A run preallocates its log (:class:`~medvs.sim.log.Log`, one row a control
 tick), its controller keeps histories that reach a period or the latency
@@ -69,97 +69,109 @@ def log_bytes(n: int, dim: int, n_columns: int, ndof: int, n_robots: int = 1, n_
     return n * Log.row_bytes(dim, ndof, n_columns, n_robots, n_devices)
 
 
-def _log_shape(sim):
-    """``(dim, device columns, ndof, robots, devices)`` of the run's log."""
-    cols = sum(len(d.modality.log_columns(d.stack.features)) for d in sim.devices.values())
-    return sim.stack.dim, cols, sim.robot.ndof, len(sim.world.robots), len(sim.devices)
+def _log_shape(devices):
+    """``(dim, device columns, devices)`` of the run's log."""
+    dim = sum(d.stack.dim for d in devices.values())
+    cols = sum(len(d.modality.log_columns(d.stack.features)) for d in devices.values())
+    return dim, cols, len(devices)
 
 
-def _controller_rows(sim) -> int:
-    """Rows the controller's histories hold, each ``dim`` floats wide.
+def _controller_rows(controller, dt, delay, dynamics, ndof):
+    """Rows and online-estimate window of the controller's memory, each row ``dim`` floats wide.
 
     A copy of the controller is reset with zero-width rows: it allocates
-    nothing, and its histories (``History`` buffers, sized by the law from the
-    period, the period range and the latency) say how long they are.
+    nothing, and its :meth:`~medvs.controller.base.Controller.memory`, sized by
+    the law from the period, the period range and the latency, says how long it is.
     """
-    from ..controller.feedback import History
-
-    ctrl = type(sim.controller)(sim.controller.params)
-    delay, dynamics = sim.believed()
-    ctrl.reset(sim.dt, delay, 0, sim.robot.ndof, dynamics)
-    return sum(len(h.buf) for h in vars(ctrl).values() if isinstance(h, History))
+    ctrl = type(controller)(controller.params)
+    ctrl.reset(dt, delay, 0, ndof, dynamics)
+    return sum(len(a) for a in ctrl.memory()), ctrl.period_window
 
 
-def _controller_part(sim) -> Part:
-    """The controller's histories, allocated whole when the run starts, whatever its length."""
-    dim = sim.stack.dim
-    rows = _controller_rows(sim)
-    size = rows * (8 * dim)
-    params = sim.controller.params
-    if getattr(params, "period_range", None) is not None and params.period is None:
-        # The online period estimate stacks three longest periods of the disturbance (one view
-        # object a row, then copies of the window) each time it runs.
-        size += 3 * ticks(params.period_range[1], sim.dt) * (_OBJECT + 4 * 8 * dim)
+def _controller_part(controller, dt, delay, dynamics, ndof, dim) -> Part:
+    """The controller's memory, allocated whole when the run starts, whatever its length."""
+    rows, window = _controller_rows(controller, dt, delay, dynamics, ndof)
+    # The online period estimate stacks its window (one view object a row, then copies of it)
+    # each time it runs.
+    size = rows * (8 * dim) + window * (_OBJECT + 4 * 8 * dim)
     return Part(size, f"controller histories of {rows:,} ticks × {dim} values (controller.period, "
                       "controller.period_range, timing.delay_frames, timing.processing_time)")
 
 
-def _latency_part(sim) -> Part:
+def _latency_part(devices, reference, n, ndof) -> Part:
     """Measurements wait out the latency in a queue, and the commands since the last one are kept."""
-    dim, cols, ndof, _, _ = _log_shape(sim)
-    n = ticks(sim.scenario.run.duration, sim.dt)
-    waiting = sum(min(d.delay // d.every + 1, n // d.every + 1) for d in sim.devices.values())
-    commands = min(sim.delay + sim.frame_every + 1, n)
+    dim, cols, _ = _log_shape(devices)
+    ref = devices[reference]
+    waiting = sum(min(d.delay // d.every + 1, n // d.every + 1) for d in devices.values())
+    commands = min(ref.delay + ref.every + 1, n)
     # A waiting measurement holds s, e, L (8 dim values) and its frame (about its logged columns).
     size = waiting * (8 * (8 * dim + cols) + cols + 5 * _OBJECT) + commands * (8 * ndof + _OBJECT)
     return Part(size, f"{waiting:,} measurements and {commands:,} commands held during the latency "
                       "(timing.delay_frames, timing.processing_time, device.rate_hz)")
 
 
-def _image_part(sim, video: bool) -> Part:
+def _image_part(devices, reference, video: bool) -> Part:
     """One frame at a time per device, as each modality says (:meth:`Modality.frame_bytes`)."""
-    video = video or sim.scenario.output.video
-    size = sum(d.modality.frame_bytes(video and d is sim.reference) for d in sim.devices.values())
+    size = sum(d.modality.frame_bytes(video and name == reference) for name, d in devices.items())
     return Part(size, "acquiring and drawing one frame of each device (the devices' image sizes)")
 
 
-def after_run_bytes(n: int, dim: int, plots: bool) -> int:
+def after_run_bytes(n: int, dim: int, max_plot_points: int = 0) -> int:
     """Bytes the metrics, then the plots, work with over a log of ``n`` ticks (the larger of the two).
 
-    Plots draw at most :data:`~medvs.report.plots.MAX_PLOT_POINTS` rows, so
-    their part stops growing there.
+    Parameters
+    ----------
+    n, dim : int
+        Ticks and task components of the log.
+    max_plot_points : int
+        Rows the plots draw at most (the report's cap, its caller's to give;
+        0: no plots), so their part stops growing there.
 
     Examples
     --------
-    >>> after_run_bytes(1000, 8, plots=False), after_run_bytes(1000, 8, plots=True)
+    >>> after_run_bytes(1000, 8), after_run_bytes(1000, 8, max_plot_points=20_000)
     (320000, 864000)
     """
-    from ..report.plots import MAX_PLOT_POINTS
-
-    plot = _PLOT_LINE_PER_TICK * (min(dim, _PLOTTED_COMPONENTS) + 1) * min(n, MAX_PLOT_POINTS) if plots else 0
+    plot = _PLOT_LINE_PER_TICK * (min(dim, _PLOTTED_COMPONENTS) + 1) * min(n, max_plot_points)
     return max(_METRICS_PER_TICK * n, plot)
 
 
-def _ticks_part(sim) -> Part:
+def _ticks_part(scenario, devices, dt, ndof, n_robots, max_plot_points) -> Part:
     """The log, then the metrics and the plots over it: all scale with the ticks."""
-    scn = sim.scenario
-    n = ticks(scn.run.duration, sim.dt)
-    dim, cols, ndof, n_robots, n_devices = _log_shape(sim)
-    plots = scn.output.plots
-    total = log_bytes(n, dim, cols, ndof, n_robots, n_devices) + after_run_bytes(n, dim, plots)
+    n = ticks(scenario.run.duration, dt)
+    dim, cols, n_devices = _log_shape(devices)
+    plots = scenario.output.plots
+    total = log_bytes(n, dim, cols, ndof, n_robots, n_devices) + after_run_bytes(n, dim, max_plot_points * plots)
     return Part(total,
-                f"{n:,} ticks (run.duration {scn.run.duration:g} s × {1 / sim.dt:g} Hz, "
+                f"{n:,} ticks (run.duration {scenario.run.duration:g} s × {1 / dt:g} Hz, "
                 f"timing.control_rate_hz or device.rate_hz) × {total // max(n, 1):,} B of log, "
                 f"metrics{' and plots' if plots else ''}")
 
 
-def memory_parts(sim, video: bool = False) -> list[Part]:
-    """What a run of ``sim`` allocates, part by part, largest first.
+def memory_parts(*, scenario, devices, reference, controller, delay, dynamics, dt, ndof, n_robots,
+                 max_plot_points, video=False) -> list[Part]:
+    """What a run allocates, part by part, largest first, from the pieces of its built simulation.
 
     Parameters
     ----------
-    sim : Simulation
-        Built by :func:`medvs.sim.build.build`, not yet run.
+    scenario : Scenario
+        Its ``run.duration`` and ``output`` (plots, video).
+    devices : dict
+        Device name → :class:`~medvs.sim.build.DeviceRun` (modality, clock, features).
+    reference : str
+        The reference device: its latency holds the commands, its frames make the video.
+    controller : Controller
+        Built, not yet reset: a copy of it is reset to read its :meth:`memory`.
+    delay : int
+        The latency (ticks) the controller believes, and ``dynamics`` the robot dynamics it
+        believes (:meth:`Simulation.believed`): they size its histories.
+    dt : float
+        Control period (s).
+    ndof, n_robots : int
+        Size of the command; robots in the log.
+    max_plot_points : int
+        Rows the plots draw at most (:data:`medvs.report.plots.MAX_PLOT_POINTS`, handed down by
+        the command that writes them).
     video : bool
         Whether a video is written besides what ``output.video`` says (``--video``).
 
@@ -172,28 +184,35 @@ def memory_parts(sim, video: bool = False) -> list[Part]:
 
     Examples
     --------
+    >>> from medvs.cli import budget_inputs
     >>> from medvs.scenario.load import load_scenario
     >>> from medvs.sim.build import build
     >>> sim = build(load_scenario("scenarios/quickstart.yaml"), "scenarios")
-    >>> memory_parts(sim)[0].what.split(" (")[0]
+    >>> memory_parts(**budget_inputs(sim))[0].what.split(" (")[0]
     '301 ticks'
     """
-    parts = [_ticks_part(sim), _controller_part(sim), _latency_part(sim), _image_part(sim, video)]
+    n = ticks(scenario.run.duration, dt)
+    dim = _log_shape(devices)[0]
+    parts = [_ticks_part(scenario, devices, dt, ndof, n_robots, max_plot_points),
+             _controller_part(controller, dt, delay, dynamics, ndof, dim),
+             _latency_part(devices, reference, n, ndof),
+             _image_part(devices, reference, video or scenario.output.video)]
     return sorted(parts, key=lambda part: -part.bytes)
 
 
-def estimate_memory(sim, video: bool = False) -> int:
-    """Bytes a run of ``sim`` is expected to allocate (the sum of :func:`memory_parts`).
+def estimate_memory(**pieces) -> int:
+    """Bytes a run is expected to allocate (the sum of :func:`memory_parts`, given the same pieces).
 
     Examples
     --------
+    >>> from medvs.cli import budget_inputs
     >>> from medvs.scenario.load import load_scenario
     >>> from medvs.sim.build import build
     >>> sim = build(load_scenario("scenarios/quickstart.yaml"), "scenarios")
-    >>> estimate_memory(sim) // 1000      # kB: 301 ticks at 30 Hz
+    >>> estimate_memory(**budget_inputs(sim)) // 1000      # kB: 301 ticks at 30 Hz
     496
     """
-    return sum(part.bytes for part in memory_parts(sim, video))
+    return sum(part.bytes for part in memory_parts(**pieces))
 
 
 def format_bytes(n: int) -> str:
@@ -207,19 +226,17 @@ def format_bytes(n: int) -> str:
     return f"{n / 2**20:.0f} MiB" if n < 2**30 else f"{n / 2**30:.1f} GiB"
 
 
-def check_memory(sim, limit_bytes: int, file: str = "<scenario>", video: bool = False) -> int:
+def check_memory(limit_bytes: int, file: str = "<scenario>", **pieces) -> int:
     """Refuse a run whose estimated memory exceeds ``limit_bytes``, before it allocates anything large.
 
     Parameters
     ----------
-    sim : Simulation
-        Built, not yet run.
     limit_bytes : int
         The budget (``--max-memory``; :data:`DEFAULT_LIMIT` by default).
     file : str
         The scenario file, for the message.
-    video : bool
-        Whether a video is written besides what ``output.video`` says (``--video``).
+    **pieces
+        What :func:`memory_parts` reads of the built, not yet run, simulation.
 
     Returns
     -------
@@ -235,17 +252,18 @@ def check_memory(sim, limit_bytes: int, file: str = "<scenario>", video: bool = 
 
     Examples
     --------
+    >>> from medvs.cli import budget_inputs
     >>> from medvs.scenario.load import load_scenario
     >>> from medvs.sim.build import build
     >>> sim = build(load_scenario("scenarios/quickstart.yaml", ["device.rate_hz=10000",
     ...                                                          "run.duration=3600"]), "scenarios")
     >>> try:
-    ...     check_memory(sim, DEFAULT_LIMIT, "q.yaml")
+    ...     check_memory(DEFAULT_LIMIT, "q.yaml", **budget_inputs(sim))
     ... except ConfigError as exc:
     ...     print(exc.path, "|", exc.expected, "|", exc.found.split(" (")[0])
     run | a run within the memory budget of 2.0 GiB (--max-memory) | an estimated 36.7 GiB, mostly 36,000,001 ticks
     """
-    parts = memory_parts(sim, video)
+    parts = memory_parts(**pieces)
     total = sum(part.bytes for part in parts)
     if total > limit_bytes:
         raise ConfigError(file, "run", f"a run within the memory budget of {format_bytes(limit_bytes)} "

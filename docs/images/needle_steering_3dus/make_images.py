@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from medvs.cli import metrics_inputs
 from medvs.geometry import inverse
 from medvs.metrics.summary import summarize
 from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
@@ -24,7 +25,7 @@ SCENARIO = HERE.parents[2] / "scenarios" / "needle_steering_3dus.yaml"
 def insertion(*overrides):
     sim = build(load_scenario(SCENARIO, overrides), SCENARIO.parent, str(SCENARIO))
     log = run(sim)
-    return sim, summarize(log, sim)
+    return sim, summarize(log, **metrics_inputs(sim))
 
 
 def main():
