@@ -94,6 +94,29 @@ class TaskLawParams(StrictModel):
         "pinv", description="Ĵ⁺ (SVD pseudo-inverse), Ĵᵀ, or Levenberg–Marquardt (ĴᵀĴ + μI)⁻¹Ĵᵀ")
     mu: NonNegFloat = Field(0.01, description="Levenberg–Marquardt damping μ")
 
+    def setup_problems(self, ndof: int, every: int) -> list:
+        """What in these options does not fit the robot and the devices, as ``(field, expected, found)``.
+
+        Parameters
+        ----------
+        ndof : int
+            DOF of the commanded robot.
+        every : int
+            Control ticks between two images of the slowest device (1: one image every tick).
+
+        Returns
+        -------
+        list of tuple
+            Empty when the law can run; each entry names a field relative to the
+            controller entry, what it should be and what it is.
+
+        Examples
+        --------
+        >>> TaskLawParams().setup_problems(6, 1)
+        []
+        """
+        return []
+
     @model_validator(mode="after")
     def _lm_needs_mu(self):
         if self.inversion == "lm" and self.mu <= 0:

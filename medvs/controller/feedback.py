@@ -40,6 +40,22 @@ class FeedbackParams(TaskLawParams):
     secondary: Optional[SecondaryTask] = Field(
         None, description="secondary task, projected by (I − Ĵ⁺Ĵ) so that it does not disturb e")
 
+    def setup_problems(self, ndof: int, every: int) -> list:
+        """A secondary velocity of the robot's size; feedforward only with a new image every tick.
+
+        Examples
+        --------
+        >>> FeedbackParams(feedforward=True).setup_problems(6, 2)[0][0]
+        'feedforward'
+        """
+        problems = []
+        if self.secondary is not None and len(self.secondary.velocity) != ndof:
+            problems.append(("secondary.velocity", f"{ndof} values (the robot's DOF)", self.secondary.velocity))
+        if self.feedforward and every > 1:
+            problems.append(("feedforward", "false when the control rate exceeds a device rate (the velocity "
+                             "estimate needs a new image every tick)", True))
+        return problems
+
 
 class PeriodicParams(FeedbackParams):
     """Options of the laws with an internal model of a periodic disturbance."""

@@ -9,7 +9,25 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Motion", "compose", "displacement"]
+from ..scenario.base import StrictModel
+
+__all__ = ["Motion", "MotionParams", "compose", "displacement"]
+
+
+class MotionParams(StrictModel):
+    """What every motion entry has besides its own fields."""
+
+    def relative_to(self, folder) -> "MotionParams":
+        """These parameters with their files found from ``folder`` (the scenario's): none here.
+
+        Examples
+        --------
+        >>> p = MotionParams()
+        >>> p.relative_to("scenarios") is p
+        True
+        """
+        return self
+
 
 
 def displacement(translation, thetau=None, center=None):

@@ -14,8 +14,8 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from ..scenario.base import ANGLE_BOUND, RotationVector, StrictModel, Vec3
-from .base import Motion, displacement
+from ..scenario.base import ANGLE_BOUND, RotationVector, Vec3
+from .base import Motion, MotionParams, displacement
 
 __all__ = ["DriftParams", "Drift", "StepParams", "Step"]
 
@@ -46,7 +46,7 @@ class _ScaledDisplacement(Motion):
         return displacement(g * self._translation, g * self._thetau, self._center)
 
 
-class DriftParams(StrictModel):
+class DriftParams(MotionParams):
     type: Literal["drift"] = "drift"
     velocity: Vec3 = Field(default_factory=_zero, description="linear velocity (world frame, m/s)")
     angular_velocity: Vec3 = Field(default_factory=_zero, description="angular velocity ω (world frame, "
@@ -81,7 +81,7 @@ class Drift(_ScaledDisplacement):
         return max(0.0, t - self.params.start_time)
 
 
-class StepParams(StrictModel):
+class StepParams(MotionParams):
     type: Literal["step"] = "step"
     translation: Vec3 = Field(default_factory=_zero, description="translation of the step (world frame, m)")
     thetau: RotationVector = Field(default_factory=_zero,

@@ -17,8 +17,8 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..registry import register
-from ..scenario.base import ANGLE_BOUND, Angle, NonNegFloat, RotationVector, StrictModel, Vec3
-from .base import Motion, displacement
+from ..scenario.base import ANGLE_BOUND, Angle, NonNegFloat, RotationVector, Vec3
+from .base import Motion, MotionParams, displacement
 from .lujan import CycleClock
 
 __all__ = ["FourierSeries", "CardiacParams", "CardiacMotion", "HeartBreathingParams", "HeartBreathing"]
@@ -103,7 +103,7 @@ def _default_breathing():
     return [[1.0e-3, 0.5e-3, 5.0e-3], [0.3e-3, 0.1e-3, 1.5e-3]]
 
 
-class CardiacParams(StrictModel):
+class CardiacParams(MotionParams):
     type: Literal["cardiac"] = "cardiac"
     heart_rate: float = Field(1.2, ge=MIN_HEART_RATE_HZ, le=MAX_HEART_RATE_HZ,
                               description="fundamental frequency (Hz): 1–2 Hz, 1.2 Hz = 72 bpm; "

@@ -17,8 +17,8 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ..registry import register
-from ..scenario.base import ANGLE_BOUND, MAX_DISTANCE_M, Angle, MAX_PERIOD_S, NonNegFloat, StrictModel, Vec3
-from .base import Motion, displacement
+from ..scenario.base import ANGLE_BOUND, MAX_DISTANCE_M, Angle, MAX_PERIOD_S, NonNegFloat, Vec3
+from .base import Motion, MotionParams, displacement
 
 __all__ = ["CycleClock", "LujanParams", "LujanBreathing"]
 
@@ -132,7 +132,7 @@ def unit_vector(v, what):
     return a / norm
 
 
-class LujanParams(StrictModel):
+class LujanParams(MotionParams):
     type: Literal["lujan"] = "lujan"
     period: float = Field(4.0, ge=MIN_BREATHING_PERIOD_S, le=MAX_PERIOD_S,
                           description="breathing period τ (s); 3–5 s at rest; "

@@ -15,8 +15,8 @@ from pydantic import Field
 from ..errors import ConfigError, FileNotFound
 from ..files import MAX_RECORDING_BYTES, read_text
 from ..registry import register
-from ..scenario.base import PositiveFloat, StrictModel, Vec3
-from .base import Motion, displacement
+from ..scenario.base import PositiveFloat, Vec3
+from .base import Motion, MotionParams, displacement
 
 __all__ = ["RecordedParams", "RecordedMotion", "read_trajectory"]
 
@@ -115,7 +115,7 @@ def read_trajectory(path):
     return data[:, 0], data[:, 1:]
 
 
-class RecordedParams(StrictModel):
+class RecordedParams(MotionParams):
     type: Literal["recorded"] = "recorded"
     file: str = Field(description="CSV with a header row and columns t (s), x, y, z (m, times scale), "
                                   "optionally tux, tuy, tuz (rad); relative to the scenario file")
@@ -125,6 +125,16 @@ class RecordedParams(StrictModel):
                                           "false holds the first/last sample outside the recorded span")
     rotation_center: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0],
                                   description="point the recorded θu rotations are about (world frame, m)")
+
+    def relative_to(self, folder) -> "RecordedParams":
+        """The recording's file found from ``folder``, the scenario file's folder (an absolute file stays).
+
+        Examples
+        --------
+        >>> RecordedParams(file="breath.csv").relative_to("/data").file
+        '/data/breath.csv'
+        """
+        return self.model_copy(update={"file": str(pathlib.Path(folder) / self.file)})
 
 
 @register("motion", "recorded")

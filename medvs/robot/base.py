@@ -88,6 +88,9 @@ class Robot(ABC):
     """
 
     ndof: int
+    #: The velocity-loop dynamics (:class:`~medvs.robot.dynamics.DynamicsParams`) of a robot that has
+    #: one, None for one that realises its command at once: what a controller's model defaults to.
+    velocity_loop = None
     wTe: np.ndarray
     u_cmd: np.ndarray
     #: an insertion device: its effector is a tool tip driven to the target, and its final pose

@@ -184,6 +184,7 @@ class VelocityRobot(Robot):
     def __init__(self, params, dt: float, limits=()):
         self.params = params
         self.dynamics = VelocityDynamics(params.dynamics, self.ndof, dt)
+        self.velocity_loop = params.dynamics
         self.u_cmd = np.zeros(self.ndof)
         self.u_real = np.zeros(self.ndof)
         self._limits = tuple((limit, norm) for limit, norm in limits if limit is not None)

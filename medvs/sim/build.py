@@ -119,7 +119,7 @@ class Simulation:
     @property
     def true_dynamics(self):
         """The commanded robot's velocity-loop dynamics (None for a robot without)."""
-        return getattr(self.layout.robots[self.layout.robot], "dynamics", None)
+        return self.world.robots[self.layout.robot].velocity_loop
 
 
 def _stream(lay, name, role):
@@ -131,13 +131,11 @@ def _check_controller(scn, robot, devices, file):
     """Consistency of the controller with the robot and the timing (ConfigError otherwise)."""
     for path, params in [("controller", scn.controller)] + [(f"controllers.{k}", v)
                                                             for k, v in scn.controllers.items()]:
-        sec = getattr(params, "secondary", None)
-        if sec is not None and len(sec.velocity) != robot.ndof:
-            raise ConfigError(file, f"{path}.secondary.velocity", f"{robot.ndof} values (the robot's DOF)",
-                              sec.velocity)
-        if getattr(params, "feedforward", False) and any(d.clock.every > 1 for d in devices.values()):
-            raise ConfigError(file, f"{path}.feedforward", "false when the control rate exceeds a device "
-                              "rate (the velocity estimate needs a new image every tick)", True)
+        every = max(d.clock.every for d in devices.values())
+        problems = params.setup_problems(robot.ndof, every)
+        if problems:  # the first, as for any other field
+            field, expected, found = problems[0]
+            raise ConfigError(file, f"{path}.{field}", expected, found)
 
 
 def _features(scn, lay, phantom, modalities, file):
@@ -293,8 +291,7 @@ def _build(scn, base_dir, file):
         s_star[d.rows], L_star[d.rows] = s, d.stack.interaction(data)
     motions = []
     for i, mp in enumerate(scn.motion):
-        if getattr(mp, "file", None) is not None:  # recordings are relative to the scenario
-            mp = mp.model_copy(update={"file": str(Path(base_dir) / mp.file)})
+        mp = mp.relative_to(base_dir)
         try:
             motions.append(registry.get("motion", mp.type).cls(mp, component_rng(scn.seed, f"motion{i}")))
         except ConfigError as exc:
