@@ -317,7 +317,7 @@ def cmd_run(args):
     if args.video_device is not None:
         from .report.video import video_device
 
-        video_device(sim, args.video_device)  # a bad name fails before the run
+        video_device(sim.devices, sim.reference.name, args.video_device)  # a bad name fails before the run
     check_memory(args.max_memory, str(args.file), **budget_inputs(sim, video))
     if args.verbose:
         for name, d in sim.devices.items():
@@ -345,8 +345,8 @@ def cmd_run(args):
         if video and log.n:
             from .report.video import write_video
 
-            _optional_output(metrics, "video", write_video, log, sim, tmp / "video.mp4", scn.output.video_fps,
-                             args.video_device)
+            _optional_output(metrics, "video", write_video, log, sim.devices, sim.reference.name, sim.dt,
+                             tmp / "video.mp4", scn.output.video_fps, args.video_device)
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:
         print(f"medvs {__version__} — {scn.name}: {scn.description}".rstrip(": "))

@@ -35,7 +35,7 @@ def test_the_video_frame_at_an_acquisition_tick_is_the_loops_with_the_needle_in_
     for row, k in enumerate(ticks):
         if k % probe.clock.every or k == 0:  # at t = 0 the needle is still in its guide, out of the volume
             continue
-        ours, theirs = video_frame(log, sim, probe, row), loop_frames[k]
+        ours, theirs = video_frame(log, probe, row, sim.dt), loop_frames[k]
         labels = ours.image("labels")
         assert np.count_nonzero(labels == ours.instrument_label) > 10          # the needle is in the volume
         assert np.array_equal(labels, theirs.image("labels"))
@@ -47,13 +47,14 @@ def test_the_video_frame_at_an_acquisition_tick_is_the_loops_with_the_needle_in_
 def test_the_video_shows_the_first_device_with_pictures_when_the_reference_has_none():
     sim = _needle_sim()
     assert not sim.reference.modality.pictured
-    assert video_device(sim).name == "probe"
-    assert video_device(sim, "probe").name == "probe"
+    assert video_device(sim.devices, sim.reference.name).name == "probe"
+    assert video_device(sim.devices, sim.reference.name, "probe").name == "probe"
 
 
 def test_a_video_device_without_pictures_is_a_config_error_naming_those_that_have(tmp_path, capsys):
     with pytest.raises(ConfigError, match=r"--video-device.*pictures \(probe\), found 'tip'"):
-        video_device(_needle_sim(), "tip")
+        sim = _needle_sim()
+        video_device(sim.devices, sim.reference.name, "tip")
     code = main(["run", str(NEEDLE), "--video-device", "tipp", "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err
     assert code == 2 and "probe" in err and "tipp" in err

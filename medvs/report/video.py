@@ -103,12 +103,15 @@ def compose(img, title, scale=(None, ""), tail=""):
     return out
 
 
-def video_device(sim, name=None):
+def video_device(devices, reference, name=None):
     """The device (a :class:`~medvs.sim.build.DeviceRun`) whose pictures the video shows.
 
     Parameters
     ----------
-    sim : Simulation
+    devices : dict of str to DeviceRun
+        The run's devices (``Simulation.devices``).
+    reference : str
+        The reference device's name.
     name : str, optional
         ``--video-device``. Default: the reference device if it has pictures
         (:attr:`~medvs.modality.base.Modality.pictured`), else the first one that has
@@ -125,13 +128,14 @@ def video_device(sim, name=None):
     --------
     >>> from medvs.scenario.load import load_scenario
     >>> from medvs.sim.build import build
-    >>> video_device(build(load_scenario("scenarios/quickstart.yaml"))).name
+    >>> sim = build(load_scenario("scenarios/quickstart.yaml"))
+    >>> video_device(sim.devices, sim.reference.name).name
     'device'
     """
     from ..errors import ConfigError, did_you_mean
 
-    ref = sim.reference
-    pictured = [d for d in [ref, *(d for d in sim.devices.values() if d is not ref)] if d.modality.pictured]
+    ref = devices[reference]
+    pictured = [d for d in [ref, *(d for d in devices.values() if d is not ref)] if d.modality.pictured]
     names = [d.name for d in pictured]
     if name is None:
         if not pictured:
@@ -141,30 +145,32 @@ def video_device(sim, name=None):
     if name not in names:
         raise ConfigError("--video-device", "", "a device of the scenario with pictures ("
                           f"{', '.join(names) or 'none has'})", name, did_you_mean(name, names))
-    return sim.devices[name]
+    return devices[name]
 
 
-def video_frame(log, sim, device, row: int):
+def video_frame(log, device, row: int, dt: float):
     """The frame the video shows of ``device`` at ``log`` row ``row``: acquired again at that tick's logged
     pose, with the instruments of its latest acquisition in the run (:func:`~medvs.sim.acquire.acquire`).
 
     At a tick where the device acquired in the run it is that acquisition, as the loop measured it
-    (a rendered camera image is rendered again, a noisy device draws its noise again).
+    (a rendered camera image is rendered again, a noisy device draws its noise again). ``dt`` is the
+    control period (s): log rows are control ticks.
     """
     from ..sim.acquire import acquire
 
-    k = int(round(float(log.t[row]) / sim.dt))
+    k = int(round(float(log.t[row]) / dt))
     return acquire(device, k, log.device_poses[device.name][row])
 
 
-def write_video(log, sim, path: Path, fps: float = 15.0, device=None):
+def write_video(log, devices, reference, dt: float, path: Path, fps: float = 15.0, device=None):
     """Write the run as an MP4 (OpenCV, mp4v), sub-sampled to ``fps`` frames per second.
 
     Each frame is a device's :meth:`~medvs.modality.base.Modality.view` of its
     :func:`video_frame`, enlarged if small (:data:`~medvs.modality.base.VIEW_MIN_SIDE`),
     with time and ‖e‖ above it and the legend below. The device is ``device``
     (a name, ``--video-device``) or :func:`video_device`'s default, named in the title
-    when the run has several.
+    when the run has several. ``devices``, ``reference`` and ``dt`` are as for :func:`video_device`
+    and :func:`video_frame`.
 
     Returns
     -------
@@ -180,13 +186,13 @@ def write_video(log, sim, path: Path, fps: float = 15.0, device=None):
 
     if log.n == 0:
         return None
-    shown = video_device(sim, device)
+    shown = video_device(devices, reference, device)
     m = shown.modality
-    step = max(1, int(round(1.0 / (sim.dt * fps))))  # log rows are control ticks
-    label = f"{shown.name}:   " if len(sim.devices) > 1 else ""
+    step = max(1, int(round(1.0 / (dt * fps))))  # log rows are control ticks
+    label = f"{shown.name}:   " if len(devices) > 1 else ""
     writer = None
     for row in range(0, log.n, step):
-        rgb = m.view(video_frame(log, sim, shown, row), shown.stack.features, shown.frame_star)
+        rgb = m.view(video_frame(log, shown, row, dt), shown.stack.features, shown.frame_star)
         img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[row]:.2f} s", m.view_scale(),
                       f"   |e| = {log.enorm[row]:.2e}")
         if writer is None:
