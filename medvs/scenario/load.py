@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .layout import DEFAULT_ROBOT
-from .model import scenario_model
+from .model import named_types, scenario_model
 from .validate import validate_si
 from .yaml_io import MAX_DEPTH, load_yaml, read_yaml_mapping
 
@@ -114,7 +114,6 @@ def validate_scenario(raw: dict, file: str = "<scenario>"):
     ...     "desired": {"cMo": {"t": [0, 0, 0.3]}}}).controller.lambda_
     0.5
     """
-    model = scenario_model()
     raw = dict(raw)
     # A robot given without 'type' (e.g. only --set robot.kinematic_error.scale) is the default one.
     if isinstance(raw.get("robot"), dict) and "type" not in raw["robot"]:
@@ -122,6 +121,6 @@ def validate_scenario(raw: dict, file: str = "<scenario>"):
     if isinstance(raw.get("robots"), dict):
         raw["robots"] = {k: {"type": DEFAULT_ROBOT, **v} if isinstance(v, dict) and "type" not in v else v
                          for k, v in raw["robots"].items()}
-    scn, units = validate_si(model, raw, file)
+    scn, units = validate_si(scenario_model(named_types(raw)), raw, file)
     scn._units = units
     return scn

@@ -10,7 +10,7 @@ from .. import registry
 from .layout import MAX_DEVICES, MAX_ROBOTS, MountParams, PhantomPlacement
 from .base import MAX_RATE_HZ, NonNegFloat, Pose, PositiveFloat, Rate, StrictModel
 
-__all__ = ["scenario_model", "StartSpec", "DesiredSpec", "RunSpec", "TimingSpec", "OutputSpec", "JacobianSpec",
+__all__ = ["scenario_model", "named_types", "COMPONENT_FIELDS", "StartSpec", "DesiredSpec", "RunSpec", "TimingSpec", "OutputSpec", "JacobianSpec",
            "MAX_DURATION_S", "MAX_FEATURES", "MAX_MOTIONS", "MAX_CONTROLLERS"]
 
 #: Longest simulated run (s): an hour, longer than any servoing task of a session.
@@ -101,28 +101,83 @@ class _Scenario(StrictModel):
     _units: dict = PrivateAttr(default_factory=dict)
 
 
-def _union(seam):
-    models = tuple(e.params for e in registry.entries(seam))
-    if len(models) == 1:
-        return models[0]
+#: Where a scenario names its components: field → (seam, shape), shape "one" (a mapping),
+#: "list" (of mappings) or "dict" (name → mapping).
+COMPONENT_FIELDS = {"device": ("modality", "one"), "devices": ("modality", "dict"),
+                    "robot": ("robot", "one"), "robots": ("robot", "dict"),
+                    "features": ("feature", "list"), "motion": ("motion", "list"),
+                    "controller": ("controller", "one"), "controllers": ("controller", "dict")}
+
+
+def named_types(raw) -> tuple:
+    """The component types that the scenario mapping ``raw`` names, by seam: the key of :func:`scenario_model`.
+
+    A component written without a string ``type`` counts as ``None``.
+
+    Examples
+    --------
+    >>> named_types({"device": {"type": "endoscope"}, "features": [{"type": "point"}, {"type": "line"}],
+    ...              "controllers": {"fast": {"lambda": 2}}})
+    (('modality', ('endoscope',)), ('robot', ()), ('feature', ('line', 'point')), ('motion', ()), ('controller', (None,)))
+    """
+    found = {seam: set() for seam, _ in COMPONENT_FIELDS.values()}
+    for key, (seam, shape) in COMPONENT_FIELDS.items():
+        value = raw.get(key)
+        items = ([value] if shape == "one" else value if shape == "list" and isinstance(value, list)
+                 else value.values() if shape == "dict" and isinstance(value, dict) else [])
+        for item in items:
+            if item is not None:
+                kind = item.get("type") if isinstance(item, dict) else None
+                found[seam].add(kind if isinstance(kind, str) else None)
+    return tuple((seam, tuple(sorted(names, key=str))) for seam, names in found.items())
+
+
+class _Unnamed(StrictModel):
+    """The member of a seam that a scenario names no component of: it validates nothing, as nothing is there."""
+
+    type: Literal[""]
+
+
+def _union(seam, names=None):
+    """The tagged union of the parameter models of ``names`` in ``seam`` (None: every one).
+
+    Names that are not registered are left to the union's tag error, which
+    :func:`~medvs.scenario.validate.raise_first_error` answers with every name;
+    when none is registered but some entry was written, every model is in the
+    union, so that the error is what the whole schema would give.
+    """
+    known = registry.names(seam)
+    if names is not None and not any(n in known for n in names):
+        names = None if names else ()
+    if names is None:
+        names = known
+    models = tuple(registry.get(seam, n).params for n in names if n in known) or (_Unnamed,)
     return Annotated[Union[models], Field(discriminator="type")]
 
 
 @functools.lru_cache(maxsize=None)
-def scenario_model():
-    """The pydantic model of a scenario file (built once from the registry).
+def scenario_model(named=None):
+    """The pydantic model of a scenario file, built once for each set of named components.
+
+    Parameters
+    ----------
+    named : tuple, optional
+        The components the scenario names (:func:`named_types`): only their
+        modules are imported and their models checked. None: every registered
+        component (the whole schema, for ``medvs schema`` and the docs).
 
     Examples
     --------
     >>> M = scenario_model()
     >>> sorted(M.model_fields)[:4]
     ['controller', 'controllers', 'description', 'desired']
+    >>> small = scenario_model(named_types({"features": [{"type": "point"}]}))
+    >>> small.model_fields["features"].annotation.__args__[0].__args__[0].__name__
+    'PointParams'
     """
-    Device = _union("modality")
-    Feature = _union("feature")
-    Controller = _union("controller")
-    Robot = _union("robot")
-    Motion = _union("motion")
+    types = dict(named) if named is not None else {}
+    Device, Feature, Controller, Robot, Motion = (_union(seam, types.get(seam)) for seam in
+                                                  ("modality", "feature", "controller", "robot", "motion"))
     return create_model(
         "Scenario",
         __base__=_Scenario,

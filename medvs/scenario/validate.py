@@ -42,26 +42,27 @@ _EXPECTED = {
 
 #: Member labels that pydantic puts in the location of a plain union (``lead: int | "auto"``).
 _TYPE_LABELS = {"int", "float", "str", "bool", "list", "dict", "none"}
-#: Fields holding a discriminated union of a seam's components: pydantic puts the
-#: ``type`` tag after them (when the seam has more than one component).
-_TAGGED = {("device",): "modality", ("robot",): "robot", ("controller",): "controller",
-           ("features", 0): "feature", ("motion", 0): "motion", ("controllers", ""): "controller",
-           ("devices", ""): "modality", ("robots", ""): "robot"}
+def _seam_at(prefix):
+    """The seam whose tagged union is at the error location ``prefix``, or None.
+
+    Pydantic puts a component's ``type`` tag after the field that holds it
+    (``device``), the list index (``features.0``) or the mapping key (``devices.cam``).
+    """
+    from .model import COMPONENT_FIELDS
+
+    seam, shape = COMPONENT_FIELDS.get(prefix[0], (None, None)) if prefix else (None, None)
+    if len(prefix) == 1 and shape == "one":
+        return seam
+    if len(prefix) == 2 and shape == ("list" if isinstance(prefix[1], int) else "dict"):
+        return seam
+    return None
 
 
 def _is_tag(prefix, part) -> bool:
     from .. import registry
 
-    if len(prefix) == 1:
-        seam = _TAGGED.get(tuple(prefix))
-    elif len(prefix) == 2:
-        seam = _TAGGED.get((prefix[0], 0 if isinstance(prefix[1], int) else ""))
-    else:
-        seam = None
-    if seam is None:
-        return False
-    names = [e.name for e in registry.entries(seam)]
-    return len(names) > 1 and part in names
+    seam = _seam_at(tuple(prefix))
+    return seam is not None and part in registry.names(seam)
 
 
 def _path(loc):
@@ -112,17 +113,21 @@ def _unwrap(ann):
             return ann
 
 
+def _tagged(ann, part) -> bool:
+    """Whether ``ann`` is a component's model whose ``type`` tag is ``part``."""
+    tag = getattr(ann, "model_fields", {}).get("type")
+    return tag is not None and part in typing.get_args(tag.annotation)
+
+
 def _step(ann, part):
     """The annotation inside ``ann`` at one part of a pydantic error location, or None."""
     ann = _unwrap(ann)
     args = typing.get_args(ann)
     if typing.get_origin(ann) is typing.Union:
         # A member named by its type tag (a component) or its label (PhantomPlacement, str).
-        for a in args:
-            tag = getattr(a, "model_fields", {}).get("type")
-            if getattr(a, "__name__", None) == part or (tag and part in typing.get_args(tag.annotation)):
-                return a
-        return None
+        return next((a for a in args if getattr(a, "__name__", None) == part or _tagged(a, part)), None)
+    if _tagged(ann, part):  # a tagged union of one component is that component
+        return ann
     if isinstance(ann, type) and issubclass(ann, BaseModel):
         field = next((f for k, f in ann.model_fields.items() if part in (k, f.alias)), None)
         return None if field is None else field.annotation
@@ -329,7 +334,10 @@ def raise_first_error(exc, file: str, model=None, units=None):
     path = _path(err["loc"])
     if kind == "union_tag_invalid":
         # The component's type names an unknown component: say which field, what it was, what is close.
-        tags = [t.strip().strip("'") for t in str(ctx.get("expected_tags", "")).split(",")]
+        from .. import registry
+
+        # Every name of the seam: the schema validated holds only the named components.
+        tags = registry.names(_seam_at(tuple(err["loc"])))
         path = f"{path}.{str(ctx.get('discriminator', 'type')).strip(chr(39))}"
         raise ConfigError(file, path, "a registered type, one of " + ", ".join(repr(t) for t in tags),
                           ctx.get("tag"), did_you_mean(ctx.get("tag"), tags)) from None
