@@ -14,7 +14,6 @@ from typing import Literal, Optional
 
 import numpy as np
 from pydantic import Field, model_validator
-from scipy.linalg import lapack
 
 from ..robot.dynamics import DynamicsParams
 from ..scenario.base import NonNegFloat, StrictModel
@@ -194,6 +193,8 @@ class Controller:
 
         Also updates :attr:`cond` and :attr:`rank` from the singular values of Ĵ.
         """
+        from scipy.linalg import lapack  # here, not at import: scipy.linalg costs a short run's start 0.2 s
+
         U, sv, Vt, info = lapack.dgesdd(J, full_matrices=0)
         svl = sv.tolist()  # scalar bookkeeping in Python floats: cheaper than numpy calls
         if info != 0 or not all(math.isfinite(x) for x in svl):
