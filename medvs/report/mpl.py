@@ -1,7 +1,7 @@
 """matplotlib, imported on first use and set up once for files (never a window)."""
 from __future__ import annotations
 
-__all__ = ["pyplot", "plain_log_ticks", "save_figure", "limit_lines", "view_legend"]
+__all__ = ["pyplot", "figure", "plain_log_ticks", "save_figure", "limit_lines", "view_legend"]
 
 
 def pyplot():
@@ -24,6 +24,31 @@ def pyplot():
     return plt
 
 
+def figure(**kw):
+    """A ``matplotlib.figure.Figure`` on an Agg canvas, made without pyplot (which costs a start 40 ms).
+
+    Parameters
+    ----------
+    **kw
+        Passed to ``Figure`` (``figsize`` in inches, ...).
+
+    Examples
+    --------
+    >>> fig = figure(figsize=(4, 3)); _ = fig.suptitle("$x^$"); fig.canvas.draw()
+    >>> fig.canvas.get_width_height()
+    (400, 300)
+    """
+    import matplotlib
+
+    matplotlib.rcParams["text.parse_math"] = False  # as pyplot(): user strings print as written
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(**kw)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def save_figure(fig, path, dpi=110):
     """Lay ``fig`` out, write it to ``path`` (PNG at ``dpi``), close it and return ``path``.
 
@@ -43,15 +68,18 @@ def save_figure(fig, path, dpi=110):
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> fig = pyplot().figure()
-    >>> save_figure(fig, pathlib.Path(tempfile.mkdtemp()) / "a.png").stat().st_size > 0
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> save_figure(figure(), folder / "a.png").stat().st_size > 0
     True
+    >>> plt = pyplot(); fig = plt.figure(); _ = save_figure(fig, folder / "b.png"); plt.fignum_exists(fig.number)
+    False
     """
     fig.tight_layout()
-    wrap_titles(fig)  # where the layout put the axes, then lay out the taller titles again
-    fig.tight_layout()
+    if wrap_titles(fig):  # where the layout put the axes; taller titles need the layout again
+        fig.tight_layout()
     fig.savefig(path, dpi=dpi)
-    pyplot().close(fig)
+    if fig.canvas.manager is not None:  # a pyplot figure: pyplot holds it until closed
+        pyplot().close(fig)
     return path
 
 
@@ -62,15 +90,23 @@ def wrap_titles(fig, margin_px=4.0):
     length; a centred title has twice the distance from its centre to the
     nearer edge of the figure.
 
+    Returns
+    -------
+    bool
+        Whether a title was wrapped (the figure's layout is then out of date).
+
     Examples
     --------
     >>> fig = pyplot().figure(figsize=(4, 3)); ax = fig.add_subplot()
-    >>> _ = ax.set_title("word " * 30); wrap_titles(fig); len(ax.get_title().splitlines()) > 1
-    True
+    >>> _ = ax.set_title("word " * 30); wrap_titles(fig), len(ax.get_title().splitlines()) > 1
+    (True, True)
+    >>> _ = ax.set_title("short"); wrap_titles(fig)
+    False
     """
     import textwrap
 
     renderer = fig.canvas.get_renderer()
+    wrapped = False
     titles = [fig._suptitle] + [t for ax in fig.axes for t in (ax.title, ax._left_title, ax._right_title)]
     for t in (t for t in titles if t is not None and t.get_text().strip()):
         bb = t.get_window_extent(renderer)
@@ -83,6 +119,8 @@ def wrap_titles(fig, margin_px=4.0):
         while chars > 12 and t.get_window_extent(renderer).width > room:  # glyphs differ in width: measure
             t.set_text("\n".join(textwrap.fill(line, chars, break_on_hyphens=False) for line in lines))
             chars = int(0.9 * chars)
+            wrapped = True
+    return wrapped
 
 
 _SUPERSCRIPT = str.maketrans("0123456789-−+", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁻⁺")

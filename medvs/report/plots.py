@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .mpl import limit_lines, plain_log_ticks, save_figure
+from .mpl import figure, limit_lines, plain_log_ticks, save_figure
 
 __all__ = ["write_plots", "unit_groups", "norm_label", "MAX_PLOT_POINTS"]
 
@@ -15,12 +15,6 @@ _AXES = ("x", "y", "z")
 MAX_PLOT_POINTS = 20_000
 
 
-def _figure(*args, **kw):
-    from .mpl import pyplot
-
-    plt = pyplot()
-
-    return plt, plt.figure(*args, **kw)
 
 
 #: how a feature unit is drawn: its label and the factor from SI (millimetres and degrees read best)
@@ -92,7 +86,7 @@ def plot_error(log, title, path, stop_error=None):
     convergence threshold) as a line.
     """
     groups = unit_groups(log.units)
-    plt, fig = _figure(figsize=(8, 2.1 * len(groups) + 2.6))
+    fig = figure(figsize=(8, 2.1 * len(groups) + 2.6))
     axes = fig.subplots(len(groups) + 1, 1, sharex=True, height_ratios=[1.0] * len(groups) + [1.3])
     for ax, (unit, k, idx) in zip(axes, groups):
         for j in idx[:_MAX_CURVES]:
@@ -141,7 +135,7 @@ def plot_velocity(log, title, path, limits=(None, None)):
         The commanded robot's |v| limit (m/s) and |ω| limit (rad/s).
     """
     capped = [(j, lim) for j, lim in enumerate(limits) if lim is not None] if log.u.shape[1] == 6 else []
-    plt, fig = _figure(figsize=(8, 5.5 + 2.0 * len(capped)))
+    fig = figure(figsize=(8, 5.5 + 2.0 * len(capped)))
     axes = fig.subplots(2 + len(capped), 1, sharex=True)
     ax1, ax2 = axes[:2]
     for j in range(3):
@@ -177,7 +171,7 @@ def _triad(ax, T, scale, alpha=1.0):
 
 def plot_trajectory_3d(log, sim, title, path):
     """Paths in the world frame: the reference device, every robot's effector, the phantom."""
-    plt, fig = _figure(figsize=(7.5, 6.5))
+    fig = figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(1, 1, 1, projection="3d")
     extent = []
     wTo = sim.wTo_start
