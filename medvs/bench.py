@@ -30,14 +30,28 @@ compare_breathing_s
     breathing scenario with ideal features (:func:`breathing_scenario`), in a
     fresh process, so the one-time imports (filterpy, ...) are counted; the
     interpreter start and the plot are not.
+cli_run_quickstart_s
+    Wall time of ``medvs run scenarios/quickstart.yaml`` as a whole process
+    (``python -m medvs.cli``, into a temporary folder): interpreter start,
+    imports, validation, world, the 10 s run, metrics, CSV and the four plots.
+cli_validate_s
+    Wall time of ``medvs validate scenarios/quickstart.yaml`` as a whole process:
+    interpreter start, imports, validation and the world built (its mesh read).
+
+The two ``cli_`` figures need the repository's ``scenarios/`` beside the
+package; they are None in an install without it.
 """
 from __future__ import annotations
 
 import statistics
 import time
+from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
-           "us2d_slice_time"]
+           "us2d_slice_time", "cli_time", "QUICKSTART"]
+
+#: The quickstart of the repository (absent from an install of the package alone).
+QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
@@ -141,6 +155,28 @@ def _compare_time():
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def cli_time(*args, repeat=5):
+    """Median wall time (s) of ``medvs ARGS`` as a whole process, run ``repeat`` times in a temporary folder.
+
+    Examples
+    --------
+    >>> cli_time("--version", repeat=1) < 60
+    True
+    """
+    import subprocess
+    import sys
+    import tempfile
+
+    times = []
+    with tempfile.TemporaryDirectory(prefix="medvs-bench-") as tmp:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "medvs.cli", *map(str, args)], cwd=tmp, check=True,
+                           stdout=subprocess.DEVNULL)
+            times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def _with_images(modality, names):
     """Make ``modality`` synthesise the images ``names`` of every frame it acquires."""
     acquire = modality.acquire
@@ -217,4 +253,8 @@ def run_benchmarks(repeat=5) -> dict:
         "us3d_volume_ms": round(us3d_volume_time(96) * 1e3, 1),
         "needle_step_us": round(statistics.median(needle_step_time() for _ in range(repeat)), 1),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
+        "cli_run_quickstart_s": round(cli_time("run", QUICKSTART, "--out", "out", "--force", "-q",
+                                               repeat=repeat), 2) if QUICKSTART.is_file() else None,
+        "cli_validate_s": round(cli_time("validate", QUICKSTART, "-q", repeat=repeat), 2)
+        if QUICKSTART.is_file() else None,
     }
