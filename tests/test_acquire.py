@@ -8,7 +8,7 @@ from medvs.report.video import video_device, video_frame
 from medvs.scenario.load import load_scenario
 from medvs.sim.build import build
 from medvs.sim.loop import run
-from tests.shipped import SCENARIOS
+from shipped import SCENARIOS
 
 NEEDLE = SCENARIOS / "needle_steering_3dus.yaml"
 
