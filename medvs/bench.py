@@ -49,14 +49,10 @@ import time
 from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
-<<<<<<< HEAD
-           "us2d_slice_time", "needle_step_time"]
-=======
-           "us2d_slice_time", "cli_time", "QUICKSTART"]
+           "us2d_slice_time", "needle_step_time", "cli_time", "QUICKSTART"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
->>>>>>> startup
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
