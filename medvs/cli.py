@@ -592,5 +592,24 @@ def main(argv=None):
         signal.signal(signal.SIGTERM, previous)
 
 
+def entry():
+    """The ``medvs`` command: :func:`main`, then an exit that skips the interpreter's teardown.
+
+    Everything medvs writes is closed, and a results folder renamed into place,
+    before :func:`main` returns. What the interpreter would still do is free the
+    objects of numpy, matplotlib and trimesh one by one: 0.4–0.5 s of a
+    quickstart run on a 2-core machine, for nothing. Tests call :func:`main`.
+    """
+    import os
+
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:  # a reader that left (head): nothing more to say
+        pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
