@@ -38,7 +38,7 @@ import statistics
 import time
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
-           "us2d_slice_time", "needle_step_time"]
+           "us2d_slice_time", "us3d_volume_time", "needle_step_time"]
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
@@ -232,6 +232,34 @@ def needle_step_time(steps: int = 2000) -> float:
     return (time.perf_counter() - t0) / (k + 1) * 1e6
 
 
+def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
+    """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
+
+    Labels, scatterers, PSF, shadowing and log compression; the probe on the skin above the lesion.
+
+    Examples
+    --------
+    >>> us3d_volume_time(16, 1) > 0
+    True
+    """
+    import numpy as np
+
+    from .geometry import T_from_pose
+    from .modality.ultrasound.us3d import Us3dParams, VolumeModel
+    from .phantom import load_phantom
+
+    e = n * 0.0005
+    model = VolumeModel(Us3dParams(width=e, depth=e, elevation=e), load_phantom("lesion_gel").meshes(), 1)
+    cTo = T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0])
+    times = []
+    for _ in range(repeats + 1):
+        t0 = time.perf_counter()
+        lab, hits = model.labels(cTo)
+        model.synth(cTo, lab, hits)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times[1:]))
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -240,8 +268,6 @@ def run_benchmarks(repeat=5) -> dict:
     dict
         Figure name → value (units in the name).
     """
-    from .modality.ultrasound.us3d import us3d_volume_time
-
     return {
         "ibvs4_ideal_step_us": round(_step_time(bench_scenario(), repeat) * 1e6, 1),
         "stereo_step_us": round(_step_time(stereo_scenario(), repeat) * 1e6, 1),

@@ -34,7 +34,6 @@ log compression.
 from __future__ import annotations
 
 import math
-import time
 from typing import Literal
 
 import numpy as np
@@ -47,7 +46,7 @@ from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines, 
 from .frame3d import Us3dFrame
 from .probe import UsProbe, UsProbeParams
 
-__all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface", "us3d_volume_time"]
+__all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface"]
 
 #: Largest volume side and voxel count: a volume costs ≈ 40 B a voxel to synthesise.
 MAX_SIDE_VOX = 256
@@ -686,31 +685,6 @@ class Us3d(UsProbe):
     def frame_bytes(self, video: bool = False) -> int:
         """≈ 14 B a voxel for one volume (labels, envelope, B-mode, IQ)."""
         return int(np.prod(self.model.shape)) * 14 + (3 * 256 * 800 if video else 0)
-
-
-def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
-    """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
-
-    Labels, scatterers, PSF, shadowing and log compression; the probe on the skin above the lesion.
-
-    Examples
-    --------
-    >>> us3d_volume_time(16, 1) > 0
-    True
-    """
-    from ...geometry import T_from_pose
-    from ...phantom import load_phantom
-
-    e = n * 0.0005
-    model = VolumeModel(Us3dParams(width=e, depth=e, elevation=e), load_phantom("lesion_gel").meshes(), 1)
-    cTo = T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0])
-    times = []
-    for _ in range(repeats + 1):
-        t0 = time.perf_counter()
-        lab, hits = model.labels(cTo)
-        model.synth(cTo, lab, hits)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times[1:]))
 
 
 def _side_by_side(images):
