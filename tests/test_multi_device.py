@@ -314,7 +314,7 @@ class DummyFrame:
 
 class DummyParams(DeviceParams):
     type: Literal["dummy"] = "dummy"
-    rate_hz: float = 30.0
+    default_rate_hz = 30.0
 
 
 class Dummy(Modality):

@@ -10,12 +10,12 @@ methods below; the loop and the reports never read a modality's fields.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Optional, Protocol
+from typing import ClassVar, Optional, Protocol
 
 import numpy as np
 from pydantic import Field
 
-from ..scenario.base import Pose, StrictModel
+from ..scenario.base import MAX_RATE_HZ, Pose, Rate, StrictModel
 
 __all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
            "DESIRED_BGR", "TARGET_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "magnification", "fit_line",
@@ -163,10 +163,20 @@ def fit_lines(text: str, width: int, sep: str = " ") -> list:
 
 
 class DeviceParams(StrictModel):
-    """What every device entry has besides its modality's own fields: where it is and its latency.
+    """What every device entry has besides its modality's own fields: where it is, its rate and its latency.
 
     In the one-device form (``device:``, ``mount:``) the placement comes from
     ``mount`` and the latency from ``timing``; leave these fields out there.
+    A device's ``Params`` gives its own default rate in :attr:`default_rate_hz`,
+    which its ``rate_hz`` field (declared here once) takes, in the schema too.
+
+    Examples
+    --------
+    >>> class SlowParams(DeviceParams):
+    ...     default_rate_hz = 2.0
+    >>> schema = SlowParams.model_json_schema()["properties"]["rate_hz"]
+    >>> SlowParams().rate_hz, SlowParams(rate_hz=5).rate_hz, schema["default"]
+    (2.0, 5.0, 2.0)
     """
 
     on: Optional[str] = Field(None, description="devices form: the robot that carries the device, or "
@@ -182,6 +192,19 @@ class DeviceParams(StrictModel):
                                              description="devices form: processing time (s) added to the "
                                                          f"latency (default timing.processing_time), "
                                                          f"≤ {MAX_PROCESSING_TIME_S:g}")
+    rate_hz: Rate = Field(description=f"acquisition rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz; the control rate "
+                                      "is the fastest device's unless timing.control_rate_hz says otherwise")
+
+    #: this device's default ``rate_hz`` (Hz); None in a base of devices, whose entries must then give one
+    default_rate_hz: ClassVar[Optional[float]] = None
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs):
+        super().__pydantic_init_subclass__(**kwargs)
+        field = cls.model_fields["rate_hz"]
+        if cls.default_rate_hz is not None and field.default != cls.default_rate_hz:
+            cls.model_fields["rate_hz"] = type(field).merge_field_infos(field, default=cls.default_rate_hz)
+            cls.model_rebuild(force=True)   # the validator and the JSON schema take the device's default
 
 
 class Frame(Protocol):
@@ -204,7 +227,7 @@ class Modality(ABC):
     """Base class of devices.
 
     Subclasses define ``Params`` (a :class:`DeviceParams` subclass with a
-    ``type`` literal and a ``rate_hz``), :attr:`frame_type` and :meth:`acquire`;
+    ``type`` literal and a :attr:`~DeviceParams.default_rate_hz`), :attr:`frame_type` and :meth:`acquire`;
     the other methods have neutral defaults.
 
     Parameters

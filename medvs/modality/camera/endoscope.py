@@ -8,7 +8,7 @@ from pydantic import Field, model_validator
 
 from ...geometry.polygon import polygon_moments
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, NonNegFloat, PositiveFloat, Rate, StrictModel
+from ...scenario.base import NonNegFloat, PositiveFloat, StrictModel
 from ..base import DeviceParams, Modality
 from .model import CameraModel
 from .report import draw_view, feature_tracks, fill_pixels, pixel_columns, plot_image_trajectories
@@ -64,8 +64,7 @@ class EndoscopeParams(DeviceParams):
     distortion: list[Annotated[float, Field(ge=-1000.0, le=1000.0)]] = Field(
         default_factory=lambda: [0.0] * 5, min_length=5, max_length=5,
         description="k1, k2, p1, p2, k3 (OpenCV order), each within ±1000")
-    rate_hz: Rate = Field(30.0, description=f"frame rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz; the control "
-                                             "rate unless timing.control_rate_hz says otherwise")
+    default_rate_hz = 30.0
     pixel_noise: NonNegFloat = Field(0.0, le=1000.0, description="std of the Gaussian noise on marker points "
                                                                  "and patch contour vertices (px), ≤ 1000")
     calibration_error: CalibrationError = Field(default_factory=CalibrationError)

@@ -23,7 +23,7 @@ from pydantic import Field
 
 from ...errors import StopRun
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, NonNegFloat, PositiveFloat, Rate
+from ...scenario.base import NonNegFloat, PositiveFloat
 from ..base import DeviceParams, Modality
 from ...scene.contact import probe_contact
 
@@ -66,7 +66,7 @@ class ForceFrame:
 
 class ForceSensorParams(DeviceParams):
     type: Literal["force_sensor"] = "force_sensor"
-    rate_hz: Rate = Field(100.0, description=f"sampling rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 100.0
     noise: NonNegFloat = Field(0.0, le=100.0, description="std of the Gaussian noise on the force (N), ≤ 100")
     bias: float = Field(0.0, ge=-100.0, le=100.0, description="constant offset of the measured force (N), "
                                                               "within ±100")

@@ -17,7 +17,7 @@ from pydantic import Field
 
 from ...geometry import inverse
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, NonNegFloat, Rate
+from ...scenario.base import NonNegFloat
 from ..base import DeviceParams, Modality
 
 __all__ = ["NeedleTipFrame", "NeedleTracker", "NeedleTrackerParams"]
@@ -45,7 +45,7 @@ class NeedleTipFrame:
 
 class NeedleTrackerParams(DeviceParams):
     type: Literal["needle_tracker"] = "needle_tracker"
-    rate_hz: Rate = Field(100.0, description=f"measurement rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 100.0
     noise: NonNegFloat = Field(0.0, le=0.01, description="std of the tip position error on each axis (m; "
                                                          "noise_mm allowed), ≤ 10 mm; 0: ideal")
 

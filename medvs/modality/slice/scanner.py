@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, Rate, Vec3
+from ...scenario.base import Vec3
 from ...sections.crossings import MIN_ELONGATION, rod_axis
 from ...sections.cut import plane_sections, plane_segments
 from ...sections.labels import fill_labels
@@ -50,7 +50,7 @@ class SliceParams(DeviceParams):
     pixel_size: float = Field(0.0005, ge=5e-5, le=0.005, description="square pixel side (m), 0.05 … 5 mm")
     width: float = Field(0.08, gt=0.0, le=0.6, description="field of view along x, the image columns (m), ≤ 0.6 m")
     height: float = Field(0.08, gt=0.0, le=0.6, description="field of view along y, the image rows (m), ≤ 0.6 m")
-    rate_hz: Rate = Field(5.0, description=f"slice acquisition rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 5.0
     background: float = Field(-1000.0, ge=-1024.0, le=30000.0,
                               description="CT number outside every mesh (HU): air −1000, water 0; −1024 … 30000")
     noise: float = Field(10.0, ge=0.0, le=1000.0, description="standard deviation of the image noise (HU), ≤ 1000")

@@ -19,7 +19,6 @@ from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, Rate
 from ...sections.coverage import polygon_coverage
 from ..base import DESIRED_BGR, MEASURED_BGR, draw_shape
 from .frame import UsFrame
@@ -44,7 +43,7 @@ class Us2dParams(UsProbeParams):
     width: float = Field(0.0512, gt=0.0, le=0.3,
                          description="linear probe: image width (m), ≤ 0.3 m; a convex probe's is set by its fan")
     pixel_size: float = Field(0.0002, ge=2e-5, le=0.005, description="square pixel side (m), 0.02 … 5 mm")
-    rate_hz: Rate = Field(30.0, description=f"frame rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 30.0
 
     @model_validator(mode="after")
     def _pixels(self):

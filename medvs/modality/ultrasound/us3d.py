@@ -41,7 +41,6 @@ from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, Rate
 from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines, magnification
 from .frame3d import Us3dFrame
 from .probe import UsProbe, UsProbeParams
@@ -71,7 +70,7 @@ class Us3dParams(UsProbeParams):
     voxel_size: float = Field(0.0005, ge=1e-4, le=0.005, description="cubic voxel side (m), 0.1 … 5 mm")
     f0_mhz: float = Field(2.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
     f_number: float = Field(3.0, ge=0.5, le=20.0, description="F# of the lateral focus: lateral FWHM = λ·F#")
-    rate_hz: Rate = Field(10.0, description=f"volume rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 10.0
 
     @model_validator(mode="after")
     def _voxels(self):
