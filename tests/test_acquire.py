@@ -35,7 +35,7 @@ def test_the_video_frame_at_an_acquisition_tick_is_the_loops_with_the_needle_in_
     for row, k in enumerate(ticks):
         if k % probe.clock.every or k == 0:  # at t = 0 the needle is still in its guide, out of the volume
             continue
-        ours, theirs = video_frame(log, sim, probe, row), loop_frames[k]
+        ours, theirs = video_frame(log, probe, row), loop_frames[k]
         labels = ours.image("labels")
         assert np.count_nonzero(labels == ours.instrument_label) > 10          # the needle is in the volume
         assert np.array_equal(labels, theirs.image("labels"))

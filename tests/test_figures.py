@@ -133,7 +133,7 @@ def test_the_force_plot_follows_the_trace_not_the_limit(saved, tmp_path):
     sensor = ForceSensor(ForceSensorParams(max_force=20.0), load_phantom("force_pad_soft"), np.random.default_rng(0))
     t = np.linspace(0, 5, 100)
     columns = np.column_stack([2.0 - 0.2 * np.exp(-10 * t), np.zeros_like(t)])
-    sensor.plots("force", SimpleNamespace(t=t, n=len(t)), columns, [], None, "s", tmp_path)
+    sensor.plots("force", SimpleNamespace(t=t, n=len(t)), columns, [], None, "s", tmp_path, frame_at=None)
     ax = saved[0].axes[0]
     assert ax.get_ylim()[1] < 2.5 and any(np.allclose(ln.get_ydata(), 20.0) for ln in ax.get_lines())
 
@@ -155,9 +155,11 @@ def us3d():
     return probe, f, star, off, cTo
 
 
-def _plot_bmode(probe, features, frame_star, poses, saved, tmp_path):
+def _plot_bmode(probe, features, frame_star, poses, saved, tmp_path, frame_at=None):
+    """``bmode.png`` of ``probe`` at ``poses``, its frames acquired there (or given by ``frame_at(row)``)."""
     log = SimpleNamespace(device_poses={"probe": np.array(poses)}, n=len(poses), t=np.arange(len(poses), dtype=float))
-    probe.plots("probe", log, None, features, frame_star, "s", tmp_path)
+    probe.plots("probe", log, None, features, frame_star, "s", tmp_path,
+                frame_at=frame_at or (lambda row: probe.acquire(poses[row], log.t[row])))
     fig = saved[-1]
     pictures = [a for a in fig.axes if a.images]
     legends = [a.get_legend() for a in fig.axes if a.get_legend() is not None]
@@ -316,9 +318,13 @@ def test_the_needle_target_is_a_ring_of_its_radius_in_its_own_colour(needle_sim)
 
 
 def test_the_needle_bmode_legend_names_the_target(needle_sim, saved, tmp_path):
+    from medvs.sim.acquire import acquire
+
     sim, frame = needle_sim
     d = sim.devices["probe"]
-    _, _, legend = _plot_bmode(d.modality, d.stack.features, d.frame_star, [frame.cTo, frame.cTo], saved, tmp_path)
+    # The frames of the one acquisition path: the needle the probe saw at tick 0 is in them.
+    _, _, legend = _plot_bmode(d.modality, d.stack.features, d.frame_star, [frame.cTo, frame.cTo], saved, tmp_path,
+                               lambda row: acquire(d, 0, frame.cTo))
     assert legend == ["measured", "target"]
 
 
@@ -344,7 +350,7 @@ def test_the_needle_plot_marks_the_tip_at_the_end_apart_from_the_target(needle_s
     wTc[:, 0, 3], wTc[:, 2, 3] = np.linspace(0, 0.012, k), z
     cTo = np.linalg.inv(wTc)                                      # phantom frame = world frame
     log = SimpleNamespace(n=k, t=np.linspace(0, 1, k), wTc=wTc, cTo=cTo, u=np.zeros((k, 2)))
-    tip.modality.plots("tip", log, None, tip.stack.features, tip.frame_star, "s", tmp_path)
+    tip.modality.plots("tip", log, None, tip.stack.features, tip.frame_star, "s", tmp_path, frame_at=None)
     ax = saved[-1].axes[0]
     end, = [ln for ln in ax.get_lines() if ln.get_label() == "tip at the end"]
     assert np.allclose([end.get_xdata()[0], end.get_ydata()[0]], [12.0, -80.0])

@@ -69,7 +69,7 @@ def volume_frame(cTo, shape=(150, 100)):
     P = np.stack([(u - cu) * PX, v * PX, np.zeros_like(u), np.ones_like(u)])
     oTc = inverse(cTo)
 
-    def images(name):
+    def images(frame, name):
         return volume(np.tensordot(oTc, P, 1)[:3]).astype(np.float32)
 
     return UsFrame(0.0, cTo, PX, shape, cu, images=images, displace=lambda cTc2: volume_frame(inverse(cTc2) @ cTo))

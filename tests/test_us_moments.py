@@ -60,23 +60,25 @@ def meshes():
 def frame(mesh, cTo, images=False, shape=(512, 512)):
     """The frame a probe at ``cTo`` sees, the mesh standing for the phantom's 'lesion' (label 2)."""
     secs = plane_sections(mesh, cTo)
-    f = UsFrame(0.0, cTo, PIXEL, shape, shape[1] / 2, sections={"lesion": secs} if secs else {})
+    cu = shape[1] / 2
+    maps = {}
     if images:
         # Pixel (u, v) is labelled when its centre, to_metric(u, v), lies inside the section
         # (even-odd scanlines through the pixel centres).
-        lab = np.zeros(f.shape, np.uint8)
-        y = np.arange(f.shape[0]) * PIXEL
-        xu = (np.arange(f.shape[1]) - f.cu) * PIXEL
+        lab = np.zeros(shape, np.uint8)
+        y = np.arange(shape[0]) * PIXEL
+        xu = (np.arange(shape[1]) - cu) * PIXEL
         x0, y0 = np.concatenate([sec.xy for sec in secs]).T          # every loop's edges together
         x1, y1 = np.concatenate([np.roll(sec.xy, -1, axis=0) for sec in secs]).T
         for v in np.flatnonzero((y >= y0.min()) & (y <= y0.max())):
             hit = (y0 <= y[v]) != (y1 <= y[v])
             xs = np.sort(x0[hit] + (y[v] - y0[hit]) * (x1[hit] - x0[hit]) / (y1[hit] - y0[hit]))
             lab[v, (np.searchsorted(xs, xu) % 2).astype(bool)] = 2
-        cov = np.zeros((2,) + f.shape)
-        cov[1] = polygon_coverage([sec.xy for sec in secs], f.shape, PIXEL, f.cu)
-        f.images = {"labels": lab, "coverage": cov}.get
-    return f
+        cov = np.zeros((2,) + shape)
+        cov[1] = polygon_coverage([sec.xy for sec in secs], shape, PIXEL, cu)
+        maps = {"labels": lab, "coverage": cov}
+    return UsFrame(0.0, cTo, PIXEL, shape, cu, sections={"lesion": secs} if secs else {},
+                   images=(lambda f, name: maps[name]) if images else None)
 
 
 def numeric(feature, mesh, cTo, h, images=False):

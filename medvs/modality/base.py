@@ -291,12 +291,15 @@ class Modality(ABC):
     def log_values(self, frame, features, out: np.ndarray) -> None:
         """Fill ``out`` (one value per :meth:`log_columns` entry) from ``frame``; NaN for missing."""
 
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """Write this device's own plots into ``folder`` and return their paths (default: none).
 
         ``columns`` is the (k, c) array of the device's logged columns;
         ``log.device_poses[name]`` the phantom poses in its frame; ``suffix``
-        ends the file names when there are several devices.
+        ends the file names when there are several devices. ``frame_at(row)`` is the
+        device's frame at ``log`` row ``row``, acquired again through the run's one
+        acquisition path (:func:`medvs.sim.acquire.acquire`, with the instruments the
+        device saw then): a device draws its frames from it and never acquires itself.
         """
         return []
 

@@ -271,6 +271,10 @@ def write_plots(log, folder: Path, *, title, stop_error, devices, phantom, mount
     dict
         Plot name → path; a device's are ``"<device>:<stem>"``.
     """
+    from functools import partial
+
+    from .video import video_frame   # a device draws the frames the run's one acquisition path gives
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     log = log.thinned(MAX_PLOT_POINTS)
@@ -282,6 +286,6 @@ def write_plots(log, folder: Path, *, title, stop_error, devices, phantom, mount
     several = len(devices) > 1
     for name, d in devices.items():
         paths = d.modality.plots(name, log, log.device_columns[name], d.stack.features, d.frame_star, title,
-                                 folder, f"_{name}" if several else "")
+                                 folder, f"_{name}" if several else "", frame_at=partial(video_frame, log, d))
         out.update({f"{name}:{p.stem}": p for p in paths})
     return out

@@ -144,16 +144,17 @@ def video_device(sim, name=None):
     return sim.devices[name]
 
 
-def video_frame(log, sim, device, row: int):
-    """The frame the video shows of ``device`` at ``log`` row ``row``: acquired again at that tick's logged
-    pose, with the instruments of its latest acquisition in the run (:func:`~medvs.sim.acquire.acquire`).
+def video_frame(log, device, row: int):
+    """The frame of ``device`` at ``log`` row ``row``, for the video and the device's plots: acquired again
+    at that tick's logged pose, with the instruments of its latest acquisition in the run
+    (:func:`~medvs.sim.acquire.acquire`).
 
     At a tick where the device acquired in the run it is that acquisition, as the loop measured it
     (a rendered camera image is rendered again, a noisy device draws its noise again).
     """
     from ..sim.acquire import acquire
 
-    k = int(round(float(log.t[row]) / sim.dt))
+    k = int(round(float(log.t[row]) / device.clock.dt))
     return acquire(device, k, log.device_poses[device.name][row])
 
 
@@ -186,7 +187,7 @@ def write_video(log, sim, path: Path, fps: float = 15.0, device=None):
     label = f"{shown.name}:   " if len(sim.devices) > 1 else ""
     writer = None
     for row in range(0, log.n, step):
-        rgb = m.view(video_frame(log, sim, shown, row), shown.stack.features, shown.frame_star)
+        rgb = m.view(video_frame(log, shown, row), shown.stack.features, shown.frame_star)
         img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[row]:.2f} s", m.view_scale(),
                       f"   |e| = {log.enorm[row]:.2e}")
         if writer is None:

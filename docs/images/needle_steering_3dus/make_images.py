@@ -15,6 +15,7 @@ from medvs.metrics.summary import summarize
 from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
 from medvs.report.mpl import pyplot
 from medvs.scenario.load import load_scenario
+from medvs.sim.acquire import acquire
 from medvs.sim.build import build
 from medvs.sim.loop import run
 
@@ -72,8 +73,9 @@ def volume_figures(sim, plt):
     """The 3D probe's views through the measured tip, and the measurement errors, of the feedback run."""
     d = sim.devices["probe"]
     probe, feature = d.modality, d.stack.features[0]
-    times = probe._seen_t
-    frames = {t: probe.acquire(sim.world.poses("probe", t)[1], t) for t in times}
+    # Each volume of the run again, with the instruments the probe saw then (the one acquisition path).
+    frames = {d.clock.time(k): acquire(d, k, sim.world.poses("probe", d.clock.time(k))[1]) for k in d.seen.ticks}
+    times = list(frames)
     fig, axes = plt.subplots(3, 1, figsize=(9.0, 8.4))
     for ax, t in zip(axes, (times[0], times[len(times) // 2], times[-1])):
         ax.imshow(probe.view(frames[t], [feature], None), interpolation="nearest")

@@ -115,7 +115,7 @@ class Endoscope(Modality):
     # Called every tick: the function itself, without a method's extra call.
     log_values = staticmethod(fill_pixels)
 
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``image_trajectories<suffix>.png``: the image paths of what the features measure."""
         path = folder / f"image_trajectories{suffix}.png"
         tracks = feature_tracks(self.camera, self.phantom, features, columns, log.device_poses[name], frame_star)

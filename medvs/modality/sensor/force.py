@@ -142,7 +142,7 @@ class ForceSensor(Modality):
         out[0] = frame.force
         out[1] = frame.depth * 1e3 if np.isfinite(frame.depth) else np.nan
 
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``force<suffix>.png``: the measured force, its limit and the desired force of the features."""
         from ...report.mpl import limit_lines, pyplot, save_figure
 

@@ -87,7 +87,7 @@ class NeedleTracker(Modality):
             X = features[0].true_target(frame)
             out[0], out[1] = float(np.hypot(X[0], X[1])) * 1e3, float(X[2]) * 1e3
 
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``needle<suffix>.png``: the tip path in two orthogonal world planes with the target (and
         the forbidden tissues, projected), the target's lateral distance and depth in the tip frame, and
         the bevel angle θ = ∫ω dt (the second command of the needle it rides).

@@ -10,7 +10,6 @@ integer (u, v) and ``cu = (W − 1) / 2``, ``cv = (H − 1) / 2``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -83,7 +82,8 @@ class SliceFrame(LazyImages):
         A phantom-frame direction that faces the slice frame's +z (how the fiducial frame is
         mounted): it tells apart the labellings of a symmetric frame.
     images : callable, optional
-        ``images(name)`` → ``"slice"`` (float32, the intensity: CT number, HU),
+        ``images(frame, name)`` (:class:`~medvs.modality.lazy_images.LazyImages`) →
+        ``"slice"`` (float32, the intensity: CT number, HU),
         ``"display"`` (uint8, windowed) or ``"labels"`` (uint8, 0 outside every
         mesh, i + 1 inside mesh i, at the mid-plane); computed once, cached.
     """
@@ -97,8 +97,6 @@ class SliceFrame(LazyImages):
     threshold: float = 0.0
     gate: float = 0.003
     up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
-    images: Optional[Callable[[str], np.ndarray]] = field(default=None, repr=False)
-    cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def cu(self) -> float:

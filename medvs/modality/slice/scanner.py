@@ -19,6 +19,7 @@ acquisitions. Where meshes overlap, the later mesh of the phantom wins.
 """
 from __future__ import annotations
 
+from functools import partial
 from typing import Literal
 
 import numpy as np
@@ -139,22 +140,20 @@ class Slice(Modality):
                 sections[name] = s
         noisy = not ideal and p.mode == "image" and p.noise > 0
         noise = self.rng.standard_normal(self.shape, dtype=np.float32) * np.float32(p.noise) if noisy else None
-        frame = SliceFrame(t, cTo, p.pixel_size, self.shape, sections, self.axes, p.threshold, p.gate,
-                           np.asarray(p.fiducial_up, float))
+        return SliceFrame(t, cTo, p.pixel_size, self.shape, sections, self.axes, p.threshold, p.gate,
+                          np.asarray(p.fiducial_up, float), images=partial(self._images, noise))
 
-        def images(name):
-            if name == "slice":
-                img = self.render(cTo)
-                return img if noise is None else img + noise
-            if name == "labels":
-                return self.labels(cTo, 1)
-            if name == "display":
-                lo, hi = p.window
-                return np.clip((frame.image("slice") - lo) * (255 / (hi - lo)), 0, 255).round().astype(np.uint8)
-            raise KeyError(f"a slice frame has slice, display and labels images, not {name!r}")
-
-        frame.images = images
-        return frame
+    def _images(self, noise, frame: SliceFrame, name: str) -> np.ndarray:
+        """The image ``name`` of ``frame`` (:class:`SliceFrame`), its ``slice`` plus ``noise`` (HU, or None)."""
+        if name == "slice":
+            img = self.render(frame.cTo)
+            return img if noise is None else img + noise
+        if name == "labels":
+            return self.labels(frame.cTo, 1)
+        if name == "display":
+            lo, hi = self.params.window
+            return np.clip((frame.image("slice") - lo) * (255 / (hi - lo)), 0, 255).round().astype(np.uint8)
+        raise KeyError(f"a slice frame has slice, display and labels images, not {name!r}")
 
     def labels(self, cTo: np.ndarray, s: int) -> np.ndarray:
         """The label map (H·s, W·s) uint8 of the plane z = 0 at pose ``cTo``, on a grid ``s`` times finer."""
@@ -204,12 +203,12 @@ class Slice(Modality):
         return cv2.resize(acc, (W, H), interpolation=cv2.INTER_AREA) + self.lut[0]
 
     # -- outputs ----------------------------------------------------------------------------------
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``slice<suffix>.png``: the slice at the first and at the last tick, features drawn, and the
         paths of the measured points (the logged ``s`` of the point features, yellow)."""
         from ...report.mpl import pyplot, save_figure, view_legend
 
-        poses, n = log.device_poses[name], log.n
+        n = log.n
         if n == 0:
             return []
         plt = pyplot()
@@ -219,7 +218,7 @@ class Slice(Modality):
         fig, axes = plt.subplots(1, 2, figsize=(9.6, 5.0), squeeze=False)
         pictures = []
         for ax, k, what in zip(axes[0], (0, n - 1), ("start", "end")):
-            pictures.append(self.view(self.acquire(poses[k], float(log.t[k])), features, frame_star))
+            pictures.append(self.view(frame_at(k), features, frame_star))
             ax.imshow(pictures[-1], extent=extent, interpolation="nearest")
             ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
             ax.set_xlabel("x (mm)")

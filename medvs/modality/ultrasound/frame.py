@@ -7,7 +7,6 @@ z elevation; the image plane is z = 0. Image pixel (u, v) ↔ metric (x, y):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -42,7 +41,8 @@ class UsFrame(LazyImages):
         of angle :attr:`fov` (rad) from the centre of an array of radius
         :attr:`radius` (m), at y = −radius).
     images : callable, optional
-        ``images(name)`` → the array ``"bmode"`` (uint8), ``"envelope"``
+        ``images(frame, name)`` (:class:`~medvs.modality.lazy_images.LazyImages`) →
+        the array ``"bmode"`` (uint8), ``"envelope"``
         (float32, linear amplitude before log compression), ``"labels"``
         (uint8 tissue label map: 0 outside every mesh, i + 1 inside mesh i)
         or ``"coverage"`` (indexed by mesh i, each (H, W) float32: the
@@ -65,9 +65,6 @@ class UsFrame(LazyImages):
     geometry: str = "linear"
     radius: float = 0.0
     fov: float = 0.0
-    images: Optional[Callable[[str], np.ndarray]] = field(default=None, repr=False)
-    displace: Optional[Callable[[np.ndarray], "UsFrame"]] = field(default=None, repr=False)
-    cache: dict = field(default_factory=dict, repr=False)
 
     def to_metric(self, uv: np.ndarray) -> np.ndarray:
         """Pixels (n, 2) → probe-frame (x, y) in metres (n, 2).

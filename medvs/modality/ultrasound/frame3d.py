@@ -10,7 +10,7 @@ lateral. Voxel (u, v, w) ↔ metric ``x = (u − cu)·voxel``, ``y = v·voxel``,
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -38,7 +38,8 @@ class Us3dFrame(LazyImages):
     contact : float
         Penetration of the probe face into the tissue along +y (m), > 0 in contact.
     images : callable, optional
-        ``images(name)`` → the volume ``"bmode"`` (uint8), ``"envelope"`` (float32,
+        ``images(frame, name)`` (:class:`~medvs.modality.lazy_images.LazyImages`) →
+        the volume ``"bmode"`` (uint8), ``"envelope"`` (float32,
         linear) or ``"labels"`` (uint8: 0 outside every mesh, i + 1 inside mesh i),
         each of shape :attr:`shape`; computed on first access and cached.
     displace : callable, optional
@@ -59,9 +60,6 @@ class Us3dFrame(LazyImages):
     cu: float
     cw: float
     contact: float = 0.0
-    images: Optional[Callable[[str], np.ndarray]] = field(default=None, repr=False)
-    displace: Optional[Callable[[np.ndarray], "Us3dFrame"]] = field(default=None, repr=False)
-    cache: dict = field(default_factory=dict, repr=False)
     instruments: Optional[list] = field(default=None, repr=False)
     instrument_label: int = 0
 

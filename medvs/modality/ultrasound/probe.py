@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Optional
 
+import numpy as np
 from pydantic import Field
 
 from ...errors import StopRun
@@ -60,8 +61,16 @@ class UsProbe(Modality):
         StopRun
             ``contact_lost`` when the probe face does not press into the tissue.
         """
-        import numpy as np
+        return self._frame(np.array(cTo, float), t, self.contact(cTo))
 
+    def contact(self, cTo) -> float:
+        """Penetration (m, > 0) of the probe face into the tissue with the phantom at ``cTo`` (4×4).
+
+        Raises
+        ------
+        StopRun
+            ``contact_lost`` when the probe face does not press into the tissue.
+        """
         from ...scene.contact import probe_contact
 
         contact = probe_contact(self.scene(), [tis for _, tis in self.phantom.meshes()], cTo)
@@ -69,7 +78,7 @@ class UsProbe(Modality):
             gap = "no tissue under the probe" if not np.isfinite(contact.depth) \
                 else f"probe {-contact.depth * 1e3 + 0.0:.2f} mm above the tissue"  # + 0.0: no "-0.00"
             raise StopRun("contact_lost", gap)
-        return self._frame(np.array(cTo, float), t, contact.depth)
+        return contact.depth
 
     def log_columns(self, features) -> list[str]:
         """``contact_mm``: the probe's penetration into the tissue."""
@@ -85,31 +94,32 @@ class UsProbe(Modality):
         """
         raise NotImplementedError
 
-    def start_end_views(self, name, log, features, frame_star) -> list:
-        """``[(tick, panels), …]``: the :meth:`panels` at the first tick and at the last one that had contact.
+    def start_end_views(self, log, features, frame_star, frame_at) -> list:
+        """``[(row, panels), …]``: the :meth:`panels` of ``frame_at(row)`` at the first row of ``log`` and at
+        the last one that had contact.
 
-        The last tick may be the one that lost the contact: the last acquisition there was, up to
-        five ticks earlier, is shown instead.
+        The last row may be the tick that lost the contact: the last acquisition there was, up to
+        five rows earlier, is shown instead.
         """
-        poses, n = log.device_poses[name], log.n
+        n = log.n
         shots = []
         for k in (0, n - 1):
             for j in range(k, max(k - 5, -1), -1) if k else (0,):
                 try:
-                    shots.append((j, self.panels(self.acquire(poses[j], float(log.t[j])), features, frame_star)))
+                    shots.append((j, self.panels(frame_at(j), features, frame_star)))
                     break
                 except StopRun:
                     continue
         return shots
 
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``bmode<suffix>.png``: what the probe saw (:meth:`panels`) at the first and at the last tick,
         in mm of the probe frame, with a legend of the colours drawn."""
         import textwrap
 
         from ...report.mpl import pyplot, save_figure, view_legend
 
-        shots = self.start_end_views(name, log, features, frame_star)
+        shots = self.start_end_views(log, features, frame_star, frame_at)
         if not shots:
             return []
         plt = pyplot()

@@ -12,6 +12,7 @@ Without contact there is no image: the acquisition ends the run with status
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Literal
 
 import numpy as np
@@ -96,31 +97,30 @@ class Us2d(UsProbe):
         mesh_cut = model.mesh_cut(cTo)
         sections = {name: s for name, s in zip(self.mesh_names, mesh_cut.sections()) if s}
         p = self.params
-        frame = UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact, p.geometry,
-                        p.radius if p.geometry == "convex" else 0.0, p.fov if p.geometry == "convex" else 0.0)
-        cuts = []
-
-        def images(name):
-            if not cuts:
-                cuts.append(model.cuts(cTo, mesh_cut))
-            if name == "coverage":
-                return Coverage(frame, self.mesh_names)
-            if "labels" not in frame.cache:
-                frame.cache["labels"] = model.labels(cuts[0])
-            if name == "labels":
-                return frame.cache["labels"]
-            env, bmode = model.synth(cTo, cuts[0], frame.cache["labels"])
-            frame.cache["envelope"], frame.cache["bmode"] = env, bmode
-            if name not in ("envelope", "bmode"):
-                raise KeyError(f"a 2D ultrasound frame has labels, coverage, envelope and bmode images, "
-                               f"not {name!r}")
-            return frame.cache[name]
-
-        frame.images = images
+        convex = p.geometry == "convex"
         # A displaced slice of the same tissue at the same time (no contact check): what a probe
         # sweeping its elevation, or a 3D probe, would see beside this plane.
-        frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
-        return frame
+        return UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact, p.geometry,
+                       p.radius if convex else 0.0, p.fov if convex else 0.0,
+                       images=partial(self._images, mesh_cut),
+                       displace=lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact))
+
+    def _images(self, mesh_cut, frame: UsFrame, name: str) -> np.ndarray:
+        """The image ``name`` of ``frame`` (:class:`UsFrame`), cut by ``mesh_cut``; the label map and
+        the image's segments are kept in its cache for its other images."""
+        model, cache = self.model, frame.cache
+        if name == "coverage":
+            return Coverage(frame, self.mesh_names)
+        if "cuts" not in cache:
+            cache["cuts"] = model.cuts(frame.cTo, mesh_cut)
+        if "labels" not in cache:
+            cache["labels"] = model.labels(cache["cuts"])
+        if name == "labels":
+            return cache["labels"]
+        if name not in ("envelope", "bmode"):
+            raise KeyError(f"a 2D ultrasound frame has labels, coverage, envelope and bmode images, not {name!r}")
+        cache["envelope"], cache["bmode"] = model.synth(frame.cTo, cache["cuts"], cache["labels"])
+        return cache[name]
 
     # -- outputs ----------------------------------------------------------------------------------
     def panels(self, frame, features, frame_star) -> list:

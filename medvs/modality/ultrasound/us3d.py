@@ -537,28 +537,15 @@ class Us3d(UsProbe):
         super().__init__(params, phantom, rng)
         self.model = VolumeModel(params, phantom.meshes(), self.speckle_seed)
         self._models = {(): self.model}      # by the instruments' tissues: their labels follow the meshes'
-        self._seen_t, self._seen = [], []    # the instruments of each acquisition of the run, by time
 
     def acquire(self, cTo, t: float, ideal: bool = False, instruments=None) -> Us3dFrame:
         """The volume with the phantom at ``cTo`` (4×4, probe frame) at ``t`` (s), and the ``instruments``
-        (:class:`~medvs.robot.base.Instrument`, probe frame) as thin tubes of their tissue (steel: a
-        bright line with its shadow). Raises StopRun ``contact_lost`` without contact.
-
-        ``instruments=None`` (a replay of the reports: plots, video) takes those of this probe's
-        latest acquisition at or before ``t``; none before its first (the desired view).
+        (:class:`~medvs.robot.base.Instrument`, probe frame; None: none told, as in the desired view) as
+        thin tubes of their tissue (steel: a bright line with its shadow). Raises StopRun ``contact_lost``
+        without contact.
         """
-        import bisect
-
-        frame = super().acquire(cTo, t, ideal)
-        if instruments is not None:
-            frame.instruments = list(instruments)
-            if not self._seen_t or t > self._seen_t[-1]:
-                self._seen_t.append(float(t))
-                self._seen.append(frame.instruments)
-        else:
-            i = bisect.bisect_right(self._seen_t, t)
-            frame.instruments = self._seen[i - 1] if i else None
-        return frame
+        return self._frame(np.array(cTo, float), t, self.contact(cTo),
+                           None if instruments is None else list(instruments))
 
     def _model_for(self, instruments) -> VolumeModel:
         key = tuple(i.tissue.model_dump_json() for i in instruments)
@@ -568,36 +555,31 @@ class Us3d(UsProbe):
         return self._models[key]
 
     def _frame(self, cTo, t, contact, instruments=None) -> Us3dFrame:
-        """The frame of the volume at ``cTo``; its volumes are made on demand (with ``frame.instruments``)."""
+        """The frame of the volume at ``cTo`` with ``instruments``; its volumes are made on demand."""
         model = self.model
-        frame = Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact,
-                          instruments=instruments, instrument_label=len(model.meshes) + 1)
-        hits = []
-
-        def images(name):
-            ins = frame.instruments or []
-            m = self._model_for(ins) if ins else model
-            extra = [tube_surface(i.points, echo_radius(i.radius, model.voxel)) for i in ins]
-            if "labels" not in frame.cache:
-                lab, h = m.labels(cTo, extra)
-                frame.cache["labels"] = lab
-                hits.append(h)
-            if name == "labels":
-                return frame.cache["labels"]
-            if name not in ("envelope", "bmode"):
-                raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
-            frame.cache["envelope"], frame.cache["bmode"] = m.synth(cTo, frame.cache["labels"], hits[0], extra)
-            return frame.cache[name]
 
         def displace(cTc2):
-            cTc2 = np.asarray(cTc2, float)
-            c2Tc = np.linalg.inv(cTc2)
-            moved = None if frame.instruments is None else [i.moved(c2Tc) for i in frame.instruments]
-            return self._frame(c2Tc @ cTo, t, contact, moved)
+            c2Tc = np.linalg.inv(np.asarray(cTc2, float))
+            return self._frame(c2Tc @ cTo, t, contact, None if instruments is None
+                               else [i.moved(c2Tc) for i in instruments])
 
-        frame.images = images
-        frame.displace = displace
-        return frame
+        return Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact, instruments=instruments,
+                         instrument_label=len(model.meshes) + 1, images=self._images, displace=displace)
+
+    def _images(self, frame: Us3dFrame, name: str) -> np.ndarray:
+        """The volume ``name`` of ``frame`` (:class:`Us3dFrame`), its instruments in it; the labels and
+        their surface crossings are kept in its cache for the B-mode."""
+        ins, cache = frame.instruments or [], frame.cache
+        m = self._model_for(ins) if ins else self.model
+        extra = [tube_surface(i.points, echo_radius(i.radius, m.voxel)) for i in ins]
+        if "labels" not in cache:
+            cache["labels"], cache["crossings"] = m.labels(frame.cTo, extra)
+        if name == "labels":
+            return cache["labels"]
+        if name not in ("envelope", "bmode"):
+            raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
+        cache["envelope"], cache["bmode"] = m.synth(frame.cTo, cache["labels"], cache["crossings"], extra)
+        return cache[name]
 
     # -- outputs ----------------------------------------------------------------------------------
     def view(self, frame, features, frame_star):
