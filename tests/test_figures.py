@@ -330,13 +330,14 @@ def test_the_needle_bmode_legend_names_the_target(needle_sim, saved, tmp_path):
 
 def test_the_video_shows_the_probe_when_the_reference_has_no_picture(needle_sim):
     from medvs.modality.base import TARGET_BGR
-    from medvs.report.video import _shown_device, compose
+    from medvs.report.video import compose, video_device, video_frame
 
     sim, frame = needle_sim
     assert sim.reference.name == "tip" and sim.reference.modality.view(None, [], None) is None
     log = SimpleNamespace(device_poses={"tip": np.eye(4)[None], "probe": frame.cTo[None]}, t=np.zeros(1))
-    shown, rgb = _shown_device(log, sim)
+    shown = video_device(sim)
     assert shown.name == "probe"
+    rgb = shown.modality.view(video_frame(log, shown, 0), shown.stack.features, shown.frame_star)
     legend = compose(rgb[..., ::-1].copy(), "t = 0 s")[-24:]
     assert _colour_mask(legend, TARGET_BGR[::-1], 10).any()       # BGR picture: the legend's cyan key
 

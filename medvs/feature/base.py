@@ -17,7 +17,7 @@ from pydantic import Field
 from ..errors import ConfigError, FeatureLost, did_you_mean
 from ..scenario.base import StrictModel
 
-__all__ = ["Feature", "FeatureParams", "FeatureStack", "parabola_peak", "wrap_angle"]
+__all__ = ["Feature", "FeatureParams", "MarkerParams", "MarkersParams", "FeatureStack", "parabola_peak", "wrap_angle"]
 
 
 class FeatureParams(StrictModel):
@@ -25,6 +25,42 @@ class FeatureParams(StrictModel):
 
     device: Optional[str] = Field(None, description="the device whose frames the feature reads (a key of "
                                                     "'devices'; may be left out when there is one device)")
+
+    def marker_names(self) -> list:
+        """The phantom markers (points, lines, patches or meshes) this entry names: none."""
+        return []
+
+
+class MarkersParams(FeatureParams):
+    """A feature entry naming several phantom markers, ``markers`` (each feature declares its own bounds).
+
+    Examples
+    --------
+    >>> MarkersParams(markers=["P1", "P2"]).marker_names()
+    ['P1', 'P2']
+    """
+
+    markers: list[str]
+
+    def marker_names(self) -> list:
+        """The phantom markers it names: its ``markers``."""
+        return list(self.markers)
+
+
+class MarkerParams(FeatureParams):
+    """A feature entry naming one phantom marker, ``marker`` (a point, a patch or a mesh).
+
+    Examples
+    --------
+    >>> MarkerParams(marker="lesion").marker_names()
+    ['lesion']
+    """
+
+    marker: str
+
+    def marker_names(self) -> list:
+        """The phantom marker it names: its ``marker``."""
+        return [self.marker]
 
 
 def parabola_peak(lo, mid, hi):
@@ -118,23 +154,19 @@ class Feature(ABC):
         return list(self.units) * (self.dim // n)
 
     def markers(self) -> list:
-        """Names of the phantom markers it measures (its ``markers`` or ``marker`` field; none for a pose)."""
-        p = self.params
-        many, one = getattr(p, "markers", None), getattr(p, "marker", None)
-        return list(many) if many else ([one] if one else [])
+        """Names of the phantom markers it measures (:meth:`FeatureParams.marker_names`; none for a pose)."""
+        return self.params.marker_names()
 
     def overlay(self, frame) -> list:
         """What a picture of ``frame`` shows of this feature, for the device's view (default: nothing).
 
         Returns
         -------
-        list of (kind, uv)
-            ``kind`` is ``"polygon"`` (closed), ``"polyline"``, ``"points"`` (markers),
-            ``"box"`` (``uv`` two opposite corners) or ``"target"`` (a goal the feature
-            steers to, drawn as a ring in its own colour: ``uv`` its centre and a point
-            of its rim, :func:`~medvs.modality.base.draw_shape`); ``uv`` an (n, 2) array of
-            pixel coordinates of ``frame``. A device that draws its features
-            itself (the endoscope) does not ask.
+        list of (Shape, uv)
+            Each a :class:`~medvs.modality.base.Shape` and ``uv``, an (n, 2) array of pixel
+            coordinates of ``frame`` (a volume's: (n, 3) voxel coordinates), as
+            :func:`~medvs.modality.base.draw_shape` draws them. A device that draws its
+            features itself (the endoscope) does not ask.
         """
         return []
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..modality.base import Shape
 from ..sections.crossings import crossing_interaction, thin_axes
 from .base import Feature
 
@@ -41,7 +42,7 @@ class CrossingPoints(Feature):
 
     def overlay(self, frame):
         """The measured crossing points."""
-        return [("points", frame.to_pixels(self.measure(frame)[0].reshape(-1, 2)))]
+        return [(Shape.POINTS, frame.to_pixels(self.measure(frame)[0].reshape(-1, 2)))]
 
     def interaction(self, data):
         s, dirs = data

@@ -10,6 +10,7 @@ methods below; the loop and the reports never read a modality's fields.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from enum import Enum, auto
 from typing import ClassVar, Optional, Protocol
 
 import numpy as np
@@ -17,7 +18,7 @@ from pydantic import Field
 
 from ..scenario.base import MAX_RATE_HZ, Pose, Rate, StrictModel
 
-__all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
+__all__ = ["DeviceParams", "Frame", "Modality", "Shape", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
            "DESIRED_BGR", "TARGET_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "magnification", "fit_line",
            "fit_lines", "draw_shape"]
 
@@ -83,16 +84,30 @@ def visible_colours(img, bgr: bool = True) -> list:
     return out
 
 
-def draw_shape(img, kind, px, colour, marker=8):
+class Shape(Enum):
+    """The kind of a shape a feature's :meth:`~medvs.feature.base.Feature.overlay` asks a view to draw
+    (:func:`draw_shape`), with the pixel coordinates ``uv`` it comes with."""
+
+    #: a cross at each point of ``uv`` (the markers a feature measures)
+    POINTS = auto()
+    #: a closed outline through ``uv``
+    POLYGON = auto()
+    #: an open line through ``uv``
+    POLYLINE = auto()
+    #: a rectangle of opposite corners ``uv[0]`` and ``uv[1]``
+    BOX = auto()
+    #: a goal the feature steers to but does not match to s*: a ring of centre ``uv[0]`` through the rim
+    #: point ``uv[1]``, in :data:`TARGET_BGR` whatever the colour asked
+    TARGET = auto()
+
+
+def draw_shape(img, kind: Shape, px, colour, marker=8):
     """Draw one :meth:`~medvs.feature.base.Feature.overlay` shape on ``img`` (BGR uint8, in place).
 
     Parameters
     ----------
     img : ndarray, shape (h, w, 3), uint8
-    kind : str
-        ``"polygon"``, ``"polyline"``, ``"box"`` (two corners), ``"target"`` (its centre and a point
-        of its rim: a ring of that radius in :data:`TARGET_BGR`, whatever ``colour``) or anything
-        else (``"points"``: a cross at each).
+    kind : Shape
     px : ndarray, shape (n, 2)
         Pixel coordinates (column, row) in ``img``.
     colour : tuple of int
@@ -103,23 +118,25 @@ def draw_shape(img, kind, px, colour, marker=8):
     Examples
     --------
     >>> img = np.zeros((40, 40, 3), np.uint8)
-    >>> draw_shape(img, "target", np.array([[20, 20], [30, 20]]), MEASURED_BGR)
+    >>> draw_shape(img, Shape.TARGET, np.array([[20, 20], [30, 20]]), MEASURED_BGR)
     >>> tuple(int(c) for c in img[20, 30]), tuple(int(c) for c in img[20, 25])   # on the ring; inside it
     ((255, 255, 0), (0, 0, 0))
     """
     import cv2
 
     px = np.round(np.asarray(px, float)).astype(np.int32).reshape(-1, 2)
-    if kind in ("polygon", "polyline"):
-        cv2.polylines(img, [px], kind == "polygon", colour, 1, cv2.LINE_AA)
-    elif kind == "box":
+    if kind is Shape.POLYGON or kind is Shape.POLYLINE:
+        cv2.polylines(img, [px], kind is Shape.POLYGON, colour, 1, cv2.LINE_AA)
+    elif kind is Shape.BOX:
         cv2.rectangle(img, tuple(map(int, px[0])), tuple(map(int, px[1])), colour, 1)
-    elif kind == "target":
+    elif kind is Shape.TARGET:
         r = int(round(float(np.hypot(*(px[1] - px[0])))))
         cv2.circle(img, tuple(map(int, px[0])), max(r, 3), TARGET_BGR, 2)   # not anti-aliased: no grey-blended rim
-    else:
+    elif kind is Shape.POINTS:
         for u, v in px:
             cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, marker, 1)
+    else:
+        raise TypeError(f"an overlay's kind is a Shape, not {kind!r}")
 
 
 def fit_line(text: str, width: int, tail: str = "") -> str:

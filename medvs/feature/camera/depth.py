@@ -10,13 +10,13 @@ from pydantic import Field
 from ...errors import FeatureLost
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
-from ..base import Feature, FeatureParams
+from ..base import Feature, MarkerParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
 __all__ = ["DepthFeature"]
 
 
-class DepthParams(FeatureParams):
+class DepthParams(MarkerParams):
     type: Literal["depth"] = "depth"
     marker: str = Field(description="the point marker whose depth is regulated")
     pose: PoseSource = pose_field()

@@ -10,7 +10,7 @@ from ...errors import FeatureLost
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ...scenario.base import MAX_MARKERS
-from ..base import Feature, FeatureParams
+from ..base import Feature, MarkersParams
 from .pose_source import GeometrySource, geometry_field, geometry_pose
 
 __all__ = ["LineFeature", "line_interaction", "plane_in_camera"]
@@ -114,7 +114,7 @@ def line_interaction(rho, theta, A, B, C, D, out=None):
     return L
 
 
-class LineParams(FeatureParams):
+class LineParams(MarkersParams):
     type: Literal["line"] = "line"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"line markers of the phantom, in order; at most {MAX_MARKERS}")

@@ -19,7 +19,7 @@ from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
 from ...sections.moments import centroid, orientation, unit_moment
-from ..base import Feature, FeatureParams, wrap_angle
+from ..base import Feature, MarkerParams, wrap_angle
 from .line import plane_in_camera
 from .pose_source import GeometrySource, geometry_field, geometry_pose
 
@@ -153,7 +153,7 @@ def _area(m):
 
 # -- the features ------------------------------------------------------------------
 
-class PatchParams(FeatureParams):
+class PatchParams(MarkerParams):
     """What every patch-moment feature has: its patch, and where the patch's plane comes from."""
 
     marker: str = Field(description="the patch marker of the phantom")

@@ -10,7 +10,7 @@ from ...errors import FeatureLost
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ...scenario.base import MAX_MARKERS
-from ..base import Feature, FeatureParams
+from ..base import Feature, MarkersParams
 from .pose_source import GeometrySource, geometry_field, geometry_pose
 
 __all__ = ["PointFeature", "point_interaction"]
@@ -50,7 +50,7 @@ def point_interaction(x, y, Z):
     return np.array(rows)
 
 
-class PointParams(FeatureParams):
+class PointParams(MarkersParams):
     type: Literal["point"] = "point"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"point markers of the phantom, in order; at most {MAX_MARKERS}")

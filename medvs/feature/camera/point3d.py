@@ -10,13 +10,13 @@ from ...geometry import skew
 from ...modality.camera.frame import CameraFrame
 from ...registry import register
 from ...scenario.base import MAX_MARKERS
-from ..base import Feature, FeatureParams
+from ..base import Feature, MarkersParams
 from .pose_source import PoseSource, frame_pose, pose_field
 
 __all__ = ["Point3DFeature"]
 
 
-class Point3DParams(FeatureParams):
+class Point3DParams(MarkersParams):
     type: Literal["point3d"] = "point3d"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"point markers of the phantom; at most {MAX_MARKERS}")

@@ -9,12 +9,12 @@ from pydantic import Field
 from ...geometry import skew
 from ...modality.sensor.needle_tracker import NeedleTipFrame
 from ...registry import register
-from ..base import Feature, FeatureParams
+from ..base import Feature, MarkerParams
 
 __all__ = ["NeedleTargetFeature"]
 
 
-class NeedleTargetParams(FeatureParams):
+class NeedleTargetParams(MarkerParams):
     type: Literal["needle_target"] = "needle_target"
     marker: str = Field(description="the point marker of the phantom at the target's centre")
 

@@ -27,13 +27,13 @@ from pydantic import Field
 
 from ...modality.slice.frame import SliceFrame
 from ...registry import register
-from ..base import FeatureParams
+from ..base import MarkersParams
 from ..crossings import CrossingPoints
 
 __all__ = ["RodPointsFeature"]
 
 
-class RodPointsParams(FeatureParams):
+class RodPointsParams(MarkersParams):
     type: Literal["rod_points"] = "rod_points"
     markers: list[str] = Field(min_length=1, max_length=32,
                                description="the rods (thin meshes: their 'name' in the phantom's 'meshes'), "

@@ -33,11 +33,12 @@ from pydantic import Field
 
 from ...errors import ConfigError, FeatureLost
 from ...geometry import inverse, thetau_from_rotation, thetau_interaction
+from ...modality.base import Shape
 from ...modality.slice.frame import SliceFrame
 from ...registry import register
 from ...sections.crossings import thin_axes
 from ...sections.rods import pose_from_n_localizer, pose_from_rods
-from ..base import Feature, FeatureParams
+from ..base import Feature, MarkersParams
 
 __all__ = ["RodPoseFeature", "n_ends"]
 
@@ -68,7 +69,7 @@ def n_ends(a, diag, b):
     return np.array([foot(a), foot(b)])
 
 
-class RodPoseParams(FeatureParams):
+class RodPoseParams(MarkersParams):
     type: Literal["rod_pose"] = "rod_pose"
     markers: list[str] = Field(min_length=2, max_length=32,
                                description="the rod meshes of the fiducial frame (their 'name' in the "
@@ -156,4 +157,4 @@ class RodPoseFeature(Feature):
 
     def overlay(self, frame):
         """The measured rod points."""
-        return [("points", frame.to_pixels(frame.rod_points(self.params.markers, self.params.source)))]
+        return [(Shape.POINTS, frame.to_pixels(frame.rod_points(self.params.markers, self.params.source)))]

@@ -86,6 +86,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ...errors import FeatureLost, StopRun
+from ...modality.base import Shape
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...sections.moments import centroid
@@ -341,7 +342,7 @@ class UsConfidenceFeature(Feature):
             xy = np.column_stack([(frame.radius + r) * np.sin(q), (frame.radius + r) * np.cos(q) - frame.radius])
         else:
             xy = np.column_stack([np.full_like(r, q), r])
-        return [("polyline", frame.to_pixels(xy[xy[:, 1] >= 0]))]
+        return [(Shape.POLYLINE, frame.to_pixels(xy[xy[:, 1] >= 0]))]
 
     def interaction(self, L):
         return L[None, :]

@@ -51,6 +51,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
+from ...modality.base import Shape
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import StrictModel
@@ -281,7 +282,7 @@ class UsIntensityFeature(Feature):
     def overlay(self, frame):
         """The region of interest: the box of its samples."""
         u, v = self._grid_pixels(frame)
-        return [("box", np.array([[u.min(), v.min()], [u.max(), v.max()]]))]
+        return [(Shape.BOX, np.array([[u.min(), v.min()], [u.max(), v.max()]]))]
 
     def measure(self, frame):
         u, v, x, y = self._samples(frame)

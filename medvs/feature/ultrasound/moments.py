@@ -57,7 +57,7 @@ from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
 from ...sections.moments import central_moments, centroid, orientation, section_moments, signed_area, unit_moment
-from ..base import Feature, FeatureParams, wrap_angle
+from ..base import Feature, MarkerParams, wrap_angle
 
 __all__ = [
     "contour_integrals", "section_moment_interaction", "NormalEstimator",
@@ -296,7 +296,7 @@ class NormalEstimator:
 
 # -- measuring the section ------------------------------------------------------------
 
-class UsSectionParams(FeatureParams):
+class UsSectionParams(MarkerParams):
     """What every section-moment feature has: the mesh it measures, where its section and its normals come from."""
 
     marker: str = Field(description="the mesh whose cross-section is measured (its 'name' in the phantom's "

@@ -27,6 +27,7 @@ import numpy as np
 from pydantic import Field
 
 from ...errors import FeatureLost
+from ...modality.base import Shape
 from ...modality.ultrasound.frame3d import Us3dFrame
 from ...modality.ultrasound.us3d import echo_radius
 from ...registry import register
@@ -120,11 +121,12 @@ class NeedleUs3dFeature(Us3dNeedleFeature):
         return _point_L(s)
 
     def overlay(self, frame):
-        """The tip (a cross) and 20 mm of the fitted axis behind it, and the target as a ``"target"`` ring of
+        """The tip (a cross) and 20 mm of the fitted axis behind it, and the target as a ``Shape.TARGET`` ring of
         the radius of its region's volume: the place the tip is steered to, not a second tip."""
         if frame.instruments is None:
             raise FeatureLost("needle", "occluded or not detected")
         p, d, _ = self.needle(frame)
         c, r = self.target.sphere(frame)
-        return [("points", frame.to_voxels(p[None])), ("polyline", frame.to_voxels(np.array([p - 0.02 * d, p]))),
-                ("target", frame.to_voxels(np.array([c, c + [r, 0.0, 0.0]])))]
+        return [(Shape.POINTS, frame.to_voxels(p[None])),
+                (Shape.POLYLINE, frame.to_voxels(np.array([p - 0.02 * d, p]))),
+                (Shape.TARGET, frame.to_voxels(np.array([c, c + [r, 0.0, 0.0]])))]

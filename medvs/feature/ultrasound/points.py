@@ -53,7 +53,7 @@ from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...scenario.base import PositiveFloat
 from ...sections.moments import section_moments
-from ..base import FeatureParams
+from ..base import MarkersParams
 from ..crossings import CrossingPoints
 
 __all__ = ["top_offset", "UsCrossingPointsFeature"]
@@ -79,7 +79,7 @@ def top_offset(d, radius):
     return np.array([-radius * radius * Minv_xy / h, -h])
 
 
-class UsCrossingPointsParams(FeatureParams):
+class UsCrossingPointsParams(MarkersParams):
     type: Literal["us_crossing_points"] = "us_crossing_points"
     markers: list[str] = Field(min_length=1, max_length=16,
                                description="the thin meshes (rods, strings, jaws, a needle shaft; their "

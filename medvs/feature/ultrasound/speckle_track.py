@@ -65,6 +65,7 @@ import numpy as np
 from pydantic import Field
 
 from ...errors import FeatureLost
+from ...modality.base import Shape
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ..base import Feature, FeatureParams, parabola_peak
@@ -198,7 +199,7 @@ class _SpeckleFeature(Feature):
     frame_type = UsFrame
 
     def overlay(self, frame):
-        return [("box", frame.to_pixels(self.params.roi.corners()))]
+        return [(Shape.BOX, frame.to_pixels(self.params.roi.corners()))]
 
 
 class SpeckleInPlaneParams(SpeckleParams):

@@ -18,10 +18,11 @@ from pydantic import Field
 
 from ...errors import FeatureLost
 from ...geometry import skew
+from ...modality.base import Shape
 from ...modality.ultrasound.frame3d import Us3dFrame
 from ...registry import register
 from ...scenario.base import Vec3
-from ..base import Feature, FeatureParams
+from ..base import Feature, FeatureParams, MarkerParams
 
 __all__ = ["Us3dTargetFeature", "Us3dNeedleFeature", "Us3dIntensityFeature", "fit_line_ransac"]
 
@@ -43,7 +44,7 @@ def _point_L(p):
     return np.hstack([-np.eye(3), skew(p)])
 
 
-class Us3dTargetParams(FeatureParams):
+class Us3dTargetParams(MarkerParams):
     type: Literal["us3d_target"] = "us3d_target"
     marker: str = Field(description="the mesh whose region is measured (its 'name' in the phantom's 'meshes')")
     source: Literal["labels", "image"] = Field(
@@ -123,7 +124,7 @@ class Us3dTargetFeature(Feature):
 
     def overlay(self, frame):
         p, _ = self.measure(frame)
-        return [("points", frame.to_voxels(p[None]))]
+        return [(Shape.POINTS, frame.to_voxels(p[None]))]
 
 
 def fit_line_ransac(X: np.ndarray, tol: float, iterations: int, rng: np.random.Generator):
@@ -167,7 +168,7 @@ def fit_line_ransac(X: np.ndarray, tol: float, iterations: int, rng: np.random.G
     return c, d, best
 
 
-class Us3dNeedleParams(FeatureParams):
+class Us3dNeedleParams(MarkerParams):
     type: Literal["us3d_needle"] = "us3d_needle"
     marker: str = Field(description="the needle's mesh (its 'name' in the phantom's 'meshes'): the truth "
                                     "of the tests, and the label of the ideal segmentation")
@@ -310,8 +311,8 @@ class Us3dNeedleFeature(Feature):
     def overlay(self, frame):
         s, _ = self.measure(frame)
         tip = s[:3]
-        return [("polyline", frame.to_voxels(np.array([tip - 0.02 * s[3:], tip]))),
-                ("points", frame.to_voxels(tip[None]))]
+        return [(Shape.POLYLINE, frame.to_voxels(np.array([tip - 0.02 * s[3:], tip]))),
+                (Shape.POINTS, frame.to_voxels(tip[None]))]
 
 
 _Half = Annotated[int, Field(ge=0, le=20)]

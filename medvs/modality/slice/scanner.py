@@ -30,7 +30,7 @@ from ...scenario.base import Vec3
 from ...sections.crossings import MIN_ELONGATION, rod_axis
 from ...sections.cut import plane_sections, plane_segments
 from ...sections.labels import fill_labels
-from ..base import DESIRED_BGR, MEASURED_BGR, DeviceParams, Modality, magnification
+from ..base import DESIRED_BGR, MEASURED_BGR, DeviceParams, Modality, draw_shape, magnification
 from .frame import SliceFrame
 
 __all__ = ["Slice", "SliceParams", "SUPERSAMPLE"]
@@ -258,10 +258,8 @@ class Slice(Modality):
                     shapes = f.overlay(fr)
                 except FeatureLost:  # not measurable in this frame: nothing to draw
                     continue
-                for _kind, uv in shapes:
-                    for u, v in (np.asarray(uv, float).reshape(-1, 2) + 0.5) * k - 0.5:
-                        cv2.drawMarker(img, (int(round(u)), int(round(v))), colour, cv2.MARKER_CROSS, size, 1,
-                                       cv2.LINE_AA)
+                for kind, uv in shapes:
+                    draw_shape(img, kind, (np.asarray(uv, float).reshape(-1, 2) + 0.5) * k - 0.5, colour, size)
         return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
     def arrays(self, frame) -> dict:

@@ -21,7 +21,7 @@ from pydantic import Field, model_validator
 from ...errors import FeatureLost
 from ...registry import register
 from ...sections.coverage import polygon_coverage
-from ..base import DESIRED_BGR, MEASURED_BGR, draw_shape
+from ..base import DESIRED_BGR, MEASURED_BGR, Shape, draw_shape
 from .frame import UsFrame
 from .probe import UsProbe, UsProbeParams
 
@@ -144,9 +144,9 @@ class Us2d(UsProbe):
         for fr, colour in ((frame_star, DESIRED_BGR), (frame, MEASURED_BGR)):
             if fr is None:
                 continue
-            shapes = [("polygon", frame.to_pixels(sec.xy)) for name in sorted(used)
+            shapes = [(Shape.POLYGON, frame.to_pixels(sec.xy)) for name in sorted(used)
                       for sec in fr.sections.get(name, [])]
-            shapes += [("points", frame.to_pixels(sec.xy).mean(0, keepdims=True)) for name in sorted(used)
+            shapes += [(Shape.POINTS, frame.to_pixels(sec.xy).mean(0, keepdims=True)) for name in sorted(used)
                        for sec in fr.sections.get(name, [])]
             for f in features:
                 try:

@@ -41,7 +41,7 @@ from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
 from ...registry import register
-from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines, magnification
+from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, Shape, draw_shape, fit_lines, magnification
 from .frame3d import Us3dFrame
 from .probe import UsProbe, UsProbeParams
 
@@ -634,7 +634,7 @@ class Us3d(UsProbe):
                     drawn += [(kind, np.asarray(uvw, float).reshape(-1, 3), colour) for kind, uvw in f.overlay(fr)]
                 except FeatureLost:  # not measurable in this frame: nothing to draw
                     continue
-        mine = [uvw for kind, uvw, c in drawn if c == MEASURED_BGR and kind == "points"]
+        mine = [uvw for kind, uvw, c in drawn if c == MEASURED_BGR and kind is Shape.POINTS]
         cu, cv, cw = np.rint(mine[0][0]).astype(int) if mine else (nx // 2, ny // 2, nz // 2)
         cu, cv, cw = int(np.clip(cu, 0, nx - 1)), int(np.clip(cv, 0, ny - 1)), int(np.clip(cw, 0, nz - 1))
         mm = frame.voxel_size * 1e3
@@ -652,7 +652,7 @@ class Us3d(UsProbe):
                                cv2.COLOR_GRAY2BGR)
             for kind, uvw, colour in drawn:
                 uv = uvw[:, [ic, ir]]
-                if kind == "target":   # the rim point in this slice's plane: the ring keeps the 3D radius
+                if kind is Shape.TARGET:   # the rim point in this slice's plane: the ring keeps the 3D radius
                     uv = np.array([uv[0], uv[0] + [np.linalg.norm(uvw[1] - uvw[0]), 0.0]])
                 draw_shape(rgb, kind, (uv + 0.5) * scale - 0.5, colour, 10)
             out[key] = (title, cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB), extent)
