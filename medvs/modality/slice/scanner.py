@@ -141,15 +141,16 @@ class Slice(Modality):
         noisy = not ideal and p.mode == "image" and p.noise > 0
         noise = self.rng.standard_normal(self.shape, dtype=np.float32) * np.float32(p.noise) if noisy else None
         return SliceFrame(t, cTo, p.pixel_size, self.shape, sections, self.axes, p.threshold, p.gate,
-                          np.asarray(p.fiducial_up, float), images=partial(self._images, noise))
+                          np.asarray(p.fiducial_up, float), images=partial(self._images, cTo, noise))
 
-    def _images(self, noise, frame: SliceFrame, name: str) -> np.ndarray:
-        """The image ``name`` of ``frame`` (:class:`SliceFrame`), its ``slice`` plus ``noise`` (HU, or None)."""
+    def _images(self, cTo, noise, frame: SliceFrame, name: str) -> np.ndarray:
+        """The image ``name`` of ``frame`` (:class:`SliceFrame`) acquired at ``cTo``: its ``slice`` plus
+        ``noise`` (HU, or None)."""
         if name == "slice":
-            img = self.render(frame.cTo)
+            img = self.render(cTo)
             return img if noise is None else img + noise
         if name == "labels":
-            return self.labels(frame.cTo, 1)
+            return self.labels(cTo, 1)
         if name == "display":
             lo, hi = self.params.window
             return np.clip((frame.image("slice") - lo) * (255 / (hi - lo)), 0, 255).round().astype(np.uint8)

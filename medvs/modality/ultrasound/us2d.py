@@ -102,24 +102,24 @@ class Us2d(UsProbe):
         # sweeping its elevation, or a 3D probe, would see beside this plane.
         return UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact, p.geometry,
                        p.radius if convex else 0.0, p.fov if convex else 0.0,
-                       images=partial(self._images, mesh_cut),
+                       images=partial(self._images, cTo, mesh_cut),
                        displace=lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact))
 
-    def _images(self, mesh_cut, frame: UsFrame, name: str) -> np.ndarray:
-        """The image ``name`` of ``frame`` (:class:`UsFrame`), cut by ``mesh_cut``; the label map and
-        the image's segments are kept in its cache for its other images."""
+    def _images(self, cTo, mesh_cut, frame: UsFrame, name: str) -> np.ndarray:
+        """The image ``name`` of ``frame`` (:class:`UsFrame`) acquired at ``cTo`` and cut by ``mesh_cut``;
+        the label map and the image's segments are kept in its cache for its other images."""
         model, cache = self.model, frame.cache
         if name == "coverage":
             return Coverage(frame, self.mesh_names)
         if "cuts" not in cache:
-            cache["cuts"] = model.cuts(frame.cTo, mesh_cut)
+            cache["cuts"] = model.cuts(cTo, mesh_cut)
         if "labels" not in cache:
             cache["labels"] = model.labels(cache["cuts"])
         if name == "labels":
             return cache["labels"]
         if name not in ("envelope", "bmode"):
             raise KeyError(f"a 2D ultrasound frame has labels, coverage, envelope and bmode images, not {name!r}")
-        cache["envelope"], cache["bmode"] = model.synth(frame.cTo, cache["cuts"], cache["labels"])
+        cache["envelope"], cache["bmode"] = model.synth(cTo, cache["cuts"], cache["labels"])
         return cache[name]
 
     # -- outputs ----------------------------------------------------------------------------------

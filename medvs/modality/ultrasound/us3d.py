@@ -34,6 +34,7 @@ log compression.
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Literal
 
 import numpy as np
@@ -564,21 +565,22 @@ class Us3d(UsProbe):
                                else [i.moved(c2Tc) for i in instruments])
 
         return Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact, instruments=instruments,
-                         instrument_label=len(model.meshes) + 1, images=self._images, displace=displace)
+                         instrument_label=len(model.meshes) + 1, images=partial(self._images, cTo, instruments),
+                         displace=displace)
 
-    def _images(self, frame: Us3dFrame, name: str) -> np.ndarray:
-        """The volume ``name`` of ``frame`` (:class:`Us3dFrame`), its instruments in it; the labels and
-        their surface crossings are kept in its cache for the B-mode."""
-        ins, cache = frame.instruments or [], frame.cache
+    def _images(self, cTo, instruments, frame: Us3dFrame, name: str) -> np.ndarray:
+        """The volume ``name`` of ``frame`` (:class:`Us3dFrame`) acquired at ``cTo`` with ``instruments``
+        in it; the labels and their surface crossings are kept in its cache for the B-mode."""
+        ins, cache = instruments or [], frame.cache
         m = self._model_for(ins) if ins else self.model
         extra = [tube_surface(i.points, echo_radius(i.radius, m.voxel)) for i in ins]
         if "labels" not in cache:
-            cache["labels"], cache["crossings"] = m.labels(frame.cTo, extra)
+            cache["labels"], cache["crossings"] = m.labels(cTo, extra)
         if name == "labels":
             return cache["labels"]
         if name not in ("envelope", "bmode"):
             raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
-        cache["envelope"], cache["bmode"] = m.synth(frame.cTo, cache["labels"], cache["crossings"], extra)
+        cache["envelope"], cache["bmode"] = m.synth(cTo, cache["labels"], cache["crossings"], extra)
         return cache[name]
 
     # -- outputs ----------------------------------------------------------------------------------
