@@ -345,7 +345,7 @@ def cmd_run(args):
         if video and log.n:
             from .report.video import write_video
 
-            _optional_output(metrics, "video", write_video, log, sim.devices, sim.reference.name, sim.dt,
+            _optional_output(metrics, "video", write_video, log, sim.devices, sim.reference.name,
                              tmp / "video.mp4", scn.output.video_fps, args.video_device)
         write_metrics(metrics, tmp / "metrics.json")
     if not args.quiet:

@@ -10,14 +10,15 @@ methods below; the loop and the reports never read a modality's fields.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Optional, Protocol
+from enum import Enum, auto
+from typing import ClassVar, Optional, Protocol
 
 import numpy as np
 from pydantic import Field
 
-from ..scenario.base import Pose, StrictModel
+from ..scenario.base import MAX_RATE_HZ, Pose, Rate, StrictModel
 
-__all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
+__all__ = ["DeviceParams", "Frame", "Modality", "Shape", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S", "MEASURED_BGR",
            "DESIRED_BGR", "TARGET_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "visible_colours", "magnification", "fit_line",
            "fit_lines", "draw_shape"]
 
@@ -83,16 +84,30 @@ def visible_colours(img, bgr: bool = True) -> list:
     return out
 
 
-def draw_shape(img, kind, px, colour, marker=8):
+class Shape(Enum):
+    """The kind of a shape a feature's :meth:`~medvs.feature.base.Feature.overlay` asks a view to draw
+    (:func:`draw_shape`), with the pixel coordinates ``uv`` it comes with."""
+
+    #: a cross at each point of ``uv`` (the markers a feature measures)
+    POINTS = auto()
+    #: a closed outline through ``uv``
+    POLYGON = auto()
+    #: an open line through ``uv``
+    POLYLINE = auto()
+    #: a rectangle of opposite corners ``uv[0]`` and ``uv[1]``
+    BOX = auto()
+    #: a goal the feature steers to but does not match to s*: a ring of centre ``uv[0]`` through the rim
+    #: point ``uv[1]``, in :data:`TARGET_BGR` whatever the colour asked
+    TARGET = auto()
+
+
+def draw_shape(img, kind: Shape, px, colour, marker=8):
     """Draw one :meth:`~medvs.feature.base.Feature.overlay` shape on ``img`` (BGR uint8, in place).
 
     Parameters
     ----------
     img : ndarray, shape (h, w, 3), uint8
-    kind : str
-        ``"polygon"``, ``"polyline"``, ``"box"`` (two corners), ``"target"`` (its centre and a point
-        of its rim: a ring of that radius in :data:`TARGET_BGR`, whatever ``colour``) or anything
-        else (``"points"``: a cross at each).
+    kind : Shape
     px : ndarray, shape (n, 2)
         Pixel coordinates (column, row) in ``img``.
     colour : tuple of int
@@ -103,23 +118,25 @@ def draw_shape(img, kind, px, colour, marker=8):
     Examples
     --------
     >>> img = np.zeros((40, 40, 3), np.uint8)
-    >>> draw_shape(img, "target", np.array([[20, 20], [30, 20]]), MEASURED_BGR)
+    >>> draw_shape(img, Shape.TARGET, np.array([[20, 20], [30, 20]]), MEASURED_BGR)
     >>> tuple(int(c) for c in img[20, 30]), tuple(int(c) for c in img[20, 25])   # on the ring; inside it
     ((255, 255, 0), (0, 0, 0))
     """
     import cv2
 
     px = np.round(np.asarray(px, float)).astype(np.int32).reshape(-1, 2)
-    if kind in ("polygon", "polyline"):
-        cv2.polylines(img, [px], kind == "polygon", colour, 1, cv2.LINE_AA)
-    elif kind == "box":
+    if kind is Shape.POLYGON or kind is Shape.POLYLINE:
+        cv2.polylines(img, [px], kind is Shape.POLYGON, colour, 1, cv2.LINE_AA)
+    elif kind is Shape.BOX:
         cv2.rectangle(img, tuple(map(int, px[0])), tuple(map(int, px[1])), colour, 1)
-    elif kind == "target":
+    elif kind is Shape.TARGET:
         r = int(round(float(np.hypot(*(px[1] - px[0])))))
         cv2.circle(img, tuple(map(int, px[0])), max(r, 3), TARGET_BGR, 2)   # not anti-aliased: no grey-blended rim
-    else:
+    elif kind is Shape.POINTS:
         for u, v in px:
             cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, marker, 1)
+    else:
+        raise TypeError(f"an overlay's kind is a Shape, not {kind!r}")
 
 
 def fit_line(text: str, width: int, tail: str = "") -> str:
@@ -163,10 +180,20 @@ def fit_lines(text: str, width: int, sep: str = " ") -> list:
 
 
 class DeviceParams(StrictModel):
-    """What every device entry has besides its modality's own fields: where it is and its latency.
+    """What every device entry has besides its modality's own fields: where it is, its rate and its latency.
 
     In the one-device form (``device:``, ``mount:``) the placement comes from
     ``mount`` and the latency from ``timing``; leave these fields out there.
+    A device's ``Params`` gives its own default rate in :attr:`default_rate_hz`,
+    which its ``rate_hz`` field (declared here once) takes, in the schema too.
+
+    Examples
+    --------
+    >>> class SlowParams(DeviceParams):
+    ...     default_rate_hz = 2.0
+    >>> schema = SlowParams.model_json_schema()["properties"]["rate_hz"]
+    >>> SlowParams().rate_hz, SlowParams(rate_hz=5).rate_hz, schema["default"]
+    (2.0, 5.0, 2.0)
     """
 
     on: Optional[str] = Field(None, description="devices form: the robot that carries the device, or "
@@ -182,6 +209,19 @@ class DeviceParams(StrictModel):
                                              description="devices form: processing time (s) added to the "
                                                          f"latency (default timing.processing_time), "
                                                          f"≤ {MAX_PROCESSING_TIME_S:g}")
+    rate_hz: Rate = Field(description=f"acquisition rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz; the control rate "
+                                      "is the fastest device's unless timing.control_rate_hz says otherwise")
+
+    #: this device's default ``rate_hz`` (Hz); None in a base of devices, whose entries must then give one
+    default_rate_hz: ClassVar[Optional[float]] = None
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs):
+        super().__pydantic_init_subclass__(**kwargs)
+        field = cls.model_fields["rate_hz"]
+        if cls.default_rate_hz is not None and field.default != cls.default_rate_hz:
+            cls.model_fields["rate_hz"] = type(field).merge_field_infos(field, default=cls.default_rate_hz)
+            cls.model_rebuild(force=True)   # the validator and the JSON schema take the device's default
 
 
 class Frame(Protocol):
@@ -204,7 +244,7 @@ class Modality(ABC):
     """Base class of devices.
 
     Subclasses define ``Params`` (a :class:`DeviceParams` subclass with a
-    ``type`` literal and a ``rate_hz``), :attr:`frame_type` and :meth:`acquire`;
+    ``type`` literal and a :attr:`~DeviceParams.default_rate_hz`), :attr:`frame_type` and :meth:`acquire`;
     the other methods have neutral defaults.
 
     Parameters
@@ -268,12 +308,15 @@ class Modality(ABC):
     def log_values(self, frame, features, out: np.ndarray) -> None:
         """Fill ``out`` (one value per :meth:`log_columns` entry) from ``frame``; NaN for missing."""
 
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """Write this device's own plots into ``folder`` and return their paths (default: none).
 
         ``columns`` is the (k, c) array of the device's logged columns;
         ``log.device_poses[name]`` the phantom poses in its frame; ``suffix``
-        ends the file names when there are several devices.
+        ends the file names when there are several devices. ``frame_at(row)`` is the
+        device's frame at ``log`` row ``row``, acquired again through the run's one
+        acquisition path (:func:`medvs.sim.acquire.acquire`, with the instruments the
+        device saw then): a device draws its frames from it and never acquires itself.
         """
         return []
 

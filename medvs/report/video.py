@@ -148,29 +148,28 @@ def video_device(devices, reference, name=None):
     return devices[name]
 
 
-def video_frame(log, device, row: int, dt: float):
-    """The frame the video shows of ``device`` at ``log`` row ``row``: acquired again at that tick's logged
-    pose, with the instruments of its latest acquisition in the run (:func:`~medvs.sim.acquire.acquire`).
+def video_frame(log, device, row: int):
+    """The frame of ``device`` at ``log`` row ``row``, for the video and the device's plots: acquired again
+    at that tick's logged pose, with the instruments of its latest acquisition in the run
+    (:func:`~medvs.sim.acquire.acquire`).
 
     At a tick where the device acquired in the run it is that acquisition, as the loop measured it
-    (a rendered camera image is rendered again, a noisy device draws its noise again). ``dt`` is the
-    control period (s): log rows are control ticks.
+    (a rendered camera image is rendered again, a noisy device draws its noise again).
     """
     from ..sim.acquire import acquire
 
-    k = int(round(float(log.t[row]) / dt))
+    k = int(round(float(log.t[row]) / device.clock.dt))
     return acquire(device, k, log.device_poses[device.name][row])
 
 
-def write_video(log, devices, reference, dt: float, path: Path, fps: float = 15.0, device=None):
+def write_video(log, devices, reference, path: Path, fps: float = 15.0, device=None):
     """Write the run as an MP4 (OpenCV, mp4v), sub-sampled to ``fps`` frames per second.
 
     Each frame is a device's :meth:`~medvs.modality.base.Modality.view` of its
     :func:`video_frame`, enlarged if small (:data:`~medvs.modality.base.VIEW_MIN_SIDE`),
     with time and ‖e‖ above it and the legend below. The device is ``device``
     (a name, ``--video-device``) or :func:`video_device`'s default, named in the title
-    when the run has several. ``devices``, ``reference`` and ``dt`` are as for :func:`video_device`
-    and :func:`video_frame`.
+    when the run has several. ``devices`` and ``reference`` are as for :func:`video_device`.
 
     Returns
     -------
@@ -188,11 +187,11 @@ def write_video(log, devices, reference, dt: float, path: Path, fps: float = 15.
         return None
     shown = video_device(devices, reference, device)
     m = shown.modality
-    step = max(1, int(round(1.0 / (dt * fps))))  # log rows are control ticks
+    step = max(1, int(round(1.0 / (shown.clock.dt * fps))))  # log rows are control ticks
     label = f"{shown.name}:   " if len(devices) > 1 else ""
     writer = None
     for row in range(0, log.n, step):
-        rgb = m.view(video_frame(log, shown, row, dt), shown.stack.features, shown.frame_star)
+        rgb = m.view(video_frame(log, shown, row), shown.stack.features, shown.frame_star)
         img = compose(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{label}t = {log.t[row]:.2f} s", m.view_scale(),
                       f"   |e| = {log.enorm[row]:.2e}")
         if writer is None:

@@ -19,17 +19,18 @@ acquisitions. Where meshes overlap, the later mesh of the phantom wins.
 """
 from __future__ import annotations
 
+from functools import partial
 from typing import Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, Rate, Vec3
+from ...scenario.base import Vec3
 from ...sections.crossings import MIN_ELONGATION, rod_axis
 from ...sections.cut import plane_sections, plane_segments
 from ...sections.labels import fill_labels
-from ..base import DESIRED_BGR, MEASURED_BGR, DeviceParams, Modality, magnification
+from ..base import DESIRED_BGR, MEASURED_BGR, DeviceParams, Modality, draw_shape, magnification
 from .frame import SliceFrame
 
 __all__ = ["Slice", "SliceParams", "SUPERSAMPLE"]
@@ -50,7 +51,7 @@ class SliceParams(DeviceParams):
     pixel_size: float = Field(0.0005, ge=5e-5, le=0.005, description="square pixel side (m), 0.05 … 5 mm")
     width: float = Field(0.08, gt=0.0, le=0.6, description="field of view along x, the image columns (m), ≤ 0.6 m")
     height: float = Field(0.08, gt=0.0, le=0.6, description="field of view along y, the image rows (m), ≤ 0.6 m")
-    rate_hz: Rate = Field(5.0, description=f"slice acquisition rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 5.0
     background: float = Field(-1000.0, ge=-1024.0, le=30000.0,
                               description="CT number outside every mesh (HU): air −1000, water 0; −1024 … 30000")
     noise: float = Field(10.0, ge=0.0, le=1000.0, description="standard deviation of the image noise (HU), ≤ 1000")
@@ -139,22 +140,21 @@ class Slice(Modality):
                 sections[name] = s
         noisy = not ideal and p.mode == "image" and p.noise > 0
         noise = self.rng.standard_normal(self.shape, dtype=np.float32) * np.float32(p.noise) if noisy else None
-        frame = SliceFrame(t, cTo, p.pixel_size, self.shape, sections, self.axes, p.threshold, p.gate,
-                           np.asarray(p.fiducial_up, float))
+        return SliceFrame(t, cTo, p.pixel_size, self.shape, sections, self.axes, p.threshold, p.gate,
+                          np.asarray(p.fiducial_up, float), images=partial(self._images, cTo, noise))
 
-        def images(name):
-            if name == "slice":
-                img = self.render(cTo)
-                return img if noise is None else img + noise
-            if name == "labels":
-                return self.labels(cTo, 1)
-            if name == "display":
-                lo, hi = p.window
-                return np.clip((frame.image("slice") - lo) * (255 / (hi - lo)), 0, 255).round().astype(np.uint8)
-            raise KeyError(f"a slice frame has slice, display and labels images, not {name!r}")
-
-        frame.images = images
-        return frame
+    def _images(self, cTo, noise, frame: SliceFrame, name: str) -> np.ndarray:
+        """The image ``name`` of ``frame`` (:class:`SliceFrame`) acquired at ``cTo``: its ``slice`` plus
+        ``noise`` (HU, or None)."""
+        if name == "slice":
+            img = self.render(cTo)
+            return img if noise is None else img + noise
+        if name == "labels":
+            return self.labels(cTo, 1)
+        if name == "display":
+            lo, hi = self.params.window
+            return np.clip((frame.image("slice") - lo) * (255 / (hi - lo)), 0, 255).round().astype(np.uint8)
+        raise KeyError(f"a slice frame has slice, display and labels images, not {name!r}")
 
     def labels(self, cTo: np.ndarray, s: int) -> np.ndarray:
         """The label map (H·s, W·s) uint8 of the plane z = 0 at pose ``cTo``, on a grid ``s`` times finer."""
@@ -204,12 +204,12 @@ class Slice(Modality):
         return cv2.resize(acc, (W, H), interpolation=cv2.INTER_AREA) + self.lut[0]
 
     # -- outputs ----------------------------------------------------------------------------------
-    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="") -> list:
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``slice<suffix>.png``: the slice at the first and at the last tick, features drawn, and the
         paths of the measured points (the logged ``s`` of the point features, yellow)."""
         from ...report.mpl import pyplot, save_figure, view_legend
 
-        poses, n = log.device_poses[name], log.n
+        n = log.n
         if n == 0:
             return []
         plt = pyplot()
@@ -219,7 +219,7 @@ class Slice(Modality):
         fig, axes = plt.subplots(1, 2, figsize=(9.6, 5.0), squeeze=False)
         pictures = []
         for ax, k, what in zip(axes[0], (0, n - 1), ("start", "end")):
-            pictures.append(self.view(self.acquire(poses[k], float(log.t[k])), features, frame_star))
+            pictures.append(self.view(frame_at(k), features, frame_star))
             ax.imshow(pictures[-1], extent=extent, interpolation="nearest")
             ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=10)
             ax.set_xlabel("x (mm)")
@@ -259,10 +259,8 @@ class Slice(Modality):
                     shapes = f.overlay(fr)
                 except FeatureLost:  # not measurable in this frame: nothing to draw
                     continue
-                for _kind, uv in shapes:
-                    for u, v in (np.asarray(uv, float).reshape(-1, 2) + 0.5) * k - 0.5:
-                        cv2.drawMarker(img, (int(round(u)), int(round(v))), colour, cv2.MARKER_CROSS, size, 1,
-                                       cv2.LINE_AA)
+                for kind, uv in shapes:
+                    draw_shape(img, kind, (np.asarray(uv, float).reshape(-1, 2) + 0.5) * k - 0.5, colour, size)
         return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
     def arrays(self, frame) -> dict:

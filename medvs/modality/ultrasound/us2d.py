@@ -12,6 +12,7 @@ Without contact there is no image: the acquisition ends the run with status
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Literal
 
 import numpy as np
@@ -19,9 +20,8 @@ from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, Rate
 from ...sections.coverage import polygon_coverage
-from ..base import DESIRED_BGR, MEASURED_BGR, draw_shape
+from ..base import DESIRED_BGR, MEASURED_BGR, Shape, draw_shape
 from .frame import UsFrame
 from .probe import UsProbe, UsProbeParams
 
@@ -44,7 +44,7 @@ class Us2dParams(UsProbeParams):
     width: float = Field(0.0512, gt=0.0, le=0.3,
                          description="linear probe: image width (m), ≤ 0.3 m; a convex probe's is set by its fan")
     pixel_size: float = Field(0.0002, ge=2e-5, le=0.005, description="square pixel side (m), 0.02 … 5 mm")
-    rate_hz: Rate = Field(30.0, description=f"frame rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 30.0
 
     @model_validator(mode="after")
     def _pixels(self):
@@ -97,31 +97,30 @@ class Us2d(UsProbe):
         mesh_cut = model.mesh_cut(cTo)
         sections = {name: s for name, s in zip(self.mesh_names, mesh_cut.sections()) if s}
         p = self.params
-        frame = UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact, p.geometry,
-                        p.radius if p.geometry == "convex" else 0.0, p.fov if p.geometry == "convex" else 0.0)
-        cuts = []
-
-        def images(name):
-            if not cuts:
-                cuts.append(model.cuts(cTo, mesh_cut))
-            if name == "coverage":
-                return Coverage(frame, self.mesh_names)
-            if "labels" not in frame.cache:
-                frame.cache["labels"] = model.labels(cuts[0])
-            if name == "labels":
-                return frame.cache["labels"]
-            env, bmode = model.synth(cTo, cuts[0], frame.cache["labels"])
-            frame.cache["envelope"], frame.cache["bmode"] = env, bmode
-            if name not in ("envelope", "bmode"):
-                raise KeyError(f"a 2D ultrasound frame has labels, coverage, envelope and bmode images, "
-                               f"not {name!r}")
-            return frame.cache[name]
-
-        frame.images = images
+        convex = p.geometry == "convex"
         # A displaced slice of the same tissue at the same time (no contact check): what a probe
         # sweeping its elevation, or a 3D probe, would see beside this plane.
-        frame.displace = lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact)
-        return frame
+        return UsFrame(t, cTo, model.pixel, model.shape, model.cu, sections, contact, p.geometry,
+                       p.radius if convex else 0.0, p.fov if convex else 0.0,
+                       images=partial(self._images, cTo, mesh_cut),
+                       displace=lambda cTc2: self._frame(np.linalg.solve(np.asarray(cTc2, float), cTo), t, contact))
+
+    def _images(self, cTo, mesh_cut, frame: UsFrame, name: str) -> np.ndarray:
+        """The image ``name`` of ``frame`` (:class:`UsFrame`) acquired at ``cTo`` and cut by ``mesh_cut``;
+        the label map and the image's segments are kept in its cache for its other images."""
+        model, cache = self.model, frame.cache
+        if name == "coverage":
+            return Coverage(frame, self.mesh_names)
+        if "cuts" not in cache:
+            cache["cuts"] = model.cuts(cTo, mesh_cut)
+        if "labels" not in cache:
+            cache["labels"] = model.labels(cache["cuts"])
+        if name == "labels":
+            return cache["labels"]
+        if name not in ("envelope", "bmode"):
+            raise KeyError(f"a 2D ultrasound frame has labels, coverage, envelope and bmode images, not {name!r}")
+        cache["envelope"], cache["bmode"] = model.synth(cTo, cache["cuts"], cache["labels"])
+        return cache[name]
 
     # -- outputs ----------------------------------------------------------------------------------
     def panels(self, frame, features, frame_star) -> list:
@@ -145,9 +144,9 @@ class Us2d(UsProbe):
         for fr, colour in ((frame_star, DESIRED_BGR), (frame, MEASURED_BGR)):
             if fr is None:
                 continue
-            shapes = [("polygon", frame.to_pixels(sec.xy)) for name in sorted(used)
+            shapes = [(Shape.POLYGON, frame.to_pixels(sec.xy)) for name in sorted(used)
                       for sec in fr.sections.get(name, [])]
-            shapes += [("points", frame.to_pixels(sec.xy).mean(0, keepdims=True)) for name in sorted(used)
+            shapes += [(Shape.POINTS, frame.to_pixels(sec.xy).mean(0, keepdims=True)) for name in sorted(used)
                        for sec in fr.sections.get(name, [])]
             for f in features:
                 try:

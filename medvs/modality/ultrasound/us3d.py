@@ -34,7 +34,7 @@ log compression.
 from __future__ import annotations
 
 import math
-import time
+from functools import partial
 from typing import Literal
 
 import numpy as np
@@ -42,12 +42,11 @@ from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
 from ...registry import register
-from ...scenario.base import MAX_RATE_HZ, Rate
-from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, draw_shape, fit_lines, magnification
+from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, Shape, draw_shape, fit_lines, magnification
 from .frame3d import Us3dFrame
 from .probe import UsProbe, UsProbeParams
 
-__all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface", "us3d_volume_time"]
+__all__ = ["Us3d", "Us3dParams", "VolumeModel", "echo_radius", "tube_surface"]
 
 #: Largest volume side and voxel count: a volume costs ≈ 40 B a voxel to synthesise.
 MAX_SIDE_VOX = 256
@@ -72,7 +71,7 @@ class Us3dParams(UsProbeParams):
     voxel_size: float = Field(0.0005, ge=1e-4, le=0.005, description="cubic voxel side (m), 0.1 … 5 mm")
     f0_mhz: float = Field(2.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
     f_number: float = Field(3.0, ge=0.5, le=20.0, description="F# of the lateral focus: lateral FWHM = λ·F#")
-    rate_hz: Rate = Field(10.0, description=f"volume rate (Hz), ≤ {MAX_RATE_HZ / 1000:g} kHz")
+    default_rate_hz = 10.0
 
     @model_validator(mode="after")
     def _voxels(self):
@@ -539,28 +538,15 @@ class Us3d(UsProbe):
         super().__init__(params, phantom, rng)
         self.model = VolumeModel(params, phantom.meshes(), self.speckle_seed)
         self._models = {(): self.model}      # by the instruments' tissues: their labels follow the meshes'
-        self._seen_t, self._seen = [], []    # the instruments of each acquisition of the run, by time
 
     def acquire(self, cTo, t: float, ideal: bool = False, instruments=None) -> Us3dFrame:
         """The volume with the phantom at ``cTo`` (4×4, probe frame) at ``t`` (s), and the ``instruments``
-        (:class:`~medvs.robot.base.Instrument`, probe frame) as thin tubes of their tissue (steel: a
-        bright line with its shadow). Raises StopRun ``contact_lost`` without contact.
-
-        ``instruments=None`` (a replay of the reports: plots, video) takes those of this probe's
-        latest acquisition at or before ``t``; none before its first (the desired view).
+        (:class:`~medvs.robot.base.Instrument`, probe frame; None: none told, as in the desired view) as
+        thin tubes of their tissue (steel: a bright line with its shadow). Raises StopRun ``contact_lost``
+        without contact.
         """
-        import bisect
-
-        frame = super().acquire(cTo, t, ideal)
-        if instruments is not None:
-            frame.instruments = list(instruments)
-            if not self._seen_t or t > self._seen_t[-1]:
-                self._seen_t.append(float(t))
-                self._seen.append(frame.instruments)
-        else:
-            i = bisect.bisect_right(self._seen_t, t)
-            frame.instruments = self._seen[i - 1] if i else None
-        return frame
+        return self._frame(np.array(cTo, float), t, self.contact(cTo),
+                           None if instruments is None else list(instruments))
 
     def _model_for(self, instruments) -> VolumeModel:
         key = tuple(i.tissue.model_dump_json() for i in instruments)
@@ -570,36 +556,32 @@ class Us3d(UsProbe):
         return self._models[key]
 
     def _frame(self, cTo, t, contact, instruments=None) -> Us3dFrame:
-        """The frame of the volume at ``cTo``; its volumes are made on demand (with ``frame.instruments``)."""
+        """The frame of the volume at ``cTo`` with ``instruments``; its volumes are made on demand."""
         model = self.model
-        frame = Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact,
-                          instruments=instruments, instrument_label=len(model.meshes) + 1)
-        hits = []
-
-        def images(name):
-            ins = frame.instruments or []
-            m = self._model_for(ins) if ins else model
-            extra = [tube_surface(i.points, echo_radius(i.radius, model.voxel)) for i in ins]
-            if "labels" not in frame.cache:
-                lab, h = m.labels(cTo, extra)
-                frame.cache["labels"] = lab
-                hits.append(h)
-            if name == "labels":
-                return frame.cache["labels"]
-            if name not in ("envelope", "bmode"):
-                raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
-            frame.cache["envelope"], frame.cache["bmode"] = m.synth(cTo, frame.cache["labels"], hits[0], extra)
-            return frame.cache[name]
 
         def displace(cTc2):
-            cTc2 = np.asarray(cTc2, float)
-            c2Tc = np.linalg.inv(cTc2)
-            moved = None if frame.instruments is None else [i.moved(c2Tc) for i in frame.instruments]
-            return self._frame(c2Tc @ cTo, t, contact, moved)
+            c2Tc = np.linalg.inv(np.asarray(cTc2, float))
+            return self._frame(c2Tc @ cTo, t, contact, None if instruments is None
+                               else [i.moved(c2Tc) for i in instruments])
 
-        frame.images = images
-        frame.displace = displace
-        return frame
+        return Us3dFrame(t, cTo, model.voxel, model.shape, model.cu, model.cw, contact, instruments=instruments,
+                         instrument_label=len(model.meshes) + 1, images=partial(self._images, cTo, instruments),
+                         displace=displace)
+
+    def _images(self, cTo, instruments, frame: Us3dFrame, name: str) -> np.ndarray:
+        """The volume ``name`` of ``frame`` (:class:`Us3dFrame`) acquired at ``cTo`` with ``instruments``
+        in it; the labels and their surface crossings are kept in its cache for the B-mode."""
+        ins, cache = instruments or [], frame.cache
+        m = self._model_for(ins) if ins else self.model
+        extra = [tube_surface(i.points, echo_radius(i.radius, m.voxel)) for i in ins]
+        if "labels" not in cache:
+            cache["labels"], cache["crossings"] = m.labels(cTo, extra)
+        if name == "labels":
+            return cache["labels"]
+        if name not in ("envelope", "bmode"):
+            raise KeyError(f"a 3D ultrasound frame has labels, envelope and bmode volumes, not {name!r}")
+        cache["envelope"], cache["bmode"] = m.synth(cTo, cache["labels"], cache["crossings"], extra)
+        return cache[name]
 
     # -- outputs ----------------------------------------------------------------------------------
     def view(self, frame, features, frame_star):
@@ -654,7 +636,7 @@ class Us3d(UsProbe):
                     drawn += [(kind, np.asarray(uvw, float).reshape(-1, 3), colour) for kind, uvw in f.overlay(fr)]
                 except FeatureLost:  # not measurable in this frame: nothing to draw
                     continue
-        mine = [uvw for kind, uvw, c in drawn if c == MEASURED_BGR and kind == "points"]
+        mine = [uvw for kind, uvw, c in drawn if c == MEASURED_BGR and kind is Shape.POINTS]
         cu, cv, cw = np.rint(mine[0][0]).astype(int) if mine else (nx // 2, ny // 2, nz // 2)
         cu, cv, cw = int(np.clip(cu, 0, nx - 1)), int(np.clip(cv, 0, ny - 1)), int(np.clip(cw, 0, nz - 1))
         mm = frame.voxel_size * 1e3
@@ -672,7 +654,7 @@ class Us3d(UsProbe):
                                cv2.COLOR_GRAY2BGR)
             for kind, uvw, colour in drawn:
                 uv = uvw[:, [ic, ir]]
-                if kind == "target":   # the rim point in this slice's plane: the ring keeps the 3D radius
+                if kind is Shape.TARGET:   # the rim point in this slice's plane: the ring keeps the 3D radius
                     uv = np.array([uv[0], uv[0] + [np.linalg.norm(uvw[1] - uvw[0]), 0.0]])
                 draw_shape(rgb, kind, (uv + 0.5) * scale - 0.5, colour, 10)
             out[key] = (title, cv2.cvtColor(rgb, cv2.COLOR_BGR2RGB), extent)
@@ -686,31 +668,6 @@ class Us3d(UsProbe):
     def frame_bytes(self, video: bool = False) -> int:
         """≈ 14 B a voxel for one volume (labels, envelope, B-mode, IQ)."""
         return int(np.prod(self.model.shape)) * 14 + (3 * 256 * 800 if video else 0)
-
-
-def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
-    """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
-
-    Labels, scatterers, PSF, shadowing and log compression; the probe on the skin above the lesion.
-
-    Examples
-    --------
-    >>> us3d_volume_time(16, 1) > 0
-    True
-    """
-    from ...geometry import T_from_pose
-    from ...phantom import load_phantom
-
-    e = n * 0.0005
-    model = VolumeModel(Us3dParams(width=e, depth=e, elevation=e), load_phantom("lesion_gel").meshes(), 1)
-    cTo = T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0])
-    times = []
-    for _ in range(repeats + 1):
-        t0 = time.perf_counter()
-        lab, hits = model.labels(cTo)
-        model.synth(cTo, lab, hits)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times[1:]))
 
 
 def _side_by_side(images):
