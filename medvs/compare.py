@@ -256,7 +256,7 @@ def write_csv(rows, path: Path):
 def write_plot(rows, curves, title, steady_after, path: Path):
     """comparison.png: the true 3D position error (mm) and ‖e‖₂ (its unit named, or said to mix
     units) against time for every controller, and bars of the steady RMS 3D error (mm)."""
-    from .report.mpl import plain_log_ticks, pyplot, save_figure
+    from .figures.mpl import plain_log_ticks, pyplot, save_figure
     from .report.plots import norm_label, positive
 
     plt = pyplot()

@@ -8,8 +8,8 @@ import pytest
 
 from medvs import registry
 from medvs.geometry import T_from_pose
-from medvs.modality.base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, VIEW_MIN_SIDE, fit_lines
-from medvs.report.mpl import limit_lines, pyplot
+from medvs.figures.views import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, VIEW_MIN_SIDE, fit_lines
+from medvs.figures.mpl import limit_lines, pyplot
 from medvs.sim.log import Log
 from shipped import SCENARIOS, shipped
 
@@ -30,7 +30,7 @@ def test_titles_with_long_overrides_are_wrapped_not_cut():
 @pytest.fixture
 def saved(monkeypatch):
     """The figures the plotting code saves, kept open to be read (save_figure is imported on each call)."""
-    import medvs.report.mpl as mpl
+    import medvs.figures.mpl as mpl
     import medvs.report.plots as plots
 
     figs = []
@@ -235,7 +235,7 @@ def test_the_2d_bmode_cuts_no_label_and_is_in_mm():
 def test_a_long_video_title_keeps_its_error_norm():
     import cv2
 
-    from medvs.modality.base import fit_line
+    from medvs.figures.views import fit_line
 
     tail = "   |e| = 1.23e-04"
     line = fit_line("a_probe_with_a_long_name:   t = 12.34 s", 200, tail)
@@ -292,7 +292,7 @@ def _colour_mask(rgb, bgr, tol=40):
 
 
 def test_the_needle_target_is_a_ring_of_its_radius_in_its_own_colour(needle_sim):
-    from medvs.modality.base import TARGET_BGR
+    from medvs.figures.views import TARGET_BGR
 
     sim, frame = needle_sim
     d = sim.devices["probe"]
@@ -329,13 +329,13 @@ def test_the_needle_bmode_legend_names_the_target(needle_sim, saved, tmp_path):
 
 
 def test_the_video_shows_the_probe_when_the_reference_has_no_picture(needle_sim):
-    from medvs.modality.base import TARGET_BGR
+    from medvs.figures.views import TARGET_BGR
     from medvs.report.video import compose, video_device, video_frame
 
     sim, frame = needle_sim
     assert sim.reference.name == "tip" and sim.reference.modality.view(None, [], None) is None
     log = SimpleNamespace(device_poses={"tip": np.eye(4)[None], "probe": frame.cTo[None]}, t=np.zeros(1))
-    shown = video_device(sim)
+    shown = video_device(sim.devices, sim.reference.name)
     assert shown.name == "probe"
     rgb = shown.modality.view(video_frame(log, shown, 0), shown.stack.features, shown.frame_star)
     legend = compose(rgb[..., ::-1].copy(), "t = 0 s")[-24:]

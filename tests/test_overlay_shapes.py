@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from medvs.feature.base import MarkerParams, MarkersParams
-from medvs.modality.base import MEASURED_BGR, TARGET_BGR, Shape, draw_shape
+from medvs.figures.views import MEASURED_BGR, TARGET_BGR, Shape, draw_shape
 from medvs.phantom import load_phantom
 
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from medvs.modality.base import VIEW_MIN_SIDE
+from medvs.figures.views import VIEW_MIN_SIDE
 from medvs.report.video import BAND, compose
 
 

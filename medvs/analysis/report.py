@@ -131,7 +131,7 @@ def _table(rows, harmonics):
 
 
 def _plot(rows, harmonics, dt, title, path):
-    from ..report.mpl import plain_log_ticks, pyplot, save_figure
+    from ..figures.mpl import plain_log_ticks, pyplot, save_figure
 
     plt = pyplot()
 

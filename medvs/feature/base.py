@@ -14,7 +14,7 @@ from typing import Optional
 import numpy as np
 from pydantic import Field
 
-from ..errors import ConfigError, FeatureLost, did_you_mean
+from ..errors import ConfigError, did_you_mean
 from ..scenario.base import StrictModel
 
 __all__ = ["Feature", "FeatureParams", "MarkerParams", "MarkersParams", "FeatureStack", "parabola_peak", "wrap_angle"]
@@ -163,9 +163,9 @@ class Feature(ABC):
         Returns
         -------
         list of (Shape, uv)
-            Each a :class:`~medvs.modality.base.Shape` and ``uv``, an (n, 2) array of pixel
+            Each a :class:`~medvs.figures.views.Shape` and ``uv``, an (n, 2) array of pixel
             coordinates of ``frame`` (a volume's: (n, 3) voxel coordinates), as
-            :func:`~medvs.modality.base.draw_shape` draws them. A device that draws its
+            :func:`~medvs.figures.views.draw_shape` draws them. A device that draws its
             features itself (the endoscope) does not ask.
         """
         return []

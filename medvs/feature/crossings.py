@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..modality.base import Shape
+from ..figures.views import Shape
 from ..sections.crossings import crossing_interaction, thin_axes
 from .base import Feature
 

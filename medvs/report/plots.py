@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .mpl import figure, limit_lines, plain_log_ticks, save_figure
+from ..figures.mpl import figure, limit_lines, plain_log_ticks, save_figure
 
 __all__ = ["write_plots", "unit_groups", "norm_label", "MAX_PLOT_POINTS"]
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..modality.base import VIEW_FONT, fit_line, magnification, visible_colours
+from ..figures.views import VIEW_FONT, fit_line, magnification, visible_colours
 
 __all__ = ["write_video", "video_device", "video_frame", "compose", "scale_bar"]
 
@@ -43,7 +43,7 @@ def scale_bar(mm_per_px: float, max_px: float) -> tuple:
 
 def compose(img, title, scale=(None, ""), tail=""):
     """A picture framed for a reader (BGR uint8): ``img`` (BGR) enlarged to
-    :data:`~medvs.modality.base.VIEW_MIN_SIDE` (its longer side, as a slice view already is), between
+    :data:`~medvs.figures.views.VIEW_MIN_SIDE` (its longer side, as a slice view already is), between
     a title band and a legend band naming the colours drawn on it, with a scale bar at its right.
 
     The video's frames and the snapshot's pictures. The text is not written on
@@ -53,7 +53,7 @@ def compose(img, title, scale=(None, ""), tail=""):
     ----------
     img : ndarray (h, w, 3) uint8, BGR
     title : str
-        Cut short with "..." when ``title + tail`` is wider than the picture (:func:`~medvs.modality.base.fit_line`).
+        Cut short with "..." when ``title + tail`` is wider than the picture (:func:`~medvs.figures.views.fit_line`).
     scale : (float or None, str)
         The device's :meth:`~medvs.modality.base.Modality.view_scale`: mm per pixel of ``img``, for a
         bar of a round length (:func:`scale_bar`, at most a quarter of the width), and a note written
@@ -166,7 +166,7 @@ def write_video(log, devices, reference, path: Path, fps: float = 15.0, device=N
     """Write the run as an MP4 (OpenCV, mp4v), sub-sampled to ``fps`` frames per second.
 
     Each frame is a device's :meth:`~medvs.modality.base.Modality.view` of its
-    :func:`video_frame`, enlarged if small (:data:`~medvs.modality.base.VIEW_MIN_SIDE`),
+    :func:`video_frame`, enlarged if small (:data:`~medvs.figures.views.VIEW_MIN_SIDE`),
     with time and ‖e‖ above it and the legend below. The device is ``device``
     (a name, ``--video-device``) or :func:`video_device`'s default, named in the title
     when the run has several. ``devices`` and ``reference`` are as for :func:`video_device`.

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from medvs.report.mpl import pyplot
+from medvs.figures.mpl import pyplot
 from medvs.robot.needle import fit_circle
 from medvs.scenario.load import load_scenario
 from medvs.sim.build import build

@@ -13,7 +13,7 @@ from medvs.cli import metrics_inputs
 from medvs.geometry import inverse
 from medvs.metrics.summary import summarize
 from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
-from medvs.report.mpl import pyplot
+from medvs.figures.mpl import pyplot
 from medvs.scenario.load import load_scenario
 from medvs.sim.acquire import acquire
 from medvs.sim.build import build

@@ -33,7 +33,7 @@ from pydantic import Field
 
 from ...errors import ConfigError, FeatureLost
 from ...geometry import inverse, thetau_from_rotation, thetau_interaction
-from ...modality.base import Shape
+from ...figures.views import Shape
 from ...modality.slice.frame import SliceFrame
 from ...registry import register
 from ...sections.crossings import thin_axes

@@ -86,7 +86,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ...errors import FeatureLost, StopRun
-from ...modality.base import Shape
+from ...figures.views import Shape
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ...sections.moments import centroid

@@ -27,7 +27,7 @@ import numpy as np
 from pydantic import Field
 
 from ...errors import FeatureLost
-from ...modality.base import Shape
+from ...figures.views import Shape
 from ...modality.ultrasound.frame3d import Us3dFrame
 from ...modality.ultrasound.us3d import echo_radius
 from ...registry import register

@@ -65,7 +65,7 @@ import numpy as np
 from pydantic import Field
 
 from ...errors import FeatureLost
-from ...modality.base import Shape
+from ...figures.views import Shape
 from ...modality.ultrasound.frame import UsFrame
 from ...registry import register
 from ..base import Feature, FeatureParams, parabola_peak

@@ -18,7 +18,7 @@ from pydantic import Field
 
 from ...errors import FeatureLost
 from ...geometry import skew
-from ...modality.base import Shape
+from ...figures.views import Shape
 from ...modality.ultrasound.frame3d import Us3dFrame
 from ...registry import register
 from ...scenario.base import Vec3

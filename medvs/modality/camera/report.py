@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..base import DESIRED_BGR, MEASURED_BGR
+from ...figures.views import DESIRED_BGR, MEASURED_BGR
 
 __all__ = ["pixel_columns", "fill_pixels", "feature_tracks", "plot_image_trajectories", "draw_view"]
 
@@ -87,7 +87,7 @@ def plot_image_trajectories(camera, tracks, title, path):
     """Image paths of what the features measure, start (○) and desired (×) marked."""
     from matplotlib.patches import Rectangle
 
-    from ...report.mpl import pyplot, save_figure
+    from ...figures.mpl import pyplot, save_figure
 
     plt = pyplot()
     fig = plt.figure(figsize=(7, 5.6))

@@ -144,7 +144,7 @@ class ForceSensor(Modality):
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``force<suffix>.png``: the measured force, its limit and the desired force of the features."""
-        from ...report.mpl import limit_lines, pyplot, save_figure
+        from ...figures.mpl import limit_lines, pyplot, save_figure
 
         plt = pyplot()
         k = log.n

@@ -100,7 +100,7 @@ class NeedleTracker(Modality):
         if target is None:
             return []
         p, radius = target
-        from ...report.mpl import pyplot, save_figure
+        from ...figures.mpl import pyplot, save_figure
 
         plt = pyplot()
         k = log.n

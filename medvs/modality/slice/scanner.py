@@ -30,7 +30,8 @@ from ...scenario.base import Vec3
 from ...sections.crossings import MIN_ELONGATION, rod_axis
 from ...sections.cut import plane_sections, plane_segments
 from ...sections.labels import fill_labels
-from ..base import DESIRED_BGR, MEASURED_BGR, DeviceParams, Modality, draw_shape, magnification
+from ..base import DeviceParams, Modality
+from ...figures.views import DESIRED_BGR, MEASURED_BGR, draw_shape, magnification
 from .frame import SliceFrame
 
 __all__ = ["Slice", "SliceParams", "SUPERSAMPLE"]
@@ -207,7 +208,7 @@ class Slice(Modality):
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``slice<suffix>.png``: the slice at the first and at the last tick, features drawn, and the
         paths of the measured points (the logged ``s`` of the point features, yellow)."""
-        from ...report.mpl import pyplot, save_figure, view_legend
+        from ...figures.mpl import pyplot, save_figure, view_legend
 
         n = log.n
         if n == 0:
@@ -241,7 +242,7 @@ class Slice(Modality):
         return self.params.pixel_size * 1e3 / magnification(self.shape), ""
 
     def view(self, frame, features, frame_star):
-        """The windowed slice, magnified to ≥ :data:`~medvs.modality.base.VIEW_MIN_SIDE` px, with each feature's
+        """The windowed slice, magnified to ≥ :data:`~medvs.figures.views.VIEW_MIN_SIDE` px, with each feature's
         :meth:`~medvs.feature.base.Feature.overlay`: measured (green), desired (red)."""
         import cv2
 

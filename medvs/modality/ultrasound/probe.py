@@ -117,7 +117,7 @@ class UsProbe(Modality):
         in mm of the probe frame, with a legend of the colours drawn."""
         import textwrap
 
-        from ...report.mpl import pyplot, save_figure, view_legend
+        from ...figures.mpl import pyplot, save_figure, view_legend
 
         shots = self.start_end_views(log, features, frame_star, frame_at)
         if not shots:

@@ -21,7 +21,7 @@ from pydantic import Field, model_validator
 from ...errors import FeatureLost
 from ...registry import register
 from ...sections.coverage import polygon_coverage
-from ..base import DESIRED_BGR, MEASURED_BGR, Shape, draw_shape
+from ...figures.views import DESIRED_BGR, MEASURED_BGR, Shape, draw_shape
 from .frame import UsFrame
 from .probe import UsProbe, UsProbeParams
 

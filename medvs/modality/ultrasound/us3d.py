@@ -42,7 +42,7 @@ from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
 from ...registry import register
-from ..base import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, Shape, draw_shape, fit_lines, magnification
+from ...figures.views import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, Shape, draw_shape, fit_lines, magnification
 from .frame3d import Us3dFrame
 from .probe import UsProbe, UsProbeParams
 

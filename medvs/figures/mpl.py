@@ -218,7 +218,7 @@ def view_legend(ax, pictures, extra=()):
     """A legend beside ``ax`` naming the view colours seen in any of ``pictures`` (RGB), and ``extra``.
 
     Only what is drawn is named: a desired outline hidden under the measured
-    one is not in the legend (:func:`~medvs.modality.base.visible_colours`).
+    one is not in the legend (:func:`~medvs.figures.views.visible_colours`).
 
     Parameters
     ----------
@@ -239,7 +239,7 @@ def view_legend(ax, pictures, extra=()):
     """
     from matplotlib.patches import Patch
 
-    from ..modality.base import visible_colours
+    from .views import visible_colours
 
     seen = {name: bgr for p in pictures for name, bgr in visible_colours(p, bgr=False)}
     handles = [Patch(color=[c / 255 for c in bgr[::-1]], label=name) for name, bgr in seen.items()]

@@ -1,0 +1,1 @@
+"""Figures: matplotlib set up for files, and what every device view shares."""
