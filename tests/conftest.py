@@ -5,6 +5,16 @@ import sys
 # The finite-difference harness (fdcheck.py) lives beside the tests.
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 
+# The session's meshes are cached in a folder of its own (the runs it starts inherit it), not in the
+# user's cache: the suite then parses every mesh once, and leaves nothing behind.
+if "MEDVS_CACHE_DIR" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+
+    os.environ["MEDVS_CACHE_DIR"] = tempfile.mkdtemp(prefix="medvs-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["MEDVS_CACHE_DIR"], True)
+
 
 def blas_lines():
     """numpy's version and the BLAS it runs (library, version, kernel, threads), as lines of text.

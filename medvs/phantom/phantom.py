@@ -18,8 +18,9 @@ from ..errors import ConfigError, FileNotFound, did_you_mean
 from ..files import MAX_MESH_BYTES, read_bytes
 from ..scenario.base import MAX_MARKERS, Pose, PositiveFloat, StrictModel, Vec3
 from ..scenario.yaml_io import read_yaml_mapping
+from .mesh import cached
 
-__all__ = ["Phantom", "PhantomSpec", "load_phantom", "load_mesh", "shipped_phantoms", "MESH_SUFFIXES"]
+__all__ = ["Phantom", "PhantomSpec", "load_phantom", "load_mesh", "read_mesh", "shipped_phantoms", "MESH_SUFFIXES"]
 
 #: The mesh file formats medvs reads, by suffix. Each one loads from a fresh install
 #: (tests/test_readers.py); trimesh reads more, some of them only with optional packages.
@@ -175,9 +176,9 @@ class Phantom:
             for l in spec.markers.lines
         }
         self.patches = {p.name: np.array(p.vertices, dtype=float) for p in spec.markers.patches}
-        self._file_meshes = {i: load_mesh(self.base_dir / m.file, m.scale, m.pose.T(), file, f"meshes.{i}.file")
+        self._file_meshes = {i: read_mesh(self.base_dir / m.file, m.scale, m.pose.T(), file, f"meshes.{i}.file")
                              for i, m in enumerate(spec.meshes) if m.file is not None}
-        self._meshes = None
+        self._surfaces = None
 
     def bounds(self):
         """Bounding box of the meshes and markers in the phantom frame (m), shape (2, 3): min, max.
@@ -190,7 +191,7 @@ class Phantom:
         [[-0.1, -0.1, -0.01], [0.1, 0.1, 0.0]]
         """
         parts = [self.points, *(np.array(line[:2]) for line in self.lines.values()), *self.patches.values(),
-                 *(mesh.bounds for mesh, _ in self.meshes())]
+                 *(mesh.bounds for mesh, _ in self.surfaces())]
         pts = np.vstack([p.reshape(-1, 3) for p in parts])
         return np.array([pts.min(axis=0), pts.max(axis=0)]) if len(pts) else None
 
@@ -198,12 +199,27 @@ class Phantom:
         """Index of the point marker ``name`` in :attr:`points`."""
         return self.point_names.index(name)
 
+    def surfaces(self):
+        """List of ``(Mesh, Tissue)``: each mesh's arrays in the phantom frame, without trimesh.
+
+        Primitives are built on the first call; a mesh in the cache
+        (:mod:`medvs.phantom.mesh`) needs no trimesh at all.
+
+        Examples
+        --------
+        >>> [(m.is_watertight, len(m.faces)) for m, _ in load_phantom("planar_4dots").surfaces()]
+        [(True, 12)]
+        """
+        if self._surfaces is None:
+            self._surfaces = [(self._file_meshes[i] if m.file is not None else
+                               cached(lambda m=m: _primitive(m), b"primitive", m.primitive.model_dump_json().encode(),
+                                      m.pose.T().tobytes()), m.tissue)
+                              for i, m in enumerate(self.spec.meshes)]
+        return self._surfaces
+
     def meshes(self):
-        """List of ``(trimesh.Trimesh in the phantom frame, Tissue)``; primitives built on first use."""
-        if self._meshes is None:
-            self._meshes = [(self._file_meshes[i] if m.file is not None else _primitive(m), m.tissue)
-                            for i, m in enumerate(self.spec.meshes)]
-        return self._meshes
+        """List of ``(trimesh.Trimesh in the phantom frame, Tissue)``, made (and trimesh imported) on first use."""
+        return [(mesh.trimesh(), tissue) for mesh, tissue in self.surfaces()]
 
 
 def _primitive(m: MeshSpec):
@@ -257,7 +273,7 @@ def _parse_mesh(data: bytes, suffix: str, path, file, field):
 
 
 def load_mesh(path, scale: float = 1.0, T=None, file: str = "<phantom>", field: str = "meshes.0.file"):
-    """Read, parse and check one mesh file, scaled then placed by the pose ``T``.
+    """Read, parse and check one mesh file, scaled then placed by the pose ``T``: :func:`read_mesh`'s trimesh.
 
     Parameters
     ----------
@@ -292,6 +308,21 @@ def load_mesh(path, scale: float = 1.0, T=None, file: str = "<phantom>", field: 
     ...
     medvs.errors.ConfigError: ph.yaml: meshes.0.file: expected a mesh file ending in .stl, .obj or .ply, found 'organ.3mf'
     """
+    return read_mesh(path, scale, T, file, field).trimesh()
+
+
+def read_mesh(path, scale: float = 1.0, T=None, file: str = "<phantom>", field: str = "meshes.0.file"):
+    """:func:`load_mesh` as a :class:`~medvs.phantom.mesh.Mesh`: from the cache when it holds these bytes.
+
+    The file is always read, and checked for its suffix and size; parsing and
+    the checks of the parsed mesh happen once per content, scale and pose.
+
+    Examples
+    --------
+    >>> m = read_mesh(shipped_phantoms()["liver"].parent / "liver.stl", 0.001)
+    >>> len(m.faces), m.is_watertight
+    (5120, True)
+    """
     suffix = Path(path).suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise ConfigError(file, field, "a mesh file ending in .stl, .obj or .ply", str(path))
@@ -301,19 +332,24 @@ def load_mesh(path, scale: float = 1.0, T=None, file: str = "<phantom>", field: 
         raise exc.moved(file, field) from None
     except ConfigError as exc:
         raise ConfigError(file, field, exc.expected, f"{path}: {exc.found}") from None
-    mesh = _parse_mesh(data, suffix, path, file, field)
-    if len(mesh.faces) == 0:
-        raise ConfigError(file, field, f"a triangle mesh in {suffix} format",
-                          f"{path}: no faces, {len(mesh.vertices)} vertices (empty, a point cloud or no mesh)")
-    with np.errstate(all="ignore"):  # an overflow to inf is what the check below reports
-        mesh.apply_scale(scale)
-        if T is not None:
-            mesh.apply_transform(T)
-    bad = int(np.count_nonzero(~np.isfinite(mesh.vertices)))
-    if bad:
-        raise ConfigError(file, field, "finite vertex coordinates (after scale and pose)",
-                          f"{path}: {bad} non-finite coordinates")
-    return mesh
+
+    def make():
+        mesh = _parse_mesh(data, suffix, path, file, field)
+        if len(mesh.faces) == 0:
+            raise ConfigError(file, field, f"a triangle mesh in {suffix} format",
+                              f"{path}: no faces, {len(mesh.vertices)} vertices (empty, a point cloud or no mesh)")
+        with np.errstate(all="ignore"):  # an overflow to inf is what the check below reports
+            mesh.apply_scale(scale)
+            if T is not None:
+                mesh.apply_transform(T)
+        bad = int(np.count_nonzero(~np.isfinite(mesh.vertices)))
+        if bad:
+            raise ConfigError(file, field, "finite vertex coordinates (after scale and pose)",
+                              f"{path}: {bad} non-finite coordinates")
+        return mesh
+
+    return cached(make, b"file", data, suffix.encode(), np.float64(scale).tobytes(),
+                  b"" if T is None else np.asarray(T, float).tobytes())
 
 
 def shipped_phantoms() -> dict[str, Path]:

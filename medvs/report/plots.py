@@ -193,10 +193,10 @@ def plot_trajectory_3d(log, phantom, mount, wTo_start, wTc_star, robot, title, p
     if mount.on in log.robots:  # a carried phantom (an instrument): at the start, faded, and at the end
         poses = [(wTo, 0.12), (log.robots_wTe[-1, log.robots.index(mount.on)] @ mount.T, 0.45)]
     for T, alpha in poses:
-        for mesh, tissue in phantom.meshes():
-            m = mesh.copy().apply_transform(T)
-            extent.append(m.bounds * 1e3)
-            ax.plot_trisurf(*(m.vertices * 1e3).T, triangles=m.faces, color=np.array(tissue.color) / 255,
+        for mesh, tissue in phantom.surfaces():
+            V = (mesh.vertices @ T[:3, :3].T + T[:3, 3]) * 1e3
+            extent.append(np.array([V.min(axis=0), V.max(axis=0)]))
+            ax.plot_trisurf(*V.T, triangles=mesh.faces, color=np.array(tissue.color) / 255,
                             alpha=alpha, linewidth=0)
     P = (phantom.points @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3
     if len(P):

@@ -146,8 +146,8 @@ class PhantomScene:
             verts, faces = _merge(solids)
             vis = self._visual(verts, faces, color)
             pybullet.createMultiBody(0, -1, vis, physicsClientId=self.client)
-        for mesh, tissue in phantom.meshes():
-            verts, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+        for mesh, tissue in phantom.surfaces():  # arrays: pybullet needs no trimesh
+            verts, faces = mesh.vertices, mesh.faces
             vis = self._visual(verts, faces, tissue.color)
             # A static concave triangle mesh, exact for the rays (no convex hull).
             col = pybullet.createCollisionShape(pybullet.GEOM_MESH, vertices=verts.tolist(),

@@ -7,8 +7,6 @@ test): the bounding box keeps the ray test to the ticks near the mesh.
 """
 from __future__ import annotations
 
-import numpy as np
-
 from ..errors import ConfigError, StopRun
 
 __all__ = ["TissueGuard"]
@@ -34,6 +32,7 @@ class TissueGuard:
 
     Examples
     --------
+    >>> import numpy as np
     >>> from medvs.phantom import load_phantom
     >>> from medvs.robot.needle import Needle, NeedleParams
     >>> from medvs.geometry import T_from_pose
@@ -49,7 +48,8 @@ class TissueGuard:
     """
 
     def __init__(self, phantom, robots, solid_devices):
-        named = [(spec.name, mesh, tissue) for spec, (mesh, tissue) in zip(phantom.spec.meshes, phantom.meshes())]
+        # The meshes' arrays: trimesh is needed only once a point comes into a closed mesh's box.
+        named = [(spec.name, mesh, tissue) for spec, (mesh, tissue) in zip(phantom.spec.meshes, phantom.surfaces())]
         for i, (name, mesh, tissue) in enumerate(named):
             if tissue.forbidden and not mesh.is_watertight:
                 raise ConfigError(phantom.file, f"meshes.{i}.tissue.forbidden",
@@ -90,7 +90,7 @@ class _Solid:
 
     def __init__(self, name, mesh, tissue):
         self.name, self.mesh, self.tissue = name, mesh, tissue.name
-        self.box = tuple(zip(*np.asarray(mesh.bounds, float).tolist()))   # ((x0, x1), (y0, y1), (z0, z1))
+        self.box = tuple(zip(*mesh.bounds.tolist()))   # ((x0, x1), (y0, y1), (z0, z1))
 
 
 def _inside(solids, p):
@@ -98,6 +98,6 @@ def _inside(solids, p):
     (x, y, z) = q = p.tolist()           # plain floats: the box test runs every tick, numpy's costs µs
     for s in solids:
         (x0, x1), (y0, y1), (z0, z1) = s.box
-        if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1 and s.mesh.contains([q])[0]:
+        if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1 and s.mesh.trimesh().contains([q])[0]:
             return s
     return None
