@@ -162,8 +162,7 @@ def cmd_validate(args):
 
     scn, sim = _load(args.file, args.overrides)
     lay = layout(scn, str(args.file))
-    devices = ", ".join(f"{n} ({p.type}{'/' + p.mode if 'mode' in type(p).model_fields else ''} on "
-                        f"{lay.placements[n].on})" for n, p in lay.devices.items())
+    devices = ", ".join(f"{n} ({p.label()} on {lay.placements[n].on})" for n, p in lay.devices.items())
     if args.quiet:
         return 0
     print(f"{args.file}: valid scenario '{scn.name}' ({len(scn.features)} feature entries, "

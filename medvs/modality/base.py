@@ -10,14 +10,14 @@ methods below; the loop and the reports never read a modality's fields.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar, Optional, Protocol
+from typing import ClassVar, Literal, Optional, Protocol
 
 import numpy as np
 from pydantic import Field
 
 from ..scenario.base import MAX_RATE_HZ, Pose, Rate, StrictModel
 
-__all__ = ["DeviceParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S"]
+__all__ = ["DeviceParams", "ImagingParams", "Frame", "Modality", "MAX_DELAY_FRAMES", "MAX_PROCESSING_TIME_S"]
 
 #: Longest latency in frames, and longest processing time (s): they size the loop's queues.
 MAX_DELAY_FRAMES = 1000
@@ -67,6 +67,35 @@ class DeviceParams(StrictModel):
         if cls.default_rate_hz is not None and field.default != cls.default_rate_hz:
             cls.model_fields["rate_hz"] = type(field).merge_field_infos(field, default=cls.default_rate_hz)
             cls.model_rebuild(force=True)   # the validator and the JSON schema take the device's default
+
+    def label(self) -> str:
+        """How ``medvs validate`` names the device: its type (and, for a device with two, its measurement path).
+
+        Examples
+        --------
+        >>> from medvs.modality.sensor.force import ForceSensorParams
+        >>> ForceSensorParams().label()
+        'force_sensor'
+        """
+        return self.type
+
+
+class ImagingParams(DeviceParams):
+    """A device with two measurement paths: ``ideal`` (from the true geometry) or ``image`` (from its pictures).
+
+    Each such device declares ``mode`` again with its own default and description.
+
+    Examples
+    --------
+    >>> from medvs.modality.camera.endoscope import EndoscopeParams
+    >>> EndoscopeParams(mode="image").label()
+    'endoscope/image'
+    """
+
+    mode: Literal["ideal", "image"]
+
+    def label(self) -> str:
+        return f"{self.type}/{self.mode}"
 
 
 class Frame(Protocol):

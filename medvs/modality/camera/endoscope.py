@@ -9,7 +9,7 @@ from pydantic import Field, model_validator
 from ...geometry.polygon import polygon_moments
 from ...registry import register
 from ...scenario.base import NonNegFloat, PositiveFloat, StrictModel
-from ..base import DeviceParams, Modality
+from ..base import ImagingParams, Modality
 from .model import CameraModel
 from .report import draw_view, feature_tracks, fill_pixels, pixel_columns, plot_image_trajectories
 from .frame import CameraFrame, Lazy
@@ -56,7 +56,7 @@ class CalibrationError(StrictModel):
         description="principal point error (px), each within ±10⁴")
 
 
-class EndoscopeParams(DeviceParams):
+class EndoscopeParams(ImagingParams):
     type: Literal["endoscope"] = "endoscope"
     mode: Literal["ideal", "image"] = Field(
         "ideal", description="ideal: features from projected geometry; image: rendered image + OpenCV")

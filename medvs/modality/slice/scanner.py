@@ -30,7 +30,7 @@ from ...scenario.base import Vec3
 from ...sections.crossings import MIN_ELONGATION, rod_axis
 from ...sections.cut import plane_sections, plane_segments
 from ...sections.labels import fill_labels
-from ..base import DeviceParams, Modality
+from ..base import ImagingParams, Modality
 from ...figures.views import DESIRED_BGR, MEASURED_BGR, draw_shape, magnification
 from .frame import SliceFrame
 
@@ -43,7 +43,7 @@ MAX_SIDE_PX = 1024
 MAX_PLANES = 32
 
 
-class SliceParams(DeviceParams):
+class SliceParams(ImagingParams):
     type: Literal["slice"] = "slice"
     mode: Literal["ideal", "image"] = Field(
         "image", description="ideal: the slice has no noise; image: Gaussian noise of 'noise' HU")

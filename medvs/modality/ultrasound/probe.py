@@ -8,12 +8,12 @@ import numpy as np
 from pydantic import Field
 
 from ...errors import StopRun
-from ..base import DeviceParams, Modality
+from ..base import ImagingParams, Modality
 
 __all__ = ["UsProbe", "UsProbeParams"]
 
 
-class UsProbeParams(DeviceParams):
+class UsProbeParams(ImagingParams):
     """The acoustics every ultrasound probe has: pulse, beam, display and the tissue's seed."""
 
     f0_mhz: float = Field(3.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
