@@ -46,3 +46,17 @@ def pytest_sessionstart(session):
     if reporter is not None:
         for line in blas_lines():
             reporter.write_line(line)
+
+
+#: Test files that share the runs of tests/shipped.py: with pytest-xdist (``-n 2 --dist loadgroup``) they
+#: go to one worker, whose cache then runs each shipped scenario once, as the suite does without xdist.
+SHIPPED_RUN_FILES = {"test_docs_outputs.py", "test_figures.py", "test_shipped_scenarios.py", "test_summary_rows.py",
+                     "test_us_moments.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    import pytest
+
+    for item in items:
+        if item.path.name in SHIPPED_RUN_FILES:
+            item.add_marker(pytest.mark.xdist_group("shipped"))

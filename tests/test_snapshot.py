@@ -26,7 +26,8 @@ def test_snapshot_features_equal_the_first_logged_measurement(tmp_path, name, ov
         assert (tmp_path / "snap" / f).is_file()
     s = np.concatenate([f["s"] for f in dev["features"]])
     L = np.vstack([f["L"] for f in dev["features"]])
-    sim = build(load_scenario(path, overrides), path.parent, str(path))
+    # Only the first logged measurement is compared: a second of the run holds it.
+    sim = build(load_scenario(path, [*overrides, "run.duration=1"]), path.parent, str(path))
     log = run(sim)
     assert np.array_equal(s, log.s[0])  # same seed, same first acquisition: bit for bit
     assert L.shape == (len(s), 6) and np.all(np.isfinite(L))
