@@ -87,10 +87,9 @@ def plot_image_trajectories(camera, tracks, title, path):
     """Image paths of what the features measure, start (○) and desired (×) marked."""
     from matplotlib.patches import Rectangle
 
-    from ...figures.mpl import pyplot, save_figure
+    from ...figures.mpl import figure, save_figure
 
-    plt = pyplot()
-    fig = plt.figure(figsize=(7, 5.6))
+    fig = figure(figsize=(7, 5.6))
     ax = fig.add_subplot(1, 1, 1)
     ax.add_patch(Rectangle((0, 0), camera.width, camera.height, fill=False, color="0.3", lw=1.5))
     for name, p, star in tracks:

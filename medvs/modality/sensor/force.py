@@ -144,11 +144,11 @@ class ForceSensor(Modality):
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``force<suffix>.png``: the measured force, its limit and the desired force of the features."""
-        from ...figures.mpl import limit_lines, pyplot, save_figure
+        from ...figures.mpl import figure, limit_lines, save_figure
 
-        plt = pyplot()
         k = log.n
-        fig, ax = plt.subplots(figsize=(7, 4))
+        fig = figure(figsize=(7, 4))
+        ax = fig.subplots()
         ax.plot(log.t[:k], columns[:k, 0], lw=1.3, label="measured F")
         targets = [float(f.measure(frame_star)[0][0]) for f in features]
         for F_star in targets:

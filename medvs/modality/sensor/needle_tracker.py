@@ -100,24 +100,26 @@ class NeedleTracker(Modality):
         if target is None:
             return []
         p, radius = target
-        from ...figures.mpl import pyplot, save_figure
+        from matplotlib.patches import Circle, Polygon
 
-        plt = pyplot()
+        from ...figures.mpl import figure, save_figure
+
         k = log.n
         P = log.wTc[:k, :3, 3] * 1e3
         X = (log.cTo[:k, :3, :3] @ p + log.cTo[:k, :3, 3]) * 1e3  # the target in the tip frame (mm)
         target = (log.wTc[0] @ np.append(X[0] * 1e-3, 1.0))[:3] * 1e3
         wTo = log.wTc[0] @ log.cTo[0]
         # Forbidden tissues (obstacles) in the world at the start, as their outlines in each view.
-        forbidden = [(tis.name, (np.asarray(m.vertices) @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3)
-                     for m, tis in self.phantom.meshes() if tis.forbidden]
-        fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
+        forbidden = [(tis.name, (m.vertices @ wTo[:3, :3].T + wTo[:3, 3]) * 1e3)
+                     for m, tis in self.phantom.surfaces() if tis.forbidden]
+        fig = figure(figsize=(10, 7.5))
+        axes = fig.subplots(2, 2)
         for ax, (i, j) in zip(axes[0], ((0, 2), (1, 2))):
             ax.plot(P[:, i], P[:, j], lw=1.5, label="tip path")
-            ax.add_patch(plt.Circle((target[i], target[j]), radius * 1e3, color="C3", alpha=0.4, label="target"))
+            ax.add_patch(Circle((target[i], target[j]), radius * 1e3, color="C3", alpha=0.4, label="target"))
             ax.plot(target[i], target[j], "+", color="C3", ms=8)
             for tissue, V in forbidden:
-                ax.add_patch(plt.Polygon(_outline(V[:, [i, j]]), closed=True, color="0.25", alpha=0.35,
+                ax.add_patch(Polygon(_outline(V[:, [i, j]]), closed=True, color="0.25", alpha=0.35,
                                          label=f"forbidden: {tissue} (projected)"))
             ax.plot(P[0, i], P[0, j], "ko", ms=4, label="entry")
             ax.plot(P[-1, i], P[-1, j], "x", color="C0", ms=7, mew=1.5, label="tip at the end")  # not the target's +

@@ -208,16 +208,16 @@ class Slice(Modality):
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``slice<suffix>.png``: the slice at the first and at the last tick, features drawn, and the
         paths of the measured points (the logged ``s`` of the point features, yellow)."""
-        from ...figures.mpl import pyplot, save_figure, view_legend
+        from ...figures.mpl import figure, save_figure, view_legend
 
         n = log.n
         if n == 0:
             return []
-        plt = pyplot()
         H, W = self.shape
         px = self.params.pixel_size * 1e3
         extent = (-W / 2 * px, W / 2 * px, H / 2 * px, -H / 2 * px)
-        fig, axes = plt.subplots(1, 2, figsize=(9.6, 5.0), squeeze=False)
+        fig = figure(figsize=(9.6, 5.0))
+        axes = fig.subplots(1, 2, squeeze=False)
         pictures = []
         for ax, k, what in zip(axes[0], (0, n - 1), ("start", "end")):
             pictures.append(self.view(frame_at(k), features, frame_star))

@@ -117,16 +117,15 @@ class UsProbe(Modality):
         in mm of the probe frame, with a legend of the colours drawn."""
         import textwrap
 
-        from ...figures.mpl import pyplot, save_figure, view_legend
+        from ...figures.mpl import figure, save_figure, view_legend
 
         shots = self.start_end_views(log, features, frame_star, frame_at)
         if not shots:
             return []
-        plt = pyplot()
         rows, cols = (len(shots), len(shots[0][1])) if len(shots[0][1]) > 1 else (1, len(shots))
         w = [p[2][1] - p[2][0] for p in shots[0][1]] * (len(shots) if rows == 1 else 1)
-        fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols + 1.4, 3.6 * rows + 0.5), squeeze=False,
-                                 width_ratios=w)
+        fig = figure(figsize=(3.3 * cols + 1.4, 3.6 * rows + 0.5))
+        axes = fig.subplots(rows, cols, squeeze=False, width_ratios=w)
         pictures = []
         for i, ((k, panels), what) in enumerate(zip(shots, ("start", "end"))):
             for j, (sub, rgb, extent, xlabel, ylabel) in enumerate(panels):
