@@ -406,7 +406,8 @@ def cmd_snapshot(args):
     out = resolve_out(args.out, args.force, scn.name, str(args.file))
     sim = build(scn, args.file.parent, str(args.file))
     with results_folder(out, args.force) as tmp:
-        info = write_snapshot(sim, tmp, args.at)
+        info = write_snapshot(tmp, devices=sim.devices, world=sim.world, reference=sim.layout.reference,
+                              cMo_star=sim.scenario.desired.cMo.T(), scenario_name=sim.scenario.name, at=args.at)
     if args.quiet:
         return 0
     for name, d in info["devices"].items():

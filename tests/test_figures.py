@@ -284,7 +284,7 @@ def needle_sim():
 
     path = ROOT / "scenarios" / "needle_steering_3dus.yaml"
     sim = build(load_scenario(path), path.parent, str(path))
-    return sim, snapshot_frames(sim)["probe"]
+    return sim, snapshot_frames(sim.devices, sim.world)["probe"]
 
 
 def _colour_mask(rgb, bgr, tol=40):
@@ -386,7 +386,7 @@ def test_a_framed_view_has_a_scale_bar_of_its_pixel_size(scenario, device, key):
     path = ROOT / "scenarios" / f"{scenario}.yaml"
     sim = build(load_scenario(path), path.parent, str(path))
     d = sim.devices[device]
-    frame = snapshot_frames(sim)[device]
+    frame = snapshot_frames(sim.devices, sim.world)[device]
     picture = d.modality.views(frame, d.stack.features, d.frame_star)[key]
     mm_per_px, note = d.modality.view_scale()
     # The pixel size against the device's field of view: its width (mm) spans the picture's columns.

@@ -21,17 +21,18 @@ from .video import compose
 __all__ = ["snapshot_frames", "write_snapshot"]
 
 
-def snapshot_frames(sim, at: str = "start") -> dict:
+def snapshot_frames(devices, world, at: str = "start") -> dict:
     """Device name → the frame it acquires at ``at``.
 
+    ``devices`` are the run's (``Simulation.devices``) and ``world`` its world at t = 0.
     ``start``: the first acquisition of a run (t = 0, the device's mode and
     noise), the same one :func:`medvs.sim.loop.run` makes first on a freshly
     built simulation. ``desired``: what the device saw at the desired pose
     (the frames ``s*`` was measured on).
     """
     if at == "desired":
-        return {name: d.frame_star for name, d in sim.devices.items()}
-    return {name: acquire(d, 0, sim.world.poses(name, 0.0)[1], sim.world) for name, d in sim.devices.items()}
+        return {name: d.frame_star for name, d in devices.items()}
+    return {name: acquire(d, 0, world.poses(name, 0.0)[1], world) for name, d in devices.items()}
 
 
 def _feature_entries(device, frame):
@@ -50,8 +51,12 @@ def _feature_entries(device, frame):
     return out
 
 
-def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
+def write_snapshot(folder: Path, *, devices, world, reference, cMo_star, scenario_name, at: str = "start") -> dict:
     """Write the snapshot files of every device into ``folder``; return the ``frame.json`` content.
+
+    ``devices`` and ``world`` are the built run's, ``reference`` the reference device's name and
+    ``cMo_star`` (4×4) the desired pose of the phantom in its frame: where the commanded robot puts
+    the devices it carries for ``at="desired"``.
 
     Examples
     --------
@@ -59,16 +64,17 @@ def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
     >>> from medvs.scenario.load import load_scenario
     >>> from medvs.sim.build import build
     >>> sim = build(load_scenario("scenarios/ibvs_4points.yaml"), "scenarios")
-    >>> info = write_snapshot(sim, pathlib.Path(tempfile.mkdtemp()))
+    >>> info = write_snapshot(pathlib.Path(tempfile.mkdtemp()), devices=sim.devices, world=sim.world,
+    ...                       reference=sim.layout.reference, cMo_star=sim.scenario.desired.cMo.T(),
+    ...                       scenario_name=sim.scenario.name)
     >>> info["devices"]["device"]["features"][0]["type"], len(info["devices"]["device"]["features"][0]["s"])
     ('point', 8)
     """
     import cv2
 
     folder = Path(folder)
-    several = len(sim.devices) > 1
-    world = sim.world
-    wTe_star = world.effector_for(sim.layout.reference, sim.scenario.desired.cMo.T())
+    several = len(devices) > 1
+    wTe_star = world.effector_for(reference, cMo_star)
 
     def device_pose(name):
         m = world.devices[name]
@@ -76,9 +82,9 @@ def write_snapshot(sim, folder: Path, at: str = "start") -> dict:
             return wTe_star @ m.T
         return world.device_pose(name)
 
-    info = {"at": at, "t": 0.0, "scenario": sim.scenario.name, "devices": {}}
-    for name, frame in snapshot_frames(sim, at).items():
-        d = sim.devices[name]
+    info = {"at": at, "t": 0.0, "scenario": scenario_name, "devices": {}}
+    for name, frame in snapshot_frames(devices, world, at).items():
+        d = devices[name]
         out = folder / name if several else folder
         views, arrays = d.modality.views(frame, d.stack.features, d.frame_star), d.modality.arrays(frame)
         if views or arrays:  # a device with nothing to show (a needle tip tracker) gets no empty folder
