@@ -47,9 +47,10 @@ class TaskState:
         A task Jacobian estimated from data (e.g. exploratory motions); when
         given it replaces ``L̂ W``.
     blocks : tuple of (slice, ndarray (6, n)), optional
-        When the features come from several devices: the rows of each
-        device's features and that device's own ``W`` (``W`` is then the
-        first device's). None when one ``W`` maps every row.
+        The rows of each device's features and that device's own ``W``
+        (``W`` is the reference device's). The loop always gives them, one
+        device being the n = 1 case; None (one ``W`` maps every row) is for a
+        task state made by hand.
     """
 
     t: float
