@@ -137,6 +137,8 @@ class ConfigError(Exception):
     "s.yaml: controler: expected a known key; did you mean 'controller'?"
     >>> len(str(ConfigError("s.yaml", "name", "a short name", "x" * 10**6))) < 300
     True
+    >>> str(ConfigError("--seeds", "", "a whole number ≥ 1", 0))
+    '--seeds: expected a whole number ≥ 1, found 0'
     """
 
     def __init__(self, file, path, expected, found=None, hint=None):
@@ -144,8 +146,9 @@ class ConfigError(Exception):
         super().__init__(self._message())
 
     def _message(self) -> str:
-        msg = (f"{_quote(self.file)}: {_quote(self.path or '(top level)')}: "
-               f"expected {_quote(self.expected, 2 * QUOTE_LIMIT)}")
+        # A command-line option is its own field: '--seeds: expected …', not '--seeds: (top level): …'.
+        where = "" if self.file.startswith("--") and not self.path else f" {_quote(self.path or '(top level)')}:"
+        msg = f"{_quote(self.file)}:{where} expected {_quote(self.expected, 2 * QUOTE_LIMIT)}"
         if self.found is not None:
             msg += f", found {shorten(_REPR.repr(self.found))}"
         return msg + self._hint()

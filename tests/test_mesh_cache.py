@@ -97,3 +97,10 @@ def test_validate_and_run_of_the_quickstart_need_no_trimesh_once_cached(tmp_path
     seen = [subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, env=env,
                            check=True).stdout.split()[-1] for args in runs]
     assert seen == ["True", "False", "False"]
+
+
+def test_a_relative_cache_folder_writes_nothing_where_the_command_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MEDVS_CACHE_DIR", "rel/cache")
+    assert len(read_mesh(LIVER, 0.001).faces) == 5120
+    assert list(tmp_path.iterdir()) == []

@@ -8,8 +8,8 @@ section, a ray, a point-inside test), not to know a mesh's bounds or whether it
 is closed: importing trimesh takes most of a second on a 2-core machine, more
 than ``medvs validate`` takes without it.
 
-The cache folder is ``$MEDVS_CACHE_DIR`` if set (``off`` turns the cache off),
-else ``$XDG_CACHE_HOME/medvs``, else ``~/.cache/medvs``; its ``meshes/``
+The cache folder is ``$MEDVS_CACHE_DIR`` if set (``off``, or a relative path,
+turns the cache off), else ``$XDG_CACHE_HOME/medvs``, else ``~/.cache/medvs``; its ``meshes/``
 subfolder holds one ``.npz`` per mesh, written by medvs only (to a temporary
 name, then renamed). A file that cannot be read back is ignored and the mesh
 parsed again; a folder that cannot be written leaves the cache off.
@@ -100,13 +100,14 @@ def cache_folder(environ=os.environ) -> Optional[Path]:
     '/home/me/.cache/medvs/meshes'
     >>> cache_folder({"MEDVS_CACHE_DIR": "off"}) is None
     True
+    >>> cache_folder({"MEDVS_CACHE_DIR": "rel/dir"}) is None      # relative: would land in the working folder
+    True
     """
     root = environ.get("MEDVS_CACHE_DIR")
-    if root == "off":
-        return None
-    if not root:
-        root = Path(environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "medvs"
-    return Path(root) / "meshes"
+    if root is not None:
+        return Path(root) / "meshes" if root != "off" and Path(root).is_absolute() else None
+    xdg = environ.get("XDG_CACHE_HOME")  # a relative one is to be ignored (XDG base directory spec)
+    return (Path(xdg) if xdg and Path(xdg).is_absolute() else Path.home() / ".cache") / "medvs" / "meshes"
 
 
 def _trimesh_version() -> str:
