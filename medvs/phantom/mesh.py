@@ -16,6 +16,7 @@ parsed again; a folder that cannot be written leaves the cache off.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -110,6 +111,7 @@ def cache_folder(environ=os.environ) -> Optional[Path]:
     return (Path(xdg) if xdg and Path(xdg).is_absolute() else Path.home() / ".cache") / "medvs" / "meshes"
 
 
+@functools.cache
 def _trimesh_version() -> str:
     from importlib.metadata import version
 

@@ -178,7 +178,7 @@ class Phantom:
         self.patches = {p.name: np.array(p.vertices, dtype=float) for p in spec.markers.patches}
         self._file_meshes = {i: read_mesh(self.base_dir / m.file, m.scale, m.pose.T(), file, f"meshes.{i}.file")
                              for i, m in enumerate(spec.meshes) if m.file is not None}
-        self._surfaces = None
+        self._surfaces = self._meshes = None
 
     def bounds(self):
         """Bounding box of the meshes and markers in the phantom frame (m), shape (2, 3): min, max.
@@ -219,7 +219,9 @@ class Phantom:
 
     def meshes(self):
         """List of ``(trimesh.Trimesh in the phantom frame, Tissue)``, made (and trimesh imported) on first use."""
-        return [(mesh.trimesh(), tissue) for mesh, tissue in self.surfaces()]
+        if self._meshes is None:
+            self._meshes = [(mesh.trimesh(), tissue) for mesh, tissue in self.surfaces()]
+        return self._meshes
 
 
 def _primitive(m: MeshSpec):

@@ -106,6 +106,7 @@ def run(sim, progress=None) -> Log:
     channels = [_Channel(d, sim.s_star[d.rows], log.device_columns[d.name]) for d in devices]
     refc = next(c for c in channels if c.name == ref.name)
     others = [c for c in channels if c is not refc]
+    ref_block = channels.index(refc)
     L_star = sim.L_star
     delay, dynamics = sim.believed()
     ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
@@ -121,6 +122,7 @@ def run(sim, progress=None) -> Log:
     status, detail = "completed", "reached the end of the duration"
     every = max(1, n // 20)
     zero = np.zeros(robot.ndof)
+    stale = True  # a device delivered since the task's s, e, L were assembled
     # Overflow and invalid operations are caught by the finiteness checks below and named
     # in the status; numpy's warnings would only print noise on the terminal.
     with np.errstate(all="ignore"):
@@ -134,6 +136,7 @@ def run(sim, progress=None) -> Log:
                     guard.check(world, wTo)
                 for c in channels:
                     arrived = c.tick(k, cTo if c is refc else None, world, wTo)
+                    stale |= arrived
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
                             and c.current.lost is None:
                         # The robot moved by the commands of ticks previous.k … current.k − 1.
@@ -152,16 +155,14 @@ def run(sim, progress=None) -> Log:
                     where = f"{lost.name}: " if others else ""
                     status, detail = "target_lost", f"{where}{lost.current.lost} at t = {lost.current.k * dt:.3f} s"
                     break
-                # The task from each device's rows, new arrays each tick: a law may keep them.
-                s, e, L = np.empty(dim), np.empty(dim), np.empty((dim, 6))
-                blocks = []
-                for c in channels:
-                    cur = c.current
-                    s[c.rows], e[c.rows], L[c.rows] = cur.s, cur.e, cur.L
-                    blocks.append((c.rows, world.W_hat(c.name)))
-                    if c is refc:
-                        W = blocks[-1][1]
-                blocks = tuple(blocks)
+                if stale:  # new arrays, never refilled in place: a law may keep the ones it was given
+                    s, e, L = np.empty(dim), np.empty(dim), np.empty((dim, 6))
+                    for c in channels:
+                        s[c.rows], e[c.rows], L[c.rows] = c.current.s, c.current.e, c.current.L
+                    stale = False
+                # W follows the robots' configuration, every tick.
+                blocks = tuple((c.rows, world.W_hat(c.name)) for c in channels)
+                W = blocks[ref_block][1]
                 age = max(k - c.current.k for c in channels)
                 task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks)
                 u = ctrl.step(task)

@@ -105,7 +105,7 @@ class ForceSensor(Modality):
 
     def __init__(self, params: ForceSensorParams, phantom, rng):
         super().__init__(params, phantom, rng)
-        self._tissues = [t for _, t in phantom.meshes()]
+        self._tissues = [t for _, t in phantom.surfaces()]
 
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> ForceFrame:
         """Read the force with the phantom at pose ``cTo`` in the sensor frame, at time ``t`` (s).

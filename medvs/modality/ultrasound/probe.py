@@ -73,7 +73,7 @@ class UsProbe(Modality):
         """
         from ...scene.contact import probe_contact
 
-        contact = probe_contact(self.scene(), [tis for _, tis in self.phantom.meshes()], cTo)
+        contact = probe_contact(self.scene(), [tis for _, tis in self.phantom.surfaces()], cTo)
         if not contact.depth > 0:
             gap = "no tissue under the probe" if not np.isfinite(contact.depth) \
                 else f"probe {-contact.depth * 1e3 + 0.0:.2f} mm above the tissue"  # + 0.0: no "-0.00"
