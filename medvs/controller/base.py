@@ -15,6 +15,7 @@ from typing import Literal, Optional
 import numpy as np
 from pydantic import Field, model_validator
 
+from ..robot.base import JointState
 from ..robot.dynamics import DynamicsParams
 from ..scenario.base import NonNegFloat, StrictModel
 
@@ -51,6 +52,14 @@ class TaskState:
         (``W`` is the reference device's). The loop always gives them, one
         device being the n = 1 case; None (one ``W`` maps every row) is for a
         task state made by hand.
+    s : ndarray, shape (m,), optional
+        The features themselves (feature units), for a law that plans or switches
+        on where they are, not only on the error (a switching IBVS's imaginary features).
+    s_star : ndarray, shape (m,), optional
+        The desired features ``s*``.
+    joints : JointState, optional
+        The commanded robot's joint positions and limits, for a robot that has
+        joints (None for a free carrier): what a joint-limit avoidance reads.
     """
 
     t: float
@@ -62,6 +71,9 @@ class TaskState:
     age: int = 0
     J: Optional[np.ndarray] = None
     blocks: Optional[tuple] = None
+    s: Optional[np.ndarray] = None
+    s_star: Optional[np.ndarray] = None
+    joints: Optional[JointState] = None
 
 
 class ControllerModel(StrictModel):

@@ -17,7 +17,7 @@ from pydantic import Field
 from ..phantom.phantom import Tissue
 from ..scenario.base import Pose, StrictModel
 
-__all__ = ["Instrument", "Robot", "RobotParams", "STEEL"]
+__all__ = ["Instrument", "JointState", "Robot", "RobotParams", "STEEL"]
 
 #: A steel instrument's acoustics (as the needle of phantoms/us3d_needle.yaml): bright, shadowing.
 STEEL = Tissue(name="steel", color=[180, 180, 190], echogenicity=4.0, attenuation=20.0, impedance=45.0)
@@ -60,6 +60,22 @@ class Instrument:
         return Instrument(self.points @ R.T + t, self.radius, self.tissue, aTb @ self.tip)
 
 
+@dataclass(frozen=True)
+class JointState:
+    """A jointed robot's configuration and its limits, all shape (n,), radians (or metres for a prismatic joint).
+
+    Examples
+    --------
+    >>> j = JointState(np.array([0.5]), np.array([-1.0]), np.array([1.0]))
+    >>> float(j.q[0] - j.q_min[0])
+    1.5
+    """
+
+    q: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+
+
 class RobotParams(StrictModel):
     """What every robot entry has besides its own fields."""
 
@@ -100,6 +116,10 @@ class Robot(ABC):
     def shape(self) -> Optional[Instrument]:
         """The instrument it carries, in the world frame now, for the devices that see instruments
         (default: None, nothing to see)."""
+        return None
+
+    def joints(self) -> Optional[JointState]:
+        """Its joint positions and limits now, for a jointed robot (default: None, a free carrier)."""
         return None
 
     def info(self) -> dict:

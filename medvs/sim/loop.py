@@ -107,7 +107,7 @@ def run(sim, progress=None) -> Log:
     refc = next(c for c in channels if c.name == ref.name)
     others = [c for c in channels if c is not refc]
     ref_block = channels.index(refc)
-    L_star = sim.L_star
+    L_star, s_star = sim.L_star, sim.s_star
     delay, dynamics = sim.believed()
     ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
     ctrl.bind_features(sim.stack.slices)
@@ -164,7 +164,8 @@ def run(sim, progress=None) -> Log:
                 blocks = tuple((c.rows, world.W_hat(c.name)) for c in channels)
                 W = blocks[ref_block][1]
                 age = max(k - c.current.k for c in channels)
-                task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks)
+                task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks, s, s_star,
+                                 robot.joints())
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
                 # Checked before the robot and the log see them: a non-finite (or overflowing) value
