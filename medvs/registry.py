@@ -94,6 +94,7 @@ INDEX = {
         "flexible_endoscope": "flexible",
         "ideal": "ideal",
         "needle": "needle",
+        "rcm": "rcm",
     },
     "motion": {
         "cardiac": "fourier",

@@ -17,7 +17,7 @@ from pydantic import Field
 from ..phantom.phantom import Tissue
 from ..scenario.base import Pose, StrictModel
 
-__all__ = ["Instrument", "JointState", "Robot", "RobotParams", "STEEL"]
+__all__ = ["Instrument", "JointState", "Robot", "RobotParams", "STEEL", "Unreachable"]
 
 #: A steel instrument's acoustics (as the needle of phantoms/us3d_needle.yaml): bright, shadowing.
 STEEL = Tissue(name="steel", color=[180, 180, 190], echogenicity=4.0, attenuation=20.0, impedance=45.0)
@@ -74,6 +74,30 @@ class JointState:
     q: np.ndarray
     q_min: np.ndarray
     q_max: np.ndarray
+
+
+class Unreachable(ValueError):
+    """A robot asked to start at a pose its joints cannot give: the build names the pose that asked.
+
+    Parameters
+    ----------
+    expected : str
+        What the robot needs, in words (the error's "expected …").
+    found : str
+        What the pose asked for gives instead (the error's "found …").
+    nearest : ndarray, shape (4, 4), or None
+        The reachable effector pose (world frame) nearest to the one asked, if there is one: what the
+        build offers as the pose to write.
+
+    Examples
+    --------
+    >>> str(Unreachable("an effector z axis through the trocar", "12 mm from it"))
+    'expected an effector z axis through the trocar, found 12 mm from it'
+    """
+
+    def __init__(self, expected: str, found: str, nearest=None):
+        super().__init__(f"expected {expected}, found {found}")
+        self.expected, self.found, self.nearest = expected, found, nearest
 
 
 class RobotParams(StrictModel):

@@ -10,7 +10,9 @@ import numpy as np
 from .. import registry
 from ..errors import ConfigError, FeatureLost, StopRun, describe
 from ..feature.base import FeatureStack
+from ..geometry import thetau_from_rotation
 from ..phantom import load_phantom
+from ..robot.base import Unreachable
 from ..scenario.base import MAX_REACH, MIN_PHANTOM_SIZE
 from ..scenario.layout import SHORTHAND_DEVICE, Clock, Layout, Placement, layout
 from .acquire import Seen, acquire
@@ -207,17 +209,39 @@ def _check_reach(scn, lay, world, phantom, file):
                               f"{name} {distance:.3g} m from the phantom's centre", hint)
 
 
-def _robots(scn, lay, world_devices, phantom_at, dt):
-    """The robots, each at its start pose; the commanded one placed by ``start.cMo``."""
-    robots = {}
+def _pose_yaml(T) -> str:
+    """A pose as a scenario writes it, to four decimals of mm and degrees (within a jointed robot's
+    tolerance of a reachable pose)."""
+    def numbers(values):
+        return ", ".join(f"{v:.4f}" if round(v, 4) != 0 else "0" for v in values)
+
+    return "{t_mm: [%s], thetau_deg: [%s]}" % (numbers(T[:3, 3] * 1e3), numbers(np.degrees(thetau_from_rotation(T[:3, :3]))))
+
+
+def _robots(scn, lay, world_devices, phantom_at, dt, file):
+    """The robots, each at its start pose; the commanded one placed by ``start.cMo``.
+
+    A robot that cannot start where it is asked (:class:`~medvs.robot.base.Unreachable`) is a
+    ConfigError at the pose that asked, with the nearest pose it reaches when there is one.
+    """
+    def make(name, wTe, field, nearest_as):
+        params = lay.robots[name]
+        try:
+            return registry.get("robot", params.type).cls(params, wTe, dt, component_rng(scn.seed, f"robot.{name}"))
+        except Unreachable as exc:
+            hint = None if exc.nearest is None else f"the nearest pose it reaches: {nearest_as(exc.nearest)}"
+            raise ConfigError(file, field, f"a start pose that robot '{name}' ({params.type}) can reach: "
+                              f"{exc.expected}", exc.found, hint) from None
+
+    robots = {name: None for name in lay.robots}  # the commanded one is placed once the others are
     for name, params in lay.robots.items():
-        wTe = params.start.T() if params.start is not None else np.eye(4)
-        robots[name] = registry.get("robot", params.type).cls(params, wTe, dt, component_rng(scn.seed, f"robot.{name}"))
+        if name != lay.robot:
+            where = f"robots.{name}.start" if scn.robots else "robot.start"
+            robots[name] = make(name, params.start.T() if params.start is not None else np.eye(4), where, _pose_yaml)
     world = World(robots, world_devices, phantom_at, (), lay.robot)
     wTe = world.effector_for(lay.reference, scn.start.cMo.T())
-    params = lay.robots[lay.robot]
-    world.robots[lay.robot] = world.robot = registry.get("robot", params.type).cls(
-        params, wTe, dt, component_rng(scn.seed, f"robot.{lay.robot}"))
+    world.robots[lay.robot] = world.robot = make(
+        lay.robot, wTe, "start.cMo", lambda wTe: _pose_yaml(world.view_with(lay.reference, wTe)))
     return world
 
 
@@ -271,7 +295,8 @@ def _build(scn, base_dir, file):
     stack = FeatureStack(features)
     if len(modalities) > 1:  # the same marker seen by two devices: each row named with its device
         stack.labels = [f"{dev}_{lab}" for f, dev in zip(features, lay.feature_devices) for lab in f.labels]
-    world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt)
+    world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt,
+                    file)
     _check_reach(scn, lay, world, phantom, file)
     devices = {}
     for name, m in modalities.items():
