@@ -30,6 +30,10 @@ compare_breathing_s
     breathing scenario with ideal features (:func:`breathing_scenario`), in a
     fresh process, so the one-time imports (filterpy, ...) are counted; the
     interpreter start and the plot are not.
+rcm_ibvs_step_us
+    One closed-loop iteration of ``scenarios/laparoscope_rcm.yaml`` (:func:`rcm_step_time`): 4-point
+    IBVS with ideal features through the 4-DOF RCM holder, ``Ŵ = cVe eJe`` (6×4) every tick, the
+    8×4 least-squares law, the joint integration and its limit checks, logging.
 cli_run_quickstart_s
     Wall time of ``medvs run scenarios/quickstart.yaml`` as a whole process
     (``python -m medvs.cli``, into a temporary folder): interpreter start,
@@ -38,7 +42,7 @@ cli_validate_s
     Wall time of ``medvs validate scenarios/quickstart.yaml`` as a whole process:
     interpreter start, imports, validation and the world built (its mesh read).
 
-The two ``cli_`` figures need the repository's ``scenarios/`` beside the
+The two ``cli_`` figures and ``rcm_ibvs_step_us`` need the repository's ``scenarios/`` beside the
 package; they are None in an install without it.
 """
 from __future__ import annotations
@@ -49,10 +53,12 @@ import time
 from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
-           "us2d_slice_time", "us3d_volume_time", "needle_step_time", "cli_time", "QUICKSTART"]
+           "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time", "cli_time", "QUICKSTART"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
+#: The laparoscope servoed about its trocar, beside it.
+LAPAROSCOPE_RCM = QUICKSTART.with_name("laparoscope_rcm.yaml")
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
@@ -296,6 +302,13 @@ def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
     return float(np.median(times[1:]))
 
 
+def rcm_step_time(repeat=5) -> float:
+    """Median time (s) of one closed-loop iteration of ``scenarios/laparoscope_rcm.yaml``, over ``repeat`` runs."""
+    from .scenario.load import load_scenario
+
+    return _step_time(load_scenario(LAPAROSCOPE_RCM), repeat)
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -315,6 +328,7 @@ def run_benchmarks(repeat=5) -> dict:
         "us2d_step_ms": round(_step_time(us2d_scenario(), repeat, images=("bmode",)) * 1e3, 2),
         "us3d_volume_ms": round(us3d_volume_time(96) * 1e3, 1),
         "needle_step_us": round(statistics.median(needle_step_time() for _ in range(repeat)), 1),
+        "rcm_ibvs_step_us": round(rcm_step_time(repeat) * 1e6, 1) if LAPAROSCOPE_RCM.is_file() else None,
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
         "cli_run_quickstart_s": round(cli_time("run", QUICKSTART, "--out", "out", "--force", "-q",
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,

@@ -117,6 +117,16 @@ CLAIMS = {
     # line; 0.1 mm is a fifth of a voxel. The start rotation (9.0°) stays: a centroid fixes 3 of the 6 DOF.
     "us3d_target_positioning": lambda m: m["status"] == "converged" and m["final_feature_error"] < 1e-4
     and m["path_ratio"] < 1.01 and 8.5 < m["final_pose_error_deg"] < 9.5,
+    # 8 rows on 4 RCM joints, a reachable desired view: exact convergence, the joints at the desired ones
+    # (0, 0, 70 mm, 0). ‖e‖ < 1e-5 leaves about 1e-5 × the 80 mm depth (1 µm); 0.01 mm and 0.01° are far
+    # below every joint's start offset (≥ 5°, 25 mm), and a wrong Jacobian does not converge at all.
+    "laparoscope_rcm": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.01
+    and m["final_pose_error_deg"] < 0.01 and abs(m["robot_info"]["insertion_mm"] - 70.0) < 0.01
+    and m["robot_info"]["cone_deg"] < 0.01,
+    # Eye-to-hand on the RCM holder: the laparoscope does not move, the instrument reaches its view.
+    "laparoscope_rcm_instrument": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.01
+    and m["final_pose_error_deg"] < 0.01 and m["device_path_length_mm"] == 0.0
+    and abs(m["robot_info"]["insertion_mm"] - 218.0) < 0.01,
 }
 
 
