@@ -188,6 +188,29 @@ class PhantomScene:
             return None
         return float(fraction), self._mesh_bodies.index(body)
 
+    def ray_hit(self, start, end):
+        """Where the segment ``start`` → ``end`` (phantom frame, m) first meets a mesh, and the normal there.
+
+        Returns
+        -------
+        (ndarray (3,), ndarray (3,)) or None
+            The hit point (m) and the unit surface normal (pybullet's, facing the
+            ray's side), both in the phantom frame; None when it hits nothing.
+
+        Examples
+        --------
+        >>> from medvs.phantom import load_phantom
+        >>> scene = PhantomScene(load_phantom("planar_4dots"))
+        >>> P, n = scene.ray_hit([0.01, 0, 0.1], [0.01, 0, -0.1])
+        >>> (P * 1e3).round(3).tolist(), n.round(6).tolist()
+        ([10.0, 0.0, -0.05], [0.0, 0.0, 1.0])
+        """
+        body, _link, _fraction, position, normal = self.pb.rayTest(list(start), list(end),
+                                                                    physicsClientId=self.client)[0][:5]
+        if body < 0 or body not in self._mesh_bodies:
+            return None
+        return np.array(position), np.array(normal)
+
     def occluded(self, cTo: np.ndarray, Xc: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """Whether the phantom meshes hide point markers from the camera.
 

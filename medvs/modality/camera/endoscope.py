@@ -1,7 +1,7 @@
 """Perspective endoscope camera: ideal geometric features or rendered images."""
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Optional
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -13,6 +13,7 @@ from ..base import ImagingParams, Modality
 from .model import CameraModel
 from .report import draw_view, feature_tracks, fill_pixels, pixel_columns, plot_image_trajectories
 from .frame import CameraFrame, Lazy
+from .laser import LaserParams, LaserSpot, draw_spot, find_spot
 
 __all__ = ["Endoscope"]
 
@@ -70,6 +71,8 @@ class EndoscopeParams(ImagingParams):
     calibration_error: CalibrationError = Field(default_factory=CalibrationError)
     near_clip: PositiveFloat = Field(0.005, le=10.0, description="closest visible depth (m), ≤ 10 m")
     check_occlusion: bool = Field(True, description="ideal mode: hide markers occluded by the phantom meshes")
+    laser: Optional[LaserParams] = Field(None, description="a laser pointer beside the camera (paper 004): its "
+                                                           "spot is measured in every frame")
 
 
 @register("modality", "endoscope")
@@ -106,14 +109,29 @@ class Endoscope(Modality):
         ce = params.calibration_error
         self.camera_hat = self.camera.with_error(ce.focal_scale, tuple(ce.principal_point))
         self._tracker = None
+        lp = params.laser
+        self._beam, self._beam_hat = (None, None) if lp is None else (lp.laser(), lp.laser_hat())
 
     # -- what the camera adds to the outputs (see endoscope_report) ---------------------
     def log_columns(self, features) -> list[str]:
-        """The measured pixel of every point marker: ``px_<marker>_u``, ``px_<marker>_v``."""
-        return pixel_columns(self.phantom)
+        """The measured pixel of every point marker: ``px_<marker>_u``, ``px_<marker>_v``; with a laser also
+        its spot's pixel ``px_spot_u``, ``px_spot_v``, its triangulated depth ``laser_Z_hat`` and the true
+        depth of the beam's hit ``laser_Z`` (m; NaN when not seen / no hit)."""
+        laser = [] if self._beam is None else ["px_spot_u", "px_spot_v", "laser_Z_hat", "laser_Z"]
+        return pixel_columns(self.phantom) + laser
 
-    # Called every tick: the function itself, without a method's extra call.
-    log_values = staticmethod(fill_pixels)
+    def log_values(self, frame, features, out):
+        """The row of :meth:`log_columns` for ``frame``."""
+        if self._beam is None:
+            fill_pixels(frame, features, out)
+            return
+        fill_pixels(frame, features, out[:-4])
+        spot = frame.laser
+        if spot.px is not None:
+            out[-4:-2] = spot.px
+            Z = frame.laser_depth()
+            out[-2] = np.nan if Z is None else Z
+        out[-1] = np.nan if spot.P is None else spot.P[2]
 
     def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
         """``image_trajectories<suffix>.png``: the image paths of what the features measure."""
@@ -189,9 +207,38 @@ class Endoscope(Modality):
         if noise and self.params.check_occlusion:
             occlusion = lambda: self.scene().occluded(cTo, Xc, visible)  # noqa: E731 (rays only on demand)
         sigma = self.params.pixel_noise if noise else 0.0
+        spot = None
+        if self._beam is not None:
+            spot, uv_spot = self._spot(cTo, occluding=self.params.check_occlusion)
+            if uv_spot is not None:
+                px = uv_spot + (self.rng.normal(0.0, sigma, 2) if sigma > 0 else 0.0)
+                spot = LaserSpot(px, "", spot.P, spot.normal, spot.beam)
         return CameraFrame(t, cTo, self.camera_hat if noise else self.camera, self.phantom, uv,
                            visible, Z, Lazy(lambda name: self._patch_moments(cTo, name, sigma)),
-                           Lazy(lambda name: self._line_px(cTo, name)), occlusion=occlusion)
+                           Lazy(lambda name: self._line_px(cTo, name)), occlusion=occlusion, laser=spot,
+                           visible_moments_px=Lazy(lambda name: self._visible_moments(cTo, name)))
+
+    def _spot(self, cTo, occluding=True):
+        """The laser spot as the camera sees it: ``(LaserSpot without a pixel, its true pixel or None)``.
+
+        Lost when the beam hits nothing, when the spot is behind the near clip or
+        outside the image, or (``occluding``) when the phantom hides it from the camera.
+        """
+        hit = self._beam.hit(self.scene(), cTo)
+        if hit is None:
+            return LaserSpot(None, "the beam hits nothing", None, None, self._beam_hat), None
+        P, n = hit
+        lost = ""
+        if P[2] <= self.params.near_clip:
+            lost = "in front of the near clip"
+        else:
+            uv = self.camera.project(P[None])
+            if not self.camera.inside(uv)[0]:
+                lost = "outside the image"
+            elif occluding and self.scene().occluded(cTo, P[None], np.ones(1, bool))[0]:
+                lost = "hidden from the camera by the phantom"
+        spot = LaserSpot(None, lost, P, n, self._beam_hat)
+        return spot, (None if lost else uv[0])
 
     def _in_view(self, Vc):
         """Pixels of camera-frame points if all are in front and inside the image, else None."""
@@ -208,18 +255,45 @@ class Endoscope(Modality):
             px = px + self.rng.normal(0.0, sigma, px.shape)
         return polygon_moments(px, order=3)
 
+    def _visible_moments(self, cTo, name):
+        """Moments of the patch's projection clipped to the image (cv2.intersectConvexConvex), or None."""
+        import cv2
+
+        V = self.phantom.patches[name] @ cTo[:3, :3].T + cTo[:3, 3]
+        if not np.all(V[:, 2] > self.params.near_clip):
+            return None
+        c = self.camera
+        rect = np.array([[0, 0], [c.width - 1, 0], [c.width - 1, c.height - 1], [0, c.height - 1]], np.float32)
+        area, poly = cv2.intersectConvexConvex(c.project(V).astype(np.float32), rect)
+        if poly is None or area <= 0.0:
+            return None
+        return polygon_moments(poly.reshape(-1, 2).astype(float), order=3)
+
     def _line_px(self, cTo, name):
         a, b, _n = self.phantom.lines[name]
         return self._in_view(np.vstack([a, b]) @ cTo[:3, :3].T + cTo[:3, 3])
 
+    def _patch_color(self, name):
+        return next(tuple(q.color) for q in self.phantom.spec.markers.patches if q.name == name)
+
     def _acquire_image(self, cTo, t):
-        from .extract import MarkerTracker
+        from .extract import MarkerTracker, region_moments
         from .render import render
 
         image = render(self.scene(), self.camera, cTo)
+        spot = None
+        if self._beam is not None:  # drawn before the markers are tracked: it may hide one
+            spot, uv_spot = self._spot(cTo)
+            if uv_spot is not None:
+                lp = self.params.laser
+                draw_spot(image, uv_spot, lp.spot_radius_px, lp.blur_px)
+            px = find_spot(image)
+            spot = LaserSpot(px, "" if px is not None else (spot.lost or "no saturated spot in the image"),
+                             spot.P, spot.normal, spot.beam)
         Xc, Z, front, uv_true = self._geometry(cTo)
         if self._tracker is None:
             self._tracker = MarkerTracker(self.phantom, self.params.pixel_noise, self.rng)
         uv, visible, moments = self._tracker.extract(image, uv_true, front)
         return CameraFrame(t, cTo, self.camera_hat, self.phantom, uv, visible, Z, moments,
-                           Lazy(lambda name: None), image=image)
+                           Lazy(lambda name: None), image=image, laser=spot,
+                           visible_moments_px=Lazy(lambda name: region_moments(image, self._patch_color(name))))

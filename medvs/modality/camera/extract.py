@@ -11,7 +11,7 @@ import numpy as np
 
 from ...geometry.polygon import shift_moments
 
-__all__ = ["MarkerTracker"]
+__all__ = ["MarkerTracker", "region_moments"]
 
 
 def _color_mask(image, color, tol):
@@ -29,6 +29,23 @@ def _moments_array(mom):
         for j in range(4 - i):
             m[i, j] = mom[f"m{i}{j}"]
     return m
+
+
+def region_moments(image, color, tol=10):
+    """Moments ``m[i, j]`` (i + j ≤ 3, px) of the pixels of ``color`` in an RGB image, cut by the border or
+    not; None when there are none: the visible part of a patch.
+
+    Examples
+    --------
+    >>> im = np.zeros((10, 10, 3), np.uint8); im[2:4, 5:9] = (40, 120, 40)
+    >>> m = region_moments(im, (40, 120, 40))
+    >>> m[0, 0], m[1, 0] / m[0, 0], m[0, 1] / m[0, 0]
+    (np.float64(8.0), np.float64(6.5), np.float64(2.5))
+    """
+    import cv2
+
+    mom = cv2.moments(_color_mask(image, color, tol), binaryImage=True)
+    return _moments_array(mom) if mom["m00"] > 0 else None
 
 
 class MarkerTracker:

@@ -6,6 +6,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from .laser import LaserSpot
 from .model import CameraModel
 
 __all__ = ["CameraFrame", "Lazy"]
@@ -65,10 +66,15 @@ class CameraFrame:
     patch_moments_px : mapping
         Patch name → 4×4 array ``m[i, j]`` of spatial moments in pixels
         (i + j ≤ 3), or None when the patch is not fully visible.
+    visible_moments_px : mapping
+        Patch name → 4×4 moments (px) of the part of the patch inside the image, or
+        None when none of it is (or a part is behind the camera).
     lines_px : mapping
         Line name → (2, 2) array of endpoint pixels, or None when not visible.
     image : ndarray or None
         The rendered RGB image (``image`` mode) or None (``ideal`` mode).
+    laser : LaserSpot or None
+        The laser pointer's spot, for an endoscope with a ``laser``; None without one.
     """
 
     t: float
@@ -82,6 +88,8 @@ class CameraFrame:
     lines_px: dict = field(default_factory=dict)
     image: Optional[np.ndarray] = None
     occlusion: Optional[Callable[[], np.ndarray]] = None
+    laser: Optional[LaserSpot] = None
+    visible_moments_px: dict = field(default_factory=dict)
     #: memo of quantities several features derive from this frame (e.g. a patch's moments)
     cache: dict = field(default_factory=dict, repr=False)
     _poses: dict = field(default_factory=dict, repr=False)
@@ -96,6 +104,15 @@ class CameraFrame:
                 vis = vis & ~self.occlusion()
             self._visible = vis
         return self._visible
+
+    def laser_depth(self) -> Optional[float]:
+        """Depth Z (m) of the laser spot triangulated from its measured pixel, the believed intrinsics and
+        the believed pointer (:meth:`~medvs.modality.camera.laser.Laser.depth`); None when it is not seen."""
+        spot = self.laser
+        if spot is None or spot.px is None:
+            return None
+        Z = float(spot.beam.depth(self.camera.normalize(spot.px[None])[:, 0])[0])
+        return Z if Z > 0.0 else None   # NaN (no crossing in front of the camera) compares False
 
     def pose(self, method: str = "ideal") -> Optional[np.ndarray]:
         """Pose ``cTo`` of the phantom in the camera frame.
