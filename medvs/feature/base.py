@@ -14,7 +14,7 @@ from typing import Optional
 import numpy as np
 from pydantic import Field
 
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, FeatureLost, did_you_mean
 from ..scenario.base import StrictModel
 
 __all__ = ["Feature", "FeatureParams", "MarkerParams", "MarkersParams", "FeatureStack", "parabola_peak", "wrap_angle"]
@@ -25,6 +25,9 @@ class FeatureParams(StrictModel):
 
     device: Optional[str] = Field(None, description="the device whose frames the feature reads (a key of "
                                                     "'devices'; may be left out when there is one device)")
+    optional: bool = Field(False, description="when it cannot be measured, its rows carry nothing this frame "
+                                              "(s = s*, so e = 0, and L = 0) instead of ending the run as "
+                                              "target_lost: for a law that switches on which features it has")
 
     def marker_names(self) -> list:
         """The phantom markers (points, lines, patches or meshes) this entry names: none."""
@@ -229,21 +232,30 @@ class FeatureStack:
         self.labels = [lab for f in self.features for lab in f.labels]
         self.units = [u for f in self.features for u in f.component_units()]
 
-    def measure(self, frame):
-        """``(s, data)`` with ``s`` of shape (dim,) and one data item per feature (FeatureLost propagates)."""
+    def measure(self, frame, s_star=None):
+        """``(s, data)`` with ``s`` of shape (dim,) and one data item per feature.
+
+        FeatureLost propagates, unless the feature is ``optional`` and ``s_star`` is
+        given: its rows then read ``s*`` and its data is None (its L rows zero).
+        """
         s = np.empty(self.dim)
         data = []
         for f, sl in zip(self.features, self.slices):
-            si, di = f.measure(frame)
+            try:
+                si, di = f.measure(frame)
+            except FeatureLost:
+                if s_star is None or not f.params.optional:
+                    raise
+                si, di = s_star[sl], None
             s[sl] = si
             data.append(di)
         return s, data
 
     def interaction(self, data, out=None) -> np.ndarray:
-        """Stacked ``L``, shape (dim, 6)."""
+        """Stacked ``L``, shape (dim, 6); zero rows for an optional feature not measured."""
         L = np.empty((self.dim, 6)) if out is None else out
         for f, sl, d in zip(self.features, self.slices, data):
-            L[sl] = f.interaction(d)
+            L[sl] = 0.0 if d is None else f.interaction(d)
         return L
 
     def error(self, s, s_star):

@@ -23,7 +23,7 @@ class _Measurement:
     def __init__(self, k, stack, frame, s_star):
         self.k, self.frame, self.lost = k, frame, None
         try:
-            self.s, data = stack.measure(frame)
+            self.s, data = stack.measure(frame, s_star)
         except FeatureLost as exc:
             self.lost = exc
             return

@@ -1,7 +1,7 @@
 """2D image point features ``s = (x, y)`` in normalised coordinates."""
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, Union
 
 import numpy as np
 from pydantic import Field
@@ -54,7 +54,9 @@ class PointParams(MarkersParams):
     type: Literal["point"] = "point"
     markers: list[str] = Field(min_length=1, max_length=MAX_MARKERS,
                                description=f"point markers of the phantom, in order; at most {MAX_MARKERS}")
-    depth: GeometrySource = geometry_field("depth Z of each point")
+    depth: Union[GeometrySource, Literal["laser"]] = Field(
+        "ideal", description=geometry_field("depth Z of each point").description
+        + "; or 'laser': the laser spot's triangulated depth, for every point (an endoscope with a laser, paper 004)")
 
 
 @register("feature", "point")
@@ -88,6 +90,11 @@ class PointFeature(Feature):
         xy = frame.camera.normalize(frame.points_px[idx])
         if self.params.depth == "ideal":
             Z = frame.points_depth[idx]
+        elif self.params.depth == "laser":
+            Zl = frame.laser_depth()
+            if Zl is None:
+                raise FeatureLost("laser depth", "the laser spot is not seen")
+            Z = np.full(len(idx), Zl)
         else:
             cTo = geometry_pose(self.params.depth, frame, self._cTo_star)
             Z = self.phantom.points[idx] @ cTo[2, :3] + cTo[2, 3]
