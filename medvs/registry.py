@@ -50,6 +50,7 @@ INDEX = {
     "feature": {
         "depth": "camera.depth",
         "force": "sensor.force",
+        "laser_spot": "camera.laser_spot",
         "line": "camera.line",
         "moment_area": "camera.moments",
         "moment_centroid": "camera.moments",
@@ -78,10 +79,12 @@ INDEX = {
         "us_speckle_elevation": "ultrasound.speckle_track",
         "us_speckle_inplane": "ultrasound.speckle_track",
         "us_target_angle": "ultrasound.confidence",
+        "visible_centroid": "camera.visible_centroid",
     },
     "controller": {
         "hierarchical": "hybrid",
         "hybrid": "hybrid",
+        "laser_switching": "laser_switching",
         "look_then_move": "look_then_move",
         "needle_steering": "needle_steering",
         "p": "proportional",
