@@ -25,6 +25,10 @@ us2d_step_ms
     the B-mode slice with speckle, the centroid and area of the lesion's section from the
     image (``source: image``), L, the control law and the robot step. The B-mode is made
     every frame, as a scanner makes it, though these features read only the label map.
+laser_spot_us
+    One laser-spot ray hit on the liver phantom (:func:`laser_spot_time`): the beam of paper
+    004's pointer (d = 8 mm, α = 72°) cast through the shared pybullet scene, the hit and its
+    normal moved into the camera frame. Target ≤ 200 µs.
 compare_breathing_s
     Wall time of ``compare`` with p, pi, repetitive and predictive on a 60 s
     breathing scenario with ideal features (:func:`breathing_scenario`), in a
@@ -49,7 +53,7 @@ import time
 from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
-           "us2d_slice_time", "us3d_volume_time", "needle_step_time", "cli_time", "QUICKSTART"]
+           "us2d_slice_time", "us3d_volume_time", "needle_step_time", "laser_spot_time", "cli_time", "QUICKSTART"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -296,6 +300,34 @@ def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
     return float(np.median(times[1:]))
 
 
+def laser_spot_time(hits: int = 2000) -> float:
+    """Mean wall time (µs) of one laser-spot hit on the liver phantom, the camera sweeping over the dome.
+
+    What ``medvs bench`` reports as ``laser_spot_us`` (target ≤ 200 µs).
+
+    Examples
+    --------
+    >>> laser_spot_time(20) > 0
+    True
+    """
+    import numpy as np
+
+    from .geometry import T_from_pose
+    from .modality.camera.laser import Laser
+    from .phantom import load_phantom
+    from .scene.scene import PhantomScene
+
+    scene = PhantomScene(load_phantom("liver"))
+    beam = Laser(0.008, math.radians(72.0))
+    poses = [T_from_pose([0.03 * math.cos(a), 0.02 * math.sin(a), 0.06], [math.pi, 0, a])
+             for a in np.linspace(0, 2 * math.pi, 50)]
+    beam.hit(scene, poses[0])   # the scene's first ray builds pybullet's tree
+    t0 = time.perf_counter()
+    for k in range(hits):
+        beam.hit(scene, poses[k % len(poses)])
+    return (time.perf_counter() - t0) / hits * 1e6
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -315,6 +347,7 @@ def run_benchmarks(repeat=5) -> dict:
         "us2d_step_ms": round(_step_time(us2d_scenario(), repeat, images=("bmode",)) * 1e3, 2),
         "us3d_volume_ms": round(us3d_volume_time(96) * 1e3, 1),
         "needle_step_us": round(statistics.median(needle_step_time() for _ in range(repeat)), 1),
+        "laser_spot_us": round(statistics.median(laser_spot_time() for _ in range(repeat)), 1),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
         "cli_run_quickstart_s": round(cli_time("run", QUICKSTART, "--out", "out", "--force", "-q",
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
