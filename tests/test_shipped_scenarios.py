@@ -117,6 +117,18 @@ CLAIMS = {
     # line; 0.1 mm is a fifth of a voxel. The start rotation (9.0°) stays: a centroid fixes 3 of the 6 DOF.
     "us3d_target_positioning": lambda m: m["status"] == "converged" and m["final_feature_error"] < 1e-4
     and m["path_ratio"] < 1.01 and 8.5 < m["final_pose_error_deg"] < 9.5,
+    # Paper 004's switching IBVS: every stage in order, stopped by stage 3's 3 px; 3 px leaves the
+    # small part's tilt/translation ambiguity (4° ≈ 2.8 mm at 40 mm), hence 5 mm.
+    "laser_switching_ibvs": lambda m: m["status"] == "converged"
+    and [s["stage"] for s in m["controller_info"]["stages"]] == ["1B", "1A", "2", "3"]
+    and m["final_pose_error_mm"] < 5.0,
+    # Table I's bad calibration (20 % intrinsics, laser, hand-eye rotation): it still converges.
+    "laser_switching_ibvs_badcalib": lambda m: m["status"] == "converged"
+    and [s["stage"] for s in m["controller_info"]["stages"]] == ["1B", "1A", "2", "3"]
+    and m["final_pose_error_mm"] < 5.0,
+    # 180° about the optical axis: all corners in view (1A first), converged without backing away.
+    "laser_switching_ibvs_180": lambda m: m["status"] == "converged"
+    and m["controller_info"]["stages"][0]["stage"] == "1A" and m["max_retreat_mm"] < 1.0,
 }
 
 

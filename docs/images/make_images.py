@@ -123,6 +123,7 @@ IMAGES = {
     **_script("needle_steering_3dus", "bmode_paths.png", "us3d_views.png", "us3d_tip_error.png"),
     **_script("us_force_scanning", "bmode_confidence.png", "tasks.png", "force_soft_stiff.png"),
     **{f"us_instrument_guidance/{p}": (USIG, None) for p in ("bmode_points.png", "errors.png")},
+    **_script("laser", "traj_good.png", "traj_badcalib.png", "traj_180.png", "depth.png"),
 }
 
 

@@ -122,7 +122,7 @@ class LaserSwitching(Controller):
     def _enter(self, stage, task, err_px):
         self.stage = stage
         self._switches.append({"stage": stage, "tick": int(round(task.t / task.dt)), "t": round(task.t, 9),
-                               "error_px": round(float(err_px), 6)})
+                               "error_px": None if err_px is None else round(float(err_px), 6)})
 
     def _stage_task(self, stage, task, c, l, r):
         """The error (normalised) and its Jacobian (camera twist) that ``stage`` regulates."""
@@ -146,9 +146,9 @@ class LaserSwitching(Controller):
         f = self.params.focal_px
         corners_in_view = bool(task.L[c].any())   # an optional feature not measured has zero rows
         if self.stage is None:
-            self._enter("1A" if corners_in_view else "1B", task, np.nan)
+            self._enter("1A" if corners_in_view else "1B", task, None)   # no error leads here
         elif self.stage != "1B" and not corners_in_view:
-            self._enter("1B", task, np.nan)
+            self._enter("1B", task, None)
         # Switch as many stages as this tick's errors allow (the goal reached at once goes straight to 3).
         while True:
             e, J = self._stage_task(self.stage, task, c, l, r)

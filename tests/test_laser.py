@@ -1,0 +1,155 @@
+"""The laser pointer of paper 004: its spot, its depth, its interaction matrix, the switching law's stages."""
+import csv
+
+import numpy as np
+import pytest
+
+from medvs.errors import FeatureLost
+from medvs.feature.camera.laser_spot import LaserSpotFeature
+from medvs.geometry import T_from_pose, homogeneous, inverse, rotation_from_rpy
+from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
+from medvs.modality.camera.laser import LaserParams, draw_spot, find_spot
+from medvs.phantom import load_phantom
+from medvs.status import FAILED
+from shipped import shipped
+
+PAPER_CAMERA = {"fx": 813.5, "fy": 813.5, "cx": 326, "cy": 228, "width": 640, "height": 480}
+#: Camera poses above the part: tilted, turned, 30–55 mm away, the spot on the plate or the platform.
+POSES = [homogeneous(rotation_from_rpy([np.pi + a, b, c]), [x, y, z]) for x, y, z, a, b, c in
+         [(-5e-3, 0, 0.04, 0, 0, 0.2), (3e-3, -4e-3, 0.05, 0.1, -0.05, 1.0), (8e-3, 6e-3, 0.035, -0.15, 0.1, -2.0),
+          (-0.01, 0.01, 0.055, 0.2, 0.2, 2.5), (0.0, -0.02, 0.03, -0.1, -0.2, -0.7)]]
+
+
+def camera(tilt=0.0, intrinsics=PAPER_CAMERA, **kw):
+    laser = LaserParams(tilt=tilt)
+    return Endoscope(EndoscopeParams(intrinsics=intrinsics, laser=laser, **kw), load_phantom("laser_part"),
+                     np.random.default_rng(0))
+
+
+def test_laser_depth_matches_the_ray_cast_truth():
+    cam = camera()
+    for cTo in POSES:
+        f = cam.acquire(cTo, 0.0)
+        assert f.laser.px is not None
+        assert f.laser_depth() == pytest.approx(f.laser.P[2], abs=1e-9)   # m; a sign error in β is ≥ 1 mm off
+
+
+def test_the_coplanar_spot_runs_on_a_line_through_the_principal_point():
+    """Paper §III.B: with the beam in the x–z plane, v = c_y whatever the motion; tilted 3°, it leaves the line."""
+    for tilt, on_line in ((0.0, True), (np.radians(3.0), False)):
+        cam = camera(tilt)
+        v = np.array([cam.acquire(cTo, 0.0).laser.px[1] for cTo in POSES])
+        off = np.abs(v - PAPER_CAMERA["cy"])
+        assert (off.max() < 1e-6) if on_line else (off.min() > 1.0), (tilt, off)
+
+
+def _spot_xy(cam, cTo):
+    return cam.camera.normalize(cam.acquire(cTo, 0.0).laser.px[None])[0]
+
+
+@pytest.mark.parametrize("k", range(len(POSES)))
+def test_laser_spot_L_is_the_finite_difference_of_the_ray_cast_spot(k):
+    """The sliding spot's L (true normal) is the derivative of the simulator's own spot; a fixed point's is not."""
+    cam, cTo = camera(), POSES[k]
+    feat = LaserSpotFeature(LaserSpotFeature.Params(normal="ideal"), cam.phantom)
+    fixed = LaserSpotFeature(LaserSpotFeature.Params(interaction="fixed_point"), cam.phantom)
+    f = cam.acquire(cTo, 0.0)
+    L, L_fixed = feat.interaction(feat.measure(f)[1]), fixed.interaction(fixed.measure(f)[1])
+    h = 1e-6
+    fd = np.empty((2, 6))
+    for j in range(6):
+        tw = np.zeros(6)
+        tw[j] = h
+        # The camera moves by the twist (camera frame): cTo(h) = exp(−[tw]) cTo, to first order.
+        dT = T_from_pose(tw[:3], tw[3:])
+        fd[:, j] = (_spot_xy(cam, inverse(dT) @ cTo) - _spot_xy(cam, cTo)) / h
+    scale = np.abs(fd).max()
+    assert np.abs(L - fd).max() < 1e-3 * scale, (L, fd)
+    assert np.abs(L_fixed - fd).max() > 0.2 * scale     # the paper's fixed-point L: v_x, v_y move it
+
+
+def test_the_spot_is_lost_when_the_beam_hits_nothing_or_falls_out_of_view():
+    cam = camera()
+    up = T_from_pose([0, 0, -0.04], [0, 0, 0])           # under the platform, looking down into nothing
+    spot = cam.acquire(up, 0.0).laser
+    assert spot.px is None and spot.P is None and "hits nothing" in spot.lost
+    narrow = camera(intrinsics={**PAPER_CAMERA, "cx": 60})   # the spot, 100 px left of the axis, leaves the image
+    spot = narrow.acquire(POSES[0], 0.0).laser
+    assert spot.px is None and spot.P is not None and "outside the image" in spot.lost
+    feat = LaserSpotFeature(LaserSpotFeature.Params(), narrow.phantom)
+    with pytest.raises(FeatureLost):
+        feat.measure(narrow.acquire(POSES[0], 0.0))
+
+
+def test_the_spot_is_lost_when_the_phantom_hides_it(monkeypatch):
+    """A line of sight that the scene reports blocked hides the spot (and only with occlusion checked)."""
+    for check, lost in ((True, True), (False, False)):
+        cam = camera(check_occlusion=check)
+        monkeypatch.setattr(type(cam.scene()), "occluded", lambda self, cTo, Xc, cand: np.ones(len(Xc), bool))
+        spot = cam.acquire(POSES[0], 0.0).laser
+        assert (spot.px is None) == lost and ("hidden" in spot.lost) == lost
+
+
+def test_image_mode_finds_the_saturated_spot():
+    cam = camera(mode="image")
+    for cTo in POSES[:3]:
+        f = cam.acquire(cTo, 0.0)
+        true = cam.camera.project(f.laser.P[None])[0]
+        assert np.abs(f.laser.px - true).max() < 0.25        # px; the spot's radius is 2 px
+        assert f.image.min(axis=2).max() == 255               # saturated
+
+
+def test_find_spot_sees_no_spot_in_an_image_without_one():
+    im = np.full((30, 30, 3), 200, np.uint8)
+    assert find_spot(im) is None
+    draw_spot(im, (5.0, 5.0), 2.0, 1.0)
+    assert find_spot(im) is not None
+
+
+# -- the switching law, from the shipped runs ------------------------------------------------------
+CORNERS = ["P1", "P2", "P3", "P4"]
+THRESHOLDS = {"1B": 10.0, "1A": 10.0, "2": 10.0, "3": 3.0}
+
+
+def _log(run):
+    rows = list(csv.DictReader(open(run.folder / "timeseries.csv")))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k.startswith(("t", "s_", "L"))}
+
+
+def _stage_errors(c, f):
+    """Each stage's error norm (px) at every logged tick, as paper 004 defines them, from s and s*."""
+    def pts(prefix, names):
+        return np.stack([np.stack([c[f"{prefix}{n}_x"], c[f"{prefix}{n}_y"]], -1) for n in names], 1)
+
+    s, ss = pts("s_", CORNERS), pts("s_star_", CORNERS)
+    l, ls = pts("s_", ["spot"])[:, 0], pts("s_star_", ["spot"])[:, 0]
+    region = pts("s_", ["part_vis"])[:, 0]
+    e1a = np.concatenate([(s - ss - (l - ls)[:, None]).reshape(len(l), -1), s.mean(1) - l], 1)
+    e2 = np.concatenate([(s - ss).reshape(len(l), -1), l - ls], 1)
+    norm = lambda e: np.linalg.norm(e, axis=1) * f   # noqa: E731
+    return {"1B": norm(l - region), "1A": norm(e1a), "2": norm(e2), "3": norm((s - ss).reshape(len(l), -1))}
+
+
+@pytest.mark.parametrize("name", ["laser_switching_ibvs", "laser_switching_ibvs_180"])
+def test_each_stage_switches_at_the_first_tick_below_its_threshold(name):
+    run = shipped(name)
+    c, stages = _log(run), run.metrics["controller_info"]["stages"]
+    errs = _stage_errors(c, 813.5)
+    t = c["t"]
+    for cur, nxt in zip(stages, stages[1:] + [None]):
+        k0 = int(np.searchsorted(t, cur["t"] - 1e-9))
+        below = np.flatnonzero(errs[cur["stage"]][k0:] <= THRESHOLDS[cur["stage"]])
+        if cur["stage"] == "1B":   # 1B also waits for every corner: their rows read s* until then
+            below = below[below >= 1]
+        first = k0 + below[0] if below.size else len(t)   # len(t): the tick after the last logged one
+        expected = len(t) if nxt is None else int(np.searchsorted(t, nxt["t"] - 1e-9))
+        assert first == expected, (cur, nxt, errs[cur["stage"]][k0:first + 2])
+    assert [s["stage"] for s in stages][-1] == "3" and run.metrics["status"] == "converged"
+
+
+def test_plain_ibvs_fails_the_180_degree_case_that_the_switching_law_solves():
+    plain = shipped("laser_switching_ibvs_180", "controller={type: p, lambda: 1}",
+                    "features=[{type: point, markers: [P1, P2, P3, P4]}]").metrics
+    assert plain["status"] in FAILED and plain["max_retreat_mm"] > 100.0
+    solved = shipped("laser_switching_ibvs_180").metrics
+    assert solved["status"] == "converged" and solved["max_retreat_mm"] < 1.0
