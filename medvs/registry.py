@@ -91,6 +91,7 @@ INDEX = {
         "smith": "smith",
     },
     "robot": {
+        "arm": "arm",
         "flexible_endoscope": "flexible",
         "ideal": "ideal",
         "needle": "needle",

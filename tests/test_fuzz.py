@@ -51,7 +51,7 @@ MAX_LINE = 600
 MEMORY_HEADROOM = 4 * 2**30
 #: The statuses a run may end with (docs/results.md).
 STATUSES = {"converged", "completed", "diverged", "target_lost", "singular", "error", "contact_lost",
-            "force_limit", "obstacle_hit", "collision"}
+            "force_limit", "obstacle_hit", "collision", "joint_limit"}
 #: Overrides that keep a run short and quiet, unless the case mutated the field (or a parent).
 SHORT_RUN = {"run.duration": "0.2", "output.plots": "false", "output.video": "false"}
 

@@ -264,7 +264,8 @@ class Controller:
     def apply_inverse(self, J, e):
         """``Ĵ⁺ e`` (or ``Ĵᵀ e``, or LM) for the configured inversion, shape (n,).
 
-        Also updates :attr:`cond` and :attr:`rank` from the singular values of Ĵ.
+        Also updates :attr:`cond` and :attr:`rank` from the singular values of Ĵ: cond(Ĵ) is the first
+        over the smallest of the first min(m, n, 6), since Ĵ maps the command through a 6-D twist.
         """
         from scipy.linalg import lapack  # here, not at import: scipy.linalg costs a short run's start 0.2 s
 
@@ -276,7 +277,10 @@ class Controller:
         tol = self._rank_tol * svl[0]
         r = sum(1 for x in svl if x > tol)
         self.rank = r
-        self.cond = svl[0] / svl[-1] if svl[-1] > 0 else math.inf
+        # A twist has 6 components, so Ĵ = L̂ W has rank 6 at most: a redundant arm's 7th singular value
+        # is 0 by construction, and cond(Ĵ) is that of the 6 (or fewer) the task can have.
+        low = svl[min(len(svl), 6) - 1]
+        self.cond = svl[0] / low if low > 0 else math.inf
         self._Vt = Vt if r == len(svl) else Vt[:r]
         inv = self.params.inversion
         if inv == "pinv":

@@ -26,8 +26,9 @@ def _cells(a):
 def write_timeseries(log, path: Path):
     """timeseries.csv: one row a control tick (see docs/results.md for the columns).
 
-    After the task columns come each device's own (a camera's ``px_*``),
-    prefixed by the device name when there are several devices.
+    After the task columns come the commanded robot's joints (``q_0`` …, rad, for a robot with
+    joints) and each device's own (a camera's ``px_*``), prefixed by the device name when there
+    are several devices.
     """
     labels = log.labels
     several = len(log.device_columns) > 1
@@ -37,12 +38,12 @@ def write_timeseries(log, path: Path):
               + [f"v_{c}" for c in ("x", "y", "z", "wx", "wy", "wz")]
               + [f"u_{j}" for j in range(log.u.shape[1])]
               + [f"device_{c}" for c in ("x", "y", "z", "tux", "tuy", "tuz")]
-              + ["cond_J"] + device_header)
+              + ["cond_J"] + [f"q_{j}" for j in range(log.q.shape[1])] + device_header)
     with open(path, "w") as fh:
         fh.write(",".join(header) + "\n")
         for k in range(log.n):
             row = np.concatenate([[log.t[k]], log.s[k], log.s_star[k], log.e[k], [log.enorm[k]],
-                                  log.v[k], log.u[k], pose_from_T(log.wTc[k]), [log.cond[k]],
+                                  log.v[k], log.u[k], pose_from_T(log.wTc[k]), [log.cond[k]], log.q[k],
                                   *(a[k] for a in log.device_columns.values())])
             fh.write(",".join(_cells(row)) + "\n")
 

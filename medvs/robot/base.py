@@ -80,7 +80,18 @@ class RobotParams(StrictModel):
     """What every robot entry has besides its own fields."""
 
     start: Optional[Pose] = Field(None, description="effector pose wTe (world frame) at t = 0 of a robot "
-                                                    "that the start pose does not place (default: identity)")
+                                                    "that the start pose does not place (default: identity, or "
+                                                    "a jointed robot's own start joints)")
+
+    def relative_to(self, folder) -> "RobotParams":
+        """The same entry with the files it names found from ``folder``, the scenario's (default: none to find).
+
+        Examples
+        --------
+        >>> r = RobotParams(); r.relative_to("/data") is r
+        True
+        """
+        return self
 
 
 class Robot(ABC):
@@ -92,6 +103,8 @@ class Robot(ABC):
     ``cls(params, wTe, dt, rng)``: the effector's start pose in the world, the
     control period (s) and the robot's stream of the scenario's seed (a
     ``numpy.random.Generator``, for the noise of a robot that has some).
+    A robot that :attr:`places_itself` is given ``wTe`` None when no pose
+    places it (a robot that is not commanded and has no ``start``).
 
     Attributes
     ----------
@@ -109,6 +122,8 @@ class Robot(ABC):
     velocity_loop = None
     wTe: np.ndarray
     u_cmd: np.ndarray
+    #: a jointed robot that starts at its own joints when no pose places it (built with wTe None then)
+    places_itself: bool = False
     #: an insertion device: its effector is a tool tip driven to the target, and its final pose
     #: error (the tip to where ``desired`` puts it) is the run's ``targeting_error_mm``
     inserts: bool = False

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.polygon import newell_normal
+from ..imports import import_pybullet
 
 __all__ = ["PhantomScene", "RAY_STOP"]
 
@@ -22,25 +23,6 @@ DISC_SEGMENTS = 48
 #: The occlusion ray stops this far (m) before the marker so that the surface
 #: the marker is glued on does not count as an occluder.
 RAY_STOP = 5e-4
-
-
-def _import_pybullet():
-    """Import pybullet without the build banner it prints to stderr (fd 2) from C."""
-    import os
-    import sys
-
-    if "pybullet" in sys.modules:
-        return sys.modules["pybullet"]
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            import pybullet
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-    return pybullet
 
 
 def _prism(top, normal, thickness):
@@ -135,7 +117,7 @@ class PhantomScene:
 
     def __init__(self, phantom):
         self.client = None  # set first: __del__ runs even if the constructor fails
-        pybullet = _import_pybullet()
+        pybullet = import_pybullet()
 
         self.pb = pybullet
         self.client = pybullet.connect(pybullet.DIRECT)

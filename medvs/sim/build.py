@@ -207,17 +207,25 @@ def _check_reach(scn, lay, world, phantom, file):
                               f"{name} {distance:.3g} m from the phantom's centre", hint)
 
 
-def _robots(scn, lay, world_devices, phantom_at, dt):
+def _robots(scn, lay, world_devices, phantom_at, dt, base_dir, file):
     """The robots, each at its start pose; the commanded one placed by ``start.cMo``."""
-    robots = {}
-    for name, params in lay.robots.items():
-        wTe = params.start.T() if params.start is not None else np.eye(4)
-        robots[name] = registry.get("robot", params.type).cls(params, wTe, dt, component_rng(scn.seed, f"robot.{name}"))
+    def robot(name, wTe, pose_field=None):
+        params = lay.robots[name]
+        cls = registry.get("robot", params.type).cls
+        if wTe is None and not cls.places_itself:
+            wTe = np.eye(4)
+        entry = f"robots.{name}" if scn.robots else "robot"
+        try:
+            return cls(params.relative_to(base_dir), wTe, dt, component_rng(scn.seed, f"robot.{name}"))
+        except ConfigError as exc:  # the robot's own field, or the pose that asked for an unreachable start
+            where = (pose_field or f"{entry}.start") if exc.path == "start" else f"{entry}.{exc.path}"
+            raise exc.moved(file, where) from None
+
+    robots = {name: robot(name, None if params.start is None else params.start.T())
+              for name, params in lay.robots.items()}
     world = World(robots, world_devices, phantom_at, (), lay.robot)
     wTe = world.effector_for(lay.reference, scn.start.cMo.T())
-    params = lay.robots[lay.robot]
-    world.robots[lay.robot] = world.robot = registry.get("robot", params.type).cls(
-        params, wTe, dt, component_rng(scn.seed, f"robot.{lay.robot}"))
+    world.robots[lay.robot] = world.robot = robot(lay.robot, wTe, "start.cMo")
     return world
 
 
@@ -271,7 +279,8 @@ def _build(scn, base_dir, file):
     stack = FeatureStack(features)
     if len(modalities) > 1:  # the same marker seen by two devices: each row named with its device
         stack.labels = [f"{dev}_{lab}" for f, dev in zip(features, lay.feature_devices) for lab in f.labels]
-    world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt)
+    world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt,
+                    base_dir, file)
     _check_reach(scn, lay, world, phantom, file)
     devices = {}
     for name, m in modalities.items():

@@ -8,7 +8,7 @@ import numpy as np
 __all__ = ["Log"]
 
 #: the per-tick arrays of a log
-_SERIES = ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "robots_wTe")
+_SERIES = ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "robots_wTe", "q")
 
 
 class Log:
@@ -34,6 +34,8 @@ class Log:
     units : list of str, optional
         The SI unit of each task component (:meth:`~medvs.feature.base.Feature.component_units`;
         default ``""``, none).
+    n_joints : int, optional
+        Joints of the commanded robot whose positions are logged (0, the default: a free carrier).
 
     Attributes (after :meth:`finish`, trimmed to the ticks run)
     ----------
@@ -46,6 +48,7 @@ class Log:
     cTo : (k, 4, 4) true phantom pose in the reference device's frame
     cond : (k,) cond(Ĵ)
     robots_wTe : (k, r, 4, 4) true effector pose of every robot
+    q : (k, n_joints) the commanded robot's joint positions (rad), none for a free carrier
     device_poses : dict
         Device name → (k, 4, 4) true phantom pose in its frame (the
         reference device's is ``cTo`` itself).
@@ -61,7 +64,7 @@ class Log:
     """
 
     def __init__(self, n, labels, ndof, columns=None, robots=("robot",), reference="device", s_star=None,
-                 units=None):
+                 units=None, n_joints=0):
         m = len(labels)
         self.labels = list(labels)
         self.units = list(units) if units is not None else [""] * m
@@ -80,6 +83,7 @@ class Log:
         self.cTo = np.zeros((n, 4, 4))
         self.cond = np.zeros(n)
         self.robots_wTe = np.zeros((n, len(self.robots), 4, 4))
+        self.q = np.zeros((n, n_joints))
         self.reference = reference
         self.column_names = {name: list(cols) for name, cols in (columns or {}).items()}
         self.device_poses = {name: self.cTo if name == reference else np.zeros((n, 4, 4))
@@ -89,7 +93,8 @@ class Log:
         self.status_detail = ""
 
     @staticmethod
-    def row_bytes(dim: int, ndof: int, n_columns: int, n_robots: int = 1, n_devices: int = 1) -> int:
+    def row_bytes(dim: int, ndof: int, n_columns: int, n_robots: int = 1, n_devices: int = 1,
+                  n_joints: int = 0) -> int:
         """Bytes one tick takes in a log (float64 everywhere).
 
         Examples
@@ -97,9 +102,10 @@ class Log:
         >>> Log.row_bytes(8, 6, 10)
         776
         """
-        return 8 * (1 + 3 * dim + 1 + 6 + ndof + 32 + 1 + 16 * n_robots + 16 * (n_devices - 1) + n_columns)
+        return 8 * (1 + 3 * dim + 1 + 6 + ndof + 32 + 1 + 16 * n_robots + 16 * (n_devices - 1) + n_columns
+                    + n_joints)
 
-    def record(self, *, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=()):
+    def record(self, *, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=(), q=None):
         """Append one control tick, each series by its name (the attributes above, one row of each).
 
         Keyword-only: eleven same-shaped arrays by position were one swap away
@@ -114,6 +120,8 @@ class Log:
             Every robot's effector pose, in :attr:`robots` order.
         views : iterable of (str, ndarray (4, 4))
             ``(device, cTo)`` of the devices other than the reference.
+        q : ndarray, shape (n_joints,), optional
+            The commanded robot's joints, for a log that holds them.
 
         The device columns are filled in place by their modality.
 
@@ -139,6 +147,8 @@ class Log:
             self.robots_wTe[k, j] = wTe
         for name, view in views:
             self.device_poses[name][k] = view
+        if q is not None:
+            self.q[k] = q
         self.n = k + 1
 
     def _rows(self, rows):

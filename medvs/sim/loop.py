@@ -99,8 +99,9 @@ def run(sim, progress=None) -> Log:
     devices = list(sim.devices.values())
     ref = sim.reference
     columns = {d.name: d.modality.log_columns(d.stack.features) for d in devices}
+    joints = robot.joints()
     log = Log(n, sim.stack.labels, robot.ndof, columns, list(world.robots), ref.name, sim.s_star,
-              sim.stack.units)
+              sim.stack.units, 0 if joints is None else len(joints.q))
     for d in devices:
         d.seen.clear()
     channels = [_Channel(d, sim.s_star[d.rows], log.device_columns[d.name]) for d in devices]
@@ -164,8 +165,9 @@ def run(sim, progress=None) -> Log:
                 blocks = tuple((c.rows, world.W_hat(c.name)) for c in channels)
                 W = blocks[ref_block][1]
                 age = max(k - c.current.k for c in channels)
+                joints = robot.joints()
                 task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks, s, s_star,
-                                 robot.joints())
+                                 joints)
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
                 # Checked before the robot and the log see them: a non-finite (or overflowing) value
@@ -179,7 +181,8 @@ def run(sim, progress=None) -> Log:
                 row = log.n
                 views = [(c.name, inverse(world.device_pose(c.name)) @ wTo) for c in others]
                 log.record(t=t, s=s, e=e, enorm=enorm, v=task.W @ u, u=u, wTc=wTc, cTo=cTo, cond=ctrl.cond,
-                           robots_wTe=(robot.wTe,) if single_robot else [r.wTe for r in robots], views=views)
+                           robots_wTe=(robot.wTe,) if single_robot else [r.wTe for r in robots], views=views,
+                           q=None if joints is None else joints.q)
                 for c in channels:
                     c.log_values(c.current.frame, c.features, c.columns[row])
                 if e0 is None:
