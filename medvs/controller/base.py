@@ -129,6 +129,18 @@ class TaskLawParams(StrictModel):
         """
         return []
 
+    def robot_problems(self, joints) -> list:
+        """What in these options does not fit the commanded robot's joints, as ``(field, expected, found)``.
+
+        ``joints`` is the robot's :class:`~medvs.robot.base.JointState`, None for a free carrier.
+
+        Examples
+        --------
+        >>> TaskLawParams().robot_problems(None)
+        []
+        """
+        return []
+
     @model_validator(mode="after")
     def _lm_needs_mu(self):
         if self.inversion == "lm" and self.mu <= 0:

@@ -11,15 +11,16 @@ task.
 """
 from __future__ import annotations
 
-from typing import Optional
+from typing import Literal, Optional, Union
 
 import numpy as np
 from pydantic import Field, model_validator
 
 from ..scenario.base import MAX_PERIOD_S, MIN_PERIOD_S, Period, PositiveFloat, StrictModel
 from .base import Controller, TaskLawParams
+from .joint_limits import joint_limit_avoidance
 
-__all__ = ["FeedbackParams", "PeriodicParams", "FeedbackController", "History", "estimate_period",
+__all__ = ["FeedbackParams", "JointLimitAvoidance", "PeriodicParams", "FeedbackController", "History", "estimate_period",
            "plant_response"]
 
 
@@ -31,14 +32,28 @@ class SecondaryTask(StrictModel):
                                               "or rad/s per joint): one value per robot DOF, at most 6")
 
 
+class JointLimitAvoidance(StrictModel):
+    """Joint-limit avoidance (ViSP's secondaryTaskJointLimitAvoidance, Marey & Chaumette 2010), projected by
+    (I − Ĵ⁺Ĵ): :func:`~medvs.controller.joint_limits.joint_limit_avoidance`."""
+
+    type: Literal["joint_limits"] = Field(description="joint_limits: push the joints near a limit away from it")
+    rho: float = Field(0.1, gt=0.0, lt=0.5, description="activation threshold ρ: a joint is pushed within ρ of "
+                                                         "its range from a limit")
+    rho1: float = Field(0.3, gt=0.0, lt=1.0, description="full activation ρ1: at ρ (1 − ρ1) of its range from "
+                                                          "a limit the push is whole (a sigmoid before)")
+    lambda_: float = Field(0.7, alias="lambda", gt=0.0, le=10.0,
+                           description="gain λ: a fully pushed joint backs off at λ times its main-task speed")
+
+
 class FeedbackParams(TaskLawParams):
     """Shared options of the feedback laws."""
 
     lambda_: PositiveFloat = Field(0.5, alias="lambda", description="proportional gain λ (1/s)")
     feedforward: bool = Field(
         False, description="add the estimated target velocity ∂̂f/∂t = ė − Ĵ u[k−1−d] (lecture part 4)")
-    secondary: Optional[SecondaryTask] = Field(
-        None, description="secondary task, projected by (I − Ĵ⁺Ĵ) so that it does not disturb e")
+    secondary: Optional[Union[SecondaryTask, JointLimitAvoidance]] = Field(
+        None, description="secondary task, projected by (I − Ĵ⁺Ĵ) so that it does not disturb e: a constant "
+                          "{velocity: [...]}, or {type: joint_limits} (a robot with joints)")
 
     def setup_problems(self, ndof: int, every: int) -> list:
         """A secondary velocity of the robot's size; feedforward only with a new image every tick.
@@ -49,12 +64,25 @@ class FeedbackParams(TaskLawParams):
         'feedforward'
         """
         problems = []
-        if self.secondary is not None and len(self.secondary.velocity) != ndof:
+        if isinstance(self.secondary, SecondaryTask) and len(self.secondary.velocity) != ndof:
             problems.append(("secondary.velocity", f"{ndof} values (the robot's DOF)", self.secondary.velocity))
         if self.feedforward and every > 1:
             problems.append(("feedforward", "false when the control rate exceeds a device rate (the velocity "
                              "estimate needs a new image every tick)", True))
         return problems
+
+    def robot_problems(self, joints) -> list:
+        """Joint-limit avoidance only for a robot with joints (``joints``: its JointState, None for a free carrier).
+
+        Examples
+        --------
+        >>> FeedbackParams(secondary={"type": "joint_limits"}).robot_problems(None)[0][0]
+        'secondary.type'
+        """
+        if isinstance(self.secondary, JointLimitAvoidance) and joints is None:
+            return [("secondary.type", "a commanded robot with joints and limits (an arm) for joint_limits",
+                     "joint_limits")]
+        return []
 
 
 class PeriodicParams(FeedbackParams):
@@ -233,7 +261,9 @@ class FeedbackController(Controller):
             self._u_model = VelocityDynamics(dynamics, ndof, dt)
         self.e_hist = History(size, dim)
         self.own = History(size, dim)
-        self._u2 = None if self.params.secondary is None else np.asarray(self.params.secondary.velocity)
+        secondary = self.params.secondary
+        self._u2 = np.asarray(secondary.velocity) if isinstance(secondary, SecondaryTask) else None
+        self._avoid = secondary if isinstance(secondary, JointLimitAvoidance) else None
         if self._u2 is not None and len(self._u2) != ndof:
             raise ValueError(f"secondary.velocity has {len(self._u2)} values, the robot takes {ndof}")
 
@@ -314,6 +344,9 @@ class FeedbackController(Controller):
         u = -self.apply_inverse(J, c)
         if self._u2 is not None:
             u = u + self.null_projector() @ self._u2
+        elif self._avoid is not None:
+            a, j = self._avoid, task.joints
+            u = u + joint_limit_avoidance(j.q, u, j.q_min, j.q_max, self.null_projector(), a.rho, a.rho1, a.lambda_)
         if self._track_own:
             realised = u if self._u_model is None else self._u_model.step(u)
             self.own.push((J @ realised) * task.dt)

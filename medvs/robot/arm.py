@@ -216,6 +216,7 @@ class Arm(Robot):
         self.u_cmd = np.zeros(self.ndof)
         self.u_real = np.zeros(self.ndof)
         self._max_cond = 0.0
+        self._closest = (math.inf, "")   # the run's smallest distance to a limit (rad) and its joint
         q0 = self._start_joints(params)
         self.reset(q0 if wTe is None else self._inverse_kinematics(inverse(self.wTb) @ np.asarray(wTe, float), q0))
         self._check_limits("q0" if wTe is None else "start")
@@ -316,8 +317,11 @@ class Arm(Robot):
         return self._eJe
 
     def info(self) -> dict:
-        """``max_cond_eJe``: the largest cond(eJe) the law met; ``q_final_deg``: the joints at the end."""
-        return {"max_cond_eJe": float(self._max_cond), "q_final_deg": np.degrees(self.q).round(3).tolist()}
+        """``max_cond_eJe``: the largest cond(eJe) the law met; ``closest_limit_deg`` and ``closest_limit_joint``:
+        the smallest distance of a joint to one of its limits over the run (°) and that joint; ``q_final_deg``:
+        the joints at the end (°)."""
+        return {"max_cond_eJe": float(self._max_cond), "closest_limit_deg": math.degrees(self._closest[0]),
+                "closest_limit_joint": self._closest[1], "q_final_deg": np.degrees(self.q).round(3).tolist()}
 
     # --- motion ------------------------------------------------------------------------------------------------
     def command(self, u):
@@ -352,6 +356,10 @@ class Arm(Robot):
     def _check_limits(self, when):
         """StopRun ``joint_limit`` during the run (``when`` "run"), else a ConfigError at field ``when``."""
         m = self.params.limit_margin
+        distance = np.minimum(self.q - self.q_min, self.q_max - self.q)
+        i = int(np.argmin(distance))
+        if distance[i] < self._closest[0]:
+            self._closest = (float(distance[i]), self.names[i])
         low, high = self.q <= self.q_min + m, self.q >= self.q_max - m
         if not (low.any() or high.any()):
             return
