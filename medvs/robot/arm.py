@@ -380,6 +380,8 @@ class Arm(Robot):
         """
         p, cid = self._p, self._cid
         self.reset(seed)
+        if np.linalg.norm(log_transform(inverse(self.bTe) @ bTe)) < IK_TOLERANCE:  # the seed meets it already
+            return self.q
         finite = np.isfinite(self.q_min)
         lower = np.where(finite, self.q_min, -2 * np.pi)
         upper = np.where(finite, self.q_max, 2 * np.pi)
