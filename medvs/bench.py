@@ -10,6 +10,10 @@ stereo_step_us
     One closed-loop iteration of stereo IBVS (:func:`stereo_scenario`): two
     cameras on one robot, 4 points in each, ideal features as above, the
     16-row stacked law ``[L_l lVe; L_r rVe]``.
+arm_ibvs_step_ms
+    One 25 Hz vision step of 4-point IBVS (ideal features, as above) commanding a KUKA iiwa in
+    pybullet DIRECT mode (:func:`arm_scenario`): the law through eJe, then its 40 steps of the
+    1 kHz joint loop and the forward kinematics that moves the camera. Target ≤ 5 ms.
 ibvs4_ideal_occlusion_step_us
     The same with the default occlusion check (pybullet ray batch).
 endoscope_render_step_ms
@@ -48,7 +52,7 @@ import statistics
 import time
 from pathlib import Path
 
-__all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
+__all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario", "breathing_scenario", "us2d_scenario",
            "us2d_slice_time", "us3d_volume_time", "needle_step_time", "cli_time", "QUICKSTART"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
@@ -113,6 +117,29 @@ def us2d_scenario(duration=2.0):
         # 3 mm beside and 1.5 mm in elevation from the lesion's equator: the area has an out-of-plane term.
         "start": {"cMo": {"t_mm": [3, -2, 1.5], "thetau_deg": [90, 0, 0]}},
         "desired": {"cMo": {"t_mm": [0, -2, 0], "thetau_deg": [90, 0, 0]}},
+        "run": {"duration": duration, "stop_error": 0.0},
+    }, "<bench>")
+
+
+def arm_scenario(duration=4.0):
+    """The arm benchmark: 4-point IBVS at 25 Hz from an endoscope on the iiwa, a 1 kHz joint loop.
+
+    Examples
+    --------
+    >>> arm_scenario().robots["iiwa"].physics_hz
+    1000.0
+    """
+    from .scenario.load import validate_scenario
+
+    return validate_scenario({
+        "name": "bench_arm", "phantom": "planar_4dots",
+        "robots": {"iiwa": {"type": "arm", "urdf": "kuka_iiwa", "base": {"t_mm": [-500, 0, 0]},
+                            "q0_deg": [0, 30, 0, -60, 0, 90, 0], "physics_hz": 1000}},
+        "devices": {"cam": {"type": "endoscope", "mode": "ideal", "rate_hz": 25.0, "on": "iiwa"}},
+        "features": [{"type": "point", "markers": ["P1", "P2", "P3", "P4"]}],
+        "controller": {"type": "p", "lambda": 0.8},
+        "start": {"cMo": {"t_mm": [40, -30, 450], "rpy_deg": [165, 15, 40]}},
+        "desired": {"cMo": {"t_mm": [0, 0, 300], "rpy_deg": [180, 0, 0]}},
         "run": {"duration": duration, "stop_error": 0.0},
     }, "<bench>")
 
@@ -309,6 +336,7 @@ def run_benchmarks(repeat=5) -> dict:
         "stereo_step_us": round(_step_time(stereo_scenario(), repeat) * 1e6, 1),
         "ibvs4_ideal_occlusion_step_us": round(
             _step_time(bench_scenario(check_occlusion=True), repeat) * 1e6, 1),
+        "arm_ibvs_step_ms": round(_step_time(arm_scenario(), repeat) * 1e3, 2),
         "endoscope_render_step_ms": round(
             _step_time(bench_scenario("image", duration=3.0), repeat) * 1e3, 2),
         "us2d_slice_ms": round(us2d_slice_time(repeat) * 1e3, 2),

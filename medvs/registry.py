@@ -188,7 +188,7 @@ def names(seam: str) -> list[str]:
     Examples
     --------
     >>> names("robot")
-    ['flexible_endoscope', 'ideal', 'needle']
+    ['arm', 'flexible_endoscope', 'ideal', 'needle']
     """
     return sorted({*INDEX[seam], *_REGISTRY[seam]})
 
@@ -199,6 +199,6 @@ def entries(seam: str) -> list[Entry]:
     Examples
     --------
     >>> [e.name for e in entries("robot")]
-    ['flexible_endoscope', 'ideal', 'needle']
+    ['arm', 'flexible_endoscope', 'ideal', 'needle']
     """
     return [get(seam, name) for name in names(seam)]

@@ -117,7 +117,18 @@ CLAIMS = {
     # line; 0.1 mm is a fifth of a voxel. The start rotation (9.0°) stays: a centroid fixes 3 of the 6 DOF.
     "us3d_target_positioning": lambda m: m["status"] == "converged" and m["final_feature_error"] < 1e-4
     and m["path_ratio"] < 1.01 and 8.5 < m["final_pose_error_deg"] < 9.5,
+    # An iiwa's flange roll would run into its −175° limit: the joint-limit avoidance keeps it ≥ 10° off
+    # (5 × the 2.3° a 40 ms period at 1 rad/s moves it) and the run converges; without it, joint_limit
+    # on that joint before the task is half done.
+    "arm_endoscope_ibvs_joint_limits": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05
+    and m["robot_info"]["closest_limit_deg"] > 10.0 and _plain_arm_run_hits_the_limit(),
 }
+
+
+def _plain_arm_run_hits_the_limit():
+    m = shipped("arm_endoscope_ibvs_joint_limits", "controller.secondary=null").metrics
+    return m["status"] == "joint_limit" and "lbr_iiwa_joint_7" in m["status_detail"] \
+        and m["final_feature_error"] > 0.05 and m["robot_info"]["closest_limit_deg"] < 1.0
 
 
 @pytest.mark.parametrize("name", sorted(CLAIMS))

@@ -39,6 +39,10 @@ LAB2_Q = ("medvs analyze scenarios/endoscope_breathing.yaml --controllers p,repe
           "--set 'controllers.rep_q90={type: repetitive, lambda: 4, period: 4, q: 0.9}' "
           "--set 'controllers.rep_q99={type: repetitive, lambda: 4, period: 4, q: 0.99}' "
           "--set 'controllers.rep_fir0={type: repetitive, lambda: 4, period: 4, q_lowpass: 0}'")
+ARM_JL = ("medvs run scenarios/arm_endoscope_ibvs_joint_limits.yaml --out results/arm_avoid",
+          "medvs run scenarios/arm_endoscope_ibvs_joint_limits.yaml --set controller.secondary=null "
+          "--out results/arm_plain",
+          "python docs/images/arm_endoscope_ibvs_joint_limits/make_figures.py")
 USIG = ("medvs run scenarios/us_instrument_guidance.yaml --out results/us_instrument_guidance",
         "medvs snapshot scenarios/us_instrument_guidance.yaml --out results/usig_start",
         "medvs snapshot scenarios/us_instrument_guidance.yaml --at desired --out results/usig_desired",
@@ -123,6 +127,7 @@ IMAGES = {
     **_script("needle_steering_3dus", "bmode_paths.png", "us3d_views.png", "us3d_tip_error.png"),
     **_script("us_force_scanning", "bmode_confidence.png", "tasks.png", "force_soft_stiff.png"),
     **{f"us_instrument_guidance/{p}": (USIG, None) for p in ("bmode_points.png", "errors.png")},
+    "arm_endoscope_ibvs_joint_limits/joint_limit.png": (ARM_JL, None),
 }
 
 
