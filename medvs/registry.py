@@ -94,6 +94,7 @@ INDEX = {
         "smith": "smith",
     },
     "robot": {
+        "arm": "arm",
         "flexible_endoscope": "flexible",
         "ideal": "ideal",
         "needle": "needle",
@@ -191,7 +192,7 @@ def names(seam: str) -> list[str]:
     Examples
     --------
     >>> names("robot")
-    ['flexible_endoscope', 'ideal', 'needle']
+    ['arm', 'flexible_endoscope', 'ideal', 'needle', 'rcm']
     """
     return sorted({*INDEX[seam], *_REGISTRY[seam]})
 
@@ -202,6 +203,6 @@ def entries(seam: str) -> list[Entry]:
     Examples
     --------
     >>> [e.name for e in entries("robot")]
-    ['flexible_endoscope', 'ideal', 'needle']
+    ['arm', 'flexible_endoscope', 'ideal', 'needle', 'rcm']
     """
     return [get(seam, name) for name in names(seam)]

@@ -139,7 +139,18 @@ CLAIMS = {
     # 180° about the optical axis: all corners in view (1A first), converged without backing away.
     "laser_switching_ibvs_180": lambda m: m["status"] == "converged"
     and m["controller_info"]["stages"][0]["stage"] == "1A" and m["max_retreat_mm"] < 1.0,
+    # An iiwa's flange roll would run into its −175° limit: the joint-limit avoidance keeps it ≥ 10° off
+    # (5 × the 2.3° a 40 ms period at 1 rad/s moves it) and the run converges; without it, joint_limit
+    # on that joint before the task is half done.
+    "arm_endoscope_ibvs_joint_limits": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05
+    and m["robot_info"]["closest_limit_deg"] > 10.0 and _plain_arm_run_hits_the_limit(),
 }
+
+
+def _plain_arm_run_hits_the_limit():
+    m = shipped("arm_endoscope_ibvs_joint_limits", "controller.secondary=null").metrics
+    return m["status"] == "joint_limit" and "lbr_iiwa_joint_7" in m["status_detail"] \
+        and m["final_feature_error"] > 0.05 and m["robot_info"]["closest_limit_deg"] < 1.0
 
 
 @pytest.mark.parametrize("name", sorted(CLAIMS))

@@ -134,7 +134,7 @@ def _check_controller(scn, robot, devices, file):
     for path, params in [("controller", scn.controller)] + [(f"controllers.{k}", v)
                                                             for k, v in scn.controllers.items()]:
         every = max(d.clock.every for d in devices.values())
-        problems = params.setup_problems(robot.ndof, every)
+        problems = params.setup_problems(robot.ndof, every) + params.robot_problems(robot.joints())
         if problems:  # the first, as for any other field
             field, expected, found = problems[0]
             raise ConfigError(file, f"{path}.{field}", expected, found)
@@ -218,26 +218,35 @@ def _pose_yaml(T) -> str:
     return "{t_mm: [%s], thetau_deg: [%s]}" % (numbers(T[:3, 3] * 1e3), numbers(np.degrees(thetau_from_rotation(T[:3, :3]))))
 
 
-def _robots(scn, lay, world_devices, phantom_at, dt, file):
+def _robots(scn, lay, world_devices, phantom_at, dt, base_dir, file):
     """The robots, each at its start pose; the commanded one placed by ``start.cMo``.
 
     A robot that cannot start where it is asked (:class:`~medvs.robot.base.Unreachable`) is a
-    ConfigError at the pose that asked, with the nearest pose it reaches when there is one.
+    ConfigError at the pose that asked, with the nearest pose it reaches when there is one; a
+    ConfigError of the robot's own is moved to its entry's field.
     """
     def make(name, wTe, field, nearest_as):
         params = lay.robots[name]
+        cls = registry.get("robot", params.type).cls
+        if wTe is None and not cls.places_itself:
+            wTe = np.eye(4)
         try:
-            return registry.get("robot", params.type).cls(params, wTe, dt, component_rng(scn.seed, f"robot.{name}"))
+            return cls(params.relative_to(base_dir), wTe, dt, component_rng(scn.seed, f"robot.{name}"))
         except Unreachable as exc:
             hint = None if exc.nearest is None else f"the nearest pose it reaches: {nearest_as(exc.nearest)}"
             raise ConfigError(file, field, f"a start pose that robot '{name}' ({params.type}) can reach: "
                               f"{exc.expected}", exc.found, hint) from None
+        except ConfigError as exc:
+            raise exc.moved(file, f"{entry(name)}.{exc.path}") from None
+
+    def entry(name):
+        return f"robots.{name}" if scn.robots else "robot"
 
     robots = {name: None for name in lay.robots}  # the commanded one is placed once the others are
     for name, params in lay.robots.items():
         if name != lay.robot:
-            where = f"robots.{name}.start" if scn.robots else "robot.start"
-            robots[name] = make(name, params.start.T() if params.start is not None else np.eye(4), where, _pose_yaml)
+            robots[name] = make(name, None if params.start is None else params.start.T(), f"{entry(name)}.start",
+                                _pose_yaml)
     world = World(robots, world_devices, phantom_at, (), lay.robot)
     wTe = world.effector_for(lay.reference, scn.start.cMo.T())
     world.robots[lay.robot] = world.robot = make(
@@ -296,7 +305,7 @@ def _build(scn, base_dir, file):
     if len(modalities) > 1:  # the same marker seen by two devices: each row named with its device
         stack.labels = [f"{dev}_{lab}" for f, dev in zip(features, lay.feature_devices) for lab in f.labels]
     world = _robots(scn, lay, {n: _mounted(p) for n, p in lay.placements.items()}, _mounted(lay.phantom_at), dt,
-                    file)
+                    base_dir, file)
     _check_reach(scn, lay, world, phantom, file)
     devices = {}
     for name, m in modalities.items():
