@@ -48,6 +48,7 @@ INDEX = {
         "us3d": "ultrasound.us3d",
     },
     "feature": {
+        "annulus": "camera.annulus",
         "depth": "camera.depth",
         "force": "sensor.force",
         "line": "camera.line",
@@ -80,6 +81,7 @@ INDEX = {
         "us_target_angle": "ultrasound.confidence",
     },
     "controller": {
+        "bezier": "bezier",
         "hierarchical": "hybrid",
         "hybrid": "hybrid",
         "look_then_move": "look_then_move",
@@ -92,6 +94,7 @@ INDEX = {
     },
     "robot": {
         "flexible_endoscope": "flexible",
+        "icaro": "icaro",
         "ideal": "ideal",
         "needle": "needle",
     },
@@ -187,7 +190,7 @@ def names(seam: str) -> list[str]:
     Examples
     --------
     >>> names("robot")
-    ['flexible_endoscope', 'ideal', 'needle']
+    ['flexible_endoscope', 'icaro', 'ideal', 'needle']
     """
     return sorted({*INDEX[seam], *_REGISTRY[seam]})
 
@@ -198,6 +201,6 @@ def entries(seam: str) -> list[Entry]:
     Examples
     --------
     >>> [e.name for e in entries("robot")]
-    ['flexible_endoscope', 'ideal', 'needle']
+    ['flexible_endoscope', 'icaro', 'ideal', 'needle']
     """
     return [get(seam, name) for name in names(seam)]

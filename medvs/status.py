@@ -11,10 +11,10 @@ __all__ = ["STATUSES", "FAILED"]
 
 #: Every run ends with exactly one of these (docs/results.md says when); contact_lost and
 #: force_limit are raised by the ultrasound probe and the force sensor, collision and obstacle_hit
-#: by the tissue guard (medvs.errors.StopRun).
+#: by the tissue guard, workspace_limit by ICaRo (medvs.errors.StopRun).
 STATUSES = ("converged", "completed", "diverged", "target_lost", "singular", "error", "contact_lost",
-            "force_limit", "collision", "obstacle_hit")
+            "force_limit", "collision", "obstacle_hit", "workspace_limit")
 
 #: Statuses of a run that did not do its job: ``run --check`` exits 1 on them, ``compare`` counts them.
 FAILED = ("diverged", "target_lost", "singular", "error", "contact_lost", "force_limit", "collision",
-          "obstacle_hit")
+          "obstacle_hit", "workspace_limit")

@@ -214,10 +214,15 @@ class _MomentFeature(Feature):
             m_px = frame.patch_moments_px[self.params.marker]
             if m_px is None:
                 raise FeatureLost(self.what, "outside the image, behind the camera or not detected")
-            cTo = geometry_pose(self.params.plane, frame, self._cTo_star)
-            n, d = plane_in_camera(cTo, self.normal, self.point, self.what)
-            frame.cache[key] = normalized_moments(m_px, frame.camera), n / d
+            m = normalized_moments(m_px, frame.camera)
+            frame.cache[key] = m, self._plane(frame, m)
         return frame.cache[key]
+
+    def _plane(self, frame, m):
+        """``(A, B, C)`` of the patch's plane in the camera frame, from the pose ``params.plane`` names."""
+        cTo = geometry_pose(self.params.plane, frame, self._cTo_star)
+        n, d = plane_in_camera(cTo, self.normal, self.point, self.what)
+        return n / d
 
     def _features(self, m):
         raise NotImplementedError
