@@ -10,16 +10,21 @@ inner position loop (``icaro``) integrates it as its planned position.
 
 Two planning spaces, on the rows of one feature (``feature``):
 
-- ``cartesian`` (PBVS): the curve lives in command space. Its end is where
-  the plan was when the image was taken, plus ``−Ĵ⁺ e``: the displacement that
-  cancels a pose error (exact for a translation feature on a translating
-  robot).
+- ``cartesian`` (PBVS): the curve lives in command space, from the plan's
+  position to where the robot was when the image was taken (its measured
+  position, ``task.joints.q``, when the robot's joints are the integral of its
+  command, as ICaRo's are) plus ``−Ĵ⁺ e``: the displacement that cancels a
+  pose error (exact for a translation feature on a translating robot).
 - ``image`` (IBVS): the curve lives in feature space, from ``s`` (carried to
-  now by ``Ĵ`` times the plan's motion since the image) to ``s*``; its
-  tangent maps to a command direction through ``Ĵ⁺`` of the latest image
-  (eq. 11), and the speed along that direction is the trapezoid's: the
-  Cartesian speed is trapezoidal whatever the image-space rates (the remark
-  of eq. 12–13: a constant ḋ would let ż fade near the target).
+  the plan's position by ``Ĵ``) to ``s*``; its tangent maps to a command
+  direction through ``Ĵ(σ)⁺`` (eq. 11), ``Ĵ`` interpolated from the latest
+  image's to the desired one's along the curve, and the speed along that
+  direction is the trapezoid's: the Cartesian speed is trapezoidal whatever
+  the image-space rates (the remark of eq. 12–13: a constant ḋ would let ż
+  fade near the target). The tangents of eq. 8 are sized in metres.
+
+The plan's acceleration is bounded by ``amax`` in every direction, so the
+command never jumps by more than ``amax dt``, replanning or not.
 
 The law sees only the task state: ``e``, ``L``, ``W``, ``s``, ``s*`` and the age of the image.
 """
@@ -124,17 +129,26 @@ class BezierPlanner(Controller):
         q_then = self._past[-1 - min(task.age, len(self._past) - 1)]  # where the robot was at the image
         f = np.asarray(p.final_direction, dtype=float)
         if p.space == "cartesian":
-            start, end = self.P, q_then - self.apply_inverse(J, task.e[rows])
-            v0, vf, M = self.u, f, None
+            self.curve = control_points(self.P, q_then - self.apply_inverse(J, task.e[rows]), self.u, f, p.n)
+            self._M = None
         else:
             self.apply_inverse(J, task.e[rows])  # cond(Ĵ) for the run's singularity test
             start, end = task.s[rows] + J @ (self.P - q_then), task.s_star[rows]
-            v0, vf = J @ self.u, J @ f
-            self._J_ends = J, (task.L_star @ task.W)[rows]
-            M = self._inverse(np.linspace(0.0, 1.0, 65))
-        self.curve = control_points(start, end, v0, vf, p.n)
-        self._M = M
-        self._table = arc_length(self.curve, M, 64)
+            J1 = (task.L_star @ task.W)[rows]
+            self._J_ends = J, J1
+            # Eq. 8 with its lengths in metres, not pixels: the tangents are the images of the unit
+            # Cartesian directions (û0 through L now, f̂ through L*), each ‖chord‖/n long, the chord
+            # estimated through the mean L. Sized in pixels, a short chord mostly along u or v had
+            # a vertical end tangent worth four times its length (d moves 4× less than u per metre
+            # here) and the law looped about the target.
+            chord = self._inverse(0.5) @ (end - start)
+            c = float(np.linalg.norm(chord))
+            nu = float(np.linalg.norm(self.u))
+            u0 = self.u / nu if nu > 0 else (chord / c if c > 0 else chord)
+            f = f / np.linalg.norm(f)
+            self.curve = np.stack([start, start + c / p.n * (J @ u0), end - c / p.n * (J1 @ f), end])
+            self._M = self._inverse(np.linspace(0.0, 1.0, 65))
+        self._table = arc_length(self.curve, self._M, 64)
         self._ell = 0.0
         self.replans.append(task.t)
 
@@ -155,8 +169,16 @@ class BezierPlanner(Controller):
         if self._M is not None:
             direction = self._inverse(at) @ direction
         norm = float(np.linalg.norm(direction))
-        self.u = self.v / norm * direction if norm > 0 else np.zeros_like(self.u)
+        u = self.v / norm * direction if norm > 0 else np.zeros_like(self.u)
+        # The plan's acceleration is bounded in every direction, not only along the curve: a short
+        # replanned curve (a target that moved a little) turns from v̂0 to v̂f within a few ticks.
+        du = u - self.u
+        step = float(np.linalg.norm(du))
+        if step > p.amax * task.dt:
+            u = self.u + du * (p.amax * task.dt / step)
+            self.v = float(np.linalg.norm(u))
+        self.u = u
         self._ell += self.v * task.dt
-        self.P = self.P + self.u * task.dt
-        self.may_stop = self.v == 0.0
-        return self.u
+        self.P = self.P + u * task.dt
+        self.may_stop = not u.any()
+        return u

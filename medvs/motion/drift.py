@@ -8,10 +8,10 @@ organ drift, patient motion, a bump of the table.
 """
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, Optional
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..registry import register
 from ..scenario.base import ANGLE_BOUND, RotationVector, Vec3
@@ -53,11 +53,20 @@ class DriftParams(MotionParams):
                                                                       "rad/s), rotation about center")
     center: Vec3 = Field(default_factory=_zero, description="point the rotation is about (world frame, m)")
     start_time: float = Field(0.0, description="time the drift starts (s); identity before")
+    end_time: Optional[float] = Field(None, description="time the drift stops (s), after start_time; the "
+                                                        "displacement reached then is kept (a conveyor that "
+                                                        "stops); default: never")
+
+    @model_validator(mode="after")
+    def _ends_after_start(self):
+        if self.end_time is not None and self.end_time <= self.start_time:
+            raise ValueError(f"end_time {self.end_time} must come after start_time {self.start_time}")
+        return self
 
 
 @register("motion", "drift")
 class Drift(_ScaledDisplacement):
-    """Constant-velocity drift: translation v·(t − t0) and rotation ω·(t − t0) about a center.
+    """Constant-velocity drift: translation v·(t − t0) and rotation ω·(t − t0) about a center, until an end time.
 
     Parameters
     ----------
@@ -70,6 +79,9 @@ class Drift(_ScaledDisplacement):
     >>> m = Drift(DriftParams(velocity=[0.001, 0, 0], start_time=1.0), None)
     >>> m.pose_at(0.5)[:3, 3].tolist(), m.pose_at(3.0)[:3, 3].tolist()
     ([0.0, 0.0, 0.0], [0.002, 0.0, 0.0])
+    >>> belt = Drift(DriftParams(velocity=[0, 0.05, 0], start_time=1.0, end_time=3.0), None)
+    >>> belt.pose_at(5.0)[:3, 3].round(9).tolist()          # carried 0.1 m, then at rest
+    [0.0, 0.1, 0.0]
     """
 
     Params = DriftParams
@@ -78,7 +90,8 @@ class Drift(_ScaledDisplacement):
         super().__init__(params, rng, params.velocity, params.angular_velocity, params.center)
 
     def gain(self, t):
-        return max(0.0, t - self.params.start_time)
+        p = self.params
+        return max(0.0, (t if p.end_time is None else min(t, p.end_time)) - p.start_time)
 
 
 class StepParams(MotionParams):
