@@ -117,6 +117,17 @@ CLAIMS = {
     # line; 0.1 mm is a fifth of a voxel. The start rotation (9.0°) stays: a centroid fixes 3 of the 6 DOF.
     "us3d_target_positioning": lambda m: m["status"] == "converged" and m["final_feature_error"] < 1e-4
     and m["path_ratio"] < 1.01 and 8.5 < m["final_pose_error_deg"] < 9.5,
+    # ICaRo, PBVS (the IBVS runs: tests/test_icaro.py). The grasping pose within 0.1 mm (PnP's spread
+    # at 150 mm is 3 µm across); the PD's plan error within the bound of friction plus inertia,
+    # b vmax/Kp ≤ max |e| ≤ (b vmax + m amax)/Kp: 0.47–0.82 mm at 0.1 m/s, 0.94–1.29 mm at 0.2 m/s.
+    "icaro_pbvs_vs_ibvs": lambda m: m["status"] == "completed" and m["final_pose_error_mm"] < 0.1
+    and 0.47 < m["plan_error_max_mm"] < 0.82 and m["max_linear_velocity_mm_s"] < 100.0 + 1e-6,
+    "icaro_pbvs_vs_ibvs_fast": lambda m: m["status"] == "completed" and m["final_pose_error_mm"] < 0.1
+    and 0.94 < m["plan_error_max_mm"] < 1.29 and m["max_linear_velocity_mm_s"] < 200.0 + 1e-6,
+    # The target carried 100 mm by the conveyor during the approach: reached as if it had not moved, by a
+    # path that bends after it (path ratio 1.23; 1.02–1.03 for the fixed target).
+    "icaro_pbvs_vs_ibvs_moving_target": lambda m: m["status"] == "completed" and m["final_pose_error_mm"] < 0.1
+    and m["path_ratio"] > 1.1,
 }
 
 
