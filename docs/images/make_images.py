@@ -123,6 +123,10 @@ IMAGES = {
     **_script("needle_steering_3dus", "bmode_paths.png", "us3d_views.png", "us3d_tip_error.png"),
     **_script("us_force_scanning", "bmode_confidence.png", "tasks.png", "force_soft_stiff.png"),
     **{f"us_instrument_guidance/{p}": (USIG, None) for p in ("bmode_points.png", "errors.png")},
+    **_script("icaro", "motion_slow.png", "motion_fast.png", "plan_error.png", "moving_target.png", "table1.png"),
+    **_plots("icaro_pbvs_vs_ibvs", "velocity.png", "image_trajectories.png"),
+    **_plots("icaro_pbvs_vs_ibvs_fast", "velocity.png"),
+    **_plots("icaro_pbvs_vs_ibvs_moving_target", "trajectory_3d.png"),
 }
 
 
