@@ -30,6 +30,9 @@ compare_breathing_s
     breathing scenario with ideal features (:func:`breathing_scenario`), in a
     fresh process, so the one-time imports (filterpy, ...) are counted; the
     interpreter start and the plot are not.
+icaro_tick_us
+    One 100 Hz control period of ICaRo (:func:`icaro_tick_time`): the ``bezier`` law
+    (replanning at every 4th tick, a 25 Hz image) and the robot's ten 1 kHz PD steps.
 cli_run_quickstart_s
     Wall time of ``medvs run scenarios/quickstart.yaml`` as a whole process
     (``python -m medvs.cli``, into a temporary folder): interpreter start,
@@ -49,7 +52,7 @@ import time
 from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "breathing_scenario", "us2d_scenario",
-           "us2d_slice_time", "us3d_volume_time", "needle_step_time", "cli_time", "QUICKSTART"]
+           "us2d_slice_time", "us3d_volume_time", "needle_step_time", "icaro_tick_time", "cli_time", "QUICKSTART"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -268,6 +271,39 @@ def needle_step_time(steps: int = 2000) -> float:
     return (time.perf_counter() - t0) / (k + 1) * 1e6
 
 
+def icaro_tick_time(ticks: int = 400) -> float:
+    """Mean wall time (µs) of one 100 Hz ICaRo control period: the Bézier law and ten inner PD steps.
+
+    PBVS-like: the target 0.3 m away along a diagonal, seen every 4th tick (a 25 Hz image).
+
+    Examples
+    --------
+    >>> icaro_tick_time(20) > 0
+    True
+    """
+    import numpy as np
+
+    from .controller.base import TaskState
+    from .controller.bezier import BezierParams, BezierPlanner
+    from .robot.icaro import ICaRo, ICaRoParams
+
+    dt = 0.01
+    robot = ICaRo(ICaRoParams(), np.eye(4), dt)
+    ctrl = BezierPlanner(BezierParams(vmax=0.1, amax=0.5))
+    ctrl.reset(dt, 0, 3, 3)
+    L = np.hstack([-np.eye(3), np.zeros((3, 3))])  # ct_o of the target, the camera aligned with the base
+    W = np.vstack([np.eye(3), np.zeros((3, 3))])
+    target = np.array([0.1, -0.1, -0.25])
+    t0 = time.perf_counter()
+    for k in range(ticks):
+        age = k % 4
+        if age == 0:
+            e = target - robot.x
+        robot.command(ctrl.step(TaskState(k * dt, dt, e, L, L, W, age, joints=robot.joints())))
+        robot.advance(dt)
+    return (time.perf_counter() - t0) / ticks * 1e6
+
+
 def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
     """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
 
@@ -315,6 +351,7 @@ def run_benchmarks(repeat=5) -> dict:
         "us2d_step_ms": round(_step_time(us2d_scenario(), repeat, images=("bmode",)) * 1e3, 2),
         "us3d_volume_ms": round(us3d_volume_time(96) * 1e3, 1),
         "needle_step_us": round(statistics.median(needle_step_time() for _ in range(repeat)), 1),
+        "icaro_tick_us": round(statistics.median(icaro_tick_time() for _ in range(repeat)), 1),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
         "cli_run_quickstart_s": round(cli_time("run", QUICKSTART, "--out", "out", "--force", "-q",
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
