@@ -25,7 +25,8 @@ __all__ = ["step_spread", "table1", "PAPER_TABLE1", "INTRINSICS", "PIXEL_NOISE"]
 
 #: The camera of the ICaRo scenarios (scenarios/icaro_pbvs_vs_ibvs.yaml).
 INTRINSICS = {"fx": 600.0, "fy": 600.0, "cx": 320.0, "cy": 240.0, "width": 640, "height": 480}
-#: The std (px) of a circle's centroid in those scenarios: between the paper's σ_x (0.012 px) and σ_z (0.028 px) at 500 mm.
+#: The std (px) of a circle's centroid in those scenarios. 0.012 px would give the paper's σ_x at 500 mm,
+#: 0.028 px its σ_z (the paper's pattern is smaller relative to z than this one): a value between.
 PIXEL_NOISE = 0.02
 #: Table 1 of the paper: depth (mm) → mean and std (mm) of the measured 7 mm step along x, y, z.
 PAPER_TABLE1 = {500: {"mean": (7.021, 7.081, 6.710), "std": (0.007, 0.009, 0.134)},
