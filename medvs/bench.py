@@ -42,6 +42,9 @@ rcm_ibvs_step_us
     One closed-loop iteration of ``scenarios/laparoscope_rcm.yaml`` (:func:`rcm_step_time`): 4-point
     IBVS with ideal features through the 4-DOF RCM holder, ``Ŵ = cVe eJe`` (6×4) every tick, the
     8×4 least-squares law, the joint integration and its limit checks, logging.
+icaro_tick_us
+    One 100 Hz control period of ICaRo (:func:`icaro_tick_time`): the ``bezier`` law
+    (replanning at every 4th tick, a 25 Hz image) and the robot's ten 1 kHz PD steps.
 cli_run_quickstart_s
     Wall time of ``medvs run scenarios/quickstart.yaml`` as a whole process
     (``python -m medvs.cli``, into a temporary folder): interpreter start,
@@ -62,7 +65,7 @@ from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario", "breathing_scenario",
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
-           "laser_spot_time", "cli_time", "QUICKSTART"]
+           "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -306,6 +309,39 @@ def needle_step_time(steps: int = 2000) -> float:
     return (time.perf_counter() - t0) / (k + 1) * 1e6
 
 
+def icaro_tick_time(ticks: int = 400) -> float:
+    """Mean wall time (µs) of one 100 Hz ICaRo control period: the Bézier law and ten inner PD steps.
+
+    PBVS-like: the target 0.3 m away along a diagonal, seen every 4th tick (a 25 Hz image).
+
+    Examples
+    --------
+    >>> icaro_tick_time(20) > 0
+    True
+    """
+    import numpy as np
+
+    from .controller.base import TaskState
+    from .controller.bezier import BezierParams, BezierPlanner
+    from .robot.icaro import ICaRo, ICaRoParams
+
+    dt = 0.01
+    robot = ICaRo(ICaRoParams(), np.eye(4), dt)
+    ctrl = BezierPlanner(BezierParams(vmax=0.1, amax=0.5))
+    ctrl.reset(dt, 0, 3, 3)
+    L = np.hstack([-np.eye(3), np.zeros((3, 3))])  # ct_o of the target, the camera aligned with the base
+    W = np.vstack([np.eye(3), np.zeros((3, 3))])
+    target = np.array([0.1, -0.1, -0.25])
+    t0 = time.perf_counter()
+    for k in range(ticks):
+        age = k % 4
+        if age == 0:
+            e = target - robot.x
+        robot.command(ctrl.step(TaskState(k * dt, dt, e, L, L, W, age, joints=robot.joints())))
+        robot.advance(dt)
+    return (time.perf_counter() - t0) / ticks * 1e6
+
+
 def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
     """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
 
@@ -391,6 +427,7 @@ def run_benchmarks(repeat=5) -> dict:
         "needle_step_us": round(statistics.median(needle_step_time() for _ in range(repeat)), 1),
         "rcm_ibvs_step_us": round(rcm_step_time(repeat) * 1e6, 1) if LAPAROSCOPE_RCM.is_file() else None,
         "laser_spot_us": round(statistics.median(laser_spot_time() for _ in range(repeat)), 1),
+        "icaro_tick_us": round(statistics.median(icaro_tick_time() for _ in range(repeat)), 1),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
         "cli_run_quickstart_s": round(cli_time("run", QUICKSTART, "--out", "out", "--force", "-q",
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,

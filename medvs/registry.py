@@ -48,6 +48,7 @@ INDEX = {
         "us3d": "ultrasound.us3d",
     },
     "feature": {
+        "annulus": "camera.annulus",
         "depth": "camera.depth",
         "force": "sensor.force",
         "laser_spot": "camera.laser_spot",
@@ -82,6 +83,7 @@ INDEX = {
         "visible_centroid": "camera.visible_centroid",
     },
     "controller": {
+        "bezier": "bezier",
         "hierarchical": "hybrid",
         "hybrid": "hybrid",
         "laser_switching": "laser_switching",
@@ -96,6 +98,7 @@ INDEX = {
     "robot": {
         "arm": "arm",
         "flexible_endoscope": "flexible",
+        "icaro": "icaro",
         "ideal": "ideal",
         "needle": "needle",
         "rcm": "rcm",
@@ -192,7 +195,7 @@ def names(seam: str) -> list[str]:
     Examples
     --------
     >>> names("robot")
-    ['arm', 'flexible_endoscope', 'ideal', 'needle', 'rcm']
+    ['arm', 'flexible_endoscope', 'icaro', 'ideal', 'needle', 'rcm']
     """
     return sorted({*INDEX[seam], *_REGISTRY[seam]})
 
@@ -203,6 +206,6 @@ def entries(seam: str) -> list[Entry]:
     Examples
     --------
     >>> [e.name for e in entries("robot")]
-    ['arm', 'flexible_endoscope', 'ideal', 'needle', 'rcm']
+    ['arm', 'flexible_endoscope', 'icaro', 'ideal', 'needle', 'rcm']
     """
     return [get(seam, name) for name in names(seam)]

@@ -133,6 +133,10 @@ IMAGES = {
     **{f"us_instrument_guidance/{p}": (USIG, None) for p in ("bmode_points.png", "errors.png")},
     **_script("laser", "traj_good.png", "traj_badcalib.png", "traj_180.png", "depth.png"),
     "arm_endoscope_ibvs_joint_limits/joint_limit.png": (ARM_JL, None),
+    **_script("icaro", "motion_slow.png", "motion_fast.png", "plan_error.png", "moving_target.png", "table1.png"),
+    **_plots("icaro_pbvs_vs_ibvs", "velocity.png", "image_trajectories.png"),
+    **_plots("icaro_pbvs_vs_ibvs_fast", "velocity.png"),
+    **_plots("icaro_pbvs_vs_ibvs_moving_target", "trajectory_3d.png"),
 }
 
 
