@@ -20,6 +20,11 @@ from ..scenario.base import StrictModel
 __all__ = ["Feature", "FeatureParams", "MarkerParams", "MarkersParams", "FeatureStack", "parabola_peak", "wrap_angle"]
 
 
+#: The data of an optional feature not measured this frame: not None, which is the data of a
+#: feature whose L needs none (a constant desired L).
+NOT_MEASURED = object()
+
+
 class FeatureParams(StrictModel):
     """What every feature entry has: the device whose frames it reads."""
 
@@ -236,7 +241,7 @@ class FeatureStack:
         """``(s, data)`` with ``s`` of shape (dim,) and one data item per feature.
 
         FeatureLost propagates, unless the feature is ``optional`` and ``s_star`` is
-        given: its rows then read ``s*`` and its data is None (its L rows zero).
+        given: its rows then read ``s*`` and its data is :data:`NOT_MEASURED` (its L rows zero).
         """
         s = np.empty(self.dim)
         data = []
@@ -246,7 +251,7 @@ class FeatureStack:
             except FeatureLost:
                 if s_star is None or not f.params.optional:
                     raise
-                si, di = s_star[sl], None
+                si, di = s_star[sl], NOT_MEASURED
             s[sl] = si
             data.append(di)
         return s, data
@@ -255,7 +260,7 @@ class FeatureStack:
         """Stacked ``L``, shape (dim, 6); zero rows for an optional feature not measured."""
         L = np.empty((self.dim, 6)) if out is None else out
         for f, sl, d in zip(self.features, self.slices, data):
-            L[sl] = 0.0 if d is None else f.interaction(d)
+            L[sl] = 0.0 if d is NOT_MEASURED else f.interaction(d)
         return L
 
     def error(self, s, s_star):
