@@ -11,6 +11,7 @@ from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.modality.camera.laser import LaserParams, draw_spot, find_spot
 from medvs.phantom import load_phantom
 from medvs.status import FAILED
+from scenarios_util import simulate
 from shipped import shipped
 
 PAPER_CAMERA = {"fx": 813.5, "fy": 813.5, "cx": 326, "cy": 228, "width": 640, "height": 480}
@@ -104,6 +105,26 @@ def test_find_spot_sees_no_spot_in_an_image_without_one():
     assert find_spot(im) is None
     draw_spot(im, (5.0, 5.0), 2.0, 1.0)
     assert find_spot(im) is not None
+
+
+def test_a_plain_law_never_converges_on_rows_of_an_optional_feature_it_did_not_measure():
+    """P3 starts out of view, optional: its rows read s* (e = 0), but ‖e‖ < stop_error is no convergence then.
+
+    The three measured dots start within stop_error. Barely moving (λ = 10⁻³), P3 stays
+    out: the run completes, never converged (it reported converged at t = 0 when the
+    stop read ‖e‖ alone). At λ = 0.8 P3 comes into view and the run converges on a
+    tick where it is measured: its s is no longer s*.
+    """
+    features = [{"type": "point", "markers": ["P1", "P2", "P4"]},
+                {"type": "point", "markers": ["P3"], "optional": True}]
+    for lam, status in ((1e-3, "completed"), (0.8, "converged")):
+        log, sim = simulate(features=features, controller={"type": "p", "lambda": lam},
+                            start={"cMo": {"t_mm": [-10, 60, 300], "rpy_deg": [180, 0, 135]}},
+                            run={"duration": 1.0, "stop_error": 2.0})
+        p3 = log.s[:log.n, 6:]
+        assert log.enorm[0] < 2.0 and np.array_equal(p3[0], sim.s_star[6:])   # lost at the start
+        assert log.status == status, (lam, log.status_detail)
+        assert np.array_equal(p3[-1], sim.s_star[6:]) == (status == "completed")
 
 
 # -- the switching law, from the shipped runs ------------------------------------------------------

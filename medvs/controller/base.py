@@ -60,6 +60,12 @@ class TaskState:
     joints : JointState, optional
         The commanded robot's joint positions and limits, for a robot that has
         joints (None for a free carrier): what a joint-limit avoidance reads.
+    valid : ndarray of bool, shape (m,), optional
+        Which rows were measured this frame; None when every row was (the common
+        case). A row of an ``optional`` feature that could not be measured is
+        False, and reads ``s = s*`` (so ``e = 0``) with zero ``L``: a law that does
+        not look does not act on it, and the run never ends ``converged`` while
+        any row is False. A law that switches on what it sees reads this mask.
     """
 
     t: float
@@ -74,6 +80,7 @@ class TaskState:
     s: Optional[np.ndarray] = None
     s_star: Optional[np.ndarray] = None
     joints: Optional[JointState] = None
+    valid: Optional[np.ndarray] = None
 
 
 class ControllerModel(StrictModel):

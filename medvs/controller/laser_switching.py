@@ -2,7 +2,8 @@
 
 Three features of one camera, named by their index in ``features`` (resolved to
 task rows through :meth:`Controller.bind_features`): the object's corners
-``f`` (n points, ``optional``: their rows are zero while a corner is out of view),
+``f`` (n points, ``optional``: while a corner is out of view the loop marks their
+rows not valid, ``TaskState.valid``, and they read ``s*`` with zero ``L``),
 the laser spot ``fˡ`` and the centroid ``f_c`` of the object's visible region.
 Each stage computes a camera twist ``v`` on some of its axes; the robot command
 is ``u = Ŵ⁺ v``. Errors are compared with thresholds in pixels, ``‖e‖ f̂``
@@ -144,7 +145,7 @@ class LaserSwitching(Controller):
     def step(self, task):
         c, l, r = self._rows()
         f = self.params.focal_px
-        corners_in_view = bool(task.L[c].any())   # an optional feature not measured has zero rows
+        corners_in_view = task.valid is None or bool(task.valid[c].all())
         if self.stage is None:
             self._enter("1A" if corners_in_view else "1B", task, None)   # no error leads here
         elif self.stage != "1B" and not corners_in_view:

@@ -25,9 +25,11 @@ class FeatureParams(StrictModel):
 
     device: Optional[str] = Field(None, description="the device whose frames the feature reads (a key of "
                                                     "'devices'; may be left out when there is one device)")
-    optional: bool = Field(False, description="when it cannot be measured, its rows carry nothing this frame "
-                                              "(s = s*, so e = 0, and L = 0) instead of ending the run as "
-                                              "target_lost: for a law that switches on which features it has")
+    optional: bool = Field(False, description="when it cannot be measured, its rows are marked not measured "
+                                              "this frame and carry nothing (s = s*, so e = 0, and L = 0) "
+                                              "instead of ending the run as target_lost; the run cannot end "
+                                              "converged while they are: for a law that switches on which "
+                                              "features it has")
 
     def marker_names(self) -> list:
         """The phantom markers (points, lines, patches or meshes) this entry names: none."""
@@ -232,30 +234,86 @@ class FeatureStack:
         self.labels = [lab for f in self.features for lab in f.labels]
         self.units = [u for f in self.features for u in f.component_units()]
 
-    def measure(self, frame, s_star=None):
-        """``(s, data)`` with ``s`` of shape (dim,) and one data item per feature.
+    def measure(self, frame):
+        """``(s, data)`` with ``s`` of shape (dim,) and one data item per feature; FeatureLost propagates.
+
+        For the frames that every feature must see (the desired one, the start of
+        an exploration), ``optional`` or not. The loop uses :meth:`measure_available`.
+        """
+        s, data, _ = self.measure_available(frame)
+        return s, data
+
+    def measure_available(self, frame, s_star=None):
+        """``(s, data, measured)``: ``s`` of shape (dim,), one data item per feature, and which were measured.
 
         FeatureLost propagates, unless the feature is ``optional`` and ``s_star`` is
-        given: its rows then read ``s*`` and its data is None (its L rows zero).
+        given: its rows then read ``s*`` (so ``e = 0``), its data is None and its entry
+        in ``measured`` is False. Those rows carry no measurement; :meth:`valid`
+        says which they are, and :meth:`interaction` gives them zero ``L`` so that
+        a law that does not look still does not act on them.
+
+        Returns
+        -------
+        s : ndarray, shape (dim,)
+        data : list
+            What each feature's :meth:`Feature.interaction` needs (None where not measured).
+        measured : tuple of bool
+            One per feature.
+
+        Examples
+        --------
+        >>> from medvs.phantom import load_phantom
+        >>> from medvs.feature.camera.point import PointFeature
+        >>> from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
+        >>> from medvs.geometry import T_from_pose
+        >>> ph = load_phantom("planar_4dots")
+        >>> seen = PointFeature(PointFeature.Params(markers=["P1", "P4"]), ph)
+        >>> gone = PointFeature(PointFeature.Params(markers=["P2", "P3"], optional=True), ph)
+        >>> stack = FeatureStack([seen, gone])
+        >>> cam = Endoscope(EndoscopeParams(), ph, np.random.default_rng(0))
+        >>> frame = cam.acquire(T_from_pose([0.12, 0.0, 0.3], [np.pi, 0, 0]), 0.0)   # P2, P3 out of view
+        >>> s, data, measured = stack.measure_available(frame, np.full(8, 0.5))
+        >>> measured, stack.valid(measured).astype(int).tolist(), s[4:].tolist()
+        ((True, False), [1, 1, 1, 1, 0, 0, 0, 0], [0.5, 0.5, 0.5, 0.5])
+        >>> bool(stack.interaction(data, measured)[4:].any())    # no L where nothing was measured
+        False
         """
         s = np.empty(self.dim)
-        data = []
+        data, measured = [], []
         for f, sl in zip(self.features, self.slices):
             try:
                 si, di = f.measure(frame)
+                ok = True
             except FeatureLost:
                 if s_star is None or not f.params.optional:
                     raise
-                si, di = s_star[sl], None
+                si, di, ok = s_star[sl], None, False
             s[sl] = si
             data.append(di)
-        return s, data
+            measured.append(ok)
+        return s, data, tuple(measured)
 
-    def interaction(self, data, out=None) -> np.ndarray:
-        """Stacked ``L``, shape (dim, 6); zero rows for an optional feature not measured."""
+    def valid(self, measured):
+        """Row mask of the measured features, bool of shape (dim,); None when every feature was measured.
+
+        ``measured`` is the third item of :meth:`measure_available`. None is the common case,
+        kept cheap: a law or the loop tests ``valid is None`` before looking at rows.
+        """
+        if all(measured):
+            return None
+        return np.repeat(np.asarray(measured, bool), self.dims)
+
+    def interaction(self, data, measured=None, out=None) -> np.ndarray:
+        """Stacked ``L``, shape (dim, 6); zero rows for a feature not measured.
+
+        ``measured`` is the third item of :meth:`measure_available` (None: every feature was).
+
+        ``data`` items may be None for a feature that was measured (one that keeps
+        its desired ``L``): only ``measured`` says which were not.
+        """
         L = np.empty((self.dim, 6)) if out is None else out
-        for f, sl, d in zip(self.features, self.slices, data):
-            L[sl] = 0.0 if d is None else f.interaction(d)
+        for i, (f, sl, d) in enumerate(zip(self.features, self.slices, data)):
+            L[sl] = f.interaction(d) if measured is None or measured[i] else 0.0
         return L
 
     def error(self, s, s_star):

@@ -18,17 +18,19 @@ __all__ = ["run"]
 class _Measurement:
     """A processed frame of one device: what the controller receives once the latency has passed."""
 
-    __slots__ = ("k", "frame", "e", "L", "s", "lost")
+    __slots__ = ("k", "frame", "e", "L", "s", "valid", "lost")
 
     def __init__(self, k, stack, frame, s_star):
         self.k, self.frame, self.lost = k, frame, None
         try:
-            self.s, data = stack.measure(frame, s_star)
+            self.s, data, measured = stack.measure_available(frame, s_star)
         except FeatureLost as exc:
             self.lost = exc
             return
+        # Rows of optional features not measured: s = s*, L = 0, and marked so (None: all measured).
+        self.valid = stack.valid(measured)
         self.e = stack.error(self.s, s_star)
-        self.L = stack.interaction(data)
+        self.L = stack.interaction(data, measured)
 
 
 class _Channel:
@@ -85,7 +87,8 @@ def run(sim, progress=None) -> Log:
     processing time); the controller computes ``u[k]`` from the latest
     delivered measurement of every device, the task stacking their features,
     and the commanded robot integrates it, held, over Tc. The run stops on
-    convergence (‖e‖ < stop_error), a lost feature (target_lost), a component
+    convergence (‖e‖ < stop_error with every row measured: an ``optional``
+    feature not measured reads e = 0), a lost feature (target_lost), a component
     that ends the run (:class:`~medvs.errors.StopRun`), a camera in the tissue
     (collision) or a needle tip in a forbidden tissue (obstacle_hit), cond(Ĵ) > max_cond
     (singular), a non-finite or growing error (diverged), an exception
@@ -158,8 +161,13 @@ def run(sim, progress=None) -> Log:
                     break
                 if stale:  # new arrays, never refilled in place: a law may keep the ones it was given
                     s, e, L = np.empty(dim), np.empty(dim), np.empty((dim, 6))
+                    valid = None
                     for c in channels:
                         s[c.rows], e[c.rows], L[c.rows] = c.current.s, c.current.e, c.current.L
+                        if c.current.valid is not None:
+                            if valid is None:
+                                valid = np.ones(dim, bool)
+                            valid[c.rows] = c.current.valid
                     stale = False
                 # W follows the robots' configuration, every tick.
                 blocks = tuple((c.rows, world.W_hat(c.name)) for c in channels)
@@ -167,7 +175,7 @@ def run(sim, progress=None) -> Log:
                 age = max(k - c.current.k for c in channels)
                 joints = robot.joints()
                 task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks, s, s_star,
-                                 joints)
+                                 joints, valid)
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
                 # Checked before the robot and the log see them: a non-finite (or overflowing) value
@@ -190,7 +198,8 @@ def run(sim, progress=None) -> Log:
                 if ctrl.cond > spec.max_cond:
                     status, detail = "singular", f"cond(Ĵ) = {ctrl.cond:.3g} > {spec.max_cond:.3g} at t = {t:.3f} s"
                     break
-                if enorm < spec.stop_error and ctrl.may_stop:
+                # Rows not measured read e = 0: a small ‖e‖ says nothing of them.
+                if enorm < spec.stop_error and ctrl.may_stop and valid is None:
                     status, detail = "converged", f"‖e‖ = {enorm:.3g} < {spec.stop_error:.3g} at t = {t:.3f} s"
                     break
                 if enorm > spec.divergence_factor * e0:
