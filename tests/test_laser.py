@@ -1,5 +1,6 @@
 """The laser pointer of paper 004: its spot, its depth, its interaction matrix, the switching law's stages."""
 import csv
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from medvs.status import FAILED
 from scenarios_util import simulate
 from shipped import shipped
 
+ROOT = Path(__file__).resolve().parents[1]
 PAPER_CAMERA = {"fx": 813.5, "fy": 813.5, "cx": 326, "cy": 228, "width": 640, "height": 480}
 #: Camera poses above the part: tilted, turned, 30–55 mm away, the spot on the plate or the platform.
 POSES = [homogeneous(rotation_from_rpy([np.pi + a, b, c]), [x, y, z]) for x, y, z, a, b, c in
@@ -82,13 +84,37 @@ def test_the_spot_is_lost_when_the_beam_hits_nothing_or_falls_out_of_view():
         feat.measure(narrow.acquire(POSES[0], 0.0))
 
 
-def test_the_spot_is_lost_when_the_phantom_hides_it(monkeypatch):
-    """A line of sight that the scene reports blocked hides the spot (and only with occlusion checked)."""
-    for check, lost in ((True, True), (False, False)):
-        cam = camera(check_occlusion=check)
-        monkeypatch.setattr(type(cam.scene()), "occluded", lambda self, cTo, Xc, cand: np.ones(len(Xc), bool))
-        spot = cam.acquire(POSES[0], 0.0).laser
-        assert (spot.px is None) == lost and ("hidden" in spot.lost) == lost
+def test_the_spot_is_lost_when_tissue_blocks_the_line_of_sight(tmp_path):
+    """A flap of tissue between the camera and the spot, clear of the beam: the spot is there but not seen.
+
+    Camera 40 mm above the plate, looking down: the spot is at X = d − Z cot α = −5 mm. The
+    line of sight X = −Z/8 and the beam X = 8 mm − Z cot α part by 3–4 mm at depths 18–25 mm;
+    a 2.5 mm flap there (phantom x −4 … −1.5 mm) crosses the first, not the second.
+    """
+    import yaml
+
+    raw = yaml.safe_load(open(ROOT / "phantoms" / "laser_part.yaml"))
+    raw["meshes"].append({"name": "flap", "primitive": {"type": "box", "extents_mm": [2.5, 10, 7]},
+                          "pose": {"t_mm": [-2.75, 0, 18.5]},
+                          "tissue": {"name": "flap", "stiffness": 2000.0, "color": [200, 120, 120]}})
+    (tmp_path / "flap.yaml").write_text(yaml.safe_dump(raw))
+    cTo = T_from_pose([0, 0, 0.04], [np.pi, 0, 0])
+    seen = {}
+    flap = str(tmp_path / "flap.yaml")
+    for name, check in (("laser_part", True), (flap, True), (flap, False)):
+        cam = Endoscope(EndoscopeParams(intrinsics=PAPER_CAMERA, laser=LaserParams(), check_occlusion=check),
+                        load_phantom(name), np.random.default_rng(0))
+        seen[name, check] = (cam, cam.acquire(cTo, 0.0).laser)
+    free, hidden, unchecked = seen.values()
+    for _, spot in seen.values():          # the beam reaches the plate every time: the flap is off its path
+        assert spot.P[0] == pytest.approx(-0.004997, abs=1e-5) and spot.P[2] == pytest.approx(0.04, abs=1e-6)
+    assert free[1].px is not None and unchecked[1].px is not None
+    assert hidden[1].px is None and "hidden" in hidden[1].lost
+    # Why: the camera's ray towards the spot meets the flap's top face first, 18 mm away, before the plate.
+    cam, spot = hidden
+    R, t = cTo[:3, :3], cTo[:3, 3]
+    hit, _ = cam.scene().ray_hit(R.T @ -t, R.T @ (spot.P - t))
+    assert float((R @ hit + t)[2]) == pytest.approx(0.018, abs=1e-6)
 
 
 def test_image_mode_finds_the_saturated_spot():
