@@ -1,5 +1,6 @@
 """The laser pointer of paper 004: its spot, its depth, its interaction matrix, the switching law's stages."""
 import csv
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +12,10 @@ from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.modality.camera.laser import LaserParams, draw_spot, find_spot
 from medvs.phantom import load_phantom
 from medvs.status import FAILED
+from scenarios_util import simulate
 from shipped import shipped
 
+ROOT = Path(__file__).resolve().parents[1]
 PAPER_CAMERA = {"fx": 813.5, "fy": 813.5, "cx": 326, "cy": 228, "width": 640, "height": 480}
 #: Camera poses above the part: tilted, turned, 30–55 mm away, the spot on the plate or the platform.
 POSES = [homogeneous(rotation_from_rpy([np.pi + a, b, c]), [x, y, z]) for x, y, z, a, b, c in
@@ -81,13 +84,37 @@ def test_the_spot_is_lost_when_the_beam_hits_nothing_or_falls_out_of_view():
         feat.measure(narrow.acquire(POSES[0], 0.0))
 
 
-def test_the_spot_is_lost_when_the_phantom_hides_it(monkeypatch):
-    """A line of sight that the scene reports blocked hides the spot (and only with occlusion checked)."""
-    for check, lost in ((True, True), (False, False)):
-        cam = camera(check_occlusion=check)
-        monkeypatch.setattr(type(cam.scene()), "occluded", lambda self, cTo, Xc, cand: np.ones(len(Xc), bool))
-        spot = cam.acquire(POSES[0], 0.0).laser
-        assert (spot.px is None) == lost and ("hidden" in spot.lost) == lost
+def test_the_spot_is_lost_when_tissue_blocks_the_line_of_sight(tmp_path):
+    """A flap of tissue between the camera and the spot, clear of the beam: the spot is there but not seen.
+
+    Camera 40 mm above the plate, looking down: the spot is at X = d − Z cot α = −5 mm. The
+    line of sight X = −Z/8 and the beam X = 8 mm − Z cot α part by 3–4 mm at depths 18–25 mm;
+    a 2.5 mm flap there (phantom x −4 … −1.5 mm) crosses the first, not the second.
+    """
+    import yaml
+
+    raw = yaml.safe_load(open(ROOT / "phantoms" / "laser_part.yaml"))
+    raw["meshes"].append({"name": "flap", "primitive": {"type": "box", "extents_mm": [2.5, 10, 7]},
+                          "pose": {"t_mm": [-2.75, 0, 18.5]},
+                          "tissue": {"name": "flap", "stiffness": 2000.0, "color": [200, 120, 120]}})
+    (tmp_path / "flap.yaml").write_text(yaml.safe_dump(raw))
+    cTo = T_from_pose([0, 0, 0.04], [np.pi, 0, 0])
+    seen = {}
+    flap = str(tmp_path / "flap.yaml")
+    for name, check in (("laser_part", True), (flap, True), (flap, False)):
+        cam = Endoscope(EndoscopeParams(intrinsics=PAPER_CAMERA, laser=LaserParams(), check_occlusion=check),
+                        load_phantom(name), np.random.default_rng(0))
+        seen[name, check] = (cam, cam.acquire(cTo, 0.0).laser)
+    free, hidden, unchecked = seen.values()
+    for _, spot in seen.values():          # the beam reaches the plate every time: the flap is off its path
+        assert spot.P[0] == pytest.approx(-0.004997, abs=1e-5) and spot.P[2] == pytest.approx(0.04, abs=1e-6)
+    assert free[1].px is not None and unchecked[1].px is not None
+    assert hidden[1].px is None and "hidden" in hidden[1].lost
+    # Why: the camera's ray towards the spot meets the flap's top face first, 18 mm away, before the plate.
+    cam, spot = hidden
+    R, t = cTo[:3, :3], cTo[:3, 3]
+    hit, _ = cam.scene().ray_hit(R.T @ -t, R.T @ (spot.P - t))
+    assert float((R @ hit + t)[2]) == pytest.approx(0.018, abs=1e-6)
 
 
 def test_image_mode_finds_the_saturated_spot():
@@ -104,6 +131,26 @@ def test_find_spot_sees_no_spot_in_an_image_without_one():
     assert find_spot(im) is None
     draw_spot(im, (5.0, 5.0), 2.0, 1.0)
     assert find_spot(im) is not None
+
+
+def test_a_plain_law_never_converges_on_rows_of_an_optional_feature_it_did_not_measure():
+    """P3 starts out of view, optional: its rows read s* (e = 0), but ‖e‖ < stop_error is no convergence then.
+
+    The three measured dots start within stop_error. Barely moving (λ = 10⁻³), P3 stays
+    out: the run completes, never converged (it reported converged at t = 0 when the
+    stop read ‖e‖ alone). At λ = 0.8 P3 comes into view and the run converges on a
+    tick where it is measured: its s is no longer s*.
+    """
+    features = [{"type": "point", "markers": ["P1", "P2", "P4"]},
+                {"type": "point", "markers": ["P3"], "optional": True}]
+    for lam, status in ((1e-3, "completed"), (0.8, "converged")):
+        log, sim = simulate(features=features, controller={"type": "p", "lambda": lam},
+                            start={"cMo": {"t_mm": [-10, 60, 300], "rpy_deg": [180, 0, 135]}},
+                            run={"duration": 1.0, "stop_error": 2.0})
+        p3 = log.s[:log.n, 6:]
+        assert log.enorm[0] < 2.0 and np.array_equal(p3[0], sim.s_star[6:])   # lost at the start
+        assert log.status == status, (lam, log.status_detail)
+        assert np.array_equal(p3[-1], sim.s_star[6:]) == (status == "completed")
 
 
 # -- the switching law, from the shipped runs ------------------------------------------------------
