@@ -93,7 +93,8 @@ class PointFeature(Feature):
         elif self.params.depth == "laser":
             Zl = frame.laser_depth()
             if Zl is None:
-                raise FeatureLost("laser depth", "the laser spot is not seen")
+                raise FeatureLost("laser depth", "the laser spot is not seen, or its line of sight misses the "
+                                                  "believed beam")
             Z = np.full(len(idx), Zl)
         else:
             cTo = geometry_pose(self.params.depth, frame, self._cTo_star)

@@ -1,20 +1,21 @@
 """A laser pointer rigidly mounted beside the endoscope camera (Xie et al. 2009, paper 004).
 
 Geometry, in the camera frame (x right, y down, z along the optical axis): the
-pointer sits at ``o = (d, 0, 0)``, a baseline ``d`` from the optical centre, and
-its beam leaves at the angle ``α`` from the baseline, towards the optical axis,
-tilted ``τ`` out of the x–z plane (τ = 0: the beam is coplanar with the optical
-axis, the paper's assumption):
+pointer sits at ``o = (σ d, 0, 0)``, a baseline ``d`` from the optical centre on
+the side ``σ = ±1`` of x, and its beam leaves at the angle ``α`` from the
+baseline, towards the optical axis, tilted ``τ`` out of the x–z plane (τ = 0: the
+beam is coplanar with the optical axis, the paper's assumption):
 
-    u = (−cos α, −sin α sin τ, sin α cos τ)
+    u = (−σ cos α, −sin α sin τ, sin α cos τ)
 
 The spot ``P`` is the beam's first hit on the phantom (pybullet rays through the
 shared scene). Seen from the camera at normalised ``x = X/Z``, the angle between
 the optical axis and the line of sight is ``β = atan x`` (positive towards the
-pointer). The triangle (camera centre, pointer, spot) gives the paper's formula
-(6), which is the *range* ``|CP|``; the depth is its projection on the axis:
+pointer: ``β = atan σx``). The triangle (camera centre, pointer, spot) gives the
+paper's formula (6), which is the *range* ``|CP|``; the depth is its projection on
+the axis:
 
-    |CP| = d sin α / cos(α − β),    Z = |CP| cos β = d / (x + cot α)
+    |CP| = d sin α / cos(α − β),    Z = |CP| cos β = d / (σ x + cot α)
 
 The second form shows the image line the spot runs on: for τ = 0 every spot has
 ``y = 0`` whatever the surface, the epipolar line through the principal point.
@@ -22,7 +23,7 @@ The second form shows the image line the spot runs on: for τ = 0 every spot has
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional
 
 import numpy as np
 from pydantic import Field
@@ -44,6 +45,7 @@ class LaserBelief(StrictModel):
     alpha: Optional[float] = Field(None, gt=0.0, lt=np.pi, description="believed beam angle α from the "
                                                                         "baseline (rad)")
     tilt: Optional[float] = Field(None, ge=-0.5, le=0.5, description="believed out-of-plane tilt τ (rad)")
+    # The side is not believed: a pointer on the wrong side is a wiring mistake, not a calibration error.
 
 
 class LaserParams(StrictModel):
@@ -56,6 +58,9 @@ class LaserParams(StrictModel):
                                      "paper 004: 72°")
     tilt: float = Field(0.0, ge=-0.5, le=0.5, description="out-of-plane tilt τ of the beam about the baseline "
                                                           "(rad); 0: coplanar with the optical axis")
+    side: Literal[1, -1] = Field(1, description="which side of the camera's x axis the pointer sits on: "
+                                                "+1 (o = (d, 0, 0), the spot left of the principal point "
+                                                "beyond d tan α) or -1 (mirrored)")
     believed: LaserBelief = Field(default_factory=LaserBelief,
                                   description="the calibrated (believed) d, α, τ; default the truth")
     spot_radius_px: float = Field(2.0, ge=0.5, le=50.0, description="radius of the saturated spot core "
@@ -65,18 +70,18 @@ class LaserParams(StrictModel):
 
     def laser(self) -> "Laser":
         """The true pointer."""
-        return Laser(self.d, self.alpha, self.tilt)
+        return Laser(self.d, self.alpha, self.tilt, self.side)
 
     def laser_hat(self) -> "Laser":
         """The pointer the user believes in (calibration errors live there)."""
         b = self.believed
         return Laser(self.d if b.d is None else b.d, self.alpha if b.alpha is None else b.alpha,
-                     self.tilt if b.tilt is None else b.tilt)
+                     self.tilt if b.tilt is None else b.tilt, self.side)
 
 
 @dataclass(frozen=True)
 class Laser:
-    """A pointer's beam in the camera frame: origin ``o = (d, 0, 0)`` and unit direction ``u``.
+    """A pointer's beam in the camera frame: origin ``o = (σ d, 0, 0)`` and unit direction ``u``.
 
     Parameters
     ----------
@@ -86,35 +91,40 @@ class Laser:
         Beam angle from the baseline (rad).
     tilt : float
         Out-of-plane tilt about the baseline (rad).
+    side : {1, -1}
+        The side σ of the camera's x axis the pointer is on.
 
     Examples
     --------
     >>> beam = Laser(0.008, np.radians(72), 0.0)
     >>> round(float(beam.depth(np.array([0.0]))[0]) * 1e3, 3)   # crosses the optical axis at d tan α
     24.621
+    >>> Laser(0.008, np.radians(72), 0.0, -1).direction.round(3).tolist()   # mirrored: towards +x
+    [0.309, -0.0, 0.951]
     """
 
     d: float
     alpha: float
     tilt: float = 0.0
+    side: int = 1
 
     @property
     def origin(self) -> np.ndarray:
         """Origin ``o`` (m), camera frame, shape (3,)."""
-        return np.array([self.d, 0.0, 0.0])
+        return np.array([self.side * self.d, 0.0, 0.0])
 
     @property
     def direction(self) -> np.ndarray:
         """Unit direction ``u``, camera frame, shape (3,)."""
         a, t = self.alpha, self.tilt
-        return np.array([-np.cos(a), -np.sin(a) * np.sin(t), np.sin(a) * np.cos(t)])
+        return np.array([-self.side * np.cos(a), -np.sin(a) * np.sin(t), np.sin(a) * np.cos(t)])
 
     def depth(self, x: np.ndarray) -> np.ndarray:
         """Depth Z (m) of spots seen at normalised abscissae ``x``: the paper's formula (6) times cos β.
 
-        ``β = atan x``; (6) gives the range ``|CP| = d sin α / cos(α − β)``, and
+        ``β = atan σx``; (6) gives the range ``|CP| = d sin α / cos(α − β)``, and
         ``Z = |CP| cos β``. Exact for τ = 0; NaN where the line of sight does not
-        meet the beam in front of the camera (``x ≤ −cot α``).
+        meet the beam in front of the camera (``σx ≤ −cot α``).
 
         Parameters
         ----------
@@ -132,7 +142,7 @@ class Laser:
         >>> round(float(beam.depth(np.array([x]))[0]) * 1e3, 9)
         40.0
         """
-        beta = np.arctan(x)
+        beta = np.arctan(self.side * x)
         with np.errstate(divide="ignore", invalid="ignore"):
             Z = self.d * np.sin(self.alpha) / np.cos(self.alpha - beta) * np.cos(beta)
         return np.where(np.cos(self.alpha - beta) > 0.0, Z, np.nan)
