@@ -7,6 +7,7 @@ import pytest
 
 from medvs.errors import FeatureLost
 from medvs.feature.camera.laser_spot import LaserSpotFeature
+from medvs.feature.camera.point import PointFeature
 from medvs.geometry import T_from_pose, homogeneous, inverse, rotation_from_rpy
 from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.modality.camera.laser import LaserParams, draw_spot, find_spot
@@ -23,14 +24,15 @@ POSES = [homogeneous(rotation_from_rpy([np.pi + a, b, c]), [x, y, z]) for x, y, 
           (-0.01, 0.01, 0.055, 0.2, 0.2, 2.5), (0.0, -0.02, 0.03, -0.1, -0.2, -0.7)]]
 
 
-def camera(tilt=0.0, intrinsics=PAPER_CAMERA, **kw):
-    laser = LaserParams(tilt=tilt)
+def camera(tilt=0.0, intrinsics=PAPER_CAMERA, side=1, **kw):
+    laser = LaserParams(tilt=tilt, side=side)
     return Endoscope(EndoscopeParams(intrinsics=intrinsics, laser=laser, **kw), load_phantom("laser_part"),
                      np.random.default_rng(0))
 
 
-def test_laser_depth_matches_the_ray_cast_truth():
-    cam = camera()
+@pytest.mark.parametrize("side", [1, -1])
+def test_laser_depth_matches_the_ray_cast_truth(side):
+    cam = camera(side=side)
     for cTo in POSES:
         f = cam.acquire(cTo, 0.0)
         assert f.laser.px is not None
@@ -44,6 +46,52 @@ def test_the_coplanar_spot_runs_on_a_line_through_the_principal_point():
         v = np.array([cam.acquire(cTo, 0.0).laser.px[1] for cTo in POSES])
         off = np.abs(v - PAPER_CAMERA["cy"])
         assert (off.max() < 1e-6) if on_line else (off.min() > 1.0), (tilt, off)
+
+
+def _sight_meets_beam(x, d, alpha, side):
+    """Depth (m) where the line of sight (x, 0, 1) t meets the beam o + s u in the x–z plane, or None:
+    the 2 × 2 system t (x, 1) − s (u_x, u_z) = (o_x, 0), solved directly, independent of Laser.depth."""
+    A = np.array([[x, side * np.cos(alpha)], [1.0, -np.sin(alpha)]])
+    t, s = np.linalg.solve(A, [side * d, 0.0])
+    return t if t > 0 and s > 0 else None
+
+
+def test_table_one_bad_pointer_triangulates_only_with_the_pointer_on_minus_x():
+    """Paper 004's Table I, bad values (c = (384, 288) px, f = 7.2 mm, d = 6 mm, α = 76°) at its 123 mm.
+
+    On +x the believed line of sight and beam part in front of the camera: no depth, and the
+    corners' laser depth is refused (not a NaN); on −x they meet, ≈ 65 mm (biased, not lost).
+    """
+    bad = {"fx": PAPER_CAMERA["fx"] * 7.2 / 6.02, "cx": 384}
+    cTo = T_from_pose([0, 0, 0.123], [np.pi, 0, 0])
+    for side in (1, -1):
+        cam = Endoscope(EndoscopeParams(intrinsics=PAPER_CAMERA, laser=LaserParams(
+            side=side, believed={"d": 0.006, "alpha": np.radians(76)}),
+            calibration_error={"focal_scale": 7.2 / 6.02 - 1, "principal_point": [58, 60]}),
+            load_phantom("laser_part"), np.random.default_rng(0))
+        f = cam.acquire(cTo, 0.0)
+        x_hat = (f.laser.px[0] - bad["cx"]) / bad["fx"]
+        truth = _sight_meets_beam(x_hat, 0.006, np.radians(76), side)
+        if side == 1:
+            assert truth is None and f.laser_depth() is None
+            assert np.isnan(f.laser.beam.depth(np.array([x_hat]))[0])
+            with pytest.raises(FeatureLost, match="misses the believed beam"):
+                PointFeature(PointFeature.Params(markers=CORNERS, depth="laser"), cam.phantom).measure(f)
+        else:
+            assert f.laser_depth() == pytest.approx(truth, abs=1e-9) and 0.060 < truth < 0.070
+
+
+def test_the_bad_hand_eye_is_table_one_s_relative_pose():
+    """The badcalib mount's error composes Table I's good ᴱH_C into its bad one (0.01 mm, 0.001°)."""
+    import yaml
+
+    mount = yaml.safe_load(open(ROOT / "scenarios" / "laser_switching_ibvs_badcalib.yaml"))["mount"]
+    T = lambda p: homogeneous(rotation_from_rpy(np.radians(p["rpy_deg"])), np.array(p["t_mm"]) * 1e-3)  # noqa: E731
+    assert mount["eMc"] == {"t_mm": [-7, 5, 189], "rpy_deg": [-2, 0, -179]}
+    bad = T({"t_mm": [-20, 20, 210], "rpy_deg": [5, 5, 180]})
+    got = T(mount["eMc"]) @ T(mount["error"])
+    assert np.abs(got[:3, 3] - bad[:3, 3]).max() < 1e-5
+    assert np.degrees(np.arccos(np.clip((np.trace(got[:3, :3].T @ bad[:3, :3]) - 1) / 2, -1, 1))) < 1e-3
 
 
 def _spot_xy(cam, cTo):
@@ -177,11 +225,13 @@ def _stage_errors(c, f):
     return {"1B": norm(l - region), "1A": norm(e1a), "2": norm(e2), "3": norm((s - ss).reshape(len(l), -1))}
 
 
-@pytest.mark.parametrize("name", ["laser_switching_ibvs", "laser_switching_ibvs_180"])
-def test_each_stage_switches_at_the_first_tick_below_its_threshold(name):
+@pytest.mark.parametrize("name, focal_px", [("laser_switching_ibvs", 813.5), ("laser_switching_ibvs_180", 813.5),
+                                            ("laser_switching_ibvs_badcalib", 973.0)])
+def test_each_stage_switches_at_the_first_tick_below_its_threshold(name, focal_px):
+    """Thresholds in the believed pixels: s is normalised with the believed intrinsics (973 px, Table I's bad)."""
     run = shipped(name)
     c, stages = _log(run), run.metrics["controller_info"]["stages"]
-    errs = _stage_errors(c, 813.5)
+    errs = _stage_errors(c, focal_px)
     t = c["t"]
     for cur, nxt in zip(stages, stages[1:] + [None]):
         k0 = int(np.searchsorted(t, cur["t"] - 1e-9))

@@ -127,15 +127,16 @@ CLAIMS = {
     "laparoscope_rcm_instrument": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.01
     and m["final_pose_error_deg"] < 0.01 and m["device_path_length_mm"] == 0.0
     and abs(m["robot_info"]["insertion_mm"] - 218.0) < 0.01,
-    # Paper 004's switching IBVS: every stage in order, stopped by stage 3's 3 px; 3 px leaves the
-    # small part's tilt/translation ambiguity (4° ≈ 2.8 mm at 40 mm), hence 5 mm.
+    # Paper 004's switching IBVS at its geometry: every stage in order, stopped by stage 3's 3 px;
+    # 3 px leaves the 16 mm part's tilt/translation ambiguity at 123 mm (3° ≈ 6 mm), hence 10 mm.
     "laser_switching_ibvs": lambda m: m["status"] == "converged"
     and [s["stage"] for s in m["controller_info"]["stages"]] == ["1B", "1A", "2", "3"]
-    and m["final_pose_error_mm"] < 5.0,
-    # Table I's bad calibration (20 % intrinsics, laser, hand-eye rotation): it still converges.
+    and m["final_pose_error_mm"] < 10.0,
+    # All of Table I's bad calibration (20 % intrinsics, laser, hand-eye rotation and translation):
+    # it still converges, as the paper reports.
     "laser_switching_ibvs_badcalib": lambda m: m["status"] == "converged"
     and [s["stage"] for s in m["controller_info"]["stages"]] == ["1B", "1A", "2", "3"]
-    and m["final_pose_error_mm"] < 5.0,
+    and m["final_pose_error_mm"] < 10.0,
     # 180° about the optical axis: all corners in view (1A first), converged without backing away.
     "laser_switching_ibvs_180": lambda m: m["status"] == "converged"
     and m["controller_info"]["stages"][0]["stage"] == "1A" and m["max_retreat_mm"] < 1.0,
