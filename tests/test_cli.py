@@ -243,6 +243,7 @@ def test_compare_applies_set_controller_to_the_named_controllers(tmp_path):
     assert r.returncode == 0, r.stderr
     base = medvs("compare", cv, "--controllers", "p", "--out", tmp_path / "d",
                  "--set", "run.duration=12", "--set", "run.steady_after=6")
+    assert base.returncode == 0, base.stderr
     rms = [float(Path(d, "comparison.csv").read_text().splitlines()[1].split(",")[1]) for d in
            (tmp_path / "c", tmp_path / "d")]
     # A ramp: P lags by v / λ, so a larger λ must shrink the lag (were the --set ignored they would be equal).

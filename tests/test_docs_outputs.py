@@ -15,7 +15,6 @@ verbs (:data:`OTHER_VERBS`) are no run's and are left out, as are pictures
 under docs/images/ (the doc's own, checked by the second test).
 """
 import re
-from pathlib import Path
 
 import pytest
 
