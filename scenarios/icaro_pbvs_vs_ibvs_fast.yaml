@@ -7,7 +7,9 @@
 # gravity compensation tracks the plan. PBVS plans in Cartesian space on the
 # translation PnP gives from the four circles; IBVS plans in the image, from
 # the annulus's (u, v, d) to s*. Both features are measured and logged in
-# both runs; each law plans on its own (the other's error is a bystander).
+# both runs; each law plans on its own (the other's error is a bystander), and ends
+# the run converged once its plan is at rest and the image puts the target within
+# 0.1 mm (arrive_tolerance): where the gripper would close.
 #   medvs run scenarios/icaro_pbvs_vs_ibvs_fast.yaml                   (PBVS)
 #   medvs compare scenarios/icaro_pbvs_vs_ibvs_fast.yaml --controllers pbvs,ibvs
 # What to observe: the target is reached in about half the time, as accurately;

@@ -223,7 +223,7 @@ IBVS = ("controller.space=image", "controller.feature=1")
 @pytest.mark.parametrize("name", ["icaro_pbvs_vs_ibvs", "icaro_pbvs_vs_ibvs_fast", "icaro_pbvs_vs_ibvs_moving_target"])
 def test_ibvs_variant_reaches_the_grasping_pose(name):
     m = shipped(name, *IBVS).metrics
-    assert m["status"] == "completed" and m["final_pose_error_mm"] < 0.1
+    assert m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
 
 
 def test_plan_error_grows_with_speed_as_friction_and_inertia_say():
@@ -236,3 +236,24 @@ def test_plan_error_grows_with_speed_as_friction_and_inertia_say():
     b, ma = p.viscous_friction, p.mass * 0.5
     assert 0.2 * b / (0.1 * b + ma) <= fast / slow <= 2.0
     assert 1e-3 * slow <= (0.1 * b + ma) / kp
+
+
+def _planner_ticks(e, ticks, tolerance=1e-4):
+    """Run the Cartesian planner on a fixed translation error ``e`` (m) for ``ticks`` ticks: the commands."""
+    c = BezierPlanner(BezierParams(vmax=0.1, amax=0.5, arrive_tolerance=tolerance))
+    c.reset(0.01, 0, 3, 3)
+    L = np.hstack([-np.eye(3), np.zeros((3, 3))])
+    W = np.vstack([np.eye(3), np.zeros((3, 3))])
+    return [c.step(TaskState(0.01 * k, 0.01, np.asarray(e, float), L, L, W)) for k in range(ticks)]
+
+
+def test_the_planner_ends_the_run_converged_only_at_rest_within_its_tolerance():
+    with pytest.raises(StopRun) as exc:   # already there: at rest at once, 0 mm away
+        _planner_ticks([0.0, 0.0, 0.0], 1)
+    assert exc.value.status == "converged" and "0 mm" in exc.value.detail
+    # 50 µm away, 0.1 mm allowed, but the plan moves first: no stop while a command is non-zero
+    u = _planner_ticks([5e-5, 0.0, 0.0], 1)
+    assert np.linalg.norm(u[0]) > 0
+    # An image that always says 10 mm: the plan chases it and never comes to rest, even with a
+    # tolerance that would cover the distance
+    assert all(np.linalg.norm(u) > 0 for u in _planner_ticks([0.01, 0.0, 0.0], 200, tolerance=0.02))

@@ -145,16 +145,21 @@ CLAIMS = {
     # on that joint before the task is half done.
     "arm_endoscope_ibvs_joint_limits": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.05
     and m["robot_info"]["closest_limit_deg"] > 10.0 and _plain_arm_run_hits_the_limit(),
-    # ICaRo, PBVS (the IBVS runs: tests/test_icaro.py). The grasping pose within 0.1 mm (PnP's spread
-    # at 150 mm is 3 µm across); the PD's plan error within the bound of friction plus inertia,
-    # b vmax/Kp ≤ max |e| ≤ (b vmax + m amax)/Kp: 0.47–0.82 mm at 0.1 m/s, 0.94–1.29 mm at 0.2 m/s.
-    "icaro_pbvs_vs_ibvs": lambda m: m["status"] == "completed" and m["final_pose_error_mm"] < 0.1
+    # ICaRo, PBVS (the IBVS runs: tests/test_icaro.py). The law ends the run on arrival (the plan at rest, the
+    # target within 0.1 mm); no trapezoid over the 328.7 mm straight line is faster than L/vmax + vmax/amax
+    # (3.49 s at 0.1 m/s, 2.04 s at 0.2 m/s), and arriving takes at most a few images more. The PD's plan
+    # error within the bound of friction plus inertia, b vmax/Kp ≤ max |e| ≤ (b vmax + m amax)/Kp:
+    # 0.47–0.82 mm at 0.1 m/s, 0.94–1.29 mm at 0.2 m/s.
+    "icaro_pbvs_vs_ibvs": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
+    and 3.49 <= m["convergence_time_s"] < 4.0
     and 0.47 < m["plan_error_max_mm"] < 0.82 and m["max_linear_velocity_mm_s"] < 100.0 + 1e-6,
-    "icaro_pbvs_vs_ibvs_fast": lambda m: m["status"] == "completed" and m["final_pose_error_mm"] < 0.1
+    "icaro_pbvs_vs_ibvs_fast": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
+    and 2.04 <= m["convergence_time_s"] < 2.6
     and 0.94 < m["plan_error_max_mm"] < 1.29 and m["max_linear_velocity_mm_s"] < 200.0 + 1e-6,
-    # The target carried 100 mm by the conveyor during the approach: reached as if it had not moved, by a
-    # path that bends after it (path ratio 1.23; 1.02–1.03 for the fixed target).
-    "icaro_pbvs_vs_ibvs_moving_target": lambda m: m["status"] == "completed" and m["final_pose_error_mm"] < 0.1
+    # The target carried 100 mm by the conveyor during the approach: reached as if it had not moved, after
+    # the belt stops at 3 s, by a path that bends after it (path ratio 1.23; 1.01–1.03 for the fixed target).
+    "icaro_pbvs_vs_ibvs_moving_target": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
+    and m["convergence_time_s"] > 3.0
     and m["path_ratio"] > 1.1,
 }
 

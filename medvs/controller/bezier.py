@@ -26,6 +26,12 @@ Two planning spaces, on the rows of one feature (``feature``):
 The plan's acceleration is bounded by ``amax`` in every direction, so the
 command never jumps by more than ``amax dt``, replanning or not.
 
+The law ends the run ``converged`` (the grasp can start) at the first tick at
+which the plan is at rest and the latest image puts the target within
+``arrive_tolerance`` of where it should be: ``‖Ĵ⁺ e‖`` of the planned feature,
+command units (m for a translating robot). The other feature's error, a
+bystander, does not hold the run back.
+
 The law sees only the task state: ``e``, ``L``, ``W``, ``s``, ``s*`` and the age of the image.
 """
 from __future__ import annotations
@@ -36,6 +42,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ..errors import StopRun
 from ..registry import register
 from ..scenario.base import PositiveFloat, Vec3
 from .base import Controller, TaskLawParams
@@ -54,6 +61,10 @@ class BezierParams(TaskLawParams):
     vmax: PositiveFloat = Field(0.1, le=10.0, description="cruise speed of the plan (m/s)")
     amax: PositiveFloat = Field(0.5, le=100.0, description="acceleration and deceleration of the plan (m/s²)")
     n: float = Field(3.0, ge=1.0, le=100.0, description="tangent-length parameter n of eq. 8 (the paper: 3)")
+    arrive_tolerance: PositiveFloat = Field(1e-4, le=0.1, description="the run ends converged once the plan "
+                                                                     "is at rest and the target, as the latest "
+                                                                     "image puts it (‖Ĵ⁺ e‖ of the planned "
+                                                                     "feature), is this close (m; command units)")
     final_direction: Vec3 = Field(default_factory=lambda: [0.0, 0.0, -1.0],
                                   description="direction of the velocity at the target, in command space "
                                               "(ICaRo: world frame; default straight down, to grasp)")
@@ -181,4 +192,9 @@ class BezierPlanner(Controller):
         self._ell += self.v * task.dt
         self.P = self.P + u * task.dt
         self.may_stop = not u.any()
+        if self.may_stop:  # at rest: arrived if the latest image says so
+            offset = float(np.linalg.norm(np.linalg.lstsq(J, task.e[self._rows], rcond=None)[0]))
+            if offset <= p.arrive_tolerance:
+                raise StopRun("converged", f"the plan at rest, the target {offset * 1e3:.3g} mm from its desired "
+                                           f"place ≤ {p.arrive_tolerance * 1e3:g} mm")
         return u

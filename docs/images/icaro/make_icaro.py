@@ -21,7 +21,10 @@ from medvs.sim.build import build
 from medvs.sim.loop import run
 
 OUT = Path(__file__).parent
-LAWS = {"PBVS": (), "IBVS": ("controller.space=image", "controller.feature=1")}
+# Run on to the end of the duration (a tolerance never met): the settled accuracy, and the paper's
+# figures' whole time span.
+SETTLED = ("controller.arrive_tolerance=1e-9",)
+LAWS = {"PBVS": SETTLED, "IBVS": SETTLED + ("controller.space=image", "controller.feature=1")}
 
 
 def simulate(name, law):
