@@ -5,7 +5,36 @@ the phantom's ray scene, which may not import each other, share one pybullet.
 """
 from __future__ import annotations
 
-__all__ = ["import_pybullet"]
+import contextlib
+
+__all__ = ["import_pybullet", "quiet_c_output"]
+
+
+@contextlib.contextmanager
+def quiet_c_output(fds=(1, 2)):
+    """Silence what C code writes to the file descriptors ``fds`` (stdout, stderr) inside the block:
+    pybullet's banner and its URDF parser's messages, which medvs reports in its own words.
+
+    Examples
+    --------
+    >>> with quiet_c_output():
+    ...     pass
+    """
+    import os
+    import sys
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(fd) for fd in fds]
+    try:
+        with open(os.devnull, "w") as null:
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        for fd, s in zip(fds, saved):
+            os.dup2(s, fd)
+            os.close(s)
 
 
 def import_pybullet():
@@ -16,18 +45,10 @@ def import_pybullet():
     >>> import_pybullet().DIRECT
     2
     """
-    import os
     import sys
 
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            import pybullet
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
+    with quiet_c_output((2,)):
+        import pybullet
     return pybullet

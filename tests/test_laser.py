@@ -245,8 +245,9 @@ def test_each_stage_switches_at_the_first_tick_below_its_threshold(name, focal_p
 
 
 def test_plain_ibvs_fails_the_180_degree_case_that_the_switching_law_solves():
+    # The corners alone, and no controllers map: its switching entry reads features the plain run has not.
     plain = shipped("laser_switching_ibvs_180", "controller={type: p, lambda: 1}",
-                    "features=[{type: point, markers: [P1, P2, P3, P4]}]").metrics
+                    "features=[{type: point, markers: [P1, P2, P3, P4]}]", "controllers={}").metrics
     assert plain["status"] in FAILED and plain["max_retreat_mm"] > 100.0
     solved = shipped("laser_switching_ibvs_180").metrics
     assert solved["status"] == "converged" and solved["max_retreat_mm"] < 1.0

@@ -40,7 +40,7 @@ from collections import deque
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ..errors import StopRun
 from ..registry import register
@@ -68,6 +68,14 @@ class BezierParams(TaskLawParams):
     final_direction: Vec3 = Field(default_factory=lambda: [0.0, 0.0, -1.0],
                                   description="direction of the velocity at the target, in command space "
                                               "(ICaRo: world frame; default straight down, to grasp)")
+
+
+    @field_validator("final_direction")
+    @classmethod
+    def _a_direction(cls, v):
+        if not any(v):
+            raise ValueError("a non-zero direction")
+        return v
 
 
 @register("controller", "bezier")

@@ -11,10 +11,10 @@ task.
 """
 from __future__ import annotations
 
-from typing import Literal, Optional, Union
+from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Discriminator, Field, Tag, model_validator
 
 from ..scenario.base import MAX_PERIOD_S, MIN_PERIOD_S, Period, PositiveFloat, StrictModel
 from .base import Controller, TaskLawParams
@@ -27,9 +27,10 @@ __all__ = ["FeedbackParams", "JointLimitAvoidance", "PeriodicParams", "FeedbackC
 class SecondaryTask(StrictModel):
     """A secondary motion, projected onto the null space of the main task."""
 
-    velocity: list[float] = Field(min_length=1, max_length=6,
+    type: Literal["velocity"] = Field("velocity", description="velocity (the default): a constant robot command")
+    velocity: list[float] = Field(min_length=1, max_length=64,
                                   description="desired robot command for the secondary task (m/s, rad/s, "
-                                              "or rad/s per joint): one value per robot DOF, at most 6")
+                                              "or rad/s per joint): one value per robot DOF")
 
 
 class JointLimitAvoidance(StrictModel):
@@ -45,13 +46,22 @@ class JointLimitAvoidance(StrictModel):
                            description="gain λ: a fully pushed joint backs off at λ times its main-task speed")
 
 
+def _secondary_kind(value) -> str:
+    """The tag of a secondary-task entry: its ``type``, ``velocity`` when it has none. The tags are not
+    identifiers, so that an error's field path (medvs.scenario.validate) leaves them out."""
+    kind = value.get("type", "velocity") if isinstance(value, dict) else getattr(value, "type", "velocity")
+    return f"secondary-{kind}"
+
+
 class FeedbackParams(TaskLawParams):
     """Shared options of the feedback laws."""
 
     lambda_: PositiveFloat = Field(0.5, alias="lambda", description="proportional gain λ (1/s)")
     feedforward: bool = Field(
         False, description="add the estimated target velocity ∂̂f/∂t = ė − Ĵ u[k−1−d] (lecture part 4)")
-    secondary: Optional[Union[SecondaryTask, JointLimitAvoidance]] = Field(
+    secondary: Optional[Annotated[Union[Annotated[SecondaryTask, Tag("secondary-velocity")],
+                                        Annotated[JointLimitAvoidance, Tag("secondary-joint_limits")]],
+                                  Discriminator(_secondary_kind)]] = Field(
         None, description="secondary task, projected by (I − Ĵ⁺Ĵ) so that it does not disturb e: a constant "
                           "{velocity: [...]}, or {type: joint_limits} (a robot with joints)")
 

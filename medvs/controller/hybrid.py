@@ -129,7 +129,9 @@ class Hybrid(Controller):
     _slices = None
 
     def bind_features(self, rows):
+        """Keep where each feature sits; ValueError for a force feature index beyond them."""
         self._slices = list(rows)
+        _chosen_rows(self.params.force_rows, self.params.force_features, self._slices, "force_features")
 
     def reset(self, dt=1.0, delay=0, dim=0, ndof=0, dynamics=None):
         super().reset(dt, delay, dim, ndof, dynamics)
@@ -213,7 +215,9 @@ class Hierarchical(Controller):
     _slices = None
 
     def bind_features(self, rows):
+        """Keep where each feature sits; ValueError for a priority feature index beyond them."""
         self._slices = list(rows)
+        _chosen_rows(self.params.priority_rows, self.params.priority_features, self._slices, "priority_features")
 
     def reset(self, dt=1.0, delay=0, dim=0, ndof=0, dynamics=None):
         super().reset(dt, delay, dim, ndof, dynamics)

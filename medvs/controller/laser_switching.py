@@ -104,7 +104,9 @@ class LaserSwitching(Controller):
     _slices = None
 
     def bind_features(self, rows):
+        """Keep where each feature sits; ValueError for a corners, spot or region index beyond them."""
         self._slices = list(rows)
+        self._rows()
 
     def reset(self, dt=1.0, delay=0, dim=0, ndof=0, dynamics=None):
         super().reset(dt, delay, dim, ndof, dynamics)

@@ -41,7 +41,7 @@ from pydantic import Field
 from ..errors import ConfigError, FileNotFound, StopRun
 from ..files import MAX_MESH_BYTES, read_bytes
 from ..geometry import inverse, log_transform
-from ..imports import import_pybullet
+from ..imports import import_pybullet, quiet_c_output
 from ..registry import register
 from ..scenario.base import Pose
 from .base import JointState, Robot, RobotParams, Unreachable
@@ -201,8 +201,9 @@ class Arm(Robot):
         self._cid = cid = p.connect(p.DIRECT)
         weakref.finalize(self, _disconnect, p, cid)
         try:
-            self._body = p.loadURDF(str(path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
-                                    physicsClientId=cid)
+            with quiet_c_output():  # the parser's own messages: the ConfigError says what failed
+                self._body = p.loadURDF(str(path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                                        physicsClientId=cid)
         except p.error as exc:
             raise ConfigError("<scenario>", "urdf", "a URDF file that pybullet loads", f"{path}: {exc}") from None
         self._read_model(path)
@@ -264,8 +265,9 @@ class Arm(Robot):
             return np.where(np.isfinite(mid), mid, 0.0)
         q0 = np.array(params.q0, dtype=float)
         if q0.shape != (self.ndof,):
-            raise ConfigError("<scenario>", "q0", f"{self.ndof} joint values (rad), one per movable joint of "
-                              f"{params.urdf} ({', '.join(self.names)})", params.q0)
+            raise ConfigError("<scenario>", "q0", f"{self.ndof} joint values (q0 in rad, q0_deg in degrees), one "
+                              f"per movable joint of {params.urdf} ({', '.join(self.names)})",
+                              f"{len(q0)} values ({np.degrees(q0).round(4).tolist()}°)")
         return q0
 
     # --- state -------------------------------------------------------------------------------------------------

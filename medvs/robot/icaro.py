@@ -20,7 +20,8 @@ tracking error at constant planned velocity ``v`` settles to ``b v / Kp``
 ``M a / Kp``. The measured position, not the plan, moves the effector.
 
 The workspace is the cube, free of singular points, of 0.6 m edge (the
-paper's): leaving it ends the run with status ``workspace_limit``.
+paper's): leaving it ends the run with status ``workspace_limit``; a start outside
+it is refused (:class:`~medvs.robot.base.Unreachable`).
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from pydantic import Field
 from ..errors import StopRun
 from ..registry import register
 from ..scenario.base import NonNegFloat, PositiveFloat, StrictModel, Vec3
-from .base import JointState, Robot, RobotParams
+from .base import JointState, Robot, RobotParams, Unreachable
 from .dynamics import saturate
 
 __all__ = ["ICaRo", "ICaRoParams"]
@@ -129,6 +130,12 @@ class ICaRo(Robot):
         self.trace = []
         self._err_max = 0.0
         self._err_sq, self._err_n = 0.0, 0
+        off = np.abs(self.x - self._center)
+        if np.any(off > self._half):  # bad input, refused before the run: the build names the pose
+            raise Unreachable(f"an effector inside the {2e3 * self._half:.0f} mm workspace cube centred at "
+                              f"{np.round(self._center * 1e3, 1).tolist()} mm",
+                              f"the effector at {np.round(self.x * 1e3, 1).tolist()} mm, "
+                              f"{1e3 * float(np.max(off - self._half)):.1f} mm outside along {'xyz'[int(np.argmax(off))]}")
 
     @property
     def wTe(self) -> np.ndarray:
@@ -166,8 +173,6 @@ class ICaRo(Robot):
 
     def advance(self, dt: float):
         """Run the inner PD loop at 1 kHz over ``dt`` (the step given at construction), tracking ``x_plan``."""
-        if self.t == 0.0:
-            self._check_workspace()  # a start outside the cube ends the run at once
         p = self.params
         h = dt / self._steps
         m, kp, kd = p.mass, self.kp, self.kd

@@ -81,15 +81,30 @@ def _default(field) -> str:
     return f"`{value!r}`" if value is not None else "null"
 
 
+def _models(ann) -> list:
+    """The models an annotation holds: itself, or the members of its Optional, Union or Annotated, at any depth.
+
+    Examples
+    --------
+    >>> from typing import Optional
+    >>> from medvs.scenario.base import Pose
+    >>> [m.__name__ for m in _models(Optional[Pose])]
+    ['Pose']
+    """
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return [ann]
+    origin = typing.get_origin(ann)
+    args = typing.get_args(ann)[:1] if origin is typing.Annotated else typing.get_args(ann)
+    return [m for a in args for m in _models(a)] if origin in (typing.Annotated, typing.Union) else []
+
+
 def _table(model, prefix="") -> list[str]:
     rows, nested = [], []
     for name, field in model.model_fields.items():
         key = field.alias or name
         desc = (field.description or "").replace("|", "\\|")
         rows.append(f"| `{prefix}{key}` | {_type_name(field.annotation)} | {_default(field)} | {desc} |")
-        for ann in (field.annotation, *typing.get_args(field.annotation)):  # Optional[Model] too
-            if isinstance(ann, type) and issubclass(ann, BaseModel) and ann.__name__ != "Pose":
-                nested.append((f"{prefix}{key}.", ann))
+        nested += [(f"{prefix}{key}.", m) for m in _models(field.annotation) if m.__name__ != "Pose"]
     out = ["| field | type | default | meaning |", "|---|---|---|---|", *rows]
     for p, sub in nested:
         out += _table(sub, p)[2:]  # nested fields continue the same table

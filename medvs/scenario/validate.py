@@ -336,8 +336,14 @@ def raise_first_error(exc, file: str, model=None, units=None):
         # The component's type names an unknown component: say which field, what it was, what is close.
         from .. import registry
 
+        seam = _seam_at(tuple(err["loc"]))
+        if seam is None:  # a model's own tagged union, its tags 'field-type' (a controller's secondary task)
+            tags = [t.strip(" '").split("-", 1)[-1] for t in str(ctx.get("expected_tags", "")).split(",")]
+            found = str(ctx.get("tag", "")).split("-", 1)[-1]
+            raise ConfigError(file, f"{path}.type", "one of " + ", ".join(repr(t) for t in tags), found,
+                              did_you_mean(found, tags)) from None
         # Every name of the seam: the schema validated holds only the named components.
-        tags = registry.names(_seam_at(tuple(err["loc"])))
+        tags = registry.names(seam)
         path = f"{path}.{str(ctx.get('discriminator', 'type')).strip(chr(39))}"
         raise ConfigError(file, path, "a registered type, one of " + ", ".join(repr(t) for t in tags),
                           ctx.get("tag"), did_you_mean(ctx.get("tag"), tags)) from None

@@ -129,8 +129,12 @@ def _stream(lay, name, role):
     return role if name == SHORTHAND_DEVICE and len(lay.devices) == 1 else f"{role}.{name}"
 
 
-def _check_controller(scn, robot, devices, file):
-    """Consistency of the controller with the robot and the timing (ConfigError otherwise)."""
+def _check_controller(scn, robot, devices, stack, file):
+    """Consistency of the controller with the robot, the timing and the features (ConfigError otherwise).
+
+    A law that splits the task by feature index is bound to the stack here, so that an index beyond
+    the features is refused before the run, not met at its first tick.
+    """
     for path, params in [("controller", scn.controller)] + [(f"controllers.{k}", v)
                                                             for k, v in scn.controllers.items()]:
         every = max(d.clock.every for d in devices.values())
@@ -138,6 +142,11 @@ def _check_controller(scn, robot, devices, file):
         if problems:  # the first, as for any other field
             field, expected, found = problems[0]
             raise ConfigError(file, f"{path}.{field}", expected, found)
+        try:
+            registry.get("controller", params.type).cls(params).bind_features(stack.slices)
+        except ValueError as exc:
+            raise ConfigError(file, path, f"feature indices within the task's {len(stack.slices)} features "
+                              "(0-based, in the order of 'features')", str(exc)) from None
 
 
 def _features(scn, lay, phantom, modalities, file):
@@ -334,7 +343,7 @@ def _build(scn, base_dir, file):
             raise exc.moved(file, f"motion.{i}.file") from None
     world.motions = motions
     controller = registry.get("controller", scn.controller.type).cls(scn.controller)
-    _check_controller(scn, world.robot, devices, file)
+    _check_controller(scn, world.robot, devices, stack, file)
     wTe_star = world.effector_for(lay.reference, scn.desired.cMo.T())
     ref = world.devices[lay.reference]
     wTc_star = wTe_star @ ref.T if ref.on == lay.robot else world.device_pose(lay.reference)
