@@ -211,3 +211,24 @@ def test_a_second_device_far_away_names_its_own_pose(capsys):
     err = refused(capsys, "validate", ROOT / "scenarios" / "stereo_ibvs.yaml",
                   "--set", "devices.right.pose={t: [4, 0, 0]}")
     assert ": devices.right.pose.t: " in err and "found \"right 4.03 m" in err and "did you mean 't_mm'?" in err, err
+
+
+@pytest.mark.parametrize("scenario, setting, found", [
+    ("icaro_pbvs_vs_ibvs", "controller.feature=5", "feature 5: the task has 2 features"),
+    ("laser_switching_ibvs", "controller.corners=7", "indices 7, 1, 2"),
+    ("us_force_scanning", "controller.priority_features=[9]", "priority_features has feature 9"),
+])
+def test_a_feature_index_beyond_the_task_is_refused_before_the_run(capsys, scenario, setting, found):
+    extra = ["--set", "controller.priority_rows=null"] if scenario == "us_force_scanning" else []
+    err = refused(capsys, "validate", ROOT / "scenarios" / f"{scenario}.yaml", "--set", setting, *extra)
+    assert ": controller: expected feature indices within the task's" in err and found in err, err
+
+
+@pytest.mark.parametrize("setting, expected", [
+    ("controller.secondary.type=joint_limit", "one of 'velocity', 'joint_limits', found 'joint_limit'; "
+                                              "did you mean 'joint_limits'?"),
+    ("controller.secondary.rho=2", "controller.secondary.rho: expected a number < 0.5"),
+])
+def test_a_secondary_task_s_mistakes_name_its_own_field(capsys, setting, expected):
+    err = refused(capsys, "validate", ROOT / "scenarios" / "arm_endoscope_ibvs_joint_limits.yaml", "--set", setting)
+    assert expected in err, err
