@@ -323,7 +323,7 @@ TOO_BIG = [
     ("controller.harmonics", {"controller": {"type": "predictive", "harmonics": 21}}),
     ("controller.extra_harmonics", {"controller": {"type": "predictive", "extra_harmonics": 21}}),
     ("controller.lead", {"controller": {"type": "repetitive", "lead": 100_001}}),
-    ("controller.secondary.velocity", {"controller": {"type": "p", "secondary": {"velocity": [0] * 7}}}),
+    ("controller.secondary.velocity", {"controller": {"type": "p", "secondary": {"velocity": [0] * 65}}}),
     ("controllers", {"controllers": {f"c{i}": {"type": "p"} for i in range(17)}}),
     ("jacobian.moves", {"jacobian": {"moves": 101}}),
     ("output.video_fps", {"output": {"video_fps": 121}}),

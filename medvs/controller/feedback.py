@@ -30,7 +30,7 @@ class SecondaryTask(StrictModel):
     type: Literal["velocity"] = Field("velocity", description="velocity (the default): a constant robot command")
     velocity: list[float] = Field(min_length=1, max_length=64,
                                   description="desired robot command for the secondary task (m/s, rad/s, "
-                                              "or rad/s per joint): one value per robot DOF")
+                                              "or rad/s per joint): one value per robot DOF, at most 64")
 
 
 class JointLimitAvoidance(StrictModel):
