@@ -312,7 +312,8 @@ def needle_step_time(steps: int = 2000) -> float:
 def icaro_tick_time(ticks: int = 400) -> float:
     """Mean wall time (µs) of one 100 Hz ICaRo control period: the Bézier law and ten inner PD steps.
 
-    PBVS-like: the target 0.3 m away along a diagonal, seen every 4th tick (a 25 Hz image).
+    PBVS-like: the target 0.3 m away along a diagonal and swaying by 10 mm (so that the law keeps
+    replanning and never ends the run on arrival), seen every 4th tick (a 25 Hz image).
 
     Examples
     --------
@@ -336,7 +337,7 @@ def icaro_tick_time(ticks: int = 400) -> float:
     for k in range(ticks):
         age = k % 4
         if age == 0:
-            e = target - robot.x
+            e = target + [0.01 * math.sin(k * dt), 0.0, 0.0] - robot.x
         robot.command(ctrl.step(TaskState(k * dt, dt, e, L, L, W, age, joints=robot.joints())))
         robot.advance(dt)
     return (time.perf_counter() - t0) / ticks * 1e6
