@@ -240,7 +240,7 @@ def test_ints_beyond_any_float_are_refused(raw, field):
 
 @pytest.mark.parametrize("raw, field", [
     (merge(BASE, {"mount": {"error": {"thetau_deg": [1e308, 0, 25]}}}), "mount.error.thetau_deg"),  # sin(inf)
-    (_posed("desired", t_mm=[0, 0, 2**63]), "desired.cMo.t.2"),           # PnP of a one-pixel image
+    (_posed("desired", t_mm=[0, 0, 2**63]), "desired.cMo.t_mm.2"),           # PnP of a one-pixel image; as written
     (merge(BASE, {"robot": {"type": "ideal", "kinematic_error": {"rotation": [0, 1e200, 0]}}}),
      "robot.kinematic_error.rotation"),
     (merge(BASE, {"motion": [{"type": "step", "thetau": [1e200, 0, 0]}]}), "motion.0.thetau"),

@@ -266,3 +266,29 @@ def test_the_planner_ends_the_run_converged_only_at_rest_within_its_tolerance():
     # An image that always says 10 mm: the plan chases it and never comes to rest, even with a
     # tolerance that would cover the distance
     assert all(np.linalg.norm(u) > 0 for u in _planner_ticks([0.01, 0.0, 0.0], 200, tolerance=0.02))
+
+
+def test_the_inner_loop_s_stability_bound_is_its_integrator_s():
+    """Semi-implicit Euler is stable iff ωn² h² + 2 a h < 4: held just below, diverging just above (the
+    parameters built unchecked); validation refuses from half that bound."""
+    from pydantic import ValidationError
+
+    def growth(mass):
+        p = ICaRoParams.model_construct(**{**ICaRoParams().__dict__, "mass": mass})
+        r = ICaRo(p, np.eye(4), 0.01)
+        r.x = r.x + [1e-3, 0.0, 0.0]                     # 1 mm off the plan, at rest
+        try:
+            for _ in range(100):
+                r.advance(0.01)
+        except StopRun:                                  # out of the 0.6 m cube: it diverged
+            return math.inf
+        return abs(r.x[0]) / 1e-3
+
+    # a = 2ζωn + b/m, ωn h ≈ 0.0377: the bound 4 is met at b/m ≈ 1962 (m ≈ 0.02039 kg for b = 40)
+    wn, h, b = 2 * np.pi * 6.0, 1e-3, 40.0
+    m_edge = b / ((4 - (wn * h) ** 2) / (2 * h) - 2 * wn)
+    assert growth(1.02 * m_edge) < 1.0 < growth(0.98 * m_edge)
+    for mass in (0.01, 0.98 * m_edge, 2 * m_edge):       # margin ≥ 2: refused
+        with pytest.raises(ValidationError, match="integrates stably"):
+            ICaRoParams(mass=mass)
+    ICaRoParams(mass=2.2 * m_edge)                       # margin < 2: accepted

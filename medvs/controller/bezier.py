@@ -36,6 +36,7 @@ The law sees only the task state: ``e``, ``L``, ``W``, ``s``, ``s*`` and the age
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import Literal
 
@@ -73,8 +74,8 @@ class BezierParams(TaskLawParams):
     @field_validator("final_direction")
     @classmethod
     def _a_direction(cls, v):
-        if not any(v):
-            raise ValueError("a non-zero direction")
+        if not math.hypot(*v) > 1e-6:  # it is normalised: a norm that underflows is no direction
+            raise ValueError("a direction, of norm > 1e-6")
         return v
 
 

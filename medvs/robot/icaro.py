@@ -29,7 +29,7 @@ import math
 from typing import Literal, Optional
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..errors import StopRun
 from ..registry import register
@@ -68,6 +68,20 @@ class ICaRoParams(RobotParams):
     gravity_compensation: bool = Field(True, description="add the model's weight m g to the PD force")
     max_velocity: Optional[PositiveFloat] = Field(None, description="saturation of the command |u| (m/s)")
     workspace: Workspace = Field(default_factory=Workspace)
+
+    @model_validator(mode="after")
+    def _stable_inner_loop(self):
+        # Semi-implicit Euler on ẍ = −a ẋ − ωn² x is stable iff a h < 2 and ωn² h² + 2 a h < 4 (its
+        # update matrix has det 1 − a h and trace 2 − a h − ωn² h²); half that bound keeps its poles well
+        # inside. a: the PD's and the friction's damping, Coulomb's at its 1 mm/s smoothing slope.
+        h, wn = 1.0 / INNER_RATE_HZ, 2 * math.pi * self.bandwidth
+        a = 2 * self.damping * wn + (self.viscous_friction + self.coulomb_friction / 1e-3) / self.mass
+        margin = (wn * h) ** 2 + 2 * a * h
+        if margin >= 2.0:
+            raise ValueError(f"mass, bandwidth, damping and friction that the 1 kHz loop integrates stably: "
+                             f"ωn² h² + 2 (2ζωn + (b + Fc/1 mm/s)/m) h < 2, here {margin:.3g} (a heavier "
+                             f"mass, less friction or a lower bandwidth)")
+        return self
 
 
 @register("robot", "icaro")
@@ -184,7 +198,7 @@ class ICaRo(Robot):
             if p.coulomb_friction:
                 f = f - p.coulomb_friction * np.tanh(xd / 1e-3)
             f[2] += comp - m * GRAVITY
-            xd = xd + (h / m) * f  # semi-implicit Euler: ωn h ≤ 0.63 keeps it stable and accurate
+            xd = xd + (h / m) * f  # semi-implicit Euler, stable by ICaRoParams' check
             x = x + h * xd
             xp = xp + u * h
             err = xp - x

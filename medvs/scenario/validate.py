@@ -16,7 +16,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError, did_you_mean
 from .base import ANGLE_BOUND
-from .units import SI_UNITS, field_suffixes, respelled, to_si, units_in
+from .units import SI_UNITS, SUFFIXES, field_suffixes, respelled, to_si, units_in
 
 __all__ = ["raise_first_error", "check_suffixes", "validate_si"]
 
@@ -86,6 +86,18 @@ def _path(loc):
                   or part in _TYPE_LABELS or _is_tag(loc[:i], part)):
             kept.append(part)
     return ".".join(kept)
+
+
+def _suffix_at(path: str, units: dict) -> str:
+    """The unit suffix the file wrote for ``path`` or the field holding it (``''`` for none).
+
+    Examples
+    --------
+    >>> _suffix_at("start.cMo.t.2", {"start.cMo.t": "_mm"}), _suffix_at("seed", {})
+    ('_mm', '')
+    """
+    parts = path.split(".")
+    return next((units[".".join(parts[:i])] for i in range(len(parts), 0, -1) if ".".join(parts[:i]) in units), "")
 
 
 def _written(path: str, units: dict) -> str:
@@ -374,4 +386,11 @@ def raise_first_error(exc, file: str, model=None, units=None):
         found = None
     if isinstance(found, dict):
         found = "a mapping"
+    suffix = _suffix_at(path, units)
+    if suffix and kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal") \
+            and isinstance(found, (int, float)):
+        # A bound on a field the file wrote with a unit suffix: said in that unit, at the key as written.
+        factor = SUFFIXES[suffix]
+        raise ConfigError(file, _written(path, units), f"a number {op} {bound / factor:.6g}",
+                          float(f"{found / factor:.6g}")) from None
     raise ConfigError(file, path, expected, found) from None  # SI path: found is in SI units
