@@ -250,3 +250,20 @@ SCENARIO = {
     "desired": {"cMo": {"t_mm": [0, 0, 300], "rpy_deg": [180, 0, 0]}},
     "run": {"duration": 8, "stop_error": 1e-5},
 }
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_the_avoidance_sigmoid_rises_from_the_threshold_to_full_push_on_both_sides(side):
+    """Two joints, Ĵ = [1, 1] (P = [[½, −½], [−½, ½]]), joint 0 moving towards a limit of ±1 at 0.1 rad/s:
+    b = 0.1 / ½ = 0.2, so the push on joint 0 is −g λ_l (1 + λ) b P₀₀ = −g 0.17 λ_l. Range 2: the sigmoid runs
+    from q_l0 = ±0.8 (λ_l = 1/(1 + e⁶)) through ±0.83 (½) to q_l1 = ±0.86 (1/(1 + e⁻⁶)), full beyond."""
+    from medvs.controller.joint_limits import joint_limit_avoidance
+
+    J = np.array([[1.0, 1.0]])
+    P = np.eye(2) - np.linalg.pinv(J) @ J
+    dq1 = np.array([0.1, 0.1]) * side
+    expected = {0.8: 1 / (1 + math.exp(6)), 0.83: 0.5, 0.86: 1 / (1 + math.exp(-6)), 0.9: 1.0, 0.7: 0.0}
+    for q0, active in expected.items():
+        dq2 = joint_limit_avoidance(np.array([side * q0, 0.0]), dq1, -np.ones(2), np.ones(2), P)
+        assert dq2[0] == pytest.approx(-side * 0.17 * active, abs=1e-12), (q0, dq2)
+        assert abs(J @ dq2)[0] < 1e-15

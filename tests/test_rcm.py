@@ -242,3 +242,16 @@ def test_an_unreachable_robot_start_of_a_robot_not_commanded_names_its_start():
 def test_unreachable_carries_what_the_build_reports():
     e = Unreachable("x", "y", np.eye(4))
     assert str(e) == "expected x, found y" and e.nearest.shape == (4, 4)
+
+
+def test_the_shaft_point_at_the_trocar_does_not_move_sideways():
+    """The RCM constraint on eJe itself: the shaft's material point at the trocar, p = (0, 0, −d) in the tip
+    frame, moves at v + ω × p, and only along the shaft (the insertion), whatever the joint velocities.
+    A sign error in a tilt or pan column moves it sideways by 2 d per rad/s."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = [rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(0.03, 0.2), rng.uniform(-3, 3)]
+        J = rcm_jacobian(q)
+        p = np.array([0.0, 0.0, -q[2]])
+        v_trocar = J[:3] + np.cross(J[3:].T, p).T    # one column per joint
+        np.testing.assert_allclose(v_trocar, [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 1, 0]], atol=1e-15)
