@@ -208,7 +208,9 @@ THRESHOLDS = {"1B": 10.0, "1A": 10.0, "2": 10.0, "3": 3.0}
 
 def _log(run):
     rows = list(csv.DictReader(open(run.folder / "timeseries.csv")))
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k.startswith(("t", "s_", "L"))}
+    # An empty cell is a row not measured at that tick (a corner out of view): NaN here.
+    return {k: np.array([float(r[k]) if r[k] else np.nan for r in rows]) for k in rows[0]
+            if k.startswith(("t", "s_", "L"))}
 
 
 def _stage_errors(c, f):
@@ -236,8 +238,8 @@ def test_each_stage_switches_at_the_first_tick_below_its_threshold(name, focal_p
     for cur, nxt in zip(stages, stages[1:] + [None]):
         k0 = int(np.searchsorted(t, cur["t"] - 1e-9))
         below = np.flatnonzero(errs[cur["stage"]][k0:] <= THRESHOLDS[cur["stage"]])
-        if cur["stage"] == "1B":   # 1B also waits for every corner: their rows read s* until then
-            below = below[below >= 1]
+        if cur["stage"] == "1B":   # 1B also waits for every corner in view: their cells are empty until then
+            below = below[np.isfinite(c["s_P1_x"][k0:][below])]
         first = k0 + below[0] if below.size else len(t)   # len(t): the tick after the last logged one
         expected = len(t) if nxt is None else int(np.searchsorted(t, nxt["t"] - 1e-9))
         assert first == expected, (cur, nxt, errs[cur["stage"]][k0:first + 2])
@@ -251,3 +253,14 @@ def test_plain_ibvs_fails_the_180_degree_case_that_the_switching_law_solves():
     assert plain["status"] in FAILED and plain["max_retreat_mm"] > 100.0
     solved = shipped("laser_switching_ibvs_180").metrics
     assert solved["status"] == "converged" and solved["max_retreat_mm"] < 1.0
+
+
+def test_the_timeseries_leaves_the_rows_not_measured_empty():
+    """Stage 1B starts with corners out of view: their s_ and e_ cells are empty then, never 0 or s*,
+    and filled once every corner is in view."""
+    run = shipped("laser_switching_ibvs")
+    rows = list(csv.DictReader(open(run.folder / "timeseries.csv")))
+    first, last = rows[0], rows[-1]
+    assert first["s_P1_x"] == first["e_P1_x"] == "" and first["s_star_P1_x"] != ""
+    assert first["s_spot_x"] != "" and first["e_norm"] != ""   # the spot and the norm are there
+    assert last["s_P1_x"] != "" and last["e_P1_x"] != ""

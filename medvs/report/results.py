@@ -26,7 +26,8 @@ def _cells(a):
 def write_timeseries(log, path: Path):
     """timeseries.csv: one row a control tick (see docs/results.md for the columns).
 
-    After the task columns come the commanded robot's joints (``q_0`` …, rad, for a robot with
+    The ``s_`` and ``e_`` cells of a task row that was not measured at a tick (an ``optional``
+    feature out of view) are empty. After the task columns come the commanded robot's joints (``q_0`` …, rad, for a robot with
     joints) and each device's own (a camera's ``px_*``), prefixed by the device name when there
     are several devices.
     """
@@ -42,7 +43,10 @@ def write_timeseries(log, path: Path):
     with open(path, "w") as fh:
         fh.write(",".join(header) + "\n")
         for k in range(log.n):
-            row = np.concatenate([[log.t[k]], log.s[k], log.s_star[k], log.e[k], [log.enorm[k]],
+            # A row not measured this tick (an optional feature out of view) has no s and no e: empty cells.
+            s_k, e_k = (log.s[k], log.e[k]) if log.measured[k].all() else \
+                (np.where(log.measured[k], log.s[k], np.nan), np.where(log.measured[k], log.e[k], np.nan))
+            row = np.concatenate([[log.t[k]], s_k, log.s_star[k], e_k, [log.enorm[k]],
                                   log.v[k], log.u[k], pose_from_T(log.wTc[k]), [log.cond[k]], log.q[k],
                                   *(a[k] for a in log.device_columns.values())])
             fh.write(",".join(_cells(row)) + "\n")

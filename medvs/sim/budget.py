@@ -62,7 +62,7 @@ def log_bytes(n: int, dim: int, n_columns: int, ndof: int, n_robots: int = 1, n_
     Examples
     --------
     >>> log_bytes(1000, 8, 8, 6)
-    760000
+    768000
     """
     from .log import Log
 
@@ -210,7 +210,7 @@ def estimate_memory(**pieces) -> int:
     >>> from medvs.sim.build import build
     >>> sim = build(load_scenario("scenarios/quickstart.yaml"), "scenarios")
     >>> estimate_memory(**budget_inputs(sim)) // 1000      # kB: 301 ticks at 30 Hz
-    496
+    498
     """
     return sum(part.bytes for part in memory_parts(**pieces))
 
@@ -261,7 +261,7 @@ def check_memory(limit_bytes: int, file: str = "<scenario>", **pieces) -> int:
     ...     check_memory(DEFAULT_LIMIT, "q.yaml", **budget_inputs(sim))
     ... except ConfigError as exc:
     ...     print(exc.path, "|", exc.expected, "|", exc.found.split(" (")[0])
-    run | a run within the memory budget of 2.0 GiB (--max-memory) | an estimated 36.7 GiB, mostly 36,000,001 ticks
+    run | a run within the memory budget of 2.0 GiB (--max-memory) | an estimated 37.0 GiB, mostly 36,000,001 ticks
     """
     parts = memory_parts(**pieces)
     total = sum(part.bytes for part in parts)

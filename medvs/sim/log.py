@@ -8,7 +8,7 @@ import numpy as np
 __all__ = ["Log"]
 
 #: the per-tick arrays of a log
-_SERIES = ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "robots_wTe", "q")
+_SERIES = ("t", "s", "s_star", "e", "enorm", "v", "u", "wTc", "cTo", "cond", "robots_wTe", "q", "measured")
 
 
 class Log:
@@ -76,6 +76,7 @@ class Log:
         if s_star is not None:  # constant over a run: written once, not every tick
             self.s_star[:] = s_star
         self.e = np.zeros((n, m))
+        self.measured = np.ones((n, m), bool)  # False: an optional feature's row not measured (s = s*, e = 0)
         self.enorm = np.zeros(n)
         self.v = np.zeros((n, 6))
         self.u = np.zeros((n, ndof))
@@ -100,12 +101,12 @@ class Log:
         Examples
         --------
         >>> Log.row_bytes(8, 6, 10)
-        776
+        784
         """
         return 8 * (1 + 3 * dim + 1 + 6 + ndof + 32 + 1 + 16 * n_robots + 16 * (n_devices - 1) + n_columns
-                    + n_joints)
+                    + n_joints) + dim
 
-    def record(self, *, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=(), q=None):
+    def record(self, *, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=(), q=None, valid=None):
         """Append one control tick, each series by its name (the attributes above, one row of each).
 
         Keyword-only: eleven same-shaped arrays by position were one swap away
@@ -122,6 +123,8 @@ class Log:
             ``(device, cTo)`` of the devices other than the reference.
         q : ndarray, shape (n_joints,), optional
             The commanded robot's joints, for a log that holds them.
+        valid : ndarray of bool, shape (m,), optional
+            Which task rows were measured (``TaskState.valid``); None: all of them.
 
         The device columns are filled in place by their modality.
 
@@ -149,6 +152,8 @@ class Log:
             self.device_poses[name][k] = view
         if q is not None:
             self.q[k] = q
+        if valid is not None:
+            self.measured[k] = valid
         self.n = k + 1
 
     def _rows(self, rows):

@@ -190,7 +190,7 @@ def run(sim, progress=None) -> Log:
                 views = [(c.name, inverse(world.device_pose(c.name)) @ wTo) for c in others]
                 log.record(t=t, s=s, e=e, enorm=enorm, v=task.W @ u, u=u, wTc=wTc, cTo=cTo, cond=ctrl.cond,
                            robots_wTe=(robot.wTe,) if single_robot else [r.wTe for r in robots], views=views,
-                           q=None if joints is None else joints.q)
+                           q=None if joints is None else joints.q, valid=valid)
                 for c in channels:
                     c.log_values(c.current.frame, c.features, c.columns[row])
                 if e0 is None:
