@@ -232,7 +232,8 @@ class RcmParams(RobotParams):
     @model_validator(mode="after")
     def _limits(self):
         if self.insertion_min >= self.insertion_max:
-            raise ValueError(f"insertion_min {self.insertion_min} must be below insertion_max {self.insertion_max}")
+            raise ValueError(f"insertion_min below insertion_max (found {self.insertion_min * 1e3:g} mm ≥ "
+                             f"{self.insertion_max * 1e3:g} mm)")
         if self.q0 is not None:
             problem = self.outside(self.q0.vector())
             if problem:
