@@ -232,3 +232,11 @@ def test_a_feature_index_beyond_the_task_is_refused_before_the_run(capsys, scena
 def test_a_secondary_task_s_mistakes_name_its_own_field(capsys, setting, expected):
     err = refused(capsys, "validate", ROOT / "scenarios" / "arm_endoscope_ibvs_joint_limits.yaml", "--set", setting)
     assert expected in err, err
+
+
+def test_a_bad_number_under_a_unit_suffix_is_named_and_said_as_written(capsys):
+    laser = ROOT / "scenarios" / "laser_switching_ibvs.yaml"
+    err = refused(capsys, "validate", laser, "--set", "device.laser.d_mm=.nan")
+    assert "device.laser.d_mm: expected a finite number, found nan" in err, err
+    err = refused(capsys, "validate", laser, "--set", "device.laser.tilt_deg=90")
+    assert "device.laser.tilt_deg: expected a number ≤ 28.6479, found 90" in err, err

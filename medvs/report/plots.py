@@ -88,9 +88,11 @@ def plot_error(log, title, path, stop_error=None):
     groups = unit_groups(log.units)
     fig = figure(figsize=(8, 2.1 * len(groups) + 2.6))
     axes = fig.subplots(len(groups) + 1, 1, sharex=True, height_ratios=[1.0] * len(groups) + [1.3])
+    # A row not measured (an optional feature out of view) is a gap, not an error of 0.
+    e = log.e if log.measured.all() else np.where(log.measured, log.e, np.nan)
     for ax, (unit, k, idx) in zip(axes, groups):
         for j in idx[:_MAX_CURVES]:
-            ax.plot(log.t, log.e[:, j] * k, lw=1, label=log.labels[j])
+            ax.plot(log.t, e[:, j] * k, lw=1, label=log.labels[j])
         ax.axhline(0, color="k", lw=0.5, zorder=1)  # under the curves: one may lie on it
         ax.set_ylabel(f"e ({unit})")
         shown = f"first {_MAX_CURVES} of {len(idx)}" if len(idx) > _MAX_CURVES else ""

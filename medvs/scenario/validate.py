@@ -393,4 +393,8 @@ def raise_first_error(exc, file: str, model=None, units=None):
         factor = SUFFIXES[suffix]
         raise ConfigError(file, _written(path, units), f"a number {op} {bound / factor:.6g}",
                           float(f"{found / factor:.6g}")) from None
+    if suffix:  # the key as written, and a finite number in its unit (nan and inf have none)
+        path = _written(path, units)
+        if isinstance(found, (int, float)) and math.isfinite(found):
+            found = float(f"{found / SUFFIXES[suffix]:.6g}")
     raise ConfigError(file, path, expected, found) from None  # SI path: found is in SI units
