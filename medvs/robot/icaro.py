@@ -137,6 +137,7 @@ class ICaRo(Robot):
         ws = params.workspace
         self._center = self.x.copy() if ws.center is None else np.asarray(ws.center, dtype=float)
         self._half = 0.5 * ws.edge
+        self._limits = (self._center - self._half, self._center + self._half)  # asked every tick: made once
         self._J = np.zeros((6, 3))
         self._J[:3] = self._R.T  # a world-frame velocity in the effector frame; no rotation
         self._J.flags.writeable = False
@@ -161,7 +162,7 @@ class ICaRo(Robot):
     def joints(self) -> JointState:
         """The measured position as ICaRo's coordinates (its limbs are not modelled) and the workspace
         cube as their limits, world frame (m), shape (3,) each: the integral of the command, measured."""
-        return JointState(self.x.copy(), self._center - self._half, self._center + self._half)
+        return JointState(self.x.copy(), *self._limits)
 
     def jacobian(self) -> np.ndarray:
         """``eJe``: effector twist (effector frame) per unit world-frame velocity, ``[wReᵀ; 0]``, shape (6, 3)."""
