@@ -66,6 +66,10 @@ class TaskState:
         False, and reads ``s = s*`` (so ``e = 0``) with zero ``L``: a law that does
         not look does not act on it, and the run never ends ``converged`` while
         any row is False. A law that switches on what it sees reads this mask.
+    depth_ratio : float, optional
+        ``Z/Z*``, the target's depth at the measurement over its depth in the
+        reference view, when a feature estimates it (a homography, Ott et al.);
+        None otherwise. A law with a memory of image-space signals rescales it.
     """
 
     t: float
@@ -81,6 +85,7 @@ class TaskState:
     s_star: Optional[np.ndarray] = None
     joints: Optional[JointState] = None
     valid: Optional[np.ndarray] = None
+    depth_ratio: Optional[float] = None
 
 
 class ControllerModel(StrictModel):

@@ -23,6 +23,9 @@ class RepetitiveParams(PeriodicParams):
         "auto", description="phase lead m (ticks) of L(z) = z^m, 0 … 100 000 (and at most the period "
                             "− 2); auto: the m that keeps the peak of the sensitivity |S| lowest on the "
                             "loop model (plant with the latency)")
+    depth_correction: bool = Field(
+        False, description="rescale the stored inputs by the depth ratio between then and now (Z_then/Z_now, "
+                           "from a feature that estimates Z/Z*), so that a change of depth leaves only parallax")
 
 
 @register("controller", "repetitive")
@@ -36,6 +39,15 @@ class Repetitive(FeedbackController):
     the loop delay (Ott, Nageotte, Zanne, de Mathelin 2011). The period is
     known (``period``) or estimated online from the autocorrelation of the
     error; until an estimate exists the law is plain P.
+
+    With ``depth_correction`` the stored signals are image motions seen at
+    their own depth: a periodic motion of the tissue seen at the depth Z
+    moves the image by ∝ 1/Z, so an input learnt when the depth was Z_then is
+    used now scaled by ``Z_then/Z_now = ρ_then/ρ_now`` (``ρ`` the task's
+    ``depth_ratio``; Ott et al.'s "update past control inputs to take into
+    account change of depth"). The law is then equivariant: errors
+    ``e[k] = e₀[k]/ρ[k]`` give ``c[k] = c₀[k]/ρ[k]``, ``c₀`` being the plain
+    law's demand on ``e₀``.
     """
 
     Params = RepetitiveParams
@@ -50,6 +62,8 @@ class Repetitive(FeedbackController):
         if self.N is not None:
             self.N = max(2, int(round(self.N)))  # the memory is indexed in whole ticks
         self.r_hist = History(n_hist, dim)
+        # ρ = Z/Z* at each tick's measurement, for the correction (1: no depth change known)
+        self.rho_hist = History(n_hist if self.params.depth_correction else 1, 1)
         self.m = None
 
     def memory(self):
@@ -73,6 +87,8 @@ class Repetitive(FeedbackController):
         if self.track_period():
             self.m = None
         e = task.e
+        if self.params.depth_correction:
+            self.rho_hist.push(1.0 if task.depth_ratio is None else task.depth_ratio)
         if self.N is None:
             self.r_hist.push(np.zeros(self.dim))
             return self.params.lambda_ * e
@@ -83,8 +99,16 @@ class Repetitive(FeedbackController):
         # r[k] = Q(z) z^-N (r + kr z^m e): the FIR taps reach N-1..N+1 ticks back.
         taps = ((-1, a), (0, 1.0 - 2 * a), (1, a)) if a > 0 else ((0, 1.0),)
         r = np.zeros(self.dim)
-        for j, w in taps:
-            r += w * (self.r_hist[N - 1 + j] + p.kr * self.e_hist[N - m + j])
+        if p.depth_correction:
+            rho, past = self.rho_hist[0][0], self.rho_hist
+            for j, w in taps:
+                # r_hist's lag 0 is the last tick's (this tick's r is not pushed yet): its ρ is one lag
+                # further. A lag beyond the start reads ρ = 0 with a zero input: 0, as without the correction.
+                r += w * (past[N + j][0] / rho * self.r_hist[N - 1 + j]
+                          + p.kr * past[N - m + j][0] / rho * self.e_hist[N - m + j])
+        else:
+            for j, w in taps:
+                r += w * (self.r_hist[N - 1 + j] + p.kr * self.e_hist[N - m + j])
         r *= p.q
         self.r_hist.push(r)
         return p.lambda_ * (e + r)

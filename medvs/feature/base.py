@@ -111,6 +111,11 @@ class Feature(ABC):
     #: whether ``s*`` pins a place (where the features are at ``desired.cMo``); False for a relation
     #: that holds along a path, as a force, a centring or an image quality do
     pins_place: bool = True
+    #: whether :meth:`measure` also estimates the relative depth of its target, :attr:`depth_ratio`
+    estimates_depth: bool = False
+    #: ``Z/Z*`` of the target at the latest :meth:`measure` (depth now over depth in the reference view),
+    #: for a feature that estimates it; None otherwise
+    depth_ratio = None
 
     def __init__(self, params, phantom):
         self.params = params

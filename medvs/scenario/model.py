@@ -4,7 +4,7 @@ from __future__ import annotations
 import functools
 from typing import Annotated, Literal, Optional, Union
 
-from pydantic import Field, PrivateAttr, create_model
+from pydantic import Field, PrivateAttr, create_model, model_validator
 
 from .. import registry
 from .layout import MAX_DEVICES, MAX_ROBOTS, MountParams, PhantomPlacement
@@ -82,6 +82,15 @@ class JacobianSpec(StrictModel):
                                                        "units × s: m, rad, or rad per joint)")
     broyden: bool = Field(False, description="update Ĵ online from each new measurement (Broyden)")
     broyden_gain: float = Field(0.1, gt=0, le=1, description="Broyden step β")
+    depth: Literal["fixed", "homography"] = Field(
+        "fixed", description="fixed: Ĵ as estimated; homography: its translational part rescaled every frame "
+                             "by the relative depth a feature estimates (template with warp: homography; Ott et al.)")
+
+    @model_validator(mode="after")
+    def _one_update(self):
+        if self.depth == "homography" and (self.source != "estimated" or self.broyden):
+            raise ValueError("depth: homography rescales an estimated Ĵ (source: estimated) and excludes broyden")
+        return self
 
 
 class OutputSpec(StrictModel):

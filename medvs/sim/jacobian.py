@@ -5,6 +5,20 @@ they cause give ``Ĵ = ΔF ΔR⁺`` (ΔR of rank ndof); an online Broyden update
 follows slow changes. The estimate maps robot commands to feature velocities
 directly, so neither an interaction matrix nor a robot model is needed (the
 flexible-endoscope case of Ott et al. 2011).
+
+Depth adaptation (Ott et al.: "update the Jacobian in real time by estimating
+the relative depth"): an image point moves as ``ṡ = L v_c`` with
+``L = [Lv(s)/Z | Lω(s)]``, so for a command ``u`` (device twist ``W u``)
+
+    J(Z) = Lv(s) W_v / Z + Lω(s) W_ω,
+
+a translational part in 1/Z and a rotational part that does not depend on
+the depth. With ``Ĵ₀`` estimated at the depth ``Z₀`` and the relative depth
+``ρ = Z/Z*`` measured (``ρ₀`` at the estimate),
+
+    Ĵ(t) = Lω W_ω + (ρ₀/ρ) (Ĵ₀ − Lω₀ W_ω₀),
+
+where ``Lω W_ω`` comes from the features and the robot model (no depth in it).
 """
 from __future__ import annotations
 
@@ -101,6 +115,39 @@ class JacobianEstimator:
     def __init__(self, J, spec: JacobianSpec):
         self.J = np.array(J, dtype=float)
         self.spec = spec
+        self._base = None  # (ρ₀, Ĵ₀ − Lω₀ W_ω₀): the translational part at the estimate's depth
+
+    def current(self, L, W, depth_ratio) -> np.ndarray:
+        """Ĵ for this tick, shape (m, n): the estimate, or with ``depth: homography`` rescaled for the depth.
+
+        Parameters
+        ----------
+        L : ndarray, shape (m, 6)
+            Interaction matrix of the measurement (only its rotational columns are read).
+        W : ndarray, shape (6, n)
+            Device twist per unit robot command, now.
+        depth_ratio : float or None
+            ``ρ = Z/Z*`` of that measurement. The first call takes it as the
+            estimate's depth: the loop's first measurement is taken where the
+            exploratory motions were (joints back at the start, phantom at t = 0).
+
+        Examples
+        --------
+        >>> est = JacobianEstimator(np.eye(2), JacobianSpec(source="estimated", depth="homography"))
+        >>> L, W = np.zeros((2, 6)), np.zeros((6, 2))      # no rotational part: Ĵ ∝ 1/ρ
+        >>> _ = est.current(L, W, 1.0); est.current(L, W, 2.0).tolist()
+        [[0.5, 0.0], [0.0, 0.5]]
+        """
+        if self.spec.depth == "fixed":
+            return self.J
+        if depth_ratio is None:
+            raise ValueError("jacobian.depth: homography needs a feature that estimates the relative depth "
+                             "(template with warp: homography, on rendered images)")
+        rot = L[:, 3:] @ W[3:]
+        if self._base is None:
+            self._base = (depth_ratio, self.J - rot)
+        rho0, trans0 = self._base
+        return rot + (rho0 / depth_ratio) * trans0
 
     def update(self, ds, dr):
         """Broyden step from a feature change ``ds`` and the robot motion ``dr`` that caused it."""

@@ -18,7 +18,7 @@ __all__ = ["run"]
 class _Measurement:
     """A processed frame of one device: what the controller receives once the latency has passed."""
 
-    __slots__ = ("k", "frame", "e", "L", "s", "valid", "lost")
+    __slots__ = ("k", "frame", "e", "L", "s", "valid", "lost", "depth")
 
     def __init__(self, k, stack, frame, s_star):
         self.k, self.frame, self.lost = k, frame, None
@@ -27,6 +27,8 @@ class _Measurement:
         except FeatureLost as exc:
             self.lost = exc
             return
+        # Z/Z* of the first feature that estimates it, read now: the feature keeps only its latest.
+        self.depth = next((f.depth_ratio for f in stack.features if f.estimates_depth), None)
         # Rows of optional features not measured: s = s*, L = 0, and marked so (None: all measured).
         self.valid = stack.valid(measured)
         self.e = stack.error(self.s, s_star)
@@ -174,8 +176,9 @@ def run(sim, progress=None) -> Log:
                 W = blocks[ref_block][1]
                 age = max(k - c.current.k for c in channels)
                 joints = robot.joints()
-                task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.J, blocks, s, s_star,
-                                 joints, valid)
+                depth = refc.current.depth
+                task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.current(L, W, depth),
+                                 blocks, s, s_star, joints, valid, depth)
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
                 # Checked before the robot and the log see them: a non-finite (or overflowing) value

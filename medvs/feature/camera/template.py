@@ -21,6 +21,7 @@ from .line import plane_in_camera
 from .moments import PatchParams, _MomentFeature
 from .point import point_interaction
 from .pose_source import geometry_pose
+from .relative_depth import relative_depth, track_homography
 
 __all__ = ["TemplateFeature"]
 
@@ -40,6 +41,9 @@ class TemplateParams(PatchParams):
                                description=f"largest frame-to-frame motion searched (px), {REFINE} … 1000")
     min_score: float = Field(0.6, gt=-1.0, le=1.0, description="lowest correlation of a match; below it "
                                                                "the target is lost")
+    warp: Literal["translation", "homography"] = Field(
+        "translation", description="translation: template matching; homography: ECC on the 8 parameters of "
+                                   "a plane's homography, which also gives the relative depth Z/Z* (Ott et al.)")
 
 
 def _pixel_centroid(m):
@@ -82,6 +86,15 @@ class TemplateFeature(_MomentFeature):
     centroid interaction of :class:`~medvs.feature.camera.moments.MomentCentroidFeature`
     (exact for an undistorted camera).
 
+    **Homography tracking** (``warp: homography``): instead of a translation,
+    the template is registered by the 8 parameters of a homography (ECC,
+    :func:`~medvs.feature.camera.relative_depth.track_homography`, started from
+    the previous frame's), so the patch may grow, shrink and tilt (the depth
+    changes of Ott et al.); ``s`` is the reference point mapped by it, and
+    :attr:`depth_ratio` is ``Z/Z*`` of that point
+    (:func:`~medvs.feature.camera.relative_depth.relative_depth`, exact for a
+    planar patch and the believed intrinsics, without lens distortion).
+
     Raises :class:`FeatureLost` when the patch is not visible in the grab
     frame, the best correlation is below ``min_score`` (occluded, out of the
     window, changed appearance), or the peak lies on the edge of the search
@@ -122,6 +135,8 @@ class TemplateFeature(_MomentFeature):
         self._grab_at = None   # (2,) px: template top-left corner in the grab frame
         self._at = None        # (2,) px: template top-left corner at the latest match
         self._coarse = None    # half-resolution template, for large templates
+        self._H = None         # (3, 3): template pixels → image pixels, latest (warp: homography)
+        self.estimates_depth = params.warp == "homography"
 
     def measure(self, frame):
         if frame.image is None:
@@ -131,8 +146,11 @@ class TemplateFeature(_MomentFeature):
             return xy, ("centroid", (centroid(m)[1], m, plane))
         if self._template is None:
             self._grab(frame)
-        uv = self._ref + self._match(frame.image) - self._grab_at
-        xy = frame.camera.normalize(uv[None, :])[0]
+        if self.estimates_depth:
+            xy = self._track(frame)
+        else:
+            uv = self._ref + self._match(frame.image) - self._grab_at
+            xy = frame.camera.normalize(uv[None, :])[0]
         n, d = plane_in_camera(geometry_pose(self.params.plane, frame, self._cTo_star), self.normal, self.point,
                                self.what)
         Z = d / (n[0] * xy[0] + n[1] * xy[1] + n[2])
@@ -167,6 +185,20 @@ class TemplateFeature(_MomentFeature):
                                          "(patch and surroundings share a grey level)")
         self._template, self._ref, self._grab_at, self._at = template, c, lo.astype(float), lo.astype(float)
         self._coarse = cv2.pyrDown(template) if min(template.shape) >= COARSE_MIN else None
+        self._H = np.array([[1.0, 0.0, lo[0]], [0.0, 1.0, lo[1]], [0.0, 0.0, 1.0]])
+
+    def _track(self, frame):
+        """``s`` from the homography of the patch, and :attr:`depth_ratio` ``Z/Z*`` of the tracked point."""
+        p = self.params
+        self._H = track_homography(self._template, _gray(frame.image), self._H, self.what, p.min_score)
+        K, Kinv = frame.camera.K, np.linalg.inv(frame.camera.K)
+        # Reference image pixels → current image pixels, then normalised coordinates.
+        shift = np.array([[1.0, 0.0, -self._grab_at[0]], [0.0, 1.0, -self._grab_at[1]], [0.0, 0.0, 1.0]])
+        Hn = Kinv @ self._H @ shift @ K
+        x_star = (Kinv @ (*self._ref, 1.0))[:2]
+        self.depth_ratio = relative_depth(Hn, x_star)
+        h = Hn @ (*x_star, 1.0)
+        return h[:2] / h[2]
 
     def _match(self, image):
         """Top-left corner (px, sub-pixel) of the best match within ±search_radius of the last one."""

@@ -1,0 +1,45 @@
+# Depth-change adaptation in flexible endoscopy (Ott et al. 2011, lecture 000 §4):
+# the setting of flexible_endoscope, but breathing also moves the stomach wall
+# along the optical axis (the depth swings between 28 and 40 mm, ±18 % about
+# its mean) and at 10–14 s the user pulls the endoscope back by 10 mm. The
+# lesion is tracked by a homography (ECC), which also gives its relative depth
+# Z/Z*; Ĵ's translational part is rescaled by it every frame, and the
+# repetitive memory is rescaled by the depth ratio between then and now.
+#   medvs run scenarios/flexible_endoscope_depth_change.yaml
+#   medvs run scenarios/flexible_endoscope_depth_change.yaml --set jacobian.depth=fixed \
+#       --set controller.depth_correction=false          # the same run without adaptation
+# What to observe: the homography's Z/Z* follows the true depth to a few 0.1 %;
+# without adaptation Ĵ is off by up to ~15 % and, after the user's withdrawal,
+# the memory replays the breathing at its old, larger image amplitude: the
+# image error grows several times until it has relearnt a period. With
+# adaptation only parallax remains.
+name: flexible_endoscope_depth_change
+description: flexible endoscope, breathing and a withdrawal along the optical axis, depth-adapted Ĵ and memory
+seed: 0
+phantom: stomach_wall
+device:
+  type: endoscope
+  mode: image
+  rate_hz: 25
+  pixel_noise: 0.2
+timing: {delay_frames: 1}
+robot:
+  type: flexible_endoscope
+  bending_length_mm: 40
+  max_joint_velocity: 1.0
+motion:
+  - {type: lujan, period: 4.0, amplitude_mm: 13.6, n: 1, direction: [0.5, 0.25, -1]}
+  - {type: drift, velocity_mm: [0, 0, -2.5], start_time: 10, end_time: 14}
+jacobian: {source: estimated, moves: 6, amplitude: 0.03, depth: homography}
+features:
+  - {type: template, marker: lesion, search_radius: 40, warp: homography}
+controller: {type: repetitive, lambda: 3.0, period: 4.0, depth_correction: true}
+controllers:
+  p: {type: p, lambda: 3.0}
+  repetitive: {type: repetitive, lambda: 3.0, period: 4.0, depth_correction: true}
+  repetitive_uncorrected: {type: repetitive, lambda: 3.0, period: 4.0}
+start:
+  cMo: {t_mm: [0, 0, 40], rpy_deg: [180, 0, 0]}
+desired:
+  cMo: {t_mm: [0, 0, 40], rpy_deg: [180, 0, 0]}
+run: {duration: 20, stop_error: 0, steady_after: 10}
