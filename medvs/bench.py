@@ -45,6 +45,11 @@ rcm_ibvs_step_us
 icaro_tick_us
     One 100 Hz control period of ICaRo (:func:`icaro_tick_time`): the ``bezier`` law
     (replanning at every 4th tick, a 25 Hz image) and the robot's ten 1 kHz PD steps.
+homography_depth_ms
+    One frame of the ``template`` feature with ``warp: homography`` (:func:`homography_depth_time`): ECC
+    on the 8 parameters of the lesion's homography (an 84×89 px patch of a rendered 320×240 image of
+    the stomach wall, the wall moving towards the camera), ``s`` and the relative depth Z/Z*. The
+    rendering is not counted.
 cli_run_quickstart_s
     Wall time of ``medvs run scenarios/quickstart.yaml`` as a whole process
     (``python -m medvs.cli``, into a temporary folder): interpreter start,
@@ -65,7 +70,7 @@ from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario", "breathing_scenario",
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
-           "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART"]
+           "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART", "homography_depth_time"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -406,6 +411,36 @@ def laser_spot_time(hits: int = 2000) -> float:
     return (time.perf_counter() - t0) / hits * 1e6
 
 
+def homography_depth_time(frames: int = 25) -> float:
+    """Mean wall time (ms) of one homography-tracking frame of the lesion, with its relative depth.
+
+    What ``medvs bench`` reports as ``homography_depth_ms``.
+
+    Examples
+    --------
+    >>> homography_depth_time(3) > 0
+    True
+    """
+    import numpy as np
+
+    from .feature.camera.template import TemplateFeature
+    from .geometry import T_from_pose
+    from .modality.camera.endoscope import Endoscope, EndoscopeParams
+    from .phantom import load_phantom
+
+    phantom = load_phantom("stomach_wall")
+    camera = Endoscope(EndoscopeParams(mode="image"), phantom, np.random.default_rng(0))
+    feature = TemplateFeature(TemplateFeature.Params(marker="lesion", warp="homography"), phantom)
+    # The wall comes 0.4 mm closer and slides 0.1 mm a frame (a breathing 12 mm along the optical axis).
+    views = [camera.acquire(T_from_pose([1e-4 * k, 0, 0.04 - 4e-4 * k], [math.pi, 0, 0]), 0.0)
+             for k in range(frames + 1)]
+    feature.measure(views[0])   # grabs the template
+    t0 = time.perf_counter()
+    for frame in views[1:]:
+        feature.measure(frame)
+    return (time.perf_counter() - t0) / frames * 1e3
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -430,6 +465,7 @@ def run_benchmarks(repeat=5) -> dict:
         "laser_spot_us": round(statistics.median(laser_spot_time() for _ in range(repeat)), 1),
         "icaro_tick_us": round(statistics.median(icaro_tick_time() for _ in range(repeat)), 1),
         "compare_breathing_s": round(statistics.median(_compare_time() for _ in range(max(1, repeat // 2))), 2),
+        "homography_depth_ms": round(statistics.median(homography_depth_time() for _ in range(repeat)), 2),
         "cli_run_quickstart_s": round(cli_time("run", QUICKSTART, "--out", "out", "--force", "-q",
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
         "cli_validate_s": round(cli_time("validate", QUICKSTART, "-q", repeat=repeat), 2)

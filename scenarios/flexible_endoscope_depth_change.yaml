@@ -1,18 +1,18 @@
 # Depth-change adaptation in flexible endoscopy (Ott et al. 2011, lecture 000 §4):
 # the setting of flexible_endoscope, but breathing also moves the stomach wall
-# along the optical axis (the depth swings between 28 and 40 mm, ±18 % about
-# its mean) and at 10–14 s the user pulls the endoscope back by 10 mm. The
-# lesion is tracked by a homography (ECC), which also gives its relative depth
-# Z/Z*; Ĵ's translational part is rescaled by it every frame, and the
-# repetitive memory is rescaled by the depth ratio between then and now.
+# along the optical axis (the depth swings between 28 and 40 mm, Z/Z* up to
+# 1.43) and at 10–14 s the user pulls the endoscope back by 10 mm (Z/Z* up to
+# 1.78). The lesion is tracked by a homography (ECC), which also gives its
+# relative depth Z/Z*; Ĵ's translational part is rescaled by it every frame,
+# and the repetitive memory by the depth ratio between then and now.
 #   medvs run scenarios/flexible_endoscope_depth_change.yaml
 #   medvs run scenarios/flexible_endoscope_depth_change.yaml --set jacobian.depth=fixed \
 #       --set controller.depth_correction=false          # the same run without adaptation
-# What to observe: the homography's Z/Z* follows the true depth to a few 0.1 %;
-# without adaptation Ĵ is off by up to ~15 % and, after the user's withdrawal,
-# the memory replays the breathing at its old, larger image amplitude: the
-# image error grows several times until it has relearnt a period. With
-# adaptation only parallax remains.
+# What to observe: the homography's Z/Z* follows the true depth to 0.7 %; the
+# adapted Ĵ stays within 1 % of the true Jacobian, the fixed one is off by up
+# to 17 % (25 % after the withdrawal). After the withdrawal the uncorrected
+# memory replays the breathing at its old, larger image amplitude: the steady
+# RMS image error (10–20 s) is 0.0072 without adaptation, 0.0042 with it.
 name: flexible_endoscope_depth_change
 description: flexible endoscope, breathing and a withdrawal along the optical axis, depth-adapted Ĵ and memory
 seed: 0

@@ -8,25 +8,10 @@ from medvs.controller.repetitive import Repetitive, RepetitiveParams
 from medvs.scenario.load import load_scenario
 from medvs.sim.acquire import acquire
 from medvs.sim.build import build
-from medvs.sim.jacobian import JacobianEstimator
+from medvs.sim.jacobian import JacobianEstimator, point_jacobian_fd
 
 SCENARIO = "scenarios/flexible_endoscope_depth_change.yaml"
 PERIOD = 4.0
-
-
-def _true_jacobian(sim, t, oP, h=1e-6):
-    """``∂s/∂q`` of the object point ``oP`` by central differences of the simulator's kinematics and projection."""
-    robot, q0 = sim.robot, sim.robot.q.copy()
-
-    def s_of(q):
-        robot.q = q
-        _, cTo = sim.world.poses(sim.layout.reference, t)
-        X = cTo[:3, :3] @ oP + cTo[:3, 3]
-        return X[:2] / X[2]
-
-    cols = [(s_of(q0 + h * d) - s_of(q0 - h * d)) / (2 * h) for d in np.eye(2)]
-    robot.q = q0
-    return np.column_stack(cols)
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +37,7 @@ def cycle():
         s, data, _ = sim.stack.measure_available(acquire(dev, k, cTo, sim.world))
         L, W = sim.stack.interaction(data, None), sim.world.W_hat(sim.layout.reference)
         Z = (cTo[:3, :3] @ oP + cTo[:3, 3])[2]
-        rows.append((Z / Z_star, feature.depth_ratio, _true_jacobian(sim, t, oP), est.current(L, W, feature.depth_ratio),
+        rows.append((Z / Z_star, feature.depth_ratio, point_jacobian_fd(sim, t, oP), est.current(L, W, feature.depth_ratio),
                      fixed.current(L, W, None)))
     return rows
 

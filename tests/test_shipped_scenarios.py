@@ -161,6 +161,11 @@ CLAIMS = {
     "icaro_pbvs_vs_ibvs_moving_target": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
     and m["convergence_time_s"] > 3.0
     and m["path_ratio"] > 1.1,
+    # The depth-adapted Ĵ and memory against the same run without them: 0.0042 vs 0.0072 over 10–20 s
+    # (a withdrawal of 10 mm at 10–14 s, the memory replaying the breathing at its old image amplitude).
+    "flexible_endoscope_depth_change": lambda m: m["status"] == "completed" and 1.4 * m["tracking_rms_error"]
+    < shipped("flexible_endoscope_depth_change", "jacobian.depth=fixed",
+              "controller.depth_correction=false").metrics["tracking_rms_error"],
 }
 
 

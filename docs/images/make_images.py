@@ -137,6 +137,11 @@ IMAGES = {
     **_plots("icaro_pbvs_vs_ibvs", "velocity.png", "image_trajectories.png"),
     **_plots("icaro_pbvs_vs_ibvs_fast", "velocity.png"),
     **_plots("icaro_pbvs_vs_ibvs_moving_target", "trajectory_3d.png"),
+    **_plots("flexible_endoscope_depth_change", "error_norm.png"),
+    "flexible_endoscope_depth_change/error_norm_fixed.png": (
+        _run("flexible_endoscope_depth_change", "jacobian.depth=fixed", "controller.depth_correction=false"),
+        "out/plots/error_norm.png"),
+    **_script("flexible_endoscope_depth_change", "depth_jacobian.png"),
 }
 
 

@@ -359,4 +359,7 @@ def _build(scn, base_dir, file):
         except ConfigError as exc:
             raise exc.moved(file, exc.path) from None
         sim.jacobian = JacobianEstimator(J, scn.jacobian)
+        if scn.jacobian.depth == "homography" and not any(f.estimates_depth for f in stack.features):
+            raise ConfigError(file, "jacobian.depth", "fixed, or a feature that estimates the relative depth "
+                              "(template with warp: homography)", "homography")
     return sim

@@ -28,7 +28,7 @@ from ..errors import ConfigError, FeatureLost
 from ..scenario.model import JacobianSpec
 from .acquire import acquire
 
-__all__ = ["JacobianEstimator", "estimate_jacobian"]
+__all__ = ["JacobianEstimator", "estimate_jacobian", "point_jacobian_fd"]
 
 
 def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
@@ -90,6 +90,50 @@ def estimate_jacobian(sim, spec: JacobianSpec, rng) -> np.ndarray:
         dR.append(delta)
         move(-delta)
     return np.array(dF).T @ np.linalg.pinv(np.array(dR).T)
+
+
+def point_jacobian_fd(sim, t, oP, h=1e-6) -> np.ndarray:
+    """The true ``∂s/∂q`` of a phantom point's image, by central differences, shape (2, ndof).
+
+    The simulator's own kinematics (the commanded robot's joints ``q`` moved by
+    ``±h``) and pinhole projection ``s = (X/Z, Y/Z)`` of the point in the
+    reference device's frame, the phantom at its pose at ``t``: the truth an
+    estimated or adapted Ĵ is checked against. The joints are restored.
+
+    Parameters
+    ----------
+    sim : Simulation
+        With a commanded robot that has joints ``q`` (rad).
+    t : float
+        Time (s) of the phantom pose.
+    oP : array_like, shape (3,)
+        The point in the phantom frame (m).
+    h : float
+        Step (rad).
+
+    Examples
+    --------
+    >>> from medvs.bench import QUICKSTART
+    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.sim.build import build
+    >>> path = QUICKSTART.parent / "flexible_endoscope.yaml"        # ℓ = 40 mm, the wall at Z = 40 mm
+    >>> sim = build(load_scenario(path, ["device.mode=ideal"]), path.parent)
+    >>> np.round(point_jacobian_fd(sim, 0.0, [0.0, 0.0, 0.0]), 1) + 0.0   # ≈ (1 + ℓ/2Z) × a quarter turn
+    array([[ 0. , -1.5],
+           [ 1.5,  0. ]])
+    """
+    robot, q0 = sim.robot, sim.robot.q.copy()
+
+    def s_of(q):
+        robot.q = q
+        X = sim.world.poses(sim.layout.reference, t)[1] @ (*oP, 1.0)
+        return X[:2] / X[2]
+
+    try:
+        cols = [(s_of(q0 + h * d) - s_of(q0 - h * d)) / (2 * h) for d in np.eye(len(q0))]
+    finally:
+        robot.q = q0
+    return np.column_stack(cols)
 
 
 #: longest wait (ticks) for the velocity loop to settle after an exploratory motion
