@@ -5,6 +5,7 @@ import pytest
 
 from medvs.controller.base import TaskState
 from medvs.controller.repetitive import Repetitive, RepetitiveParams
+from medvs.errors import ConfigError
 from medvs.scenario.load import load_scenario
 from medvs.sim.acquire import acquire
 from medvs.sim.build import build
@@ -81,3 +82,16 @@ def test_repetitive_depth_correction_is_equivariant():
     seen = e0 / rho[:, None]
     np.testing.assert_allclose(demands(True, seen, rho) * rho[:, None], c0, rtol=0, atol=1e-12)
     assert np.max(np.abs(demands(False, seen, rho) * rho[:, None] - c0)) > 0.1
+
+
+@pytest.mark.parametrize("overrides", [["device.mode=ideal"], ["features.0.warp=translation"]])
+def test_depth_update_without_a_depth_estimate_is_refused_at_build(overrides):
+    with pytest.raises(ConfigError) as exc:
+        build(load_scenario(SCENARIO, overrides), ".")
+    assert exc.value.path == "jacobian.depth"
+
+
+def test_depth_update_excludes_broyden():
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(SCENARIO, ["jacobian.broyden=true"])
+    assert "jacobian" in str(exc.value)

@@ -359,7 +359,9 @@ def _build(scn, base_dir, file):
         except ConfigError as exc:
             raise exc.moved(file, exc.path) from None
         sim.jacobian = JacobianEstimator(J, scn.jacobian)
-        if scn.jacobian.depth == "homography" and not any(f.estimates_depth for f in stack.features):
+        # The exploration measured through the loop's path: a feature that estimates the depth has one now.
+        if scn.jacobian.depth == "homography" and all(f.depth_ratio is None for f in stack.features):
             raise ConfigError(file, "jacobian.depth", "fixed, or a feature that estimates the relative depth "
-                              "(template with warp: homography)", "homography")
+                              "(template with warp: homography, on rendered images: device mode image)",
+                              "homography")
     return sim
