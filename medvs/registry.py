@@ -46,6 +46,7 @@ INDEX = {
         "slice": "slice.scanner",
         "us2d": "ultrasound.us2d",
         "us3d": "ultrasound.us3d",
+        "confocal": "confocal.probe",
     },
     "feature": {
         "annulus": "camera.annulus",
@@ -81,6 +82,7 @@ INDEX = {
         "us_speckle_inplane": "ultrasound.speckle_track",
         "us_target_angle": "ultrasound.confidence",
         "visible_centroid": "camera.visible_centroid",
+        "confocal_position": "confocal.position",
     },
     "controller": {
         "bezier": "bezier",
@@ -94,6 +96,7 @@ INDEX = {
         "predictive": "predictive",
         "repetitive": "repetitive",
         "smith": "smith",
+        "tracking": "tracking",
     },
     "robot": {
         "arm": "arm",
