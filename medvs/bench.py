@@ -406,6 +406,36 @@ def laser_spot_time(hits: int = 2000) -> float:
     return (time.perf_counter() - t0) / hits * 1e6
 
 
+def confocal_step_time(steps: int = 200) -> float:
+    """Mean wall time (ms) of one mosaicking step: a confocal image and its phase correlation, integrated.
+
+    What ``medvs bench`` reports as ``confocal_step_ms`` (target ≤ 5 ms): the probe runs along a circle
+    of 0.4 mm at 16 px a frame on the 240 px default probe, noise on.
+
+    Examples
+    --------
+    >>> confocal_step_time(5) > 0
+    True
+    """
+    import numpy as np
+
+    from .feature.confocal.position import ConfocalPositionFeature
+    from .geometry import T_from_pose
+    from .modality.confocal.probe import Confocal, ConfocalParams
+    from .phantom import load_phantom
+
+    ph = load_phantom("stomach_wall")
+    probe = Confocal(ConfocalParams(tissue_size=0.002), ph, np.random.default_rng(0))
+    feature = ConfocalPositionFeature(ConfocalPositionFeature.Params(), ph)
+    poses = [T_from_pose([-4e-4 * math.cos(a), 4e-4 * math.sin(a), 0], [math.pi, 0, 0])
+             for a in np.arange(steps) * 0.083]
+    feature.set_desired(probe.acquire(poses[0], 0.0))
+    t0 = time.perf_counter()
+    for k, cTo in enumerate(poses):
+        feature.measure(probe.acquire(cTo, k / 30))
+    return (time.perf_counter() - t0) / steps * 1e3
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -434,4 +464,5 @@ def run_benchmarks(repeat=5) -> dict:
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
         "cli_validate_s": round(cli_time("validate", QUICKSTART, "-q", repeat=repeat), 2)
         if QUICKSTART.is_file() else None,
+        "confocal_step_ms": round(statistics.median(confocal_step_time() for _ in range(repeat)), 2),
     }

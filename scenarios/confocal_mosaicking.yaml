@@ -1,7 +1,7 @@
 # Confocal mosaicking (Rosa et al. 2013, lecture 000 §4): a confocal probe in
 # contact (0.5 mm field of view, 240 px) scans a spiral 2.4 mm across on a
 # tissue that drifts under it (quasi-static tissue and holder deformation,
-# 40 µm/s). The probe's motion on the tissue is measured by phase correlation
+# 67 µm/s). The probe's motion on the tissue is measured by phase correlation
 # of its images and integrated; the frames are pasted where it says.
 #   medvs compare scenarios/confocal_mosaicking.yaml --controllers robot_alone,vs
 # What to observe (mosaic.png, scan_path.png, mosaic.json): the robot alone
@@ -18,7 +18,7 @@ device: {type: confocal, rate_hz: 30, fov_mm: 0.5, image_px: 240, mosaic_radius_
 mount: {type: eye_in_hand}
 robot: {type: ideal}
 motion:
-  - {type: drift, velocity: [4.0e-5, 2.0e-5, 0]}
+  - {type: drift, velocity: [6.0e-5, 3.0e-5, 0]}
 features:
   - {type: confocal_position}
 controller: &vs

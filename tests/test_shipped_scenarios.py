@@ -161,6 +161,11 @@ CLAIMS = {
     "icaro_pbvs_vs_ibvs_moving_target": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
     and m["convergence_time_s"] > 3.0
     and m["path_ratio"] > 1.1,
+    # Confocal mosaicking (coverage and holes: tests/test_confocal.py): the spiral takes about its area over
+    # pitch × speed, π (1.2 mm)² / (0.4 mm × 1 mm/s) = 11.3 s, and the probe runs at the reference's 1 mm/s plus
+    # what the PI adds against the 67 µm/s drift.
+    "confocal_mosaicking": lambda m: m["status"] == "completed"
+    and abs(m["controller_info"]["reference_duration_s"] / 11.31 - 1) < 0.02 and m["max_linear_velocity_mm_s"] < 1.2,
 }
 
 
