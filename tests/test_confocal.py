@@ -14,7 +14,7 @@ from medvs.modality.confocal.mosaic import coverage_maps
 from medvs.modality.confocal.probe import Confocal, ConfocalParams
 from medvs.phantom import load_phantom
 
-from shipped import shipped
+from shipped import SCENARIOS, shipped
 
 DOWN = T_from_pose([0, 0, 0], [math.pi, 0, 0])     # the probe on the mucosa, looking into it
 
@@ -134,3 +134,34 @@ def test_feedforward_and_pi_keep_the_spiral_on_the_drifting_tissue_and_the_robot
     # alone misses a crescent of the planned disc and leaves gaps between turns; VS covers it all.
     assert vs["coverage_pct"] > 99.0 and vs["hole_pct"] < 0.5
     assert alone["coverage_pct"] < 90.0 and alone["hole_pct"] > 1.0
+
+
+def test_the_robot_alone_leaves_the_whole_drift_in_the_error_and_the_pi_its_ramp_transient_only():
+    """The drift (60, 30) µm/s is a ramp d = v t in the tracking error: the robot alone keeps all of it,
+    max |v| T and RMS |v| T/√3 over [0, T]; the PI with the robot's integrator, (s + 1)² for λ = 2, ki = 1,
+    leaves e(t) = v t e^(−t): a peak v/e at 1 s, then none."""
+    v = math.hypot(6e-5, 3e-5)
+    alone = shipped("confocal_mosaicking", "controller.lambda=0", "controller.ki=0").metrics
+    T = alone["simulated_time_s"]
+    info = alone["controller_info"]
+    assert info["tracking_error_max"] == pytest.approx(v * T, rel=0.03)
+    assert info["tracking_error_rms"] == pytest.approx(v * T / math.sqrt(3), rel=0.03)
+    vs = shipped("confocal_mosaicking").metrics["controller_info"]
+    # Beyond the peak: the dead reckoning's few µm and the feedforward's held command along the curve.
+    assert 0.8 * v / math.e < vs["tracking_error_max"] < v / math.e + 15e-6
+    assert vs["tracking_error_rms"] < 0.05 * info["tracking_error_rms"]
+
+
+@pytest.mark.parametrize("overrides, field, words", [
+    (["features=[{type: confocal_position}, {type: confocal_position}]"], "controller.reference", "2 rows"),
+    (["device.tissue_size_mm=20", "device.image_px=512"], "device", "8192 px"),
+])
+def test_a_task_the_spiral_cannot_fit_and_a_tile_too_large_are_refused_with_their_field(overrides, field, words):
+    from medvs.errors import ConfigError
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+
+    path = SCENARIOS / "confocal_mosaicking.yaml"
+    with pytest.raises(ConfigError) as exc:
+        build(load_scenario(path, overrides), path.parent, str(path))
+    assert exc.value.path == field and words in str(exc.value)

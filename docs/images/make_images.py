@@ -138,6 +138,7 @@ IMAGES = {
     **_plots("icaro_pbvs_vs_ibvs_fast", "velocity.png"),
     **_plots("icaro_pbvs_vs_ibvs_moving_target", "trajectory_3d.png"),
     **_script("confocal_mosaicking", "mosaics.png", "paths.png"),
+    "confocal_mosaicking/snapshot_start.png": (("medvs snapshot scenarios/confocal_mosaicking.yaml",), "out/view.png"),
 }
 
 

@@ -148,6 +148,16 @@ class TaskLawParams(StrictModel):
         """
         return []
 
+    def task_problems(self, dim: int) -> list:
+        """What in these options does not fit a task of ``dim`` rows, as ``(field, expected, found)``.
+
+        Examples
+        --------
+        >>> TaskLawParams().task_problems(8)
+        []
+        """
+        return []
+
     @model_validator(mode="after")
     def _lm_needs_mu(self):
         if self.inversion == "lm" and self.mu <= 0:

@@ -37,6 +37,19 @@ class TrackingParams(PIParams):
     ki: NonNegFloat = Field(4.0, description="integral gain (1/s²): C(z) = λ + ki Te / (z − 1)")
     reference: SpiralReference = Field(description="the reference r(t) of s − s*, in feature units (2 rows)")
 
+    def task_problems(self, dim):
+        """The spiral is 2-D: a task of 2 rows (a position in a plane).
+
+        Examples
+        --------
+        >>> TrackingParams(reference={"pitch": 1e-3, "speed": 1e-3, "radius": 1e-2}).task_problems(4)[0][1]
+        "a task of 2 rows (the spiral's plane), as one 'confocal_position' gives"
+        """
+        if dim == 2:
+            return []
+        return [("reference", "a task of 2 rows (the spiral's plane), as one 'confocal_position' gives",
+                 f"{dim} rows")]
+
 
 @register("controller", "tracking")
 class Tracking(ProportionalIntegral):
@@ -65,15 +78,24 @@ class Tracking(ProportionalIntegral):
     Params = TrackingParams
 
     def reset(self, dt=1.0, delay=0, dim=0, ndof=0, dynamics=None):
-        if dim not in (0, 2):   # 0: reset before the task is known
-            raise ValueError(f"the tracking law's spiral is 2-D: the task has {dim} rows, not 2")
         super().reset(dt, delay, dim, ndof, dynamics)
+        self._sq, self._max, self._n = 0.0, 0.0, 0
 
     def demand(self, task):
         r, r_dot = self.params.reference.at(task.t)
-        return self.demand_from(task.e - r) - r_dot
+        e_r = task.e - r
+        sq = float(e_r @ e_r)
+        self._sq, self._max, self._n = self._sq + sq, max(self._max, sq), self._n + 1
+        return self.demand_from(e_r) - r_dot
 
     def info(self) -> dict:
-        """The reference's duration (s): when the spiral reaches its outer radius."""
+        """The reference's duration (s), when the spiral reaches its outer radius, and the RMS and largest
+        *measured* tracking error ``‖e − r‖`` over the run (feature units: m for a position).
+
+        The run's ``e = s − s*`` is the offset from the start, which the reference moves; this is the error
+        the law acts on.
+        """
         ref = self.params.reference
-        return {"reference_duration_s": spiral_length(ref.pitch, ref.radius) / ref.speed}
+        n = max(self._n, 1)
+        return {"reference_duration_s": spiral_length(ref.pitch, ref.radius) / ref.speed,
+                "tracking_error_rms": (self._sq / n) ** 0.5, "tracking_error_max": self._max ** 0.5}

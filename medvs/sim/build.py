@@ -138,7 +138,8 @@ def _check_controller(scn, robot, devices, stack, file):
     for path, params in [("controller", scn.controller)] + [(f"controllers.{k}", v)
                                                             for k, v in scn.controllers.items()]:
         every = max(d.clock.every for d in devices.values())
-        problems = params.setup_problems(robot.ndof, every) + params.robot_problems(robot.joints())
+        problems = (params.setup_problems(robot.ndof, every) + params.robot_problems(robot.joints())
+                    + params.task_problems(stack.dim))
         if problems:  # the first, as for any other field
             field, expected, found = problems[0]
             raise ConfigError(file, f"{path}.{field}", expected, found)

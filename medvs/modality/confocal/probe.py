@@ -5,7 +5,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ...geometry import inverse
 from ...registry import register
@@ -63,6 +63,14 @@ class ConfocalParams(DeviceParams):
                                  description="radius of the planned mosaic around the first image (m): its "
                                              "coverage and holes are counted inside")
 
+    @model_validator(mode="after")
+    def _tile(self):
+        side = round(self.tissue_size * self.image_px / self.fov)
+        if side > MAX_TILE_PX:
+            raise ValueError(f"tissue_size / (fov / image_px) ≤ {MAX_TILE_PX} px (4 B each), not {side}: a "
+                             "smaller tile, a wider field of view or fewer pixels")
+        return self
+
 
 @register("modality", "confocal")
 class Confocal(Modality):
@@ -94,8 +102,6 @@ class Confocal(Modality):
         n = params.image_px
         self.pixel_size = params.fov / n
         side = int(round(params.tissue_size / self.pixel_size))
-        if side > MAX_TILE_PX:
-            raise ValueError(f"tissue_size / (fov / image_px) = {side} px > {MAX_TILE_PX}")
         self.tile = cell_texture(side, params.cell_size / self.pixel_size, rng)
         c = (n - 1) / 2.0
         yy, xx = np.mgrid[:n, :n]
