@@ -16,8 +16,12 @@ by ``−δ (du, dv)`` (m, ``δ`` the pixel size) since the key image, and
 the desired image with its centre as origin. The key image is renewed when the
 shift exceeds ``keyframe_shift`` × the correlated side: fewer, larger steps
 than frame-to-frame integration, so the random error of each correlation adds
-up over fewer terms (a random walk: σ√k after k renewals). It is still dead
-reckoning: nothing bounds the error, which grows with the path.
+up over fewer terms (a random walk: σ√k after k renewals). Only the shift at a
+renewal is kept, and it is refined first: the Hann window weights the moved
+pattern unevenly and biases a shift towards zero (≈ 0.4 %, 0.17 px at 42 px,
+a scale error of the whole mosaic), so the frame is moved back by the shift
+(``cv2.warpAffine``, bilinear) and correlated again, and what remains is added.
+It is still dead reckoning: nothing bounds the error, which grows with the path.
 
 **Interaction.** For a probe translating parallel to the image plane with its
 axes fixed on the tissue (the 2-DOF PBVS of the lecture), the probe's centre
@@ -138,10 +142,23 @@ class ConfocalPositionFeature(Feature):
         if response < self.params.min_response:
             raise FeatureLost("confocal image", f"phase correlation peak {response:.3f} < min_response "
                                                 f"{self.params.min_response:g} (too little tissue in common)")
-        p = self._p_key - frame.pixel_size * shift
         if np.max(np.abs(shift)) > self.params.keyframe_shift * len(img):
+            shift = shift + self._residual(frame, shift)
+            p = self._p_key - frame.pixel_size * shift
             self._key, self._p_key = img, p
-        return p, response
+            return p, response
+        return self._p_key - frame.pixel_size * shift, response
+
+    def _residual(self, frame, shift):
+        """What remains of the shift once the frame is moved back by it (bilinear): the window's bias removed."""
+        import cv2
+
+        n = len(frame.image)
+        M = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]]])
+        back = cv2.warpAffine(frame.image, M, (n, n), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        m = len(self._key)
+        a = (n - m) // 2
+        return image_shift(self._key, np.ascontiguousarray(back[a:a + m, a:a + m]), self._window)[0]
 
     def interaction(self, data):
         L = np.zeros((2, 6))

@@ -131,7 +131,10 @@ class Confocal(Modality):
         M = np.hstack([A, b[:, None]])
         img = cv2.warpAffine(self.tile, M, (n, n), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
         if p.noise > 0 and not ideal:
-            img += p.noise * self.rng.standard_normal((n, n), dtype=np.float32)
+            # OpenCV's generator, seeded from the device's stream (same seed, same images): 4 times
+            # numpy's standard_normal on 240² pixels, half the step's budget.
+            cv2.setRNGSeed(int(self.rng.integers(2 ** 31)))
+            img += cv2.randn(np.empty((n, n), np.float32), 0.0, p.noise)
         img *= self.mask
         return ConfocalFrame(t, cTo, img, d)
 
