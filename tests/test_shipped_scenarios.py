@@ -166,6 +166,11 @@ CLAIMS = {
     "flexible_endoscope_depth_change": lambda m: m["status"] == "completed" and 1.4 * m["tracking_rms_error"]
     < shipped("flexible_endoscope_depth_change", "jacobian.depth=fixed",
               "controller.depth_correction=false").metrics["tracking_rms_error"],
+    # Confocal mosaicking (coverage and holes: tests/test_confocal.py): the spiral takes about its area over
+    # pitch × speed, π (1.2 mm)² / (0.4 mm × 1 mm/s) = 11.3 s, and the probe runs at the reference's 1 mm/s plus
+    # what the PI adds against the 67 µm/s drift.
+    "confocal_mosaicking": lambda m: m["status"] == "completed"
+    and abs(m["controller_info"]["reference_duration_s"] / 11.31 - 1) < 0.02 and m["max_linear_velocity_mm_s"] < 1.2,
 }
 
 

@@ -142,6 +142,8 @@ IMAGES = {
         _run("flexible_endoscope_depth_change", "jacobian.depth=fixed", "controller.depth_correction=false"),
         "out/plots/error_norm.png"),
     **_script("flexible_endoscope_depth_change", "depth_jacobian.png"),
+    **_script("confocal_mosaicking", "mosaics.png", "paths.png"),
+    "confocal_mosaicking/snapshot_start.png": (("medvs snapshot scenarios/confocal_mosaicking.yaml",), "out/view.png"),
 }
 
 
