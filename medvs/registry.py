@@ -94,6 +94,7 @@ INDEX = {
         "predictive": "predictive",
         "repetitive": "repetitive",
         "smith": "smith",
+        "gpc": "gpc",
     },
     "robot": {
         "arm": "arm",

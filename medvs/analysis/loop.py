@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-__all__ = ["plant_tf", "sensitivity", "closed_loop_poles", "margins", "delay_stability_bound", "frequency_response",
+__all__ = ["plant_tf", "sensitivity", "seen_poles", "verdict", "HIDDEN_TOL", "UNIT_TOL", "margins", "delay_stability_bound", "frequency_response",
            "simulate_channel"]
 
 
@@ -77,17 +77,75 @@ def sensitivity(C, G):
     return control.feedback(1, C * G)
 
 
-def closed_loop_poles(C, G):
-    """Poles of the closed loop ``C G / (1 + C G)``, from a state-space realisation.
+#: A mode whose normalised coupling to the disturbance or to the error is below this is one the error never
+#: sees. Rounding leaves a hidden mode's coupling near eps times the eigenvector's conditioning (1e-17 for the
+#: predictor's unit mode on endoscope_breathing); the weakest coupling of a mode that shows is 1e-3 or more
+#: on the shipped loops. 1e-8 sits between, 5 decades from either.
+HIDDEN_TOL = 1e-8
+#: A pole this close to the unit circle is on it (marginal). Rounding moves a simple eigenvalue by about
+#: eps ‖A‖ (1e-15) and a double one by √eps (1e-8); the slowest true pole of a shipped loop, a repetitive
+#: memory at 500 Hz, is 5e-5 inside (0.98^(1/417)).
+UNIT_TOL = 1e-7
 
-    Eigenvalues of the closed-loop state matrix: python-control's
-    ``feedback`` of two high-order transfer functions (a repetitive controller
-    has order N) can report spurious poles; the state-space loop has none.
+
+def seen_poles(C, G, tol=HIDDEN_TOL):
+    """Closed-loop poles of the modes the error sees, and those of the modes it never sees.
+
+    The minimal realisation of ``S = 1 / (1 + C G)`` (disturbance → error),
+    by the modal (PBH) test on the state-space closed loop: a pole whose right
+    eigenvector the error row does not see, or whose left eigenvector the
+    disturbance column does not reach, is removed. State space, because
+    python-control's ``feedback`` of two high-order transfer functions (a
+    repetitive law has order N) can report spurious poles; the modal test,
+    because python-control's ``minreal`` needs slycot for a state space, and
+    on a transfer function it cancels polynomial roots, whose rounding near
+    z = 1 (3e-7 for the predictor on ``endoscope_breathing``) exceeds any
+    tolerance that keeps slow true poles.
+
+    Parameters
+    ----------
+    C, G : control.TransferFunction or control.StateSpace
+        The law and the plant, discrete, SISO.
+    tol : float
+        Normalised coupling below which a mode is hidden (:data:`HIDDEN_TOL`).
+
+    Returns
+    -------
+    seen, hidden : ndarray of complex
+
+    Examples
+    --------
+    >>> import control
+    >>> C = control.ss([[1.0]], [[1.0]], [[0.0]], [[0.5]], 0.1)      # an accumulator the output ignores
+    >>> seen, hidden = seen_poles(C, plant_tf(0.1))
+    >>> np.round(np.abs(seen), 6).tolist(), np.round(np.abs(hidden), 6).tolist()   # 1 − 0.5 Te, and the z = 1
+    ([0.95], [1.0])
     """
     import control
+    from scipy.linalg import eig
 
-    T = control.feedback(control.ss(C) * control.ss(G))
-    return np.linalg.eigvals(np.asarray(T.A, dtype=float))
+    S = control.feedback(1, control.ss(C) * control.ss(G))
+    A, B, Co = (np.asarray(M, dtype=float) for M in (S.A, S.B, S.C))
+    if A.size == 0:
+        return np.zeros(0, complex), np.zeros(0, complex)
+    poles, W, V = eig(A, left=True, right=True)
+    seen_out = np.abs(Co @ V)[0] / (np.linalg.norm(Co) * np.linalg.norm(V, axis=0))
+    reached = np.abs(W.conj().T @ B)[:, 0] / (np.linalg.norm(B) * np.linalg.norm(W, axis=0))
+    keep = (seen_out > tol) & (reached > tol)
+    return poles[keep], poles[~keep]
+
+
+def verdict(rho, tol=UNIT_TOL):
+    """``stable`` (ρ < 1 − tol), ``marginal`` (|ρ − 1| ≤ tol) or ``unstable`` for the largest pole modulus ρ.
+
+    Examples
+    --------
+    >>> verdict(0.99995), verdict(1.0 + 1e-12), verdict(1.001)
+    ('stable', 'marginal', 'unstable')
+    """
+    if rho < 1.0 - tol:
+        return "stable"
+    return "marginal" if rho <= 1.0 + tol else "unstable"
 
 
 def frequency_response(sys, freqs_hz, dt):

@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from .. import __version__
-from .loop import closed_loop_poles, delay_stability_bound, frequency_response, margins, plant_tf
+from .loop import UNIT_TOL, delay_stability_bound, frequency_response, margins, plant_tf, seen_poles, verdict
 
 __all__ = ["analyze", "loop_analysis"]
 
@@ -32,8 +32,10 @@ def loop_analysis(ctrl, dt, delay, dynamics, harmonics_hz):
     -------
     dict
         ``gain_margin_db``, ``phase_margin_deg``, ``modulus_margin`` (1 / max |S|), ``crossover_hz``,
-        ``max_pole_modulus``, ``stable``, ``S_at_harmonics`` (|S| at each
-        harmonic), and ``C``, ``G`` (python-control transfer functions).
+        ``max_pole_modulus`` (of the modes the error sees), ``stability``
+        (``stable``, ``marginal`` or ``unstable``, :func:`~medvs.analysis.loop.verdict`),
+        ``hidden_poles`` (the modes it never sees, removed), ``S_at_harmonics``
+        (|S| at each harmonic), and ``C``, ``G`` (python-control transfer functions).
     """
     C = ctrl.loop_controller(dt)
     G = plant_tf(dt, delay, dynamics)
@@ -43,14 +45,15 @@ def loop_analysis(ctrl, dt, delay, dynamics, harmonics_hz):
     f = np.unique(np.concatenate([np.logspace(-3, math.log10(nyq), 6000), np.linspace(nyq / 6000, nyq, 6000),
                                   harmonics_hz]))
     m = margins(frequency_response(C, f, dt) * frequency_response(G, f, dt), f)
-    poles = closed_loop_poles(C, G)
+    # A mode the error never sees (the predictor's own-motion accumulator and bias drifting together,
+    # at z = 1) says nothing of the loop's stability: judged on the minimal realisation, strictly.
+    poles, hidden = seen_poles(C, G)
     rho = float(np.max(np.abs(poles))) if len(poles) else 0.0
     return {
         **m,
         "max_pole_modulus": rho,
-        # The predictor's own-motion accumulator and its bias state make a mode at
-        # exactly z = 1 that the error never sees; only poles beyond it are unstable.
-        "stable": rho < 1.0 + 1e-6,
+        "stability": verdict(rho),
+        "hidden_poles": hidden.tolist(),
         "S_at_harmonics": np.abs(s_response(C, G, harmonics_hz, dt)).tolist() if harmonics_hz else [],
         "C": C,
         "G": G,
@@ -107,6 +110,9 @@ def analyze(args) -> int:
     return 0
 
 
+_VERDICT = {"stable": "yes", "marginal": "marginal", "unstable": "NO"}
+
+
 def _fmt(x, digits=3):
     return "—" if x is None else f"{x:.{digits}g}"
 
@@ -122,11 +128,16 @@ def _table(rows, harmonics):
             continue
         body.append([name, _fmt(r["gain_margin_db"]), _fmt(r["phase_margin_deg"]), _fmt(r["modulus_margin"]),
                      _fmt(r["crossover_hz"]),
-                     _fmt(r["max_pole_modulus"], 4), "yes" if r["stable"] else "NO"]
+                     _fmt(r["max_pole_modulus"], 4), _VERDICT[r["stability"]]]
                     + [_fmt(s) for s in r["S_at_harmonics"][:4]])
     widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
     lines = ["  " + "  ".join(str(c).ljust(w) for c, w in zip(cells, widths)) for cells in [head] + body]
     lines.insert(1, "  " + "  ".join("-" * w for w in widths))
+    for name, _params, r in rows:
+        slow = [abs(p) for p in r.get("hidden_poles", ()) if abs(p) >= 1.0 - UNIT_TOL]
+        if slow:
+            lines.append(f"  {name}: {len(slow)} mode(s) at |z| = {max(slow):.4g} that the error never sees "
+                         "(removed before the verdict)")
     return "\n".join(lines)
 
 
@@ -143,7 +154,7 @@ def _plot(rows, harmonics, dt, title, path):
             continue
         mag = np.abs(s_response(r["C"], r["G"], f, dt))
         ax.semilogx(f, 20 * np.log10(np.maximum(mag, 1e-12)), lw=1.2, color=f"C{i}",
-                    label=f"{name}" + ("" if r["stable"] else " (UNSTABLE)"))
+                    label=f"{name}" + ("" if r["stability"] == "stable" else f" ({r['stability'].upper()})"))
     for k, h in enumerate(harmonics):
         ax.axvline(h, color="0.4", ls=":", lw=1, label="motion harmonics" if k == 0 else None)
     ax.axhline(0, color="k", lw=0.6)
