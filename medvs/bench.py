@@ -406,6 +406,35 @@ def laser_spot_time(hits: int = 2000) -> float:
     return (time.perf_counter() - t0) / hits * 1e6
 
 
+def gpc_step_time(ticks: int = 2000) -> float:
+    """Mean wall time (µs) of one GPC control tick at 500 Hz: beating_heart's law on its 8 feature rows.
+
+    What ``medvs bench`` reports as ``gpc_step_us`` (target ≤ 100 µs): the whole ``step``, the RST
+    difference equation (a period of 417 ticks in its memory) and ``u = −Ĵ⁺ c``.
+
+    Examples
+    --------
+    >>> gpc_step_time(20) > 0
+    True
+    """
+    import numpy as np
+
+    from .controller.base import TaskState
+    from .controller.gpc import Gpc, GpcParams
+    from .robot.dynamics import DynamicsParams
+
+    dt = 0.002
+    ctrl = Gpc(GpcParams(period=0.8333333, n2=30, nu=3, observer=0.95, **{"lambda": 1000.0}))
+    ctrl.reset(dt, 2, 8, 6, DynamicsParams(type="second_order", bandwidth=30.0, damping=0.7))
+    L = np.random.default_rng(0).normal(size=(8, 6))
+    W = np.eye(6)
+    e = 1e-3 * np.sin(2 * np.pi * 1.2 * dt * np.arange(ticks))[:, None] * np.ones(8)
+    t0 = time.perf_counter()
+    for k in range(ticks):
+        ctrl.step(TaskState(k * dt, dt, e[k], L, L, W, 2))
+    return (time.perf_counter() - t0) / ticks * 1e6
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -434,4 +463,5 @@ def run_benchmarks(repeat=5) -> dict:
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
         "cli_validate_s": round(cli_time("validate", QUICKSTART, "-q", repeat=repeat), 2)
         if QUICKSTART.is_file() else None,
+        "gpc_step_us": round(statistics.median(gpc_step_time() for _ in range(repeat)), 1),
     }

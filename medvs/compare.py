@@ -288,11 +288,17 @@ def write_plot(rows, curves, title, steady_after, path: Path):
     mm = [r["rms_error_mm"] or 0.0 for r in rows]
     err = [r["rms_error_mm_std"] or 0.0 for r in rows]
     bars = ax2.bar(names, mm, yerr=err if any(err) else None, color=[f"C{i}" for i in range(len(rows))], capsize=4)
+    crowded = len(rows) > 4  # more bars than the labels' width allows side by side: smaller, and names slanted
     for b, r in zip(bars, rows):
         e = r["rms_error"]
         ax2.annotate(f"{r['rms_error_mm']:.2g} mm" + (f"\n‖e‖ {e * k:.2g}" if e is not None else "")
                      if r["rms_error_mm"] else "",
-                     (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom", fontsize=8)
+                     (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom",
+                     fontsize=6.5 if crowded else 8)
+    if crowded:
+        ax2.tick_params(axis="x", labelrotation=35)
+        for t in ax2.get_xticklabels():
+            t.set_ha("right")
     positive = [x for x in mm if x > 0]
     if positive:  # log scale, with room above the tallest bar for its label
         ax2.set_yscale("log")

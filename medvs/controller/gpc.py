@@ -162,7 +162,7 @@ def gpc_rst(Abar, B, n1, n2, nu, weight, T=(1.0,)):
     R = np.zeros(max(len(T), len(Gam) + 1))
     R[:len(T)] = T
     R[1:len(Gam) + 1] += Gam
-    return R, S
+    return np.trim_zeros(R, "b"), S
 
 
 @register("controller", "gpc")
