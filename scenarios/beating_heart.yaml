@@ -1,11 +1,13 @@
 # Beating-heart motion compensation (Ginhoux et al. 2005): a 500 Hz camera, a
 # fast robot (second-order velocity loop, 30 Hz bandwidth) and heartbeat plus
 # breathing (a dual Fourier series: 1.2 Hz with 4 harmonics, 0.25 Hz with 2).
-#   medvs compare scenarios/beating_heart.yaml --controllers p,repetitive,predictive
-# What to observe: P cannot follow the harmonics of the heartbeat; repetitive
-# control with the heart period rejects the heartbeat but not the breathing,
-# which is not periodic in the heart period; the predictive controller, whose
-# harmonic model has both fundamentals, rejects both.
+#   medvs compare scenarios/beating_heart.yaml --controllers p,pi,repetitive,smith,predictive,gpc
+# What to observe: P cannot follow the harmonics of the heartbeat (PI and Smith
+# no better); repetitive control with the heart period rejects the heartbeat but
+# not the breathing, which is not periodic in the heart period; GPC with
+# Ginhoux's periodic noise model rejects the heartbeat better than repetitive
+# control, with less effort; the predictive controller, whose harmonic model has
+# both fundamentals, rejects both.
 name: beating_heart
 description: 500 Hz camera on a beating heart (heart 1.2 Hz + breathing 0.25 Hz), 2 ticks latency
 seed: 0
@@ -31,6 +33,9 @@ controllers:
     extra_periods: [4.0]
     extra_harmonics: 2
     measurement_noise: 1.0e-5
+  pi: {type: pi, lambda: 30.0, ki: 200.0}
+  smith: {type: smith, lambda: 30.0}
+  gpc: {type: gpc, period: 0.8333333, n2: 30, nu: 3, lambda: 1000.0, observer: 0.95}
 start:
   cMo: {t_mm: [0, 0, 60], rpy_deg: [180, 0, 0]}
 desired:

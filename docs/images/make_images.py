@@ -113,7 +113,8 @@ IMAGES = {
     "us2d/abdomen_linear.png": ((ABDOMEN,), "out/view.png"),
     "us2d/abdomen_convex.png": ((ABDOMEN + " --set device.geometry=convex --set device.radius_mm=50 "
                                  "--set device.fov_deg=60 --set device.depth_mm=70",), "out/view.png"),
-    "beating_heart/comparison.png": (("medvs compare scenarios/beating_heart.yaml --controllers p,repetitive,predictive",),
+    "beating_heart/comparison.png": (
+        ("medvs compare scenarios/beating_heart.yaml --controllers p,pi,repetitive,smith,predictive,gpc",),
                                      "out/comparison.png"),
     "beating_heart/sensitivity.png": (("medvs analyze scenarios/beating_heart.yaml",), "out/sensitivity.png"),
     "endoscope_breathing/comparison.png": (
