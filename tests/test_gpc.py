@@ -15,6 +15,7 @@ ROBOT = DynamicsParams(type="second_order", bandwidth=30.0, damping=0.7)   # bea
 
 
 def gpc(dt, delay, dynamics=None, **kw):
+    kw = {"observer": 0.0, "lambda": 0.0, **kw}     # the closed forms' T = 1 and no weight unless given
     c = Gpc(GpcParams(**kw))
     c.reset(dt, delay, 1, 1, dynamics)
     return c

@@ -22,14 +22,14 @@ __all__ = ["Gpc", "carima", "gpc_rst"]
 
 class GpcParams(FeedbackParams):
     type: Literal["gpc"] = "gpc"
-    lambda_: NonNegFloat = Field(0.0, alias="lambda",
+    lambda_: NonNegFloat = Field(1000.0, alias="lambda",
                                  description="weight λ on the squared generalised increments (Te ũ)² against "
                                              "the squared predicted errors (dimensionless; 0: no weight)")
     n1: int = Field(1, ge=1, le=1000, description="first predicted tick N1, counted from the first tick "
                                                   "a command can move the measured error (1: that tick)")
-    n2: int = Field(20, ge=1, le=1000, description="last predicted tick N2, counted as N1, ≤ 1000")
-    nu: int = Field(1, ge=1, le=100, description="control horizon Nu: moves optimised (ũ = 0 beyond), ≤ 100")
-    observer: float = Field(0.0, ge=0, lt=1, description="pole β of the observer polynomial T = (1 − β q⁻¹)²: "
+    n2: int = Field(30, ge=1, le=1000, description="last predicted tick N2, counted as N1, ≤ 1000")
+    nu: int = Field(3, ge=1, le=100, description="control horizon Nu: moves optimised (ũ = 0 beyond), ≤ 100")
+    observer: float = Field(0.95, ge=0, lt=1, description="pole β of the observer polynomial T = (1 − β q⁻¹)²: "
                                                          "the predictor's noise filter (0: T = 1, deadbeat)")
     period: Optional[Period] = Field(
         None, description=f"disturbance period (s), {MIN_PERIOD_S:g} … {MAX_PERIOD_S:g} s: the noise model's "
@@ -180,7 +180,7 @@ class Gpc(FeedbackController):
 
     Examples
     --------
-    >>> c = Gpc(GpcParams(n2=1))           # deadbeat on an ideal robot without latency
+    >>> c = Gpc(GpcParams(n2=1, nu=1, observer=0, **{"lambda": 0}))    # deadbeat: ideal robot, no latency
     >>> c.reset(0.1, 0, 1, 1)
     >>> [round(float(c.demand_from(np.array([1.0]))[0]), 9) for _ in range(3)]   # (2e − e₋₁)/Te, summed
     [20.0, 30.0, 40.0]
