@@ -33,7 +33,7 @@ class GpcParams(FeedbackParams):
                                                          "the predictor's noise filter (0: T = 1, deadbeat)")
     period: Optional[Period] = Field(
         None, description=f"disturbance period (s), {MIN_PERIOD_S:g} … {MAX_PERIOD_S:g} s: the noise model's "
-                          "denominator gets (1 − q z^−N); null: Δ only (Clarke's GPC)")
+                          "denominator is Δ (1 − Q(z) z^−N); null: Δ only (Clarke's GPC)")
     q: float = Field(0.98, gt=0, le=1, description="DC gain q of the periodic noise model's Q(z) in "
                                                    "(1 − Q(z) z^−N)")
     q_lowpass: float = Field(0.25, ge=0, lt=0.5, description="Q(z) = q (α z + (1 − 2α) + α z⁻¹): weight α of "
