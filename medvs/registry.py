@@ -96,7 +96,11 @@ INDEX = {
         "predictive": "predictive",
         "repetitive": "repetitive",
         "smith": "smith",
+<<<<<<< HEAD
         "tracking": "tracking",
+=======
+        "gpc": "gpc",
+>>>>>>> i16-gpc
     },
     "robot": {
         "arm": "arm",
