@@ -86,6 +86,7 @@ INDEX = {
     },
     "controller": {
         "bezier": "bezier",
+        "gpc": "gpc",
         "hierarchical": "hybrid",
         "hybrid": "hybrid",
         "laser_switching": "laser_switching",
@@ -96,11 +97,7 @@ INDEX = {
         "predictive": "predictive",
         "repetitive": "repetitive",
         "smith": "smith",
-<<<<<<< HEAD
         "tracking": "tracking",
-=======
-        "gpc": "gpc",
->>>>>>> i16-gpc
     },
     "robot": {
         "arm": "arm",
