@@ -180,21 +180,27 @@ def margins(Lj, f):
     --------
     >>> f = np.linspace(0.01, 15, 3000)
     >>> L = frequency_response(plant_tf(1 / 30, 0), f, 1 / 30) * 1.0   # λ = 1 on the integrator
-    >>> round(margins(L, f)["phase_margin_deg"], 1)   # 90° less the hold's half tick, ωTe/2
-    89.1
+    >>> round(margins(L, f)["phase_margin_deg"], 4)   # 90° − asin(Te/2): the crossover's |z − 1| = λ Te
+    89.045
     """
     out = {"modulus_margin": float(np.min(np.abs(1 + Lj))), "phase_margin_deg": None,
            "crossover_hz": None, "gain_margin_db": None}
     mag = np.abs(Lj)
     cross = np.nonzero(np.diff(np.sign(mag - 1.0)) != 0)[0]
     if len(cross):
-        pm = [(180.0 + np.degrees(np.angle(Lj[i])), f[i]) for i in cross]
-        out["phase_margin_deg"], out["crossover_hz"] = (float(v) for v in min(pm))
+        w = (1.0 - mag[cross]) / (mag[cross + 1] - mag[cross])
+        Lc = Lj[cross] + w * (Lj[cross + 1] - Lj[cross])
+        pm = 180.0 + np.degrees(np.angle(Lc))
+        k = int(np.argmin(pm))
+        out["phase_margin_deg"], out["crossover_hz"] = float(pm[k]), float(f[cross[k]] + w[k] * (f[cross[k] + 1] - f[cross[k]]))
+    # Where L crosses the real axis, between grid points: a repetitive law's phase turns by tens of
+    # degrees between points, so L at the point before the crossing can be far off the axis.
     im = Lj.imag
-    neg = np.nonzero((np.diff(np.sign(im)) != 0) & (Lj.real[:-1] < 0))[0]
-    gms = [-20 * np.log10(mag[i]) for i in neg if mag[i] < 1.0]
-    if gms:
-        out["gain_margin_db"] = float(min(gms))
+    i = np.nonzero(np.diff(np.sign(im)) != 0)[0]
+    re = Lj.real[i] + im[i] / (im[i] - im[i + 1]) * (Lj.real[i + 1] - Lj.real[i])
+    reach = -re[(re < 0) & (re > -1.0)]
+    if len(reach):
+        out["gain_margin_db"] = float(-20 * np.log10(reach.max()))
     return out
 
 
