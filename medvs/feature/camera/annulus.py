@@ -16,7 +16,7 @@ face-on, parallel to the image at depth ``z``, it is
 since the paper's ``ẋ`` is the target's velocity seen from the camera and
 medvs's twist is the camera's. Its depth comes, by default, from ``d`` itself
 (``plane: diameter``): ``z = f D / d`` (eq. 12), the plane taken parallel to
-the image; ``ideal``, ``desired`` and ``pnp`` give the plane as the other
+the image; ``ideal``, ``desired``, ``pnp`` and ``homography`` give the plane as the other
 moment features do.
 """
 from __future__ import annotations
@@ -83,9 +83,10 @@ class AnnulusParams(PatchParams):
     marker: str = Field(description="the patch marker of the phantom: the annulus's outer circle")
     diameter: PositiveFloat = Field(le=10.0, description="D, the circle's metric diameter (m), for the depth "
                                                          "z = f D / d of plane: diameter")
-    plane: Literal["diameter", "ideal", "desired", "pnp"] = Field(
+    plane: Literal["diameter", "ideal", "desired", "pnp", "homography"] = Field(
         "diameter", description="where the plane in L comes from: 'diameter' (the paper's: parallel to the "
-                                "image at z = f D / d), or 'ideal', 'desired', 'pnp' as for moment features")
+                                "image at z = f D / d), or 'ideal', 'desired', 'pnp', 'homography' as for moment "
+                                "features")
 
 
 @register("feature", "annulus")

@@ -93,6 +93,7 @@ class CameraFrame:
     #: memo of quantities several features derive from this frame (e.g. a patch's moments)
     cache: dict = field(default_factory=dict, repr=False)
     _poses: dict = field(default_factory=dict, repr=False)
+    _pose_failures: dict = field(default_factory=dict, repr=False)
     _visible: Optional[np.ndarray] = field(default=None, repr=False)
 
     @property
@@ -119,20 +120,44 @@ class CameraFrame:
 
         Parameters
         ----------
-        method : {"ideal", "pnp"}
+        method : {"ideal", "pnp", "homography"}
             ``ideal``: the true pose. ``pnp``: estimated from the measured point
             markers with ``cv2.solvePnP`` and the estimated intrinsics, so noise
-            and calibration errors reach pose-based features.
+            and calibration errors reach pose-based features. ``homography``:
+            from the same points and intrinsics by the normalised DLT of the
+            target plane's homography (:mod:`medvs.geometry.homography`).
 
         Returns
         -------
-        ndarray, shape (4, 4), or None when fewer than 4 points are visible.
+        ndarray, shape (4, 4), or None when the pose cannot be estimated
+        (:meth:`pose_failure` says why).
         """
         if method == "ideal":
             return self.cTo
         if method not in self._poses:
-            self._poses[method] = self._solve_pnp()
+            self._poses[method] = self._solve_homography() if method == "homography" else self._solve_pnp()
         return self._poses[method]
+
+    def pose_failure(self, method: str) -> str:
+        """Why :meth:`pose` returned None for ``method`` (one phrase)."""
+        return self._pose_failures.get(method, "fewer than 4 points or PnP failed")
+
+    def _solve_homography(self):
+        from ...geometry.homography import DegenerateHomography, dlt_homography, pose_from_homography
+
+        vis = self.points_visible
+        obj = self.phantom.points[vis]
+        try:
+            if len(obj) and np.abs(obj[:, 2]).max() > 1e-9 * max(np.abs(obj).max(), 1.0):
+                raise DegenerateHomography("the markers are not coplanar on the target plane z_o = 0 "
+                                           f"(|z_o| up to {np.abs(obj[:, 2]).max() * 1e3:.3g} mm); use pose: pnp")
+            # The image side in normalised, undistorted coordinates (believed intrinsics): H = [r1 r2 t] up to
+            # scale, i.e. K = I in K⁻¹H.
+            xy = self.camera.normalize(self.points_px[vis])
+            return pose_from_homography(dlt_homography(obj[:, :2], xy), np.eye(3))
+        except DegenerateHomography as exc:
+            self._pose_failures["homography"] = f"not estimable by homography: {exc.reason}"
+            return None
 
     def _solve_pnp(self):
         import cv2
