@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from .. import __version__
+from . import lyapunov
 from .loop import closed_loop_poles, delay_stability_bound, frequency_response, margins, plant_tf
 
 __all__ = ["analyze", "loop_analysis"]
@@ -92,8 +93,11 @@ def analyze(args) -> int:
             rows.append((name, params, loop_analysis(ctrl, dt, delay, dynamics, harmonics)))
         except NotImplementedError as exc:
             rows.append((name, params, {"skipped": str(exc)}))
+    cond = lyapunov.run_condition(sim)
     with results_folder(out, args.force) as tmp:
         _plot(rows, harmonics, dt, scn.name, tmp / "sensitivity.png")
+        if "skipped" not in cond:
+            lyapunov.plot_condition(cond, scn.name, tmp / "lyapunov.png", cond["used"])
     print(f"medvs {__version__} — {scn.name}: loop of one feature channel (J Ĵ⁺ = I), "
           f"Te = {dt * 1e3:.4g} ms, latency D = {delay} ticks, robot dynamics "
           f"{dynamics.type if dynamics is not None else 'none'}")
@@ -103,7 +107,9 @@ def analyze(args) -> int:
     if harmonics:
         print("  motion harmonics (Hz): " + ", ".join(f"{f:.4g}" for f in harmonics))
     print(_table(rows, harmonics))
-    print(f"  sensitivity plot in {out}/sensitivity.png  ({time.perf_counter() - t0:.1f} s)")
+    print(lyapunov.summary(cond))
+    print(f"  sensitivity plot in {out}/sensitivity.png" + ("" if "skipped" in cond else ", L̂⁺L > 0 in lyapunov.png")
+          + f"  ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 

@@ -1,0 +1,247 @@
+"""The sufficient condition for local asymptotic stability of ``v = −λ L̂⁺ e``: ``L̂⁺ L > 0``.
+
+Course 002 §2.4 and Chaumette & Hutchinson 2006 (part I, §V): with
+``V = ½ ‖e‖²``, ``V̇ = −λ eᵀ L L̂⁺ e``. For k > 6 features the k × k product
+``L L̂⁺`` has rank 6 at most, so it is never positive definite: IBVS is only
+*locally* stable, and the condition used is on the 6 × 6 ``L̂⁺ L`` (the error
+``e' = L̂⁺ e`` obeys ``ė' = −λ L̂⁺ L e'`` near ``e = 0``). A square matrix is
+positive definite in this sense when the symmetric part of it is, so the number
+reported is ``λ_min(½ (L̂⁺L + (L̂⁺L)ᵀ))``: > 0 means the condition holds.
+
+``L`` is the true interaction matrix, by central differences of the
+simulator's own noise-free features under small camera twists (no feature
+formula is trusted); ``L̂`` is what each choice of ``interaction`` would give at
+the same state: ``L(s, Ẑ)`` from the features' own depth or plane source,
+``L* = L(s*, Z*)``, or their mean.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["lyapunov_matrix", "lyapunov_margin", "numeric_interaction", "condition_along_run", "run_condition", "summary",
+           "INTERACTIONS", "plot_condition"]
+
+#: the interaction choices of the task law (``controller.interaction``), by their L̂
+INTERACTIONS = {"current": "L̂ = L(s)", "desired": "L̂ = L(s*)", "mean": "L̂ = ½(L(s) + L(s*))"}
+
+#: λ_min at or below which the condition counts as lost: a singular L̂ gives 0 up to the differences' error (1e-9)
+HOLDS_ABOVE = 1e-6
+
+#: camera displacement (m, rad) of the central differences: truncation h² ~ 1e-12, rounding 1e-16 / h ~ 1e-10
+FD_STEP = 1e-6
+
+
+def lyapunov_matrix(L_hat, L):
+    """The product whose positivity is the sufficient condition: ``L̂⁺L`` (6 × 6) for k ≥ 6 rows, else ``L L̂⁺``.
+
+    For k ≥ 6 features ``L̂⁺L`` is the local condition (``L L̂⁺``, k × k of rank
+    6, cannot be positive definite when k > 6). For k < 6, ``L̂⁺L`` has rank k and a
+    null space of dimension 6 − k (the twists the task does not constrain), so
+    its symmetric part is never positive definite; the k × k ``L L̂⁺`` is then the
+    condition itself: ``V̇ = −λ eᵀ L L̂⁺ e < 0``.
+
+    Parameters
+    ----------
+    L_hat, L : ndarray, shape (k, 6)
+        Estimated and true interaction matrices (rows: features; columns: camera twist (v, ω), m/s and rad/s).
+
+    Returns
+    -------
+    ndarray, shape (6, 6) or (k, k)
+
+    Examples
+    --------
+    >>> L = np.array([[-2.0, 0, 0, 0, -1, 0], [0, -2, 0, 1, 0, 0]])   # one point: k = 2
+    >>> lyapunov_matrix(2 * L, L).round(12).tolist()                  # L (2L)⁺ = I / 2
+    [[0.5, 0.0], [0.0, 0.5]]
+    """
+    if L.shape[0] >= 6:
+        return np.linalg.pinv(L_hat) @ L
+    return L @ np.linalg.pinv(L_hat)
+
+
+def lyapunov_margin(L_hat, L):
+    """Smallest eigenvalue of the symmetric part of :func:`lyapunov_matrix`; > 0: the sufficient condition holds.
+
+    Parameters
+    ----------
+    L_hat, L : ndarray, shape (k, 6)
+        Estimated and true interaction matrices.
+
+    Returns
+    -------
+    float
+        ``λ_min(sym(L̂⁺ L))`` (k ≥ 6) or ``λ_min(sym(L L̂⁺))`` (k < 6); no unit.
+
+    Examples
+    --------
+    >>> L = np.array([[-2.0, 0, 0, 0, -1, 0], [0, -2, 0, 1, 0, 0], [-2, 0, 1, 1, -2, 1],
+    ...               [0, -2, 1, 2, -1, -1], [-2, 0, -1, 1, -2, -1], [0, -2, 1, 2, 1, 1]])
+    >>> round(lyapunov_margin(L, L), 12)      # L̂ = L: L̂⁺L = I
+    1.0
+    >>> round(lyapunov_margin(-L, L), 12)     # a sign error in L̂: the condition fails everywhere
+    -1.0
+    """
+    M = lyapunov_matrix(L_hat, L)
+    return float(np.linalg.eigvalsh(0.5 * (M + M.T))[0])
+
+
+def numeric_interaction(stack, acquire_at, cTo, h=FD_STEP):
+    """``L = ∂s/∂v`` by central differences: the camera moves by ``exp(±h e_j)`` in its own frame.
+
+    Parameters
+    ----------
+    stack : FeatureStack
+    acquire_at : callable
+        ``acquire_at(cTo)`` → a noise-free frame with the phantom at ``cTo`` in the device frame.
+    cTo : ndarray, shape (4, 4)
+        The state at which L is taken.
+    h : float
+        Step (m for translations, rad for rotations).
+
+    Returns
+    -------
+    ndarray, shape (dim, 6)
+        Feature velocity per unit camera twist; differences through :meth:`FeatureStack.error`, so that
+        angles are wrapped.
+
+    Raises
+    ------
+    FeatureLost
+        When a feature is not seen at one of the displaced poses.
+    """
+    from ..geometry import exp_twist, inverse
+
+    cols = []
+    for j in range(6):
+        xi = np.zeros(6)
+        xi[j] = h
+        s_p = stack.measure(acquire_at(inverse(exp_twist(xi)) @ cTo))[0]
+        s_m = stack.measure(acquire_at(inverse(exp_twist(-xi)) @ cTo))[0]
+        cols.append(stack.error(s_p, s_m) / (2 * h))
+    return np.column_stack(cols)
+
+
+def condition_along_run(sim, log, samples=120):
+    """:func:`lyapunov_margin` for each :data:`INTERACTIONS` choice at up to ``samples`` logged states.
+
+    Each state is rebuilt from the logged pose ``cTo`` of the reference device:
+    noise-free frames with the true intrinsics, so that what is measured is
+    the model, not one noise draw. States where a feature is lost (at the pose
+    or at a displaced one) are left out.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation that ran (its stack holds the desired features).
+    log : Log
+        Its log.
+    samples : int
+        Largest number of states evaluated, evenly spaced, the first and last included.
+
+    Returns
+    -------
+    dict
+        ``t`` (s), shape (m,), one array of shape (m,) per key of :data:`INTERACTIONS`, and ``k``, the
+        number of feature rows (which product :func:`lyapunov_matrix` takes).
+    """
+    from ..errors import FeatureLost
+    from ..sim.acquire import acquire
+
+    stack, device = sim.stack, sim.reference
+    rows = np.unique(np.linspace(0, log.n - 1, min(samples, log.n)).round().astype(int)) if log.n else []
+    out = {"t": []} | {k: [] for k in INTERACTIONS}
+    for r in rows:
+        tick = int(round(log.t[r] / sim.dt))
+
+        def at(cTo, tick=tick):
+            return acquire(device, tick, cTo, None, ideal=True)
+
+        try:
+            _, data = stack.measure(at(log.cTo[r]))
+            L = numeric_interaction(stack, at, log.cTo[r])
+        except FeatureLost:
+            continue
+        Lc = stack.interaction(data)
+        out["t"].append(float(log.t[r]))
+        for name, L_hat in (("current", Lc), ("desired", sim.L_star), ("mean", 0.5 * (Lc + sim.L_star))):
+            out[name].append(lyapunov_margin(L_hat, L))
+    return {k: np.array(v) for k, v in out.items()} | {"k": stack.dim}
+
+
+def run_condition(sim):
+    """Run ``sim`` with its controller and evaluate the condition along the run (:func:`condition_along_run`).
+
+    Returns
+    -------
+    dict
+        The evaluation plus ``used`` (the controller's ``interaction``, or None for a law without one) and
+        ``status`` (the run's); or ``{"skipped": reason}`` when the condition does not apply as stated:
+        several devices, or a task Jacobian estimated from data instead of ``L̂ W``.
+    """
+    from ..sim.loop import run
+
+    if len(sim.devices) > 1:
+        return {"skipped": "several devices (the condition is evaluated on one device's L)"}
+    if sim.jacobian is not None:
+        return {"skipped": "the task Jacobian is estimated from data, not L̂ W"}
+    log = run(sim)
+    cond = condition_along_run(sim, log)
+    if not len(cond["t"]):
+        return {"skipped": f"no logged state with every feature seen (run: {log.status})"}
+    return {**cond, "used": getattr(sim.scenario.controller, "interaction", None), "status": log.status}
+
+
+def summary(cond):
+    """The lines ``medvs analyze`` prints for :func:`run_condition`'s result, as one string."""
+    if "skipped" in cond:
+        return f"  local stability, the sufficient condition L̂⁺L > 0: skipped, {cond['skipped']}"
+    k = cond["k"]
+    why = "" if k >= 6 else f": with k = {k} < 6 features L̂⁺L has a null space"
+    head = (f"  local stability, the sufficient condition {_product(k)} > 0{why}; λ_min of its symmetric part, "
+            "L by central differences")
+    t = cond["t"]
+    lines = [head, f"  along the run of the scenario's controller (ended {cond['status']}, {len(t)} states, "
+                   f"t = 0 … {t[-1]:.3g} s):",
+             f"    {'L̂':<22} {'start':>7} {'min':>7} {'at t (s)':>9}  condition"]
+    for name, label in INTERACTIONS.items():
+        lam = cond[name]
+        bad = lam <= HOLDS_ABOVE
+        span = f"{t[bad][0]:.3g}" + (f" … {t[bad][-1]:.3g}" if bad.sum() > 1 else "") if bad.any() else ""
+        where = "holds at every state" if not bad.any() else (
+            f"lost (≤ 0, or L̂ singular) at {bad.mean():.0%} of the states, t = {span} s")
+        mark = "  ← the run's law" if name == cond["used"] else ""
+        lines.append(f"    {label.split('= ', 1)[1]:<22} {lam[0]:>+7.3f} {lam.min():>+7.3f} {t[lam.argmin()]:>9.3g}  "
+                     f"{where}{mark}")
+    return "\n".join(lines)
+
+
+def _product(k):
+    return "L̂⁺L (6 × 6)" if k >= 6 else f"L L̂⁺ ({k} × {k})"
+
+
+def plot_condition(cond, title, path, used=None):
+    """Plot :func:`lyapunov_margin` against time, one curve per interaction choice, into ``path`` (PNG).
+
+    ``used`` names the choice the run's controller used (drawn thicker).
+    """
+    from ..figures.mpl import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for i, (name, label) in enumerate(INTERACTIONS.items()):
+        lw = 2.4 if name == used else 1.2
+        ax.plot(cond["t"], cond[name], color=f"C{i}", lw=lw,
+                label=f"{label}" + ("  (the run's law)" if name == used else ""))
+    ax.axhline(0, color="k", lw=0.8)
+    lo, hi = ax.get_ylim()
+    lo = min(lo, -0.1)
+    ax.axhspan(lo, 0, color="C3", alpha=0.08, lw=0, label="≤ 0: condition lost")
+    ax.set_ylim(lo, max(hi, 0.1))
+    ax.set_xlabel("time (s) along the run of the scenario's law; every curve is evaluated at the same states")
+    prod = _product(cond["k"]).split(" (")[0]
+    ax.set_ylabel(f"λ_min(sym({prod}))")
+    ax.set_title(f"{title}: sufficient condition {prod} > 0 along the run")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    save_figure(fig, path)
