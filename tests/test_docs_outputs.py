@@ -29,7 +29,7 @@ RESULT = re.compile(r"(?<![\w./-])(?:plots/)?(?:scenario\.resolved|\w+)\.(?:png|
 #: Written by another verb, not by ``medvs run``: snapshot (its view, a 3D probe's three slices, the
 #: frame's arrays and facts), compare, analyze; and the scenario files a text points to.
 OTHER_VERBS = re.compile(r"(view|slice_xy|slice_zy|slice_xz)\.png|frame\.json|comparison\.(png|csv)"
-                         r"|sensitivity\w*\.png|(?!scenario\.resolved)\w+\.yaml")
+                         r"|sensitivity\w*\.png|lyapunov\.png|(?!scenario\.resolved)\w+\.yaml")
 SCENARIO_REF = re.compile(r"scenarios/(\w+)\.(?:yaml|md)")
 
 

@@ -197,12 +197,11 @@ def summary(cond):
     if "skipped" in cond:
         return f"  local stability, the sufficient condition L̂⁺L > 0: skipped, {cond['skipped']}"
     k = cond["k"]
-    why = "" if k >= 6 else f": with k = {k} < 6 features L̂⁺L has a null space"
-    head = (f"  local stability, the sufficient condition {_product(k)} > 0{why}; λ_min of its symmetric part, "
-            "L by central differences")
+    why = "" if k >= 6 else f" (k = {k} < 6 features: L̂⁺L has a null space)"
     t = cond["t"]
-    lines = [head, f"  along the run of the scenario's controller (ended {cond['status']}, {len(t)} states, "
-                   f"t = 0 … {t[-1]:.3g} s):",
+    lines = [f"  local stability: the sufficient condition {_product(k)} > 0{why}",
+             f"  λ_min of its symmetric part (L by central differences) along the run of the scenario's controller "
+             f"(ended {cond['status']}, {len(t)} states, t = 0 … {t[-1]:.3g} s):",
              f"    {'L̂':<22} {'start':>7} {'min':>7} {'at t (s)':>9}  condition"]
     for name, label in INTERACTIONS.items():
         lam = cond[name]

@@ -108,8 +108,8 @@ def analyze(args) -> int:
         print("  motion harmonics (Hz): " + ", ".join(f"{f:.4g}" for f in harmonics))
     print(_table(rows, harmonics))
     print(lyapunov.summary(cond))
-    print(f"  sensitivity plot in {out}/sensitivity.png" + ("" if "skipped" in cond else ", L̂⁺L > 0 in lyapunov.png")
-          + f"  ({time.perf_counter() - t0:.1f} s)")
+    also = "" if "skipped" in cond else ", the stability condition in lyapunov.png"
+    print(f"  sensitivity plot in {out}/sensitivity.png{also}  ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 
