@@ -137,6 +137,7 @@ IMAGES = {
     **_plots("icaro_pbvs_vs_ibvs", "velocity.png", "image_trajectories.png"),
     **_plots("icaro_pbvs_vs_ibvs_fast", "velocity.png"),
     **_plots("icaro_pbvs_vs_ibvs_moving_target", "trajectory_3d.png"),
+    **_script("lab_pose_homography", "errors.png"),
 }
 
 
