@@ -52,6 +52,10 @@ cli_run_quickstart_s
 cli_validate_s
     Wall time of ``medvs validate scenarios/quickstart.yaml`` as a whole process:
     interpreter start, imports, validation and the world built (its mesh read).
+homography_pose_us
+    One pose of planar_4dots from its four measured dots by homography (:func:`homography_pose_time`):
+    the normalised DLT (a 8×9 SVD), the decomposition and the SVD orthonormalisation, what a
+    ``pose: homography`` feature adds to a frame.
 
 The two ``cli_`` figures and ``rcm_ibvs_step_us`` need the repository's ``scenarios/`` beside the
 package; they are None in an install without it.
@@ -65,7 +69,7 @@ from pathlib import Path
 
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario", "breathing_scenario",
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
-           "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART"]
+           "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART", "homography_pose_time"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -406,6 +410,31 @@ def laser_spot_time(hits: int = 2000) -> float:
     return (time.perf_counter() - t0) / hits * 1e6
 
 
+def homography_pose_time(poses: int = 2000) -> float:
+    """Mean wall time (µs) of one homography pose from 4 noisy dots, the frames made beforehand.
+
+    What ``medvs bench`` reports as ``homography_pose_us``.
+
+    Examples
+    --------
+    >>> homography_pose_time(20) > 0
+    True
+    """
+    import numpy as np
+
+    from .geometry import T_from_pose
+    from .modality.camera.endoscope import Endoscope, EndoscopeParams
+    from .phantom import load_phantom
+
+    cam = Endoscope(EndoscopeParams(pixel_noise=0.5, check_occlusion=False), load_phantom("planar_4dots"),
+                    np.random.default_rng(0))
+    frames = [cam.acquire(T_from_pose([0.01, -0.02, 0.3], [math.pi - 0.3, 0.1, 0.2]), 0.0) for _ in range(poses)]
+    t0 = time.perf_counter()
+    for f in frames:
+        f.pose("homography")
+    return (time.perf_counter() - t0) / poses * 1e6
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -434,4 +463,5 @@ def run_benchmarks(repeat=5) -> dict:
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
         "cli_validate_s": round(cli_time("validate", QUICKSTART, "-q", repeat=repeat), 2)
         if QUICKSTART.is_file() else None,
+        "homography_pose_us": round(statistics.median(homography_pose_time() for _ in range(repeat)), 1),
     }

@@ -59,11 +59,11 @@ def _check_spread(xy, what):
     if sv[1] <= RANK_TOL * sv[0]:
         raise DegenerateHomography(f"all {what} points collinear")
     if len(xy) == 4:
-        for i in range(4):
-            a, b, c = np.delete(xy, i, axis=0)
-            area2 = abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
-            if area2 <= RANK_TOL * sv[0] ** 2:
-                raise DegenerateHomography(f"3 of the 4 {what} points collinear")
+        # Twice the area of each of the four triangles (the point left out: 0, 1, 2, 3).
+        a, b, c = xy[[1, 0, 0, 0]], xy[[2, 2, 1, 1]], xy[[3, 3, 3, 2]]
+        area2 = np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+        if area2.min() <= RANK_TOL * sv[0] ** 2:
+            raise DegenerateHomography(f"3 of the 4 {what} points collinear")
 
 
 def dlt_homography(obj_xy, img_xy):
@@ -168,7 +168,8 @@ def pose_from_homography(H, K):
         mu = -mu
     r1, r2, t = M[:, 0] / mu, M[:, 1] / mu, M[:, 2] / mu
     # det [r1 r2 r1×r2] = ‖r1×r2‖² > 0, so the nearest orthogonal matrix U Vᵀ is a rotation (det +1).
-    U, _, Vt = np.linalg.svd(np.column_stack([r1, r2, np.cross(r1, r2)]))
+    r3 = [r1[1] * r2[2] - r1[2] * r2[1], r1[2] * r2[0] - r1[0] * r2[2], r1[0] * r2[1] - r1[1] * r2[0]]   # r1 × r2
+    U, _, Vt = np.linalg.svd(np.column_stack([r1, r2, r3]))
     R = U @ Vt
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, t
