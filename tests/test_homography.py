@@ -134,3 +134,22 @@ def test_pbvs_on_the_homography_pose_converges_like_pnp():
     # Noise-free points: both poses are exact, so the runs are the same to the stop criterion's tick.
     assert abs(log.n - ref.n) <= 1
     assert np.abs(log.wTc[log.n - 1] - ref.wTc[ref.n - 1]).max() < 1e-6
+
+
+def _errors(sigma, method, cTo, n=150):
+    """Translation errors (m) of ``n`` poses from frames with pixel noise ``sigma``; the draws repeat per σ."""
+    scn = validate_scenario(merge(BASE, {"device": {"pixel_noise": sigma}, "seed": 3}), "<test>")
+    cam = build(scn).device
+    return np.array([np.linalg.norm(cam.acquire(cTo, 0.0).pose(method)[:3, 3] - cTo[:3, 3]) for _ in range(n)])
+
+
+def test_noise_reaches_the_pose_linearly_and_pnp_is_the_better_estimator():
+    tilted = POSES[1]
+    for method in ("homography", "pnp"):
+        # The same draws scaled by 2: to first order the error scales with them (2 up to O(σ) terms).
+        ratio = np.sqrt(np.mean(_errors(1.0, method, tilted) ** 2) / np.mean(_errors(0.5, method, tilted) ** 2))
+        assert ratio == pytest.approx(2.0, rel=0.05)
+    # PnP minimises the reprojection error: the maximum-likelihood pose under Gaussian pixel noise, whose
+    # mean-square error is the smallest to first order (Cramér-Rao); the homography's cannot be below it.
+    rms = {m: np.sqrt(np.mean(_errors(0.5, m, tilted) ** 2)) for m in ("homography", "pnp")}
+    assert rms["pnp"] < rms["homography"]

@@ -140,7 +140,7 @@ class CameraFrame:
 
     def pose_failure(self, method: str) -> str:
         """Why :meth:`pose` returned None for ``method`` (one phrase)."""
-        return self._pose_failures.get(method, "fewer than 4 points or PnP failed")
+        return self._pose_failures.get(method, "not estimable (fewer than 4 points or PnP failed)")
 
     def _solve_homography(self):
         from ...geometry.homography import DegenerateHomography, dlt_homography, pose_from_homography
