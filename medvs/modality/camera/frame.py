@@ -148,7 +148,7 @@ class CameraFrame:
         vis = self.points_visible
         obj = self.phantom.points[vis]
         try:
-            if len(obj) and np.abs(obj[:, 2]).max() > 1e-9 * max(np.abs(obj).max(), 1.0):
+            if len(obj) and np.abs(obj[:, 2]).max() > 1e-9:   # 1 nm: off the plane, not rounding
                 raise DegenerateHomography("the markers are not coplanar on the target plane z_o = 0 "
                                            f"(|z_o| up to {np.abs(obj[:, 2]).max() * 1e3:.3g} mm); use pose: pnp")
             # The image side in normalised, undistorted coordinates (believed intrinsics): H = [r1 r2 t] up to
