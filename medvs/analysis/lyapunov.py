@@ -27,18 +27,24 @@ INTERACTIONS = {"current": "L̂ = L(s)", "desired": "L̂ = L(s*)", "mean": "L̂ 
 #: λ_min at or below which the condition counts as lost: a singular L̂ gives 0 up to the differences' error (1e-9)
 HOLDS_ABOVE = 1e-6
 
+#: singular values of L below this fraction of the largest are its null space (the differences' error is 1e-10)
+RANK_TOL = 1e-7
+
 #: camera displacement (m, rad) of the central differences: truncation h² ~ 1e-12, rounding 1e-16 / h ~ 1e-10
 FD_STEP = 1e-6
 
 
 def lyapunov_matrix(L_hat, L):
-    """The product whose positivity is the sufficient condition: ``L̂⁺L`` (6 × 6) for k ≥ 6 rows, else ``L L̂⁺``.
+    """The product whose positivity is the sufficient condition, by the rank r of the true L (k × 6).
 
-    For k ≥ 6 features ``L̂⁺L`` is the local condition (``L L̂⁺``, k × k of rank
-    6, cannot be positive definite when k > 6). For k < 6, ``L̂⁺L`` has rank k and a
-    null space of dimension 6 − k (the twists the task does not constrain), so
-    its symmetric part is never positive definite; the k × k ``L L̂⁺`` is then the
-    condition itself: ``V̇ = −λ eᵀ L L̂⁺ e < 0``.
+    - r = 6 (k ≥ 6 rows): ``L̂⁺L`` (6 × 6), the local condition (``L L̂⁺``, k × k of
+      rank 6, cannot be positive definite when k > 6).
+    - r < 6: ``L̂⁺L`` has a null space of dimension 6 − r (the twists the task does not
+      see), so its symmetric part is never positive definite. Since ``ė = L v``
+      lies in the range of L, the condition is on the error there:
+      ``Qᵀ L L̂⁺ Q`` (r × r), Q an orthonormal basis of range(L). For k = r
+      rows (e.g. one point) Q is square and this is ``L L̂⁺`` up to a rotation of
+      the basis, the condition ``V̇ = −λ eᵀ L L̂⁺ e < 0`` itself.
 
     Parameters
     ----------
@@ -47,17 +53,21 @@ def lyapunov_matrix(L_hat, L):
 
     Returns
     -------
-    ndarray, shape (6, 6) or (k, k)
+    ndarray, shape (6, 6) or (r, r)
 
     Examples
     --------
-    >>> L = np.array([[-2.0, 0, 0, 0, -1, 0], [0, -2, 0, 1, 0, 0]])   # one point: k = 2
-    >>> lyapunov_matrix(2 * L, L).round(12).tolist()                  # L (2L)⁺ = I / 2
-    [[0.5, 0.0], [0.0, 0.5]]
+    >>> L = np.array([[-2.0, 0, 0, 0, -1, 0], [0, -2, 0, 1, 0, 0]])   # one point: k = r = 2
+    >>> M = lyapunov_matrix(2 * L, L)                                 # L (2L)⁺ = I / 2
+    >>> M.shape, bool(np.allclose(M, np.eye(2) / 2))
+    ((2, 2), True)
     """
-    if L.shape[0] >= 6:
+    U, sv, _ = np.linalg.svd(L, full_matrices=False)
+    r = int(np.sum(sv > RANK_TOL * sv[0])) if sv.size and sv[0] > 0 else 0
+    if r == 6:
         return np.linalg.pinv(L_hat) @ L
-    return L @ np.linalg.pinv(L_hat)
+    Q = U[:, :r]
+    return Q.T @ L @ np.linalg.pinv(L_hat) @ Q
 
 
 def lyapunov_margin(L_hat, L):
@@ -142,15 +152,16 @@ def condition_along_run(sim, log, samples=120):
     Returns
     -------
     dict
-        ``t`` (s), shape (m,), one array of shape (m,) per key of :data:`INTERACTIONS`, and ``k``, the
-        number of feature rows (which product :func:`lyapunov_matrix` takes).
+        ``t`` (s), shape (m,), one array of shape (m,) per key of :data:`INTERACTIONS`, ``n`` (m,), the
+        size of the product :func:`lyapunov_matrix` took (6 for L̂⁺L, else the rank of L), and ``k``,
+        the number of feature rows.
     """
     from ..errors import FeatureLost
     from ..sim.acquire import acquire
 
     stack, device = sim.stack, sim.reference
     rows = np.unique(np.linspace(0, log.n - 1, min(samples, log.n)).round().astype(int)) if log.n else []
-    out = {"t": []} | {k: [] for k in INTERACTIONS}
+    out = {"t": [], "n": []} | {k: [] for k in INTERACTIONS}
     for r in rows:
         tick = int(round(log.t[r] / sim.dt))
 
@@ -164,6 +175,7 @@ def condition_along_run(sim, log, samples=120):
             continue
         Lc = stack.interaction(data)
         out["t"].append(float(log.t[r]))
+        out["n"].append(lyapunov_matrix(Lc, L).shape[0])
         for name, L_hat in (("current", Lc), ("desired", sim.L_star), ("mean", 0.5 * (Lc + sim.L_star))):
             out[name].append(lyapunov_margin(L_hat, L))
     return {k: np.array(v) for k, v in out.items()} | {"k": stack.dim}
@@ -196,13 +208,13 @@ def summary(cond):
     """The lines ``medvs analyze`` prints for :func:`run_condition`'s result, as one string."""
     if "skipped" in cond:
         return f"  local stability, the sufficient condition L̂⁺L > 0: skipped, {cond['skipped']}"
-    k = cond["k"]
-    why = "" if k >= 6 else f" (k = {k} < 6 features: L̂⁺L has a null space)"
+    k, n = cond["k"], cond["n"]
     t = cond["t"]
-    lines = [f"  local stability: the sufficient condition {_product(k)} > 0{why}",
+    varies = "" if n.min() == n.max() else f"; the rank of L varies along the run, {n.min()} to {n.max()}"
+    lines = [f"  local stability: the sufficient condition {_product(k, int(n[0]))} > 0{varies}",
              f"  λ_min of its symmetric part (L by central differences) along the run of the scenario's controller "
              f"(ended {cond['status']}, {len(t)} states, t = 0 … {t[-1]:.3g} s):",
-             f"    {'L̂':<22} {'start':>7} {'min':>7} {'at t (s)':>9}  condition"]
+             f"    {'L̂':<22} {'start':>9} {'min':>9} {'at t (s)':>9}  condition"]
     for name, label in INTERACTIONS.items():
         lam = cond[name]
         bad = lam <= HOLDS_ABOVE
@@ -210,13 +222,23 @@ def summary(cond):
         where = "holds at every state" if not bad.any() else (
             f"lost (≤ 0, or L̂ singular) at {bad.mean():.0%} of the states, t = {span} s")
         mark = "  ← the run's law" if name == cond["used"] else ""
-        lines.append(f"    {label.split('= ', 1)[1]:<22} {lam[0]:>+7.3f} {lam.min():>+7.3f} {t[lam.argmin()]:>9.3g}  "
-                     f"{where}{mark}")
+        lines.append(f"    {label.split('= ', 1)[1]:<22} {_num(lam[0]):>9} {_num(lam.min()):>9} "
+                     f"{t[lam.argmin()]:>9.3g}  {where}{mark}")
     return "\n".join(lines)
 
 
-def _product(k):
-    return "L̂⁺L (6 × 6)" if k >= 6 else f"L L̂⁺ ({k} × {k})"
+def _num(x):
+    """+1.000 for the common sizes, +8.17e+06 for a nearly singular L̂."""
+    return f"{x:+.3f}" if abs(x) < 1000 else f"{x:+.3g}"
+
+
+def _product(k, n):
+    """How the summary names the product of :func:`lyapunov_matrix`, of size n, for k feature rows."""
+    if n == 6:
+        return "L̂⁺L (6 × 6)"
+    if n == k:
+        return f"L L̂⁺ ({k} × {k}: with k = {k} < 6 rows L̂⁺L has a null space)"
+    return f"Qᵀ L L̂⁺ Q ({n} × {n}: L of rank {n} < 6, Q a basis of its range)"
 
 
 def plot_condition(cond, title, path, used=None):
@@ -238,7 +260,7 @@ def plot_condition(cond, title, path, used=None):
     ax.axhspan(lo, 0, color="C3", alpha=0.08, lw=0, label="≤ 0: condition lost")
     ax.set_ylim(lo, max(hi, 0.1))
     ax.set_xlabel("time (s) along the run of the scenario's law; every curve is evaluated at the same states")
-    prod = _product(cond["k"]).split(" (")[0]
+    prod = _product(cond["k"], int(cond["n"][0])).split(" (")[0]
     ax.set_ylabel(f"λ_min(sym({prod}))")
     ax.set_title(f"{title}: sufficient condition {prod} > 0 along the run")
     ax.grid(alpha=0.3)
