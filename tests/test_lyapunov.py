@@ -111,3 +111,12 @@ def test_analyze_prints_the_condition_and_plots_it(tmp_path):
     line = next(ln for ln in r.stdout.splitlines() if ln.strip().startswith("L(s*)"))
     assert "-1.000" in line and "lost" in line and "the run's law" in line
     assert (tmp_path / "an" / "lyapunov.png").stat().st_size > 10_000
+
+
+def test_a_task_blind_to_a_twist_is_judged_on_the_range_of_L():
+    L = L_of(0.3)
+    L[:, 5] = 0.0            # no feature sees ωz: rank 5, L̂⁺L would have a null direction whatever L̂
+    assert lyapunov_matrix(L, L).shape == (5, 5)
+    assert lyapunov_margin(L, L) == pytest.approx(1.0, abs=1e-12)
+    assert lyapunov_margin(2 * L, L) == pytest.approx(0.5, abs=1e-12)
+    assert lyapunov_margin(-L, L) == pytest.approx(-1.0, abs=1e-12)
