@@ -120,3 +120,12 @@ def test_a_task_blind_to_a_twist_is_judged_on_the_range_of_L():
     assert lyapunov_margin(L, L) == pytest.approx(1.0, abs=1e-12)
     assert lyapunov_margin(2 * L, L) == pytest.approx(0.5, abs=1e-12)
     assert lyapunov_margin(-L, L) == pytest.approx(-1.0, abs=1e-12)
+
+
+def test_features_without_a_derivative_at_the_step_are_refused():
+    from medvs.analysis.lyapunov import NotDifferentiable, _check_differentiable
+
+    L = L_of(0.3)
+    _check_differentiable(L, L * (1 + 1e-6))            # smooth: h and 10 h agree
+    with pytest.raises(NotDifferentiable, match="do not change smoothly"):
+        _check_differentiable(L, 1.5 * L)               # pixel steps: they do not

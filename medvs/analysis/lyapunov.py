@@ -24,6 +24,13 @@ __all__ = ["lyapunov_matrix", "lyapunov_margin", "numeric_interaction", "conditi
 #: the interaction choices of the task law (``controller.interaction``), by their L̂
 INTERACTIONS = {"current": "L̂ = L(s)", "desired": "L̂ = L(s*)", "mean": "L̂ = ½(L(s) + L(s*))"}
 
+#: largest relative difference of L at h and 10 h: smooth features agree to ~1e-9, us_lesion_positioning's
+#: mesh sections to 3e-3; slice_rods_ibvs's rods found on pixels (source: image) differ by 0.56
+FD_AGREE = 1e-2
+
+#: logged states the condition is evaluated at (13 acquisitions each; a slice scanner's take ~0.1 s)
+STATES = 60
+
 #: λ_min at or below which the condition counts as lost: a singular L̂ gives 0 up to the differences' error (1e-9)
 HOLDS_ABOVE = 1e-6
 
@@ -132,7 +139,7 @@ def numeric_interaction(stack, acquire_at, cTo, h=FD_STEP):
     return np.column_stack(cols)
 
 
-def condition_along_run(sim, log, samples=120):
+def condition_along_run(sim, log, samples=STATES):
     """:func:`lyapunov_margin` for each :data:`INTERACTIONS` choice at up to ``samples`` logged states.
 
     Each state is rebuilt from the logged pose ``cTo`` of the reference device:
@@ -155,6 +162,12 @@ def condition_along_run(sim, log, samples=120):
         ``t`` (s), shape (m,), one array of shape (m,) per key of :data:`INTERACTIONS`, ``n`` (m,), the
         size of the product :func:`lyapunov_matrix` took (6 for L̂⁺L, else the rank of L), and ``k``,
         the number of feature rows.
+
+    Raises
+    ------
+    NotDifferentiable
+        When the differences at h and 10 h disagree at the first state: features measured on pixels
+        (``source: image``) have no derivative at 1 µm, and no true L can be read from them.
     """
     from ..errors import FeatureLost
     from ..sim.acquire import acquire
@@ -171,6 +184,8 @@ def condition_along_run(sim, log, samples=120):
         try:
             _, data = stack.measure(at(log.cTo[r]))
             L = numeric_interaction(stack, at, log.cTo[r])
+            if not out["t"]:
+                _check_differentiable(L, numeric_interaction(stack, at, log.cTo[r], 10 * FD_STEP))
         except FeatureLost:
             continue
         Lc = stack.interaction(data)
@@ -179,6 +194,18 @@ def condition_along_run(sim, log, samples=120):
         for name, L_hat in (("current", Lc), ("desired", sim.L_star), ("mean", 0.5 * (Lc + sim.L_star))):
             out[name].append(lyapunov_margin(L_hat, L))
     return {k: np.array(v) for k, v in out.items()} | {"k": stack.dim}
+
+
+class NotDifferentiable(ValueError):
+    """The features do not change smoothly at the differences' scale (pixel-quantised, image-sourced)."""
+
+
+def _check_differentiable(L, L10):
+    """NotDifferentiable unless the differences at h and 10 h agree (smooth features: to ~1e-9)."""
+    err = np.abs(L - L10).max() / max(np.abs(L).max(), 1e-300)
+    if not err < FD_AGREE:
+        raise NotDifferentiable(f"the features do not change smoothly over {FD_STEP * 1e6:g} µm "
+                                f"(L at h and 10 h differ by {err:.2g} relative; image-sourced, pixel-quantised?)")
 
 
 def run_condition(sim):
@@ -198,7 +225,10 @@ def run_condition(sim):
     if sim.jacobian is not None:
         return {"skipped": "the task Jacobian is estimated from data, not L̂ W"}
     log = run(sim)
-    cond = condition_along_run(sim, log)
+    try:
+        cond = condition_along_run(sim, log)
+    except NotDifferentiable as exc:
+        return {"skipped": f"no true L by central differences: {exc}"}
     if not len(cond["t"]):
         return {"skipped": f"no logged state with every feature seen (run: {log.status})"}
     return {**cond, "used": getattr(sim.scenario.controller, "interaction", None), "status": log.status}
