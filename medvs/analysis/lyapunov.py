@@ -218,6 +218,7 @@ def run_condition(sim):
         ``status`` (the run's); or ``{"skipped": reason}`` when the condition does not apply as stated:
         several devices, or a task Jacobian estimated from data instead of ``L̂ W``.
     """
+    from ..errors import describe
     from ..sim.loop import run
 
     if len(sim.devices) > 1:
@@ -229,6 +230,8 @@ def run_condition(sim):
         cond = condition_along_run(sim, log)
     except NotDifferentiable as exc:
         return {"skipped": f"no true L by central differences: {exc}"}
+    except Exception as exc:  # noqa: BLE001 - a device's acquisition may fail anywhere; analyze goes on
+        return {"skipped": f"evaluation failed: {describe(exc)}"}
     if not len(cond["t"]):
         return {"skipped": f"no logged state with every feature seen (run: {log.status})"}
     return {**cond, "used": getattr(sim.scenario.controller, "interaction", None), "status": log.status}
