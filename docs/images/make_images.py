@@ -145,6 +145,7 @@ IMAGES = {
     **_script("flexible_endoscope_depth_change", "depth_jacobian.png"),
     **_script("confocal_mosaicking", "mosaics.png", "paths.png"),
     "confocal_mosaicking/snapshot_start.png": (("medvs snapshot scenarios/confocal_mosaicking.yaml",), "out/view.png"),
+    **_script("lab_pose_homography", "errors.png"),
 }
 
 
