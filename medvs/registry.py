@@ -46,6 +46,7 @@ INDEX = {
         "slice": "slice.scanner",
         "us2d": "ultrasound.us2d",
         "us3d": "ultrasound.us3d",
+        "oct": "oct.oct",
     },
     "feature": {
         "annulus": "camera.annulus",
@@ -81,6 +82,7 @@ INDEX = {
         "us_speckle_inplane": "ultrasound.speckle_track",
         "us_target_angle": "ultrasound.confidence",
         "visible_centroid": "camera.visible_centroid",
+        "oct_profile": "oct.profile",
     },
     "controller": {
         "bezier": "bezier",
@@ -94,6 +96,7 @@ INDEX = {
         "predictive": "predictive",
         "repetitive": "repetitive",
         "smith": "smith",
+        "partitioned": "partitioned",
     },
     "robot": {
         "arm": "arm",
