@@ -406,6 +406,14 @@ def laser_spot_time(hits: int = 2000) -> float:
     return (time.perf_counter() - t0) / hits * 1e6
 
 
+def partitioned_oct_step_time(repeat=5) -> float:
+    """Median time (s) of one closed-loop iteration of ``scenarios/partitioned_camera_oct.yaml``: an OCT
+    section and profile, four camera points and the partitioned law, over ``repeat`` runs."""
+    from .scenario.load import load_scenario
+
+    return _step_time(load_scenario(QUICKSTART.with_name("partitioned_camera_oct.yaml")), repeat)
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -433,5 +441,7 @@ def run_benchmarks(repeat=5) -> dict:
         "cli_run_quickstart_s": round(cli_time("run", QUICKSTART, "--out", "out", "--force", "-q",
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
         "cli_validate_s": round(cli_time("validate", QUICKSTART, "-q", repeat=repeat), 2)
+        if QUICKSTART.is_file() else None,
+        "partitioned_oct_step_us": round(partitioned_oct_step_time(repeat) * 1e6, 1)
         if QUICKSTART.is_file() else None,
     }

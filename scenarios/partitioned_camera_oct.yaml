@@ -6,13 +6,16 @@
 #   S_OCT = diag(0, 1, 1, 1, 0, 0)   vy, vz, ωx: the in-plane motion of the B-scan
 #   S_cam = diag(1, 0, 0, 0, 1, 1)   vx, ωy, ωz: the rest
 #   u = −λ (S_OCT Ĵ_OCT⁺ e_OCT + S_cam Ĵ_cam⁺ e_cam),  Ĵ = L̂ Ŵ, Ŵ = −cVe per device (eye-to-hand)
-#   medvs run scenarios/partitioned_camera_oct.yaml                         # the partition: converged
-#   medvs run scenarios/partitioned_camera_oct.yaml --set controller=oct_alone     # S_OCT only
-#   medvs run scenarios/partitioned_camera_oct.yaml --set controller=camera_alone  # S_cam only
-#   medvs snapshot scenarios/partitioned_camera_oct.yaml                    # the B-scan and the image
-# What to observe: the partition converges (the pose error of all six DOF to zero). With the OCT
-# task alone, vy, vz and ωx reach their goal and the start's error on x, θy and θz stays: 0.6 mm,
-# 3° and −5°; with the camera task alone, the converse (0.5 mm, −0.2 mm and 4° stay).
+#   medvs run scenarios/partitioned_camera_oct.yaml                 # the partition: converged, 7.3 s
+#   medvs run scenarios/partitioned_camera_oct.yaml \
+#     --set 'controller.tasks=[{features: [0], selection: [0, 1, 1, 1, 0, 0], lambda: 1.5}]'   # S_OCT only
+#   medvs compare scenarios/partitioned_camera_oct.yaml --controllers oct_alone,camera_alone
+#   medvs snapshot scenarios/partitioned_camera_oct.yaml            # the B-scan and the image at the start
+# What to observe (docs/scenarios/partitioned_camera_oct.md): the partition converges, the pose error
+# of all six DOF to zero. With the camera task alone, x, θy and θz reach the goal and the start's
+# error on y, z and θx stays (0.5 mm, −0.2 mm, 4.1°); with the OCT task alone, x, θy and θz stay
+# (0.6 mm, 2.8°, −5.1°) and y, z, θx go to where the B-scan matches s*: 0.05 mm and 0.03 mm off,
+# the bias that the uncorrected x, θz and θy put in the crest's crossing and the surface's depth.
 name: partitioned_camera_oct
 description: eye-to-hand partitioned servo, an OCT B-scan for vy, vz, ωx and a camera for vx, ωy, ωz
 seed: 0

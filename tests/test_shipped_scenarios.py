@@ -161,6 +161,10 @@ CLAIMS = {
     "icaro_pbvs_vs_ibvs_moving_target": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.1
     and m["convergence_time_s"] > 3.0
     and m["path_ratio"] > 1.1,
+    # The partition S_OCT / S_cam brings all six DOF to the goal (1 µm, 0.001°); each sensor alone leaves
+    # its complement's error (tests/test_oct.py). λ = 1.5: ‖e‖ from 0.08 to 1e-6 takes ln(8e4)/1.5 = 7.5 s.
+    "partitioned_camera_oct": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 1e-3
+    and m["final_pose_error_deg"] < 1e-3 and 6.5 < m["convergence_time_s"] < 8.0,
 }
 
 

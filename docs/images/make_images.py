@@ -137,6 +137,9 @@ IMAGES = {
     **_plots("icaro_pbvs_vs_ibvs", "velocity.png", "image_trajectories.png"),
     **_plots("icaro_pbvs_vs_ibvs_fast", "velocity.png"),
     **_plots("icaro_pbvs_vs_ibvs_moving_target", "trajectory_3d.png"),
+    **_script("partitioned_camera_oct", "pose_error.png"),
+    "partitioned_camera_oct/bscan_start.png": (("medvs snapshot scenarios/partitioned_camera_oct.yaml",),
+                                               "out/oct/view.png"),
 }
 
 

@@ -30,7 +30,8 @@ __all__ = ["Partitioned", "PartitionedParams", "PartitionTask"]
 class PartitionTask(StrictModel):
     features: Optional[list[Row]] = Field(None, min_length=1, max_length=64,
                                           description="indices into 'features' of the features of this task "
-                                                      "(resolved to rows at the start)")
+                                                      "(resolved to rows at the start); neither features nor "
+                                                      "rows: every row")
     rows: Optional[list[Row]] = Field(None, min_length=1, max_length=10_000,
                                       description="or: the rows of the task vector of this task")
     selection: Selection = Field(min_length=1, max_length=6,
@@ -41,8 +42,6 @@ class PartitionTask(StrictModel):
     @model_validator(mode="after")
     def _one_source(self):
         _one_of(self, "rows", "features")
-        if self.rows is None and self.features is None:
-            raise ValueError("give the task's features (indices into 'features') or its rows")
         return self
 
 
@@ -99,7 +98,12 @@ class Partitioned(Controller):
         for i, t in enumerate(self.params.tasks):
             if len(t.selection) != n:
                 raise ValueError(f"tasks.{i}.selection has {len(t.selection)} values, the robot takes {n}")
-            rows = t.rows if t.rows is not None else _feature_rows(t.features, self._slices, f"tasks.{i}.features")
+            if t.rows is not None:
+                rows = t.rows
+            elif t.features is not None:
+                rows = _feature_rows(t.features, self._slices, f"tasks.{i}.features")
+            else:
+                rows = range(dim)
             split.append((_rows(rows, dim, f"tasks.{i}.rows")[0], t.lambda_ * np.asarray(t.selection, float)))
         self._split = split
 
