@@ -137,6 +137,30 @@ class Oct(Modality):
                     draw_shape(img, kind, uv, colour)
         return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
+    def plots(self, name, log, columns, features, frame_star, title, folder, suffix="", *, frame_at) -> list:
+        """``bscan<suffix>.png``: the B-scan at the first and at the last tick, features drawn, in mm of
+        the OCT frame (x lateral, y depth)."""
+        from ...figures.mpl import figure, save_figure, view_legend
+
+        if log.n == 0:
+            return []
+        H, W = self.shape
+        half = self.lateral_pixel * (W - 1) / 2 * 1e3
+        extent = (-half, half, H * self.params.axial_pixel * 1e3, 0.0)
+        fig = figure(figsize=(10.0, 3.4))
+        axes = fig.subplots(1, 2, squeeze=False)[0]
+        pictures = []
+        for ax, k, what in zip(axes, (0, log.n - 1), ("start", "end")):
+            pictures.append(self.view(frame_at(k), features, frame_star))
+            ax.imshow(pictures[-1], extent=extent, interpolation="nearest")
+            ax.set_title(f"{what}: t = {log.t[k]:.2f} s", fontsize=9)
+            ax.set_xlabel("x lateral (mm)", fontsize=8)
+            ax.set_ylabel("y depth (mm)", fontsize=8)
+            ax.tick_params(labelsize=7)
+        view_legend(axes[1], pictures)
+        fig.suptitle(f"{title}: OCT B-scan" + (f" [{name}]" if suffix else ""), fontsize=9)
+        return [save_figure(fig, folder / f"bscan{suffix}.png")]
+
     def view_scale(self) -> tuple:
         """The A-line spacing (mm); the depth is sampled ``axial_pixel`` apart (stretched when they differ)."""
         return self.lateral_pixel * 1e3, "" if np.isclose(self.lateral_pixel, self.params.axial_pixel) \
