@@ -10,6 +10,7 @@
 #   medvs run scenarios/partitioned_camera_oct.yaml \
 #     --set 'controller.tasks=[{features: [0], selection: [0, 1, 1, 1, 0, 0], lambda: 1.5}]'   # S_OCT only
 #   medvs compare scenarios/partitioned_camera_oct.yaml --controllers oct_alone,camera_alone
+#   medvs run scenarios/partitioned_camera_oct.yaml --set devices.oct.mode=image   # OCT features from the B-scan
 #   medvs snapshot scenarios/partitioned_camera_oct.yaml            # the B-scan and the image at the start
 # What to observe (docs/scenarios/partitioned_camera_oct.md): the partition converges, the pose error
 # of all six DOF to zero. With the camera task alone, x, θy and θz reach the goal and the start's

@@ -146,3 +146,30 @@ def test_oct_alone_leaves_the_camera_dof():
     np.testing.assert_allclose(np.abs(end[1:3]), [abs(x * np.tan(np.radians(tz))), abs(x * np.tan(np.radians(ty)))],
                                rtol=0.2)
     assert abs(end[3]) < 0.05 * abs(start[3])
+
+
+@pytest.mark.parametrize("t_mm, rpy_deg", [([0, 0, 0], [0, 0, 0]), ([0.4, 0.3, -0.2], [6, 4, -7]),
+                                           ([0.6, 0.5, -0.2], [4, 3, -5])])
+def test_image_mode_measures_the_section(t_mm, rpy_deg):
+    """From the B-scan (10 µm pixels, speckle) the crest's crossing is within half a pixel of the section's,
+    and the tilt within the angle of half a pixel at each end of the 5.4 mm chord (0.1°)."""
+    ph = load_phantom("oct_ridge")
+    dev, feat = Oct(OctParams(mode="image"), ph, None), OctProfile(OctProfileParams(), ph)
+    cTo = _pose(t_mm, rpy_deg)
+    s_img, _ = feat.measure(dev.acquire(cTo, 0.0))
+    s_true, _ = feat.measure(dev.acquire(cTo, 0.0, ideal=True))
+    half_px = 0.5 * dev.params.axial_pixel
+    assert np.abs(s_img[:2] - s_true[:2]).max() < half_px
+    assert abs(s_img[2] - s_true[2]) < np.arctan(2 * half_px / (1.8 * dev.params.width / 2))
+
+
+def test_image_mode_run_reaches_the_goal_within_a_pixel():
+    from medvs.scenario.load import load_scenario
+    from medvs.sim.build import build
+    from medvs.sim.loop import run
+
+    log = run(build(load_scenario("scenarios/partitioned_camera_oct.yaml", ["devices.oct.mode=image"])))
+    cdTo = T_from_pose([0, 0, 0.06], [np.pi, 0, 0])
+    p = pose_from_T(inverse(cdTo) @ log.cTo[log.n - 1])
+    # A 10 µm pixel; the tilt's resolution, half a pixel at each end of the 5.4 mm chord (0.1°).
+    assert np.abs(p[:3]).max() < 1e-5 and np.degrees(np.abs(p[3:]).max()) < 0.1

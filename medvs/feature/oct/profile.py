@@ -14,6 +14,13 @@
 The three move with the in-plane motion of the scan (vx, vy, ωz of the OCT frame);
 the out-of-plane motion moves them only through a crest oblique to the plane or a
 surface tilted across it (docs/devices.md, "OCT").
+
+With an OCT in image mode the profile is the surface detected in the B-scan, A-line by
+A-line (:meth:`~medvs.modality.oct.frame.OctFrame.surface`): the crest is where the lines
+fitted to its two flanks meet, the chord's ends are interpolated between A-lines. One
+B-scan cannot tell how the surface runs across its plane, so ``L̂`` takes the crest normal
+to the plane (``d = e_z``) and the normals in it (from the profile's slope at the chord's
+ends): the goal's geometry.
 """
 from __future__ import annotations
 
@@ -37,10 +44,20 @@ __all__ = ["OctProfile", "OctProfileParams", "MIN_SINE"]
 MIN_SINE = 0.1
 
 
+#: A-lines each side of the image profile's shallowest one fitted by each flank's line, and at a chord's end.
+FIT_LINES = 20
+
+
 class OctProfileParams(FeatureParams):
     type: Literal["oct_profile"] = "oct_profile"
     span: float = Field(0.9, gt=0.0, le=1.0, description="where the tilt's chord ends: at ±span × the scan's "
                                                          "half width (0 … 1); keep them off the crest")
+
+
+def _line(x, y):
+    """Least-squares ``y = a + b x`` through the points (m): ``(a, b)``."""
+    b, a = np.polyfit(x, y, 1)
+    return a, b
 
 
 @register("feature", "oct_profile")
@@ -71,6 +88,8 @@ class OctProfile(Feature):
     angular = (2,)
 
     def measure(self, frame):
+        if frame.mode == "image":
+            return self._measure_image(frame)
         peaks = profile_peaks(frame.sections, frame.half_width)
         if not peaks:
             raise FeatureLost("OCT crest", "no crest in the B-scan")
@@ -82,8 +101,36 @@ class OctProfile(Feature):
         y, n = frame.profile(xs)
         if not np.all(np.abs(n[:, 1]) > MIN_SINE):            # NaN: no surface under an end
             raise FeatureLost("OCT tilt", "no surface under an end of its chord")
+        return self._features(apex, d, xs, y, n)
+
+    @staticmethod
+    def _features(apex, d, xs, y, n):
         s = np.array([apex[0], apex[1], math.atan2(y[1] - y[0], xs[1] - xs[0])])
         return s, (s, d, xs, y, n)
+
+    def _measure_image(self, frame):
+        """The features from the surface detected in the B-scan (the module's docstring says how)."""
+        Y, found = frame.surface()
+        X = frame.a_lines()
+        m = FIT_LINES
+        j = int(np.argmin(np.where(found, Y, np.inf)))
+        if not found[max(j - m, 0):j + m + 1].all() or not m <= j < len(X) - m:
+            raise FeatureLost("OCT crest", "no crest inside the B-scan")
+        aL, bL = _line(X[j - m:j + 1], Y[j - m:j + 1])
+        aR, bR = _line(X[j:j + m + 1], Y[j:j + m + 1])
+        if not bL < -MIN_SINE < MIN_SINE < bR:              # depth falls to the crest and rises after it
+            raise FeatureLost("OCT crest", "the shallowest point of the profile is no crest")
+        xa = (aR - aL) / (bL - bR)
+        xs = np.array([-1.0, 1.0]) * self.params.span * frame.half_width
+        ends = [np.abs(X - x).argmin() for x in xs]
+        if not all(found[max(k - m, 0):k + m + 1].all() for k in ends):
+            raise FeatureLost("OCT tilt", "no surface under an end of its chord")
+        y, n = np.empty(2), np.zeros((2, 3))
+        for i, (x, k) in enumerate(zip(xs, ends)):
+            sl = slice(max(k - m, 0), k + m + 1)
+            a, b = _line(X[sl], Y[sl])
+            y[i], n[i] = a + b * x, (-b, 1.0, 0.0)            # the surface's normal, taken in the plane
+        return self._features(np.array([xa, aL + bL * xa]), np.array([0.0, 0.0, 1.0]), xs, y, n)
 
     def interaction(self, data):
         s, d, xs, y, n = data

@@ -33,8 +33,14 @@ class OctFrame(LazyImages):
         Image (height, width): depth samples by A-lines.
     sections : list
         The :class:`~medvs.sections.cut.Section` contours of every mesh the plane cuts.
+    mode : str
+        ``"ideal"``: the features read the sections; ``"image"``: the surface detected in the image
+        (:meth:`surface`).
+    surface_level : float
+        Image mode: the fraction of the surface's reflection that an A-line's first sample above it marks.
     images : callable, optional
-        ``images(frame, name)`` → ``"bscan"`` (uint8, log-compressed reflectivity); made once, cached.
+        ``images(frame, name)`` → ``"reflectivity"`` (float32, linear, 1 at the surface's reflection) or
+        ``"bscan"`` (uint8, log-compressed); made once, cached.
     """
 
     t: float
@@ -43,6 +49,8 @@ class OctFrame(LazyImages):
     axial_pixel: float
     shape: tuple
     sections: list = field(default_factory=list)
+    mode: str = "ideal"
+    surface_level: float = 0.5
 
     @property
     def cu(self) -> float:
@@ -70,6 +78,30 @@ class OctFrame(LazyImages):
         [1.0, 1.0, 1.0, 1.0, 1.0]
         """
         return surface_profile(self.sections, self.a_lines() if x is None else x)
+
+    def surface(self):
+        """Depth (m) of the surface under each A-line, shape (W,), and where it was found, bool (W,).
+
+        Ideal mode: the section's :meth:`profile`. Image mode: detected in the ``reflectivity`` image, the
+        first sample above :attr:`surface_level` refined to the peak of the surface's reflection (a
+        parabola through the log of the three samples around it: exact for the Gaussian line alone).
+        """
+        if self.mode != "image":
+            y = self.profile()[0]
+            return y, np.isfinite(y)
+        if "surface" not in self.cache:
+            r = self.image("reflectivity")
+            above = r >= self.surface_level
+            found = above.any(axis=0)
+            cols = np.arange(r.shape[1])
+            v = np.argmax(above, axis=0)
+            nxt = np.minimum(v + 1, r.shape[0] - 1)
+            v = np.where(r[nxt, cols] > r[v, cols], nxt, v)             # the line's peak: at v or just below
+            lo, mid, hi = (np.log(r[np.clip(v + k, 0, r.shape[0] - 1), cols].astype(float)) for k in (-1, 0, 1))
+            curv = lo - 2.0 * mid + hi
+            off = np.where(curv < 0.0, 0.5 * (lo - hi) / np.where(curv < 0.0, curv, -1.0), 0.0)
+            self.cache["surface"] = (np.where(found, (v + off) * self.axial_pixel, np.nan), found)
+        return self.cache["surface"]
 
     def to_pixels(self, xy: np.ndarray) -> np.ndarray:
         """OCT-frame (x, y) in metres (n, 2) → pixels (n, 2).

@@ -23,7 +23,7 @@ from ...figures.views import DESIRED_BGR, MEASURED_BGR, draw_shape
 from ...registry import register
 from ...sections.cut import plane_sections
 from ...errors import FeatureLost
-from ..base import DeviceParams, Modality
+from ..base import ImagingParams, Modality
 from .frame import OctFrame
 
 __all__ = ["Oct", "OctParams"]
@@ -32,8 +32,14 @@ __all__ = ["Oct", "OctParams"]
 MAX_SIDE_PX = 2048
 
 
-class OctParams(DeviceParams):
+class OctParams(ImagingParams):
     type: Literal["oct"] = "oct"
+    mode: Literal["ideal", "image"] = Field(
+        "ideal", description="ideal: features from the section geometry; image: from the surface detected in "
+                             "the B-scan, A-line by A-line")
+    surface_level: float = Field(0.5, gt=0.0, lt=1.0,
+                                 description="image mode: an A-line's surface is the first sample above this "
+                                             "fraction of the surface's reflection (0 … 1), refined to its peak")
     width: float = Field(0.006, gt=0.0, le=0.05, description="lateral extent of the B-scan (m, `width_mm` "
                                                              "allowed), centred on the OCT axis, ≤ 50 mm")
     depth: float = Field(0.003, gt=0.0, le=0.02, description="depth range imaged from the OCT frame's origin "
@@ -98,12 +104,17 @@ class Oct(Modality):
         """The B-scan with the phantom at pose ``cTo`` in the OCT frame, at time ``t`` (never fails)."""
         cTo = np.array(cTo, float)
         sections = [s for mesh, _tis in self.phantom.meshes() for s in plane_sections(mesh, cTo)]
-        return OctFrame(t, cTo, self.lateral_pixel, self.params.axial_pixel, self.shape, sections,
-                        images=self._images)
+        p = self.params
+        return OctFrame(t, cTo, self.lateral_pixel, p.axial_pixel, self.shape, sections,
+                        "ideal" if ideal else p.mode, p.surface_level, images=self._images)
 
     def _images(self, frame: OctFrame, name: str) -> np.ndarray:
-        if name != "bscan":
-            raise KeyError(f"an OCT frame has a bscan image, not {name!r}")
+        if name == "bscan":
+            p = self.params
+            db = 10.0 * np.log10(frame.image("reflectivity"))
+            return np.clip((db + p.dynamic_range_db) * (255.0 / p.dynamic_range_db), 0, 255).astype(np.uint8)
+        if name != "reflectivity":
+            raise KeyError(f"an OCT frame has reflectivity and bscan images, not {name!r}")
         p = self.params
         H, W = self.shape
         y0, _ = frame.profile()
@@ -115,9 +126,7 @@ class Oct(Modality):
         with np.errstate(invalid="ignore"):
             line = np.nan_to_num(np.exp(-0.5 * (d / sigma) ** 2))
             body = np.where(under, np.exp(-2.0 * p.attenuation * np.nan_to_num(d)), 0.0)
-        r = (line + 0.1 * body * spk + 1e-5 * self.speckle[:H]).astype(np.float32)   # 0, −10, −50 dB
-        db = 10.0 * np.log10(r)
-        return np.clip((db + p.dynamic_range_db) * (255.0 / p.dynamic_range_db), 0, 255).astype(np.uint8)
+        return (line + 0.1 * body * spk + 1e-5 * self.speckle[:H]).astype(np.float32)   # 0, −10, −50 dB
 
     def view(self, frame, features, frame_star):
         """The B-scan with each feature's :meth:`~medvs.feature.base.Feature.overlay`: measured (green),
@@ -167,8 +176,10 @@ class Oct(Modality):
             else f"depth × {self.lateral_pixel / self.params.axial_pixel:.2g}"
 
     def arrays(self, frame) -> dict:
-        """``bscan`` (uint8) and ``profile_mm`` (float, the surface depth under each A-line, NaN: none)."""
-        return {"bscan": frame.image("bscan"), "profile_mm": frame.profile()[0] * 1e3}
+        """``bscan`` (uint8), ``reflectivity`` (float32, linear) and ``profile_mm`` (the surface depth under each
+        A-line, NaN: none; detected in the image in image mode)."""
+        return {"bscan": frame.image("bscan"), "reflectivity": frame.image("reflectivity"),
+                "profile_mm": frame.surface()[0] * 1e3}
 
     def frame_bytes(self, video: bool = False) -> int:
         """≈ 20 B a pixel to synthesise a B-scan, 3 more for a drawn view."""
