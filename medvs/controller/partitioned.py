@@ -57,6 +57,17 @@ class PartitionedParams(TaskLawParams):
             raise ValueError(f"the tasks' selections have {sorted(sizes)} values: one per robot DOF each")
         return self
 
+    def setup_problems(self, ndof: int, every: int) -> list:
+        """Selections of the robot's size.
+
+        Examples
+        --------
+        >>> PartitionedParams(tasks=[{"selection": [1, 0, 0]}]).setup_problems(6, 1)[0][:2]
+        ('tasks.0.selection', '6 values (one per DOF of the robot, a 0 … 1 each)')
+        """
+        return [(f"tasks.{i}.selection", f"{ndof} values (one per DOF of the robot, a 0 … 1 each)", t.selection)
+                for i, t in enumerate(self.tasks) if len(t.selection) != ndof]
+
 
 @register("controller", "partitioned")
 class Partitioned(Controller):
