@@ -529,6 +529,14 @@ def homography_pose_time(poses: int = 2000) -> float:
     return (time.perf_counter() - t0) / poses * 1e6
 
 
+def partitioned_oct_step_time(repeat=5) -> float:
+    """Median time (s) of one closed-loop iteration of ``scenarios/partitioned_camera_oct.yaml``: an OCT
+    section and profile, four camera points and the partitioned law, over ``repeat`` runs."""
+    from .scenario.load import load_scenario
+
+    return _step_time(load_scenario(QUICKSTART.with_name("partitioned_camera_oct.yaml")), repeat)
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -561,4 +569,6 @@ def run_benchmarks(repeat=5) -> dict:
         "confocal_step_ms": round(statistics.median(confocal_step_time() for _ in range(repeat)), 2),
         "gpc_step_us": round(statistics.median(gpc_step_time() for _ in range(repeat)), 1),
         "homography_pose_us": round(statistics.median(homography_pose_time() for _ in range(repeat)), 1),
+        "partitioned_oct_step_us": round(partitioned_oct_step_time(repeat) * 1e6, 1)
+        if QUICKSTART.is_file() else None,
     }

@@ -47,6 +47,7 @@ INDEX = {
         "us2d": "ultrasound.us2d",
         "us3d": "ultrasound.us3d",
         "confocal": "confocal.probe",
+        "oct": "oct.oct",
     },
     "feature": {
         "annulus": "camera.annulus",
@@ -83,6 +84,7 @@ INDEX = {
         "us_target_angle": "ultrasound.confidence",
         "visible_centroid": "camera.visible_centroid",
         "confocal_position": "confocal.position",
+        "oct_profile": "oct.profile",
     },
     "controller": {
         "bezier": "bezier",
@@ -98,6 +100,7 @@ INDEX = {
         "repetitive": "repetitive",
         "smith": "smith",
         "tracking": "tracking",
+        "partitioned": "partitioned",
     },
     "robot": {
         "arm": "arm",

@@ -146,6 +146,9 @@ IMAGES = {
     **_script("confocal_mosaicking", "mosaics.png", "paths.png"),
     "confocal_mosaicking/snapshot_start.png": (("medvs snapshot scenarios/confocal_mosaicking.yaml",), "out/view.png"),
     **_script("lab_pose_homography", "errors.png"),
+    **_script("partitioned_camera_oct", "pose_error.png"),
+    "partitioned_camera_oct/bscan_start.png": (("medvs snapshot scenarios/partitioned_camera_oct.yaml",),
+                                               "out/oct/view.png"),
 }
 
 
