@@ -1,6 +1,7 @@
 """Perspective endoscope camera: ideal geometric features or rendered images."""
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Annotated, Literal, Optional
 
 import numpy as np
@@ -57,18 +58,50 @@ class CalibrationError(StrictModel):
         description="principal point error (px), each within ±10⁴")
 
 
+Distortion = list[Annotated[float, Field(ge=-1000.0, le=1000.0)]]
+
+
+class BelievedCamera(StrictModel):
+    """The intrinsics and distortion the user believes (a calibration's output); each field left out is the truth."""
+
+    fx: Optional[float] = Field(None, ge=1.0, le=MAX_FOCAL_PX, description="believed focal length along u (px)")
+    fy: Optional[float] = Field(None, ge=1.0, le=MAX_FOCAL_PX, description="believed focal length along v (px)")
+    cx: Optional[float] = Field(None, ge=-MAX_FOCAL_PX, le=MAX_FOCAL_PX, description="believed principal point u (px)")
+    cy: Optional[float] = Field(None, ge=-MAX_FOCAL_PX, le=MAX_FOCAL_PX, description="believed principal point v (px)")
+    distortion: Optional[Distortion] = Field(
+        None, min_length=5, max_length=5,
+        description="believed k1, k2, p1, p2, k3: features are undistorted with these")
+
+    def camera(self, true: CameraModel) -> CameraModel:
+        """``true`` with the believed values in place of the true ones.
+
+        Examples
+        --------
+        >>> b = BelievedCamera(fx=301.5, distortion=[-0.2, 0, 0, 0, 0])
+        >>> b.camera(CameraModel(300, 300, 160, 120, 320, 240, (-0.25, 0.0, 0.0, 0.0, 0.0)))
+        CameraModel(fx=301.5, fy=300, cx=160, cy=120, width=320, height=240, dist=(-0.2, 0.0, 0.0, 0.0, 0.0))
+        """
+        given = {k: v for k, v in self.model_dump(exclude_none=True).items() if k != "distortion"}
+        if self.distortion is not None:
+            given["dist"] = tuple(self.distortion)
+        return replace(true, **given)
+
+
 class EndoscopeParams(ImagingParams):
     type: Literal["endoscope"] = "endoscope"
     mode: Literal["ideal", "image"] = Field(
         "ideal", description="ideal: features from projected geometry; image: rendered image + OpenCV")
     intrinsics: Intrinsics = Field(default_factory=Intrinsics)
-    distortion: list[Annotated[float, Field(ge=-1000.0, le=1000.0)]] = Field(
+    distortion: Distortion = Field(
         default_factory=lambda: [0.0] * 5, min_length=5, max_length=5,
-        description="k1, k2, p1, p2, k3 (OpenCV order), each within ±1000")
+        description="true k1, k2, p1, p2, k3 (OpenCV order), each within ±1000")
     default_rate_hz = 30.0
     pixel_noise: NonNegFloat = Field(0.0, le=1000.0, description="std of the Gaussian noise on marker points "
                                                                  "and patch contour vertices (px), ≤ 1000")
     calibration_error: CalibrationError = Field(default_factory=CalibrationError)
+    believed: BelievedCamera = Field(default_factory=BelievedCamera,
+                                     description="what the user believes of the camera (e.g. from medvs calibrate); "
+                                                 "calibration_error applies on top of it")
     near_clip: PositiveFloat = Field(0.005, le=10.0, description="closest visible depth (m), ≤ 10 m")
     check_occlusion: bool = Field(True, description="ideal mode: hide markers occluded by the phantom meshes")
     laser: Optional[LaserParams] = Field(None, description="a laser pointer beside the camera (paper 004): its "
@@ -107,7 +140,7 @@ class Endoscope(Modality):
         i = params.intrinsics
         self.camera = CameraModel(i.fx, i.fy, i.cx, i.cy, i.width, i.height, tuple(params.distortion))
         ce = params.calibration_error
-        self.camera_hat = self.camera.with_error(ce.focal_scale, tuple(ce.principal_point))
+        self.camera_hat = params.believed.camera(self.camera).with_error(ce.focal_scale, tuple(ce.principal_point))
         self._tracker = None
         lp = params.laser
         self._beam, self._beam_hat = (None, None) if lp is None else (lp.laser(), lp.laser_hat())

@@ -75,14 +75,59 @@ class CameraModel:
         xy = self.distort(xy)
         return xy * (self.fx, self.fy) + (self.cx, self.cy)
 
-    def normalize(self, uv: np.ndarray) -> np.ndarray:
-        """Normalised, undistorted coordinates of pixels, shape (n, 2) → (n, 2)."""
-        if self.distorted:
-            import cv2
+    def undistort(self, xy_d: np.ndarray, iterations: int = 20) -> np.ndarray:
+        """Invert :meth:`distort` by Newton's method, shape (n, 2) → (n, 2).
 
-            pts = np.ascontiguousarray(uv, dtype=np.float64).reshape(-1, 1, 2)
-            return cv2.undistortPoints(pts, self.K, np.array(self.dist)).reshape(-1, 2)
-        return (uv - (self.cx, self.cy)) / (self.fx, self.fy)
+        Starts from the distorted point and solves ``distort(x) = x_d`` with the
+        distortion's 2×2 Jacobian: quadratic convergence, to 1e-15 in a few steps
+        wherever the lens does not fold over (``|k1| ≤ 0.5`` across a 60° field).
+        A point no ray reaches (beyond the fold of a strong barrel lens, only
+        with pixel noise) gets the iterate closest to it, finite.
+        ``cv2.undistortPoints`` iterates a fixed point instead, which stalls at
+        ≈1e-6 for strong lenses near the image corners.
+
+        Examples
+        --------
+        >>> cam = CameraModel(300, 300, 160, 120, 320, 240, (-0.5, 0.1, 0.001, -0.002, 0.0))
+        >>> xy = np.array([[0.5, -0.35], [0.0, 0.0]])
+        >>> float(np.abs(cam.undistort(cam.distort(xy)) - xy).max()) < 1e-14
+        True
+        """
+        if not self.distorted:
+            return xy_d
+        k1, k2, p1, p2, k3 = self.dist
+        xy = np.array(xy_d, dtype=float)
+        best, best_res = xy.copy(), np.full(len(xy), np.inf)
+        for _ in range(iterations):
+            r = self.distort(xy) - xy_d
+            res = np.abs(r).max(axis=1)
+            better = res < best_res   # a pixel no ray reaches (beyond the fold) keeps its closest iterate
+            best[better], best_res[better] = xy[better], res[better]
+            if not (res > 1e-15).any():  # (NaN rows, points behind the camera, compare False)
+                break
+            x, y = xy[:, 0], xy[:, 1]
+            r2 = x * x + y * y
+            radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+            dradial = k1 + r2 * (2 * k2 + 3 * k3 * r2)        # d radial / d r²
+            a = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x  # d xd / dx
+            b = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y           # d xd / dy = d yd / dx
+            d = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x  # d yd / dy
+            det = a * d - b * b
+            det = np.where(np.abs(det) > 1e-12, det, 1e-12)
+            xy = xy - np.column_stack([d * r[:, 0] - b * r[:, 1], a * r[:, 1] - b * r[:, 0]]) / det[:, None]
+        return np.where(np.isnan(best_res)[:, None], xy, best)
+
+    def normalize(self, uv: np.ndarray) -> np.ndarray:
+        """Normalised, undistorted coordinates of pixels, shape (n, 2) → (n, 2).
+
+        Examples
+        --------
+        >>> cam = CameraModel(300, 300, 160, 120, 320, 240, (-0.3, 0.0, 0.0, 0.0, 0.0))
+        >>> cam.normalize(cam.project(np.array([[0.05, -0.02, 0.2]]))).round(12)
+        array([[ 0.25, -0.1 ]])
+        """
+        xy_d = (np.asarray(uv, dtype=float) - (self.cx, self.cy)) / (self.fx, self.fy)
+        return self.undistort(xy_d)
 
     def inside(self, uv: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Boolean mask of pixels inside the image, shape (n, 2) → (n,)."""

@@ -65,11 +65,9 @@ class _Lens:
         W, H = cam.width, cam.height
         u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
         uv = np.column_stack([u.ravel(), v.ravel()])
-        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
-        xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), cam.K, np.array(cam.dist), None, None, None,
-                                 crit).reshape(-1, 2)
-        # The iterative inversion fails where the distortion polynomial folds
-        # over (far corners of strong lenses): those pixels stay background.
+        xy = cam.normalize(uv)   # dst(u_d) = src(undistort(u_d)): each lens pixel looks up its ray
+        # No ray reaches the pixels beyond the fold of the distortion polynomial
+        # (far corners of strong barrel lenses): those stay background.
         ok = np.abs(cam.distort(xy) * (cam.fx, cam.fy) + (cam.cx, cam.cy) - uv).max(1) < 1e-2
         ideal = xy * (cam.fx, cam.fy)  # pinhole pixels relative to the principal point
         # Cap the canvas at 3× the image so that a wild lens cannot blow up the render cost.
