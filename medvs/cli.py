@@ -110,6 +110,12 @@ def _parser():
     b = verb("bench", "time the closed loop (medians on this machine)")
     b.add_argument("--json", action="store_true", help="print the figures as JSON")
     b.add_argument("--repeat", type=int, default=5, metavar="N", help="repetitions per figure (default 5)")
+
+    cal = verb("calibrate", "calibrate the scenario's endoscope (intrinsics, distortion, hand-eye) from "
+                            "rendered checkerboard views")
+    scenario(cal)
+    output(cal, "results/<scenario name>_calibration")
+    cal.add_argument("--views", type=int, default=15, metavar="N", help="checkerboard views (default 15)")
     return p
 
 
@@ -553,9 +559,15 @@ def cmd_bench(args):
     return 0
 
 
+def cmd_calibrate(args):
+    from .calibration.command import calibrate_command
+
+    return calibrate_command(args)
+
+
 COMMANDS = {"run": cmd_run, "validate": cmd_validate, "compare": cmd_compare, "analyze": cmd_analyze,
             "snapshot": cmd_snapshot,
-            "schema": cmd_schema, "list": cmd_list, "bench": cmd_bench}
+            "schema": cmd_schema, "list": cmd_list, "bench": cmd_bench, "calibrate": cmd_calibrate}
 
 
 def _terminated(signum, frame):

@@ -1,0 +1,122 @@
+"""``medvs calibrate``: calibrate a scenario's endoscope and write what a run can load.
+
+The results folder holds ``calibration.yaml`` (the estimates, the truth and
+the errors) and ``overrides.txt``: one ``PATH=VALUE`` a line, the ``--set``
+arguments that make a run of the same scenario believe the calibrated
+intrinsics, distortion and hand-eye pose (``device.believed`` and
+``mount.error`` in the one-device form, ``devices.<name>.believed`` and
+``devices.<name>.pose_error`` in the devices form)::
+
+    medvs calibrate scenarios/pbvs.yaml --out cal
+    mapfile -t kv < cal/overrides.txt
+    medvs run scenarios/pbvs.yaml "${kv[@]/#/--set=}"
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..geometry import inverse, thetau_from_rotation
+from .calibrate import HAND_EYE_METHODS, calibrate
+
+__all__ = ["calibrate_command", "overrides", "MAX_VIEWS"]
+
+#: Most views of one calibration (each is a 3× supersampled render, ≈ 0.1 s).
+MAX_VIEWS = 200
+
+
+def _pose_mm_deg(T) -> dict:
+    return {"t_mm": [round(1e3 * float(v), 6) for v in T[:3, 3]],
+            "thetau_deg": [round(float(np.degrees(v)), 6) for v in thetau_from_rotation(T[:3, :3])]}
+
+
+def overrides(cal, device: str, one_device: bool) -> list:
+    """The ``PATH=VALUE`` overrides that make a run believe calibration ``cal`` (values as JSON, read as YAML).
+
+    Examples
+    --------
+    >>> from medvs.calibration.calibrate import Calibration
+    >>> K = np.array([[301.0, 0, 159.5], [0, 300.5, 120.25], [0, 0, 1]])
+    >>> cal = Calibration(K, np.array([-0.2, 0.05, 0, 0, 0]), 0.1, {"tsai": np.eye(4), "park": np.eye(4)}, 10,
+    ...                   K, np.zeros(5), np.eye(4))
+    >>> for kv in overrides(cal, "device", True): print(kv)
+    device.believed={"fx": 301.0, "fy": 300.5, "cx": 159.5, "cy": 120.25, "distortion": [-0.2, 0.05, 0.0, 0.0, 0.0]}
+    mount.error={"t_mm": [0.0, 0.0, 0.0], "thetau_deg": [0.0, 0.0, 0.0]}
+    """
+    K = cal.K
+    believed = {"fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2]),
+                "distortion": [float(d) for d in cal.dist]}
+    # The run's estimate of the mount is eMc · error (medvs.scenario.layout.Placement).
+    error = _pose_mm_deg(inverse(cal.eMc_true) @ cal.eMc[HAND_EYE_METHODS[0]])
+    where = "" if one_device else f"devices.{device}."
+    mount = "mount.error" if one_device else f"{where}pose_error"
+    return [f"{where or 'device.'}believed={json.dumps(believed)}", f"{mount}={json.dumps(error)}"]
+
+
+def _report(cal, n_views) -> dict:
+    K, T = cal.K, cal.K_true
+    errors = {k: (round(100 * v, 5) if k.endswith("_rel") else round(v, 6))
+              for k, v in cal.intrinsics_error().items()}
+    errors = {(k[:-4] + "_percent" if k.endswith("_rel") else k): v for k, v in errors.items()}
+    hand_eye = {m: dict(zip(("rotation_deg", "translation_mm"), (round(v, 5) for v in cal.hand_eye_error(m))))
+                for m in HAND_EYE_METHODS}
+    intr = lambda K: {"fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2])}  # noqa: E731
+    return {
+        "views": {"rendered": n_views, "board_found": cal.views},
+        "reprojection_rms_px": round(cal.rms_px, 5),
+        "estimated": {**intr(K), "distortion": [float(d) for d in cal.dist],
+                      "eMc": {m: _pose_mm_deg(cal.eMc[m]) for m in HAND_EYE_METHODS}},
+        "truth": {**intr(T), "distortion": [float(d) for d in cal.dist_true], "eMc": _pose_mm_deg(cal.eMc_true)},
+        "errors": {**errors, "hand_eye": hand_eye},
+    }
+
+
+def calibrate_command(args) -> int:
+    """The ``calibrate`` verb: ``args`` has ``file``, ``overrides``, ``out``, ``force``, ``views``, ``quiet``."""
+    import yaml
+
+    from ..modality.camera.endoscope import Endoscope
+    from ..phantom import load_phantom
+    from ..report.folder import resolve_out, results_folder
+    from ..scenario.layout import SHORTHAND_DEVICE, WORLD, layout
+    from ..scenario.load import load_scenario
+
+    file = str(args.file)
+    if not 3 <= args.views <= MAX_VIEWS:
+        raise ConfigError("--views", "views", f"3 … {MAX_VIEWS} views", args.views)
+    scn = load_scenario(args.file, args.overrides)
+    lay = layout(scn, file)
+    name = lay.reference
+    one_device = name == SHORTHAND_DEVICE and scn.device is not None
+    field = "device" if one_device else f"devices.{name}"
+    params = lay.devices[name]
+    if params.type != "endoscope":
+        raise ConfigError(file, f"{field}.type", "an endoscope (medvs calibrate calibrates a camera)", params.type)
+    where = lay.placements[name]
+    if where.on == WORLD:
+        raise ConfigError(file, "mount.type" if one_device else f"{field}.on",
+                          "an endoscope carried by a robot (eye-in-hand: the hand-eye calibration needs its "
+                          "motions)", "eye_to_hand" if one_device else WORLD)
+    out = resolve_out(args.out, args.force, scn.name, file, "_calibration")
+    camera = Endoscope(params, load_phantom("checkerboard"), np.random.default_rng(scn.seed)).camera
+    cal = calibrate(camera, where.pose.T(), args.views, scn.seed)
+    report = _report(cal, args.views)
+    kv = overrides(cal, name, one_device)
+    with results_folder(out, args.force) as tmp:
+        head = (f"# medvs calibrate {file}: {cal.views} checkerboard views, OpenCV calibrateCamera and "
+                f"calibrateHandEye ({', '.join(HAND_EYE_METHODS)}).\n# overrides.txt: the --set arguments "
+                "that make a run believe these estimates.\n")
+        (tmp / "calibration.yaml").write_text(head + yaml.safe_dump(report, sort_keys=False, allow_unicode=True, default_flow_style=None))
+        (tmp / "overrides.txt").write_text("\n".join(kv) + "\n")
+    if not args.quiet:
+        e = report["errors"]
+        print(f"medvs calibrate — {scn.name}: board found in {cal.views} of {args.views} views, "
+              f"re-projection RMS {cal.rms_px:.3f} px")
+        print(f"  fx {e['fx_percent']:+.3f} %, fy {e['fy_percent']:+.3f} %, cx {e['cx_px']:+.2f} px, "
+              f"cy {e['cy_px']:+.2f} px, k1 {e['k1_abs']:+.4f}, k2 {e['k2_abs']:+.4f}")
+        for m, he in e["hand_eye"].items():
+            print(f"  hand-eye ({m}): {he['rotation_deg']:.3f} deg, {he['translation_mm']:.2f} mm")
+        print(f"  results in {out}/ (calibration.yaml; overrides.txt: --set arguments for medvs run)")
+    return 0

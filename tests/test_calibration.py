@@ -1,0 +1,123 @@
+"""Lab 5: checkerboard corners, camera calibration and hand-eye calibration from rendered views, medvs calibrate."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from medvs.calibration.board import BOARD
+from medvs.calibration.calibrate import board_views, calibrate, render_view
+from medvs.cli import main
+from medvs.geometry import T_from_pose, inverse, thetau_from_rotation
+from medvs.modality.camera.model import CameraModel
+from medvs.phantom import load_phantom, shipped_phantoms
+from medvs.scene.scene import PhantomScene
+
+ROOT = Path(__file__).resolve().parents[1]
+LENS = CameraModel(300, 300, 160, 120, 320, 240, (-0.25, 0.08, 0.001, -0.002, 0.0))
+# A mount far from the identity: a convention error (eMc for cMe) would be off by 30° and 60 mm.
+EMC = T_from_pose([0.01, -0.02, 0.03], np.radians([5.0, -8.0, 12.0]))
+
+
+def test_shipped_board_is_the_board_of_the_code():
+    assert shipped_phantoms()["checkerboard"].read_text() == BOARD.phantom_yaml()
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return PhantomScene(load_phantom("checkerboard"))
+
+
+def test_corners_are_found_in_the_boards_order(scene):
+    """Views rolled by 0 and 180° about the optical axis, and tilted ones: OpenCV's numbering is made the board's."""
+    views = [T_from_pose([0, 0, 0.25], [np.pi, 0, 0]), T_from_pose([0, 0, 0.25], [0, np.pi, 0])]
+    views += board_views(LENS, 6, np.random.default_rng(3))
+    found = 0
+    for cTo in views:
+        uv = BOARD.find_corners(render_view(scene, LENS, cTo))
+        if uv is None:   # (OpenCV misses a steep view now and then: calibrate skips it)
+            continue
+        found += 1
+        true = LENS.project(BOARD.object_points() @ cTo[:3, :3].T + cTo[:3, 3])
+        # One square is ≥ 15 px: a wrongly numbered grid is off by that much.
+        assert np.abs(uv - true).max() < 0.5
+    assert found >= 6
+
+
+@pytest.fixture(scope="module")
+def lens_cal():
+    return calibrate(LENS, EMC, n_views=15, seed=0)
+
+
+def test_calibration_recovers_the_intrinsics(lens_cal):
+    err = lens_cal.intrinsics_error()
+    assert lens_cal.views == 15
+    assert abs(err["fx_rel"]) < 0.005 and abs(err["fy_rel"]) < 0.005      # the issue's 0.5 %
+    # The principal point within 0.5 % of the focal length: the optical axis within 0.3°.
+    assert abs(err["cx_px"]) < 0.005 * 300 and abs(err["cy_px"]) < 0.005 * 300
+    # Corners found to ≈ 0.1 px: the re-projection RMS is of that size, not of a pixel.
+    assert lens_cal.rms_px < 0.3
+
+
+def test_calibrated_lens_maps_the_image_like_the_true_one(lens_cal):
+    """k1 and k2 trade against each other; what matters is the ray of each pixel where the board was seen.
+
+    (The views' corners span 25–295 × 21–208 px; beyond, the polynomial is extrapolated.)
+    """
+    est = CameraModel(*lens_cal.K[[0, 1, 0, 1], [0, 1, 2, 2]], 320, 240, tuple(lens_cal.dist))
+    u, v = np.meshgrid(np.arange(30, 290, 8.0), np.arange(25, 205, 8.0))
+    uv = np.column_stack([u.ravel(), v.ravel()])
+    xy = est.normalize(uv)
+    back = LENS.project(np.column_stack([xy, np.ones(len(xy))]))
+    assert np.abs(back - uv).max() < 1.0
+    # Believing a pinhole instead is off by several pixels.
+    pinhole = CameraModel(300, 300, 160, 120, 320, 240)
+    assert np.abs(LENS.project(np.column_stack([pinhole.normalize(uv), np.ones(len(uv))])) - uv).max() > 5
+
+
+@pytest.mark.parametrize("method", ["tsai", "park"])
+def test_hand_eye_recovers_the_mount(lens_cal, method):
+    rot_deg, t_mm = lens_cal.hand_eye_error(method)
+    assert rot_deg < 0.5 and t_mm < 2.0
+    # The estimate is eMc (the camera in the effector frame), not its inverse.
+    wrong = inverse(EMC) @ inverse(lens_cal.eMc[method])
+    assert np.degrees(np.linalg.norm(thetau_from_rotation(wrong[:3, :3]))) > 20
+
+
+def test_calibrate_command_feeds_a_run(tmp_path, capsys):
+    from medvs.scenario.layout import layout
+    from medvs.scenario.load import load_scenario
+
+    scn_file = ROOT / "scenarios" / "pbvs.yaml"
+    mount = ["mount.eMc.t_mm=[10,-20,30]", "mount.eMc.rpy_deg=[5,-8,12]"]
+    args = [a for kv in mount for a in ("--set", kv)]
+    assert main(["calibrate", str(scn_file), "--out", str(tmp_path / "cal"), "--views", "8", *args]) == 0
+    assert "hand-eye (tsai)" in capsys.readouterr().out
+    import yaml
+
+    report = yaml.safe_load((tmp_path / "cal" / "calibration.yaml").read_text())
+    kv = (tmp_path / "cal" / "overrides.txt").read_text().splitlines()
+    scn = load_scenario(scn_file, mount + kv)
+    b = scn.device.believed
+    est = report["estimated"]
+    assert (b.fx, b.fy, b.cx, b.cy, b.distortion) == (est["fx"], est["fy"], est["cx"], est["cy"], est["distortion"])
+    # The run believes eMc · error: the hand-eye estimate.
+    place = layout(scn).placements["device"]
+    eMc_hat = place.pose.T() @ place.error.T()
+    tsai = est["eMc"]["tsai"]
+    assert np.allclose(eMc_hat[:3, 3] * 1e3, tsai["t_mm"], atol=1e-5)
+    assert np.allclose(np.degrees(thetau_from_rotation(eMc_hat[:3, :3])), tsai["thetau_deg"], atol=1e-5)
+
+
+@pytest.mark.parametrize("extra, field", [
+    (["--set", "mount.type=eye_to_hand"], "mount.type"),
+    (["--views", "2"], "views"),
+])
+def test_calibrate_refuses_what_it_cannot_calibrate(tmp_path, capsys, extra, field):
+    assert main(["calibrate", str(ROOT / "scenarios" / "pbvs.yaml"), "--out", str(tmp_path / "c"), *extra]) == 2
+    assert field in capsys.readouterr().err
+
+
+def test_calibrate_needs_an_endoscope(tmp_path, capsys):
+    us = next(p for p in sorted((ROOT / "scenarios").glob("*.yaml")) if "type: us2d" in p.read_text())
+    assert main(["calibrate", str(us), "--out", str(tmp_path / "c")]) == 2
+    assert "an endoscope" in capsys.readouterr().err
