@@ -45,9 +45,10 @@ def overrides(cal, device: str, one_device: bool) -> list:
     device.believed={"fx": 301.0, "fy": 300.5, "cx": 159.5, "cy": 120.25, "distortion": [-0.2, 0.05, 0.0, 0.0, 0.0]}
     mount.error={"t_mm": [0.0, 0.0, 0.0], "thetau_deg": [0.0, 0.0, 0.0]}
     """
-    K = cal.K
+    # Rounded far below what the calibration resolves (1e-4 px, 1e-7 of a coefficient, 1e-6 mm and deg).
+    K = np.round(cal.K, 4)
     believed = {"fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2]),
-                "distortion": [float(d) for d in cal.dist]}
+                "distortion": [float(d) for d in np.round(cal.dist, 7)]}
     # The run's estimate of the mount is eMc · error (medvs.scenario.layout.Placement).
     error = _pose_mm_deg(inverse(cal.eMc_true) @ cal.eMc[HAND_EYE_METHODS[0]])
     where = "" if one_device else f"devices.{device}."
