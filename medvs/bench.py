@@ -406,6 +406,55 @@ def laser_spot_time(hits: int = 2000) -> float:
     return (time.perf_counter() - t0) / hits * 1e6
 
 
+def undistort_time(points: int = 100, calls: int = 2000) -> float:
+    """Mean wall time (µs) of ``CameraModel.normalize`` of ``points`` pixels through a barrel lens (k1 = −0.3).
+
+    What ``medvs bench`` reports as ``undistort_100_us``: every camera feature pays it each frame.
+
+    Examples
+    --------
+    >>> undistort_time(10, 20) > 0
+    True
+    """
+    import numpy as np
+
+    from .modality.camera.model import CameraModel
+
+    cam = CameraModel(300, 300, 160, 120, 320, 240, (-0.3, 0.1, 0.001, -0.002, 0.0))
+    uv = np.random.default_rng(0).uniform((0, 0), (319, 239), (points, 2))
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        cam.normalize(uv)
+    return (time.perf_counter() - t0) / calls * 1e6
+
+
+def calibration_view_time(views: int = 5) -> float:
+    """Mean wall time (ms) of one ``medvs calibrate`` view: the 3 × 3 supersampled checkerboard render through a
+    distorted lens and its corners found (``calibrate_view_ms``).
+
+    Examples
+    --------
+    >>> calibration_view_time(1) > 0
+    True
+    """
+    import numpy as np
+
+    from .calibration.board import BOARD
+    from .calibration.calibrate import board_views, render_view
+    from .modality.camera.model import CameraModel
+    from .phantom import load_phantom
+    from .scene.scene import PhantomScene
+
+    cam = CameraModel(300, 300, 160, 120, 320, 240, (-0.25, 0.08, 0.001, -0.002, 0.0))
+    scene = PhantomScene(load_phantom("checkerboard"))
+    poses = board_views(cam, views + 1, np.random.default_rng(0))
+    render_view(scene, cam, poses[0])   # the lens's remap tables are built once
+    t0 = time.perf_counter()
+    for cTo in poses[1:]:
+        BOARD.find_corners(render_view(scene, cam, cTo))
+    return (time.perf_counter() - t0) / views * 1e3
+
+
 def run_benchmarks(repeat=5) -> dict:
     """Run every benchmark ``repeat`` times and return the medians.
 
@@ -434,4 +483,6 @@ def run_benchmarks(repeat=5) -> dict:
                                                repeat=repeat), 2) if QUICKSTART.is_file() else None,
         "cli_validate_s": round(cli_time("validate", QUICKSTART, "-q", repeat=repeat), 2)
         if QUICKSTART.is_file() else None,
+        "undistort_100_us": round(statistics.median(undistort_time() for _ in range(repeat)), 1),
+        "calibrate_view_ms": round(statistics.median(calibration_view_time() for _ in range(repeat)), 1),
     }

@@ -99,7 +99,9 @@ def test_calibrate_command_feeds_a_run(tmp_path, capsys):
     scn = load_scenario(scn_file, mount + kv)
     b = scn.device.believed
     est = report["estimated"]
-    assert (b.fx, b.fy, b.cx, b.cy, b.distortion) == (est["fx"], est["fy"], est["cx"], est["cy"], est["distortion"])
+    # overrides.txt rounds to 1e-4 px and 1e-7 of a coefficient, far below what the calibration resolves.
+    assert np.allclose([b.fx, b.fy, b.cx, b.cy], [est["fx"], est["fy"], est["cx"], est["cy"]], rtol=0, atol=5e-5)
+    assert np.allclose(b.distortion, est["distortion"], rtol=0, atol=5e-8)
     # The run believes eMc · error: the hand-eye estimate.
     place = layout(scn).placements["device"]
     eMc_hat = place.pose.T() @ place.error.T()

@@ -61,30 +61,36 @@ class CameraModel:
         """Apply the distortion to normalised coordinates, shape (n, 2) → (n, 2)."""
         if not self.distorted:
             return xy
+        return self._brown(xy)[0]
+
+    def _brown(self, xy, jacobian=False):
+        """The distorted coordinates (n, 2) and, with ``jacobian``, the entries ``a, b, d`` (n,) of their
+        symmetric 2×2 Jacobian ``[[a, b], [b, d]]`` with respect to ``xy``."""
         k1, k2, p1, p2, k3 = self.dist
         x, y = xy[:, 0], xy[:, 1]
         r2 = x * x + y * y
         radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
         xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
         yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-        return np.column_stack([xd, yd])
+        if not jacobian:
+            return np.column_stack([xd, yd]), None
+        dradial = 2 * (k1 + r2 * (2 * k2 + 3 * k3 * r2))        # d radial / d r² times d r² / d x ÷ x
+        a = radial + x * x * dradial + 2 * p1 * y + 6 * p2 * x     # d xd / dx
+        b = x * y * dradial + 2 * p1 * x + 2 * p2 * y              # d xd / dy = d yd / dx
+        d = radial + y * y * dradial + 6 * p1 * y + 2 * p2 * x     # d yd / dy
+        return np.column_stack([xd, yd]), (a, b, d)
 
-    def project(self, Xc: np.ndarray) -> np.ndarray:
-        """Pixels of camera-frame points, shape (n, 3) → (n, 2). Points need Z > 0."""
-        xy = Xc[:, :2] / Xc[:, 2:3]
-        xy = self.distort(xy)
-        return xy * (self.fx, self.fy) + (self.cx, self.cy)
+    def undistort(self, xy_d: np.ndarray, iterations: int = 6) -> np.ndarray:
+        """Invert :meth:`distort`, shape (n, 2) → (n, 2): ``cv2.undistortPoints``, then Newton's method.
 
-    def undistort(self, xy_d: np.ndarray, iterations: int = 20) -> np.ndarray:
-        """Invert :meth:`distort` by Newton's method, shape (n, 2) → (n, 2).
-
-        Starts from the distorted point and solves ``distort(x) = x_d`` with the
-        distortion's 2×2 Jacobian: quadratic convergence, to 1e-15 in a few steps
-        wherever the lens does not fold over (``|k1| ≤ 0.5`` across a 60° field).
-        A point no ray reaches (beyond the fold of a strong barrel lens, only
-        with pixel noise) gets the iterate closest to it, finite.
-        ``cv2.undistortPoints`` iterates a fixed point instead, which stalls at
-        ≈1e-6 for strong lenses near the image corners.
+        OpenCV's fixed-point iteration (in C, cheap) converges linearly, the
+        slower the nearer the lens's fold: for k1 = −0.5 at the edge of a 60°
+        field it is still 4e-4 off after 30 iterations, 4e-9 after 100.
+        Newton's steps on the distortion's 2×2 Jacobian then converge
+        quadratically, to 1e-15 in one to three steps, wherever the lens does
+        not fold over. A point no ray reaches (beyond the fold of a strong
+        barrel lens, only with pixel noise) gets the iterate closest to it,
+        finite; a NaN row (a point behind the camera) stays NaN.
 
         Examples
         --------
@@ -95,27 +101,33 @@ class CameraModel:
         """
         if not self.distorted:
             return xy_d
-        k1, k2, p1, p2, k3 = self.dist
-        xy = np.array(xy_d, dtype=float)
+        import cv2
+
+        xy_d = np.asarray(xy_d, dtype=float)
+        ok = np.isfinite(xy_d).all(axis=1)   # cv2 refuses NaN rows (points behind the camera): they stay NaN
+        xy = np.full_like(xy_d, np.nan)
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-15)   # cheap in C: Newton then polishes
+        xy[ok] = cv2.undistortPoints(np.ascontiguousarray(xy_d[ok]).reshape(-1, 1, 2), np.eye(3),
+                                     np.array(self.dist), None, None, None, crit).reshape(-1, 2)
         best, best_res = xy.copy(), np.full(len(xy), np.inf)
         for _ in range(iterations):
-            r = self.distort(xy) - xy_d
+            xd, (a, b, d) = self._brown(xy, jacobian=True)
+            r = xd - xy_d
             res = np.abs(r).max(axis=1)
-            better = res < best_res   # a pixel no ray reaches (beyond the fold) keeps its closest iterate
+            better = res < best_res
             best[better], best_res[better] = xy[better], res[better]
-            if not (res > 1e-15).any():  # (NaN rows, points behind the camera, compare False)
+            if not (res > 1e-15).any():
                 break
-            x, y = xy[:, 0], xy[:, 1]
-            r2 = x * x + y * y
-            radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-            dradial = k1 + r2 * (2 * k2 + 3 * k3 * r2)        # d radial / d r²
-            a = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x  # d xd / dx
-            b = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y           # d xd / dy = d yd / dx
-            d = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x  # d yd / dy
             det = a * d - b * b
             det = np.where(np.abs(det) > 1e-12, det, 1e-12)
             xy = xy - np.column_stack([d * r[:, 0] - b * r[:, 1], a * r[:, 1] - b * r[:, 0]]) / det[:, None]
-        return np.where(np.isnan(best_res)[:, None], xy, best)
+        return best
+
+    def project(self, Xc: np.ndarray) -> np.ndarray:
+        """Pixels of camera-frame points, shape (n, 3) → (n, 2). Points need Z > 0."""
+        xy = Xc[:, :2] / Xc[:, 2:3]
+        xy = self.distort(xy)
+        return xy * (self.fx, self.fy) + (self.cx, self.cy)
 
     def normalize(self, uv: np.ndarray) -> np.ndarray:
         """Normalised, undistorted coordinates of pixels, shape (n, 2) → (n, 2).
