@@ -92,6 +92,7 @@ def test_calibrate_command_feeds_a_run(tmp_path, capsys):
     args = [a for kv in mount for a in ("--set", kv)]
     assert main(["calibrate", str(scn_file), "--out", str(tmp_path / "cal"), "--views", "8", *args]) == 0
     assert "hand-eye (tsai)" in capsys.readouterr().out
+    assert (tmp_path / "cal" / "views.png").stat().st_size > 0
     import yaml
 
     report = yaml.safe_load((tmp_path / "cal" / "calibration.yaml").read_text())

@@ -137,6 +137,9 @@ IMAGES = {
     **_plots("icaro_pbvs_vs_ibvs", "velocity.png", "image_trajectories.png"),
     **_plots("icaro_pbvs_vs_ibvs_fast", "velocity.png"),
     **_plots("icaro_pbvs_vs_ibvs_moving_target", "trajectory_3d.png"),
+    "lab5/calibration_views.png": (
+        ("medvs calibrate scenarios/pbvs.yaml --set 'device.distortion=[-0.25,0.08,0.001,-0.002,0]' "
+         "--set 'mount.eMc.t_mm=[10,-20,30]' --set 'mount.eMc.rpy_deg=[5,-8,12]'",), "out/views.png"),
 }
 
 

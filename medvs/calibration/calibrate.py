@@ -34,6 +34,8 @@ VIEW_MARGIN_PX = 8
 #: The renderer samples one ray a pixel, whose staircase edges put the corners 0.2 px (RMS) off;
 #: 3 × 3 sub-pixels averaged (cv2.INTER_AREA) bring that to 0.06 px, 0.11 px with a distorted lens.
 SUPERSAMPLE = 3
+#: Views a calibration keeps, with their corners, for its picture.
+EXAMPLES = 4
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,9 @@ class Calibration:
         Views whose corners were found (of those rendered).
     K_true, dist_true, eMc_true : ndarray
         The truth.
+    examples : tuple
+        Up to :data:`EXAMPLES` views as ``(image, corners found (n, 2), corners re-projected (n, 2))``:
+        re-projected through the estimated K, distortion and the view's solvePnP pose.
     """
 
     K: np.ndarray
@@ -62,6 +67,7 @@ class Calibration:
     K_true: np.ndarray
     dist_true: np.ndarray
     eMc_true: np.ndarray
+    examples: tuple = ()
 
     def intrinsics_error(self) -> dict:
         """Relative errors of fx and fy, absolute errors of cx and cy (px), error of each distortion coefficient."""
@@ -228,15 +234,20 @@ def calibrate(camera, eMc: np.ndarray, n_views: int = 15, seed: int = 0) -> Cali
 
     scene = PhantomScene(load_phantom("checkerboard"))
     wTo = np.eye(4)   # the board at the robot's base: any fixed place gives the same eMc
-    found, wTe = [], []
+    found, wTe, images = [], [], []
     for cTo in board_views(camera, n_views, np.random.default_rng(seed)):
-        uv = BOARD.find_corners(render_view(scene, camera, cTo))
+        image = render_view(scene, camera, cTo)
+        uv = BOARD.find_corners(image)
         if uv is not None:
             found.append(uv)
             wTe.append(wTo @ inverse(cTo) @ inverse(eMc))
+            images += [image][:EXAMPLES - len(images)]
     if len(found) < 3:
         raise RuntimeError(f"the board was found in {len(found)} of {n_views} views; calibration needs 3")
     rms, K, dist = calibrate_camera(found, (camera.width, camera.height))
     cTo_hat = [_solve_pnp(uv, K, dist) for uv in found]
+    believed = replace(camera, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], dist=tuple(dist))
+    examples = tuple((im, uv, believed.project(BOARD.object_points() @ T[:3, :3].T + T[:3, 3]))
+                     for im, uv, T in zip(images, found, cTo_hat))
     return Calibration(K, dist, rms, {m: hand_eye(wTe, cTo_hat, m) for m in HAND_EYE_METHODS}, len(found),
-                       camera.K, np.array(camera.dist, dtype=float), np.asarray(eMc, dtype=float))
+                       camera.K, np.array(camera.dist, dtype=float), np.asarray(eMc, dtype=float), examples)

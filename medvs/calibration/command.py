@@ -21,7 +21,7 @@ from ..errors import ConfigError
 from ..geometry import inverse, thetau_from_rotation
 from .calibrate import HAND_EYE_METHODS, calibrate
 
-__all__ = ["calibrate_command", "overrides", "MAX_VIEWS"]
+__all__ = ["calibrate_command", "overrides", "plot_views", "MAX_VIEWS"]
 
 #: Most views of one calibration (each is a 3× supersampled render, ≈ 0.1 s).
 MAX_VIEWS = 200
@@ -54,6 +54,29 @@ def overrides(cal, device: str, one_device: bool) -> list:
     where = "" if one_device else f"devices.{device}."
     mount = "mount.error" if one_device else f"{where}pose_error"
     return [f"{where or 'device.'}believed={json.dumps(believed)}", f"{mount}={json.dumps(error)}"]
+
+
+def plot_views(cal, title: str, path):
+    """``views.png``: the first views the calibration used, the corners found (green +) and re-projected
+    through the estimates (red ×), and what each view's re-projection misses by."""
+    from ..figures.mpl import figure, save_figure
+
+    n = len(cal.examples)
+    fig = figure(figsize=(3.4 * min(n, 2), 2.9 * ((n + 1) // 2) + 0.5))
+    for k, (image, uv, uv_hat) in enumerate(cal.examples):
+        ax = fig.add_subplot((n + 1) // 2, min(n, 2), k + 1)
+        ax.imshow(image)
+        ax.plot(*uv.T, "+", color="tab:green", ms=6, mew=1.2, label="corner found (cornerSubPix)")
+        ax.plot(*uv_hat.T, "x", color="tab:red", ms=4, mew=1.0, label="re-projected through the estimates")
+        rms = float(np.sqrt(((uv - uv_hat) ** 2).sum(1).mean()))
+        ax.set_title(f"view {k + 1}: re-projection RMS {rms:.2f} px", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=10)
+    fig.subplots_adjust(bottom=0.1)
+    return save_figure(fig, path)
 
 
 def _report(cal, n_views) -> dict:
@@ -111,13 +134,15 @@ def calibrate_command(args) -> int:
                 "that make a run believe these estimates.\n")
         (tmp / "calibration.yaml").write_text(head + yaml.safe_dump(report, sort_keys=False, allow_unicode=True, default_flow_style=None))
         (tmp / "overrides.txt").write_text("\n".join(kv) + "\n")
-    if not args.quiet:
         e = report["errors"]
+        plot_views(cal, f"{scn.name}: {cal.views} of {args.views} views, fx {e['fx_percent']:+.2f} %, "
+                        f"hand-eye {e['hand_eye']['tsai']['rotation_deg']:.2f} deg", tmp / "views.png")
+    if not args.quiet:
         print(f"medvs calibrate — {scn.name}: board found in {cal.views} of {args.views} views, "
               f"re-projection RMS {cal.rms_px:.3f} px")
         print(f"  fx {e['fx_percent']:+.3f} %, fy {e['fy_percent']:+.3f} %, cx {e['cx_px']:+.2f} px, "
               f"cy {e['cy_px']:+.2f} px, k1 {e['k1_abs']:+.4f}, k2 {e['k2_abs']:+.4f}")
         for m, he in e["hand_eye"].items():
             print(f"  hand-eye ({m}): {he['rotation_deg']:.3f} deg, {he['translation_mm']:.2f} mm")
-        print(f"  results in {out}/ (calibration.yaml; overrides.txt: --set arguments for medvs run)")
+        print(f"  results in {out}/ (calibration.yaml, views.png; overrides.txt: --set arguments for medvs run)")
     return 0
