@@ -113,7 +113,7 @@ def test_calibrate_command_feeds_a_run(tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, field", [
     (["--set", "mount.type=eye_to_hand"], "mount.type"),
-    (["--views", "2"], "views"),
+    (["--views", "2"], "--views"),
 ])
 def test_calibrate_refuses_what_it_cannot_calibrate(tmp_path, capsys, extra, field):
     assert main(["calibrate", str(ROOT / "scenarios" / "pbvs.yaml"), "--out", str(tmp_path / "c"), *extra]) == 2

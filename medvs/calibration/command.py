@@ -44,6 +44,8 @@ def overrides(cal, device: str, one_device: bool) -> list:
     >>> for kv in overrides(cal, "device", True): print(kv)
     device.believed={"fx": 301.0, "fy": 300.5, "cx": 159.5, "cy": 120.25, "distortion": [-0.2, 0.05, 0.0, 0.0, 0.0]}
     mount.error={"t_mm": [0.0, 0.0, 0.0], "thetau_deg": [0.0, 0.0, 0.0]}
+    >>> [kv.split("=")[0] for kv in overrides(cal, "endoscope", False)]   # the devices form
+    ['devices.endoscope.believed', 'devices.endoscope.pose_error']
     """
     # Rounded far below what the calibration resolves (1e-4 px, 1e-7 of a coefficient, 1e-6 mm and deg).
     K = np.round(cal.K, 4)
@@ -109,7 +111,7 @@ def calibrate_command(args) -> int:
 
     file = str(args.file)
     if not 3 <= args.views <= MAX_VIEWS:
-        raise ConfigError("--views", "views", f"3 … {MAX_VIEWS} views", args.views)
+        raise ConfigError("--views", "", f"a whole number from 3 to {MAX_VIEWS}", args.views)
     scn = load_scenario(args.file, args.overrides)
     lay = layout(scn, file)
     name = lay.reference

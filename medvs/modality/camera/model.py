@@ -111,13 +111,13 @@ class CameraModel:
                                      np.array(self.dist), None, None, None, crit).reshape(-1, 2)
         best, best_res = xy.copy(), np.full(len(xy), np.inf)
         for _ in range(iterations):
-            xd, (a, b, d) = self._brown(xy, jacobian=True)
-            r = xd - xy_d
+            r = self._brown(xy)[0] - xy_d
             res = np.abs(r).max(axis=1)
             better = res < best_res
             best[better], best_res[better] = xy[better], res[better]
-            if not (res > 1e-15).any():
+            if not (res > 1e-15).any():   # the usual case after OpenCV: no Jacobian needed
                 break
+            a, b, d = self._brown(xy, jacobian=True)[1]
             det = a * d - b * b
             det = np.where(np.abs(det) > 1e-12, det, 1e-12)
             xy = xy - np.column_stack([d * r[:, 0] - b * r[:, 1], a * r[:, 1] - b * r[:, 0]]) / det[:, None]
