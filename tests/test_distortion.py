@@ -101,3 +101,22 @@ def test_features_are_undistorted_with_the_believed_coefficients():
     assert np.abs(measured(distortion=[0.0] * 5) - xy).max() > 5e-3
     # Believed intrinsics replace the true ones: a 1 % focal error scales x by 1/1.01.
     assert np.allclose(measured(distortion=true, fx=303.0)[:, 0], xy[:, 0] / 1.01, atol=1e-3)
+
+
+def test_rendered_features_are_undistorted_with_the_believed_coefficients():
+    ph = load_phantom("planar_4dots")
+    true = [-0.3, 0.05, 0.001, -0.002, 0.0]
+    cTo = T_from_pose([0.01, 0.01, 0.21], [0.9 * np.pi, 0.2, 0.3])
+    Xc = ph.points @ cTo[:3, :3].T + cTo[:3, 3]
+    xy = Xc[:, :2] / Xc[:, 2:]
+
+    def measured(believed):
+        cam = Endoscope(EndoscopeParams(mode="image", distortion=true, believed=believed), ph,
+                        np.random.default_rng(0))
+        f = cam.acquire(cTo, 0.0)
+        assert f.points_visible.all()
+        return f.camera.normalize(f.points_px)
+
+    # The rendered centroids are within 0.6 px of the lens's projection: 0.6 / f in normalised units.
+    assert np.abs(measured({}) - xy).max() < 0.6 / 300
+    assert np.abs(measured({"distortion": [0.0] * 5}) - xy).max() > 5e-3
