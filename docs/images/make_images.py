@@ -149,6 +149,9 @@ IMAGES = {
     **_script("partitioned_camera_oct", "pose_error.png"),
     "partitioned_camera_oct/bscan_start.png": (("medvs snapshot scenarios/partitioned_camera_oct.yaml",),
                                                "out/oct/view.png"),
+    "lab5/calibration_views.png": (
+        ("medvs calibrate scenarios/pbvs.yaml --set 'device.distortion=[-0.25,0.08,0.001,-0.002,0]' "
+         "--set 'mount.eMc.t_mm=[10,-20,30]' --set 'mount.eMc.rpy_deg=[5,-8,12]'",), "out/views.png"),
 }
 
 
