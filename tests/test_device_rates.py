@@ -6,8 +6,7 @@ from medvs.scenario.model import scenario_model
 
 #: The defaults each device had when it declared its own rate_hz field.
 OLD_DEFAULTS = {"endoscope": 30.0, "force_sensor": 100.0, "needle_tracker": 100.0, "slice": 5.0, "us2d": 30.0,
-                "us3d": 10.0,
-                "oct": 30.0}
+                "us3d": 10.0, "oct": 30.0, "confocal": 30.0}
 
 
 def test_every_device_is_listed():
