@@ -22,6 +22,7 @@ The second form shows the image line the spot runs on: for τ = 0 every spot has
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Optional
 
@@ -53,7 +54,7 @@ class LaserParams(StrictModel):
 
     d: float = Field(0.008, gt=0.0, le=0.5, description="baseline d from the optical centre along x (m), "
                                                        "≤ 0.5; paper 004: 8 mm")
-    alpha: float = Field(np.radians(72.0), gt=0.0, lt=np.pi,
+    alpha: float = Field(math.radians(72.0), gt=0.0, lt=np.pi,
                          description="beam angle α from the baseline, towards the optical axis (rad); "
                                      "paper 004: 72°")
     tilt: float = Field(0.0, ge=-0.5, le=0.5, description="out-of-plane tilt τ of the beam about the baseline "
