@@ -146,3 +146,26 @@ def test_same_seed_same_tracking_result():
     c, _ = simulate(seed=4, **kw)
     np.testing.assert_array_equal(a.e, b.e)
     assert np.abs(a.e - c.e).max() > 1e-6
+
+
+@pytest.mark.parametrize("law", ["p", "repetitive"])
+def test_margins_respect_the_modulus_margin_bounds(law):
+    """GM ≥ 1/(1 − Mm) and PM ≥ 2 asin(Mm/2), for any loop (|1 + L| ≥ Mm at both crossings).
+
+    beating_heart's repetitive loop turns its phase by tens of degrees between grid points; reading the
+    gain margin at the grid point before the real-axis crossing gave 0.76 dB where Mm = 0.519 bounds it
+    from below by 6.4 dB.
+    """
+    from medvs.analysis.report import loop_analysis
+
+    dt, D = 0.002, 2
+    robot = DynamicsParams(type="second_order", bandwidth=30.0, damping=0.7)
+    ctrl = (Repetitive(RepetitiveParams(**{"lambda": 30.0, "period": 1 / 1.2})) if law == "repetitive"
+            else Proportional(ProportionalParams(**{"lambda": 30.0})))
+    ctrl.reset(dt, D, 1, 1, robot)
+    ctrl.settle()
+    r = loop_analysis(ctrl, dt, D, robot, [])
+    Mm = r["modulus_margin"]
+    assert 0.3 < Mm < 1
+    assert r["gain_margin_db"] >= -20 * np.log10(1 - Mm) - 1e-6
+    assert r["phase_margin_deg"] >= np.degrees(2 * np.arcsin(Mm / 2)) - 1e-6
