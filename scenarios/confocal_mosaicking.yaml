@@ -25,13 +25,15 @@ controller: &vs
   type: tracking
   lambda: 2.0
   ki: 1.0
-  reference: {pitch: 4.0e-4, speed: 1.0e-3, radius: 1.2e-3}
 controllers:
   robot_alone: {<<: *vs, lambda: 0.0, ki: 0.0}
   vs: *vs
 # The probe on the mucosa (z = 0), looking down into it.
 start:
   cMo: {t_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}
+# The reference s*(t): a spiral from the start, 0.4 mm between turns, run at 1 mm/s out to 1.2 mm
+# (the position feature's units are m); e = s − s*(t) is the tracking error.
 desired:
   cMo: {t_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}
+  trajectory: {type: spiral, pitch: 4.0e-4, speed: 1.0e-3, radius: 1.2e-3}
 run: {duration: 12, stop_error: 0}

@@ -1,12 +1,13 @@
 """Confocal mosaicking (Rosa et al. 2013): the probe's images, the correlation's sign, dead reckoning, the
 spiral reference, and the tracking law's mosaic against the robot alone's."""
+import csv
 import json
 import math
 
 import numpy as np
 import pytest
 
-from medvs.controller.trajectory import spiral, spiral_length
+from medvs.geometry.spiral import spiral, spiral_length
 from medvs.errors import FeatureLost
 from medvs.feature.confocal.position import ConfocalPositionFeature, image_shift
 from medvs.geometry import T_from_pose, exp_twist, inverse
@@ -137,26 +138,49 @@ def test_feedforward_and_pi_keep_the_spiral_on_the_drifting_tissue_and_the_robot
 
 
 def test_the_robot_alone_leaves_the_whole_drift_in_the_error_and_the_pi_its_ramp_transient_only():
-    """The drift (60, 30) µm/s is a ramp d = v t in the tracking error: the robot alone keeps all of it,
-    max |v| T and RMS |v| T/√3 over [0, T]; the PI with the robot's integrator, (s + 1)² for λ = 2, ki = 1,
-    leaves e(t) = v t e^(−t): a peak v/e at 1 s, then none."""
+    """The drift (60, 30) µm/s is a ramp d = v t in the tracking error e = s − s*(t): the robot alone keeps
+    all of it, max |v| T and RMS |v| T/√3 over [0, T]; the PI with the robot's integrator, (s + 1)² for λ = 2,
+    ki = 1, leaves e(t) = v t e^(−t): a peak v/e at 1 s, then none."""
     v = math.hypot(6e-5, 3e-5)
-    alone = shipped("confocal_mosaicking", "controller.lambda=0", "controller.ki=0").metrics
-    T = alone["simulated_time_s"]
-    info = alone["controller_info"]
-    assert info["tracking_error_max"] == pytest.approx(v * T, rel=0.03)
-    assert info["tracking_error_rms"] == pytest.approx(v * T / math.sqrt(3), rel=0.03)
-    vs = shipped("confocal_mosaicking").metrics["controller_info"]
+
+    def error_norm(*overrides):
+        run = shipped("confocal_mosaicking", *overrides)
+        with open(run.folder / "timeseries.csv") as f:
+            rows = list(csv.DictReader(f))
+        e = np.array([float(r["e_norm"]) for r in rows])
+        s = np.array([[float(r[f"s_confocal_{a}"]) - float(r[f"s_star_confocal_{a}"]) for a in "xy"] for r in rows])
+        np.testing.assert_allclose(np.hypot(*s.T), e, atol=1e-12)   # the log's s*(t) is the error's
+        return e, run.metrics["simulated_time_s"]
+
+    alone, T = error_norm("controller.lambda=0", "controller.ki=0")
+    assert alone.max() == pytest.approx(v * T, rel=0.03)
+    assert np.sqrt(np.mean(alone ** 2)) == pytest.approx(v * T / math.sqrt(3), rel=0.03)
+    vs, _ = error_norm()
     # Beyond the peak: the dead reckoning's few µm and the feedforward's held command along the curve.
-    assert 0.8 * v / math.e < vs["tracking_error_max"] < v / math.e + 15e-6
-    assert vs["tracking_error_rms"] < 0.05 * info["tracking_error_rms"]
+    assert 0.8 * v / math.e < vs.max() < v / math.e + 15e-6
+    assert np.sqrt(np.mean(vs ** 2)) < 0.05 * np.sqrt(np.mean(alone ** 2))
+
+
+def test_the_reference_moves_the_rows_it_names():
+    """desired.trajectory.rows = [1, 0]: the spiral's x moves row 1 (s*_y) and its y row 0 (s*_x). The logged
+    s* is the one of each row's error, taken when its image was: the spiral a few ticks back."""
+    run = shipped("confocal_mosaicking", "desired.trajectory.rows=[1, 0]", "run.duration=2")
+    with open(run.folder / "timeseries.csv") as f:
+        rows = list(csv.DictReader(f))
+    dt = float(rows[1]["t"]) - float(rows[0]["t"])
+    for r in rows[::7]:
+        star = np.array([float(r["s_star_confocal_y"]), float(r["s_star_confocal_x"])])
+        miss = min(np.abs(star - spiral(float(r["t"]) - lag * dt, 4e-4, 1e-3, 1.2e-3)[0]).max() for lag in range(4))
+        assert miss < 1e-12
 
 
 @pytest.mark.parametrize("overrides, field, words", [
-    (["features=[{type: confocal_position}, {type: confocal_position}]"], "controller.reference", "2 rows"),
+    (["desired.trajectory=null"], "controller.type", "desired.trajectory"),
+    (["desired.trajectory.rows=[0, 2]"], "desired.trajectory.rows", "rows of the task's 2"),
+    (["desired.trajectory.rows=[1, 1]"], "desired.trajectory", "two different rows"),
     (["device.tissue_size_mm=20", "device.image_px=512"], "device", "8192 px"),
 ])
-def test_a_task_the_spiral_cannot_fit_and_a_tile_too_large_are_refused_with_their_field(overrides, field, words):
+def test_a_reference_that_does_not_fit_and_a_tile_too_large_are_refused_with_their_field(overrides, field, words):
     from medvs.errors import ConfigError
     from medvs.scenario.load import load_scenario
     from medvs.sim.build import build

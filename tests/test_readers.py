@@ -395,3 +395,15 @@ def test_recording_with_a_huge_field_is_a_csv_error(tmp_path):
     f.write_text('t,x,y,z\n"' + "1" * 200_000 + '",0,0,0\n')
     with pytest.raises(ConfigError, match=r"huge\.csv: line 2: expected a CSV file, found 'field larger"):
         read_trajectory(f)
+
+
+def test_an_override_of_an_anchor_or_an_alias_changes_only_its_own_place():
+    """PyYAML gives an anchor and its aliases one object; medvs copies them, so `--set controllers.vs.ki=7`
+    leaves `controller` (the anchor) and a merge key's copy as written."""
+    from medvs.scenario.load import apply_override
+
+    raw = load_yaml("controller: &vs {type: pi, ki: 1}\ncontrollers:\n  vs: *vs\n  alone: {<<: *vs, ki: 0}\n")
+    out = apply_override(raw, "controllers.vs.ki=7")
+    assert (out["controller"]["ki"], out["controllers"]["vs"]["ki"], out["controllers"]["alone"]["ki"]) == (1, 7, 0)
+    out = apply_override(raw, "controller.ki=5")
+    assert (out["controller"]["ki"], out["controllers"]["vs"]["ki"]) == (5, 1)

@@ -166,11 +166,12 @@ CLAIMS = {
     "flexible_endoscope_depth_change": lambda m: m["status"] == "completed" and 1.4 * m["tracking_rms_error"]
     < shipped("flexible_endoscope_depth_change", "jacobian.depth=fixed",
               "controller.depth_correction=false").metrics["tracking_rms_error"],
-    # Confocal mosaicking (coverage and holes: tests/test_confocal.py): the spiral takes about its area over
-    # pitch × speed, π (1.2 mm)² / (0.4 mm × 1 mm/s) = 11.3 s, and the probe runs at the reference's 1 mm/s plus
-    # what the PI adds against the 67 µm/s drift.
-    "confocal_mosaicking": lambda m: m["status"] == "completed"
-    and abs(m["controller_info"]["reference_duration_s"] / 11.31 - 1) < 0.02 and m["max_linear_velocity_mm_s"] < 1.2,
+    # Confocal mosaicking (coverage and holes: tests/test_confocal.py): e = s − s*(t) is the tracking error of
+    # the spiral; past the PI's transient (a peak |v|/e = 25 µm at 1 s for the 67 µm/s drift) it stays within
+    # the dead reckoning's few µm and the feedforward's command held over a tick along the curve (15 µm), and
+    # the probe runs at the reference's 1 mm/s plus what the PI adds.
+    "confocal_mosaicking": lambda m: m["status"] == "completed" and m["tracking_max_error"] < 25e-6 + 15e-6
+    and m["max_linear_velocity_mm_s"] < 1.2,
     # The partition S_OCT / S_cam brings all six DOF to the goal (1 µm, 0.001°); each sensor alone leaves
     # its complement's error (tests/test_oct.py). λ = 1.5: ‖e‖ from 0.08 to 1e-6 takes ln(8e4)/1.5 = 7.5 s.
     "partitioned_camera_oct": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 1e-3

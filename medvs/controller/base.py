@@ -70,6 +70,10 @@ class TaskState:
         ``Z/Z*``, the target's depth at the measurement over its depth in the
         reference view, when a feature estimates it (a homography, Ott et al.);
         None otherwise. A law with a memory of image-space signals rescales it.
+    s_star_dot : ndarray, shape (m,), optional
+        ``ṡ*``, the velocity of a moving reference (``desired.trajectory``) now,
+        for a law that feeds it forward; None for a fixed ``s*`` (``s_star`` and
+        ``e`` then follow the reference: ``e = s − s*(t)``).
     """
 
     t: float
@@ -86,6 +90,7 @@ class TaskState:
     joints: Optional[JointState] = None
     valid: Optional[np.ndarray] = None
     depth_ratio: Optional[float] = None
+    s_star_dot: Optional[np.ndarray] = None
 
 
 class ControllerModel(StrictModel):
@@ -141,6 +146,18 @@ class TaskLawParams(StrictModel):
         """
         return []
 
+    def reference_problems(self, trajectory) -> list:
+        """What in these options does not fit the reference, as ``(field, expected, found)``.
+
+        ``trajectory`` is the scenario's ``desired.trajectory`` (a moving ``s*``), None for a fixed one.
+
+        Examples
+        --------
+        >>> TaskLawParams().reference_problems(None)
+        []
+        """
+        return []
+
     def robot_problems(self, joints) -> list:
         """What in these options does not fit the commanded robot's joints, as ``(field, expected, found)``.
 
@@ -149,16 +166,6 @@ class TaskLawParams(StrictModel):
         Examples
         --------
         >>> TaskLawParams().robot_problems(None)
-        []
-        """
-        return []
-
-    def task_problems(self, dim: int) -> list:
-        """What in these options does not fit a task of ``dim`` rows, as ``(field, expected, found)``.
-
-        Examples
-        --------
-        >>> TaskLawParams().task_problems(8)
         []
         """
         return []

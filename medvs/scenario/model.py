@@ -10,7 +10,7 @@ from .. import registry
 from .layout import MAX_DEVICES, MAX_ROBOTS, MountParams, PhantomPlacement
 from .base import MAX_RATE_HZ, NonNegFloat, Pose, PositiveFloat, Rate, StrictModel
 
-__all__ = ["scenario_model", "named_types", "COMPONENT_FIELDS", "StartSpec", "DesiredSpec", "RunSpec", "TimingSpec", "OutputSpec", "JacobianSpec",
+__all__ = ["scenario_model", "named_types", "COMPONENT_FIELDS", "StartSpec", "DesiredSpec", "SpiralTrajectory", "RunSpec", "TimingSpec", "OutputSpec", "JacobianSpec",
            "MAX_DURATION_S", "MAX_FEATURES", "MAX_MOTIONS", "MAX_CONTROLLERS"]
 
 #: Longest simulated run (s): an hour, longer than any servoing task of a session.
@@ -30,6 +30,52 @@ class StartSpec(StrictModel):
                                                     "desired.cMo (default: the device of the first feature)")
 
 
+class SpiralTrajectory(StrictModel):
+    """A reference that moves ``s*`` along an Archimedean spiral at constant speed, on two feature rows.
+
+    ``s*(t) = s* + r(t)`` on ``rows``, with ``r`` from :func:`medvs.geometry.spiral.spiral`: the scan
+    path of confocal mosaicking (Rosa et al. 2013). Lengths are in the rows' feature units (m for a
+    position). A law that feeds the reference's velocity forward (``tracking``) reads ``ṡ*`` from the
+    task state.
+
+    Examples
+    --------
+    >>> ref = SpiralTrajectory(pitch=1e-3, speed=1e-3, radius=1e-2)
+    >>> r, r_dot = ref.at(0.0)
+    >>> r.tolist(), (r_dot * 1e3).round(9).tolist()     # leaves s* along +x of the first row at 1 mm/s
+    ([0.0, 0.0], [1.0, 0.0])
+    """
+
+    type: Literal["spiral"] = Field("spiral", description="spiral: ρ = pitch θ / 2π from s*, at constant speed")
+    rows: list[Annotated[int, Field(ge=0, le=10_000)]] = Field(
+        default_factory=lambda: [0, 1], min_length=2, max_length=2,
+        description="the two feature rows (0-based, in the task's order) the spiral moves: its x and y; "
+                    "each at most 10000")
+    pitch: float = Field(gt=0.0, le=1.0, description="distance between turns (feature units: m for a position), "
+                                                     "at most 1")
+    speed: float = Field(gt=0.0, le=10.0, description="speed along the path (feature units/s), at most 10")
+    radius: float = Field(gt=0.0, le=1.0, description="outer radius (feature units), at most 1; the reference "
+                                                      "stops there")
+
+    @model_validator(mode="after")
+    def _two_rows(self):
+        if self.rows[0] == self.rows[1]:
+            raise ValueError(f"two different rows, not {self.rows}")
+        return self
+
+    def at(self, t):
+        """``(r, ṙ)``, shape (2,) each: the offset from ``s*`` on the two rows and its velocity at ``t`` (s)."""
+        from ..geometry.spiral import spiral
+
+        return spiral(t, self.pitch, self.speed, self.radius)
+
+    def duration(self) -> float:
+        """Time (s) the reference takes to reach its outer radius."""
+        from ..geometry.spiral import spiral_length
+
+        return spiral_length(self.pitch, self.radius) / self.speed
+
+
 class DesiredSpec(StrictModel):
     """What the servo must reach."""
 
@@ -38,6 +84,9 @@ class DesiredSpec(StrictModel):
         "pose", description="pose: s* computed from the phantom model at cMo (a Euclidean reference: "
                             "exact geometry, so calibration errors show); teach: 'teach by showing', s* "
                             "measured by the device at cMo with its mode, noise and estimated intrinsics")
+    trajectory: Optional[SpiralTrajectory] = Field(
+        None, description="a reference s*(t) that moves from s* (a spiral on two rows, for a scan); the run's "
+                          "e = s − s*(t) is then the tracking error")
 
 
 class RunSpec(StrictModel):

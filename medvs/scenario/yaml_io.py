@@ -161,7 +161,9 @@ def load_yaml(text: str, file="<yaml>"):
 
     Returns
     -------
-    The parsed value (mappings, lists, strings, numbers, booleans, None).
+    The parsed value (mappings, lists, strings, numbers, booleans, None), each
+    alias a copy of its anchor: an override of one place never changes another
+    (``controllers.vs: *vs`` stays the anchor's value when ``controller`` is set).
 
     Raises
     ------
@@ -181,11 +183,21 @@ def load_yaml(text: str, file="<yaml>"):
     try:
         loader = _BoundedLoader(text, str(file))  # already checks for control characters
         try:
-            return loader.get_single_data()
+            return _unshared(loader.get_single_data())
         finally:
             loader.dispose()
     except yaml.YAMLError as exc:
         raise _syntax_error(exc, text, file) from None
+
+
+def _unshared(value):
+    """``value`` with every mapping and list its own object: PyYAML returns one object for an anchor and
+    its aliases. Bounded by :data:`MAX_NODES`, as the expansion was counted while reading."""
+    if isinstance(value, dict):
+        return {k: _unshared(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_unshared(v) for v in value]
+    return value
 
 
 def _what(value) -> str:

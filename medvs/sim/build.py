@@ -139,7 +139,7 @@ def _check_controller(scn, robot, devices, stack, file):
                                                             for k, v in scn.controllers.items()]:
         every = max(d.clock.every for d in devices.values())
         problems = (params.setup_problems(robot.ndof, every) + params.robot_problems(robot.joints())
-                    + params.task_problems(stack.dim))
+                    + params.reference_problems(scn.desired.trajectory))
         if problems:  # the first, as for any other field
             field, expected, found = problems[0]
             raise ConfigError(file, f"{path}.{field}", expected, found)
@@ -343,6 +343,10 @@ def _build(scn, base_dir, file):
                 raise
             raise exc.moved(file, f"motion.{i}.file") from None
     world.motions = motions
+    path = scn.desired.trajectory
+    if path is not None and max(path.rows) >= stack.dim:
+        raise ConfigError(file, "desired.trajectory.rows", f"rows of the task's {stack.dim} (0-based)",
+                          str(path.rows))
     controller = registry.get("controller", scn.controller.type).cls(scn.controller)
     _check_controller(scn, world.robot, devices, stack, file)
     wTe_star = world.effector_for(lay.reference, scn.desired.cMo.T())

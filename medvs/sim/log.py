@@ -106,7 +106,8 @@ class Log:
         return 8 * (1 + 3 * dim + 1 + 6 + ndof + 32 + 1 + 16 * n_robots + 16 * (n_devices - 1) + n_columns
                     + n_joints) + dim
 
-    def record(self, *, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=(), q=None, valid=None):
+    def record(self, *, t, s, e, enorm, v, u, wTc, cTo, cond, robots_wTe, views=(), q=None, valid=None,
+               s_star=None):
         """Append one control tick, each series by its name (the attributes above, one row of each).
 
         Keyword-only: eleven same-shaped arrays by position were one swap away
@@ -125,6 +126,9 @@ class Log:
             The commanded robot's joints, for a log that holds them.
         valid : ndarray of bool, shape (m,), optional
             Which task rows were measured (``TaskState.valid``); None: all of them.
+        s_star : ndarray, shape (m,), optional
+            The desired features of this tick's error, for a moving reference; None: the constant
+            ``s*`` given at construction.
 
         The device columns are filled in place by their modality.
 
@@ -139,6 +143,8 @@ class Log:
         k = self.n
         self.t[k] = t
         self.s[k] = s
+        if s_star is not None:
+            self.s_star[k] = s_star
         self.e[k] = e
         self.enorm[k] = enorm
         self.v[k] = v

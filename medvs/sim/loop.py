@@ -38,27 +38,28 @@ class _Measurement:
 class _Channel:
     """One device's clock in the loop: acquisitions in flight and the latest delivered measurement."""
 
-    __slots__ = ("name", "run", "s_star", "pending", "current", "previous", "columns", "log_values", "features",
+    __slots__ = ("name", "run", "pending", "current", "previous", "columns", "log_values", "features",
                  "rows", "every", "delay")
 
-    def __init__(self, device_run, s_star, columns):
-        self.name, self.run, self.s_star = device_run.name, device_run, s_star
+    def __init__(self, device_run, columns):
+        self.name, self.run = device_run.name, device_run
         self.pending, self.current, self.previous, self.columns = deque(), None, None, columns
         # Looked up once: the loop calls them every tick.
         self.log_values, self.features = device_run.modality.log_values, device_run.stack.features
         self.rows, self.every, self.delay = device_run.rows, device_run.clock.every, device_run.clock.delay
 
-    def tick(self, k, cTo, world, wTo):
+    def tick(self, k, cTo, world, wTo, s_star):
         """Acquire if due at tick ``k``; deliver what is due. True if a new measurement arrived.
 
         ``cTo`` is the phantom pose in this device's frame, or None to compute
-        it (only when due) from the world and the phantom pose ``wTo``.
+        it (only when due) from the world and the phantom pose ``wTo``;
+        ``s_star`` the task's desired features now (this device's rows are taken).
         """
         if k % self.every == 0:
             if cTo is None:
                 cTo = inverse(world.device_pose(self.name)) @ wTo
             d = self.run
-            self.pending.append(_Measurement(k, d.stack, acquire(d, k, cTo, world), self.s_star))
+            self.pending.append(_Measurement(k, d.stack, acquire(d, k, cTo, world), s_star[self.rows]))
         arrived = False
         while self.pending and self.pending[0].k + self.delay <= k:
             self.previous, self.current = self.current, self.pending.popleft()
@@ -109,11 +110,17 @@ def run(sim, progress=None) -> Log:
               sim.stack.units, 0 if joints is None else len(joints.q))
     for d in devices:
         d.seen.clear()
-    channels = [_Channel(d, sim.s_star[d.rows], log.device_columns[d.name]) for d in devices]
+    channels = [_Channel(d, log.device_columns[d.name]) for d in devices]
     refc = next(c for c in channels if c.name == ref.name)
     others = [c for c in channels if c is not refc]
     ref_block = channels.index(refc)
     L_star, s_star = sim.L_star, sim.s_star
+    # A moving reference s*(t) = s* + r(t) on two rows: e is then the tracking error.
+    path = scn.desired.trajectory
+    if path is not None:
+        rows, s_star0, s_star_dot = list(path.rows), sim.s_star, np.zeros(sim.stack.dim)
+    else:
+        s_star_dot = None
     delay, dynamics = sim.believed()
     ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
     ctrl.bind_features(sim.stack.slices)
@@ -137,11 +144,16 @@ def run(sim, progress=None) -> Log:
                 t = k * dt
                 # The phantom's pose once a tick for whoever needs it: the other devices, the guard.
                 wTo = world.phantom_pose(t)
+                if path is not None:  # new arrays: a measurement and a law keep the ones they were given
+                    r, r_dot = path.at(t)
+                    s_star, s_star_dot = s_star0.copy(), s_star_dot.copy()
+                    s_star[rows] += r
+                    s_star_dot[rows] = r_dot
                 wTc, cTo = world.poses(ref.name, t, wTo)
                 if guard is not None:
                     guard.check(world, wTo)
                 for c in channels:
-                    arrived = c.tick(k, cTo if c is refc else None, world, wTo)
+                    arrived = c.tick(k, cTo if c is refc else None, world, wTo, s_star)
                     stale |= arrived
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
                             and c.current.lost is None:
@@ -178,7 +190,7 @@ def run(sim, progress=None) -> Log:
                 joints = robot.joints()
                 depth = refc.current.depth
                 task = TaskState(t, dt, e, L, L_star, W, age, None if est is None else est.current(L, W, depth),
-                                 blocks, s, s_star, joints, valid, depth)
+                                 blocks, s, s_star, joints, valid, depth, s_star_dot)
                 u = ctrl.step(task)
                 enorm = math.sqrt(e @ e)
                 # Checked before the robot and the log see them: a non-finite (or overflowing) value
@@ -193,7 +205,8 @@ def run(sim, progress=None) -> Log:
                 views = [(c.name, inverse(world.device_pose(c.name)) @ wTo) for c in others]
                 log.record(t=t, s=s, e=e, enorm=enorm, v=task.W @ u, u=u, wTc=wTc, cTo=cTo, cond=ctrl.cond,
                            robots_wTe=(robot.wTe,) if single_robot else [r.wTe for r in robots], views=views,
-                           q=None if joints is None else joints.q, valid=valid)
+                           q=None if joints is None else joints.q, valid=valid,
+                           s_star=None if path is None else s - e)  # the s*(t) of the error's measurement
                 for c in channels:
                     c.log_values(c.current.frame, c.features, c.columns[row])
                 if e0 is None:
