@@ -138,3 +138,40 @@ def test_p_at_the_delay_free_bound_is_marginal(lam_dt, expected):
     c = Proportional(ProportionalParams(**{"lambda": lam_dt / dt}))
     c.reset(dt, 0, 1, 1)
     assert loop_analysis(c, dt, 0, None, [])["stability"] == expected
+
+
+def test_a_cancellation_between_law_and_plant_is_judged_not_hidden():
+    """Internal stability: C = 5(z − 1)/(z − 0.5) cancels the plant's integrator, so 1/(1 + CG) never shows it,
+    but an input disturbance drifts on it: the pole at 1 stays in, marginal. A law with an unstable mode of its
+    own (at 1.5, seen at its output) is unstable, whatever S shows."""
+    import control
+
+    dt = 0.1
+    cancel = control.tf([5.0, -5.0], [1.0, -0.5], dt)
+    seen, _ = seen_poles(cancel, plant_tf(dt))
+    assert verdict(np.abs(seen).max()) == "marginal"
+    unstable_inside = control.ss([[1.5]], [[1.0]], [[1.0]], [[2.0]], dt)
+    seen, _ = seen_poles(unstable_inside, plant_tf(dt))
+    assert verdict(np.abs(seen).max()) == "unstable"
+
+
+@pytest.mark.parametrize("law", ["repetitive", "gpc", "predictive"])
+def test_the_hidden_mode_threshold_sits_decades_from_both_sides(law):
+    """On beating_heart's loops with the weakest couplings (orders 23 to 428): every mode that shows couples
+    at least 100 × HIDDEN_TOL, every hidden one (a mode of C or G alone) at most HIDDEN_TOL / 100."""
+    from medvs.analysis.loop import HIDDEN_TOL, loop_modes
+    from medvs.controller.repetitive import Repetitive, RepetitiveParams
+
+    dt, D = 0.002, 2
+    if law == "gpc":
+        c = gpc(dt, D, ROBOT, **{"period": 0.8333333, "observer": 0.95, "lambda": 1000.0, "n2": 30, "nu": 3})
+    else:
+        cls, P = (Repetitive, RepetitiveParams) if law == "repetitive" else (Predictive, PredictiveParams)
+        kw = {"harmonics": 4} if law == "predictive" else {}
+        c = cls(P(**{"lambda": 30.0}, period=0.8333333, **kw))
+        c.reset(dt, D, 1, 1, ROBOT)
+        c.settle()
+    _, coupling = loop_modes(c.loop_controller(dt), plant_tf(dt, D, ROBOT))
+    shown, hidden = coupling[coupling > HIDDEN_TOL], coupling[coupling <= HIDDEN_TOL]
+    assert shown.min() > 100 * HIDDEN_TOL
+    assert len(hidden) == 0 or hidden.max() < HIDDEN_TOL / 100

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-__all__ = ["plant_tf", "sensitivity", "seen_poles", "verdict", "HIDDEN_TOL", "UNIT_TOL", "margins", "delay_stability_bound", "frequency_response",
+__all__ = ["plant_tf", "sensitivity", "loop_modes", "seen_poles", "verdict", "HIDDEN_TOL", "UNIT_TOL", "margins", "delay_stability_bound", "frequency_response",
            "simulate_channel"]
 
 
@@ -77,37 +77,96 @@ def sensitivity(C, G):
     return control.feedback(1, C * G)
 
 
-#: A mode whose normalised coupling to the disturbance or to the error is below this is one the error never
-#: sees. Rounding leaves a hidden mode's coupling near eps times the eigenvector's conditioning (1e-17 for the
-#: predictor's unit mode on endoscope_breathing); the weakest coupling of a mode that shows is 1e-3 or more
-#: on the shipped loops. 1e-8 sits between, 5 decades from either.
-HIDDEN_TOL = 1e-8
+#: A mode whose normalised coupling to both loop inputs, or to both loop outputs, is below this is one the
+#: loop never shows. Rounding leaves a hidden mode's coupling near eps times the eigenvector's conditioning
+#: (1e-16 to 1e-13 on the shipped loops: the predictor's unit mode); the weakest mode that shows couples at
+#: 1e-6 or more (tests/test_gpc.py measures both over the shipped scenarios). 1e-9 sits between.
+HIDDEN_TOL = 1e-9
 #: A pole this close to the unit circle is on it (marginal). Rounding moves a simple eigenvalue by about
 #: eps ‖A‖ (1e-15) and a double one by √eps (1e-8); the slowest true pole of a shipped loop, a repetitive
 #: memory at 500 Hz, is 5e-5 inside (0.98^(1/417)).
 UNIT_TOL = 1e-7
 
 
-def seen_poles(C, G, tol=HIDDEN_TOL):
-    """Closed-loop poles of the modes the error sees, and those of the modes it never sees.
+def loop_modes(C, G):
+    """Closed-loop poles and each mode's coupling to the loop, for the internal-stability test.
 
-    The minimal realisation of ``S = 1 / (1 + C G)`` (disturbance → error),
-    by the modal (PBH) test on the state-space closed loop: a pole whose right
-    eigenvector the error row does not see, or whose left eigenvector the
-    disturbance column does not reach, is removed. State space, because
-    python-control's ``feedback`` of two high-order transfer functions (a
-    repetitive law has order N) can report spurious poles; the modal test,
-    because python-control's ``minreal`` needs slycot for a state space, and
-    on a transfer function it cancels polynomial roots, whose rounding near
-    z = 1 (3e-7 for the predictor on ``endoscope_breathing``) exceeds any
-    tolerance that keeps slow true poles.
+    The loop ``e = d_o + G u``, ``u = d_i − C e`` with its two inputs (an output
+    disturbance ``d_o``, an input disturbance ``d_i``) and two outputs (``e``
+    and ``u``): the four transfers whose stability is the loop's (internal)
+    stability. A mode's coupling is the smaller of how much the inputs reach
+    it (left eigenvector against the input columns) and how much the outputs
+    see it (output rows against the right eigenvector), each normalised, on
+    the balanced state matrix. A mode hidden from all four transfers is one of
+    ``C`` or ``G`` alone that the loop never excites or shows (the predictor's
+    own-motion accumulator and bias drifting together, at z = 1); a cancellation
+    between ``C`` and ``G`` is *not* hidden (``d_i`` reaches it, ``e`` sees it).
+
+    Parameters
+    ----------
+    C, G : control.TransferFunction or control.StateSpace
+        The law and the plant, discrete, SISO.
+
+    Returns
+    -------
+    poles, coupling : ndarray (n,) of complex, ndarray (n,) of float
+
+    Examples
+    --------
+    >>> import control
+    >>> C = control.tf([5.0, -5.0], [1.0, -0.5], 0.1)        # a zero at z = 1 on the plant's integrator
+    >>> p, c = loop_modes(C, plant_tf(0.1))
+    >>> sorted(np.round(np.abs(p), 6).tolist()), bool(c.min() > HIDDEN_TOL)   # the integrator stays, at 1
+    ([0.0, 1.0], True)
+    """
+    import control
+    from scipy.linalg import eig, matrix_balance
+
+    c, g = control.ss(C), control.ss(G)
+    Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (c.A, c.B, c.C, c.D))
+    Ag, Bg, Cg, Dg = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (g.A, g.B, g.C, g.D))
+    nc, ng = Ac.shape[0] if Ac.size else 0, Ag.shape[0] if Ag.size else 0
+    Ac, Bc, Cc = Ac.reshape(nc, nc), Bc.reshape(nc, 1), Cc.reshape(1, nc)
+    Ag, Bg, Cg = Ag.reshape(ng, ng), Bg.reshape(ng, 1), Cg.reshape(1, ng)
+    dc, dg = float(Dc[0, 0]), float(Dg[0, 0])
+    k = 1.0 / (1.0 + dg * dc)
+    # e = He x + Fe d and u = Hu x + Fu d, with x = [x_G; x_C] and d = [d_i, d_o].
+    He = k * np.hstack([Cg, -dg * Cc])
+    Fe = k * np.array([[dg, 1.0]])
+    Hu = np.hstack([np.zeros((1, ng)), -Cc]) - dc * He
+    Fu = np.array([[1.0, 0.0]]) - dc * Fe
+    into_G = np.vstack([Bg, np.zeros((nc, 1))])
+    into_C = np.vstack([np.zeros((ng, 1)), Bc])
+    A = np.block([[Ag, np.zeros((ng, nc))], [np.zeros((nc, ng)), Ac]]) + into_G @ Hu + into_C @ He
+    if A.size == 0:
+        return np.zeros(0, complex), np.zeros(0)
+    B, Co = into_G @ Fu + into_C @ Fe, np.vstack([He, Hu])
+    A, (scale, _) = matrix_balance(A, permute=False, separate=True)   # A ← T⁻¹ A T, T = diag(scale)
+    B, Co = B / scale[:, None], Co * scale[None, :]
+    poles, W, V = eig(A, left=True, right=True)
+    seen = np.linalg.norm(Co @ V, axis=0) / (np.linalg.norm(Co) * np.linalg.norm(V, axis=0))
+    reached = np.linalg.norm(W.conj().T @ B, axis=1) / (np.linalg.norm(B) * np.linalg.norm(W, axis=0))
+    return poles, np.minimum(seen, reached)
+
+
+def seen_poles(C, G, tol=HIDDEN_TOL):
+    """Closed-loop poles of the modes the loop shows, and those of the modes it never shows.
+
+    The minimal realisation of the loop's four transfers (:func:`loop_modes`):
+    a mode hidden from all of them is removed, every other is judged. The
+    modal test on the state space, because python-control's ``feedback`` of two
+    high-order transfer functions (a repetitive law has order N) can report
+    spurious poles, its ``minreal`` needs slycot for a state space, and on a
+    transfer function it cancels polynomial roots, whose rounding near z = 1
+    (3e-7 for the predictor on ``endoscope_breathing``) exceeds any tolerance
+    that keeps slow true poles.
 
     Parameters
     ----------
     C, G : control.TransferFunction or control.StateSpace
         The law and the plant, discrete, SISO.
     tol : float
-        Normalised coupling below which a mode is hidden (:data:`HIDDEN_TOL`).
+        Coupling below which a mode is hidden (:data:`HIDDEN_TOL`).
 
     Returns
     -------
@@ -121,17 +180,8 @@ def seen_poles(C, G, tol=HIDDEN_TOL):
     >>> np.round(np.abs(seen), 6).tolist(), np.round(np.abs(hidden), 6).tolist()   # 1 − 0.5 Te, and the z = 1
     ([0.95], [1.0])
     """
-    import control
-    from scipy.linalg import eig
-
-    S = control.feedback(1, control.ss(C) * control.ss(G))
-    A, B, Co = (np.asarray(M, dtype=float) for M in (S.A, S.B, S.C))
-    if A.size == 0:
-        return np.zeros(0, complex), np.zeros(0, complex)
-    poles, W, V = eig(A, left=True, right=True)
-    seen_out = np.abs(Co @ V)[0] / (np.linalg.norm(Co) * np.linalg.norm(V, axis=0))
-    reached = np.abs(W.conj().T @ B)[:, 0] / (np.linalg.norm(B) * np.linalg.norm(W, axis=0))
-    keep = (seen_out > tol) & (reached > tol)
+    poles, coupling = loop_modes(C, G)
+    keep = coupling > tol
     return poles[keep], poles[~keep]
 
 

@@ -33,9 +33,9 @@ def loop_analysis(ctrl, dt, delay, dynamics, harmonics_hz):
     -------
     dict
         ``gain_margin_db``, ``phase_margin_deg``, ``modulus_margin`` (1 / max |S|), ``crossover_hz``,
-        ``max_pole_modulus`` (of the modes the error sees), ``stability``
+        ``max_pole_modulus`` (of the modes the loop shows: internal stability), ``stability``
         (``stable``, ``marginal`` or ``unstable``, :func:`~medvs.analysis.loop.verdict`),
-        ``hidden_poles`` (the modes it never sees, removed), ``S_at_harmonics``
+        ``hidden_poles`` (the modes the loop never shows, removed), ``S_at_harmonics``
         (|S| at each harmonic), and ``C``, ``G`` (python-control transfer functions).
     """
     C = ctrl.loop_controller(dt)
@@ -46,8 +46,8 @@ def loop_analysis(ctrl, dt, delay, dynamics, harmonics_hz):
     f = np.unique(np.concatenate([np.logspace(-3, math.log10(nyq), 6000), np.linspace(nyq / 6000, nyq, 6000),
                                   harmonics_hz]))
     m = margins(frequency_response(C, f, dt) * frequency_response(G, f, dt), f)
-    # A mode the error never sees (the predictor's own-motion accumulator and bias drifting together,
-    # at z = 1) says nothing of the loop's stability: judged on the minimal realisation, strictly.
+    # A mode no loop transfer shows (the predictor's own-motion accumulator and bias drifting together,
+    # at z = 1) says nothing of the loop's stability: judged on the rest, internal stability, strictly.
     poles, hidden = seen_poles(C, G)
     rho = float(np.max(np.abs(poles))) if len(poles) else 0.0
     return {
@@ -123,6 +123,20 @@ def _fmt(x, digits=3):
     return "—" if x is None else f"{x:.{digits}g}"
 
 
+def _fmt_pole(rho):
+    """ρ to 4 digits, or within 1e-3 of 1 to two digits of ρ − 1: 1.000139 must not print as 1, a "1" beside
+    "NO" or "yes" reads as a contradiction.
+
+    Examples
+    --------
+    >>> _fmt_pole(0.8948), _fmt_pole(1.000139), _fmt_pole(0.9999631), _fmt_pole(1.0)
+    ('0.8948', '1.00014', '0.9999631', '1')
+    """
+    if rho == 1.0 or abs(rho - 1.0) >= 1e-3:
+        return _fmt(rho, 4)
+    return _fmt(rho, 2 - int(math.floor(math.log10(abs(rho - 1.0)))))
+
+
 def _table(rows, harmonics):
     head = ["controller", "gain margin (dB)", "phase margin (°)", "modulus margin", "crossover (Hz)",
             "max |pole|", "stable"]
@@ -134,7 +148,7 @@ def _table(rows, harmonics):
             continue
         body.append([name, _fmt(r["gain_margin_db"]), _fmt(r["phase_margin_deg"]), _fmt(r["modulus_margin"]),
                      _fmt(r["crossover_hz"]),
-                     _fmt(r["max_pole_modulus"], 4), _VERDICT[r["stability"]]]
+                     _fmt_pole(r["max_pole_modulus"]), _VERDICT[r["stability"]]]
                     + [_fmt(s) for s in r["S_at_harmonics"][:4]])
     widths = [max(len(str(x)) for x in col) for col in zip(head, *body)]
     lines = ["  " + "  ".join(str(c).ljust(w) for c, w in zip(cells, widths)) for cells in [head] + body]
@@ -142,7 +156,7 @@ def _table(rows, harmonics):
     for name, _params, r in rows:
         slow = [abs(p) for p in r.get("hidden_poles", ()) if abs(p) >= 1.0 - UNIT_TOL]
         if slow:
-            lines.append(f"  {name}: {len(slow)} mode(s) at |z| = {max(slow):.4g} that the error never sees "
+            lines.append(f"  {name}: {len(slow)} mode(s) at |z| = {max(slow):.4g} that the loop never shows "
                          "(removed before the verdict)")
     return "\n".join(lines)
 
