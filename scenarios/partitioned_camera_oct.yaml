@@ -15,7 +15,7 @@
 # What to observe (docs/scenarios/partitioned_camera_oct.md): the partition converges, the pose error
 # of all six DOF to zero. With the camera task alone, x, θy and θz reach the goal and the start's
 # error on y, z and θx stays (0.5 mm, −0.2 mm, 4.1°); with the OCT task alone, x, θy and θz stay
-# (0.6 mm, 2.8°, −5.1°) and y, z, θx go to where the B-scan matches s*: 0.05 mm and 0.03 mm off,
+# (0.56 mm, 3.0°, −5.0°) and y, z, θx go to where the B-scan matches s*: 0.05 mm and 0.03 mm off,
 # the bias that the uncorrected x, θz and θy put in the crest's crossing and the surface's depth.
 name: partitioned_camera_oct
 description: eye-to-hand partitioned servo, an OCT B-scan for vy, vz, ωx and a camera for vx, ωy, ωz

@@ -64,7 +64,7 @@ def _one_of(params, rows, features):
     """At most one of two fields given, without repeats (ValueError otherwise)."""
     given = [f for f in (rows, features) if getattr(params, f) is not None]
     if len(given) > 1:
-        raise ValueError(f"give one of {rows} (task rows) and {features} (feature indices), not both")
+        raise ValueError(f"one of {rows} (task rows) or {features} (feature indices), not both")
     if given and len(set(getattr(params, given[0]))) != len(getattr(params, given[0])):
         raise ValueError(f"{given[0]} names a row or feature twice")
 
