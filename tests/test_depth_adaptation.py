@@ -95,3 +95,22 @@ def test_depth_update_excludes_broyden():
     with pytest.raises(ConfigError) as exc:
         load_scenario(SCENARIO, ["jacobian.broyden=true"])
     assert "jacobian" in str(exc.value)
+
+
+@pytest.mark.parametrize("where", ["controller", "controllers.repetitive"])
+def test_depth_correction_without_a_depth_estimate_is_refused_at_build(where):
+    """ρ = 1 pushed at every tick would make the correction a silent no-op: refused, as jacobian.depth is."""
+    overrides = ["features.0.warp=translation", "jacobian.depth=fixed"]
+    if where == "controllers.repetitive":
+        overrides.append("controller.depth_correction=false")
+    with pytest.raises(ConfigError) as exc:
+        build(load_scenario(SCENARIO, overrides), ".")
+    assert exc.value.path == f"{where}.depth_correction"
+
+
+def test_depth_correction_on_points_is_refused_at_build():
+    scn = load_scenario("scenarios/ibvs_4points.yaml", ["controller.type=repetitive", "controller.period=2",
+                                                        "controller.depth_correction=true"])
+    with pytest.raises(ConfigError) as exc:
+        build(scn, ".")
+    assert exc.value.path == "controller.depth_correction"

@@ -158,6 +158,19 @@ class TaskLawParams(StrictModel):
         """
         return []
 
+    def feature_problems(self, depth_known: bool) -> list:
+        """What in these options does not fit the features, as ``(field, expected, found)``.
+
+        ``depth_known`` tells whether a feature estimates the relative depth ``Z/Z*`` (its
+        ``depth_ratio`` was set by the measurement at the desired pose).
+
+        Examples
+        --------
+        >>> TaskLawParams().feature_problems(False)
+        []
+        """
+        return []
+
     def robot_problems(self, joints) -> list:
         """What in these options does not fit the commanded robot's joints, as ``(field, expected, found)``.
 

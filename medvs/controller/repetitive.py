@@ -7,6 +7,7 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
+from ..feature.base import DEPTH_SOURCE
 from ..scenario.base import PositiveFloat
 from .feedback import FeedbackController, History, PeriodicParams, plant_response
 
@@ -26,6 +27,18 @@ class RepetitiveParams(PeriodicParams):
     depth_correction: bool = Field(
         False, description="rescale the stored inputs by the depth ratio between then and now (Z_then/Z_now, "
                            "from a feature that estimates Z/Z*), so that a change of depth leaves only parallax")
+
+    def feature_problems(self, depth_known):
+        """``depth_correction`` without a depth estimate would push ρ = 1 at every tick: a silent no-op.
+
+        Examples
+        --------
+        >>> RepetitiveParams(depth_correction=True).feature_problems(False)[0][0]
+        'depth_correction'
+        """
+        if self.depth_correction and not depth_known:
+            return [("depth_correction", f"false, or {DEPTH_SOURCE}", "true")]
+        return []
 
 
 @register("controller", "repetitive")

@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import registry
 from ..errors import ConfigError, FeatureLost, StopRun, describe
-from ..feature.base import FeatureStack
+from ..feature.base import DEPTH_SOURCE, FeatureStack
 from ..geometry import thetau_from_rotation
 from ..phantom import load_phantom
 from ..robot.base import Unreachable
@@ -135,14 +135,10 @@ def _check_controller(scn, robot, devices, stack, file):
     A law that splits the task by feature index is bound to the stack here, so that an index beyond
     the features is refused before the run, not met at its first tick.
     """
-    for path, params in [("controller", scn.controller)] + [(f"controllers.{k}", v)
-                                                            for k, v in scn.controllers.items()]:
+    for path, params in _controller_entries(scn):
         every = max(d.clock.every for d in devices.values())
-        problems = (params.setup_problems(robot.ndof, every) + params.robot_problems(robot.joints())
-                    + params.reference_problems(scn.desired.trajectory))
-        if problems:  # the first, as for any other field
-            field, expected, found = problems[0]
-            raise ConfigError(file, f"{path}.{field}", expected, found)
+        _raise_first(file, path, params.setup_problems(robot.ndof, every) + params.robot_problems(robot.joints())
+                     + params.reference_problems(scn.desired.trajectory))
         try:
             registry.get("controller", params.type).cls(params).bind_features(stack.slices)
         except ValueError as exc:
@@ -364,9 +360,30 @@ def _build(scn, base_dir, file):
         except ConfigError as exc:
             raise exc.moved(file, exc.path) from None
         sim.jacobian = JacobianEstimator(J, scn.jacobian)
-        # The exploration measured through the loop's path: a feature that estimates the depth has one now.
-        if scn.jacobian.depth == "homography" and all(f.depth_ratio is None for f in stack.features):
-            raise ConfigError(file, "jacobian.depth", "fixed, or a feature that estimates the relative depth "
-                              "(template with warp: homography, on rendered images: device mode image)",
-                              "homography")
+    _check_depth(scn, stack, file)
     return sim
+
+
+def _check_depth(scn, stack, file):
+    """ConfigError when a depth adaptation is asked for and no feature estimates the depth.
+
+    After the desired measurement (and the exploration): a feature that estimates the depth has one now.
+    """
+    known = any(f.depth_ratio is not None for f in stack.features)
+    if scn.jacobian.source == "estimated" and scn.jacobian.depth == "homography" and not known:
+        raise ConfigError(file, "jacobian.depth", f"fixed, or {DEPTH_SOURCE}", "homography")
+    for path, params in _controller_entries(scn):
+        _raise_first(file, path, params.feature_problems(known))
+
+
+def _controller_entries(scn):
+    """``(field path, params)`` of ``controller`` and of each ``controllers`` entry."""
+    return [("controller", scn.controller)] + [(f"controllers.{k}", v) for k, v in scn.controllers.items()]
+
+
+def _raise_first(file, path, problems):
+    """ConfigError for the first of a controller entry's ``(field, expected, found)`` problems, if any
+    (the first, as for any other field)."""
+    if problems:
+        field, expected, found = problems[0]
+        raise ConfigError(file, f"{path}.{field}", expected, found)
