@@ -292,3 +292,26 @@ def test_joint_space_servo_centres_the_lesion():
     assert image[-1] - ideal[-1] < HALF_PIXEL
     true_centroid, _ = f.measure(cam.acquire(cTo, 0.0, ideal=True))
     assert np.abs(true_centroid).max() * cam.params.intrinsics.fx < HALF_PIXEL
+
+
+def test_homography_tracking_with_a_lens_reaches_s_star_at_the_desired_pose(planar):
+    """s of warp: homography goes through camera.normalize, as s* (the ideal frame's) does.
+
+    Grabbed at a start pose, tracked back to the desired one, where the lesion sits off-centre
+    (r ≈ 0.32): K⁻¹ H_px K x* (no undistortion) errs there by the lens's radial displacement
+    |k1| r³ f ≈ 3 px. The fixed s may differ from s* by what the lens-free tracking cannot see:
+    the rendered patch's centroid against the ideal frame's polygon one (curved edges, ≈ 0.14 px at
+    the grab pose) and the tracked point against the projected centroid (≈ 0.1 px): a quarter of
+    the displacement bounds both with room and is 4 times below the defect."""
+    k1 = -0.3
+    cam = Endoscope(EndoscopeParams(mode="image", pixel_noise=0, distortion=[k1, 0, 0, 0, 0]), planar,
+                    np.random.default_rng(0))
+    cTo = T_from_pose([0.08, 0.05, 0.3], [np.pi, 0, 0])
+    s_star = _template(planar, warp="homography").measure(cam.acquire(cTo, 0.0, ideal=True))[0]
+    f = _template(planar, warp="homography")
+    f.measure(cam.acquire(T_from_pose([0.004, -0.003, 0.01], [0, 0, 0.05]) @ cTo, 0.0))
+    s = f.measure(cam.acquire(cTo, 0.1))[0]
+    fx = cam.camera.K[0, 0]
+    displacement = abs(k1) * np.linalg.norm(s_star) ** 3 * fx
+    assert displacement > 2.5
+    assert np.linalg.norm(s - s_star) * fx < displacement / 4

@@ -192,13 +192,14 @@ class TemplateFeature(_MomentFeature):
         p = self.params
         self._H = track_homography(self._template, _gray(frame.image), self._H, self.what, p.min_score)
         K, Kinv = frame.camera.K, np.linalg.inv(frame.camera.K)
-        # Reference image pixels → current image pixels, then normalised coordinates.
+        # Reference image pixels → current image pixels.
         shift = np.array([[1.0, 0.0, -self._grab_at[0]], [0.0, 1.0, -self._grab_at[1]], [0.0, 0.0, 1.0]])
-        Hn = Kinv @ self._H @ shift @ K
-        x_star = (Kinv @ (*self._ref, 1.0))[:2]
-        self.depth_ratio = relative_depth(Hn, x_star)
-        h = Hn @ (*x_star, 1.0)
-        return h[:2] / h[2]
+        H_px = self._H @ shift
+        Hn = Kinv @ H_px @ K
+        self.depth_ratio = relative_depth(Hn, (Kinv @ (*self._ref, 1.0))[:2])
+        # s through camera.normalize, as s* is: K⁻¹ H_px K x* would skip the undistortion of a lens.
+        h = H_px @ (*self._ref, 1.0)
+        return frame.camera.normalize((h[:2] / h[2])[None, :])[0]
 
     def _match(self, image):
         """Top-left corner (px, sub-pixel) of the best match within ±search_radius of the last one."""
