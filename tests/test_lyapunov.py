@@ -129,3 +129,31 @@ def test_features_without_a_derivative_at_the_step_are_refused():
     _check_differentiable(L, L * (1 + 1e-6))            # smooth: h and 10 h agree
     with pytest.raises(NotDifferentiable, match="do not change smoothly"):
         _check_differentiable(L, 1.5 * L)               # pixel steps: they do not
+
+
+def test_a_focal_error_shows_in_the_condition_as_the_closed_form_gives():
+    """f̂ = (1 + ε) f: the loop reads x_b = c x, c = 1/(1 + ε), from the true x. At the goal of a
+    Euclidean reference (s* = x* with the true camera) the true L of the measured features is
+    c L(x*, Z*), so with L̂ = L* = L(x*, Z*): L̂⁺L = c I, λ_min = c exactly; with L̂ = L(s) = L(c x*, Z*)
+    it is λ_min(sym(L(c x*, Z*)⁺ c L(x*, Z*))). Before the fix L was taken with the true camera (1.000)."""
+    from medvs.analysis.lyapunov import measured_view, numeric_interaction, summary
+
+    eps = 0.10
+    scn = load_scenario(ROOT / "scenarios" / "ibvs_calibration_error.yaml",
+                        ["desired.source=pose", f"device.calibration_error.focal_scale={eps}", "run.duration=0.1"])
+    sim = build(scn)
+    c, cdTo = 1 / (1 + eps), scn.desired.cMo.T()
+    at = measured_view(sim.reference, 0)
+    L = numeric_interaction(sim.stack, at, cdTo)
+    x, y = sim.s_star[0::2], sim.s_star[1::2]
+    Z_star = (cdTo[:3, :3] @ sim.phantom.points.T + cdTo[:3, 3:])[2]
+    # central differences: truncation ~h² = 1e-12, rounding ~1e-16/h = 1e-10, relative to |L| ~ 3
+    assert np.abs(L - c * point_interaction(x, y, Z_star)).max() < 1e-7
+    assert lyapunov_margin(sim.L_star, L) == pytest.approx(c, abs=1e-7)
+    L_hat = sim.stack.interaction(sim.stack.measure(at(cdTo))[1])
+    assert np.abs(L_hat - point_interaction(c * x, c * y, Z_star)).max() < 1e-12
+    M = np.linalg.pinv(point_interaction(c * x, c * y, Z_star)) @ (c * point_interaction(x, y, Z_star))
+    assert lyapunov_margin(L_hat, L) == pytest.approx(np.linalg.eigvalsh(0.5 * (M + M.T))[0], abs=1e-7)
+    assert abs(lyapunov_margin(L_hat, L) - 1) > 0.05
+    note = summary(run_condition(sim)).splitlines()[-1]
+    assert "believed camera" in note and "hand-eye error is not" in note

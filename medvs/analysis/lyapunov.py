@@ -8,18 +8,22 @@ Course 002 §2.4 and Chaumette & Hutchinson 2006 (part I, §V): with
 positive definite in this sense when the symmetric part of it is, so the number
 reported is ``λ_min(½ (L̂⁺L + (L̂⁺L)ᵀ))``: > 0 means the condition holds.
 
-``L`` is the true interaction matrix, by central differences of the
-simulator's own noise-free features under small camera twists (no feature
-formula is trusted); ``L̂`` is what each choice of ``interaction`` would give at
-the same state: ``L(s, Ẑ)`` from the features' own depth or plane source,
-``L* = L(s*, Z*)``, or their mean.
+``L`` is the true interaction matrix of what the loop measures: central
+differences, under small camera twists, of the simulator's noise-free
+features computed as the loop computes them, the true projection read with
+the believed camera (``calibration_error``, ``believed``; no feature formula
+is trusted). ``L̂`` is what each choice of ``interaction`` would give at the
+same state: ``L(s, Ẑ)`` from those features and their own depth or plane
+source, the loop's ``L*``, or their mean. A focal error thus shows: with
+``f̂ = (1 + ε) f`` the loop sees ``x / (1 + ε)``. A hand-eye error
+(``mount.error``) is in ``W``, outside ``L``: not included.
 """
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["lyapunov_matrix", "lyapunov_margin", "numeric_interaction", "condition_along_run", "run_condition", "summary",
-           "INTERACTIONS", "plot_condition"]
+__all__ = ["lyapunov_matrix", "lyapunov_margin", "numeric_interaction", "measured_view", "condition_along_run",
+           "run_condition", "summary", "INTERACTIONS", "plot_condition"]
 
 #: the interaction choices of the task law (``controller.interaction``), by their L̂
 INTERACTIONS = {"current": "L̂ = L(s)", "desired": "L̂ = L(s*)", "mean": "L̂ = ½(L(s) + L(s*))"}
@@ -139,13 +143,65 @@ def numeric_interaction(stack, acquire_at, cTo, h=FD_STEP):
     return np.column_stack(cols)
 
 
+def measured_view(device, tick):
+    """``at(cTo)`` → the noise-free frame of ``device`` at ``tick``, read as the loop reads it.
+
+    The ideal acquisition (true projection, no noise) with the believed camera put back in, so that a
+    camera's ``calibration_error`` and ``believed`` intrinsics and lens enter the features; a device
+    without a believed camera (``camera_hat``) gives its ideal frame.
+
+    Parameters
+    ----------
+    device : DeviceRun
+    tick : int
+        Control tick (the frame's time).
+
+    Returns
+    -------
+    callable
+
+    Examples
+    --------
+    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.sim.build import build
+    >>> sim = build(load_scenario("scenarios/ibvs_calibration_error.yaml"))
+    >>> at = measured_view(sim.reference, 0)
+    >>> round(at(sim.scenario.desired.cMo.T()).camera.fx / sim.reference.modality.camera.fx, 12)
+    1.1
+    """
+    from dataclasses import replace
+
+    from ..sim.acquire import acquire
+
+    hat = getattr(device.modality, "camera_hat", None)
+
+    def at(cTo):
+        frame = acquire(device, tick, cTo, None, ideal=True)
+        return frame if hat is None or not hasattr(frame, "camera") else replace(frame, camera=hat)
+    return at
+
+
+def calibration_note(sim):
+    """What of the believed models the condition includes, or None when nothing is believed wrong."""
+    m = sim.reference.modality
+    hat = getattr(m, "camera_hat", None)
+    camera = hat is not None and hat != m.camera
+    mount = sim.world.devices[sim.reference.name]
+    hand_eye = not np.array_equal(mount.T, mount.T_hat)
+    if not (camera or hand_eye):
+        return None
+    parts = (["the believed camera's errors are included (in the features and L̂)"] if camera else []) + (
+        ["the hand-eye error is not (it is in W, outside L)"] if hand_eye else [])
+    return "; ".join(parts)
+
+
 def condition_along_run(sim, log, samples=STATES):
     """:func:`lyapunov_margin` for each :data:`INTERACTIONS` choice at up to ``samples`` logged states.
 
     Each state is rebuilt from the logged pose ``cTo`` of the reference device:
-    noise-free frames with the true intrinsics, so that what is measured is
-    the model, not one noise draw. States where a feature is lost (at the pose
-    or at a displaced one) are left out.
+    noise-free frames read with the believed camera (:func:`measured_view`),
+    so that what is measured is what the loop measures, not one noise draw.
+    States where a feature is lost (at the pose or at a displaced one) are left out.
 
     Parameters
     ----------
@@ -170,17 +226,12 @@ def condition_along_run(sim, log, samples=STATES):
         (``source: image``) have no derivative at 1 µm, and no true L can be read from them.
     """
     from ..errors import FeatureLost
-    from ..sim.acquire import acquire
 
     stack, device = sim.stack, sim.reference
     rows = np.unique(np.linspace(0, log.n - 1, min(samples, log.n)).round().astype(int)) if log.n else []
     out = {"t": [], "n": []} | {k: [] for k in INTERACTIONS}
     for r in rows:
-        tick = int(round(log.t[r] / sim.dt))
-
-        def at(cTo, tick=tick):
-            return acquire(device, tick, cTo, None, ideal=True)
-
+        at = measured_view(device, int(round(log.t[r] / sim.dt)))
         try:
             _, data = stack.measure(at(log.cTo[r]))
             L = numeric_interaction(stack, at, log.cTo[r])
@@ -215,7 +266,7 @@ def run_condition(sim):
     -------
     dict
         The evaluation plus ``used`` (the controller's ``interaction``, or None for a law without one) and
-        ``status`` (the run's); or ``{"skipped": reason}`` when the condition does not apply as stated:
+        ``status`` (the run's), ``note`` (:func:`calibration_note`); or ``{"skipped": reason}`` when the condition does not apply as stated:
         several devices, or a task Jacobian estimated from data instead of ``L̂ W``.
     """
     from ..errors import describe
@@ -234,7 +285,8 @@ def run_condition(sim):
         return {"skipped": f"evaluation failed: {describe(exc)}"}
     if not len(cond["t"]):
         return {"skipped": f"no logged state with every feature seen (run: {log.status})"}
-    return {**cond, "used": getattr(sim.scenario.controller, "interaction", None), "status": log.status}
+    return {**cond, "used": getattr(sim.scenario.controller, "interaction", None), "status": log.status,
+            "note": calibration_note(sim)}
 
 
 def summary(cond):
@@ -246,7 +298,7 @@ def summary(cond):
     varies = "" if n.min() == n.max() else f"; the rank of L varies along the run, {n.min()} to {n.max()}"
     lines = [f"  local stability: the sufficient condition {_product(k, int(n[0]))} > 0{varies}",
              f"  λ_min of its symmetric part (L by central differences) along the run of the scenario's controller "
-             f"(ended {cond['status']}, {len(t)} states, t = 0 … {t[-1]:.3g} s):",
+             f"(ended {cond['status']}, {len(t)} states, t = {t[0]:.3g} … {t[-1]:.3g} s):",
              f"    {'L̂':<22} {'start':>9} {'min':>9} {'at t (s)':>9}  condition"]
     for name, label in INTERACTIONS.items():
         lam = cond[name]
@@ -257,6 +309,8 @@ def summary(cond):
         mark = "  ← the run's law" if name == cond["used"] else ""
         lines.append(f"    {label.split('= ', 1)[1]:<22} {_num(lam[0]):>9} {_num(lam.min()):>9} "
                      f"{t[lam.argmin()]:>9.3g}  {where}{mark}")
+    if cond.get("note"):
+        lines.append(f"    calibration: {cond['note']}")
     return "\n".join(lines)
 
 
