@@ -111,6 +111,29 @@ def test_calibrate_command_feeds_a_run(tmp_path, capsys):
     assert np.allclose(np.degrees(thetau_from_rotation(eMc_hat[:3, :3])), tsai["thetau_deg"], atol=1e-5)
 
 
+def test_calibrated_run_drops_the_scenarios_given_calibration_error(tmp_path, capsys):
+    """pbvs_calibration_error gives a focal +10 %: the calibrated run believes the estimate, not 1.1 × it."""
+    from medvs.modality.camera.endoscope import Endoscope
+
+    scn_file = ROOT / "scenarios" / "pbvs_calibration_error.yaml"
+    assert main(["calibrate", str(scn_file), "--out", str(tmp_path / "cal"), "--views", "8", "--quiet"]) == 0
+    kv = (tmp_path / "cal" / "overrides.txt").read_text().splitlines()
+    assert main(["run", str(scn_file), "--out", str(tmp_path / "run"), "--quiet",
+                 *[a for x in kv for a in ("--set", x)]]) == 0
+    import json
+
+    from medvs.scenario.load import load_scenario
+
+    scn = load_scenario(scn_file, kv)
+    b = scn.device.believed
+    cam = Endoscope(scn.device, load_phantom("planar_4dots"), np.random.default_rng(0))
+    assert (cam.camera_hat.fx, cam.camera_hat.fy) == (b.fx, b.fy)
+    # The issue's calibration bound, fx within 0.5 %, scales the 300 mm final depth by as much: ≤ 1.5 mm
+    # (the given +10 % leaves 300 (1 − 1/1.1) = 27.3 mm).
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["final_pose_error_mm"] < 300 * 0.005
+
+
 @pytest.mark.parametrize("extra, field", [
     (["--set", "mount.type=eye_to_hand"], "mount.type"),
     (["--views", "2"], "--views"),

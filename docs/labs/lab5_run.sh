@@ -12,7 +12,7 @@
 # Environment: OUT (results folder, default results/lab5), SCN (folder of the
 # shipped scenarios, default the repository's scenarios/), MEDVS_PYTHON (the
 # Python interpreter that can `import medvs`, for the tables; default python3).
-# 2 calibrations and 8 runs, about 1 minute on two cores.
+# 2 calibrations and 9 runs, about 1 minute on two cores.
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -50,6 +50,9 @@ for m in pbvs ibvs_4points; do
     run "${k}_lens_pinhole"    "$m" "${LENS[@]}" --set "device.believed.distortion=[0,0,0,0,0]"
     run "${k}_lens_calibrated" "$m" "${LENS[@]}" "${B[@]/#/--set=}"
 done
+# Lab 1's pbvs_calibration_error: the same true endoscope as pbvs.yaml (its focal +10 % and 25° are
+# only believed), so (a) is its calibration; the overrides replace both given errors.
+run pbvs_error_calibrated pbvs_calibration_error "${A[@]/#/--set=}"
 
 # ---------------------------------------------------------------------------
 "$PY" - "$OUT" "$here" <<'PY'
@@ -82,12 +85,20 @@ CASES = [("(a) lab 1's endoscope, calibrated", "lab1_calibrated"),
          ("(b) lens known exactly", "lens_truth"),
          ("(b) lens believed a pinhole", "lens_pinhole"),
          ("(b) lens calibrated", "lens_calibrated")]
+
+
+def row(label, method, name):
+    m = metrics(out, name)
+    if m is None:
+        print(f"| {label} | {method} | (missing) |||| ")
+        return
+    print(f"| {label} | {method} | {m['status']} | {fmt(m.get('convergence_time_s'))} | "
+          f"{fmt(m['final_pose_error_mm'])} / {fmt(m['final_pose_error_deg'])} | {fmt(m.get('path_ratio'), 4)} |")
+
+
 for label, case in CASES:
     for key, method in (("pbvs", "PBVS"), ("ibvs", "IBVS")):
-        m = metrics(out, f"{key}_{case}")
-        if m is None:
-            print(f"| {label} | {method} | (missing) |||| ")
-            continue
-        print(f"| {label} | {method} | {m['status']} | {fmt(m.get('convergence_time_s'))} | "
-              f"{fmt(m['final_pose_error_mm'])} / {fmt(m['final_pose_error_deg'])} | {fmt(m.get('path_ratio'), 4)} |")
+        row(label, method, f"{key}_{case}")
+row("(a) lab 1's pbvs_calibration_error (focal +10 %, hand-eye 25° given), calibrated", "PBVS",
+    "pbvs_error_calibrated")
 PY

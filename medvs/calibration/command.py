@@ -3,8 +3,9 @@
 The results folder holds ``calibration.yaml`` (the estimates, the truth and
 the errors) and ``overrides.txt``: one ``PATH=VALUE`` a line, the ``--set``
 arguments that make a run of the same scenario believe the calibrated
-intrinsics, distortion and hand-eye pose (``device.believed`` and
-``mount.error`` in the one-device form, ``devices.<name>.believed`` and
+intrinsics, distortion and hand-eye pose (``device.believed``,
+``device.calibration_error`` set to none and ``mount.error`` in the one-device
+form, ``devices.<name>.believed``, ``devices.<name>.calibration_error`` and
 ``devices.<name>.pose_error`` in the devices form)::
 
     medvs calibrate scenarios/pbvs.yaml --out cal
@@ -43,9 +44,10 @@ def overrides(cal, device: str, one_device: bool) -> list:
     ...                   K, np.zeros(5), np.eye(4))
     >>> for kv in overrides(cal, "device", True): print(kv)
     device.believed={"fx": 301.0, "fy": 300.5, "cx": 159.5, "cy": 120.25, "distortion": [-0.2, 0.05, 0.0, 0.0, 0.0]}
+    device.calibration_error={"focal_scale": 0.0, "principal_point": [0.0, 0.0]}
     mount.error={"t_mm": [0.0, 0.0, 0.0], "thetau_deg": [0.0, 0.0, 0.0]}
     >>> [kv.split("=")[0] for kv in overrides(cal, "endoscope", False)]   # the devices form
-    ['devices.endoscope.believed', 'devices.endoscope.pose_error']
+    ['devices.endoscope.believed', 'devices.endoscope.calibration_error', 'devices.endoscope.pose_error']
     """
     # Rounded far below what the calibration resolves (1e-4 px, 1e-7 of a coefficient, 1e-6 mm and deg).
     K = np.round(cal.K, 4)
@@ -53,9 +55,13 @@ def overrides(cal, device: str, one_device: bool) -> list:
                 "distortion": [float(d) for d in np.round(cal.dist, 7)]}
     # The run's estimate of the mount is eMc · error (medvs.scenario.layout.Placement).
     error = _pose_mm_deg(inverse(cal.eMc_true) @ cal.eMc[HAND_EYE_METHODS[0]])
-    where = "" if one_device else f"devices.{device}."
+    # The endoscope applies calibration_error on top of what it believes: a scenario's given error
+    # (pbvs_calibration_error's focal +10 %) would otherwise survive the calibration.
+    none = {"focal_scale": 0.0, "principal_point": [0.0, 0.0]}
+    where = "device." if one_device else f"devices.{device}."
     mount = "mount.error" if one_device else f"{where}pose_error"
-    return [f"{where or 'device.'}believed={json.dumps(believed)}", f"{mount}={json.dumps(error)}"]
+    return [f"{where}believed={json.dumps(believed)}", f"{where}calibration_error={json.dumps(none)}",
+            f"{mount}={json.dumps(error)}"]
 
 
 def plot_views(cal, title: str, path):
