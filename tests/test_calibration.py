@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from medvs.calibration.board import BOARD
-from medvs.calibration.calibrate import board_views, calibrate, render_view
+from medvs.calibration.calibrate import board_views, calibrate, fill_scale, render_view
 from medvs.cli import main
 from medvs.geometry import T_from_pose, inverse, thetau_from_rotation
 from medvs.modality.camera.model import CameraModel
@@ -91,7 +91,8 @@ def test_calibrate_command_feeds_a_run(tmp_path, capsys):
     mount = ["mount.eMc.t_mm=[10,-20,30]", "mount.eMc.rpy_deg=[5,-8,12]"]
     args = [a for kv in mount for a in ("--set", kv)]
     assert main(["calibrate", str(scn_file), "--out", str(tmp_path / "cal"), "--views", "8", *args]) == 0
-    assert "hand-eye (tsai)" in capsys.readouterr().out
+    out = capsys.readouterr()
+    assert "hand-eye (tsai)" in out.out and "warning" not in out.err
     assert (tmp_path / "cal" / "views.png").stat().st_size > 0
     import yaml
 
@@ -132,6 +133,47 @@ def test_calibrated_run_drops_the_scenarios_given_calibration_error(tmp_path, ca
     # (the given +10 % leaves 300 (1 − 1/1.1) = 27.3 mm).
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["final_pose_error_mm"] < 300 * 0.005
+
+
+@pytest.mark.parametrize("f", [120.0, 1000.0])
+def test_views_follow_the_focal_length(f):
+    """A wide (106° across) and a narrow (18°) lens: the views stand where the board fills the image as much.
+
+    Views at the default's fixed 0.17–0.3 m found the board in 4 of 15 at f = 120 px (fx −17 %), in none at
+    f = 1000 px.
+    """
+    cam = CameraModel(f, f, 160, 120, 320, 240)
+    cal = calibrate(cam, EMC, n_views=15, seed=0)
+    assert 2 * cal.views >= 15
+    # The issue's 0.5 %, for a field of view at least the default's; a narrower one weakens the perspective that
+    # pins f down in proportion to f / width (fill_scale).
+    err = cal.intrinsics_error()
+    assert max(abs(err["fx_rel"]), abs(err["fy_rel"])) < 0.005 * max(1.0, fill_scale(cam))
+    assert cal.rms_px < 0.3   # corners to ≈ 0.1 px, as at the default focal
+
+
+def _calibrate_image(tmp_path, capsys, w, h):
+    size = [f"device.intrinsics.width={w}", f"device.intrinsics.height={h}", f"device.intrinsics.cx={w / 2}",
+            f"device.intrinsics.cy={h / 2}"]
+    code = main(["calibrate", str(ROOT / "scenarios" / "pbvs.yaml"), "--out", str(tmp_path / "c"), "--quiet",
+                 *[a for kv in size for a in ("--set", kv)]])
+    return code, capsys.readouterr().err
+
+
+def test_too_few_views_is_a_config_error(tmp_path, capsys):
+    """64 × 48 px: a square is ≈ 4 px, OpenCV finds no board; the user is told what to change (exit 2, not 3)."""
+    code, err = _calibrate_image(tmp_path, capsys, 64, 48)
+    assert code == 2 and "device.intrinsics, --views" in err and "0 of 15 views" in err
+
+
+def test_a_poor_calibration_is_warned_about(tmp_path, capsys):
+    """128 × 96 px: the board is found in 7 of 15 views, 2.4 px RMS, fx −43 %: printed, and in calibration.yaml."""
+    import yaml
+
+    code, err = _calibrate_image(tmp_path, capsys, 128, 96)
+    assert code == 0
+    assert "warning: calibrate: re-projection RMS" in err and "views (< half)" in err
+    assert len(yaml.safe_load((tmp_path / "c" / "calibration.yaml").read_text())["warnings"]) == 2
 
 
 @pytest.mark.parametrize("extra, field", [

@@ -24,7 +24,7 @@ import numpy as np
 from ..geometry import T_from_pose, homogeneous, inverse, thetau_from_rotation
 from .board import BOARD
 
-__all__ = ["Calibration", "board_views", "supersampled", "render_view", "calibrate_camera", "hand_eye", "calibrate", "HAND_EYE_METHODS"]
+__all__ = ["Calibration", "BoardNotFound", "board_views", "fill_scale", "supersampled", "render_view", "calibrate_camera", "hand_eye", "calibrate", "HAND_EYE_METHODS"]
 
 #: The hand-eye methods compared, by their name in the outputs; the first gives the result.
 HAND_EYE_METHODS = ("tsai", "park")
@@ -36,6 +36,17 @@ VIEW_MARGIN_PX = 8
 SUPERSAMPLE = 3
 #: Views a calibration keeps, with their corners, for its picture.
 EXAMPLES = 4
+#: Nearest and farthest views (m) of the default endoscope (300 px, 320 × 240), where the board, facing it,
+#: spans 83 and 47 % of the image's width; :func:`fill_scale` scales them for another camera.
+VIEW_DISTANCE = (0.17, 0.3)
+
+
+class BoardNotFound(ValueError):
+    """The board was found in fewer than 3 views (``found`` of ``rendered``): too few to calibrate."""
+
+    def __init__(self, found: int, rendered: int):
+        super().__init__(f"the board was found in {found} of {rendered} views; calibration needs 3")
+        self.found, self.rendered = found, rendered
 
 
 @dataclass(frozen=True)
@@ -84,37 +95,65 @@ class Calibration:
         return float(np.degrees(np.linalg.norm(thetau_from_rotation(E[:3, :3])))), float(1e3 * np.linalg.norm(E[:3, 3]))
 
 
-def board_views(camera, n: int, rng) -> list:
-    """``n`` board poses ``cTo`` (4, 4) from which ``camera`` sees the whole board, tilted 10–40°.
+def _fill_distance(fx, fy, width, height) -> float:
+    """The distance (m) at which the board, facing the camera, spans the image's width or its height."""
+    return max(fx * BOARD.cols * BOARD.square / width, fy * BOARD.rows * BOARD.square / height)
 
-    The camera stands 0.2–0.3 m from a point near the board's centre, tilted
-    about a random axis, rolled ±30° about its optical axis; a pose is kept
-    when the board's outer corners project inside the image with a margin of
-    :data:`VIEW_MARGIN_PX`.
+
+def fill_scale(camera) -> float:
+    """How many times farther than the default endoscope ``camera`` sees the board span as much of its image.
+
+    The field of view decides, not the focal alone: f / width across, f / height down.
+
+    Examples
+    --------
+    >>> from medvs.modality.camera.model import CameraModel
+    >>> fill_scale(CameraModel(300, 300, 160, 120, 320, 240)), fill_scale(CameraModel(120, 120, 160, 120, 320, 240))
+    (1.0, 0.4)
+    """
+    return _fill_distance(camera.fx, camera.fy, camera.width, camera.height) / _fill_distance(300, 300, 320, 240)
+
+
+def board_views(camera, n: int, rng) -> list:
+    """``n`` board poses ``cTo`` (4, 4) from which ``camera`` sees the whole board, tilted 15–45°.
+
+    The camera stands :data:`VIEW_DISTANCE` from a point near the board's
+    centre, both scaled by :func:`fill_scale` so that the board spans 47–83 %
+    of the image whatever the focal length, tilted about a random axis, rolled
+    ±30° about its optical axis; a pose is kept when the board's outer corners
+    project inside the image with a margin of :data:`VIEW_MARGIN_PX`. Fewer
+    than ``n`` poses come back when too few are found in ``1000 n`` draws.
 
     Examples
     --------
     >>> from medvs.modality.camera.model import CameraModel
     >>> cam = CameraModel(300, 300, 160, 120, 320, 240)
     >>> views = board_views(cam, 3, np.random.default_rng(0))
-    >>> len(views), bool(all(0.2 < np.linalg.norm(T[:3, 3]) < 0.31 for T in views))
+    >>> len(views), bool(all(0.17 < np.linalg.norm(T[:3, 3]) < 0.31 for T in views))
     (3, True)
+    >>> tele = CameraModel(1000, 1000, 160, 120, 320, 240)   # 3.3 × the focal: 3.3 × as far
+    >>> k = fill_scale(tele)
+    >>> bool(all(0.17 * k < np.linalg.norm(T[:3, 3]) < 0.31 * k for T in board_views(tele, 3, np.random.default_rng(0))))
+    True
     """
     half = np.array([BOARD.cols, BOARD.rows]) * BOARD.square / 2
     outline = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]) * np.append(half, 0)
+    # Distances and offsets of the default camera's views, scaled: the board looks the same in the image.
+    k = fill_scale(camera)
+    near, far = k * np.array(VIEW_DISTANCE)
     views = []
     for _ in range(1000 * n):
         if len(views) == n:
             break
         tilt, azimuth = np.radians(rng.uniform(15, 45)), rng.uniform(0, 2 * np.pi)
-        look = np.append(rng.uniform(-0.08, 0.08, 2), 0.0)
+        look = np.append(k * rng.uniform(-0.08, 0.08, 2), 0.0)
         z = -np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), np.cos(tilt)])
         x = np.cross([0.0, 1.0, 0.0], z)   # then rolled about z below
         x /= np.linalg.norm(x)
         roll = np.radians(rng.uniform(-30, 30))
         x = np.cos(roll) * x + np.sin(roll) * np.cross(z, x)
         oRc = np.column_stack([x, np.cross(z, x), z])
-        cTo = inverse(homogeneous(oRc, look - rng.uniform(0.17, 0.3) * z))
+        cTo = inverse(homogeneous(oRc, look - rng.uniform(near, far) * z))
         uv = camera.project(outline @ cTo[:3, :3].T + cTo[:3, 3])
         if camera.inside(uv, VIEW_MARGIN_PX).all():
             views.append(cTo)
@@ -222,6 +261,11 @@ def calibrate(camera, eMc: np.ndarray, n_views: int = 15, seed: int = 0) -> Cali
     -------
     Calibration
 
+    Raises
+    ------
+    BoardNotFound
+        When the board is found in fewer than 3 views.
+
     Examples
     --------
     >>> from medvs.modality.camera.model import CameraModel
@@ -243,7 +287,7 @@ def calibrate(camera, eMc: np.ndarray, n_views: int = 15, seed: int = 0) -> Cali
             wTe.append(wTo @ inverse(cTo) @ inverse(eMc))
             images += [image][:EXAMPLES - len(images)]
     if len(found) < 3:
-        raise RuntimeError(f"the board was found in {len(found)} of {n_views} views; calibration needs 3")
+        raise BoardNotFound(len(found), n_views)
     rms, K, dist = calibrate_camera(found, (camera.width, camera.height))
     cTo_hat = [_solve_pnp(uv, K, dist) for uv in found]
     believed = replace(camera, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], dist=tuple(dist))

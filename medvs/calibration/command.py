@@ -15,17 +15,21 @@ form, ``devices.<name>.believed``, ``devices.<name>.calibration_error`` and
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 
 from ..errors import ConfigError
 from ..geometry import inverse, thetau_from_rotation
-from .calibrate import HAND_EYE_METHODS, calibrate
+from .calibrate import HAND_EYE_METHODS, BoardNotFound, calibrate
 
-__all__ = ["calibrate_command", "overrides", "plot_views", "MAX_VIEWS"]
+__all__ = ["calibrate_command", "overrides", "calibration_warnings", "plot_views", "MAX_VIEWS", "RMS_WARN_PX"]
 
 #: Most views of one calibration (each is a 3× supersampled render, ≈ 0.1 s).
 MAX_VIEWS = 200
+#: Above this re-projection RMS (px) a calibration is suspect: noise-free renders give ≈ 0.1 px
+#: (0.15 px through a barrel lens), a corner misplaced by a pixel or a poor model gives more.
+RMS_WARN_PX = 0.5
 
 
 def _pose_mm_deg(T) -> dict:
@@ -87,6 +91,28 @@ def plot_views(cal, title: str, path):
     return save_figure(fig, path)
 
 
+def calibration_warnings(cal, n_views: int) -> list:
+    """What makes calibration ``cal`` (of ``n_views`` rendered views) suspect: a high RMS, few views found.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> calibration_warnings(SimpleNamespace(rms_px=0.08, views=15), 15)
+    []
+    >>> for w in calibration_warnings(SimpleNamespace(rms_px=2.4, views=7), 15): print(w)
+    re-projection RMS 2.40 px > 0.5 px: the corners or the lens model are off, the estimates suspect
+    the board was found in 7 of 15 views (< half): the others were too small, too steep or clipped
+    """
+    out = []
+    if cal.rms_px > RMS_WARN_PX:
+        out.append(f"re-projection RMS {cal.rms_px:.2f} px > {RMS_WARN_PX} px: the corners or the lens model "
+                   "are off, the estimates suspect")
+    if 2 * cal.views < n_views:
+        out.append(f"the board was found in {cal.views} of {n_views} views (< half): the others were too small, "
+                   "too steep or clipped")
+    return out
+
+
 def _report(cal, n_views) -> dict:
     K, T = cal.K, cal.K_true
     errors = {k: (round(100 * v, 5) if k.endswith("_rel") else round(v, 6))
@@ -133,8 +159,14 @@ def calibrate_command(args) -> int:
                           "motions)", "eye_to_hand" if one_device else WORLD)
     out = resolve_out(args.out, args.force, scn.name, file, "_calibration")
     camera = Endoscope(params, load_phantom("checkerboard"), np.random.default_rng(scn.seed)).camera
-    cal = calibrate(camera, where.pose.T(), args.views, scn.seed)
+    try:
+        cal = calibrate(camera, where.pose.T(), args.views, scn.seed)
+    except BoardNotFound as exc:
+        raise ConfigError(file, f"{field}.intrinsics, --views",
+                          "a camera that sees the checkerboard's corners in at least 3 views (a larger image, "
+                          "more --views)", f"the board found in {exc.found} of {exc.rendered} views") from None
     report = _report(cal, args.views)
+    report["warnings"] = calibration_warnings(cal, args.views)
     kv = overrides(cal, name, one_device)
     with results_folder(out, args.force) as tmp:
         head = (f"# medvs calibrate {file}: {cal.views} checkerboard views, OpenCV calibrateCamera and "
@@ -145,6 +177,8 @@ def calibrate_command(args) -> int:
         e = report["errors"]
         plot_views(cal, f"{scn.name}: {cal.views} of {args.views} views, fx {e['fx_percent']:+.2f} %, "
                         f"hand-eye {e['hand_eye']['tsai']['rotation_deg']:.2f} deg", tmp / "views.png")
+    for w in report["warnings"]:
+        print(f"medvs: warning: calibrate: {w}", file=sys.stderr)
     if not args.quiet:
         print(f"medvs calibrate — {scn.name}: board found in {cal.views} of {args.views} views, "
               f"re-projection RMS {cal.rms_px:.3f} px")
