@@ -176,6 +176,17 @@ def test_a_poor_calibration_is_warned_about(tmp_path, capsys):
     assert len(yaml.safe_load((tmp_path / "c" / "calibration.yaml").read_text())["warnings"]) == 2
 
 
+def test_calibrate_says_what_it_leaves_out(tmp_path, capsys):
+    """stereo_ibvs: the reference camera alone is calibrated, from noise-free views; the printout says both."""
+    scn_file = ROOT / "scenarios" / "stereo_ibvs.yaml"
+    assert main(["calibrate", str(scn_file), "--out", str(tmp_path / "c"), "--views", "4",
+                 "--set", "devices.left.pixel_noise=0.5"]) == 0
+    line = next(line for line in capsys.readouterr().out.splitlines() if "noise-free" in line)
+    assert "pixel_noise 0.5 px" in line and "only left is calibrated (right: as in the scenario)" in line
+    kv = (tmp_path / "c" / "overrides.txt").read_text()
+    assert "devices.left." in kv and "devices.right." not in kv
+
+
 @pytest.mark.parametrize("extra, field", [
     (["--set", "mount.type=eye_to_hand"], "mount.type"),
     (["--views", "2"], "--views"),

@@ -186,5 +186,10 @@ def calibrate_command(args) -> int:
               f"cy {e['cy_px']:+.2f} px, k1 {e['k1_abs']:+.4f}, k2 {e['k2_abs']:+.4f}")
         for m, he in e["hand_eye"].items():
             print(f"  hand-eye ({m}): {he['rotation_deg']:.3f} deg, {he['translation_mm']:.2f} mm")
+        # What the calibration leaves out, said rather than silently done.
+        others = [n for n in lay.devices if n != name]
+        left = f"; only {name} is calibrated ({', '.join(others)}: as in the scenario)" if others else ""
+        print(f"  views rendered noise-free, image mode (pixel_noise {params.pixel_noise:g} px and mode "
+              f"{params.mode} not used){left}")
         print(f"  results in {out}/ (calibration.yaml, views.png; overrides.txt: --set arguments for medvs run)")
     return 0
