@@ -3,8 +3,9 @@
 The results folder holds ``calibration.yaml`` (the estimates, the truth and
 the errors) and ``overrides.txt``: one ``PATH=VALUE`` a line, the ``--set``
 arguments that make a run of the same scenario believe the calibrated
-intrinsics, distortion and hand-eye pose (``device.believed`` and
-``mount.error`` in the one-device form, ``devices.<name>.believed`` and
+intrinsics, distortion and hand-eye pose (``device.believed``,
+``device.calibration_error`` set to none and ``mount.error`` in the one-device
+form, ``devices.<name>.believed``, ``devices.<name>.calibration_error`` and
 ``devices.<name>.pose_error`` in the devices form)::
 
     medvs calibrate scenarios/pbvs.yaml --out cal
@@ -14,17 +15,21 @@ intrinsics, distortion and hand-eye pose (``device.believed`` and
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 
 from ..errors import ConfigError
 from ..geometry import inverse, thetau_from_rotation
-from .calibrate import HAND_EYE_METHODS, calibrate
+from .calibrate import HAND_EYE_METHODS, BoardNotFound, calibrate
 
-__all__ = ["calibrate_command", "overrides", "plot_views", "MAX_VIEWS"]
+__all__ = ["calibrate_command", "overrides", "calibration_warnings", "plot_views", "MAX_VIEWS", "RMS_WARN_PX"]
 
 #: Most views of one calibration (each is a 3× supersampled render, ≈ 0.1 s).
 MAX_VIEWS = 200
+#: Above this re-projection RMS (px) a calibration is suspect: noise-free renders give ≈ 0.1 px
+#: (0.15 px through a barrel lens), a corner misplaced by a pixel or a poor model gives more.
+RMS_WARN_PX = 0.5
 
 
 def _pose_mm_deg(T) -> dict:
@@ -43,9 +48,10 @@ def overrides(cal, device: str, one_device: bool) -> list:
     ...                   K, np.zeros(5), np.eye(4))
     >>> for kv in overrides(cal, "device", True): print(kv)
     device.believed={"fx": 301.0, "fy": 300.5, "cx": 159.5, "cy": 120.25, "distortion": [-0.2, 0.05, 0.0, 0.0, 0.0]}
+    device.calibration_error={"focal_scale": 0.0, "principal_point": [0.0, 0.0]}
     mount.error={"t_mm": [0.0, 0.0, 0.0], "thetau_deg": [0.0, 0.0, 0.0]}
     >>> [kv.split("=")[0] for kv in overrides(cal, "endoscope", False)]   # the devices form
-    ['devices.endoscope.believed', 'devices.endoscope.pose_error']
+    ['devices.endoscope.believed', 'devices.endoscope.calibration_error', 'devices.endoscope.pose_error']
     """
     # Rounded far below what the calibration resolves (1e-4 px, 1e-7 of a coefficient, 1e-6 mm and deg).
     K = np.round(cal.K, 4)
@@ -53,9 +59,13 @@ def overrides(cal, device: str, one_device: bool) -> list:
                 "distortion": [float(d) for d in np.round(cal.dist, 7)]}
     # The run's estimate of the mount is eMc · error (medvs.scenario.layout.Placement).
     error = _pose_mm_deg(inverse(cal.eMc_true) @ cal.eMc[HAND_EYE_METHODS[0]])
-    where = "" if one_device else f"devices.{device}."
+    # The endoscope applies calibration_error on top of what it believes: a scenario's given error
+    # (pbvs_calibration_error's focal +10 %) would otherwise survive the calibration.
+    none = {"focal_scale": 0.0, "principal_point": [0.0, 0.0]}
+    where = "device." if one_device else f"devices.{device}."
     mount = "mount.error" if one_device else f"{where}pose_error"
-    return [f"{where or 'device.'}believed={json.dumps(believed)}", f"{mount}={json.dumps(error)}"]
+    return [f"{where}believed={json.dumps(believed)}", f"{where}calibration_error={json.dumps(none)}",
+            f"{mount}={json.dumps(error)}"]
 
 
 def plot_views(cal, title: str, path):
@@ -79,6 +89,28 @@ def plot_views(cal, title: str, path):
     fig.suptitle(title, fontsize=10)
     fig.subplots_adjust(bottom=0.1)
     return save_figure(fig, path)
+
+
+def calibration_warnings(cal, n_views: int) -> list:
+    """What makes calibration ``cal`` (of ``n_views`` rendered views) suspect: a high RMS, few views found.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> calibration_warnings(SimpleNamespace(rms_px=0.08, views=15), 15)
+    []
+    >>> for w in calibration_warnings(SimpleNamespace(rms_px=2.4, views=7), 15): print(w)
+    re-projection RMS 2.40 px > 0.5 px: the corners or the lens model are off, the estimates suspect
+    the board was found in 7 of 15 views (< half): the others were too small, too steep or clipped
+    """
+    out = []
+    if cal.rms_px > RMS_WARN_PX:
+        out.append(f"re-projection RMS {cal.rms_px:.2f} px > {RMS_WARN_PX} px: the corners or the lens model "
+                   "are off, the estimates suspect")
+    if 2 * cal.views < n_views:
+        out.append(f"the board was found in {cal.views} of {n_views} views (< half): the others were too small, "
+                   "too steep or clipped")
+    return out
 
 
 def _report(cal, n_views) -> dict:
@@ -127,8 +159,14 @@ def calibrate_command(args) -> int:
                           "motions)", "eye_to_hand" if one_device else WORLD)
     out = resolve_out(args.out, args.force, scn.name, file, "_calibration")
     camera = Endoscope(params, load_phantom("checkerboard"), np.random.default_rng(scn.seed)).camera
-    cal = calibrate(camera, where.pose.T(), args.views, scn.seed)
+    try:
+        cal = calibrate(camera, where.pose.T(), args.views, scn.seed)
+    except BoardNotFound as exc:
+        raise ConfigError(file, f"{field}.intrinsics, --views",
+                          "a camera that sees the checkerboard's corners in at least 3 views (a larger image, "
+                          "more --views)", f"the board found in {exc.found} of {exc.rendered} views") from None
     report = _report(cal, args.views)
+    report["warnings"] = calibration_warnings(cal, args.views)
     kv = overrides(cal, name, one_device)
     with results_folder(out, args.force) as tmp:
         head = (f"# medvs calibrate {file}: {cal.views} checkerboard views, OpenCV calibrateCamera and "
@@ -139,6 +177,8 @@ def calibrate_command(args) -> int:
         e = report["errors"]
         plot_views(cal, f"{scn.name}: {cal.views} of {args.views} views, fx {e['fx_percent']:+.2f} %, "
                         f"hand-eye {e['hand_eye']['tsai']['rotation_deg']:.2f} deg", tmp / "views.png")
+    for w in report["warnings"]:
+        print(f"medvs: warning: calibrate: {w}", file=sys.stderr)
     if not args.quiet:
         print(f"medvs calibrate — {scn.name}: board found in {cal.views} of {args.views} views, "
               f"re-projection RMS {cal.rms_px:.3f} px")
@@ -146,5 +186,10 @@ def calibrate_command(args) -> int:
               f"cy {e['cy_px']:+.2f} px, k1 {e['k1_abs']:+.4f}, k2 {e['k2_abs']:+.4f}")
         for m, he in e["hand_eye"].items():
             print(f"  hand-eye ({m}): {he['rotation_deg']:.3f} deg, {he['translation_mm']:.2f} mm")
+        # What the calibration leaves out, said rather than silently done.
+        others = [n for n in lay.devices if n != name]
+        left = f"; only {name} is calibrated ({', '.join(others)}: as in the scenario)" if others else ""
+        print(f"  views rendered noise-free, image mode (pixel_noise {params.pixel_noise:g} px and mode "
+              f"{params.mode} not used){left}")
         print(f"  results in {out}/ (calibration.yaml, views.png; overrides.txt: --set arguments for medvs run)")
     return 0
