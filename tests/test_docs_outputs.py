@@ -11,7 +11,7 @@ The names are parsed, not listed: a results file is ``plots/<x>.png``, a bare
   there a file must be written by one of the scenarios it names at least.
 
 A renamed plot then fails here until the docs follow. The files of the other
-verbs (:data:`OTHER_VERBS`) are no run's and are left out, as are pictures
+verbs (:data:`OTHER_VERBS`: snapshot, compare, analyze, calibrate) are no run's and are left out, as are pictures
 under docs/images/ (the doc's own, checked by the second test).
 """
 import re
@@ -29,7 +29,7 @@ RESULT = re.compile(r"(?<![\w./-])(?:plots/)?(?:scenario\.resolved|\w+)\.(?:png|
 #: Written by another verb, not by ``medvs run``: snapshot (its view, a 3D probe's three slices, the
 #: frame's arrays and facts), compare, analyze; and the scenario files a text points to.
 OTHER_VERBS = re.compile(r"(view|slice_xy|slice_zy|slice_xz)\.png|frame\.json|comparison\.(png|csv)"
-                         r"|sensitivity\w*\.png|lyapunov\.png|(?!scenario\.resolved)\w+\.yaml")
+                         r"|sensitivity\w*\.png|lyapunov\.png|views\.png|(?!scenario\.resolved)\w+\.yaml")
 SCENARIO_REF = re.compile(r"scenarios/(\w+)\.(?:yaml|md)")
 
 
