@@ -7,8 +7,7 @@ import numpy as np
 from pydantic import Field
 
 from ..registry import register
-from ..feature.base import DEPTH_SOURCE
-from ..scenario.base import PositiveFloat
+from ..scenario.base import DEPTH_SOURCE, PositiveFloat
 from .feedback import FeedbackController, History, PeriodicParams, plant_response
 
 __all__ = ["Repetitive"]

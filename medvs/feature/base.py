@@ -17,11 +17,7 @@ from pydantic import Field
 from ..errors import ConfigError, FeatureLost, did_you_mean
 from ..scenario.base import StrictModel
 
-#: what a depth adaptation (``jacobian.depth: homography``, ``depth_correction``) needs, for its ConfigError
-DEPTH_SOURCE = ("a feature that estimates the relative depth (template with warp: homography, on rendered "
-                "images: device mode image)")
-
-__all__ = ["DEPTH_SOURCE", "Feature", "FeatureParams", "MarkerParams", "MarkersParams", "FeatureStack", "parabola_peak", "wrap_angle"]
+__all__ = ["Feature", "FeatureParams", "MarkerParams", "MarkersParams", "FeatureStack", "parabola_peak", "wrap_angle"]
 
 
 class FeatureParams(StrictModel):

@@ -19,9 +19,13 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-__all__ = ["StrictModel", "Vec3", "Translation", "RotationVector", "Angle", "Pose", "PositiveFloat", "NonNegFloat",
+__all__ = ["DEPTH_SOURCE", "StrictModel", "Vec3", "Translation", "RotationVector", "Angle", "Pose", "PositiveFloat", "NonNegFloat",
            "Rate", "Period", "MAX_RATE_HZ", "MAX_PERIOD_S", "MIN_PERIOD_S", "MAX_MARKERS", "MAX_COORDINATE",
            "MAX_DISTANCE_M", "MAX_ANGLE_RAD", "ANGLE_BOUND", "MAX_REACH", "MIN_PHANTOM_SIZE"]
+
+#: what a depth adaptation (``jacobian.depth: homography``, ``depth_correction``) needs, for its ConfigError
+DEPTH_SOURCE = ("a feature that estimates the relative depth (template with warp: homography, on rendered "
+                "images: device mode image)")
 
 #: Fastest device or control rate (Hz): servo amplifiers run at 1–10 kHz, and an hour at
 #: this rate is 36 million control ticks, which the memory budget of a run then judges.

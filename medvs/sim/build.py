@@ -9,11 +9,11 @@ import numpy as np
 
 from .. import registry
 from ..errors import ConfigError, FeatureLost, StopRun, describe
-from ..feature.base import DEPTH_SOURCE, FeatureStack
+from ..feature.base import FeatureStack
 from ..geometry import thetau_from_rotation
 from ..phantom import load_phantom
 from ..robot.base import Unreachable
-from ..scenario.base import MAX_REACH, MIN_PHANTOM_SIZE
+from ..scenario.base import DEPTH_SOURCE, MAX_REACH, MIN_PHANTOM_SIZE
 from ..scenario.layout import SHORTHAND_DEVICE, Clock, Layout, Placement, layout
 from .acquire import Seen, acquire
 from .guard import TissueGuard
