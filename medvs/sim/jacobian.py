@@ -113,11 +113,14 @@ def point_jacobian_fd(sim, t, oP, h=1e-6) -> np.ndarray:
 
     Examples
     --------
-    >>> from medvs.bench import QUICKSTART
-    >>> from medvs.scenario.load import load_scenario
+    >>> from medvs.scenario.load import validate_scenario
     >>> from medvs.sim.build import build
-    >>> path = QUICKSTART.parent / "flexible_endoscope.yaml"        # ℓ = 40 mm, the wall at Z = 40 mm
-    >>> sim = build(load_scenario(path, ["device.mode=ideal"]), path.parent)
+    >>> scn = {"phantom": "stomach_wall", "device": {"type": "endoscope", "mode": "ideal"},   # ℓ = 40 mm,
+    ...        "robot": {"type": "flexible_endoscope", "bending_length_mm": 40},          # the wall at Z = 40 mm
+    ...        "features": [{"type": "template", "marker": "lesion"}], "controller": {"type": "p"},
+    ...        "start": {"cMo": {"t_mm": [0, 0, 40], "rpy_deg": [180, 0, 0]}},
+    ...        "desired": {"cMo": {"t_mm": [0, 0, 40], "rpy_deg": [180, 0, 0]}}}
+    >>> sim = build(validate_scenario(scn))          # shipped phantoms only: any cwd, any install
     >>> np.round(point_jacobian_fd(sim, 0.0, [0.0, 0.0, 0.0]), 1) + 0.0   # ≈ (1 + ℓ/2Z) × a quarter turn
     array([[ 0. , -1.5],
            [ 1.5,  0. ]])
