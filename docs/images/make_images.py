@@ -114,7 +114,7 @@ IMAGES = {
     "us2d/abdomen_convex.png": ((ABDOMEN + " --set device.geometry=convex --set device.radius_mm=50 "
                                  "--set device.fov_deg=60 --set device.depth_mm=70",), "out/view.png"),
     "beating_heart/comparison.png": (
-        ("medvs compare scenarios/beating_heart.yaml --controllers p,pi,repetitive,smith,predictive,gpc",),
+        ("medvs compare scenarios/beating_heart.yaml --controllers p,repetitive,predictive,pi,smith,gpc",),
                                      "out/comparison.png"),
     "beating_heart/sensitivity.png": (("medvs analyze scenarios/beating_heart.yaml",), "out/sensitivity.png"),
     "endoscope_breathing/comparison.png": (
