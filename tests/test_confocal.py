@@ -161,6 +161,13 @@ def test_the_robot_alone_leaves_the_whole_drift_in_the_error_and_the_pi_its_ramp
     assert np.sqrt(np.mean(vs ** 2)) < 0.05 * np.sqrt(np.mean(alone ** 2))
 
 
+def test_a_run_with_a_moving_reference_converges_only_once_it_has_stopped():
+    """At t = 0, e = s − s*(0) ≈ 0: a stop_error of 0.1 mm would end the scan at once. The spiral reaches its
+    outer radius at its length over its speed, 11.44 s; the run may converge after that, not before."""
+    m = shipped("confocal_mosaicking", "run.stop_error=1e-4", "run.duration=13").metrics
+    assert m["status"] == "converged" and 11.4 < m["convergence_time_s"] < 13
+
+
 def test_the_reference_moves_the_rows_it_names():
     """desired.trajectory.rows = [1, 0]: the spiral's x moves row 1 (s*_y) and its y row 0 (s*_x). The logged
     s* is the one of each row's error, taken when its image was: the spiral a few ticks back."""

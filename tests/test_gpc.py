@@ -153,6 +153,10 @@ def test_a_cancellation_between_law_and_plant_is_judged_not_hidden():
     unstable_inside = control.ss([[1.5]], [[1.0]], [[1.0]], [[2.0]], dt)
     seen, _ = seen_poles(unstable_inside, plant_tf(dt))
     assert verdict(np.abs(seen).max()) == "unstable"
+    # A mode at 1.5 the loop never shows (no input reaches it) still grows inside the law: not removed.
+    unreached = control.ss([[1.5, 0.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 1.0]], [[2.0]], dt)
+    seen, hidden = seen_poles(unreached, plant_tf(dt))
+    assert verdict(np.abs(seen).max()) == "unstable" and len(hidden) == 0
 
 
 @pytest.mark.parametrize("law", ["repetitive", "gpc", "predictive"])

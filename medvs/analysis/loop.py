@@ -153,7 +153,8 @@ def seen_poles(C, G, tol=HIDDEN_TOL):
     """Closed-loop poles of the modes the loop shows, and those of the modes it never shows.
 
     The minimal realisation of the loop's four transfers (:func:`loop_modes`):
-    a mode hidden from all of them is removed, every other is judged. The
+    a mode hidden from all of them is removed, unless it lies outside the unit
+    circle (its state grows inside ``C`` or ``G`` unseen), every other is judged. The
     modal test on the state space, because python-control's ``feedback`` of two
     high-order transfer functions (a repetitive law has order N) can report
     spurious poles, its ``minreal`` needs slycot for a state space, and on a
@@ -181,7 +182,8 @@ def seen_poles(C, G, tol=HIDDEN_TOL):
     ([0.95], [1.0])
     """
     poles, coupling = loop_modes(C, G)
-    keep = coupling > tol
+    # A hidden mode outside the circle still grows inside C or G (its state overflows): never removed.
+    keep = (coupling > tol) | (np.abs(poles) > 1.0 + UNIT_TOL)
     return poles[keep], poles[~keep]
 
 

@@ -72,8 +72,9 @@ class TaskState:
         None otherwise. A law with a memory of image-space signals rescales it.
     s_star_dot : ndarray, shape (m,), optional
         ``ṡ*``, the velocity of a moving reference (``desired.trajectory``) now,
-        for a law that feeds it forward; None for a fixed ``s*`` (``s_star`` and
-        ``e`` then follow the reference: ``e = s − s*(t)``).
+        for a law that feeds it forward; None for a fixed ``s*``. With a moving
+        reference ``s_star`` holds each row's ``s*`` at the time of its image, so
+        that ``e = s − s_star`` still.
     """
 
     t: float

@@ -86,7 +86,8 @@ class DesiredSpec(StrictModel):
                             "measured by the device at cMo with its mode, noise and estimated intrinsics")
     trajectory: Optional[SpiralTrajectory] = Field(
         None, description="a reference s*(t) that moves from s* (a spiral on two rows, for a scan); the run's "
-                          "e = s − s*(t) is then the tracking error")
+                          "e = s − s*(t) is then the tracking error, and the run converges only once the "
+                          "reference has stopped")
 
 
 class RunSpec(StrictModel):

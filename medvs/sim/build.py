@@ -360,14 +360,15 @@ def _build(scn, base_dir, file):
         except ConfigError as exc:
             raise exc.moved(file, exc.path) from None
         sim.jacobian = JacobianEstimator(J, scn.jacobian)
-    _check_depth(scn, stack, file)
+    _check_depth(scn, sim.reference.stack, file)
     return sim
 
 
 def _check_depth(scn, stack, file):
-    """ConfigError when a depth adaptation is asked for and no feature estimates the depth.
+    """ConfigError when a depth adaptation is asked for and no feature of ``stack`` estimates the depth.
 
-    After the desired measurement (and the exploration): a feature that estimates the depth has one now.
+    ``stack`` is the reference device's: the loop gives the laws its depth ratio. After the desired
+    measurement (and the exploration): a feature that estimates the depth has one now.
     """
     known = any(f.depth_ratio is not None for f in stack.features)
     if scn.jacobian.source == "estimated" and scn.jacobian.depth == "homography" and not known:

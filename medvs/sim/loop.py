@@ -18,10 +18,10 @@ __all__ = ["run"]
 class _Measurement:
     """A processed frame of one device: what the controller receives once the latency has passed."""
 
-    __slots__ = ("k", "frame", "e", "L", "s", "valid", "lost", "depth")
+    __slots__ = ("k", "frame", "e", "L", "s", "s_star", "valid", "lost", "depth")
 
     def __init__(self, k, stack, frame, s_star):
-        self.k, self.frame, self.lost = k, frame, None
+        self.k, self.frame, self.lost, self.s_star = k, frame, None, s_star
         try:
             self.s, data, measured = stack.measure_available(frame, s_star)
         except FeatureLost as exc:
@@ -115,12 +115,14 @@ def run(sim, progress=None) -> Log:
     others = [c for c in channels if c is not refc]
     ref_block = channels.index(refc)
     L_star, s_star = sim.L_star, sim.s_star
-    # A moving reference s*(t) = s* + r(t) on two rows: e is then the tracking error.
+    # A moving reference s*(t) = s* + r(t) on two rows: e is then the tracking error, each device's rows
+    # against the s* of their image's time; the run may converge only once the reference has stopped.
     path = scn.desired.trajectory
     if path is not None:
         rows, s_star0, s_star_dot = list(path.rows), sim.s_star, np.zeros(sim.stack.dim)
+        s_star_now, path_end = s_star0, path.duration()
     else:
-        s_star_dot = None
+        s_star_dot, s_star_now, path_end = None, s_star, 0.0
     delay, dynamics = sim.believed()
     ctrl.reset(dt, delay, sim.stack.dim, robot.ndof, dynamics)
     ctrl.bind_features(sim.stack.slices)
@@ -146,14 +148,14 @@ def run(sim, progress=None) -> Log:
                 wTo = world.phantom_pose(t)
                 if path is not None:  # new arrays: a measurement and a law keep the ones they were given
                     r, r_dot = path.at(t)
-                    s_star, s_star_dot = s_star0.copy(), s_star_dot.copy()
-                    s_star[rows] += r
+                    s_star_now, s_star_dot = s_star0.copy(), s_star_dot.copy()
+                    s_star_now[rows] += r
                     s_star_dot[rows] = r_dot
                 wTc, cTo = world.poses(ref.name, t, wTo)
                 if guard is not None:
                     guard.check(world, wTo)
                 for c in channels:
-                    arrived = c.tick(k, cTo if c is refc else None, world, wTo, s_star)
+                    arrived = c.tick(k, cTo if c is refc else None, world, wTo, s_star_now)
                     stale |= arrived
                     if arrived and est is not None and c.previous is not None and c.previous.lost is None \
                             and c.current.lost is None:
@@ -175,9 +177,13 @@ def run(sim, progress=None) -> Log:
                     break
                 if stale:  # new arrays, never refilled in place: a law may keep the ones it was given
                     s, e, L = np.empty(dim), np.empty(dim), np.empty((dim, 6))
+                    if path is not None:
+                        s_star = np.empty(dim)
                     valid = None
                     for c in channels:
                         s[c.rows], e[c.rows], L[c.rows] = c.current.s, c.current.e, c.current.L
+                        if path is not None:
+                            s_star[c.rows] = c.current.s_star
                         if c.current.valid is not None:
                             if valid is None:
                                 valid = np.ones(dim, bool)
@@ -206,7 +212,7 @@ def run(sim, progress=None) -> Log:
                 log.record(t=t, s=s, e=e, enorm=enorm, v=task.W @ u, u=u, wTc=wTc, cTo=cTo, cond=ctrl.cond,
                            robots_wTe=(robot.wTe,) if single_robot else [r.wTe for r in robots], views=views,
                            q=None if joints is None else joints.q, valid=valid,
-                           s_star=None if path is None else s - e)  # the s*(t) of the error's measurement
+                           s_star=None if path is None else s_star)
                 for c in channels:
                     c.log_values(c.current.frame, c.features, c.columns[row])
                 if e0 is None:
@@ -215,7 +221,7 @@ def run(sim, progress=None) -> Log:
                     status, detail = "singular", f"cond(Ĵ) = {ctrl.cond:.3g} > {spec.max_cond:.3g} at t = {t:.3f} s"
                     break
                 # Rows not measured read e = 0: a small ‖e‖ says nothing of them.
-                if enorm < spec.stop_error and ctrl.may_stop and valid is None:
+                if enorm < spec.stop_error and ctrl.may_stop and valid is None and t >= path_end:
                     status, detail = "converged", f"‖e‖ = {enorm:.3g} < {spec.stop_error:.3g} at t = {t:.3f} s"
                     break
                 if enorm > spec.divergence_factor * e0:
