@@ -407,3 +407,14 @@ def test_an_override_of_an_anchor_or_an_alias_changes_only_its_own_place():
     assert (out["controller"]["ki"], out["controllers"]["vs"]["ki"], out["controllers"]["alone"]["ki"]) == (1, 7, 0)
     out = apply_override(raw, "controller.ki=5")
     assert (out["controller"]["ki"], out["controllers"]["vs"]["ki"]) == (5, 1)
+
+
+def test_aliases_that_nest_anchors_in_anchors_are_bounded_by_the_depth_too():
+    """Each anchor 20 levels deep around the previous one: no single text nests more than MAX_DEPTH, but the
+    expanded document does (4 × 20 levels), and the copies of the aliases would recurse that deep."""
+    chain = ["a0: &a0 " + "[" * 20 + "1" + "]" * 20]
+    chain += [f"a{i}: &a{i} " + "[" * 20 + f"*a{i - 1}" + "]" * 20 for i in range(1, 4)]
+    with pytest.raises(ConfigError, match=f"nested at most {MAX_DEPTH} levels deep, aliases expanded") as exc:
+        load_yaml("\n".join(chain), "deep.yaml")
+    assert exc.value.path.startswith("line 3")
+    load_yaml("\n".join(chain[:2]), "deep.yaml")   # 40 levels: within the bound

@@ -51,8 +51,9 @@ class _BoundedLoader(yaml.SafeLoader):
     """A ``SafeLoader`` that counts and bounds what it composes and checks mapping keys.
 
     ``_sizes`` holds the expanded size (values counted with aliases resolved) of
-    every finished node; an alias to an anchor that is not finished yet is a
-    recursive alias.
+    every finished node, ``_heights`` its expanded nesting (lists and mappings
+    inside it, aliases resolved); an alias to an anchor that is not finished yet
+    is a recursive alias.
     """
 
     def __init__(self, text: str, file: str):
@@ -61,6 +62,7 @@ class _BoundedLoader(yaml.SafeLoader):
         self._depth = 0
         self._nodes = 0
         self._sizes = {}
+        self._heights = {}
 
     def _count(self, n, mark):
         self._nodes += n
@@ -78,17 +80,24 @@ class _BoundedLoader(yaml.SafeLoader):
                                   "no alias inside its own anchor (a recursive alias)", f"*{event.anchor}")
             node = super().compose_node(parent, index)
             self._count(self._sizes[id(node)], event.start_mark)
+            self._nest(self._depth + self._heights[id(node)], event.start_mark)  # anchors in anchors nest
             return node
         nested = isinstance(event, yaml.CollectionStartEvent)
         self._depth += nested
-        if self._depth > MAX_DEPTH:
-            raise ConfigError(self.file, _where(event.start_mark),
-                              f"lists and mappings nested at most {MAX_DEPTH} levels deep", "deeper nesting")
+        self._nest(self._depth, event.start_mark)
         self._count(1, event.start_mark)
         node = super().compose_node(parent, index)
         self._depth -= nested
-        self._sizes[id(node)] = 1 + sum(self._sizes[id(c)] for c in _children(node))
+        children = _children(node)
+        self._sizes[id(node)] = 1 + sum(self._sizes[id(c)] for c in children)
+        self._heights[id(node)] = nested + max((self._heights[id(c)] for c in children), default=0)
         return node
+
+    def _nest(self, depth, mark):
+        if depth > MAX_DEPTH:
+            raise ConfigError(self.file, _where(mark),
+                              f"lists and mappings nested at most {MAX_DEPTH} levels deep, aliases expanded",
+                              "deeper nesting")
 
     def construct_object(self, node, deep=False):
         # Constructors of standard tags raise ValueError for values that match a
@@ -192,7 +201,8 @@ def load_yaml(text: str, file="<yaml>"):
 
 def _unshared(value):
     """``value`` with every mapping and list its own object: PyYAML returns one object for an anchor and
-    its aliases. Bounded by :data:`MAX_NODES`, as the expansion was counted while reading."""
+    its aliases. Bounded by :data:`MAX_NODES` and :data:`MAX_DEPTH`, as the expansion was counted while
+    reading."""
     if isinstance(value, dict):
         return {k: _unshared(v) for k, v in value.items()}
     if isinstance(value, list):
