@@ -6,6 +6,7 @@ import pytest
 
 from medvs.calibration.board import BOARD
 from medvs.calibration.calibrate import board_views, calibrate, fill_scale, render_view
+from medvs.calibration.command import calibration_warnings
 from medvs.cli import main
 from medvs.geometry import T_from_pose, inverse, thetau_from_rotation
 from medvs.modality.camera.model import CameraModel
@@ -150,6 +151,20 @@ def test_views_follow_the_focal_length(f):
     err = cal.intrinsics_error()
     assert max(abs(err["fx_rel"]), abs(err["fy_rel"])) < 0.005 * max(1.0, fill_scale(cam))
     assert cal.rms_px < 0.3   # corners to ≈ 0.1 px, as at the default focal
+    # The narrow lens's principal point is loose (OpenCV's σ ≈ 4 px for cx): said, though the RMS looks fine.
+    words = calibration_warnings(cal, 15, (320, 240))
+    assert (any("cx, cy" in w for w in words)) == (f == 1000)
+
+
+def test_loose_parameters_are_judged_by_their_shift_at_the_image_corner():
+    """σ_k2 = 0.01 at f = 300 px, corner radius r = 200/300: f r⁵ σ = 0.40 px, below 1 px; σ_k2 = 0.03 is 1.2 px."""
+    from types import SimpleNamespace
+
+    K = np.array([[300.0, 0, 160], [0, 300, 120], [0, 0, 1]])
+    tight, loose = (SimpleNamespace(rms_px=0.1, views=15, K=K, std=np.r_[0.1, 0.1, 0.2, 0.2, 0.001, s, 0, 0, 0])
+                    for s in (0.01, 0.03))
+    assert calibration_warnings(tight, 15, (320, 240)) == []
+    assert "k2 (1.2 px)" in calibration_warnings(loose, 15, (320, 240))[0]
 
 
 def _calibrate_image(tmp_path, capsys, w, h):
@@ -167,13 +182,14 @@ def test_too_few_views_is_a_config_error(tmp_path, capsys):
 
 
 def test_a_poor_calibration_is_warned_about(tmp_path, capsys):
-    """128 × 96 px: the board is found in 7 of 15 views, 2.4 px RMS, fx −43 %: printed, and in calibration.yaml."""
+    """128 × 96 px: the board is found in 7 of 15 views, 2.4 px RMS, fx −43 %, every parameter loose: printed,
+    and in calibration.yaml."""
     import yaml
 
     code, err = _calibrate_image(tmp_path, capsys, 128, 96)
     assert code == 0
-    assert "warning: calibrate: re-projection RMS" in err and "views (< half)" in err
-    assert len(yaml.safe_load((tmp_path / "c" / "calibration.yaml").read_text())["warnings"]) == 2
+    assert "warning: calibrate: re-projection RMS" in err and "views (< half)" in err and "loosely" in err
+    assert len(yaml.safe_load((tmp_path / "c" / "calibration.yaml").read_text())["warnings"]) == 3
 
 
 def test_calibrate_says_what_it_leaves_out(tmp_path, capsys):

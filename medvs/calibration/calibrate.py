@@ -17,7 +17,7 @@ error): the hand-eye error comes from the camera side only.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -68,6 +68,8 @@ class Calibration:
     examples : tuple
         Up to :data:`EXAMPLES` views as ``(image, corners found (n, 2), corners re-projected (n, 2))``:
         re-projected through the estimated K, distortion and the view's solvePnP pose.
+    std : ndarray, shape (9,)
+        OpenCV's standard deviations of fx, fy, cx, cy (px), k1, k2, p1, p2, k3 (:func:`calibrate_camera`).
     """
 
     K: np.ndarray
@@ -79,6 +81,7 @@ class Calibration:
     dist_true: np.ndarray
     eMc_true: np.ndarray
     examples: tuple = ()
+    std: np.ndarray = field(default_factory=lambda: np.zeros(9))
 
     def intrinsics_error(self) -> dict:
         """Relative errors of fx and fy, absolute errors of cx and cy (px), error of each distortion coefficient."""
@@ -185,7 +188,10 @@ def render_view(scene, camera, cTo) -> np.ndarray:
 
 
 def calibrate_camera(corners: list, size: tuple):
-    """``cv2.calibrateCamera`` on the board's corners: ``(rms (px), K (3, 3), dist (5,))``.
+    """``cv2.calibrateCameraExtended`` on the board's corners: ``(rms (px), K (3, 3), dist (5,), std (9,))``.
+
+    ``std`` holds the standard deviations OpenCV estimates for fx, fy, cx, cy
+    (px), k1, k2, p1, p2, k3 (k3's 0, held): how well the views pin each one down.
 
     k3 is held at 0 (``CALIB_FIX_K3``): views of a board that covers the image
     only partly leave it traded against k2 (free, k2 and k3 both come out
@@ -201,9 +207,9 @@ def calibrate_camera(corners: list, size: tuple):
     import cv2
 
     obj = BOARD.object_points().astype(np.float32)
-    rms, K, dist, _, _ = cv2.calibrateCamera([obj] * len(corners), [c.astype(np.float32) for c in corners],
-                                             size, None, None, flags=cv2.CALIB_FIX_K3)
-    return float(rms), K, dist.ravel()[:5]
+    rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended(
+        [obj] * len(corners), [c.astype(np.float32) for c in corners], size, None, None, flags=cv2.CALIB_FIX_K3)
+    return float(rms), K, dist.ravel()[:5], std.ravel()[:9]
 
 
 def hand_eye(wTe: list, cTo: list, method: str) -> np.ndarray:
@@ -288,10 +294,10 @@ def calibrate(camera, eMc: np.ndarray, n_views: int = 15, seed: int = 0) -> Cali
             images += [image][:EXAMPLES - len(images)]
     if len(found) < 3:
         raise BoardNotFound(len(found), n_views)
-    rms, K, dist = calibrate_camera(found, (camera.width, camera.height))
+    rms, K, dist, std = calibrate_camera(found, (camera.width, camera.height))
     cTo_hat = [_solve_pnp(uv, K, dist) for uv in found]
     believed = replace(camera, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], dist=tuple(dist))
     examples = tuple((im, uv, believed.project(BOARD.object_points() @ T[:3, :3].T + T[:3, 3]))
                      for im, uv, T in zip(images, found, cTo_hat))
     return Calibration(K, dist, rms, {m: hand_eye(wTe, cTo_hat, m) for m in HAND_EYE_METHODS}, len(found),
-                       camera.K, np.array(camera.dist, dtype=float), np.asarray(eMc, dtype=float), examples)
+                       camera.K, np.array(camera.dist, dtype=float), np.asarray(eMc, dtype=float), examples, std)

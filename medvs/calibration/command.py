@@ -23,13 +23,17 @@ from ..errors import ConfigError
 from ..geometry import inverse, thetau_from_rotation
 from .calibrate import HAND_EYE_METHODS, BoardNotFound, calibrate
 
-__all__ = ["calibrate_command", "overrides", "calibration_warnings", "plot_views", "MAX_VIEWS", "RMS_WARN_PX"]
+__all__ = ["calibrate_command", "overrides", "calibration_warnings", "plot_views", "MAX_VIEWS", "RMS_WARN_PX", "LOOSE_PX"]
 
 #: Most views of one calibration (each is a 3× supersampled render, ≈ 0.1 s).
 MAX_VIEWS = 200
 #: Above this re-projection RMS (px) a calibration is suspect: noise-free renders give ≈ 0.1 px
 #: (0.15 px through a barrel lens), a corner misplaced by a pixel or a poor model gives more.
 RMS_WARN_PX = 0.5
+#: Above this shift (px) at the image's corner for one standard deviation of a parameter, the views pin
+#: that parameter down too loosely: a narrow field (f = 1000 px on 320 × 240) leaves cx ± 4.5 px and k2
+#: ± 1.8 (0.6 px at the corner) at a re-projection RMS of 0.08 px; the default endoscope stays below 0.6 px.
+LOOSE_PX = 1.0
 
 
 def _pose_mm_deg(T) -> dict:
@@ -91,8 +95,13 @@ def plot_views(cal, title: str, path):
     return save_figure(fig, path)
 
 
-def calibration_warnings(cal, n_views: int) -> list:
-    """What makes calibration ``cal`` (of ``n_views`` rendered views) suspect: a high RMS, few views found.
+def calibration_warnings(cal, n_views: int, size=None) -> list:
+    """What makes calibration ``cal`` (of ``n_views`` rendered views) suspect: a high RMS, few views found,
+    and (given the image ``size`` (width, height) px) parameters the views leave loose.
+
+    A parameter is loose when one of its standard deviations (``cal.std``, OpenCV's) moves the image's
+    farthest corner, at normalised radius ``r``, by more than :data:`LOOSE_PX`: ``σ_f r`` for a focal
+    length, ``σ_c`` for the principal point, ``f r³ σ_k1`` and ``f r⁵ σ_k2`` for the radial terms.
 
     Examples
     --------
@@ -110,6 +119,17 @@ def calibration_warnings(cal, n_views: int) -> list:
     if 2 * cal.views < n_views:
         out.append(f"the board was found in {cal.views} of {n_views} views (< half): the others were too small, "
                    "too steep or clipped")
+    if size is not None:
+        f, (cx, cy) = 0.5 * (cal.K[0, 0] + cal.K[1, 1]), cal.K[:2, 2]
+        r = np.hypot(max(cx, size[0] - cx), max(cy, size[1] - cy)) / f
+        sf, _, scx, scy, sk1, sk2 = (float(v) for v in cal.std[:6])
+        shift = {"fx, fy": max(sf, cal.std[1]) * r, "cx, cy": max(scx, scy), "k1": f * r ** 3 * sk1,
+                 "k2": f * r ** 5 * sk2}
+        loose = [f"{k} ({v:.1f} px)" for k, v in shift.items() if v > LOOSE_PX]
+        if loose:
+            out.append(f"loosely determined by these views, one standard deviation moving the image's corner by "
+                       f"more than {LOOSE_PX:g} px: {', '.join(loose)}; more views, or views that fill the image "
+                       "and tilt more, pin them down")
     return out
 
 
@@ -166,7 +186,7 @@ def calibrate_command(args) -> int:
                           "a camera that sees the checkerboard's corners in at least 3 views (a larger image, "
                           "more --views)", f"the board found in {exc.found} of {exc.rendered} views") from None
     report = _report(cal, args.views)
-    report["warnings"] = calibration_warnings(cal, args.views)
+    report["warnings"] = calibration_warnings(cal, args.views, (camera.width, camera.height))
     kv = overrides(cal, name, one_device)
     with results_folder(out, args.force) as tmp:
         head = (f"# medvs calibrate {file}: {cal.views} checkerboard views, OpenCV calibrateCamera and "
