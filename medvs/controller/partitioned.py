@@ -54,7 +54,7 @@ class PartitionedParams(TaskLawParams):
     def _same_size(self):
         sizes = {len(t.selection) for t in self.tasks}
         if len(sizes) > 1:
-            raise ValueError(f"the tasks' selections have {sorted(sizes)} values: one per robot DOF each")
+            raise ValueError(f"selections of one length, one per robot DOF each, not of lengths {sorted(sizes)}")
         return self
 
     def setup_problems(self, ndof: int, every: int) -> list:
