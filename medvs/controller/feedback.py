@@ -232,7 +232,11 @@ def plant_response(freqs_hz, dt, delay=0, dynamics=None):
 
 
 class FeedbackController(Controller):
-    """``u = −Ĵ⁺ (c[k] + ff[k]) + (I − Ĵ⁺Ĵ) u₂``; subclasses give ``c[k]`` by :meth:`demand`.
+    """``u = −Ĵ⁺ (c[k] + ff[k] − ṡ*) + (I − Ĵ⁺Ĵ) u₂``; subclasses give ``c[k]`` by :meth:`demand`.
+
+    ``ṡ*`` is a moving reference's velocity (``TaskState.s_star_dot``, 0 for a
+    fixed ``s*``): with ``e = s − s*(t)``, ``ė = ṡ − ṡ*``, so every law follows
+    the reference by feeding it forward and acts on what is left.
 
     Histories kept for the subclasses (lag 0 = this tick):
 
@@ -351,6 +355,8 @@ class FeedbackController(Controller):
         c = self.demand(task)
         if self.params.feedforward:
             c = c + self.target_velocity(task)
+        if task.s_star_dot is not None:
+            c = c - task.s_star_dot
         u = -self.apply_inverse(J, c)
         if self._u2 is not None:
             u = u + self.null_projector() @ self._u2

@@ -43,11 +43,12 @@ class TrackingParams(PIParams):
 class Tracking(ProportionalIntegral):
     """Reference tracking ``u = −Ĵ⁺ (C(z){e} − ṡ*)``: ṡ* fed forward, PI ``C(z)`` on ``e = s − s*(t)``.
 
-    ``ṡ*`` is the velocity of the scenario's moving reference (``TaskState.s_star_dot``).
-    With ``Ĵ`` exact the feedforward alone makes ``ṡ = ṡ*``: the robot follows the
-    reference in its own frame, and any motion of the target (a drifting tissue)
-    stays in the error; the PI removes it, a constant drift velocity without steady
-    error (type 2 with the robot's integrator). ``λ = ki = 0`` is that open loop, the
+    ``ṡ*`` is the velocity of the scenario's moving reference (``TaskState.s_star_dot``), which every
+    feedback law feeds forward (:class:`~medvs.controller.feedback.FeedbackController`); this law is the
+    PI of Rosa et al., whose gains may be 0 and which asks for the moving reference. With ``Ĵ`` exact the
+    feedforward alone makes ``ṡ = ṡ*``: the robot follows the reference in its own frame, and any motion
+    of the target (a drifting tissue) stays in the error; the PI removes it, a constant drift velocity
+    without steady error (type 2 with the robot's integrator). ``λ = ki = 0`` is that open loop, the
     robot alone.
 
     Examples
@@ -63,7 +64,3 @@ class Tracking(ProportionalIntegral):
     """
 
     Params = TrackingParams
-
-    def demand(self, task):
-        c = self.demand_from(task.e)
-        return c if task.s_star_dot is None else c - task.s_star_dot
