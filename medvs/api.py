@@ -242,7 +242,7 @@ class Scenario:
         from .sim.loop import run
 
         sim = self.build() if sim is None else sim
-        video = video or self.model.output.video or video_device is not None
+        video = _wants_video(self.model, video, video_device)
         if video_device is not None:
             from .report.video import video_device as pick
 
@@ -331,7 +331,7 @@ class Result:
         self.scenario, self.sim, self.log = scenario, sim, log
         self.metrics = json_safe(metrics)
         self._timeseries = self._figs = None
-        self._video = video, video_device  # what run() was told: save()'s default
+        self._video = video, video_device  # what run() decided: save()'s default
 
     @property
     def status(self) -> str:
@@ -470,9 +470,10 @@ class Result:
 
         scn, sim, log, tmp = self.scenario.model, self.sim, self.log, Path(folder)
         if video is None and video_device is None:
-            video, video_device = self._video
-        self._check_video_device(video_device)
-        video = video or scn.output.video or video_device is not None
+            video, video_device = self._video  # what run() decided
+        else:
+            self._check_video_device(video_device)
+            video = _wants_video(scn, video, video_device)
         metrics = {**self.metrics, "warnings": list(self.metrics.get("warnings", []))}
         write_resolved(scn, tmp / "scenario.resolved.yaml", self.scenario.base_dir)
         if scn.output.timeseries:
@@ -489,6 +490,11 @@ class Result:
             del metrics["warnings"]
         write_metrics(metrics, tmp / "metrics.json")
         return metrics
+
+
+def _wants_video(model, video, video_device) -> bool:
+    """Whether a run writes a video: asked for, or the scenario's ``output.video``, or a device named for it."""
+    return bool(video or model.output.video or video_device is not None)
 
 
 def _optional(metrics, what, write, *args):

@@ -275,7 +275,6 @@ def cmd_run(args):
 
     scn = load(args.file, args.overrides)
     out = resolve_out(args.out, args.force, scn.name, str(args.file))  # a bad --out fails before the run
-    video = args.video or scn.model.output.video or args.video_device is not None
     sim = scn.build()
     if args.verbose:
         for name, d in sim.devices.items():
@@ -284,7 +283,7 @@ def cmd_run(args):
         print(f"  control period {sim.dt * 1e3:.4g} ms, commanding robot {sim.layout.robot} "
               f"({sim.robot.ndof} DOF)", file=sys.stderr)
     with results_folder(out, args.force) as tmp:  # there during the run: a killed run's folder is found stale
-        res = scn.run(_progress(args.quiet), max_memory=args.max_memory, video=video, video_device=args.video_device,
+        res = scn.run(_progress(args.quiet), max_memory=args.max_memory, video=args.video, video_device=args.video_device,
                       sim=sim)
         _clear_progress(args.quiet)
         res.write_into(tmp)

@@ -86,10 +86,7 @@ def _command_bounds(robot, twist):
 def _release(sim):
     """Disconnect the pybullet clients ``sim`` holds: its devices' phantom scenes, its arms' own."""
     for device in sim.devices.values():
-        scene = getattr(device.modality, "_scene", None)
-        if scene is not None:
-            scene.close()
-            device.modality._scene = None
+        device.modality.close_scene()
     for robot in sim.world.robots.values():
         if hasattr(robot, "close"):
             robot.close()

@@ -152,6 +152,12 @@ class Modality(ABC):
             self._scene = PhantomScene(self.phantom)
         return self._scene
 
+    def close_scene(self):
+        """Disconnect the pybullet scene if one was built (the next :meth:`scene` builds a new one)."""
+        if self._scene is not None:
+            self._scene.close()
+            self._scene = None
+
     def __init__(self, params, phantom, rng):
         self.params, self.phantom, self.rng = params, phantom, rng
 
