@@ -83,7 +83,7 @@ def plot_error(log, title, path, stop_error=None):
     A norm over components of different units means nothing, so with several
     units the last panel draws each unit's ‖e‖₂ over its own largest value;
     with one unit it draws ‖e‖₂ in that unit and the ``stop_error`` (the
-    convergence threshold) as a line.
+    convergence threshold) as a line, unless it is 0 (a tracking run).
     """
     groups = unit_groups(log.units)
     fig = figure(figsize=(8, 2.1 * len(groups) + 2.6))
@@ -104,7 +104,7 @@ def plot_error(log, title, path, stop_error=None):
     if len(groups) == 1:
         label, k = norm_label(log.units)
         ax.semilogy(log.t, positive(log.enorm * k), color="k", label="‖e‖₂")
-        if stop_error is not None:
+        if stop_error:  # 0: a tracking run that never stops on ‖e‖, no line on a log scale
             ax.axhline(stop_error * k, color="C3", ls="--", lw=1, label="stop_error")
         ax.set_ylabel(label)
     else:
