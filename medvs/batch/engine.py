@@ -19,6 +19,7 @@ from ..robot.ideal import IdealRobot
 from ..sim.build import _stream, build, component_rng
 from ..sim.guard import _inside
 from ..sim.world import WORLD
+from .features import BatchFeatures, features_reason, point_interactions
 
 __all__ = ["BatchResult", "batch_support", "run_batch", "exp_twists", "point_interactions"]
 
@@ -90,11 +91,8 @@ def _model_reason(scn):
         return "lens distortion (undistortion is per point, Newton's steps)"
     if d.laser is not None:
         return "a laser pointer (ray casting per run)"
-    if len(scn.features) != 1 or scn.features[0].type != "point":
-        return "features other than one point feature"
-    f = scn.features[0]
-    if f.depth != "ideal" or f.optional:
-        return f"point depth '{f.depth}'{' (optional)' if f.optional else ''}: only the true depth, always measured"
+    if features_reason(scn.features) is not None:
+        return features_reason(scn.features)
     if c.type != "p" or c.adaptive is not None or c.feedforward or c.secondary is not None or c.inversion != "pinv":
         return ("a law other than P with a constant gain and a pseudo-inverse (no adaptive gain, feedforward, "
                 "secondary task; PI, repetitive and predictors keep a history)")
@@ -188,23 +186,6 @@ def exp_twists(u, dt):
     return T
 
 
-def point_interactions(x, y, Z):
-    """:func:`medvs.feature.camera.point.point_interaction` of N runs, shape (N, P) each → (N, 2P, 6).
-
-    Examples
-    --------
-    >>> from medvs.feature.camera.point import point_interaction
-    >>> x, y, Z = np.array([[0.1, -0.2]]), np.array([[0.05, 0.3]]), np.array([[0.4, 0.5]])
-    >>> bool(np.array_equal(point_interactions(x, y, Z)[0], point_interaction(x[0], y[0], Z[0])))
-    True
-    """
-    iz = 1.0 / Z
-    L = np.zeros(x.shape + (2, 6))
-    L[..., 0, 0], L[..., 0, 2], L[..., 0, 3], L[..., 0, 4], L[..., 0, 5] = -iz, x * iz, x * y, -(1.0 + x * x), y
-    L[..., 1, 1], L[..., 1, 2], L[..., 1, 3], L[..., 1, 4], L[..., 1, 5] = -iz, y * iz, 1.0 + y * y, -x * y, -x
-    return L.reshape(x.shape[0], -1, 6)
-
-
 #: Largest cond(Ĵ) bound for which the normal equations give Ĵ⁺c: their relative error, ≈ cond² × 1e-16 ≤ 1e-10,
 #: stays well inside the 1e-9 the engine answers for; above it the SVD decides.
 FAST_COND = 1e3
@@ -276,17 +257,9 @@ class _Plan:
 
     def __init__(self, sim):
         (d,) = sim.devices.values()
-        cam, self.modality = d.modality.camera, d.modality
-        p = d.modality.params
         self.stream = None  # the device's noise stream name: run_batch sets it from the scenario's layout
-        self.sigma, self.near_clip = p.pixel_noise, p.near_clip
-        self.check_occlusion = p.check_occlusion
-        self.f, self.c = np.array([cam.fx, cam.fy]), np.array([cam.cx, cam.cy])
-        self.hi = np.array([cam.width - 1, cam.height - 1])
-        hat = d.modality.camera_hat
-        self.f_hat, self.c_hat = np.array([hat.fx, hat.fy]), np.array([hat.cx, hat.cy])
-        self.points = d.modality.phantom.points
-        self.idx = d.stack.features[0].idx
+        self.sigma = d.modality.params.pixel_noise
+        self.features = BatchFeatures(d)
         self.s_star, self.L_star = sim.s_star, sim.L_star
         world = sim.world
         # None for an identity (a camera at the effector, its W): the product by it is x itself, skipped.
@@ -299,10 +272,6 @@ class _Plan:
         self.n = int(np.floor(self.spec.duration / self.dt + 1e-9)) + 1
         self.guard = sim.guard if sim.guard is not None and sim.guard.devices else None
         self.boxes = np.array([np.array(sol.box).T for sol in self.guard._closed]) if self.guard else None
-        surfaces = d.modality.phantom.surfaces()
-        # Above every mesh, a segment from the camera to a marker (both over the meshes' top) hits none.
-        self.z_top = max((m.bounds[1, 2] for m, _ in surfaces), default=-np.inf)
-        self.markers_above = bool(len(self.points)) and self.points[:, 2].min() > self.z_top
 
 
 def _stream_name(scn, sim):
@@ -349,8 +318,9 @@ def run_batch(scn, seeds) -> BatchResult:
 
 
 def _run_chunk(plan, seeds) -> BatchResult:
-    N, M, n, dt, spec = len(seeds), len(plan.points), plan.n, plan.dt, plan.spec
-    # Each run's pixel noise, drawn as the one-by-one endoscope draws it: one (M, 2) block a tick, in order.
+    N, M, n, dt, spec = len(seeds), plan.features.noise_pairs, plan.n, plan.dt, plan.spec
+    # Each run's pixel noise, drawn as the one-by-one endoscope draws it: one (M, 2) block a tick, in order
+    # (the point markers', then the patch contours' a moment feature reads: BatchFeatures.noise_pairs).
     noise = None
     if plan.sigma > 0:
         noise = np.stack([component_rng(int(s), plan.stream).normal(0.0, plan.sigma, (n, M, 2)) for s in seeds],
@@ -365,7 +335,6 @@ def _run_chunk(plan, seeds) -> BatchResult:
     active = np.arange(N)
     lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl._rank_tol
     mode = plan.ctrl.params.interaction
-    idx = plan.idx
     R_o, t_o = plan.wTo[:3, :3], plan.wTo[:3, 3]
 
     def end(runs, why, k):
@@ -398,28 +367,12 @@ def _run_chunk(plan, seeds) -> BatchResult:
                 active, wTc, cTo, p = drop(hit, "collision", k, wTc, cTo, p)
                 if not len(active):
                     break
-            R, tv = cTo[:, :3, :3], cTo[:, :3, 3]
-            Xc = plan.points @ np.swapaxes(R, 1, 2) + tv[:, None, :]
-            Z = Xc[..., 2]
-            front = Z > plan.near_clip
-            uv = Xc[..., :2] / Xc[..., 2:3] * plan.f + plan.c
-            uv[~front] = np.nan
-            visible = front & ((uv >= 0) & (uv <= plan.hi)).all(axis=-1)
-            if noise is not None:
-                uv = uv + (noise[k] if len(active) == N else noise[k, active])
-            if plan.check_occlusion:
-                # Only a camera at or below the meshes' top may see a mesh in front of a marker.
-                low = visible.any(axis=1) & ((p[:, 2] <= plan.z_top) | (not plan.markers_above))
-                for i in np.flatnonzero(low):
-                    visible[i] &= ~plan.modality.scene().occluded(cTo[i], Xc[i], visible[i])
-            lost = ~visible[:, idx].all(axis=1)
-            active, wTc, uv, Z = drop(lost, "target_lost", k, wTc, uv, Z)
+            s, L, lost = plan.features.measure(cTo, p, None if noise is None else noise[k] if len(active) == N
+                                               else noise[k, active])
+            active, wTc, s, L = drop(lost, "target_lost", k, wTc, s, L)
             if not len(active):
                 break
-            xy = (uv[:, idx] - plan.c_hat) / plan.f_hat
-            s = xy.reshape(len(active), -1)
-            L = point_interactions(xy[..., 0], xy[..., 1], Z[:, idx])
-            e = s - plan.s_star
+            e = plan.features.error(s, plan.s_star)
             Lh = L if mode == "current" else plan.L_star if mode == "desired" else 0.5 * (L + plan.L_star)
             J = np.broadcast_to(Lh if plan.W is None else Lh @ plan.W, L.shape)  # L* is one (2P, 6) for all runs
             x, cond = _pinv_step(J, lam * e, rank_tol, spec.max_cond)
