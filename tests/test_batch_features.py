@@ -90,10 +90,11 @@ def _moved(cTo, v, h):
 
 @pytest.mark.parametrize("name", EXACT_L)
 def test_batched_L_is_the_derivative_of_batched_s(name):
-    """Central differences of the batched s along each twist axis equal L (O(h²) + rounding/h ≈ 1e-9; a sign or
-    a factor off is of the size of L)."""
+    """Central differences of the batched s along each twist axis equal L: their error, h² s‴/6 + ε/h with ε the
+    rounding of s (the patch moments' normalisation cancels pixel moments of 1e10: ε ≈ 1e-12), stays near 1e-7
+    at h = 1e-5, under the 1e-5 × |L| allowed; a sign or a factor off is of the size of L."""
     d = _device([FEATURES[name]])
-    bf, h = BatchFeatures(d), 1e-6
+    bf, h = BatchFeatures(d), 1e-5
     cTo = _poses(12, 2)
     s, L, lost = bf.measure(cTo, inverse(cTo)[:, :3, 3], None)
     assert (~lost).sum() >= 6
@@ -103,7 +104,7 @@ def test_batched_L_is_the_derivative_of_batched_s(name):
         sm, _, _ = bf.measure(np.stack([_moved(T, v, -h) for T in cTo]), np.zeros((len(cTo), 3)), None)
         fd = bf.error(sp, sm) / (2 * h)  # angles through the feature's own wrap
         for i in np.flatnonzero(~lost):
-            assert np.abs(fd[i] - L[i, :, j]).max() <= 1e-6 * max(1.0, np.abs(L[i]).max()), (name, i, j)
+            assert np.abs(fd[i] - L[i, :, j]).max() <= 1e-5 * max(1.0, np.abs(L[i]).max()), (name, i, j)
 
 
 def test_stack_order_and_error():
@@ -139,7 +140,7 @@ def test_refused_features(entry, reason):
     assert reason in batch_support(scn)
 
 
-#: End-to-end cases: (scenario, overrides, whether pixel noise reaches the features: 5 noisy seeds then).
+#: End-to-end cases: (scenario, overrides). Each has pixel noise where its features read pixels (PBVS reads none).
 END_TO_END = {
     # The breathing scenario still, under its P law, from 15 mm and 5° off: the lesion's centroid and area.
     "endoscope_breathing": ("endoscope_breathing.yaml", {
@@ -151,6 +152,12 @@ END_TO_END = {
     "points_lines": ("ibvs_4points.yaml", {
         "features": [FEATURES["point"] | {"markers": ["P1", "P2", "P3", "P4"]}, FEATURES["line"]],
         "device.pixel_noise": 0.5, "run.stop_error": 2e-3}),
+    # Four points, the patch's normalised area and centroid and its orientation: 12 rows.
+    "points_moments": ("ibvs_4points.yaml", {
+        "features": [FEATURES["point"] | {"markers": ["P1", "P2", "P3", "P4"]}, FEATURES["moment_normalized"],
+                     FEATURES["moment_orientation"]],
+        "device.pixel_noise": 0.5, "run.stop_error": 4e-3,
+        "start.cMo.t_mm": [20, -10, 380], "start.cMo.rpy_deg": [175, 5, 20]}),
 }
 
 
