@@ -78,6 +78,10 @@ sweep1000_ibvs4_s
     1000 seeds × 150 control ticks of the 4-point IBVS benchmark with 0.5 px pixel noise through the
     batched engine (:func:`sweep_time`, :mod:`medvs.batch`): the whole sweep, the noise streams drawn
     included. Target ≤ 0.5 s; one by one the same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
+batch1000_moments_s
+    1000 seeds × 150 control ticks of the liver lesion's centroid and area (scenarios/endoscope_breathing.yaml
+    still, under its P law, from 15 mm off, 0.1 px of noise on the contour) through the batched engine
+    (:func:`batch_moments_time`): the patch moments of every run, the noise streams drawn included.
 The two ``cli_`` figures and ``rcm_ibvs_step_us`` need the repository's ``scenarios/`` beside the
 package; they are None in an install without it.
 """
@@ -654,6 +658,8 @@ def run_benchmarks(repeat=5) -> dict:
         "sweep1000_ibvs4_s": round(statistics.median(sweep_time() for _ in range(repeat)), 3),
         "sweep_ibvs4_runs_per_s": round(statistics.median(sweep_rate() for _ in range(max(1, repeat // 2))), 1)
         if QUICKSTART.is_file() else None,
+        "batch1000_moments_s": round(statistics.median(batch_moments_time() for _ in range(repeat)), 3)
+        if QUICKSTART.is_file() else None,
     }
 
 
@@ -755,3 +761,26 @@ def sweep_rate(seeds: int = 16) -> float:
         t0 = time.perf_counter()
         sweep(study, out=Path(tmp) / "out")
         return seeds / (time.perf_counter() - t0)
+
+
+def batch_moments_time(runs: int = 1000, steps: int = 150) -> float:
+    """Seconds for ``runs`` seeds × ``steps`` ticks of the still breathing scenario's moment features (centroid and
+    area of the lesion) through :func:`medvs.batch.run_batch`.
+
+    Examples
+    --------
+    >>> batch_moments_time(runs=4, steps=3) > 0
+    True
+    """
+    from .api import load
+    from .batch import run_batch
+
+    scn = load(QUICKSTART.with_name("endoscope_breathing.yaml"), set={
+        "motion": [], "controllers": {}, "timing.delay_frames": 0, "run.duration": (steps - 1) / 30.0,
+        "run.stop_error": 0.0, "start.cMo.t_mm": [26, 0, 95], "start.cMo.rpy_deg": [175, 5, 10]})
+    t0 = time.perf_counter()
+    r = run_batch(scn, range(runs))
+    took = time.perf_counter() - t0
+    if not (r.iterations == steps).all():
+        raise RuntimeError("moments benchmark: a run stopped before its last tick")
+    return took

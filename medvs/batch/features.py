@@ -269,8 +269,11 @@ class _Lines(_Batched):
         return s, line_interaction(rho, theta, *planes.reshape(-1, 4).T).reshape(N, -1, 6), ok
 
 
-_TENSORS = _interaction_tensors(ORDERS, 3)
-_UNIT = np.eye(6)  # ∂m_o/∂m of the moments of ORDERS, in that order
+#: The moments' interaction tensors T0, TA, TB, TC (:func:`~medvs.feature.camera.moments._interaction_tensors`)
+#: side by side, shape (16, 4 × orders × 6): a product by the N runs' moments (N, 16) gives all four at once.
+_TENSORS = np.concatenate([T.reshape(-1, 16) for T in _interaction_tensors(ORDERS, 3)]).T
+#: ∂m_o/∂m of the moments of ORDERS (m00, m10, m01, m20, m11, m02), in that order
+E00, E10, E01, E20, E11, E02 = np.eye(6)
 
 
 class _Moments(_Batched):
@@ -286,18 +289,16 @@ class _Moments(_Batched):
         n, d, clear = _planes(_poses(self.f.params.plane, tick, self.f._cTo_star), self.f.normal, self.f.point)
         A, B, C = (n / d[:, None]).T
         s, G, fine = self._features(m)
-        T0, TA, TB, TC = _TENSORS
-        mf = m.reshape(len(m), -1)
-        Lm = (np.einsum("ocj,nj->noc", T0, mf) + A[:, None, None] * np.einsum("ocj,nj->noc", TA, mf)
-              + B[:, None, None] * np.einsum("ocj,nj->noc", TB, mf) + C[:, None, None] * np.einsum("ocj,nj->noc", TC, mf))
-        return s, G @ Lm, ok & clear & fine
+        L0, LA, LB, LC = (m.reshape(len(m), -1) @ _TENSORS).reshape(len(m), 4, len(ORDERS), 6).transpose(1, 0, 2, 3)
+        A, B, C = (x[:, None, None] for x in (A, B, C))
+        return s, G @ (L0 + A * LA + B * LB + C * LC), ok & clear & fine
 
     def _features(self, m):
         a = m[:, 0, 0]
-        ga = np.broadcast_to(_UNIT[0], (len(m), 6))
+        ga = np.broadcast_to(E00, (len(m), 6))
         xg, yg = m[:, 1, 0] / a, m[:, 0, 1] / a
-        gx = (_UNIT[1] - xg[:, None] * _UNIT[0]) / a[:, None]
-        gy = (_UNIT[2] - yg[:, None] * _UNIT[0]) / a[:, None]
+        c = lambda v: v[:, None]  # noqa: E731 (a run's scalar against its gradient row)
+        gx, gy = (E10 - c(xg) * E00) / c(a), (E01 - c(yg) * E00) / c(a)
         fine = np.ones(len(m), bool)
         if self.kind == "moment_area":
             return a[:, None], ga[:, None], fine
@@ -305,23 +306,21 @@ class _Moments(_Batched):
             return np.stack([xg, yg], axis=1), np.stack([gx, gy], axis=1), fine
         if self.kind == "moment_normalized":
             an = self.f.Z_star * np.sqrt(self.f.a_star / a)
-            g_an = -(an / (2 * a))[:, None] * ga
-            G = np.stack([xg[:, None] * g_an + an[:, None] * gx, yg[:, None] * g_an + an[:, None] * gy, g_an], axis=1)
+            g_an = -c(an / (2 * a)) * ga
+            G = np.stack([c(xg) * g_an + c(an) * gx, c(yg) * g_an + c(an) * gy, g_an], axis=1)
             return np.stack([an * xg, an * yg, an], axis=1), G, fine
         # moment_orientation: the central moments of order ≤ 2 (binomial shifts −xg, −yg) and their gradients
         mu10, mu01 = m[:, 1, 0] - xg * a, m[:, 0, 1] - yg * a
         mu20 = xg * xg * a - 2 * xg * m[:, 1, 0] + m[:, 2, 0]
         mu02 = yg * yg * a - 2 * yg * m[:, 0, 1] + m[:, 0, 2]
         mu11 = xg * yg * a - yg * m[:, 1, 0] - xg * m[:, 0, 1] + m[:, 1, 1]
-        col = np.stack
-        G20 = col([xg * xg, -2 * xg, 0 * a, 1 + 0 * a, 0 * a, 0 * a], axis=1) - (2 * mu10)[:, None] * gx
-        G02 = col([yg * yg, 0 * a, -2 * yg, 0 * a, 0 * a, 1 + 0 * a], axis=1) - (2 * mu01)[:, None] * gy
-        G11 = (col([xg * yg, -yg, -xg, 0 * a, 1 + 0 * a, 0 * a], axis=1)
-               - mu01[:, None] * gx - mu10[:, None] * gy)
+        G20 = c(xg * xg) * E00 - c(2 * xg) * E10 + E20 - c(2 * mu10) * gx
+        G02 = c(yg * yg) * E00 - c(2 * yg) * E01 + E02 - c(2 * mu01) * gy
+        G11 = c(xg * yg) * E00 - c(yg) * E10 - c(xg) * E01 + E11 - c(mu01) * gx - c(mu10) * gy
         P, Q = 2 * mu11, mu20 - mu02
         r2 = P * P + Q * Q
         fine = ~(r2 < 1e-12 * (mu20 + mu02) ** 2)
-        g = (Q[:, None] * 2 * G11 - P[:, None] * (G20 - G02)) / (2 * r2)[:, None]
+        g = (c(Q) * 2 * G11 - c(P) * (G20 - G02)) / c(2 * r2)
         return 0.5 * np.arctan2(P, Q)[:, None], g[:, None], fine
 
     def error(self, s, s_star):
