@@ -12,6 +12,7 @@ import medvs
 from medvs.batch import batch_support, run_batch
 from medvs.batch.features import BatchFeatures, features_reason
 from medvs.errors import FeatureLost
+from medvs.feature.camera.moments import _COLS, _ROWS, ORDERS, _interaction_tensors, _MomentFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -51,13 +52,25 @@ def _poses(n, seed):
 
 
 def _one_by_one(d, f, cTo):
-    """``(s, L)`` of the one-by-one feature f on the device's frame at ``cTo`` (its noise, its rng), or None when
-    lost; and the noise that acquisition drew, in the order it drew it."""
+    """``(s, L, size)`` of the one-by-one feature f on the device's frame at ``cTo`` (its noise, its rng), or None
+    when lost; and the noise that acquisition drew, in the order it drew it.
+
+    ``size`` is the scale of the rounding of L: max(1, |L|), but for a moment feature the largest sum
+    ``Σ_o |∂s/∂m_o| |L_m_o|`` of its chain rule ``L = (∂s/∂m) L_m``, whose terms cancel (an orientation's
+    gradient is ≈ 1/μ20, its moments' rows ≈ μ20): two roundings of the same products (one by one they are
+    BLAS's, fused or not) differ by ε that sum."""
     rng = copy.deepcopy(d.modality.rng)
     frame = d.modality.acquire(cTo, 0.0)
     try:
         s, data = f.measure(frame)
-        out = s.copy(), f.interaction(data)
+        L = f.interaction(data)
+        size = max(1.0, np.abs(L).max())
+        if isinstance(f, _MomentFeature):
+            G, m, (A, B, C) = data
+            T0, TA, TB, TC = _interaction_tensors(ORDERS, 3)
+            Lm = (T0 + A * TA + B * TB + C * TC) @ m.ravel()
+            size = max(size, (np.abs(G[:, _ROWS, _COLS]) @ np.abs(Lm)).max())
+        out = s.copy(), L, size
     except FeatureLost:
         out = None
     drawn = d.modality.params.pixel_noise > 0
@@ -67,7 +80,7 @@ def _one_by_one(d, f, cTo):
 @pytest.mark.parametrize("name", list(FEATURES))
 def test_batched_feature_equals_one_by_one(name):
     """Noise, a calibration error: s and L of each of 40 random frames equal the one-by-one feature's, to 1e-12
-    relative to their size; the runs it loses are the ones one by one loses."""
+    relative to their size (:func:`_one_by_one`); the runs it loses are the ones one by one loses."""
     d = _device([FEATURES[name]], {"device.pixel_noise": 0.7, "device.calibration_error.focal_scale": 0.04,
                                    "device.calibration_error.principal_point": [3.0, -2.0],
                                    "device.check_occlusion": True})
@@ -79,8 +92,8 @@ def test_batched_feature_equals_one_by_one(name):
     assert 0 < lost.sum() < len(cTo) or name.startswith(("thetau", "translation"))  # the test sees both outcomes
     for i, r in enumerate(ref):
         if r is not None:
-            for batched, single in zip((s[i], L[i]), r):
-                assert np.abs(batched - single).max() <= 1e-12 * max(1.0, np.abs(single).max()), (name, i)
+            assert np.abs(s[i] - r[0]).max() <= 1e-12 * max(1.0, np.abs(r[0]).max()), (name, i)
+            assert np.abs(L[i] - r[1]).max() <= 1e-12 * r[2], (name, i)
 
 
 def _moved(cTo, v, h):
