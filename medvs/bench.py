@@ -79,9 +79,9 @@ sweep1000_ibvs4_s
     batched engine (:func:`sweep_time`, :mod:`medvs.batch`): the whole sweep, the noise streams drawn
     included. Target ≤ 0.5 s; one by one the same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
 batch1000_moments_s
-    1000 seeds × 150 control ticks of the liver lesion's centroid and area (scenarios/endoscope_breathing.yaml
-    still, under its P law, from 15 mm off, 0.1 px of noise on the contour) through the batched engine
-    (:func:`batch_moments_time`): the patch moments of every run, the noise streams drawn included.
+    1000 seeds × 150 control ticks of the liver lesion's centroid and area (:func:`breathing_scenario` still,
+    without latency, under its P law, from 19 mm and 9° off, 0.1 px of noise on the contour) through the batched
+    engine (:func:`batch_moments_time`): the patch moments of every run, the noise streams drawn included.
 The two ``cli_`` figures and ``rcm_ibvs_step_us`` need the repository's ``scenarios/`` beside the
 package; they are None in an install without it.
 """
@@ -658,8 +658,7 @@ def run_benchmarks(repeat=5) -> dict:
         "sweep1000_ibvs4_s": round(statistics.median(sweep_time() for _ in range(repeat)), 3),
         "sweep_ibvs4_runs_per_s": round(statistics.median(sweep_rate() for _ in range(max(1, repeat // 2))), 1)
         if QUICKSTART.is_file() else None,
-        "batch1000_moments_s": round(statistics.median(batch_moments_time() for _ in range(repeat)), 3)
-        if QUICKSTART.is_file() else None,
+        "batch1000_moments_s": round(statistics.median(batch_moments_time() for _ in range(repeat)), 3),
     }
 
 
@@ -764,8 +763,8 @@ def sweep_rate(seeds: int = 16) -> float:
 
 
 def batch_moments_time(runs: int = 1000, steps: int = 150) -> float:
-    """Seconds for ``runs`` seeds × ``steps`` ticks of the still breathing scenario's moment features (centroid and
-    area of the lesion) through :func:`medvs.batch.run_batch`.
+    """Seconds for ``runs`` seeds × ``steps`` ticks of :func:`breathing_scenario`'s moment features (centroid and
+    area of the lesion), still and without latency, through :func:`medvs.batch.run_batch`.
 
     Examples
     --------
@@ -775,7 +774,7 @@ def batch_moments_time(runs: int = 1000, steps: int = 150) -> float:
     from .api import load
     from .batch import run_batch
 
-    scn = load(QUICKSTART.with_name("endoscope_breathing.yaml"), set={
+    scn = load(breathing_scenario(), set={
         "motion": [], "controllers": {}, "timing.delay_frames": 0, "run.duration": (steps - 1) / 30.0,
         "run.stop_error": 0.0, "start.cMo.t_mm": [26, 0, 95], "start.cMo.rpy_deg": [175, 5, 10]})
     t0 = time.perf_counter()

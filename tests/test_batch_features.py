@@ -155,7 +155,7 @@ def test_refused_features(entry, reason):
 
 #: End-to-end cases: (scenario, overrides). Each has pixel noise where its features read pixels (PBVS reads none).
 END_TO_END = {
-    # The breathing scenario still, under its P law, from 15 mm and 5° off: the lesion's centroid and area.
+    # The breathing scenario still, under its P law, from 19 mm and 9° off: the lesion's centroid and area.
     "endoscope_breathing": ("endoscope_breathing.yaml", {
         "motion": [], "controllers": {}, "timing.delay_frames": 0, "run.duration": 10, "run.stop_error": 2e-4,
         "start.cMo.t_mm": [26, 0, 95], "start.cMo.rpy_deg": [175, 5, 10]}),
