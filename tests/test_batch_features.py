@@ -171,6 +171,11 @@ END_TO_END = {
                      FEATURES["moment_orientation"]],
         "device.pixel_noise": 0.5, "run.stop_error": 4e-3,
         "start.cMo.t_mm": [20, -10, 380], "start.cMo.rpy_deg": [175, 5, 20]}),
+    # The desired depth and planes, L̂ the mean of L and L*: 14 rows.
+    "desired_sources": ("ibvs_4points.yaml", {
+        "features": [FEATURES["point_desired_depth"] | {"markers": ["P1", "P2", "P3", "P4"]},
+                     FEATURES["line_desired_plane"] | {"markers": ["L1", "L2"]}, FEATURES["moment_desired_plane"]],
+        "controller.interaction": "mean", "device.pixel_noise": 0.5, "run.stop_error": 3e-3}),
 }
 
 
