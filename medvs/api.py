@@ -918,7 +918,7 @@ class Calibration:
         return _save(self, out, force, "_calibration")
 
 
-def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False):
+def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, plots=True, report=False):
     """Run a study (docs/sweeps.md): every (point, controller, seed), one process per run.
 
     Parameters
@@ -933,6 +933,10 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     resume : bool
         Keep the runs ``out`` already holds and run only the others.
     progress : bool or callable(done, failed)
+    plots : bool
+        Write the study's plots into ``out/plots/`` (:func:`medvs.study.plots.write_study_plots`).
+    report : bool
+        Write ``out/report.html`` (:func:`medvs.report.html.write_report`).
 
     Returns
     -------
@@ -957,5 +961,19 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     out = Path(out) if out is not None else default_out(spec.name, "_sweep", file)
     if progress is True:
         progress = progress_counter(len(runs))
-    return run_study(spec, file, base, runs, out, workers=workers, resume=resume, force=force,
-                     progress=progress or None)
+    table = run_study(spec, file, base, runs, out, workers=workers, resume=resume, force=force,
+                      progress=progress or None)
+    _study_outputs(table, out, spec, base, plots, report)
+    return table
+
+
+def _study_outputs(table, out, study, base, plots: bool, report: bool) -> None:
+    """After a study's tables: its plots, then its page (which shows them)."""
+    if plots:
+        from .study.plots import write_study_plots
+
+        write_study_plots(table, out, study, base)
+    if report:
+        from .report.html import write_report
+
+        write_report(out)

@@ -133,11 +133,15 @@ def _parser():
     sw.add_argument("--resume", action="store_true",
                     help="continue the study in --out: keep its finished runs, run the others")
     output(sw, "results/<study name>_sweep")
+    sw.add_argument("--report", action="store_true",
+                    help="also write report.html: the study, its summary table and plots, the runs as a download")
+    sw.add_argument("--no-plots", dest="plots", action="store_false",
+                    help="do not write plots/ (the metric's CDF, against each parameter, heat maps)")
 
     rep = verb("report", "write report.html: one self-contained page (plots, metrics, scenario, video) of a "
                          "results folder")
     rep.add_argument("dir", type=Path, metavar="RESULTS_DIR",
-                     help="a folder that medvs run, compare, snapshot or analyze wrote")
+                     help="a folder that medvs run, compare, snapshot, analyze or sweep wrote")
     rep.add_argument("--out", type=Path, metavar="FILE",
                      help="the page (default: RESULTS_DIR/report.html); an existing file is replaced only if "
                           "medvs wrote it")
@@ -550,6 +554,9 @@ def cmd_sweep(args):
         return exc.exit_code if isinstance(exc, Interrupted) else 128 + signal.SIGINT
     _clear_progress(args.quiet)
     wall = time.perf_counter() - t0
+    from .api import _study_outputs
+
+    _study_outputs(table, out, study, base, args.plots, args.report)
     if not args.quiet:
         failed = int(table["status"].isin(FAILED).sum())
         n = {k: table[k].nunique() for k in ("point", "controller", "seed")}
@@ -559,7 +566,8 @@ def cmd_sweep(args):
         ran = table.attrs["ran"]
         kept = f", {len(runs) - ran} kept from the folder" if ran < len(runs) else ""
         print(f"  {ran} runs now ({ran / wall:.1f} runs/s){kept}")
-        print(f"  results in {out}/ (runs.parquet, summary.parquet)")
+        written = ["runs.parquet", "summary.parquet"] + ["plots/"] * args.plots + ["report.html"] * args.report
+        print(f"  results in {out}/ ({', '.join(written)})")
     return 0
 
 

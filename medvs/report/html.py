@@ -300,11 +300,12 @@ def _video_section(folder: Path) -> str:
     return "\n".join(parts)
 
 
-def _download(path: Path, mime: str) -> str:
-    size = path.stat().st_size
+def _download(path: Path, mime: str, data: bytes | None = None) -> str:
+    """A download link of the file at ``path`` (or of ``data`` under its name), unless over :data:`CSV_MAX_BYTES`."""
+    size = path.stat().st_size if data is None else len(data)
     if size > CSV_MAX_BYTES:
         return f"<li><code>{_esc(path.name)}</code> ({size / 2**20:.1f} MB): in the results folder, too large to embed</li>"
-    uri = f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode()}"
+    uri = f"data:{mime};base64,{base64.b64encode(path.read_bytes() if data is None else data).decode()}"
     return f'<li><a download="{_esc(path.name)}" href="{uri}">{_esc(path.name)}</a> ({size / 1024:.0f} KB)</li>'
 
 
@@ -407,9 +408,71 @@ def _analysis_body(folder: Path) -> tuple:
     return folder.name, "linear analysis of the loop", ["<h2>Figures</h2>", _figures(shown, folder)], shown
 
 
+#: Rows of a sweep's summary shown on its page at most (summary.parquet has them all).
+SWEEP_MAX_ROWS = 200
+_PARQUET = "application/vnd.apache.parquet"
+
+
+def _sweep_metric(folder: Path, summary) -> str:
+    """The metric the sweep's plots drew (plots/plots.json), or the first of the defaults the summary has."""
+    made = folder / "plots" / "plots.json"
+    if made.is_file():
+        return json.loads(made.read_text())["metric"]
+    return next((m for m in ("tracking_rms_error_mm", "final_feature_error") if f"{m}_mean" in summary
+                 and summary[f"{m}_mean"].notna().any()), "final_feature_error")
+
+
+def _sweep_body(folder: Path) -> tuple:
+    """A study (``medvs sweep``): what it ran, the summary of its metric per point, its plots, the tables."""
+    import pandas as pd
+    import yaml
+
+    stamp = folder / "study.json"
+    study = json.loads(stamp.read_text()).get("study", {}) if stamp.is_file() else {}
+    params = list(study.get("parameters", {}))
+    summary = pd.read_parquet(folder / "summary.parquet")
+    metric = _sweep_metric(folder, summary)
+    runs, failed = int(summary["runs"].sum()), int(summary["failed"].sum())
+    fixed = [p for p in params if summary[p].nunique() <= 1]
+    params = [p for p in params if p not in fixed]
+    same = "; ".join(f"{p} = {_value(summary[p].iloc[0])}" for p in fixed)
+    parts = [f"<p>The scenario <code>{_esc(study.get('scenario', '?'))}</code> over {len(summary)} (point, "
+             f"controller) pairs, {runs} runs, <b>{failed} failed</b> (a failure status: diverged, target_lost, "
+             f"…){f', with {_esc(same)} in every run' if same else ''}. The metric shown: "
+             f"<code>{_esc(metric)}</code> (docs/results.md).</p>"]
+    stats = ("mean", "std", "median", "p95")
+    head = [*params, "controller", "runs", "failed"] + list(stats)
+    cols = [*params, "controller", "runs", "failed"] + [f"{metric}_{s}" for s in stats]
+    shown = summary[[c for c in cols if c in summary]].head(SWEEP_MAX_ROWS)
+    cells = [[_value(None if pd.isna(v) else v.item() if hasattr(v, "item") else v) for v in r]
+             for r in shown.itertuples(index=False)]
+    classes = [["cell-failed" if c == "failed" and r[k] not in ("0", "—") else "num" if c not in ("controller",)
+                else "" for k, c in enumerate(shown.columns)] for r in cells]
+    parts += [f"<h2>Summary of {_esc(metric)}</h2>",
+              _table([h for h, c in zip(head, cols) if c in summary], cells, classes),
+              f"<p>One row per point and controller: the mean, standard deviation (population), median and 95th "
+              f"percentile of {_esc(metric)} over its runs that have it; “failed” counts the runs that ended with a "
+              "failure status. summary.parquet has these statistics for every metric." + (f" The first {SWEEP_MAX_ROWS} of {len(summary)} rows; summary.parquet has them all."
+                           if len(summary) > SWEEP_MAX_ROWS else "") + "</p>"]
+    made = folder / "plots" / "plots.json"
+    figures = json.loads(made.read_text())["figures"] if made.is_file() else []
+    plots = [(folder / "plots" / f["file"], f) for f in figures if (folder / "plots" / f["file"]).is_file()]
+    parts.append("<h2>Plots</h2>" + ("\n".join(_figure(p, f["title"], f["caption"], folder) for p, f in plots)
+                                     if plots else "<p>No plots (the study ran with --no-plots).</p>"))
+    parts.append("<h2>Study</h2><p>The study as validated (study.json).</p>"
+                 + _details("study", yaml.safe_dump(study, sort_keys=False, allow_unicode=True)))
+    table = pd.read_parquet(folder / "runs.parquet") if (folder / "runs.parquet").is_file() else None
+    files = [_download(folder / "runs.csv", "text/csv", table.to_csv(index=False).encode())] if table is not None else []
+    files += [_download(folder / f, _PARQUET) for f in ("runs.parquet", "summary.parquet") if (folder / f).is_file()]
+    parts.append("<h2>Data</h2><p>One row per run (every parameter, the seed, the status, every metric), as CSV "
+                 "and as the Parquet the sweep wrote; docs/sweeps.md reads them with pandas.</p><ul>"
+                 + "".join(files) + "</ul>")
+    return study.get("name") or folder.name, "a study over parameters, controllers and seeds", parts, [p for p, _ in plots]
+
+
 #: The file that tells each kind of results folder, and how its page is made.
 _KINDS = (("metrics.json", "run"), ("comparison.csv", "comparison"), ("frame.json", "snapshot"),
-          ("sensitivity.png", "analysis"))
+          ("sensitivity.png", "analysis"), ("summary.parquet", "sweep"))
 
 
 def _kind(folder: Path) -> str:
@@ -422,8 +485,9 @@ def _kind(folder: Path) -> str:
                           "a folder without that marker")
     kind = next((k for f, k in _KINDS if (folder / f).is_file()), None)
     if kind is None:
-        raise ConfigError(str(folder), where, "a run, comparison, snapshot or analysis folder (metrics.json, "
-                          "comparison.csv, frame.json or sensitivity.png)", "none of these files")
+        raise ConfigError(str(folder), where, "a run, comparison, snapshot, analysis or finished sweep folder "
+                          "(metrics.json, comparison.csv, frame.json, sensitivity.png or summary.parquet)",
+                          "none of these files")
     return kind
 
 
@@ -461,7 +525,7 @@ def render(folder, title=None) -> str:
         name, sub, parts, shown = _run_body(folder, json.loads((folder / "metrics.json").read_text()))
     else:
         name, sub, parts, shown = {"comparison": _comparison_body, "snapshot": _snapshot_body,
-                                   "analysis": _analysis_body}[kind](folder)
+                                   "analysis": _analysis_body, "sweep": _sweep_body}[kind](folder)
     name = title or name
     shown = {p.resolve() for p in shown}
     rest = [p for p in sorted(folder.rglob("*.png")) if p.resolve() not in shown]
@@ -483,8 +547,9 @@ def write_report(results_dir, out=None, title=None) -> Path:
     ----------
     results_dir : str or Path
         A run folder (metrics.json, plots/, scenario.resolved.yaml, optional video.mp4), a comparison
-        (comparison.csv, comparison.png, ``<controller>/error.png``), a snapshot (frame.json) or an
-        analysis (sensitivity.png), holding medvs's marker.
+        (comparison.csv, comparison.png, ``<controller>/error.png``), a snapshot (frame.json), an
+        analysis (sensitivity.png) or a finished sweep (summary.parquet, runs.parquet, plots/), holding
+        medvs's marker.
     out : str or Path, optional
         The page's path; default ``results_dir/report.html``. An existing file is replaced only when
         medvs wrote it (:data:`GENERATOR`).

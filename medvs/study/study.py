@@ -107,6 +107,21 @@ class Study(_Strict):
     seeds: Union[int, list[int]] = Field(1, description="seeds per point: N (scenario seed, +1, …) or a list")
     seed: int = Field(0, description="the seed of the random parameters' draws")
     name: str = Field("", description="the study's name (default: the file's stem)")
+    metric: str = Field("", description="the metric the plots show (default: tracking_rms_error_mm for a "
+                                        "moving target or stop_error 0, else final_feature_error)")
+
+    @field_validator("metric")
+    @classmethod
+    def _metric(cls, v):
+        from .plots import METRICS
+
+        if v and v not in METRICS:
+            import difflib
+
+            near = difflib.get_close_matches(v, METRICS, 1)
+            raise ValueError(f"a metric of metrics.json ({', '.join(METRICS)})"
+                             + (f"; did you mean {near[0]!r}?" if near else ""))
+        return v
 
     @field_validator("seeds")
     @classmethod

@@ -1,0 +1,152 @@
+"""What a study shows (medvs/study/plots.py) and its page (medvs report of a sweep folder).
+
+The plots are checked on a runs table made here, whose medians and failures are known, through
+the figures themselves (medvs.figures.mpl.captured_figures): what is drawn, not the pixels.
+"""
+import base64
+import json
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from medvs.cli import main
+from medvs.errors import ConfigError
+from medvs.figures.mpl import captured_figures
+from medvs.study import load_study
+from medvs.study.plots import default_metric, write_study_plots
+
+LAMBDAS = [0.5, 1.0, 2.0, 4.0]  # a geometric grid: a log axis
+DELAYS = [0, 1, 3]  # not geometric (and a 0): a linear axis
+SEEDS = 5
+
+
+def _study(**extra):
+    return load_study({"scenario": "scenarios/quickstart.yaml", "name": "demo", "seeds": SEEDS,
+                       "controllers": ["p", "pi"], "metric": "final_pose_error_mm",
+                       "parameters": {"controller.lambda": {"grid": LAMBDAS},
+                                      "timing.delay_frames": {"grid": DELAYS}}, **extra})
+
+
+def _error(lam, delay, controller, seed):
+    """A made-up metric: smaller for a larger gain, pi twice p, a spread over the seeds."""
+    return (1 + 0.1 * seed) / lam * (2 if controller == "pi" else 1) * (1 + delay)
+
+
+def _table():
+    """Every run of the study: at delay 3 the gains ≥ 2 diverge, and at (4, 1) the seeds 0 and 1 of pi do."""
+    rows = []
+    for lam in LAMBDAS:
+        for d in DELAYS:
+            for c in ("p", "pi"):
+                for s in range(SEEDS):
+                    bad = d == 3 and lam >= 2 or (lam, d, c) == (4.0, 1, "pi") and s < 2
+                    rows.append({"controller": c, "seed": s, "status": "diverged" if bad else "completed",
+                                 "controller.lambda": lam, "timing.delay_frames": d,
+                                 "final_pose_error_mm": 1e3 if bad else _error(lam, d, c, s)})
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory):
+    study, _, base = _study()
+    out = tmp_path_factory.mktemp("sweep")
+    with captured_figures() as figs:
+        paths = write_study_plots(_table(), out, study, base)
+    return out, {p.name: figs[p] for p in paths}
+
+
+def test_the_plots_are_the_cdf_each_parameter_and_the_heat_map_listed_with_captions(drawn):
+    out, figs = drawn
+    assert list(figs) == ["cdf.png", "vs_controller_lambda.png", "vs_timing_delay_frames.png",
+                          "heatmap_controller_lambda__timing_delay_frames.png"]
+    made = json.loads((out / "plots" / "plots.json").read_text())
+    assert made["metric"] == "final_pose_error_mm"
+    assert [f["file"] for f in made["figures"]] == list(figs) and all(f["caption"] for f in made["figures"])
+    for name, f in figs.items():  # a student reads what each axis is: labels with units, a title
+        assert "(mm)" in " ".join(ax.get_xlabel() + ax.get_ylabel() for ax in f.axes), name
+        assert any(ax.get_xlabel() for ax in f.axes) and (f._suptitle or f.axes[0].get_title()), name
+
+
+def test_the_cdf_counts_a_failed_run_at_infinity_and_names_it(drawn):
+    _, figs = drawn
+    ax = figs["cdf.png"].axes[0]
+    table = _table()
+    for line, c in zip([ln for ln in ax.get_lines() if ln.get_drawstyle().startswith("steps")], ("p", "pi")):
+        rows = table[table.controller == c]
+        n, failed = len(rows), int((rows.status == "diverged").sum())
+        y = line.get_ydata()
+        assert y[-1] == pytest.approx(1 - failed / n)  # the plateau: the runs that did not fail
+        assert np.all(np.diff(y) >= 0) and y[0] == 0
+        assert np.max(line.get_xdata()) < 1e3  # the failed runs' 1000 mm are not drawn as values
+        assert f"{c}: {n} runs ({failed} failed: {failed} diverged)" == line.get_label()
+    assert ax.get_xscale() == "log"  # the errors span more than a decade
+    assert "final_pose_error_mm (mm)" == ax.get_xlabel()
+
+
+def test_the_metric_against_a_parameter_is_the_median_with_the_failed_fraction_below(drawn):
+    _, figs = drawn
+    top, bottom = figs["vs_controller_lambda.png"].axes
+    assert top.get_xscale() == "log" and bottom.get_xlabel() == "controller.lambda (1/s)"
+    p = next(ln for ln in top.get_lines() if ln.get_label() == "p: median")
+    table = _table()
+    ok = table[(table.controller == "p") & (table.status != "diverged")]
+    assert list(p.get_xdata()) == LAMBDAS
+    np.testing.assert_allclose(p.get_ydata(), ok.groupby("controller.lambda")["final_pose_error_mm"].median())
+    assert top.get_ylabel() == "final_pose_error_mm (mm)" and bottom.get_ylabel() == "failed runs (%)"
+    fails = next(ln for ln in bottom.get_lines() if ln.get_label() == "pi")
+    # pi at λ = 4: delay 3 (5 runs) and seeds 0, 1 at delay 1, of 15 runs
+    np.testing.assert_allclose(fails.get_ydata(), [0, 0, 100 / 3, 700 / 15])
+    delay_axes = figs["vs_timing_delay_frames.png"].axes
+    assert delay_axes[-1].get_xscale() == "linear"
+    assert [t.get_text() for t in delay_axes[-1].get_xticklabels()] == ["0", "1", "3"]
+
+
+def test_the_heat_map_annotates_each_cell_with_its_median_and_marks_the_failed_cells(drawn):
+    _, figs = drawn
+    axes = [ax for ax in figs["heatmap_controller_lambda__timing_delay_frames.png"].axes if ax.get_images()]
+    assert [ax.get_title() for ax in axes] == ["p (10 failed: 10 diverged)", "pi (12 failed: 12 diverged)"]
+    p, pi = axes
+    grid = p.get_images()[0].get_array()
+    assert grid.shape == (len(DELAYS), len(LAMBDAS))  # delay up, gain across
+    assert grid[0, 0] == pytest.approx(np.median([_error(0.5, 0, "p", s) for s in range(SEEDS)]))
+    assert np.ma.is_masked(grid[2, 3]) and np.ma.is_masked(grid[2, 2]) and not np.ma.is_masked(grid[2, 1])
+    texts = {(round(t.get_position()[0]), round(t.get_position()[1])): t.get_text() for t in pi.texts}
+    assert texts[(3, 2)] == "diverged" and texts[(3, 1)].endswith("\n2/5 failed")
+    assert float(texts[(3, 1)].split("\n")[0]) == pytest.approx(
+        np.median([_error(4.0, 1, "pi", s) for s in range(2, SEEDS)]), rel=1e-2)
+    hatched = [r for r in pi.patches if r.get_hatch()]
+    assert sorted((r.get_x() + 0.5, r.get_y() + 0.5) for r in hatched) == [(2, 2), (3, 2)]
+
+
+def test_the_metric_is_checked_against_the_known_names_and_defaults_by_the_scenario():
+    with pytest.raises(ConfigError, match=r"<dict>: metric: .*did you mean 'final_pose_error_mm'"):
+        _study(metric="final_pose_eror_mm")
+    _, _, base = _study()
+    assert default_metric(base) == "final_feature_error"  # a positioning task that stops when converged
+    breathing = load_study({"scenario": "scenarios/endoscope_breathing.yaml"})[2]
+    assert default_metric(breathing) == "tracking_rms_error_mm"  # a moving target
+
+
+def test_sweep_report_shows_the_summary_the_plots_and_the_runs_as_downloads(tmp_path, capsys):
+    study = tmp_path / "s.yaml"
+    study.write_text("scenario: {}\nparameters:\n  controller.lambda: {{grid: [0.5, 1.0]}}\n"
+                     "  run.duration: {{values: [1.0]}}\nseeds: 2\n".format(
+                         (__import__("pathlib").Path("scenarios/quickstart.yaml")).resolve()))
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--report"]) == 0
+    assert "report.html" in capsys.readouterr().out
+    page = (out / "report.html").read_text()
+    plots = json.loads((out / "plots" / "plots.json").read_text())["figures"]
+    assert page.count("<img") == len(plots) == 2  # the CDF and the metric against λ: one parameter varies
+    assert "with run.duration = 1 in every run" in page
+    links = dict(re.findall(r'<a download="([^"]+)" href="data:[^;]+;base64,([^"]*)"', page))
+    assert sorted(links) == ["runs.csv", "runs.parquet", "summary.parquet"]
+    csv = base64.b64decode(links["runs.csv"]).decode()
+    assert csv.splitlines()[0].startswith("run,run_id,point,controller,seed,status") and len(csv.splitlines()) == 5
+    assert base64.b64decode(links["runs.parquet"]) == (out / "runs.parquet").read_bytes()
+    (out / "report.html").unlink()
+    assert main(["report", str(out)]) == 0 and (out / "report.html").read_text().count("<img") == 2
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--no-plots", "-q"]) == 0
+    assert not (out / "plots").exists()
