@@ -150,3 +150,28 @@ def test_sweep_report_shows_the_summary_the_plots_and_the_runs_as_downloads(tmp_
     assert main(["report", str(out)]) == 0 and (out / "report.html").read_text().count("<img") == 2
     assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--no-plots", "-q"]) == 0
     assert not (out / "plots").exists()
+
+
+def test_breathing_gain_delay_the_p_law_is_stable_below_the_delayed_integrator_bound(tmp_path):
+    """studies/breathing_gain_delay.yaml, shortened: P alone, 8 s, the claims of docs/studies/breathing_gain_delay.md.
+
+    The loop of one channel is e[k+1] = e[k] − λ Te e[k − D]: stable iff λ Te < 2 sin(π / (2(2D + 1)))
+    (medvs analyze prints this bound). Its steady error under the breathing falls as |S(jω)| =
+    ω / √(ω² + λ²) at the motion's harmonics (0.25 and 0.5 Hz), so doubling λ from 4 to 8 divides it
+    by 1.69 to 1.90 (by 2 when ω ≪ λ).
+    """
+    import medvs
+
+    study = load_study("studies/breathing_gain_delay.yaml")[0].model_dump(exclude_defaults=True)
+    study.update(scenario="scenarios/endoscope_breathing.yaml", controllers=["p"], seeds=1)
+    study["parameters"].update({"controller.lambda": {"grid": [4, 8, 16, 32]},
+                                "timing.delay_frames": {"grid": [0, 2, 4]},
+                                "run.duration": {"values": [8.0]}, "run.steady_after": {"values": [4.0]}})
+    runs = medvs.sweep(study, out=tmp_path / "s", workers=2, plots=False)
+    Te = 1 / 30
+    for r in runs.to_dict("records"):
+        lam, d = r["controller.lambda"], r["timing.delay_frames"]
+        bound = 2 * np.sin(np.pi / (2 * (2 * d + 1))) / Te
+        assert (r["status"] != "completed") == (lam > bound), (lam, d, bound, r["status"])
+    e = runs[runs["timing.delay_frames"] == 0].set_index("controller.lambda")["tracking_rms_error_mm"]
+    assert 1.6 < e[4] / e[8] < 2.0

@@ -8,7 +8,7 @@ Run from the repository root (about ten minutes on two cores)::
 ``IMAGES`` records where each picture comes from: the commands, typed as a user would (``medvs``
 with the scenario and its ``--set`` overrides, or a script of the picture's own folder), and the
 file of their output that becomes the picture. The commands of one picture run in an empty folder
-holding links to scenarios/, phantoms/ and docs/, and the page's ``first.yaml``
+holding links to scenarios/, phantoms/, docs/ and studies/, and the page's ``first.yaml``
 (docs/first-scenario.md); ``--out out`` is added to each medvs command. Commands shared by several
 pictures run once. ``tests/test_docs_images.py`` holds this list and the pages' references equal.
 """
@@ -177,7 +177,7 @@ def _argv(command):
 
 def make(commands, folder):
     """Run COMMANDS (tuple of str) in FOLDER, a new empty folder readied as the module docstring says."""
-    for name in ("scenarios", "phantoms", "docs"):
+    for name in ("scenarios", "phantoms", "docs", "studies"):
         (folder / name).symlink_to(ROOT / name)
     (folder / "first.yaml").write_text(first_yaml())
     for command in commands:
@@ -195,6 +195,20 @@ def main(only=()):
                 if c == commands and made is not None:
                     shutil.copyfile(Path(tmp) / made, HERE / picture)
                     print("  ->", picture, flush=True)
+
+
+def _studies():
+    """The pictures of docs/studies/: the plots/ of ``medvs sweep studies/NAME.yaml`` and each page's own script."""
+    bgd = ("medvs sweep studies/breathing_gain_delay.yaml --out results/breathing_gain_delay",
+           "python docs/images/breathing_gain_delay/make_figures.py")
+    return {
+        "breathing_gain_delay/heatmap_controller_lambda__timing_delay_frames.png": (
+            bgd, "results/breathing_gain_delay/plots/heatmap_controller_lambda__timing_delay_frames.png"),
+        "breathing_gain_delay/delay_margin.png": (bgd, None),
+    }
+
+
+IMAGES.update(_studies())
 
 
 if __name__ == "__main__":
