@@ -80,7 +80,7 @@ def test_the_cdf_counts_a_failed_run_at_infinity_and_names_it(drawn):
         assert y[-1] == pytest.approx(1 - failed / n)  # the plateau: the runs that did not fail
         assert np.all(np.diff(y) >= 0) and y[0] == 0
         assert np.max(line.get_xdata()) < 1e3  # the failed runs' 1000 mm are not drawn as values
-        assert f"{c}: {n} runs ({failed} failed: {failed} diverged)" == line.get_label()
+        assert f"{c}: {n} runs\n({failed} failed: {failed} diverged)" == line.get_label()
     assert ax.get_xscale() == "log"  # the errors span more than a decade
     assert "final_pose_error_mm (mm)" == ax.get_xlabel()
 
@@ -175,3 +175,26 @@ def test_breathing_gain_delay_the_p_law_is_stable_below_the_delayed_integrator_b
         assert (r["status"] != "completed") == (lam > bound), (lam, d, bound, r["status"])
     e = runs[runs["timing.delay_frames"] == 0].set_index("controller.lambda")["tracking_rms_error_mm"]
     assert 1.6 < e[4] / e[8] < 2.0
+
+
+def test_us_force_stiffness_converges_in_the_ticks_of_the_discrete_force_loop(tmp_path):
+    """studies/us_force_stiffness.yaml (docs/studies/us_force_stiffness.md): e[n+1] = (1 − λf Te k / k̂) e[n]."""
+    import math
+
+    import medvs
+
+    runs = medvs.sweep("studies/us_force_stiffness.yaml", out=tmp_path / "s", workers=2, plots=False)
+    assert len(runs) == 14
+    k = {"force_pad_soft": 1000.0, "force_pad_stiff": 12000.0}
+    Te, lam_f, stop = 0.01, 20.0, 1e-4
+    for r in runs.to_dict("records"):
+        pole = 1 - lam_f * Te * k[r["phantom"]] / r["features.0.stiffness"]
+        e0 = r["initial_feature_error"]
+        if abs(pole) > 1:
+            assert r["status"] in ("contact_lost", "diverged"), r
+            continue
+        n = math.ceil(math.log(stop / e0) / math.log(abs(pole)))
+        if n * Te > 2.0 - Te:
+            assert r["status"] == "completed", r
+        else:
+            assert r["status"] == "converged" and abs(r["convergence_time_s"] - n * Te) <= Te + 1e-9, (r, n)

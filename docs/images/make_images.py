@@ -205,6 +205,9 @@ def _studies():
         "breathing_gain_delay/heatmap_controller_lambda__timing_delay_frames.png": (
             bgd, "results/breathing_gain_delay/plots/heatmap_controller_lambda__timing_delay_frames.png"),
         "breathing_gain_delay/delay_margin.png": (bgd, None),
+        **{f"{name}/{plot}": ((f"medvs sweep studies/{name}.yaml",), f"out/plots/{plot}")
+           for name, plot in (("us_force_stiffness", "heatmap_features_0_stiffness__phantom.png"),
+                              ("ibvs4_seeds", "cdf.png"), ("ibvs4_seeds", "vs_controller_lambda.png"))},
     }
 
 

@@ -91,7 +91,7 @@ def _numeric(values) -> bool:
 
 
 def _log_axis(values, axis) -> bool:
-    """A log scale for a log-uniform draw, or a grid of three or more positive values in geometric progression."""
+    """A log scale for a log-uniform draw, or three or more positive values in geometric progression or over a decade."""
     import numpy as np
 
     from .study import LogUniform
@@ -101,7 +101,7 @@ def _log_axis(values, axis) -> bool:
     if not _numeric(values) or len(values) < 3 or min(values) <= 0:
         return False
     ratios = np.diff(np.log(np.sort(np.asarray(values, float))))
-    return bool(np.allclose(ratios, ratios[0], rtol=1e-3))
+    return bool(np.allclose(ratios, ratios[0], rtol=1e-3) or max(values) >= 10 * min(values))
 
 
 def _log_values(values) -> bool:
@@ -162,7 +162,7 @@ def plot_cdf(t, metric, path, title):
         v = np.sort(rows["_value"].dropna().to_numpy())
         n, missing = len(rows), int((~rows["_failed"] & rows["_value"].isna()).sum())
         notes = [x for x in (_tally(rows), f"{missing} without a value" if missing else "") if x]
-        label = f"{c}: {n} runs" + (f" ({'; '.join(notes)})" if notes else "")
+        label = f"{c}: {n} runs" + ("\n(" + ";\n".join(notes) + ")" if notes else "")
         if v.size:
             y = np.arange(1, v.size + 1) / n
             ax.step(np.r_[v[0], v], np.r_[0.0, y], where="post", color=f"C{k}", lw=1.6, label=label)
@@ -241,10 +241,10 @@ def plot_against(t, metric, param, axis, path, title):
 
 
 def _cell_text(value, failed, n, status):
-    if failed == n:
+    """A cell's value and failures, or its commonest status when it has no value (all failed, none converged)."""
+    if failed == n or value != value:
         return status
-    text = f"{value:.3g}" if value == value else "—"
-    return text + (f"\n{failed}/{n} failed" if failed else "")
+    return f"{value:.3g}" + (f"\n{failed}/{n} failed" if failed else "")
 
 
 def plot_heatmap(t, metric, px, py, path, title):
@@ -263,6 +263,7 @@ def plot_heatmap(t, metric, px, py, path, title):
     lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
     norm = LogNorm(lo, hi) if _log_values(finite) else Normalize(lo, hi if hi > lo else lo + 1)
     annotate = len(xs) * len(ys) <= _MAX_ANNOTATED
+    narrow = len(xs) > 5  # a status on two lines, smaller
     image = None
     for ax, (c, rows) in zip(axes, groups):
         grid = np.full((len(ys), len(xs)), np.nan)
@@ -277,8 +278,9 @@ def plot_heatmap(t, metric, px, py, path, title):
             if annotate:
                 v = grid[i, j]
                 dark = v == v and norm(v) < 0.5
-                ax.text(j, i, _cell_text(v, int(failed[(vy, vx)]), int(n), status), ha="center", va="center",
-                        fontsize=8, color="white" if dark else "black")
+                text = _cell_text(v, int(failed[(vy, vx)]), int(n), status.replace("_", "_\n") if narrow else status)
+                ax.text(j, i, text, ha="center", va="center", fontsize=7 if narrow else 8,
+                        color="white" if dark else "black")
         image = ax.imshow(np.ma.masked_invalid(grid), cmap="viridis", norm=norm, origin="lower", aspect="auto")
         ax.set_xticks(range(len(xs)), [f"{v:g}" if _numeric([v]) else str(v) for v in xs], fontsize=8)
         ax.set_yticks(range(len(ys)), [f"{v:g}" if _numeric([v]) else str(v) for v in ys], fontsize=8)
