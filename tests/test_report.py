@@ -204,3 +204,27 @@ def test_report_renders_in_headless_chromium(run_folder, tmp_path):
     q = img.astype(np.int32) // 16  # 4-bit levels: anti-aliasing noise merged
     colours = np.unique(q[..., 0] << 8 | q[..., 1] << 4 | q[..., 2])
     assert img.std() > 20 and len(colours) > 50, (img.std(), len(colours))
+
+
+def test_sweep_report_renders_in_headless_chromium(tmp_path):
+    """A sweep folder's page (medvs sweep --report): every plot decodes in a browser, the tables are there."""
+    if not CHROMIUM.exists():
+        reason = f"{CHROMIUM} is absent (Debian's chromium package; .ci/run installs it)"
+        if os.environ.get("CI"):
+            pytest.fail(reason)
+        pytest.skip(reason)
+    import medvs
+
+    out = tmp_path / "sweep"
+    medvs.sweep({"scenario": str(ROOT / "scenarios/quickstart.yaml"), "seeds": 2,
+                 "parameters": {"controller.lambda": {"grid": [0.5, 1.0]}, "run.duration": {"values": [1.0]}}},
+                out=out, workers=1, report=True)
+    text = (out / "report.html").read_text()
+    checked = tmp_path / "checked.html"
+    checked.write_text(text.replace("</body>", _CHECK + "</body>"))
+    r = _chromium("--virtual-time-budget=10000", "--dump-dom", checked.as_uri(), tmp=tmp_path)
+    found = re.search(r'<pre id="medvs-check">([^<]*)</pre>', r.stdout)
+    assert found, r.stderr[-2000:]
+    check = json.loads(found.group(1))
+    assert check["images"] == check["decoded"] == len(list((out / "plots").glob("*.png"))) == 2
+    assert "<h2>Summary of final_feature_error</h2>" in r.stdout and 'download="runs.csv"' in r.stdout
