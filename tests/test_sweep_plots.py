@@ -198,3 +198,20 @@ def test_us_force_stiffness_converges_in_the_ticks_of_the_discrete_force_loop(tm
             assert r["status"] == "completed", r
         else:
             assert r["status"] == "converged" and abs(r["convergence_time_s"] - n * Te) <= Te + 1e-9, (r, n)
+
+
+def test_ibvs4_seeds_the_spread_over_the_seeds_is_the_noise_alone(tmp_path):
+    """studies/ibvs4_seeds.yaml, 3 seeds (docs/studies/ibvs4_seeds.md): the start pose is the same in every
+    run, so without pixel noise the seeds give the same run to the last bit, and with it they differ; the
+    larger gain ends closer in every seed."""
+    import medvs
+
+    study = load_study("studies/ibvs4_seeds.yaml")[0].model_dump(exclude_defaults=True)
+    study.update(scenario="scenarios/ibvs_4points.yaml", seeds=3)
+    study["parameters"]["device.pixel_noise"] = {"values": [0.0, 0.2]}
+    runs = medvs.sweep(study, out=tmp_path / "s", workers=2, plots=False)
+    e = runs.pivot_table(index=["device.pixel_noise", "seed"], columns="controller.lambda",
+                         values="final_feature_error")
+    assert e.loc[0.0].nunique().tolist() == [1, 1]  # one value per gain over the 3 seeds
+    assert e.loc[0.2].nunique().tolist() == [3, 3]
+    assert (e[0.8] < e[0.4]).all()
