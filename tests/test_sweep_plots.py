@@ -215,3 +215,19 @@ def test_ibvs4_seeds_the_spread_over_the_seeds_is_the_noise_alone(tmp_path):
     assert e.loc[0.0].nunique().tolist() == [1, 1]  # one value per gain over the 3 seeds
     assert e.loc[0.2].nunique().tolist() == [3, 3]
     assert (e[0.8] < e[0.4]).all()
+
+
+def test_a_new_metric_resumes_the_same_study_and_a_log_uniform_draw_gets_a_log_axis(tmp_path):
+    """The metric changes the plots, not the runs: --resume keeps every run and draws the new metric."""
+    import medvs
+
+    study = {"scenario": "scenarios/quickstart.yaml", "seeds": 1, "metric": "final_feature_error",
+             "parameters": {"controller.lambda": {"loguniform": [0.2, 5.0], "n": 3}, "run.duration": {"values": [1.0]}}}
+    medvs.sweep(study, out=tmp_path / "s", workers=1)
+    with captured_figures() as figs:
+        runs = medvs.sweep({**study, "metric": "rms_feature_error"}, out=tmp_path / "s", workers=1, resume=True)
+    assert runs.attrs["ran"] == 0
+    assert json.loads((tmp_path / "s" / "plots" / "plots.json").read_text())["metric"] == "rms_feature_error"
+    ax = next(f for p, f in figs.items() if p.name == "vs_controller_lambda.png").axes[-1]
+    assert ax.get_xscale() == "log"
+    assert not {round(x, 6) for x in runs["controller.lambda"]} & {round(x, 6) for x in ax.get_xticks()}

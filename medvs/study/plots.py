@@ -230,7 +230,9 @@ def plot_against(t, metric, param, axis, path, title):
     if ticks is not None:
         axes[-1].set_xticks(range(len(ticks)), ticks)
     else:
-        grid = sorted(pos) if len(pos) <= 12 else None  # a grid's few values are the ticks
+        from .study import Grid, Values
+
+        grid = sorted(pos) if isinstance(axis, (Grid, Values)) and len(pos) <= 12 else None  # its values as ticks
         if _log_axis(list(pos), axis):
             axes[-1].set_xscale("log")
             _log_scale(axes[-1].xaxis, grid)

@@ -273,7 +273,11 @@ def expand(study: Study, base) -> list[Run]:
 
 
 def study_hash(study: Study, base) -> str:
-    """sha256 of the study and its resolved base scenario: what ``--resume`` must find unchanged."""
-    text = json.dumps([study.model_dump(mode="json"), base.model.model_dump(mode="json", by_alias=True)],
+    """sha256 of the study and its resolved base scenario: what ``--resume`` must find unchanged.
+
+    The ``metric`` is left out: it changes the plots, not the runs.
+    """
+    text = json.dumps([study.model_dump(mode="json", exclude={"metric"}),
+                       base.model.model_dump(mode="json", by_alias=True)],
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
