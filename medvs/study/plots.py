@@ -208,10 +208,15 @@ def plot_against(t, metric, param, axis, path, title):
         q = q.reindex(list(g.groups)).to_numpy(dtype=float)[order]
         fail = (g["_failed"].mean().reindex(list(g.groups)).to_numpy(dtype=float) * 100)[order]
         xs = x[order]
-        ax.plot(xs, q[:, 1], "o-", color=f"C{k}", lw=1.6, ms=4, label=f"{c}: median")
-        ax.fill_between(xs, q[:, 0], q[:, 2], color=f"C{k}", alpha=0.18, lw=0, label=f"{c}: 5–95 %")
+        if ticks is None:
+            ax.plot(xs, q[:, 1], "o-", color=f"C{k}", lw=1.6, ms=4, label=f"{c}: median")
+            ax.fill_between(xs, q[:, 0], q[:, 2], color=f"C{k}", alpha=0.18, lw=0, label=f"{c}: 5–95 %")
+        else:  # categories: no line between them; the controllers side by side
+            xs = xs + 0.08 * (k - 0.5 * (t["controller"].nunique() - 1))
+            ax.errorbar(xs, q[:, 1], yerr=np.abs(q[:, [0, 2]].T - q[:, 1]), fmt="o", color=f"C{k}", ms=5,
+                        capsize=4, label=f"{c}: median, 5–95 %")
         if any_failed:
-            axes[1].plot(xs, fail, "s-", color=f"C{k}", lw=1.2, ms=4, label=c)
+            axes[1].plot(xs, fail, "s-" if ticks is None else "s", color=f"C{k}", lw=1.2, ms=4, label=c)
     if _log_values(t["_value"]):
         ax.set_yscale("log")
         _log_scale(ax.yaxis)
