@@ -37,6 +37,27 @@ def _one_by_one(over, seed):
     return medvs.load(IBVS4, set={**over, "seed": seed}).run().metrics
 
 
+#: Absolute floor of the comparison, in each metric's own unit (mm, deg, s, normalised image coordinates):
+#: the engines sum and multiply in different orders, so a value that is zero up to rounding (a converged
+#: pose error, a retreat of 1e-13 mm) differs by some 1e-13; 1e-9 mm is a picometre, nothing physical.
+ABS = 1e-9
+
+
+def assert_same_metrics(b, m, what):
+    """Batched metrics ``b`` equal one-by-one metrics ``m``: the same keys in the same order, numbers to 1e-9."""
+    assert list(b) == list(m), what
+    for key, want in m.items():
+        if key == "wall_time_s":
+            continue
+        got = b[key]
+        if isinstance(want, float) and isinstance(got, float):
+            assert got == pytest.approx(want, rel=1e-9, abs=ABS), (what, key)
+        elif isinstance(want, list):
+            assert got == pytest.approx(want, rel=1e-9, abs=ABS), (what, key)
+        else:
+            assert got == want, (what, key)
+
+
 @pytest.mark.parametrize("case", list(CASES))
 def test_batch_equals_one_by_one(case):
     over = CASES[case]
@@ -48,15 +69,9 @@ def test_batch_equals_one_by_one(case):
     for i, seed in enumerate(seeds):
         m, b = _one_by_one(over, seed), batch.metrics(i)
         statuses.add(m["status"])
-        assert (b["status"], b["iterations"]) == (m["status"], m["iterations"]), (case, seed)
-        assert b["simulated_time_s"] == pytest.approx(m["simulated_time_s"], abs=1e-9)
-        if not m["iterations"]:
-            continue
-        assert b["final_feature_error"] == pytest.approx(m["final_feature_error"], rel=1e-9, abs=1e-12), (case, seed)
-        if m["convergence_time_s"] is None:
-            assert b["convergence_time_s"] is None
-        else:
-            assert b["convergence_time_s"] == pytest.approx(m["convergence_time_s"], abs=1e-9)
+        assert (b["status"], b["iterations"], b["status_detail"]) == (m["status"], m["iterations"],
+                                                                      m["status_detail"]), (case, seed)
+        assert_same_metrics(b, m, (case, seed))
     expected = {"no_noise": "converged", "pixel_noise": "converged", "noise_L_star": "converged", "mounted": "converged",
                 "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision"}[case]
     assert expected in statuses  # the case exercises the stop it is named for
@@ -67,7 +82,7 @@ def test_noise_streams_differ_per_seed():
     noisy = run_batch(medvs.load(IBVS4, set=CASES["pixel_noise"]), SEEDS[:6])
     assert len(set(noisy.iterations.tolist())) > 1
     clean = run_batch(medvs.load(IBVS4), SEEDS[:3])
-    assert len(set(clean.final_feature_error.tolist())) == 1
+    assert len(set(clean.values["final_feature_error"].tolist())) == 1
 
 
 @pytest.mark.parametrize("over, reason", [
@@ -101,7 +116,7 @@ def test_every_run_stops_once():
     dt = 1 / 30
     for i in range(6):
         assert r.stop_tick[i] == r.iterations[i]  # every tick logs, the stopping one of a lost target excepted
-        assert math.isclose(r.simulated_time_s[i], (r.iterations[i] - 1) * dt, abs_tol=1e-12)
+        assert math.isclose(r.values["simulated_time_s"][i], (r.iterations[i] - 1) * dt, abs_tol=1e-12)
 
 
 def test_pinv_step_is_the_pseudo_inverse():
@@ -125,3 +140,24 @@ def test_pinv_step_is_the_pseudo_inverse():
         assert np.allclose(x[i], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
         true_cond = np.inf if sv[i, -1] == 0 else conds[i]
         assert (kappa[i] > 3e4) == (true_cond > 3e4), i
+
+
+def test_logged_cond_is_exact_where_it_may_be_the_largest():
+    """cond(Ĵ) logged by the engine: 0 only where Weyl's bound proves it below the run's largest so far, exact
+    (to 1e-9) elsewhere, so that the run's max is numpy's SVD's max."""
+    import numpy as np
+
+    from medvs.batch.engine import _LoggedCond
+
+    rng = np.random.default_rng(2)
+    J0 = rng.normal(size=(5, 8, 6))
+    log, true = _LoggedCond(5, (8, 6)), []
+    runs = np.arange(5)
+    for k in range(30):  # a slow drift, then a jump at tick 20
+        J = J0 + 1e-3 * k * rng.normal(size=J0.shape) + (0.5 if k == 20 else 0.0) * rng.normal(size=J0.shape)
+        sv = np.linalg.svd(J, compute_uv=False)
+        c = sv[:, 0] / sv[:, 5]
+        true.append(c)
+        got = log(runs, J, c * 1.5, np.ones(5, bool))  # given an upper bound only
+        assert np.all((got == 0) | np.isclose(got, c, rtol=1e-9, atol=0))
+    assert np.allclose(log.best, np.max(true, axis=0), rtol=1e-9, atol=0)

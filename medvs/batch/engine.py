@@ -16,14 +16,19 @@ import numpy as np
 
 from ..geometry import inverse
 from ..robot.ideal import IdealRobot
-from ..sim.build import _stream, build, component_rng
-from ..sim.guard import _inside
+from ..feature.camera.point import lost_point
+from ..metrics.summary import run_metrics, steady_start
+from ..sim import stops
+from ..sim.build import build, component_rng, stream_name
+from ..sim.guard import collision, inside
 from ..sim.world import WORLD
 
 __all__ = ["BatchResult", "batch_support", "run_batch", "exp_twists", "point_interactions"]
 
-#: Runs advanced together: the pre-drawn pixel noise of a chunk is runs × ticks × markers × 16 B.
+#: Runs advanced together at most; fewer for long runs, whose logs of a chunk stay under :data:`LOG_BYTES`.
 CHUNK = 1000
+#: Bytes of a chunk's logs (per run and tick: cTo, position, u, W u, ‖e‖, cond(Ĵ), the pre-drawn noise).
+LOG_BYTES = 64e6
 
 
 @dataclass
@@ -35,48 +40,73 @@ class BatchResult:
     seeds : ndarray of int, shape (N,)
     status : ndarray of str, shape (N,)
         converged, completed, diverged, target_lost, singular or collision.
+    status_detail : ndarray of str, shape (N,)
+        The loop's line for it (:mod:`medvs.sim.stops`).
     iterations : ndarray of int, shape (N,)
         Logged control ticks (the one-by-one metrics' ``iterations``).
     stop_tick : ndarray of int, shape (N,)
         The control tick at which the run stopped (the number of ticks for a completed run).
-    final_feature_error : ndarray, shape (N,)
-        ‖e‖ of the last logged tick; NaN for a run that logged none.
-    convergence_time_s : ndarray, shape (N,)
-        Time of the converged tick (s); NaN unless converged.
-    simulated_time_s : ndarray, shape (N,)
-        Time of the last logged tick (s), 0 for a run that logged none.
+    values : dict of str to ndarray, shape (N,)
+        :func:`medvs.metrics.summary.run_metrics` of every run, NaN where a metric has no value (all of
+        them but ``simulated_time_s`` for a run that logged no tick).
+    steady_after : float
+        The tracking window's start (s).
+    controller_info : dict
+        The law's facts (the same for every run).
+    wall_time_s : float
+        The batch's time over its runs (s a run).
     """
 
     seeds: np.ndarray
     status: np.ndarray
+    status_detail: np.ndarray
     iterations: np.ndarray
     stop_tick: np.ndarray
-    final_feature_error: np.ndarray
-    convergence_time_s: np.ndarray
-    simulated_time_s: np.ndarray
+    values: dict
+    steady_after: float
+    controller_info: dict
+    wall_time_s: float = 0.0
 
     def metrics(self, i: int) -> dict:
-        """Run ``i``'s values under the one-by-one metrics' names (None where they give None).
+        """Run ``i``'s metrics, as ``medvs.load(...).run().metrics`` gives them with its seed.
 
         Examples
         --------
         >>> import medvs
         >>> r = run_batch(medvs.load("scenarios/ibvs_4points.yaml", set={"run.duration": 0.1}), [3])
-        >>> m = r.metrics(0); m["status"], m["iterations"]
-        ('completed', 4)
+        >>> m = r.metrics(0); m["status"], m["iterations"], m["status_detail"]
+        ('completed', 4, 'reached the end of the duration')
         """
-        conv = self.convergence_time_s[i]
-        out = {"status": str(self.status[i]), "iterations": int(self.iterations[i]),
-               "simulated_time_s": float(self.simulated_time_s[i])}
-        if self.iterations[i]:
-            out["final_feature_error"] = float(self.final_feature_error[i])
-            out["convergence_time_s"] = None if np.isnan(conv) else float(conv)
+        from ..metrics.summary import SUMMARY_KEYS, TRACKING_KEYS, metrics_row
+        from ..version import __version__
+
+        row = metrics_row(self.values, i, self.steady_after)
+        k = int(self.iterations[i])
+        out = {"status": str(self.status[i]), "status_detail": str(self.status_detail[i]), "iterations": k,
+               "simulated_time_s": row["simulated_time_s"] if k else 0.0}
+        if k:
+            out.update((key, row[key]) for key in SUMMARY_KEYS)
+            out["controller_info"] = dict(self.controller_info)
+            out.update((key, row[key]) for key in TRACKING_KEYS)
+        out.update(seed=int(self.seeds[i]), wall_time_s=round(self.wall_time_s, 3), medvs_version=__version__)
         return out
+
+    def columns(self) -> dict:
+        """Every run's scalar metrics as columns (N,): status, status_detail, iterations and the numbers of
+        :attr:`values`, NaN where :meth:`metrics` has None or no key."""
+        cols = {"status": self.status, "status_detail": self.status_detail, "iterations": self.iterations}
+        cols.update((k, v) for k, v in self.values.items() if k != "steady_window_end")
+        return cols
 
     @classmethod
     def concat(cls, parts):
         """One result of consecutive chunks' results."""
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__))
+        first = parts[0]
+        arrays = {f: np.concatenate([getattr(p, f) for p in parts])
+                  for f in ("seeds", "status", "status_detail", "iterations", "stop_tick")}
+        values = {k: np.concatenate([p.values[k] for p in parts]) for k in first.values}
+        return cls(**arrays, values=values, steady_after=first.steady_after, controller_info=first.controller_info,
+                   wall_time_s=float(np.mean([p.wall_time_s for p in parts])))
 
 
 def _model_reason(scn):
@@ -271,6 +301,41 @@ def _pinv_step(J, c, rank_tol, max_cond):
     return x, cond
 
 
+class _LoggedCond:
+    """cond(Ĵ) for the log, exact wherever it may be its run's largest (``max_cond_J``), without an SVD a tick.
+
+    :func:`_pinv_step` gives only an upper bound ``κ_F`` on its fast runs. By Weyl's inequality each
+    singular value of Ĵ moves by at most ``δ = ‖Ĵ − Ĵ_a‖_F`` from those of the run's anchor Ĵ_a (the
+    last Ĵ whose SVD was taken), so ``cond(Ĵ) ≤ (σ₁(Ĵ_a) + δ) / (σ₆(Ĵ_a) − δ)``. Where that bound
+    is at most the run's largest exact cond(Ĵ) so far, the tick cannot raise it and 0 is logged;
+    elsewhere the eigenvalues of ĴᵀĴ give it (``√(λ₁/λ₆)``, half LAPACK's time of an SVD of Ĵ; their
+    relative error ≈ cond² × 1e-16 ≤ 1e-10, as the bound runs have cond(Ĵ) ≤ FAST_COND), and Ĵ becomes
+    the anchor.
+    """
+
+    def __init__(self, N, shape):
+        self.J, self.s1, self.s6, self.best = np.zeros((N, *shape)), np.zeros(N), np.zeros(N), np.zeros(N)
+
+    def __call__(self, runs, J, cond, bound):
+        """The logged cond(Ĵ) of ``runs`` (indices), their Ĵ (n, m, 6), ``cond`` (n,) exact but where ``bound``."""
+        out = cond.copy()
+        if bound.any():
+            d = np.linalg.norm((J - self.J[runs]).reshape(len(runs), -1), axis=1)
+            low = self.s6[runs] - d
+            ub = (self.s1[runs] + d) / np.where(low > 0, low, np.nan)
+            need = bound & ~(ub <= self.best[runs])  # a NaN bound (no anchor yet) needs the SVD too
+            out[bound & ~need] = 0.0
+            i = np.flatnonzero(need)
+            if len(i):
+                Ji = J[i]
+                lam = np.linalg.eigvalsh(np.swapaxes(Ji, 1, 2) @ Ji)  # ascending
+                r = runs[i]
+                self.J[r], self.s1[r], self.s6[r] = Ji, np.sqrt(lam[:, -1]), np.sqrt(lam[:, 0])
+                out[i] = np.sqrt(lam[:, -1] / lam[:, 0])
+        self.best[runs] = np.maximum(self.best[runs], out)
+        return out
+
+
 class _Plan:
     """What the runs share, read once from a simulation built as the scenario says."""
 
@@ -287,18 +352,24 @@ class _Plan:
         self.f_hat, self.c_hat = np.array([hat.fx, hat.fy]), np.array([hat.cx, hat.cy])
         self.points = d.modality.phantom.points
         self.idx = d.stack.features[0].idx
+        self.markers = d.stack.features[0].params.markers
         self.s_star, self.L_star = sim.s_star, sim.L_star
         world = sim.world
         # None for an identity (a camera at the effector, its W): the product by it is x itself, skipped.
         self.eTc, self.W = (None if np.array_equal(T, np.eye(len(T))) else T
                             for T in (world.devices[d.name].T, world.W_hat(d.name)))
         self.wTo = world.phantom_pose(0.0)
-        self.still_at_origin = world._still_at_origin
+        self.still_at_origin = world.still_at_origin
         self.wTe0 = sim.robot.wTe.copy()
+        self.device, self.look_axis = d.name, d.modality.look_axis
+        self.cdTo, self.steady_after = sim.scenario.desired.cMo.T(), steady_start(sim.scenario)
+        delay, dynamics = sim.believed()  # the law reset as the loop resets it, for its facts
+        sim.controller.reset(sim.dt, delay, sim.stack.dim, sim.robot.ndof, dynamics)
+        self.controller_info = sim.controller.info()
         self.dt, self.spec, self.ctrl = sim.dt, sim.scenario.run, sim.controller
         self.n = int(np.floor(self.spec.duration / self.dt + 1e-9)) + 1
         self.guard = sim.guard if sim.guard is not None and sim.guard.devices else None
-        self.boxes = np.array([np.array(sol.box).T for sol in self.guard._closed]) if self.guard else None
+        self.boxes = np.array([np.array(sol.box).T for sol in self.guard.closed]) if self.guard else None
         surfaces = d.modality.phantom.surfaces()
         # Above every mesh, a segment from the camera to a marker (both over the meshes' top) hits none.
         self.z_top = max((m.bounds[1, 2] for m, _ in surfaces), default=-np.inf)
@@ -309,7 +380,7 @@ def _stream_name(scn, sim):
     from ..scenario.layout import layout
 
     (d,) = sim.devices.values()
-    return _stream(layout(scn, "<scenario>"), d.name, "device")
+    return stream_name(layout(scn, "<scenario>"), d.name, "device")
 
 
 def run_batch(scn, seeds) -> BatchResult:
@@ -345,10 +416,15 @@ def run_batch(scn, seeds) -> BatchResult:
     plan = _Plan(sim)
     plan.stream = _stream_name(getattr(scn, "model", scn), sim)
     seeds = np.asarray(seeds, dtype=int)
-    return BatchResult.concat([_run_chunk(plan, seeds[i:i + CHUNK]) for i in range(0, max(len(seeds), 1), CHUNK)])
+    row_bytes = 128 + 24 + 2 * 48 + 16 + 16 * len(plan.points)
+    chunk = int(max(1, min(CHUNK, LOG_BYTES // (plan.n * row_bytes))))
+    return BatchResult.concat([_run_chunk(plan, seeds[i:i + chunk]) for i in range(0, max(len(seeds), 1), chunk)])
 
 
 def _run_chunk(plan, seeds) -> BatchResult:
+    import time
+
+    t_start = time.perf_counter()
     N, M, n, dt, spec = len(seeds), len(plan.points), plan.n, plan.dt, plan.spec
     # Each run's pixel noise, drawn as the one-by-one endoscope draws it: one (M, 2) block a tick, in order.
     noise = None
@@ -357,25 +433,32 @@ def _run_chunk(plan, seeds) -> BatchResult:
                          axis=1)  # (ticks, runs, M, 2): a tick's block is contiguous
     wTe = np.repeat(plan.wTe0[None], N, axis=0)
     status = np.full(N, "completed", dtype=object)
+    detail = np.full(N, stops.END, dtype=object)
     stop = np.full(N, n)
     iters = np.zeros(N, dtype=int)
-    last_e, last_t = np.full(N, np.nan), np.zeros(N)
-    conv = np.full(N, np.nan)
     e0 = np.full(N, np.nan)
-    active = np.arange(N)
-    lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl._rank_tol
+    # The logs (row k: tick k): what the metrics read of each run's rows, as the one-by-one Log holds them.
+    log_e, log_cond = np.zeros((N, n)), np.zeros((N, n))
+    log_u, log_v, log_pos = np.zeros((N, n, 6)), np.zeros((N, n, 6)), np.zeros((N, n, 3))
+    log_cTo, axis0 = np.zeros((N, n, 4, 4)), np.zeros((N, 3))
+    active, exact = np.arange(N), None
+    lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
     mode = plan.ctrl.params.interaction
     idx = plan.idx
     R_o, t_o = plan.wTo[:3, :3], plan.wTo[:3, 3]
 
-    def end(runs, why, k):
+    def end(runs, why, k, details):
         status[runs], stop[runs] = why, k
+        detail[runs] = details
 
-    def drop(hit, why, k, *arrays):
-        """End the runs ``hit`` (a mask over the active ones) with ``why``: the active runs left and their arrays."""
+    def drop(hit, why, k, *arrays, details=None):
+        """End the runs ``hit`` (a mask over the active ones) with ``why`` and their ``details`` (one string, or
+        one a run of ``hit``): the active runs left and their arrays."""
         if not hit.any():
             return (active, *arrays)
-        end(active[hit], why, k)
+        if details is None:  # a lost feature: the run's first marker not visible, named as the point feature does
+            details = [stops.at(str(lost_point(plan.markers, visible[i, idx])), k * dt) for i in np.flatnonzero(hit)]
+        end(active[hit], why, k, details)
         return (active[~hit], *(a[~hit] for a in arrays))
 
     with np.errstate(all="ignore"):
@@ -383,8 +466,10 @@ def _run_chunk(plan, seeds) -> BatchResult:
             if not len(active):
                 break
             t = k * dt
+            every = len(active) == N  # all runs going: slices, not fancy-indexed copies
+            at = slice(None) if every else active
             # All runs going: the arrays themselves, not fancy-indexed copies (wTe is rebound, never written, then).
-            wTc = wTe if len(active) == N else wTe[active]
+            wTc = wTe if every else wTe[active]
             if plan.eTc is not None:
                 wTc = wTc @ plan.eTc
             cTo = inverse(wTc) if plan.still_at_origin else inverse(wTc) @ plan.wTo
@@ -393,11 +478,18 @@ def _run_chunk(plan, seeds) -> BatchResult:
                 # The guard's own test, for the runs whose camera is in a closed mesh's bounding box.
                 near = np.flatnonzero(((p[:, None] >= plan.boxes[:, 0]) & (p[:, None] <= plan.boxes[:, 1]))
                                       .all(axis=2).any(axis=1))
+                solids = {i: inside(plan.guard.closed, p[i]) for i in near}
                 hit = np.zeros(len(active), bool)
-                hit[near] = [_inside(plan.guard._closed, p[i]) is not None for i in near]
-                active, wTc, cTo, p = drop(hit, "collision", k, wTc, cTo, p)
+                hit[near] = [solids[i] is not None for i in near]
+                details = [stops.at(collision(plan.device, solids[i]).detail, t) for i in np.flatnonzero(hit)]
+                active, wTc, cTo, p = drop(hit, "collision", k, wTc, cTo, p, details=details)
                 if not len(active):
                     break
+                every, at = len(active) == N, slice(None) if len(active) == N else active
+            # Logged now for every run left: the rows of a run that stops before its command are never read.
+            log_cTo[at, k], log_pos[at, k] = cTo, wTc[:, :3, 3]
+            if k == 0:
+                axis0[at] = wTc[:, :3, plan.look_axis]
             R, tv = cTo[:, :3, :3], cTo[:, :3, 3]
             Xc = plan.points @ np.swapaxes(R, 1, 2) + tv[:, None, :]
             Z = Xc[..., 2]
@@ -423,29 +515,42 @@ def _run_chunk(plan, seeds) -> BatchResult:
             Lh = L if mode == "current" else plan.L_star if mode == "desired" else 0.5 * (L + plan.L_star)
             J = np.broadcast_to(Lh if plan.W is None else Lh @ plan.W, L.shape)  # L* is one (2P, 6) for all runs
             x, cond = _pinv_step(J, lam * e, rank_tol, spec.max_cond)
+            if exact is None:
+                exact = _LoggedCond(N, J.shape[1:])
+            # κ under both thresholds: the normal equations' bound (or an exact cond(Ĵ) as small, checked again)
+            logged = exact(active, J, cond, (cond <= min(FAST_COND, spec.max_cond)) & (J.shape[1] >= 6))
             u = -x
             enorm = np.sqrt(np.einsum("ni,ni->n", e, e))
             pos = wTc[:, :3, 3]
             bad = ~(np.isfinite(enorm) & np.isfinite(np.einsum("ni,ni->n", u, u))
                     & np.isfinite(np.einsum("ni,ni->n", pos, pos)))
-            active, u, enorm, cond = drop(bad, "diverged", k, u, enorm, cond)
-            iters[active] += 1
-            last_e[active], last_t[active] = enorm, t
+            active, u, enorm, cond, logged = drop(bad, "diverged", k, u, enorm, cond, logged,
+                                                  details=stops.non_finite(t))
+            at = slice(None) if len(active) == N else active
+            iters[at] += 1
+            log_e[at, k], log_cond[at, k], log_u[at, k] = enorm, logged, u
+            log_v[at, k] = u if plan.W is None else u @ plan.W.T
             first = np.isnan(e0[active])
             e0[active[first]] = np.maximum(enorm[first], spec.divergence_floor)
-            checks = ((cond > spec.max_cond, "singular"),
-                      (enorm < spec.stop_error, "converged"),
-                      (enorm > spec.divergence_factor * e0[active], "diverged"))
+            checks = ((cond > spec.max_cond, "singular", lambda i: stops.singular(cond[i], spec.max_cond, t)),
+                      (enorm < spec.stop_error, "converged", lambda i: stops.converged(enorm[i], spec.stop_error, t)),
+                      (enorm > spec.divergence_factor * e0[active], "diverged",
+                       lambda i: stops.grew(enorm[i], spec.divergence_factor, e0[active[i]], t)))
             done = np.zeros(len(active), bool)
-            for hit, why in checks:
+            for hit, why, say in checks:
                 hit = hit & ~done
-                end(active[hit], why, k)
-                if why == "converged":
-                    conv[active[hit]] = t
+                if hit.any():
+                    end(active[hit], why, k, [say(i) for i in np.flatnonzero(hit)])
                 done |= hit
             active, u = active[~done], u[~done]
             if len(active) == N:
                 wTe = wTe @ exp_twists(u, dt)
             else:
                 wTe[active] = wTe[active] @ exp_twists(u, dt)
-    return BatchResult(seeds, status, iters, stop, last_e, conv, last_t)
+        some = iters > 0
+        values = run_metrics(np.arange(n)[None] * dt, np.maximum(iters, 1), log_e, log_pos, axis0, log_v, log_u,
+                             log_cond, log_cTo, status == "converged", plan.cdTo, plan.steady_after)
+    for key, v in values.items():
+        v[~some] = 0.0 if key == "simulated_time_s" else np.nan
+    return BatchResult(np.asarray(seeds), status, detail, iters, stop, values, plan.steady_after,
+                       plan.controller_info, (time.perf_counter() - t_start) / max(N, 1))

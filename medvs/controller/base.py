@@ -217,6 +217,11 @@ class Controller:
         self._rank_tol = 1e-10
         self.dt, self.delay, self.dim, self.ndof, self.dynamics = 1.0, 0, 0, 0, None
 
+    @property
+    def rank_tol(self) -> float:
+        """Singular values under ``rank_tol`` × the largest are dropped by :meth:`apply_inverse` (the rank)."""
+        return self._rank_tol
+
     @classmethod
     def prepare(cls):
         """Import heavy dependencies once per process, before runs start (default: none).

@@ -7,7 +7,8 @@ import numpy as np
 
 from ..geometry import inverse
 
-__all__ = ["summarize", "pose_error", "settling_time", "run_task", "error_by_unit", "TASKS"]
+__all__ = ["summarize", "pose_error", "pose_errors", "settling_time", "run_metrics", "metrics_row", "steady_start",
+           "run_task", "error_by_unit", "TASKS", "SUMMARY_KEYS", "TRACKING_KEYS"]
 
 
 def pose_error(cTo, cdTo):
@@ -43,11 +44,22 @@ def settling_time(t, y, fraction=0.02):
     """
     if len(y) == 0:
         return None
-    above = np.nonzero(y > fraction * y[0])[0]
-    if len(above) == 0:
-        return float(t[0])
-    k = above[-1] + 1
-    return float(t[k]) if k < len(t) else None
+    y = np.asarray(y, dtype=float)[None]
+    return _float(_time_below(np.asarray(t, dtype=float)[None], y, np.ones(y.shape, bool), fraction * y[:, 0])[0])
+
+
+def _time_below(t, y, valid, threshold):
+    """Per run, the first logged time after which ``y`` stays ≤ ``threshold``; NaN if it never does.
+
+    ``t, y, valid`` are (N, T) (``valid``: the run's logged rows), ``threshold`` is (N,). A run never
+    above it settles at its first time; one above it at its last row never settles.
+    """
+    above = (y > threshold[:, None]) & valid
+    T = y.shape[1]
+    k = T - np.argmax(above[:, ::-1], axis=1)  # one past the last row above
+    n = valid.sum(axis=1)
+    rows = np.arange(len(y))
+    return np.where(~above.any(axis=1), t[:, 0], np.where(k < n, t[rows, np.minimum(k, T - 1)], np.nan))
 
 
 def pose_errors(cTo, cdTo):
@@ -74,39 +86,6 @@ def pose_errors(cTo, cdTo):
 TRACKING_KEYS = ("steady_window_s", "tracking_rms_error", "tracking_max_error", "tracking_rms_error_mm",
                  "tracking_max_error_mm", "tracking_settling_time_s", "control_effort_rms",
                  "rms_linear_velocity_mm_s", "rms_angular_velocity_deg_s")
-
-
-def tracking_metrics(log, cdTo, steady_after):
-    """Tracking quality over the steady window ``t ≥ steady_after``.
-
-    Returns
-    -------
-    dict
-        RMS and max of ‖e‖ (feature units) and of the 3D error ‖c*t_c‖ (mm),
-        RMS control effort, and the settling time: the first time after which
-        ‖e‖ stays below ``max(2 % of its peak, 1.2 × its steady-window maximum)``,
-        i.e. inside the envelope of the steady (possibly periodic) error.
-    """
-    w = log.t >= steady_after - 1e-9
-    if not w.any():  # the run ended before the window: same keys, no values
-        return dict.fromkeys(TRACKING_KEYS)
-    err_m, _ = pose_errors(log.cTo, cdTo)
-    rms = float(math.sqrt(np.mean(log.enorm[w] ** 2)))
-    threshold = max(0.02 * float(log.enorm.max()), 1.2 * float(log.enorm[w].max()))
-    above = np.nonzero(log.enorm > threshold)[0]
-    settle = float(log.t[0]) if len(above) == 0 else (float(log.t[above[-1] + 1]) if above[-1] + 1 < len(log.t)
-                                                       else None)
-    return {
-        "steady_window_s": [float(steady_after), float(log.t[-1])],
-        "tracking_rms_error": rms,
-        "tracking_max_error": float(log.enorm[w].max()),
-        "tracking_rms_error_mm": float(math.sqrt(np.mean(err_m[w] ** 2))) * 1e3,
-        "tracking_max_error_mm": float(err_m[w].max()) * 1e3,
-        "tracking_settling_time_s": settle,
-        "control_effort_rms": float(math.sqrt(np.mean(np.sum(log.u[w] ** 2, axis=1)))),
-        "rms_linear_velocity_mm_s": float(math.sqrt(np.mean(np.sum(log.v[w, :3] ** 2, axis=1)))) * 1e3,
-        "rms_angular_velocity_deg_s": math.degrees(math.sqrt(np.mean(np.sum(log.v[w, 3:] ** 2, axis=1)))),
-    }
 
 
 #: The kinds of task a run does (docs/results.md#the-terminal-summary).
@@ -197,11 +176,6 @@ def error_by_unit(log):
     return out
 
 
-def _finite(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
 def summarize(log, *, scenario, controller, robot, look_axis) -> dict:
     """Metrics of a finished run.
 
@@ -229,45 +203,158 @@ def summarize(log, *, scenario, controller, robot, look_axis) -> dict:
         return _summarize(log, scenario, controller, robot, look_axis)
 
 
+#: the metrics of :func:`run_metrics` before ``controller_info``, in metrics.json's order
+SUMMARY_KEYS = ("convergence_time_s", "settling_time_s", "initial_feature_error", "final_feature_error",
+                "rms_feature_error", "final_pose_error_mm", "final_pose_error_deg", "device_path_length_mm",
+                "device_straight_line_mm", "path_ratio", "max_retreat_mm", "max_linear_velocity_mm_s",
+                "max_angular_velocity_deg_s", "max_cond_J")
+
+
+def _masked(x, mask, how):
+    """``how`` (np.sum or np.max) of (N, T) ``x`` over each run's ``mask``ed rows."""
+    return how(np.where(mask, x, 0.0 if how is np.sum else -np.inf), axis=1)
+
+
+def run_metrics(t, n, enorm, pos, axis0, v, u, cond, cTo, converged, cdTo, steady_after):
+    """The numeric metrics of N runs at once, each of its own length: arrays (N,), NaN where a run's metric is None.
+
+    One implementation for both engines: :func:`summarize` calls it with N = 1, the batched
+    engine (:mod:`medvs.batch`) with its runs. Each run ``i`` logged ``n[i] ≥ 1`` rows; the rows past
+    them are ignored whatever they hold.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N, T) or (1, T)
+        Time of each logged row (s).
+    n : ndarray of int, shape (N,)
+    enorm, cond : ndarray, shape (N, T)
+        ‖e‖ and cond(Ĵ) of each row.
+    pos : ndarray, shape (N, T, 3)
+        The reference device's position in the world (m).
+    axis0 : ndarray, shape (N, 3)
+        Its viewing axis at the first row, in the world.
+    v, u : ndarray, shape (N, T, 6) and (N, T, ndof)
+        The device's velocity ``W u`` and the command.
+    cTo : ndarray, shape (N, T, 4, 4)
+        The phantom's true pose in the device frame.
+    converged : ndarray of bool, shape (N,)
+    cdTo : ndarray, shape (4, 4)
+        ``desired.cMo``.
+    steady_after : float
+        Start of the tracking window (s).
+
+    Returns
+    -------
+    dict of str to ndarray, shape (N,)
+        ``simulated_time_s``, :data:`SUMMARY_KEYS`, ``steady_window_end`` and :data:`TRACKING_KEYS`
+        but ``steady_window_s``.
+
+    Examples
+    --------
+    >>> t = np.array([[0.0, 0.1, 0.2]]); e = np.array([[1.0, 0.5, 0.0], [2.0, 1.0, 9.0]])
+    >>> T = np.broadcast_to(np.eye(4), (2, 3, 4, 4))
+    >>> m = run_metrics(t, np.array([3, 2]), e, np.zeros((2, 3, 3)), np.zeros((2, 3)), np.zeros((2, 3, 6)),
+    ...                 np.zeros((2, 3, 6)), np.ones((2, 3)), T, np.array([True, False]), np.eye(4), 0.0)
+    >>> m["final_feature_error"].tolist(), m["convergence_time_s"].tolist(), m["settling_time_s"].tolist()
+    ([0.0, 1.0], [0.2, nan], [0.2, nan])
+    """
+    N, T = enorm.shape
+    t = np.broadcast_to(t, (N, T))
+    rows, last = np.arange(N), n - 1
+    valid = np.arange(T) < n[:, None]
+    t_last = t[rows, last]
+    terr, rerr = pose_errors(cTo[rows, last], cdTo[None])
+    path = _masked(np.linalg.norm(np.diff(pos, axis=1), axis=2), valid[:, 1:], np.sum)
+    straight = np.linalg.norm(pos[rows, last] - pos[:, 0], axis=1)
+    # Excursion along the initial viewing axis (a camera's optical axis, a probe's depth axis),
+    # positive when the device backs away.
+    retreat = _masked(-np.einsum("ntk,nk->nt", pos - pos[:, :1], axis0), valid, np.max)
+    e2 = enorm**2
+    out = {
+        "simulated_time_s": t_last,
+        "convergence_time_s": np.where(converged, t_last, np.nan),
+        "settling_time_s": _time_below(t, enorm, valid, 0.02 * enorm[:, 0]),
+        "initial_feature_error": enorm[:, 0],
+        "final_feature_error": enorm[rows, last],
+        "rms_feature_error": np.sqrt(_masked(e2, valid, np.sum) / n),
+        "final_pose_error_mm": terr * 1e3,
+        "final_pose_error_deg": np.degrees(rerr),
+        "device_path_length_mm": path * 1e3,
+        "device_straight_line_mm": straight * 1e3,
+        # A ratio to a near-zero straight line (pure rotation) says nothing.
+        "path_ratio": np.where(straight > 1e-3, path / np.where(straight > 1e-3, straight, 1.0), np.nan),
+        "max_retreat_mm": np.maximum(0.0, retreat) * 1e3,
+        "max_linear_velocity_mm_s": _masked(np.linalg.norm(v[..., :3], axis=2), valid, np.max) * 1e3,
+        "max_angular_velocity_deg_s": np.degrees(_masked(np.linalg.norm(v[..., 3:], axis=2), valid, np.max)),
+        "max_cond_J": _masked(cond, valid, np.max),
+    }
+    # Tracking quality over the steady window t ≥ steady_after: RMS and max of ‖e‖ (feature units) and of
+    # the 3D error ‖c*t_c‖ (mm), RMS control effort, and the settling time: the first time after which ‖e‖
+    # stays below max(2 % of its peak, 1.2 × its steady-window maximum), i.e. inside the envelope of the
+    # steady (possibly periodic) error. A run that ended before the window has no values.
+    w = (t >= steady_after - 1e-9) & valid
+    nw = w.sum(axis=1)
+    has = nw > 0
+    err_m = np.zeros((N, T))
+    err_m[w] = pose_errors(cTo[w], cdTo[None])[0]
+    emax_w = _masked(enorm, w, np.max)
+    threshold = np.maximum(0.02 * _masked(enorm, valid, np.max), 1.2 * emax_w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tracking = {
+            "steady_window_end": t_last,
+            "tracking_rms_error": np.sqrt(_masked(e2, w, np.sum) / nw),
+            "tracking_max_error": emax_w,
+            "tracking_rms_error_mm": np.sqrt(_masked(err_m**2, w, np.sum) / nw) * 1e3,
+            "tracking_max_error_mm": _masked(err_m, w, np.max) * 1e3,
+            "tracking_settling_time_s": _time_below(t, enorm, valid, threshold),
+            "control_effort_rms": np.sqrt(_masked(np.sum(u**2, axis=2), w, np.sum) / nw),
+            "rms_linear_velocity_mm_s": np.sqrt(_masked(np.sum(v[..., :3] ** 2, axis=2), w, np.sum) / nw) * 1e3,
+            "rms_angular_velocity_deg_s": np.degrees(np.sqrt(_masked(np.sum(v[..., 3:] ** 2, axis=2), w, np.sum)
+                                                             / nw)),
+        }
+    out.update({k: np.where(has, x, np.nan) for k, x in tracking.items()})
+    return out
+
+
+def _float(x):
+    """A metric's value: a float, or None for NaN or infinity (a metric without a value)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def metrics_row(m, i, steady_after) -> dict:
+    """Run ``i``'s metrics of :func:`run_metrics`' arrays ``m``, as :func:`summarize` writes them."""
+    row = {k: _float(x[i]) for k, x in m.items()}
+    if row["max_retreat_mm"] is not None:
+        row["max_retreat_mm"] = round(row["max_retreat_mm"], 9)  # no 1e-30 from rounding noise
+    end = row.pop("steady_window_end")
+    row["steady_window_s"] = None if row["tracking_max_error"] is None else [float(steady_after), end]
+    return row
+
+
+def steady_start(scenario) -> float:
+    """The start of the tracking window (s): ``run.steady_after``, by default half the duration."""
+    steady = scenario.run.steady_after
+    return 0.5 * scenario.run.duration if steady is None else steady
+
+
 def _summarize(log, scenario, controller, robot, look_axis) -> dict:
     k = log.n
     out = {"status": log.status, "status_detail": log.status_detail, "iterations": int(k),
            "simulated_time_s": float(log.t[-1]) if k else 0.0}
     if k == 0:
         return out
-    cdTo = scenario.desired.cMo.T()
-    terr, rerr = pose_error(log.cTo[-1], cdTo)
-    pos = log.wTc[:, :3, 3]
-    path = float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1)))
-    straight = float(np.linalg.norm(pos[-1] - pos[0]))
-    lin = np.linalg.norm(log.v[:, :3], axis=1)
-    ang = np.linalg.norm(log.v[:, 3:], axis=1)
-    # Excursion along the initial viewing axis (a camera's optical axis, a probe's depth axis),
-    # positive when the device backs away.
-    axis0 = log.wTc[0, :3, look_axis]
-    retreat = float(np.max(-(pos - pos[0]) @ axis0))
-    out.update({
-        "convergence_time_s": float(log.t[-1]) if log.status == "converged" else None,
-        "settling_time_s": settling_time(log.t, log.enorm),
-        "initial_feature_error": float(log.enorm[0]),
-        "final_feature_error": float(log.enorm[-1]),
-        "rms_feature_error": float(math.sqrt(np.mean(log.enorm**2))),
-        "final_pose_error_mm": terr * 1e3,
-        "final_pose_error_deg": math.degrees(rerr),
-        "device_path_length_mm": path * 1e3,
-        "device_straight_line_mm": straight * 1e3,
-        # A ratio to a near-zero straight line (pure rotation) says nothing.
-        "path_ratio": _finite(path / straight) if straight > 1e-3 else None,
-        "max_retreat_mm": round(max(0.0, retreat) * 1e3, 9),  # no 1e-30 from rounding noise
-        "max_linear_velocity_mm_s": float(lin.max()) * 1e3,
-        "max_angular_velocity_deg_s": math.degrees(float(ang.max())),
-        "max_cond_J": _finite(log.cond.max()),
-    })
+    cdTo, steady = scenario.desired.cMo.T(), steady_start(scenario)
+    wTc = log.wTc[:k]
+    m = run_metrics(log.t[None, :k], np.array([k]), log.enorm[None, :k], wTc[None, :, :3, 3],
+                    wTc[None, 0, :3, look_axis], log.v[None, :k], log.u[None, :k], log.cond[None, :k],
+                    log.cTo[None, :k], np.array([log.status == "converged"]), cdTo, steady)
+    row = metrics_row(m, 0, steady)
+    out.update((key, row[key]) for key in SUMMARY_KEYS)
     out["controller_info"] = controller.info()
     robot_info = robot.info()
     if robot_info:  # a robot's own facts: a needle's insertion depth and spins
         out["robot_info"] = robot_info
-    out.update(robot.metrics(log.cTo[-1], cdTo))  # a needle's targeting error
-    steady = scenario.run.steady_after
-    out.update(tracking_metrics(log, cdTo, 0.5 * scenario.run.duration if steady is None else steady))
+    out.update(robot.metrics(log.cTo[k - 1], cdTo))  # a needle's targeting error
+    out.update((key, row[key]) for key in TRACKING_KEYS)
     return out

@@ -20,7 +20,7 @@ from .guard import TissueGuard
 from .jacobian import JacobianEstimator, estimate_jacobian
 from .world import Mounted, World
 
-__all__ = ["Simulation", "DeviceRun", "build", "component_rng"]
+__all__ = ["Simulation", "DeviceRun", "build", "component_rng", "stream_name"]
 
 
 def component_rng(seed: int, name: str) -> np.random.Generator:
@@ -124,9 +124,13 @@ class Simulation:
         return self.world.robots[self.layout.robot].velocity_loop
 
 
-def _stream(lay, name, role):
-    """Random-stream name of a device (``role`` "device" or "teach"): the one-device form keeps its own."""
+def stream_name(lay, name, role):
+    """Random-stream name of a device (``role`` "device" or "teach") of layout ``lay``: the one-device form
+    keeps its own (:func:`component_rng` draws from it)."""
     return role if name == SHORTHAND_DEVICE and len(lay.devices) == 1 else f"{role}.{name}"
+
+
+_stream = stream_name  # the name callers used before it was public
 
 
 def _check_controller(scn, robot, devices, stack, file):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from ..errors import ConfigError, StopRun
 
-__all__ = ["TissueGuard"]
+__all__ = ["TissueGuard", "inside", "collision"]
 
 
 class TissueGuard:
@@ -60,6 +60,12 @@ class TissueGuard:
         self.devices = list(solid_devices) if self._closed else []
 
     @property
+    def closed(self) -> list:
+        """The phantom's closed meshes, which a solid device may not enter (each with its ``box``: its bounds
+        ((x0, x1), (y0, y1), (z0, z1)) in the phantom frame, m)."""
+        return self._closed
+
+    @property
     def active(self) -> bool:
         """Whether there is anything to check."""
         return bool(self.tips or self.devices)
@@ -76,13 +82,13 @@ class TissueGuard:
         """
         R, t = wTo[:3, :3], wTo[:3, 3]
         for name in self.tips:
-            hit = _inside(self._forbidden, (world.robots[name].wTe[:3, 3] - t) @ R)
+            hit = inside(self._forbidden, (world.robots[name].wTe[:3, 3] - t) @ R)
             if hit is not None:
                 raise StopRun("obstacle_hit", f"the {name} tip entered {hit.tissue} (mesh {hit.name})")
         for name in self.devices:
-            hit = _inside(self._closed, (world.device_pose(name)[:3, 3] - t) @ R)
+            hit = inside(self._closed, (world.device_pose(name)[:3, 3] - t) @ R)
             if hit is not None:
-                raise StopRun("collision", f"device {name} entered the tissue {hit.tissue} (mesh {hit.name})")
+                raise collision(name, hit)
 
 
 class _Solid:
@@ -93,7 +99,12 @@ class _Solid:
         self.box = tuple(zip(*mesh.bounds.tolist()))   # ((x0, x1), (y0, y1), (z0, z1))
 
 
-def _inside(solids, p):
+def collision(name, solid) -> StopRun:
+    """The stop of device ``name`` entering ``solid`` (one of :attr:`TissueGuard.closed`)."""
+    return StopRun("collision", f"device {name} entered the tissue {solid.tissue} (mesh {solid.name})")
+
+
+def inside(solids, p):
     """The first of ``solids`` whose closed mesh holds point ``p`` (phantom frame, m), else None."""
     (x, y, z) = q = p.tolist()           # plain floats: the box test runs every tick, numpy's costs µs
     for s in solids:
@@ -101,3 +112,6 @@ def _inside(solids, p):
         if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1 and s.mesh.trimesh().contains([q])[0]:
             return s
     return None
+
+
+_inside = inside  # the name callers used before it was public

@@ -9,6 +9,7 @@ import numpy as np
 from ..controller.base import Controller, TaskLawParams, TaskState
 from ..errors import FeatureLost, StopRun, describe
 from ..geometry import inverse
+from . import stops
 from .acquire import acquire
 from .log import Log
 
@@ -144,7 +145,7 @@ class Loop:
         # Commands of the last ticks, to know what motion separates two measurements (Broyden).
         self.recent_u = deque(maxlen=refc.delay + refc.every + 1)
         self.e0 = None
-        self.status, self.detail = "completed", "reached the end of the duration"
+        self.status, self.detail = "completed", stops.END
         self.every = max(1, self.n // 20)
         self.zero = np.zeros(robot.ndof)
         self.stale = True  # a device delivered since the task's s, e, L were assembled
@@ -186,10 +187,10 @@ class Loop:
         try:
             fn(*args)
         except StopRun as exc:  # a component's own reason to end the run (a lost contact, a force limit)
-            self.end(exc.status, f"{exc.detail} at t = {self.k * self.dt:.3f} s")
+            self.end(exc.status, stops.at(exc.detail, self.k * self.dt))
         except Exception as exc:  # noqa: BLE001 - any component (OpenCV, pybullet, a solve) may fail
             # It ends the run with a named status and one line, never a traceback.
-            self.end("error", f"{describe(exc)} at t = {self.k * self.dt:.3f} s")
+            self.end("error", stops.at(describe(exc), self.k * self.dt))
 
     def end(self, status, detail):
         """End the run now with ``status`` and its ``detail`` (the log trimmed to the ticks run)."""
@@ -239,7 +240,7 @@ class Loop:
                 lost = next((c for c in channels if c.current.lost is not None), None)
             if lost is not None:
                 where = f"{lost.name}: " if self.others else ""
-                self.end("target_lost", f"{where}{lost.current.lost} at t = {lost.current.k * dt:.3f} s")
+                self.end("target_lost", stops.at(f"{where}{lost.current.lost}", lost.current.k * dt))
                 return
             if self.stale and whole:  # one device: its measurement's own arrays, new for each image
                 cur = refc.current
@@ -297,7 +298,7 @@ class Loop:
         # Checked before the robot and the log see them: a non-finite (or overflowing) value
         # never reaches the outputs, nor hides behind a saturation.
         if not (math.isfinite(enorm) and math.isfinite(u @ u) and math.isfinite(wTc[:3, 3] @ wTc[:3, 3])):
-            self.end("diverged", f"non-finite error, command or pose at t = {t:.3f} s")
+            self.end("diverged", stops.non_finite(t))
             return
         robot.command(u)
         u = robot.u_cmd  # after saturation: what the robot was really asked
@@ -316,15 +317,14 @@ class Loop:
             self.e0 = max(enorm, spec.divergence_floor)
         self.enorm = enorm
         if cond > spec.max_cond and check_cond:
-            self.end("singular", f"cond(Ĵ) = {cond:.3g} > {spec.max_cond:.3g} at t = {t:.3f} s")
+            self.end("singular", stops.singular(cond, spec.max_cond, t))
             return
         # Rows not measured read e = 0: a small ‖e‖ says nothing of them.
         if enorm < spec.stop_error and may_stop and valid is None and t >= self.path_end:
-            self.end("converged", f"‖e‖ = {enorm:.3g} < {spec.stop_error:.3g} at t = {t:.3f} s")
+            self.end("converged", stops.converged(enorm, spec.stop_error, t))
             return
         if enorm > spec.divergence_factor * self.e0:
-            self.end("diverged", (f"‖e‖ grew to {enorm:.3g}, over {spec.divergence_factor:g} × "
-                                   f"{self.e0:.3g} at t = {t:.3f} s"))
+            self.end("diverged", stops.grew(enorm, spec.divergence_factor, self.e0, t))
             return
         for r in self.robots:
             r.advance(self.dt)

@@ -69,6 +69,11 @@ class World:
         self._still_at_origin = ph.on == WORLD and not self._motions and np.array_equal(ph.T, np.eye(4))
 
     @property
+    def still_at_origin(self) -> bool:
+        """Whether the phantom stays at the world origin (fixed there, no motion): then ``cTo = cTw``."""
+        return self._still_at_origin
+
+    @property
     def wTo(self) -> np.ndarray:
         """Rest pose of the phantom in the world now (without physiological motion)."""
         ph = self.phantom

@@ -13,7 +13,7 @@ from ...scenario.base import MAX_MARKERS
 from ..base import Feature, MarkersParams
 from .pose_source import GeometrySource, geometry_field, geometry_pose
 
-__all__ = ["PointFeature", "point_interaction"]
+__all__ = ["PointFeature", "point_interaction", "lost_point"]
 
 
 def point_interaction(x, y, Z):
@@ -89,8 +89,7 @@ class PointFeature(Feature):
         idx = self._take
         vis = frame.points_visible[idx]
         if not vis.all():
-            lost = self.params.markers[int(np.argmin(vis))]
-            raise FeatureLost(f"point {lost}", "outside the image, occluded or not detected")
+            raise lost_point(self.params.markers, vis)
         xy = frame.camera.normalize(frame.points_px[idx])
         if self.params.depth == "ideal":
             Z = frame.points_depth[idx]
@@ -111,3 +110,14 @@ class PointFeature(Feature):
 
     def interaction(self, data):
         return point_interaction(*data)
+
+
+def lost_point(markers, visible) -> FeatureLost:
+    """The loss of the first of ``markers`` not ``visible`` (bool, one per marker).
+
+    Examples
+    --------
+    >>> str(lost_point(["P1", "P2"], np.array([True, False])))
+    'point P2: outside the image, occluded or not detected'
+    """
+    return FeatureLost(f"point {markers[int(np.argmin(visible))]}", "outside the image, occluded or not detected")
