@@ -918,7 +918,7 @@ class Calibration:
         return _save(self, out, force, "_calibration")
 
 
-def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False):
+def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, engine="auto"):
     """Run a study (docs/sweeps.md): every (point, controller, seed), one process per run.
 
     Parameters
@@ -933,6 +933,10 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     resume : bool
         Keep the runs ``out`` already holds and run only the others.
     progress : bool or callable(done, failed)
+    engine : {"auto", "batch", "pool"}
+        ``auto``: each (point, controller) group the batched engine covers runs there (docs/batch.md),
+        the others one process per run; ``batch``: every group must be covered (ConfigError naming
+        why not); ``pool``: every run one by one. Which runs went where is said once on stderr.
 
     Returns
     -------
@@ -958,4 +962,4 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     if progress is True:
         progress = progress_counter(len(runs))
     return run_study(spec, file, base, runs, out, workers=workers, resume=resume, force=force,
-                     progress=progress or None)
+                     progress=progress or None, engine=engine, say=lambda line: print(line, file=sys.stderr))

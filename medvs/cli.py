@@ -132,6 +132,9 @@ def _parser():
     sw.add_argument("--workers", type=int, metavar="N", help="parallel runs (default: one per core)")
     sw.add_argument("--resume", action="store_true",
                     help="continue the study in --out: keep its finished runs, run the others")
+    sw.add_argument("--engine", choices=["auto", "batch", "pool"], default="auto",
+                    help="auto: the batched engine for the groups of runs it covers, the process pool for the "
+                         "others; batch: every run batched (exit 2 naming why not); pool: every run one by one")
     output(sw, "results/<study name>_sweep")
 
     rep = verb("report", "write report.html: one self-contained page (plots, metrics, scenario, video) of a "
@@ -542,7 +545,8 @@ def cmd_sweep(args):
     t0 = time.perf_counter()
     try:
         table = run_study(study, file, base, runs, out, workers=args.workers, resume=args.resume,
-                          force=args.force, progress=show)
+                          force=args.force, progress=show, engine=args.engine,
+                          say=None if args.quiet else lambda line: print(line, file=sys.stderr))
     except KeyboardInterrupt as exc:  # unlike a run's folder, the finished chunks stay
         _clear_progress(args.quiet)
         print(f"\nmedvs: sweep stopped; its finished runs are kept in {out}/ (add --resume to continue)",

@@ -99,7 +99,8 @@ def test_a_swept_controller_field_applies_to_every_law_compared(tmp_path):
     runs = medvs.sweep(study, out=tmp_path / "s", workers=1)
     assert list(runs["controller"]) == ["p", "pi", "p", "pi"]
     p_fast = medvs.load(ibvs, set={"controller.lambda": 2.0, "run.duration": 0.5}).run().metrics
-    assert runs.loc[2, "final_feature_error"] == p_fast["final_feature_error"]
+    # the p rows come from the batched engine: equal to the one-by-one run to 1e-9 (docs/batch.md)
+    assert runs.loc[2, "final_feature_error"] == pytest.approx(p_fast["final_feature_error"], rel=1e-9)
     # λ reached the PI law too: ‖e‖ ∝ exp(−λt) gives a ratio exp(−0.75) ≈ 0.47 at 0.5 s; 1 if it had not
     slow, fast = runs[runs["controller"] == "pi"]["final_feature_error"]
     assert fast < 0.7 * slow
@@ -188,3 +189,58 @@ def test_ctrl_c_stops_the_pool_at_once_and_keeps_the_finished_chunks(tmp_path):
     assert time.monotonic() - t0 < 5  # not after the runs in flight, let alone the study
     assert "--resume" in err and not (out / "runs.parquet").exists()
     assert not list(out.rglob(".*.tmp")) and len(pd.read_parquet(first)) == 8
+
+
+IBVS4 = str(ROOT / "scenarios" / "ibvs_4points.yaml")
+#: two gains with pixel noise (each seed stops at its own tick), and a gain that loses the dots (target_lost)
+MIXED = {"scenario": IBVS4, "seeds": 3,
+         "parameters": {"controller.lambda": {"grid": [2.0, 62.0]}, "device.pixel_noise": {"values": [1.0]},
+                        "run.duration": {"values": [2.5]}, "run.stop_error": {"values": [2e-2]}}}
+
+
+def _same_table(a, b):
+    """Equal columns, dtypes and non-float values; floats to 1e-9 (the engines sum in different orders)."""
+    pd.testing.assert_frame_equal(a, b, check_exact=False, rtol=1e-9, atol=1e-9)
+
+
+def test_the_batched_sweep_gives_the_one_by_one_table(tmp_path, capsys):
+    batched = medvs.sweep(MIXED, out=tmp_path / "a", workers=2)
+    assert "batched engine: 6 runs in 2 groups" in capsys.readouterr().err
+    pool = medvs.sweep(MIXED, out=tmp_path / "b", workers=2, engine="pool")
+    assert "process pool: 6 runs" in capsys.readouterr().err
+    assert set(batched["status"]) == {"converged", "target_lost"}
+    _same_table(batched, pool)
+    _same_table(pd.read_parquet(tmp_path / "a" / "summary.parquet"), pd.read_parquet(tmp_path / "b" / "summary.parquet"))
+
+
+def test_a_law_the_engine_does_not_cover_goes_to_the_pool_and_says_why(tmp_path, capsys):
+    study = {**MIXED, "seeds": 2, "controllers": ["p", "pi"], "parameters": {**MIXED["parameters"],
+                                                                            "controller.lambda": {"grid": [0.8]}}}
+    auto = medvs.sweep(study, out=tmp_path / "a", workers=2)
+    err = capsys.readouterr().err
+    assert "batched engine: 2 runs in 1 group; process pool: 2 runs (a law other than P" in err
+    _same_table(auto, medvs.sweep(study, out=tmp_path / "b", workers=2, engine="pool"))
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(study))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "c"), "-q", "--engine", "batch"]) == 2
+    err = capsys.readouterr().err
+    assert "--engine" in err and "controller pi: a law other than P" in err
+
+
+def test_a_big_group_is_split_into_a_job_per_worker_and_resumes(tmp_path):
+    from medvs.study.batched import split
+
+    spec, file, base = load_study({**MIXED, "seeds": 10, "parameters": {**MIXED["parameters"],
+                                                                       "controller.lambda": {"grid": [0.8]}}})
+    runs = expand(spec, base)
+    jobs, pool, _ = split(base, runs, {}, workers=3)
+    assert [len(j[2]) for j in jobs] == [3, 3, 4] and not pool
+    out = tmp_path / "s"
+    first = run_study(spec, file, base, runs, out, workers=3)
+    parts = sorted((out / "chunks").glob("part-*.parquet"))
+    assert [len(pd.read_parquet(p)) for p in parts] == [3, 3, 4]  # a chunk a job
+    parts[1].unlink()
+    (out / "runs.parquet").unlink()
+    again = run_study(spec, file, base, runs, out, workers=3, resume=True)
+    assert again.attrs["ran"] == 3
+    pd.testing.assert_frame_equal(again, first)

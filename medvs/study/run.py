@@ -8,7 +8,6 @@ order, so a resumed study gives the table an uninterrupted one gives.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -17,13 +16,15 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..version import __version__
+from .batched import run_group, scenario_hash, split
 
 __all__ = ["run_study", "runs_table", "summary_table", "progress_counter"]
 
 #: the runs table's first columns; then the parameters, then the metrics (sorted by name)
 FIRST = ["run", "run_id", "point", "controller", "seed", "status"]
-#: metrics that are not one number of the run (or repeat a column, or change from one run to the next)
-_SKIP = {"seed", "wall_time_s", "medvs_version", "status"}
+#: metrics that are not one number of the run (or repeat a column, or change from one run to the next);
+#: steady_window_s is a pair, or None for a run that ended before the window
+_SKIP = {"seed", "wall_time_s", "medvs_version", "status", "steady_window_s"}
 _STATS = {"mean": "mean", "std": lambda x: x.std(ddof=0), "median": "median", "p95": lambda x: x.quantile(0.95)}
 
 
@@ -38,8 +39,7 @@ def _one(job):
         # The law first, then the point: a swept controller.* field applies to every law compared.
         scn = load(path, set={**controller, **run["point"], "seed": run["seed"]})
         metrics = scn.run().metrics
-        dump = json.dumps(scn.model.model_dump(mode="json", by_alias=True), sort_keys=True, default=str)
-        row["scenario_hash"] = hashlib.sha256(dump.encode()).hexdigest()
+        row["scenario_hash"] = scenario_hash(scn.model)
     except Exception as exc:  # noqa: BLE001 - this run's status
         from ..errors import describe
 
@@ -110,7 +110,7 @@ def progress_counter(total, stream=None):
 
 
 def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False, force=False, chunk=None,
-              progress=None):
+              progress=None, engine="auto", say=None):
     """Run the ``runs`` of ``study`` not yet in ``out``; write runs.parquet and summary.parquet there.
 
     Parameters
@@ -120,6 +120,10 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
     chunk : int, optional
         Runs per committed chunk (default four per worker, at least 8).
     progress : callable(done, failed), optional
+    engine : {"auto", "batch", "pool"}
+        Which groups of runs go to the batched engine (:func:`medvs.study.batched.split`).
+    say : callable(str), optional
+        Told once which runs go where.
 
     Returns
     -------
@@ -139,11 +143,28 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
     params = {name: {"controller": p.model_dump(by_alias=True)}
               for name, p in controller_variants(base.model, study.controllers, file)}
     todo = [r for r in runs if r.run_id not in done]
+    ran = len(todo)
     for p in params.values():
         registry.get("controller", p["controller"]["type"]).cls.prepare()
     parts = _chunks(out)
     number = int(parts[-1].stem.split("-")[1]) if parts else 0
     failed = sum(int(pd.read_parquet(p, columns=["status"])["status"].isin(FAILED).sum()) for p in parts)
+    jobs, todo_pool, line = split(base, todo, params, workers, engine, file)
+    if say and line:
+        say(line)
+    # The batched groups first, through the same pool: a round of a job a worker, each job's rows one chunk
+    # committed as its round ends (a stopped sweep keeps the rounds done).
+    done_now = len(runs) - len(todo)
+    for k in range(0, len(jobs), workers):
+        part = jobs[k:k + workers]
+        n = sum(len(j[2]) for j in part)
+        tick = (lambda f, start=done_now, n=n: progress(start + round(f * n), failed)) if progress else None
+        for df in _run_all(part, len(part), tick, run_group):
+            failed += int(df["status"].isin(FAILED).sum())
+            number += 1
+            _write_atomic(df, Path(out) / "chunks" / f"part-{number:05d}.parquet")
+        done_now += n
+    todo = todo_pool
     for k in range(0, len(todo), chunk):
         jobs = [(base.file, r.model_dump(), params.get(r.controller, {})) for r in todo[k:k + chunk]]
         first = len(runs) - len(todo) + k
@@ -163,7 +184,7 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
     table = runs_table(out, runs, list(study.parameters))
     _write_atomic(table, Path(out) / "runs.parquet")
     _write_atomic(summary_table(table, list(study.parameters)), Path(out) / "summary.parquet")
-    table.attrs["ran"] = len(todo)  # the others were in the folder already (--resume)
+    table.attrs["ran"] = ran  # the others were in the folder already (--resume)
     return table
 
 
@@ -176,7 +197,7 @@ def runs_table(out, runs, parameters):
     table = table[table["run_id"].isin(want)].drop_duplicates("run_id").sort_values("run").reset_index(drop=True)
     metrics = sorted(c for c in table.columns if c not in {*FIRST, *parameters})
     table = table[[*FIRST, *parameters, *metrics]].convert_dtypes()
-    empty = [c for c in metrics if table[c].dtype == object and table[c].isna().all()]  # e.g. no run converged
+    empty = [c for c in metrics if table[c].isna().all()]  # e.g. no run converged: None or NaN, a float column
     return table.astype({c: "Float64" for c in empty})
 
 
