@@ -75,9 +75,10 @@ gym_vector_speedup
     (:func:`gym_vector_speedup`).
 
 sweep1000_ibvs4_s
-    1000 seeds × 150 control ticks of the 4-point IBVS benchmark with 0.5 px pixel noise through the
-    batched engine (:func:`sweep_time`, :mod:`medvs.batch`): the whole sweep, the noise streams drawn
-    included. Target ≤ 0.5 s; one by one the same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
+    The whole ``medvs.sweep`` of 1000 seeds × 150 control ticks of scenarios/ibvs_4points.yaml with 0.2 px
+    pixel noise on the batched engine (:func:`sweep_time`, :mod:`medvs.batch`), a job per core: study
+    expansion, noise draws, the loop, every metric, the Parquet tables. Target ≤ 0.5 s; one by one the
+    same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
 The two ``cli_`` figures and ``rcm_ibvs_step_us`` need the repository's ``scenarios/`` beside the
 package; they are None in an install without it.
 """
@@ -91,7 +92,7 @@ from pathlib import Path
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario", "breathing_scenario",
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
            "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART", "homography_depth_time", "homography_pose_time",
-           "gym_step_time", "gym_us_step_time", "gym_vector_speedup", "sweep_time", "sweep_rate"]
+           "gym_step_time", "gym_us_step_time", "gym_vector_speedup", "sweep_study", "sweep_time", "sweep_rate"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -717,28 +718,37 @@ def gym_vector_speedup(num_envs: int = 8, steps: int = 300) -> float:
     return min(t_sync) / min(t_ours)
 
 
-def sweep_scenario(steps: int = 150, pixel_noise: float = 0.5):
-    """The sweep benchmark's scenario: :func:`bench_scenario` for ``steps`` ticks, with pixel noise (px)."""
-    scn = bench_scenario(duration=(steps - 1) / 30.0)
-    return scn.model_copy(update={"device": scn.device.model_copy(update={"pixel_noise": pixel_noise})})
+def sweep_study(runs: int = 1000, steps: int = 150) -> dict:
+    """The sweep benchmark's study: studies/ibvs4_seeds.yaml's scenario and pixel noise (0.2 px), one gain,
+    ``runs`` seeds of ``steps`` control ticks each (no early stop)."""
+    return {"name": "sweep_bench", "scenario": str(QUICKSTART.parent / "ibvs_4points.yaml"), "seeds": runs,
+            "parameters": {"controller.lambda": {"values": [0.8]}, "device.pixel_noise": {"values": [0.2]},
+                           "run.duration": {"values": [(steps - 1) / 30.0]}, "run.stop_error": {"values": [0.0]}}}
 
 
 def sweep_time(runs: int = 1000, steps: int = 150) -> float:
-    """Seconds for ``runs`` seeds × ``steps`` ticks of :func:`sweep_scenario` through :func:`medvs.batch.run_batch`.
+    """Seconds of the whole ``medvs.sweep`` of :func:`sweep_study` (``runs`` seeds × ``steps`` ticks) on the
+    batched engine, one job per core: study expansion, noise draws, the loop, metrics, Parquet tables.
 
     Examples
     --------
     >>> sweep_time(runs=4, steps=3) > 0
     True
     """
-    from .batch import run_batch
+    import contextlib
+    import io
+    import tempfile
 
-    scn = sweep_scenario(steps)
-    t0 = time.perf_counter()
-    r = run_batch(scn, range(runs))
-    took = time.perf_counter() - t0
-    if not (r.status == "completed").all() or not (r.iterations == steps).all():
+    from .api import sweep
+
+    with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()) as err:
+        t0 = time.perf_counter()
+        table = sweep(sweep_study(runs, steps), out=Path(tmp) / "out", engine="batch")
+        took = time.perf_counter() - t0
+    if not (table["status"] == "completed").all() or not (table["iterations"] == steps).all():
         raise RuntimeError("sweep benchmark: a run stopped before its last tick")
+    if "batched engine" not in err.getvalue():
+        raise RuntimeError(f"sweep benchmark: not batched ({err.getvalue().strip()})")
     return took
 
 

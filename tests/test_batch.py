@@ -121,7 +121,7 @@ def test_every_run_stops_once():
 
 def test_pinv_step_is_the_pseudo_inverse():
     """Normal equations where cond(Ĵ) is small, the SVD elsewhere (rank-deficient Ĵ included): each run's
-    Ĵ⁺c is numpy's pinv's, and κ exceeds max_cond exactly when cond(Ĵ) does."""
+    Ĵ⁺c is numpy's pinv's, and cond(Ĵ) its SVD's (it decides the singular stop and max_cond_J)."""
     import numpy as np
 
     from medvs.batch.engine import _pinv_step
@@ -138,26 +138,8 @@ def test_pinv_step_is_the_pseudo_inverse():
     for i in range(40):
         ref = np.linalg.pinv(J[i], rcond=1e-10) @ c[i]
         assert np.allclose(x[i], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
-        true_cond = np.inf if sv[i, -1] == 0 else conds[i]
-        assert (kappa[i] > 3e4) == (true_cond > 3e4), i
+        if sv[i, -1] == 0:  # rank 5: a rounding-level last singular value, cond(Ĵ) 1e15 or more
+            assert kappa[i] > 1e12, i
+        else:
+            assert kappa[i] == pytest.approx(conds[i], rel=1e-9), i
 
-
-def test_logged_cond_is_exact_where_it_may_be_the_largest():
-    """cond(Ĵ) logged by the engine: 0 only where Weyl's bound proves it below the run's largest so far, exact
-    (to 1e-9) elsewhere, so that the run's max is numpy's SVD's max."""
-    import numpy as np
-
-    from medvs.batch.engine import _LoggedCond
-
-    rng = np.random.default_rng(2)
-    J0 = rng.normal(size=(5, 8, 6))
-    log, true = _LoggedCond(5, (8, 6)), []
-    runs = np.arange(5)
-    for k in range(30):  # a slow drift, then a jump at tick 20
-        J = J0 + 1e-3 * k * rng.normal(size=J0.shape) + (0.5 if k == 20 else 0.0) * rng.normal(size=J0.shape)
-        sv = np.linalg.svd(J, compute_uv=False)
-        c = sv[:, 0] / sv[:, 5]
-        true.append(c)
-        got = log(runs, J, c * 1.5, np.ones(5, bool))  # given an upper bound only
-        assert np.all((got == 0) | np.isclose(got, c, rtol=1e-9, atol=0))
-    assert np.allclose(log.best, np.max(true, axis=0), rtol=1e-9, atol=0)

@@ -235,8 +235,9 @@ def point_interactions(x, y, Z):
     return L.reshape(x.shape[0], -1, 6)
 
 
-#: Largest cond(Ĵ) bound for which the normal equations give Ĵ⁺c: their relative error, ≈ cond² × 1e-16 ≤ 1e-10,
-#: stays well inside the 1e-9 the engine answers for; above it the SVD decides.
+#: Largest cond(Ĵ) for which the normal equations give Ĵ⁺c and the eigenvalues of ĴᵀĴ give cond(Ĵ): their
+#: relative errors, ≈ cond² × 1e-16 ≤ 1e-10, stay well inside the 1e-9 the engine answers for; above it the SVD
+#: decides.
 FAST_COND = 1e3
 
 
@@ -256,84 +257,33 @@ def _svd_step(J, c, rank_tol):
     return x, cond
 
 
-def _cholesky_inverse(A):
-    """The inverse ``M = C⁻¹`` of the Cholesky factors ``A = C Cᵀ`` of N symmetric (N, n, n), shape (N, n, n):
-    column by column over all runs at once (LAPACK's per-matrix calls cost ten times more for 6×6); NaN or
-    inf entries where A is not positive definite."""
-    n = A.shape[1]
-    C = np.zeros_like(A)
-    for j in range(n):
-        C[:, j, j] = np.sqrt(A[:, j, j] - np.einsum("nk,nk->n", C[:, j, :j], C[:, j, :j]))
-        C[:, j + 1:, j] = (A[:, j + 1:, j] - (C[:, j + 1:, :j] @ C[:, j, :j, None])[..., 0]) / C[:, j, j, None]
-    M = np.zeros_like(A)
-    for i in range(n):
-        M[:, i, i] = 1.0 / C[:, i, i]
-        M[:, i, :i] = -(C[:, i, None, :i] @ M[:, :i, :i])[:, 0] * M[:, i, i, None]
-    return M
-
-
 def _pinv_step(J, c, rank_tol, max_cond):
-    """``(Ĵ⁺ c, κ)`` of N Jacobians (N, m, 6) and demands (N, m), with κ > max_cond exactly when cond(Ĵ) > max_cond.
+    """``(Ĵ⁺ c, cond(Ĵ))`` of N Jacobians (N, m, 6) and demands (N, m), as Controller.apply_inverse computes them.
 
-    A batched SVD costs ≈ 11 µs a run, ten times the 6×6 normal equations ``(ĴᵀĴ) x = Ĵᵀc``, solved
-    with the Cholesky factors ``ĴᵀĴ = C Cᵀ``. They are used where ``κ_F = ‖C⁻¹‖_F ‖ĴᵀĴ‖_F^½``, an upper
-    bound of cond(Ĵ) (as ``‖(ĴᵀĴ)⁻¹‖_F ≤ ‖C⁻¹‖_F²``), is at most ``FAST_COND`` and ``max_cond``: there Ĵ has
-    full column rank, the run cannot be singular (κ = κ_F is returned) and the solution is the
-    pseudo-inverse's. Every other run gets :func:`_svd_step`'s exact cond(Ĵ).
+    A batched SVD costs twice the eigenvalues of the 6×6 ``ĴᵀĴ`` and ten times its normal equations
+    ``(ĴᵀĴ) x = Ĵᵀc``. Where ``cond(Ĵ) = √(λ_max / λ_min)`` of those eigenvalues is at most
+    ``FAST_COND`` and under ``max_cond`` (by a margin of 1e-9 that their error cannot cross), Ĵ has full
+    column rank, the run is not singular, and the normal equations' solution is the pseudo-inverse's;
+    every other run gets :func:`_svd_step`'s.
     """
+    N, m, q = J.shape
+    if m < q:
+        return _svd_step(J, c, rank_tol)
     Jt = np.swapaxes(J, 1, 2)
-    x, cond = np.empty((len(J), J.shape[2])), np.empty(len(J))
-    fast = np.zeros(len(J), bool)
-    if J.shape[1] >= J.shape[2]:
-        A = Jt @ J
-        with np.errstate(all="ignore"):
-            M = _cholesky_inverse(A)
-            kF = np.linalg.norm(M, axis=(1, 2)) * np.sqrt(np.linalg.norm(A, axis=(1, 2)))
-            fast = np.isfinite(kF) & (kF <= min(FAST_COND, max_cond))
-        if fast.all():
-            x = (np.swapaxes(M, 1, 2) @ (M @ (Jt @ c[..., None])))[..., 0]
-            return x, kF
-        Mf = M[fast]
-        x[fast] = (np.swapaxes(Mf, 1, 2) @ (Mf @ (Jt[fast] @ c[fast, :, None])))[..., 0]
-        cond[fast] = kF[fast]
+    A = Jt @ J
+    with np.errstate(all="ignore"):
+        ok = np.isfinite(A).all(axis=(1, 2))
+        lam = np.linalg.eigvalsh(A if ok.all() else np.where(ok[:, None, None], A, np.eye(q)))  # ascending
+        cond = np.sqrt(lam[:, -1] / lam[:, 0])
+        fast = ok & (lam[:, 0] > 0) & (cond <= min(FAST_COND, max_cond * (1 - 1e-9)))
+    b = Jt @ c[..., None]
+    if fast.all():
+        return np.linalg.solve(A, b)[..., 0], cond
+    x = np.empty((N, q))
+    x[fast] = np.linalg.solve(A[fast], b[fast])[..., 0]
     slow = ~fast
     x[slow], cond[slow] = _svd_step(J[slow], c[slow], rank_tol)
     return x, cond
-
-
-class _LoggedCond:
-    """cond(Ĵ) for the log, exact wherever it may be its run's largest (``max_cond_J``), without an SVD a tick.
-
-    :func:`_pinv_step` gives only an upper bound ``κ_F`` on its fast runs. By Weyl's inequality each
-    singular value of Ĵ moves by at most ``δ = ‖Ĵ − Ĵ_a‖_F`` from those of the run's anchor Ĵ_a (the
-    last Ĵ whose SVD was taken), so ``cond(Ĵ) ≤ (σ₁(Ĵ_a) + δ) / (σ₆(Ĵ_a) − δ)``. Where that bound
-    is at most the run's largest exact cond(Ĵ) so far, the tick cannot raise it and 0 is logged;
-    elsewhere the eigenvalues of ĴᵀĴ give it (``√(λ₁/λ₆)``, half LAPACK's time of an SVD of Ĵ; their
-    relative error ≈ cond² × 1e-16 ≤ 1e-10, as the bound runs have cond(Ĵ) ≤ FAST_COND), and Ĵ becomes
-    the anchor.
-    """
-
-    def __init__(self, N, shape):
-        self.J, self.s1, self.s6, self.best = np.zeros((N, *shape)), np.zeros(N), np.zeros(N), np.zeros(N)
-
-    def __call__(self, runs, J, cond, bound):
-        """The logged cond(Ĵ) of ``runs`` (indices), their Ĵ (n, m, 6), ``cond`` (n,) exact but where ``bound``."""
-        out = cond.copy()
-        if bound.any():
-            d = np.linalg.norm((J - self.J[runs]).reshape(len(runs), -1), axis=1)
-            low = self.s6[runs] - d
-            ub = (self.s1[runs] + d) / np.where(low > 0, low, np.nan)
-            need = bound & ~(ub <= self.best[runs])  # a NaN bound (no anchor yet) needs the SVD too
-            out[bound & ~need] = 0.0
-            i = np.flatnonzero(need)
-            if len(i):
-                Ji = J[i]
-                lam = np.linalg.eigvalsh(np.swapaxes(Ji, 1, 2) @ Ji)  # ascending
-                r = runs[i]
-                self.J[r], self.s1[r], self.s6[r] = Ji, np.sqrt(lam[:, -1]), np.sqrt(lam[:, 0])
-                out[i] = np.sqrt(lam[:, -1] / lam[:, 0])
-        self.best[runs] = np.maximum(self.best[runs], out)
-        return out
 
 
 class _Plan:
@@ -441,7 +391,7 @@ def _run_chunk(plan, seeds) -> BatchResult:
     log_e, log_cond = np.zeros((N, n)), np.zeros((N, n))
     log_u, log_v, log_pos = np.zeros((N, n, 6)), np.zeros((N, n, 6)), np.zeros((N, n, 3))
     log_cTo, axis0 = np.zeros((N, n, 4, 4)), np.zeros((N, 3))
-    active, exact = np.arange(N), None
+    active = np.arange(N)
     lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
     mode = plan.ctrl.params.interaction
     idx = plan.idx
@@ -515,20 +465,15 @@ def _run_chunk(plan, seeds) -> BatchResult:
             Lh = L if mode == "current" else plan.L_star if mode == "desired" else 0.5 * (L + plan.L_star)
             J = np.broadcast_to(Lh if plan.W is None else Lh @ plan.W, L.shape)  # L* is one (2P, 6) for all runs
             x, cond = _pinv_step(J, lam * e, rank_tol, spec.max_cond)
-            if exact is None:
-                exact = _LoggedCond(N, J.shape[1:])
-            # κ under both thresholds: the normal equations' bound (or an exact cond(Ĵ) as small, checked again)
-            logged = exact(active, J, cond, (cond <= min(FAST_COND, spec.max_cond)) & (J.shape[1] >= 6))
             u = -x
             enorm = np.sqrt(np.einsum("ni,ni->n", e, e))
             pos = wTc[:, :3, 3]
             bad = ~(np.isfinite(enorm) & np.isfinite(np.einsum("ni,ni->n", u, u))
                     & np.isfinite(np.einsum("ni,ni->n", pos, pos)))
-            active, u, enorm, cond, logged = drop(bad, "diverged", k, u, enorm, cond, logged,
-                                                  details=stops.non_finite(t))
+            active, u, enorm, cond = drop(bad, "diverged", k, u, enorm, cond, details=stops.non_finite(t))
             at = slice(None) if len(active) == N else active
             iters[at] += 1
-            log_e[at, k], log_cond[at, k], log_u[at, k] = enorm, logged, u
+            log_e[at, k], log_cond[at, k], log_u[at, k] = enorm, cond, u
             log_v[at, k] = u if plan.W is None else u @ plan.W.T
             first = np.isnan(e0[active])
             e0[active[first]] = np.maximum(enorm[first], spec.divergence_floor)
