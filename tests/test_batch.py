@@ -30,6 +30,15 @@ CASES = {
     "singular": {"device.pixel_noise": 3.0, "run.max_cond": 77.0},
     # The camera starts 5 mm inside the pad: the guard stops the run before the first image.
     "collision": {"start.cMo.t_mm": [0, 0, -5]},
+    # Both saturations bind for the first second (the command is scaled as a whole).
+    "saturated": {"robot": {"type": "ideal", "max_linear_velocity": 0.01, "max_angular_velocity": 0.1},
+                  "device.pixel_noise": 0.5, "run.duration": 3.0},
+    # A 0.2 s velocity loop and a robot 10 % fast, its twists turned 3° about x: the law never learns of either.
+    "dynamics_kinematic_error": {"robot": {"type": "ideal", "dynamics": {"type": "first_order", "time_constant": 0.2},
+                                           "kinematic_error": {"scale": 0.1, "rotation": [0.05, 0, 0]}},
+                                 "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
+    "second_order": {"robot": {"type": "ideal", "dynamics": {"type": "second_order", "bandwidth": 2.0}},
+                     "device.pixel_noise": 0.5, "run.duration": 3.0},
 }
 
 
@@ -73,7 +82,8 @@ def test_batch_equals_one_by_one(case):
                                                                       m["status_detail"]), (case, seed)
         assert_same_metrics(b, m, (case, seed))
     expected = {"no_noise": "converged", "pixel_noise": "converged", "noise_L_star": "converged", "mounted": "converged",
-                "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision"}[case]
+                "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision",
+                "saturated": "completed", "dynamics_kinematic_error": "converged", "second_order": "completed"}[case]
     assert expected in statuses  # the case exercises the stop it is named for
 
 
@@ -91,7 +101,7 @@ def test_noise_streams_differ_per_seed():
     ({"controller.type": "pi"}, "a law other than P"),
     ({"controller.adaptive": {"lambda_0": 2.0, "lambda_inf": 0.4, "slope": 30.0}}, "a law other than P"),
     ({"timing.delay_frames": 2}, "latency"),
-    ({"robot": {"type": "ideal", "max_linear_velocity": 0.01}}, "free ideal one"),
+    ({"robot": {"type": "arm"}}, "only the ideal 6-DOF carrier"),
 ])
 def test_refused_scenarios_give_their_reason(over, reason):
     scn = medvs.load(IBVS4, set=over)

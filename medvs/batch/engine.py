@@ -23,7 +23,7 @@ from ..sim.build import build, component_rng, stream_name
 from ..sim.guard import collision, inside
 from ..sim.world import WORLD
 
-__all__ = ["BatchResult", "batch_support", "run_batch", "exp_twists", "point_interactions"]
+__all__ = ["BatchResult", "batch_support", "run_batch", "exp_twists", "saturate", "point_interactions"]
 
 #: Runs advanced together at most; fewer for long runs, whose logs of a chunk stay under :data:`LOG_BYTES`.
 CHUNK = 1000
@@ -134,10 +134,8 @@ def _model_reason(scn):
         return "an estimated Jacobian"
     if scn.motion:
         return "physiological motion (only a still phantom)"
-    if r is not None and (r.type != "ideal" or r.max_linear_velocity is not None
-                          or r.max_angular_velocity is not None or r.dynamics.type != "none"
-                          or r.kinematic_error.scale != 0.0 or any(r.kinematic_error.rotation)):
-        return "a robot other than the free ideal one (no saturation, velocity dynamics or kinematic error)"
+    if r is not None and r.type != "ideal":
+        return f"robot {r.type}: only the ideal 6-DOF carrier"
     return None
 
 
@@ -145,7 +143,7 @@ def _sim_reason(sim):
     """What the built simulation has that the engine does not cover, or None."""
     (d,) = sim.devices.values()
     if not isinstance(sim.robot, IdealRobot):
-        return "a robot other than the free ideal one"
+        return "a robot other than the ideal 6-DOF carrier"
     if sim.world.devices[d.name].on == WORLD:
         return "a device fixed in the world (eye-to-hand: W changes with the robot's pose)"
     if d.clock.every != 1 or d.clock.delay != 0:
@@ -216,6 +214,23 @@ def exp_twists(u, dt):
     T[:, 2, 3] = j20 * vx + j21 * vy + j22 * vz
     T[:, 3, 3] = 1.0
     return T
+
+
+def saturate(u, limits):
+    """:func:`medvs.robot.dynamics.saturate` of N commands (N, 6): each scaled as a whole so that every
+    ``(limit, columns)`` bound on the norm of its columns holds, in the same operations.
+
+    Examples
+    --------
+    >>> saturate(np.array([[0.3, 0.4, 0, 0, 0, 0.1], [0.01, 0, 0, 0, 0, 0]]), [(0.25, slice(0, 3))]).tolist()
+    [[0.15, 0.2, 0.0, 0.0, 0.0, 0.05], [0.01, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    """
+    k = np.ones(len(u))
+    for limit, cols in limits:
+        a, b, c = u[:, cols].T
+        n = np.sqrt(a * a + b * b + c * c)
+        k = np.where(n * k > limit, limit / n, k)
+    return u * k[:, None]
 
 
 def point_interactions(x, y, Z):
@@ -311,6 +326,10 @@ class _Plan:
         self.wTo = world.phantom_pose(0.0)
         self.still_at_origin = world.still_at_origin
         self.wTe0 = sim.robot.wTe.copy()
+        robot = sim.robot
+        lin, ang = robot.velocity_limits()
+        self.limits = [(lim, sl) for lim, sl in ((lin, slice(0, 3)), (ang, slice(3, 6))) if lim is not None]
+        self.E, self.abcd = robot.actuation, robot.dynamics.abcd
         self.device, self.look_axis = d.name, d.modality.look_axis
         self.cdTo, self.steady_after = sim.scenario.desired.cMo.T(), steady_start(sim.scenario)
         delay, dynamics = sim.believed()  # the law reset as the loop resets it, for its facts
@@ -359,7 +378,7 @@ def run_batch(scn, seeds) -> BatchResult:
     (['completed', 'completed'], [4, 4])
     """
     reason = _model_reason(getattr(scn, "model", scn))
-    sim = _build(scn)
+    sim = _build(scn) if reason is None else None
     reason = reason or _sim_reason(sim)
     if reason is not None:
         raise ValueError(f"the batched engine does not cover this scenario: {reason}")
@@ -392,6 +411,7 @@ def _run_chunk(plan, seeds) -> BatchResult:
     log_u, log_v, log_pos = np.zeros((N, n, 6)), np.zeros((N, n, 6)), np.zeros((N, n, 3))
     log_cTo, axis0 = np.zeros((N, n, 4, 4)), np.zeros((N, 3))
     active = np.arange(N)
+    x_dyn = None if plan.abcd is None else np.zeros((N, len(plan.abcd[0]), 6))
     lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
     mode = plan.ctrl.params.interaction
     idx = plan.idx
@@ -471,6 +491,8 @@ def _run_chunk(plan, seeds) -> BatchResult:
             bad = ~(np.isfinite(enorm) & np.isfinite(np.einsum("ni,ni->n", u, u))
                     & np.isfinite(np.einsum("ni,ni->n", pos, pos)))
             active, u, enorm, cond = drop(bad, "diverged", k, u, enorm, cond, details=stops.non_finite(t))
+            if plan.limits:
+                u = saturate(u, plan.limits)  # what the robot is asked, and logged
             at = slice(None) if len(active) == N else active
             iters[at] += 1
             log_e[at, k], log_cond[at, k], log_u[at, k] = enorm, cond, u
@@ -488,6 +510,12 @@ def _run_chunk(plan, seeds) -> BatchResult:
                     end(active[hit], why, k, [say(i) for i in np.flatnonzero(hit)])
                 done |= hit
             active, u = active[~done], u[~done]
+            if plan.E is not None:
+                u = u @ plan.E.T
+            if plan.abcd is not None:  # the velocity loop's state, one column an axis, as VelocityDynamics.step
+                A, B, C, D = plan.abcd
+                x_dyn[active] = A @ x_dyn[active] + B * u[:, None, :]
+                u = (C @ x_dyn[active])[:, 0] + D[0, 0] * u
             if len(active) == N:
                 wTe = wTe @ exp_twists(u, dt)
             else:

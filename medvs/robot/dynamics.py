@@ -120,6 +120,12 @@ class VelocityDynamics:
         self._abcd = tuple(np.asarray(m, dtype=float) for m in (d.A, d.B, d.C, d.D))
         self.x = np.zeros((d.A.shape[0], n))  # one state column per axis
 
+    @property
+    def abcd(self):
+        """``(A, B, C, D)`` of the discrete model, one axis's (states × states, states × 1, 1 × states, 1 × 1);
+        None for the ideal loop (``u_real = u``)."""
+        return self._abcd
+
     def response(self, freqs_hz):
         """Frequency response of the realised velocity per command, shape (n,) complex.
 

@@ -85,6 +85,12 @@ class IdealRobot(VelocityRobot):
     _J = np.eye(6)
     _J.flags.writeable = False
 
+    @property
+    def actuation(self):
+        """``(1 + scale) blockdiag(R, R)`` of its kinematic error, which turns the command into the twist the
+        velocity loop follows, shape (6, 6); None without a kinematic error."""
+        return self._E
+
     def velocity_limits(self):
         """``(max_linear_velocity, max_angular_velocity)`` of its parameters (m/s, rad/s; None: unset)."""
         return self.params.max_linear_velocity, self.params.max_angular_velocity
