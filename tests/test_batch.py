@@ -39,6 +39,14 @@ CASES = {
                                  "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
     "second_order": {"robot": {"type": "ideal", "dynamics": {"type": "second_order", "bandwidth": 2.0}},
                      "device.pixel_noise": 0.5, "run.duration": 3.0},
+    # Two frames of latency: the law acts on the image of two ticks ago, the first two ticks not at all.
+    "delayed": {"timing.delay_frames": 2, "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
+    # A 10 Hz camera under a 30 Hz law, one frame late: an image held three ticks; a high gain loses the dots,
+    # the loss seen one frame after the image that lost them.
+    "slow_delayed_lost": {"device.rate_hz": 10, "timing.delay_frames": 1, "device.pixel_noise": 1.0,
+                          "controller.lambda": 25.0},
+    # The phantom drifts 5 mm/s along x: the same pose at each tick for every run.
+    "drift": {"motion": [{"type": "drift", "velocity_mm": [5, 0, 0]}], "device.pixel_noise": 0.5, "run.duration": 3.0},
 }
 
 
@@ -83,7 +91,8 @@ def test_batch_equals_one_by_one(case):
         assert_same_metrics(b, m, (case, seed))
     expected = {"no_noise": "converged", "pixel_noise": "converged", "noise_L_star": "converged", "mounted": "converged",
                 "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision",
-                "saturated": "completed", "dynamics_kinematic_error": "converged", "second_order": "completed"}[case]
+                "saturated": "completed", "dynamics_kinematic_error": "converged", "second_order": "completed",
+                "delayed": "converged", "slow_delayed_lost": "target_lost", "drift": "completed"}[case]
     assert expected in statuses  # the case exercises the stop it is named for
 
 
@@ -100,7 +109,7 @@ def test_noise_streams_differ_per_seed():
     ({"device.distortion": [-0.2, 0, 0, 0, 0]}, "lens distortion"),
     ({"controller.type": "pi"}, "a law other than P"),
     ({"controller.adaptive": {"lambda_0": 2.0, "lambda_inf": 0.4, "slope": 30.0}}, "a law other than P"),
-    ({"timing.delay_frames": 2}, "latency"),
+    ({"motion": [{"type": "heart_breathing", "rate_variability": 0.05}]}, "cycle-to-cycle variability"),
     ({"robot": {"type": "arm"}}, "only the ideal 6-DOF carrier"),
 ])
 def test_refused_scenarios_give_their_reason(over, reason):
@@ -111,12 +120,10 @@ def test_refused_scenarios_give_their_reason(over, reason):
         run_batch(scn, [0])
 
 
-def test_refuses_motion_and_named_devices():
+def test_refuses_several_devices():
     from medvs.bench import breathing_scenario, stereo_scenario
 
-    drift = medvs.load(IBVS4, set={"motion": [{"type": "drift", "velocity": [6e-5, 3e-5, 0]}]})
-    assert "physiological motion" in batch_support(drift)
-    assert "named devices" in batch_support(stereo_scenario())
+    assert "several devices" in batch_support(stereo_scenario())
     assert batch_support(medvs.load(breathing_scenario())) is not None
 
 

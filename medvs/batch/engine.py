@@ -111,9 +111,11 @@ class BatchResult:
 
 def _model_reason(scn):
     """The first thing of the validated scenario ``scn`` the engine does not cover, or None."""
-    if scn.devices or scn.robots or scn.controllers:
-        return "named devices, robots or laws (the engine runs one device on one robot under one law)"
-    d, c, r = scn.device, scn.controller, scn.robot
+    if len(scn.devices) > 1 or len(scn.robots) > 1:
+        return "several devices or robots (the engine runs one device on one robot)"
+    d = next(iter(scn.devices.values())) if scn.devices else scn.device
+    r = next(iter(scn.robots.values())) if scn.robots else scn.robot
+    c = scn.controller
     if d.type != "endoscope" or d.mode != "ideal":
         return f"device {d.type} ({getattr(d, 'mode', '')}): only the endoscope's ideal features"
     if any(d.distortion) or (d.believed.distortion is not None and any(d.believed.distortion)):
@@ -132,8 +134,9 @@ def _model_reason(scn):
         return "a desired trajectory or taught features (only a fixed desired pose)"
     if scn.jacobian.source != "model" or scn.jacobian.broyden:
         return "an estimated Jacobian"
-    if scn.motion:
-        return "physiological motion (only a still phantom)"
+    for m in scn.motion:
+        if any(v for k, v in m.model_dump().items() if k.endswith("variability")):
+            return f"motion {m.type} with cycle-to-cycle variability (drawn from each run's seed)"
     if r is not None and r.type != "ideal":
         return f"robot {r.type}: only the ideal 6-DOF carrier"
     return None
@@ -144,10 +147,10 @@ def _sim_reason(sim):
     (d,) = sim.devices.values()
     if not isinstance(sim.robot, IdealRobot):
         return "a robot other than the ideal 6-DOF carrier"
-    if sim.world.devices[d.name].on == WORLD:
-        return "a device fixed in the world (eye-to-hand: W changes with the robot's pose)"
-    if d.clock.every != 1 or d.clock.delay != 0:
-        return "a device slower than the control rate, or a latency"
+    if sim.world.devices[d.name].on != sim.layout.robot:
+        return "a device not on the commanded robot (eye-to-hand: W changes with the robot's pose)"
+    if sim.world.phantom.on != WORLD:
+        return "a phantom carried by a robot"
     return None
 
 
@@ -324,6 +327,10 @@ class _Plan:
         self.eTc, self.W = (None if np.array_equal(T, np.eye(len(T))) else T
                             for T in (world.devices[d.name].T, world.W_hat(d.name)))
         self.wTo = world.phantom_pose(0.0)
+        self.n = int(np.floor(sim.scenario.run.duration / sim.dt + 1e-9)) + 1
+        # The phantom's pose at each tick, the same for every run (a motion drawn from the seed is refused).
+        self.wTos = [world.phantom_pose(k * sim.dt) for k in range(self.n)] if world.motions else None
+        self.every, self.delay = d.clock.every, d.clock.delay
         self.still_at_origin = world.still_at_origin
         self.wTe0 = sim.robot.wTe.copy()
         robot = sim.robot
@@ -336,7 +343,6 @@ class _Plan:
         sim.controller.reset(sim.dt, delay, sim.stack.dim, sim.robot.ndof, dynamics)
         self.controller_info = sim.controller.info()
         self.dt, self.spec, self.ctrl = sim.dt, sim.scenario.run, sim.controller
-        self.n = int(np.floor(self.spec.duration / self.dt + 1e-9)) + 1
         self.guard = sim.guard if sim.guard is not None and sim.guard.devices else None
         self.boxes = np.array([np.array(sol.box).T for sol in self.guard.closed]) if self.guard else None
         surfaces = d.modality.phantom.surfaces()
@@ -396,10 +402,15 @@ def _run_chunk(plan, seeds) -> BatchResult:
     t_start = time.perf_counter()
     N, M, n, dt, spec = len(seeds), len(plan.points), plan.n, plan.dt, plan.spec
     # Each run's pixel noise, drawn as the one-by-one endoscope draws it: one (M, 2) block a tick, in order.
+    # Tick k uses the measurement acquired at tick acq[k] (the device's clock: every, delay), from tick k0 on.
+    every, k0 = plan.every, plan.delay
+    acq = np.maximum(np.arange(n) - k0, 0) // every * every
     noise = None
     if plan.sigma > 0:
-        noise = np.stack([component_rng(int(s), plan.stream).normal(0.0, plan.sigma, (n, M, 2)) for s in seeds],
-                         axis=1)  # (ticks, runs, M, 2): a tick's block is contiguous
+        noise = np.stack([component_rng(int(s), plan.stream).normal(0.0, plan.sigma, ((n - 1) // every + 1, M, 2))
+                          for s in seeds], axis=1)  # (acquisitions, runs, M, 2): an acquisition's block contiguous
+        if every > 1 or k0 > 0:
+            noise = noise[acq // every]  # by the tick that uses it
     wTe = np.repeat(plan.wTe0[None], N, axis=0)
     status = np.full(N, "completed", dtype=object)
     detail = np.full(N, stops.END, dtype=object)
@@ -410,12 +421,12 @@ def _run_chunk(plan, seeds) -> BatchResult:
     log_e, log_cond = np.zeros((N, n)), np.zeros((N, n))
     log_u, log_v, log_pos = np.zeros((N, n, 6)), np.zeros((N, n, 6)), np.zeros((N, n, 3))
     log_cTo, axis0 = np.zeros((N, n, 4, 4)), np.zeros((N, 3))
+    log_p = np.zeros((N, n, 3)) if every > 1 or k0 > 0 else None  # the camera centres acquisitions see
     active = np.arange(N)
     x_dyn = None if plan.abcd is None else np.zeros((N, len(plan.abcd[0]), 6))
     lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
     mode = plan.ctrl.params.interaction
     idx = plan.idx
-    R_o, t_o = plan.wTo[:3, :3], plan.wTo[:3, 3]
 
     def end(runs, why, k, details):
         status[runs], stop[runs] = why, k
@@ -427,7 +438,7 @@ def _run_chunk(plan, seeds) -> BatchResult:
         if not hit.any():
             return (active, *arrays)
         if details is None:  # a lost feature: the run's first marker not visible, named as the point feature does
-            details = [stops.at(str(lost_point(plan.markers, visible[i, idx])), k * dt) for i in np.flatnonzero(hit)]
+            details = [stops.at(str(lost_point(plan.markers, visible[i, idx])), t_seen) for i in np.flatnonzero(hit)]
         end(active[hit], why, k, details)
         return (active[~hit], *(a[~hit] for a in arrays))
 
@@ -436,14 +447,15 @@ def _run_chunk(plan, seeds) -> BatchResult:
             if not len(active):
                 break
             t = k * dt
-            every = len(active) == N  # all runs going: slices, not fancy-indexed copies
-            at = slice(None) if every else active
+            wTo = plan.wTo if plan.wTos is None else plan.wTos[k]
+            all_on = len(active) == N  # all runs going: slices, not fancy-indexed copies
+            at = slice(None) if all_on else active
             # All runs going: the arrays themselves, not fancy-indexed copies (wTe is rebound, never written, then).
-            wTc = wTe if every else wTe[active]
+            wTc = wTe if all_on else wTe[active]
             if plan.eTc is not None:
                 wTc = wTc @ plan.eTc
-            cTo = inverse(wTc) if plan.still_at_origin else inverse(wTc) @ plan.wTo
-            p = (wTc[:, :3, 3] - t_o) @ R_o  # the camera centre in the phantom frame
+            cTo = inverse(wTc) if plan.still_at_origin else inverse(wTc) @ wTo
+            p = (wTc[:, :3, 3] - wTo[:3, 3]) @ wTo[:3, :3]  # the camera centre in the phantom frame
             if plan.guard is not None:
                 # The guard's own test, for the runs whose camera is in a closed mesh's bounding box.
                 near = np.flatnonzero(((p[:, None] >= plan.boxes[:, 0]) & (p[:, None] <= plan.boxes[:, 1]))
@@ -455,11 +467,18 @@ def _run_chunk(plan, seeds) -> BatchResult:
                 active, wTc, cTo, p = drop(hit, "collision", k, wTc, cTo, p, details=details)
                 if not len(active):
                     break
-                every, at = len(active) == N, slice(None) if len(active) == N else active
+                at = slice(None) if len(active) == N else active
             # Logged now for every run left: the rows of a run that stops before its command are never read.
             log_cTo[at, k], log_pos[at, k] = cTo, wTc[:, :3, 3]
-            if k == 0:
+            if log_p is not None:
+                log_p[at, k] = p
+            if k < k0:
+                continue  # no measurement delivered yet: the robot is commanded 0, and at rest it stays
+            if k == k0:
                 axis0[at] = wTc[:, :3, plan.look_axis]
+            t_seen = acq[k] * dt  # when the delivered measurement was acquired
+            if acq[k] != k:  # the features of that image: the poses then
+                cTo, p = log_cTo[at, acq[k]], log_p[at, acq[k]]
             R, tv = cTo[:, :3, :3], cTo[:, :3, 3]
             Xc = plan.points @ np.swapaxes(R, 1, 2) + tv[:, None, :]
             Z = Xc[..., 2]
@@ -521,8 +540,10 @@ def _run_chunk(plan, seeds) -> BatchResult:
             else:
                 wTe[active] = wTe[active] @ exp_twists(u, dt)
         some = iters > 0
-        values = run_metrics(np.arange(n)[None] * dt, np.maximum(iters, 1), log_e, log_pos, axis0, log_v, log_u,
-                             log_cond, log_cTo, status == "converged", plan.cdTo, plan.steady_after)
+        rows = slice(k0, None)  # the logged ticks
+        values = run_metrics(np.arange(k0, n)[None] * dt, np.maximum(iters, 1), log_e[:, rows], log_pos[:, rows],
+                             axis0, log_v[:, rows], log_u[:, rows], log_cond[:, rows], log_cTo[:, rows],
+                             status == "converged", plan.cdTo, plan.steady_after)
     for key, v in values.items():
         v[~some] = 0.0 if key == "simulated_time_s" else np.nan
     return BatchResult(np.asarray(seeds), status, detail, iters, stop, values, plan.steady_after,
