@@ -47,6 +47,9 @@ CASES = {
                           "controller.lambda": 25.0},
     # The phantom drifts 5 mm/s along x: the same pose at each tick for every run.
     "drift": {"motion": [{"type": "drift", "velocity_mm": [5, 0, 0]}], "device.pixel_noise": 0.5, "run.duration": 3.0},
+    # The PI law's demand and last error, a state per run, one frame late.
+    "pi": {"controller": {"type": "pi", "lambda": 0.8, "ki": 0.5}, "timing.delay_frames": 1,
+           "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
 }
 
 
@@ -92,7 +95,8 @@ def test_batch_equals_one_by_one(case):
     expected = {"no_noise": "converged", "pixel_noise": "converged", "noise_L_star": "converged", "mounted": "converged",
                 "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision",
                 "saturated": "completed", "dynamics_kinematic_error": "converged", "second_order": "completed",
-                "delayed": "converged", "slow_delayed_lost": "target_lost", "drift": "completed"}[case]
+                "delayed": "converged", "slow_delayed_lost": "target_lost", "drift": "completed",
+                "pi": "converged"}[case]
     assert expected in statuses  # the case exercises the stop it is named for
 
 
@@ -107,8 +111,8 @@ def test_noise_streams_differ_per_seed():
 @pytest.mark.parametrize("over, reason", [
     ({"device.mode": "image"}, "only the endoscope's ideal features"),
     ({"device.distortion": [-0.2, 0, 0, 0, 0]}, "lens distortion"),
-    ({"controller.type": "pi"}, "a law other than P"),
-    ({"controller.adaptive": {"lambda_0": 2.0, "lambda_inf": 0.4, "slope": 30.0}}, "a law other than P"),
+    ({"controller.type": "repetitive"}, "a law other than P or PI"),
+    ({"controller.adaptive": {"lambda_0": 2.0, "lambda_inf": 0.4, "slope": 30.0}}, "a law other than P or PI"),
     ({"motion": [{"type": "heart_breathing", "rate_variability": 0.05}]}, "cycle-to-cycle variability"),
     ({"robot": {"type": "arm"}}, "only the ideal 6-DOF carrier"),
 ])

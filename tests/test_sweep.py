@@ -214,17 +214,17 @@ def test_the_batched_sweep_gives_the_one_by_one_table(tmp_path, capsys):
 
 
 def test_a_law_the_engine_does_not_cover_goes_to_the_pool_and_says_why(tmp_path, capsys):
-    study = {**MIXED, "seeds": 2, "controllers": ["p", "pi"], "parameters": {**MIXED["parameters"],
+    study = {**MIXED, "seeds": 2, "controllers": ["p", "repetitive"], "parameters": {**MIXED["parameters"],
                                                                             "controller.lambda": {"grid": [0.8]}}}
     auto = medvs.sweep(study, out=tmp_path / "a", workers=2)
     err = capsys.readouterr().err
-    assert "batched engine: 2 runs in 1 group; process pool: 2 runs (a law other than P" in err
+    assert "batched engine: 2 runs in 1 group; process pool: 2 runs (repetitive: a law other than P or PI" in err
     _same_table(auto, medvs.sweep(study, out=tmp_path / "b", workers=2, engine="pool"))
     path = tmp_path / "study.yaml"
     path.write_text(yaml.safe_dump(study))
     assert main(["sweep", str(path), "--out", str(tmp_path / "c"), "-q", "--engine", "batch"]) == 2
     err = capsys.readouterr().err
-    assert "--engine" in err and "controller pi: a law other than P" in err
+    assert "--engine" in err and "point 0 under repetitive: repetitive: a law other than P or PI" in err
 
 
 def test_a_big_group_is_split_into_a_job_per_worker_and_resumes(tmp_path):

@@ -109,6 +109,10 @@ class BatchResult:
                    wall_time_s=float(np.mean([p.wall_time_s for p in parts])))
 
 
+#: the laws the engine runs, by their registered type
+LAWS = ("p", "pi")
+
+
 def _model_reason(scn):
     """The first thing of the validated scenario ``scn`` the engine does not cover, or None."""
     if len(scn.devices) > 1 or len(scn.robots) > 1:
@@ -127,9 +131,10 @@ def _model_reason(scn):
     f = scn.features[0]
     if f.depth != "ideal" or f.optional:
         return f"point depth '{f.depth}'{' (optional)' if f.optional else ''}: only the true depth, always measured"
-    if c.type != "p" or c.adaptive is not None or c.feedforward or c.secondary is not None or c.inversion != "pinv":
-        return ("a law other than P with a constant gain and a pseudo-inverse (no adaptive gain, feedforward, "
-                "secondary task; PI, repetitive and predictors keep a history)")
+    if (c.type not in LAWS or getattr(c, "adaptive", None) is not None or c.feedforward or c.secondary is not None
+            or c.inversion != "pinv"):
+        return (f"{c.type}: a law other than P or PI with a constant gain and a pseudo-inverse (no adaptive gain, "
+                "feedforward, secondary task; the repetitive law and the predictors keep histories of periods)")
     if scn.desired.trajectory is not None or scn.desired.source != "pose":
         return "a desired trajectory or taught features (only a fixed desired pose)"
     if scn.jacobian.source != "model" or scn.jacobian.broyden:
@@ -425,6 +430,10 @@ def _run_chunk(plan, seeds) -> BatchResult:
     active = np.arange(N)
     x_dyn = None if plan.abcd is None else np.zeros((N, len(plan.abcd[0]), 6))
     lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
+    law, ki = plan.ctrl.params.type, getattr(plan.ctrl.params, "ki", 0.0)
+    c_pi = e_pi = np.zeros((N, len(plan.s_star)))  # the PI law's last demand and error; rows written before read
+    if law == "pi":
+        e_pi = np.zeros_like(c_pi)
     mode = plan.ctrl.params.interaction
     idx = plan.idx
 
@@ -503,7 +512,12 @@ def _run_chunk(plan, seeds) -> BatchResult:
             e = s - plan.s_star
             Lh = L if mode == "current" else plan.L_star if mode == "desired" else 0.5 * (L + plan.L_star)
             J = np.broadcast_to(Lh if plan.W is None else Lh @ plan.W, L.shape)  # L* is one (2P, 6) for all runs
-            x, cond = _pinv_step(J, lam * e, rank_tol, spec.max_cond)
+            if law == "pi":  # ProportionalIntegral.demand_from, a state a run
+                c = lam * e if k == k0 else c_pi[active] + lam * (e - e_pi[active]) + ki * dt * e_pi[active]
+                c_pi[active], e_pi[active] = c, e
+            else:
+                c = lam * e
+            x, cond = _pinv_step(J, c, rank_tol, spec.max_cond)
             u = -x
             enorm = np.sqrt(np.einsum("ni,ni->n", e, e))
             pos = wTc[:, :3, 3]

@@ -85,7 +85,7 @@ def split(base, todo, params, workers, engine="auto", file="<study>"):
             batched.append((over, runs))
         elif engine == "batch":
             raise ConfigError(file, "--engine", "a study whose every run the batched engine covers",
-                              f"point {point}, controller {controller or '(the scenario’s)'}: {why}")
+                              f"point {point}{f' under {controller}' if controller else ''}: {why}")
         else:
             pool += runs
             reasons[why] = reasons.get(why, 0) + len(runs)
