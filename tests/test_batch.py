@@ -111,8 +111,8 @@ def test_noise_streams_differ_per_seed():
 @pytest.mark.parametrize("over, reason", [
     ({"device.mode": "image"}, "only the endoscope's ideal features"),
     ({"device.distortion": [-0.2, 0, 0, 0, 0]}, "lens distortion"),
-    ({"controller.type": "repetitive"}, "a law other than P or PI"),
-    ({"controller.adaptive": {"lambda_0": 2.0, "lambda_inf": 0.4, "slope": 30.0}}, "a law other than P or PI"),
+    ({"controller.type": "repetitive"}, "the repetitive law: only P and PI"),
+    ({"controller.adaptive": {"lambda_0": 2.0, "lambda_inf": 0.4, "slope": 30.0}}, "an adaptive gain in the p law"),
     ({"motion": [{"type": "heart_breathing", "rate_variability": 0.05}]}, "cycle-to-cycle variability"),
     ({"robot": {"type": "arm"}}, "only the ideal 6-DOF carrier"),
 ])
@@ -164,3 +164,61 @@ def test_pinv_step_is_the_pseudo_inverse():
         else:
             assert kappa[i] == pytest.approx(conds[i], rel=1e-9), i
 
+
+
+SCENARIOS = IBVS4.parent
+#: Longest run of the shipped-scenario check (ticks): shorter scenarios run whole, longer ones are cut
+#: with run.duration (the equality holds tick by tick, so any length checks it).
+MAX_TICKS = 300
+
+
+def _variants(path):
+    """``(name, overrides)`` of a shipped scenario as it is, then of each ``controllers:`` entry as
+    ``medvs compare`` builds it (:func:`medvs.comparison.controller_variants`)."""
+    from medvs.comparison import controller_variants
+
+    scn = medvs.load(path)
+    yield "", {}
+    for name, params in controller_variants(scn.model, list(scn.model.controllers), str(path)):
+        yield name, {"controller": params.model_dump(by_alias=True)}
+
+
+@pytest.fixture(scope="module")
+def shipped_support():
+    """Every shipped scenario and variant, with batch_support's answer (None: accepted)."""
+    out = []
+    for path in sorted(SCENARIOS.glob("*.yaml")):
+        for name, over in _variants(path):
+            out.append((path.stem, name, over, batch_support(medvs.load(path, set=over))))
+    return out
+
+
+def support_table(support):
+    """The markdown table of docs/batch.md between its ``<!-- support -->`` markers."""
+    lines = ["| scenario | law (controllers:) | batched engine |", "|---|---|---|"]
+    lines += [f"| {stem} | {name or '(its own)'} | {'yes' if why is None else why} |" for stem, name, _, why in support]
+    return "\n".join(lines)
+
+
+def test_docs_table_of_shipped_scenarios_is_the_engines_answer(shipped_support):
+    text = (SCENARIOS.parent / "docs" / "batch.md").read_text()
+    table = text.split("<!-- support -->")[1].strip()
+    assert table == support_table(shipped_support), "docs/batch.md: the table between its support markers is stale"
+
+
+def test_every_accepted_shipped_scenario_equals_its_one_by_one_runs(shipped_support):
+    accepted = [(stem, name, over) for stem, name, over, why in shipped_support if why is None]
+    print("accepted:", [f"{stem}{'/' + name if name else ''}" for stem, name, _ in accepted])
+    assert len(accepted) >= 5 and {"ibvs_4points", "quickstart", "constant_velocity"} <= {a[0] for a in accepted}
+    for stem, name, over in accepted:
+        path = SCENARIOS / f"{stem}.yaml"
+        scn = medvs.load(path, set=over)
+        dt = scn.build().dt
+        if scn.model.run.duration > MAX_TICKS * dt:
+            over = {**over, "run.duration": MAX_TICKS * dt}
+            scn = medvs.load(path, set=over)
+        seeds = [scn.model.seed, scn.model.seed + 1, scn.model.seed + 2]
+        batch = run_batch(scn, seeds)
+        for i, seed in enumerate(seeds):
+            m = medvs.load(path, set={**over, "seed": seed}).run().metrics
+            assert_same_metrics(batch.metrics(i), m, (stem, name, seed))

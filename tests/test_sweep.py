@@ -81,8 +81,9 @@ def test_table_metrics_equal_single_runs_and_summary_counts_failures(tmp_path):
                                      "seed": int(row["seed"])}).run().metrics
         scalars = {k: v for k, v in ref.items() if k not in ("wall_time_s", "controller_info", "steady_window_s")}
         assert len(scalars) > (10 if i == 0 else 3)
-        for k, v in scalars.items():
-            assert pd.isna(row[k]) if v is None else row[k] == v, k
+        for k, v in scalars.items():  # the rows come from the batched engine: equal to 1e-9 (docs/batch.md)
+            assert pd.isna(row[k]) if v is None else row[k] == (pytest.approx(v, rel=1e-9, abs=1e-9)
+                                                                  if isinstance(v, float) else v), k
         assert row["medvs_version"] == medvs.__version__ and len(row["scenario_hash"]) == 64
     summary = pd.read_parquet(tmp_path / "s" / "summary.parquet")
     assert list(summary["runs"]) == [2, 2] and list(summary["failed"]) == [0, 2]
@@ -112,14 +113,14 @@ def test_resume_after_losing_the_last_chunk_gives_the_same_tables(tmp_path):
     spec, file, base = load_study(study)
     runs = expand(spec, base)
     out = tmp_path / "s"
-    first = run_study(spec, file, base, runs, out, workers=1, chunk=5)
+    first = run_study(spec, file, base, runs, out, workers=1, chunk=5, engine="pool")  # the pool's chunks
     parts = sorted((out / "chunks").glob("part-*.parquet"))
     assert len(parts) == 3  # 12 runs in chunks of 5
     summary = pd.read_parquet(out / "summary.parquet")
     parts[-1].unlink()
     (out / "runs.parquet").unlink()
     done = []
-    again = run_study(spec, file, base, runs, out, workers=1, chunk=5, resume=True,
+    again = run_study(spec, file, base, runs, out, workers=1, chunk=5, resume=True, engine="pool",
                       progress=lambda n, failed: done.append(n))
     assert done[-1] == 12
     assert len(pd.read_parquet(sorted((out / "chunks").glob("part-*.parquet"))[-1])) == 2  # only the lost runs ran
@@ -152,7 +153,8 @@ def test_a_killed_sweep_keeps_its_chunks_and_resumes_to_the_uninterrupted_table(
 
     path = _study(tmp_path, seeds=24, parameters={"run.duration": {"values": [1.0]}, "run.stop_error": {"values": [0.0]}})
     out = tmp_path / "s"
-    cmd = [sys.executable, "-m", "medvs.cli", "sweep", str(path), "--out", str(out), "--workers", "1", "-q"]
+    cmd = [sys.executable, "-m", "medvs.cli", "sweep", str(path), "--out", str(out), "--workers", "1", "-q",
+           "--engine", "pool"]  # the pool's chunks (a batched job is one chunk)
     proc = subprocess.Popen(cmd, cwd=ROOT)
     first = out / "chunks" / "part-00001.parquet"
     deadline = time.monotonic() + 60
@@ -163,8 +165,8 @@ def test_a_killed_sweep_keeps_its_chunks_and_resumes_to_the_uninterrupted_table(
     assert not (out / "runs.parquet").exists(), "the sweep finished before the kill: make it longer"
     kept = sorted((out / "chunks").glob("part-*.parquet"))
     assert kept and all(len(pd.read_parquet(p)) == 8 for p in kept)  # whole chunks only (8 runs for 1 worker)
-    resumed = medvs.sweep(path, out=out, workers=1, resume=True)
-    whole = medvs.sweep(path, out=tmp_path / "whole", workers=1)
+    resumed = medvs.sweep(path, out=out, workers=1, resume=True, engine="pool")
+    whole = medvs.sweep(path, out=tmp_path / "whole", workers=1, engine="pool")
     pd.testing.assert_frame_equal(resumed, whole)
 
 
@@ -177,7 +179,7 @@ def test_ctrl_c_stops_the_pool_at_once_and_keeps_the_finished_chunks(tmp_path):
     path = _study(tmp_path, seeds=40, parameters={"run.duration": {"values": [1.0]}, "run.stop_error": {"values": [0.0]}})
     out = tmp_path / "s"
     proc = subprocess.Popen([sys.executable, "-m", "medvs.cli", "sweep", str(path), "--out", str(out), "--workers", "2",
-                             "-q"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+                             "-q", "--engine", "pool"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     first = out / "chunks" / "part-00001.parquet"
     deadline = time.monotonic() + 60
     while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
@@ -218,13 +220,13 @@ def test_a_law_the_engine_does_not_cover_goes_to_the_pool_and_says_why(tmp_path,
                                                                             "controller.lambda": {"grid": [0.8]}}}
     auto = medvs.sweep(study, out=tmp_path / "a", workers=2)
     err = capsys.readouterr().err
-    assert "batched engine: 2 runs in 1 group; process pool: 2 runs (repetitive: a law other than P or PI" in err
+    assert "batched engine: 2 runs in 1 group; process pool: 2 runs (the repetitive law: only P and PI" in err
     _same_table(auto, medvs.sweep(study, out=tmp_path / "b", workers=2, engine="pool"))
     path = tmp_path / "study.yaml"
     path.write_text(yaml.safe_dump(study))
     assert main(["sweep", str(path), "--out", str(tmp_path / "c"), "-q", "--engine", "batch"]) == 2
     err = capsys.readouterr().err
-    assert "--engine" in err and "point 0 under repetitive: repetitive: a law other than P or PI" in err
+    assert "--engine" in err and "point 0 under repetitive: the repetitive law: only P and PI" in err
 
 
 def test_a_big_group_is_split_into_a_job_per_worker_and_resumes(tmp_path):

@@ -121,7 +121,8 @@ def _model_reason(scn):
     r = next(iter(scn.robots.values())) if scn.robots else scn.robot
     c = scn.controller
     if d.type != "endoscope" or d.mode != "ideal":
-        return f"device {d.type} ({getattr(d, 'mode', '')}): only the endoscope's ideal features"
+        mode = getattr(d, "mode", None)
+        return f"device {d.type}{f' ({mode})' if mode else ''}: only the endoscope's ideal features"
     if any(d.distortion) or (d.believed.distortion is not None and any(d.believed.distortion)):
         return "lens distortion (undistortion is per point, Newton's steps)"
     if d.laser is not None:
@@ -131,10 +132,15 @@ def _model_reason(scn):
     f = scn.features[0]
     if f.depth != "ideal" or f.optional:
         return f"point depth '{f.depth}'{' (optional)' if f.optional else ''}: only the true depth, always measured"
-    if (c.type not in LAWS or getattr(c, "adaptive", None) is not None or c.feedforward or c.secondary is not None
-            or c.inversion != "pinv"):
-        return (f"{c.type}: a law other than P or PI with a constant gain and a pseudo-inverse (no adaptive gain, "
-                "feedforward, secondary task; the repetitive law and the predictors keep histories of periods)")
+    if c.type not in LAWS:
+        return f"the {c.type} law: only P and PI (the others keep histories of periods, predictions or plans)"
+    law = next((why for why, has in (("an adaptive gain", getattr(c, "adaptive", None) is not None),
+                                      ("the target-velocity feedforward", c.feedforward),
+                                      ("a secondary task", c.secondary is not None),
+                                      (f"the {c.inversion} inversion (only the pseudo-inverse)", c.inversion != "pinv"))
+                if has), None)
+    if law is not None:
+        return f"{law} in the {c.type} law"
     if scn.desired.trajectory is not None or scn.desired.source != "pose":
         return "a desired trajectory or taught features (only a fixed desired pose)"
     if scn.jacobian.source != "model" or scn.jacobian.broyden:

@@ -25,7 +25,10 @@ FIRST = ["run", "run_id", "point", "controller", "seed", "status"]
 #: metrics that are not one number of the run (or repeat a column, or change from one run to the next);
 #: steady_window_s is a pair, or None for a run that ended before the window
 _SKIP = {"seed", "wall_time_s", "medvs_version", "status", "steady_window_s"}
-_STATS = {"mean": "mean", "std": lambda x: x.std(ddof=0), "median": "median", "p95": lambda x: x.quantile(0.95)}
+#: each statistic of the summary, on the grouped metrics: one vectorised call each (a lambda per column costs
+#: a Python call per group and column, a third of a second for a 1000-run study)
+_STATS = {"mean": lambda g: g.mean(), "std": lambda g: g.std(ddof=0), "median": lambda g: g.median(),
+          "p95": lambda g: g.quantile(0.95)}
 
 
 def _one(job):
@@ -217,9 +220,8 @@ def summary_table(table, parameters):
     groups = table.groupby(keys, sort=True)
     out = groups[parameters].first() if parameters else groups.size().to_frame()[[]]
     out["runs"] = groups.size()
-    out["failed"] = groups["status"].agg(lambda s: int(s.isin(FAILED).sum()))
-    data = table[keys + numeric].astype({c: "float64" for c in numeric})
-    stats = data.groupby(keys, sort=True)[numeric].agg(list(_STATS.values()))
-    stats.columns = [f"{m}_{s}" for m, s in zip(stats.columns.get_level_values(0),
-                                                [*_STATS] * len(numeric))]
+    out["failed"] = table["status"].isin(FAILED).groupby([table[k] for k in keys], sort=True).sum().astype(int)
+    data = table[keys + numeric].astype({c: "float64" for c in numeric}).groupby(keys, sort=True)[numeric]
+    parts = {name: stat(data) for name, stat in _STATS.items()}
+    stats = pd.concat([parts[name][c].rename(f"{c}_{name}") for c in numeric for name in _STATS], axis=1)
     return out.join(stats).reset_index().convert_dtypes()
