@@ -919,7 +919,7 @@ class Calibration:
 
 
 def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, engine="auto"):
-    """Run a study (docs/sweeps.md): every (point, controller, seed), one process per run.
+    """Run a study (docs/sweeps.md): every (point, controller, seed), batched where the engine covers it.
 
     Parameters
     ----------

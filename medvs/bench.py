@@ -755,13 +755,15 @@ def sweep_time(runs: int = 1000, steps: int = 150) -> float:
 def sweep_rate(seeds: int = 16) -> float:
     """Runs per second of ``medvs.sweep`` on the local pool (one worker per core): ``seeds`` seeds of
     scenarios/ibvs_4points.yaml, 5 s at 30 Hz (150 steps, no early stop) each, Parquet chunks and tables included."""
+    import contextlib
+    import io
     import tempfile
 
     from .api import sweep
 
     study = {"scenario": str(QUICKSTART.parent / "ibvs_4points.yaml"), "seeds": seeds,
              "parameters": {"run.duration": {"values": [5.0]}, "run.stop_error": {"values": [0.0]}}}
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()):
         t0 = time.perf_counter()
-        sweep(study, out=Path(tmp) / "out")
+        sweep(study, out=Path(tmp) / "out", engine="pool")  # the pool's rate: this scenario would be batched
         return seeds / (time.perf_counter() - t0)

@@ -47,6 +47,13 @@ CASES = {
                           "controller.lambda": 25.0},
     # The phantom drifts 5 mm/s along x: the same pose at each tick for every run.
     "drift": {"motion": [{"type": "drift", "velocity_mm": [5, 0, 0]}], "device.pixel_noise": 0.5, "run.duration": 3.0},
+    # Calibration errors: the focal believed 10 % long and the principal point 15 px off (camera_hat), the
+    # camera's mount believed 3 mm and 2° off, and the robot's kinematics 5 % short.
+    "calibration": {"device.calibration_error": {"focal_scale": 0.1, "principal_point": [15, -10]},
+                    "mount": {"type": "eye_in_hand", "eMc": {"t_mm": [0, 0, 0], "rpy_deg": [0, 0, 0]},
+                              "error": {"t_mm": [3, 0, 0], "rpy_deg": [0, 2, 0]}},
+                    "robot": {"type": "ideal", "kinematic_error": {"scale": -0.05}},
+                    "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
     # The PI law's demand and last error, a state per run, one frame late.
     "pi": {"controller": {"type": "pi", "lambda": 0.8, "ki": 0.5}, "timing.delay_frames": 1,
            "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
@@ -96,7 +103,7 @@ def test_batch_equals_one_by_one(case):
                 "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision",
                 "saturated": "completed", "dynamics_kinematic_error": "converged", "second_order": "completed",
                 "delayed": "converged", "slow_delayed_lost": "target_lost", "drift": "completed",
-                "pi": "converged"}[case]
+                "calibration": "converged", "pi": "converged"}[case]
     assert expected in statuses  # the case exercises the stop it is named for
 
 

@@ -4,9 +4,12 @@ The one-by-one loop (:mod:`medvs.sim.loop`) spends its time in Python bookkeepin
 small arrays; here every quantity of a tick carries a leading run axis (N, ...), and each
 run stops on its own criterion at its own tick, its values then frozen. What the engine
 covers is what :func:`batch_support` accepts; everything it computes mirrors, operation for
-operation, the endoscope's ideal acquisition, the point feature, the P law's pseudo-inverse
-and the ideal robot's exponential integration, so that each run equals ``medvs.load(...).run()``
-with its seed (tests/test_batch.py, to 1e-9).
+operation, the endoscope's ideal acquisition through its clock (rate, latency), the phantom's
+motion, the point feature, the P and PI laws' pseudo-inverse, and the ideal robot's saturation,
+kinematic error, velocity loop and exponential integration; each run's log is kept as (N, T)
+arrays whose metrics :func:`medvs.metrics.summary.run_metrics` computes, the one-by-one
+engine's own implementation. Each run thus equals ``medvs.load(...).run().metrics`` with its
+seed (tests/test_batch.py, to 1e-9), every metric and its status line.
 """
 from __future__ import annotations
 
