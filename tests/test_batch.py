@@ -54,6 +54,11 @@ CASES = {
                               "error": {"t_mm": [3, 0, 0], "rpy_deg": [0, 2, 0]}},
                     "robot": {"type": "ideal", "kinematic_error": {"scale": -0.05}},
                     "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
+    # The repetitive law at the period of a 2 Hz heartbeat (15 ticks), its memory of e and r a run's: after
+    # one period the stored inputs come in.
+    "repetitive": {"controller": {"type": "repetitive", "lambda": 1.0, "period": 0.5},
+                   "motion": [{"type": "cardiac", "heart_rate": 2.0, "amplitudes": [[0, 0.003, 0]]}],
+                   "device.pixel_noise": 0.3, "run.duration": 3.0},
     # The PI law's demand and last error, a state per run, one frame late.
     "pi": {"controller": {"type": "pi", "lambda": 0.8, "ki": 0.5}, "timing.delay_frames": 1,
            "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
@@ -103,7 +108,7 @@ def test_batch_equals_one_by_one(case):
                 "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision",
                 "saturated": "completed", "dynamics_kinematic_error": "converged", "second_order": "completed",
                 "delayed": "converged", "slow_delayed_lost": "target_lost", "drift": "completed",
-                "calibration": "converged", "pi": "converged"}[case]
+                "calibration": "converged", "pi": "converged", "repetitive": "completed"}[case]
     assert expected in statuses  # the case exercises the stop it is named for
 
 
@@ -118,7 +123,8 @@ def test_noise_streams_differ_per_seed():
 @pytest.mark.parametrize("over, reason", [
     ({"device.mode": "image"}, "only the endoscope's ideal features"),
     ({"device.distortion": [-0.2, 0, 0, 0, 0]}, "lens distortion"),
-    ({"controller.type": "repetitive"}, "the repetitive law: only P and PI"),
+    ({"controller.type": "repetitive"}, "the repetitive law with an online period estimate"),
+    ({"controller.type": "smith"}, "the smith law: only P, PI and repetitive"),
     ({"controller.adaptive": {"lambda_0": 2.0, "lambda_inf": 0.4, "slope": 30.0}}, "an adaptive gain in the p law"),
     ({"motion": [{"type": "heart_breathing", "rate_variability": 0.05}]}, "cycle-to-cycle variability"),
     ({"robot": {"type": "arm"}}, "only the ideal 6-DOF carrier"),

@@ -220,13 +220,13 @@ def test_a_law_the_engine_does_not_cover_goes_to_the_pool_and_says_why(tmp_path,
                                                                             "controller.lambda": {"grid": [0.8]}}}
     auto = medvs.sweep(study, out=tmp_path / "a", workers=2)
     err = capsys.readouterr().err
-    assert "batched engine: 2 runs in 1 group; process pool: 2 runs (the repetitive law: only P and PI" in err
+    assert "batched engine: 2 runs in 1 group; process pool: 2 runs (the repetitive law with an online period estimate" in err
     _same_table(auto, medvs.sweep(study, out=tmp_path / "b", workers=2, engine="pool"))
     path = tmp_path / "study.yaml"
     path.write_text(yaml.safe_dump(study))
     assert main(["sweep", str(path), "--out", str(tmp_path / "c"), "-q", "--engine", "batch"]) == 2
     err = capsys.readouterr().err
-    assert "--engine" in err and "point 0 under repetitive: the repetitive law: only P and PI" in err
+    assert "--engine" in err and "point 0 under repetitive: the repetitive law with an online period estimate" in err
 
 
 def test_a_big_group_is_split_into_a_job_per_worker_and_resumes(tmp_path):

@@ -113,7 +113,7 @@ class BatchResult:
 
 
 #: the laws the engine runs, by their registered type
-LAWS = ("p", "pi")
+LAWS = ("p", "pi", "repetitive")
 
 
 def _model_reason(scn):
@@ -136,7 +136,11 @@ def _model_reason(scn):
     if f.depth != "ideal" or f.optional:
         return f"point depth '{f.depth}'{' (optional)' if f.optional else ''}: only the true depth, always measured"
     if c.type not in LAWS:
-        return f"the {c.type} law: only P and PI (the others keep histories of periods, predictions or plans)"
+        return (f"the {c.type} law: only P, PI and repetitive (the others keep histories of predictions "
+                "or plans)")
+    if c.type == "repetitive" and (c.period is None or c.depth_correction):
+        return ("the repetitive law with " + ("an online period estimate" if c.period is None else
+                                              "the depth correction") + ": only a known period, uncorrected")
     law = next((why for why, has in (("an adaptive gain", getattr(c, "adaptive", None) is not None),
                                       ("the target-velocity feedforward", c.feedforward),
                                       ("a secondary task", c.secondary is not None),
@@ -318,6 +322,23 @@ def _pinv_step(J, c, rank_tol, max_cond):
     return x, cond
 
 
+def _repetitive_demand(ctrl, e, e_hist, r_hist, at, k, k0):
+    """:meth:`medvs.controller.repetitive.Repetitive.demand` with a known period and no depth correction, for
+    the runs ``at`` at tick ``k``: ``c = λ (e + r)``, ``r[k] = q Σ_j w_j (r[k − N − j] + k_r e[k − N + m − j])``
+    over the Q filter's taps, from the runs' logged ``e`` and ``r`` (N, ticks, m) since tick ``k0`` (zero before,
+    as the law's History reads)."""
+    p, N, m = ctrl.params, ctrl.N, ctrl.m
+    a = p.q_lowpass
+    e_hist[at, k] = e
+    r = np.zeros_like(e)
+    for j, w in ((-1, a), (0, 1.0 - 2 * a), (1, a)) if a > 0 else ((0, 1.0),):
+        i_r, i_e = k - N - j, k - N + m - j
+        r += w * ((r_hist[at, i_r] if i_r >= k0 else 0.0) + p.kr * (e_hist[at, i_e] if i_e >= k0 else 0.0))
+    r *= p.q
+    r_hist[at, k] = r
+    return p.lambda_ * (e + r)
+
+
 class _Plan:
     """What the runs share, read once from a simulation built as the scenario says."""
 
@@ -355,6 +376,8 @@ class _Plan:
         self.cdTo, self.steady_after = sim.scenario.desired.cMo.T(), steady_start(sim.scenario)
         delay, dynamics = sim.believed()  # the law reset as the loop resets it, for its facts
         sim.controller.reset(sim.dt, delay, sim.stack.dim, sim.robot.ndof, dynamics)
+        if sim.controller.params.type == "repetitive":
+            sim.controller.settle()  # its phase lead, from its period: the same for every run
         self.controller_info = sim.controller.info()
         self.dt, self.spec, self.ctrl = sim.dt, sim.scenario.run, sim.controller
         self.guard = sim.guard if sim.guard is not None and sim.guard.devices else None
@@ -405,7 +428,7 @@ def run_batch(scn, seeds) -> BatchResult:
     plan = _Plan(sim)
     plan.stream = _stream_name(getattr(scn, "model", scn), sim)
     seeds = np.asarray(seeds, dtype=int)
-    row_bytes = 128 + 24 + 2 * 48 + 16 + 16 * len(plan.points)
+    row_bytes = 128 + 24 + 2 * 48 + 16 + 16 * len(plan.points) + 16 * len(plan.s_star)
     chunk = int(max(1, min(CHUNK, LOG_BYTES // (plan.n * row_bytes))))
     return BatchResult.concat([_run_chunk(plan, seeds[i:i + chunk]) for i in range(0, max(len(seeds), 1), chunk)])
 
@@ -440,9 +463,11 @@ def _run_chunk(plan, seeds) -> BatchResult:
     x_dyn = None if plan.abcd is None else np.zeros((N, len(plan.abcd[0]), 6))
     lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
     law, ki = plan.ctrl.params.type, getattr(plan.ctrl.params, "ki", 0.0)
-    c_pi = e_pi = np.zeros((N, len(plan.s_star)))  # the PI law's last demand and error; rows written before read
+    # The PI law's last demand and error; the repetitive law's e and r of every tick (rows written before read).
+    c_pi = e_pi = np.zeros((N, len(plan.s_star))) if law == "pi" else None
     if law == "pi":
         e_pi = np.zeros_like(c_pi)
+    e_rep, r_rep = (np.zeros((N, n, len(plan.s_star))) for _ in range(2)) if law == "repetitive" else (None, None)
     mode = plan.ctrl.params.interaction
     idx = plan.idx
 
@@ -524,6 +549,8 @@ def _run_chunk(plan, seeds) -> BatchResult:
             if law == "pi":  # ProportionalIntegral.demand_from, a state a run
                 c = lam * e if k == k0 else c_pi[active] + lam * (e - e_pi[active]) + ki * dt * e_pi[active]
                 c_pi[active], e_pi[active] = c, e
+            elif law == "repetitive":
+                c = _repetitive_demand(plan.ctrl, e, e_rep, r_rep, at, k, k0)
             else:
                 c = lam * e
             x, cond = _pinv_step(J, c, rank_tol, spec.max_cond)
