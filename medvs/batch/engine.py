@@ -160,14 +160,16 @@ def _model_reason(scn):
     return None
 
 
-def _sim_reason(sim):
-    """What the built simulation has that the engine does not cover, or None."""
-    (d,) = sim.devices.values()
-    if not isinstance(sim.robot, IdealRobot):
-        return "a robot other than the ideal 6-DOF carrier"
-    if sim.world.devices[d.name].on != sim.layout.robot:
+def _layout_reason(scn, file="<scenario>"):
+    """What the validated scenario's layout (who carries what) has that the engine does not cover, or None:
+    read without building the simulation."""
+    from ..scenario.layout import layout
+
+    lay = layout(scn, file)
+    (name,) = lay.devices
+    if lay.placements[name].on != lay.robot:
         return "a device not on the commanded robot (eye-to-hand: W changes with the robot's pose)"
-    if sim.world.phantom.on != WORLD:
+    if lay.phantom_at.on != WORLD:
         return "a phantom carried by a robot"
     return None
 
@@ -193,8 +195,8 @@ def batch_support(scn):
     >>> batch_support(medvs.load("scenarios/ibvs_4points.yaml", set={"device.mode": "image"}))
     "device endoscope (image): only the endoscope's ideal features"
     """
-    reason = _model_reason(getattr(scn, "model", scn))
-    return reason if reason is not None else _sim_reason(_build(scn))
+    model = getattr(scn, "model", scn)
+    return _model_reason(model) or _layout_reason(model, getattr(scn, "file", "<scenario>"))
 
 
 def _build(scn):
@@ -420,15 +422,17 @@ def run_batch(scn, seeds) -> BatchResult:
     >>> r.status.tolist(), r.iterations.tolist()
     (['completed', 'completed'], [4, 4])
     """
-    reason = _model_reason(getattr(scn, "model", scn))
-    sim = _build(scn) if reason is None else None
-    reason = reason or _sim_reason(sim)
+    reason = batch_support(scn)
     if reason is not None:
         raise ValueError(f"the batched engine does not cover this scenario: {reason}")
+    sim = _build(scn)
+    if not isinstance(sim.robot, IdealRobot):  # the scenario layer's default robot, should it ever change
+        raise ValueError("the batched engine does not cover this scenario: a robot other than the ideal carrier")
     plan = _Plan(sim)
     plan.stream = _stream_name(getattr(scn, "model", scn), sim)
     seeds = np.asarray(seeds, dtype=int)
-    row_bytes = 128 + 24 + 2 * 48 + 16 + 16 * len(plan.points) + 16 * len(plan.s_star)
+    repetitive = plan.ctrl.params.type == "repetitive"  # it keeps e and r of every tick too
+    row_bytes = 128 + 24 + 2 * 48 + 16 + 16 * len(plan.points) + 16 * len(plan.s_star) * repetitive
     chunk = int(max(1, min(CHUNK, LOG_BYTES // (plan.n * row_bytes))))
     return BatchResult.concat([_run_chunk(plan, seeds[i:i + chunk]) for i in range(0, max(len(seeds), 1), chunk)])
 
