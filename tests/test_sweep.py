@@ -246,3 +246,16 @@ def test_a_big_group_is_split_into_a_job_per_worker_and_resumes(tmp_path):
     again = run_study(spec, file, base, runs, out, workers=3, resume=True)
     assert again.attrs["ran"] == 3
     pd.testing.assert_frame_equal(again, first)
+
+
+
+def test_a_group_that_does_not_load_goes_to_the_pool_whose_rows_say_why():
+    """split() must not stop the study on a group whose scenario fails to validate: one by one, each of its
+    runs is an error row."""
+    from medvs.study.batched import split
+
+    spec, file, base = load_study({**MIXED, "controllers": ["p"]})
+    runs = expand(spec, base)
+    jobs, pool, line = split(base, runs, {"p": {"controller": {"type": "p", "interaction": "bogus"}}}, workers=2)
+    assert not jobs and len(pool) == len(runs)
+    assert "the scenario does not load" in line and "controller.interaction" in line

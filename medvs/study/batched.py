@@ -12,7 +12,7 @@ import hashlib
 import json
 import math
 
-from ..errors import ConfigError
+from ..errors import ConfigError, describe
 
 __all__ = ["ENGINES", "split", "run_group", "scenario_hash"]
 
@@ -80,7 +80,10 @@ def split(base, todo, params, workers, engine="auto", file="<study>"):
     batched, pool, reasons = [], [], {}
     for (point, controller), runs in groups.items():
         over = {**params.get(controller, {}), **runs[0].point}  # the law first, as the one-by-one run sets them
-        why = batch_support(load(base.file, set=over))
+        try:
+            why = batch_support(load(base.file, set=over))
+        except Exception as exc:  # noqa: BLE001 - a point that does not load: each run's own error row, one by one
+            why = f"the scenario does not load ({describe(exc)})"
         if why is None:
             batched.append((over, runs))
         elif engine == "batch":
@@ -129,8 +132,6 @@ def run_group(job):
         cols["scenario_hash"] = scenario_hash(scn.model)
         cols.update(res.columns())
     except Exception as exc:  # noqa: BLE001 - these runs' status
-        from ..errors import describe
-
         cols.update(status="error", status_detail=describe(exc))
     cols["medvs_version"] = __version__
     df = pd.DataFrame({k: v if np.ndim(v) else [v] * len(runs) for k, v in cols.items()})
