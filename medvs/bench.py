@@ -79,8 +79,8 @@ sweep1000_ibvs4_s
     pixel noise on the batched engine (:func:`sweep_time`, :mod:`medvs.batch`), a job per core: study
     expansion, noise draws, the loop, every metric, the Parquet tables. Target ≤ 0.5 s; one by one the
     same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
-The two ``cli_`` figures and ``rcm_ibvs_step_us`` need the repository's ``scenarios/`` beside the
-package; they are None in an install without it.
+The two ``cli_`` figures, ``rcm_ibvs_step_us`` and the two ``sweep`` figures need the repository's
+``scenarios/`` beside the package; they are None in an install without it.
 """
 from __future__ import annotations
 
@@ -652,7 +652,8 @@ def run_benchmarks(repeat=5) -> dict:
         "gym_step_us": round(statistics.median(gym_step_time() for _ in range(repeat)), 1),
         "gym_us_step_ms": round(statistics.median(gym_us_step_time() for _ in range(repeat)), 2),
         "gym_vector_speedup": round(gym_vector_speedup(), 2),
-        "sweep1000_ibvs4_s": round(statistics.median(sweep_time() for _ in range(repeat)), 3),
+        "sweep1000_ibvs4_s": round(statistics.median(sweep_time() for _ in range(repeat)), 3)
+        if QUICKSTART.is_file() else None,  # scenarios/ibvs_4points.yaml beside the package
         "sweep_ibvs4_runs_per_s": round(statistics.median(sweep_rate() for _ in range(max(1, repeat // 2))), 1)
         if QUICKSTART.is_file() else None,
     }
