@@ -924,8 +924,9 @@ class Calibration:
         return _save(self, out, force, "_calibration")
 
 
-def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, plots=True, report=False):
-    """Run a study (docs/sweeps.md): every (point, controller, seed), one process per run.
+def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, engine="auto", plots=True,
+          report=False):
+    """Run a study (docs/sweeps.md): every (point, controller, seed), batched where the engine covers it.
 
     Parameters
     ----------
@@ -939,6 +940,10 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     resume : bool
         Keep the runs ``out`` already holds and run only the others.
     progress : bool or callable(done, failed)
+    engine : {"auto", "batch", "pool"}
+        ``auto``: each (point, controller) group the batched engine covers runs there (docs/batch.md),
+        the others one process per run; ``batch``: every group must be covered (ConfigError naming
+        why not); ``pool``: every run one by one. Which runs went where is said once on stderr.
     plots : bool
         Write the study's plots into ``out/plots/`` (:func:`medvs.study.plots.write_study_plots`).
     report : bool
@@ -968,7 +973,7 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     if progress is True:
         progress = progress_counter(len(runs))
     table = run_study(spec, file, base, runs, out, workers=workers, resume=resume, force=force,
-                      progress=progress or None)
+                      progress=progress or None, engine=engine, say=lambda line: print(line, file=sys.stderr))
     _study_outputs(table, out, spec, base, plots, report)
     return table
 

@@ -52,8 +52,8 @@ def _poses(n, seed):
 
 
 def _one_by_one(d, f, cTo):
-    """``(s, L, size)`` of the one-by-one feature f on the device's frame at ``cTo`` (its noise, its rng), or None
-    when lost; and the noise that acquisition drew, in the order it drew it.
+    """``(s, L, size)`` of the one-by-one feature f on the device's frame at ``cTo`` (its noise, its rng), or the
+    words of its FeatureLost; and the noise that acquisition drew, in the order it drew it.
 
     ``size`` is the scale of the rounding of L: max(1, |L|), but for a moment feature the largest sum
     ``Σ_o |∂s/∂m_o| |L_m_o|`` of its chain rule ``L = (∂s/∂m) L_m``, whose terms cancel (an orientation's
@@ -71,8 +71,8 @@ def _one_by_one(d, f, cTo):
             Lm = (T0 + A * TA + B * TB + C * TC) @ m.ravel()
             size = max(size, (np.abs(G[:, _ROWS, _COLS]) @ np.abs(Lm)).max())
         out = s.copy(), L, size
-    except FeatureLost:
-        out = None
+    except FeatureLost as lost:
+        out = str(lost)
     drawn = d.modality.params.pixel_noise > 0
     return out, (rng.normal(0.0, d.modality.params.pixel_noise, (BatchFeatures(d).noise_pairs, 2)) if drawn else None)
 
@@ -87,11 +87,13 @@ def test_batched_feature_equals_one_by_one(name):
     (f,) = d.stack.features
     cTo = _poses(40, 1)
     ref, noise = zip(*[_one_by_one(d, f, T) for T in cTo])
-    s, L, lost = BatchFeatures(d).measure(cTo, inverse(cTo)[:, :3, 3], None if noise[0] is None else np.stack(noise))
-    assert lost.tolist() == [r is None for r in ref]
+    s, L, lost, why = BatchFeatures(d).measure(cTo, inverse(cTo)[:, :3, 3],
+                                               None if noise[0] is None else np.stack(noise))
+    assert lost.tolist() == [isinstance(r, str) for r in ref]
+    assert [why(i) for i in np.flatnonzero(lost)] == [r for r in ref if isinstance(r, str)]  # the same words
     assert 0 < lost.sum() < len(cTo) or name.startswith(("thetau", "translation"))  # the test sees both outcomes
     for i, r in enumerate(ref):
-        if r is not None:
+        if not isinstance(r, str):
             assert np.abs(s[i] - r[0]).max() <= 1e-12 * max(1.0, np.abs(r[0]).max()), (name, i)
             assert np.abs(L[i] - r[1]).max() <= 1e-12 * r[2], (name, i)
 
@@ -109,12 +111,12 @@ def test_batched_L_is_the_derivative_of_batched_s(name):
     d = _device([FEATURES[name]])
     bf, h = BatchFeatures(d), 1e-5
     cTo = _poses(12, 2)
-    s, L, lost = bf.measure(cTo, inverse(cTo)[:, :3, 3], None)
+    s, L, lost, _ = bf.measure(cTo, inverse(cTo)[:, :3, 3], None)
     assert (~lost).sum() >= 6
     for j in range(6):
         v = np.eye(6)[j]
-        sp, _, _ = bf.measure(np.stack([_moved(T, v, h) for T in cTo]), np.zeros((len(cTo), 3)), None)
-        sm, _, _ = bf.measure(np.stack([_moved(T, v, -h) for T in cTo]), np.zeros((len(cTo), 3)), None)
+        sp = bf.measure(np.stack([_moved(T, v, h) for T in cTo]), np.zeros((len(cTo), 3)), None)[0]
+        sm = bf.measure(np.stack([_moved(T, v, -h) for T in cTo]), np.zeros((len(cTo), 3)), None)[0]
         fd = bf.error(sp, sm) / (2 * h)  # angles through the feature's own wrap
         for i in np.flatnonzero(~lost):
             assert np.abs(fd[i] - L[i, :, j]).max() <= 1e-5 * max(1.0, np.abs(L[i]).max()), (name, i, j)
@@ -126,7 +128,7 @@ def test_stack_order_and_error():
     names = ["point", "line", "moment_orientation", "moment_area", "thetau", "translation"]
     d = _device([FEATURES[n] for n in names])
     cTo = _poses(30, 3)
-    s, L, lost = BatchFeatures(d).measure(cTo, inverse(cTo)[:, :3, 3], None)
+    s, L, lost, _ = BatchFeatures(d).measure(cTo, inverse(cTo)[:, :3, 3], None)
     rng = np.random.default_rng(4)
     for i in np.flatnonzero(~lost):
         frame = d.modality.acquire(cTo[i], 0.0)

@@ -1,12 +1,16 @@
-"""N runs of one ideal point-feature IBVS scenario, differing by their seed, advanced together.
+"""N runs of one ideal-endoscope scenario, differing by their seed, advanced together.
 
 The one-by-one loop (:mod:`medvs.sim.loop`) spends its time in Python bookkeeping around
 small arrays; here every quantity of a tick carries a leading run axis (N, ...), and each
 run stops on its own criterion at its own tick, its values then frozen. What the engine
 covers is what :func:`batch_support` accepts; everything it computes mirrors, operation for
-operation, the endoscope's ideal acquisition, the point feature, the P law's pseudo-inverse
-and the ideal robot's exponential integration, so that each run equals ``medvs.load(...).run()``
-with its seed (tests/test_batch.py, to 1e-9).
+operation, the endoscope's ideal acquisition through its clock (rate, latency), the phantom's
+motion, the features (:mod:`.features`: points, lines, patch moments, θu, translation), the P, PI and
+repetitive laws' pseudo-inverse, and the ideal robot's saturation,
+kinematic error, velocity loop and exponential integration; each run's log is kept as (N, T)
+arrays whose metrics :func:`medvs.metrics.summary.run_metrics` computes, the one-by-one
+engine's own implementation. Each run thus equals ``medvs.load(...).run().metrics`` with its
+seed (tests/test_batch.py, to 1e-9), every metric and its status line.
 """
 from __future__ import annotations
 
@@ -16,15 +20,19 @@ import numpy as np
 
 from ..geometry import inverse
 from ..robot.ideal import IdealRobot
-from ..sim.build import _stream, build, component_rng
-from ..sim.guard import _inside
+from ..metrics.summary import run_metrics, steady_start
+from ..sim import stops
+from ..sim.build import build, component_rng, stream_name
+from ..sim.guard import collision, inside
 from ..sim.world import WORLD
 from .features import BatchFeatures, features_reason, point_interactions
 
-__all__ = ["BatchResult", "batch_support", "run_batch", "exp_twists", "point_interactions"]
+__all__ = ["BatchResult", "batch_support", "run_batch", "exp_twists", "saturate", "point_interactions"]
 
-#: Runs advanced together: the pre-drawn pixel noise of a chunk is runs × ticks × markers × 16 B.
+#: Runs advanced together at most; fewer for long runs, whose logs of a chunk stay under :data:`LOG_BYTES`.
 CHUNK = 1000
+#: Bytes of a chunk's logs (per run and tick: cTo, position, u, W u, ‖e‖, cond(Ĵ), the pre-drawn noise).
+LOG_BYTES = 64e6
 
 
 @dataclass
@@ -36,88 +44,131 @@ class BatchResult:
     seeds : ndarray of int, shape (N,)
     status : ndarray of str, shape (N,)
         converged, completed, diverged, target_lost, singular or collision.
+    status_detail : ndarray of str, shape (N,)
+        The loop's line for it (:mod:`medvs.sim.stops`).
     iterations : ndarray of int, shape (N,)
         Logged control ticks (the one-by-one metrics' ``iterations``).
     stop_tick : ndarray of int, shape (N,)
         The control tick at which the run stopped (the number of ticks for a completed run).
-    final_feature_error : ndarray, shape (N,)
-        ‖e‖ of the last logged tick; NaN for a run that logged none.
-    convergence_time_s : ndarray, shape (N,)
-        Time of the converged tick (s); NaN unless converged.
-    simulated_time_s : ndarray, shape (N,)
-        Time of the last logged tick (s), 0 for a run that logged none.
+    values : dict of str to ndarray, shape (N,)
+        :func:`medvs.metrics.summary.run_metrics` of every run, NaN where a metric has no value (all of
+        them but ``simulated_time_s`` for a run that logged no tick).
+    steady_after : float
+        The tracking window's start (s).
+    controller_info : dict
+        The law's facts (the same for every run).
+    wall_time_s : float
+        The batch's time over its runs (s a run).
     """
 
     seeds: np.ndarray
     status: np.ndarray
+    status_detail: np.ndarray
     iterations: np.ndarray
     stop_tick: np.ndarray
-    final_feature_error: np.ndarray
-    convergence_time_s: np.ndarray
-    simulated_time_s: np.ndarray
+    values: dict
+    steady_after: float
+    controller_info: dict
+    wall_time_s: float = 0.0
 
     def metrics(self, i: int) -> dict:
-        """Run ``i``'s values under the one-by-one metrics' names (None where they give None).
+        """Run ``i``'s metrics, as ``medvs.load(...).run().metrics`` gives them with its seed.
 
         Examples
         --------
         >>> import medvs
         >>> r = run_batch(medvs.load("scenarios/ibvs_4points.yaml", set={"run.duration": 0.1}), [3])
-        >>> m = r.metrics(0); m["status"], m["iterations"]
-        ('completed', 4)
+        >>> m = r.metrics(0); m["status"], m["iterations"], m["status_detail"]
+        ('completed', 4, 'reached the end of the duration')
         """
-        conv = self.convergence_time_s[i]
-        out = {"status": str(self.status[i]), "iterations": int(self.iterations[i]),
-               "simulated_time_s": float(self.simulated_time_s[i])}
-        if self.iterations[i]:
-            out["final_feature_error"] = float(self.final_feature_error[i])
-            out["convergence_time_s"] = None if np.isnan(conv) else float(conv)
+        from ..metrics.summary import SUMMARY_KEYS, TRACKING_KEYS, metrics_row
+        from ..version import __version__
+
+        row = metrics_row(self.values, i, self.steady_after)
+        k = int(self.iterations[i])
+        out = {"status": str(self.status[i]), "status_detail": str(self.status_detail[i]), "iterations": k,
+               "simulated_time_s": row["simulated_time_s"] if k else 0.0}
+        if k:
+            out.update((key, row[key]) for key in SUMMARY_KEYS)
+            out["controller_info"] = dict(self.controller_info)
+            out.update((key, row[key]) for key in TRACKING_KEYS)
+        out.update(seed=int(self.seeds[i]), wall_time_s=round(self.wall_time_s, 3), medvs_version=__version__)
         return out
+
+    def columns(self) -> dict:
+        """Every run's scalar metrics as columns (N,): status, status_detail, iterations and the numbers of
+        :attr:`values`, NaN where :meth:`metrics` has None or no key."""
+        cols = {"status": self.status, "status_detail": self.status_detail, "iterations": self.iterations}
+        cols.update((k, v) for k, v in self.values.items() if k != "steady_window_end")
+        return cols
 
     @classmethod
     def concat(cls, parts):
         """One result of consecutive chunks' results."""
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__))
+        first = parts[0]
+        arrays = {f: np.concatenate([getattr(p, f) for p in parts])
+                  for f in ("seeds", "status", "status_detail", "iterations", "stop_tick")}
+        values = {k: np.concatenate([p.values[k] for p in parts]) for k in first.values}
+        return cls(**arrays, values=values, steady_after=first.steady_after, controller_info=first.controller_info,
+                   wall_time_s=float(np.mean([p.wall_time_s for p in parts])))
+
+
+#: the laws the engine runs, by their registered type
+LAWS = ("p", "pi", "repetitive")
 
 
 def _model_reason(scn):
     """The first thing of the validated scenario ``scn`` the engine does not cover, or None."""
-    if scn.devices or scn.robots or scn.controllers:
-        return "named devices, robots or laws (the engine runs one device on one robot under one law)"
-    d, c, r = scn.device, scn.controller, scn.robot
+    if len(scn.devices) > 1 or len(scn.robots) > 1:
+        return "several devices or robots (the engine runs one device on one robot)"
+    d = next(iter(scn.devices.values())) if scn.devices else scn.device
+    r = next(iter(scn.robots.values())) if scn.robots else scn.robot
+    c = scn.controller
     if d.type != "endoscope" or d.mode != "ideal":
-        return f"device {d.type} ({getattr(d, 'mode', '')}): only the endoscope's ideal features"
+        mode = getattr(d, "mode", None)
+        return f"device {d.type}{f' ({mode})' if mode else ''}: only the endoscope's ideal features"
     if any(d.distortion) or (d.believed.distortion is not None and any(d.believed.distortion)):
         return "lens distortion (undistortion is per point, Newton's steps)"
     if d.laser is not None:
         return "a laser pointer (ray casting per run)"
     if features_reason(scn.features) is not None:
         return features_reason(scn.features)
-    if c.type != "p" or c.adaptive is not None or c.feedforward or c.secondary is not None or c.inversion != "pinv":
-        return ("a law other than P with a constant gain and a pseudo-inverse (no adaptive gain, feedforward, "
-                "secondary task; PI, repetitive and predictors keep a history)")
+    if c.type not in LAWS:
+        return (f"the {c.type} law: only P, PI and repetitive (the others keep histories of predictions "
+                "or plans)")
+    if c.type == "repetitive" and (c.period is None or c.depth_correction):
+        return ("the repetitive law with " + ("an online period estimate" if c.period is None else
+                                              "the depth correction") + ": only a known period, uncorrected")
+    law = next((why for why, has in (("an adaptive gain", getattr(c, "adaptive", None) is not None),
+                                      ("the target-velocity feedforward", c.feedforward),
+                                      ("a secondary task", c.secondary is not None),
+                                      (f"the {c.inversion} inversion (only the pseudo-inverse)", c.inversion != "pinv"))
+                if has), None)
+    if law is not None:
+        return f"{law} in the {c.type} law"
     if scn.desired.trajectory is not None or scn.desired.source != "pose":
         return "a desired trajectory or taught features (only a fixed desired pose)"
     if scn.jacobian.source != "model" or scn.jacobian.broyden:
         return "an estimated Jacobian"
-    if scn.motion:
-        return "physiological motion (only a still phantom)"
-    if r is not None and (r.type != "ideal" or r.max_linear_velocity is not None
-                          or r.max_angular_velocity is not None or r.dynamics.type != "none"
-                          or r.kinematic_error.scale != 0.0 or any(r.kinematic_error.rotation)):
-        return "a robot other than the free ideal one (no saturation, velocity dynamics or kinematic error)"
+    for m in scn.motion:
+        if any(v for k, v in m.model_dump().items() if k.endswith("variability")):
+            return f"motion {m.type} with cycle-to-cycle variability (drawn from each run's seed)"
+    if r is not None and r.type != "ideal":
+        return f"robot {r.type}: only the ideal 6-DOF carrier"
     return None
 
 
-def _sim_reason(sim):
-    """What the built simulation has that the engine does not cover, or None."""
-    (d,) = sim.devices.values()
-    if not isinstance(sim.robot, IdealRobot):
-        return "a robot other than the free ideal one"
-    if sim.world.devices[d.name].on == WORLD:
-        return "a device fixed in the world (eye-to-hand: W changes with the robot's pose)"
-    if d.clock.every != 1 or d.clock.delay != 0:
-        return "a device slower than the control rate, or a latency"
+def _layout_reason(scn, file="<scenario>"):
+    """What the validated scenario's layout (who carries what) has that the engine does not cover, or None:
+    read without building the simulation."""
+    from ..scenario.layout import layout
+
+    lay = layout(scn, file)
+    (name,) = lay.devices
+    if lay.placements[name].on != lay.robot:
+        return "a device not on the commanded robot (eye-to-hand: W changes with the robot's pose)"
+    if lay.phantom_at.on != WORLD:
+        return "a phantom carried by a robot"
     return None
 
 
@@ -142,8 +193,8 @@ def batch_support(scn):
     >>> batch_support(medvs.load("scenarios/ibvs_4points.yaml", set={"device.mode": "image"}))
     "device endoscope (image): only the endoscope's ideal features"
     """
-    reason = _model_reason(getattr(scn, "model", scn))
-    return reason if reason is not None else _sim_reason(_build(scn))
+    model = getattr(scn, "model", scn)
+    return _model_reason(model) or _layout_reason(model, getattr(scn, "file", "<scenario>"))
 
 
 def _build(scn):
@@ -186,8 +237,26 @@ def exp_twists(u, dt):
     return T
 
 
-#: Largest cond(Ĵ) bound for which the normal equations give Ĵ⁺c: their relative error, ≈ cond² × 1e-16 ≤ 1e-10,
-#: stays well inside the 1e-9 the engine answers for; above it the SVD decides.
+def saturate(u, limits):
+    """:func:`medvs.robot.dynamics.saturate` of N commands (N, 6): each scaled as a whole so that every
+    ``(limit, columns)`` bound on the norm of its columns holds, in the same operations.
+
+    Examples
+    --------
+    >>> saturate(np.array([[0.3, 0.4, 0, 0, 0, 0.1], [0.01, 0, 0, 0, 0, 0]]), [(0.25, slice(0, 3))]).tolist()
+    [[0.15, 0.2, 0.0, 0.0, 0.0, 0.05], [0.01, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    """
+    k = np.ones(len(u))
+    for limit, cols in limits:
+        a, b, c = u[:, cols].T
+        n = np.sqrt(a * a + b * b + c * c)
+        k = np.where(n * k > limit, limit / n, k)
+    return u * k[:, None]
+
+
+#: Largest cond(Ĵ) for which the normal equations give Ĵ⁺c and the eigenvalues of ĴᵀĴ give cond(Ĵ): their
+#: relative errors, ≈ cond² × 1e-16 ≤ 1e-10, stay well inside the 1e-9 the engine answers for; above it the SVD
+#: decides.
 FAST_COND = 1e3
 
 
@@ -207,49 +276,50 @@ def _svd_step(J, c, rank_tol):
     return x, cond
 
 
-def _cholesky_inverse(A):
-    """The inverse ``M = C⁻¹`` of the Cholesky factors ``A = C Cᵀ`` of N symmetric (N, n, n), shape (N, n, n):
-    column by column over all runs at once (LAPACK's per-matrix calls cost ten times more for 6×6); NaN or
-    inf entries where A is not positive definite."""
-    n = A.shape[1]
-    C = np.zeros_like(A)
-    for j in range(n):
-        C[:, j, j] = np.sqrt(A[:, j, j] - np.einsum("nk,nk->n", C[:, j, :j], C[:, j, :j]))
-        C[:, j + 1:, j] = (A[:, j + 1:, j] - (C[:, j + 1:, :j] @ C[:, j, :j, None])[..., 0]) / C[:, j, j, None]
-    M = np.zeros_like(A)
-    for i in range(n):
-        M[:, i, i] = 1.0 / C[:, i, i]
-        M[:, i, :i] = -(C[:, i, None, :i] @ M[:, :i, :i])[:, 0] * M[:, i, i, None]
-    return M
-
-
 def _pinv_step(J, c, rank_tol, max_cond):
-    """``(Ĵ⁺ c, κ)`` of N Jacobians (N, m, 6) and demands (N, m), with κ > max_cond exactly when cond(Ĵ) > max_cond.
+    """``(Ĵ⁺ c, cond(Ĵ))`` of N Jacobians (N, m, 6) and demands (N, m), as Controller.apply_inverse computes them.
 
-    A batched SVD costs ≈ 11 µs a run, ten times the 6×6 normal equations ``(ĴᵀĴ) x = Ĵᵀc``, solved
-    with the Cholesky factors ``ĴᵀĴ = C Cᵀ``. They are used where ``κ_F = ‖C⁻¹‖_F ‖ĴᵀĴ‖_F^½``, an upper
-    bound of cond(Ĵ) (as ``‖(ĴᵀĴ)⁻¹‖_F ≤ ‖C⁻¹‖_F²``), is at most ``FAST_COND`` and ``max_cond``: there Ĵ has
-    full column rank, the run cannot be singular (κ = κ_F is returned) and the solution is the
-    pseudo-inverse's. Every other run gets :func:`_svd_step`'s exact cond(Ĵ).
+    A batched SVD costs twice the eigenvalues of the 6×6 ``ĴᵀĴ`` and ten times its normal equations
+    ``(ĴᵀĴ) x = Ĵᵀc``. Where ``cond(Ĵ) = √(λ_max / λ_min)`` of those eigenvalues is at most
+    ``FAST_COND`` and under ``max_cond`` (by a margin of 1e-9 that their error cannot cross), Ĵ has full
+    column rank, the run is not singular, and the normal equations' solution is the pseudo-inverse's;
+    every other run gets :func:`_svd_step`'s.
     """
+    N, m, q = J.shape
+    if m < q:
+        return _svd_step(J, c, rank_tol)
     Jt = np.swapaxes(J, 1, 2)
-    x, cond = np.empty((len(J), J.shape[2])), np.empty(len(J))
-    fast = np.zeros(len(J), bool)
-    if J.shape[1] >= J.shape[2]:
-        A = Jt @ J
-        with np.errstate(all="ignore"):
-            M = _cholesky_inverse(A)
-            kF = np.linalg.norm(M, axis=(1, 2)) * np.sqrt(np.linalg.norm(A, axis=(1, 2)))
-            fast = np.isfinite(kF) & (kF <= min(FAST_COND, max_cond))
-        if fast.all():
-            x = (np.swapaxes(M, 1, 2) @ (M @ (Jt @ c[..., None])))[..., 0]
-            return x, kF
-        Mf = M[fast]
-        x[fast] = (np.swapaxes(Mf, 1, 2) @ (Mf @ (Jt[fast] @ c[fast, :, None])))[..., 0]
-        cond[fast] = kF[fast]
+    A = Jt @ J
+    with np.errstate(all="ignore"):
+        ok = np.isfinite(A).all(axis=(1, 2))
+        lam = np.linalg.eigvalsh(A if ok.all() else np.where(ok[:, None, None], A, np.eye(q)))  # ascending
+        cond = np.sqrt(lam[:, -1] / lam[:, 0])
+        fast = ok & (lam[:, 0] > 0) & (cond <= min(FAST_COND, max_cond * (1 - 1e-9)))
+    b = Jt @ c[..., None]
+    if fast.all():
+        return np.linalg.solve(A, b)[..., 0], cond
+    x = np.empty((N, q))
+    x[fast] = np.linalg.solve(A[fast], b[fast])[..., 0]
     slow = ~fast
     x[slow], cond[slow] = _svd_step(J[slow], c[slow], rank_tol)
     return x, cond
+
+
+def _repetitive_demand(ctrl, e, e_hist, r_hist, at, k, k0):
+    """:meth:`medvs.controller.repetitive.Repetitive.demand` with a known period and no depth correction, for
+    the runs ``at`` at tick ``k``: ``c = λ (e + r)``, ``r[k] = q Σ_j w_j (r[k − N − j] + k_r e[k − N + m − j])``
+    over the Q filter's taps, from the runs' logged ``e`` and ``r`` (N, ticks, m) since tick ``k0`` (zero before,
+    as the law's History reads)."""
+    p, N, m = ctrl.params, ctrl.N, ctrl.m
+    a = p.q_lowpass
+    e_hist[at, k] = e
+    r = np.zeros_like(e)
+    for j, w in ((-1, a), (0, 1.0 - 2 * a), (1, a)) if a > 0 else ((0, 1.0),):
+        i_r, i_e = k - N - j, k - N + m - j
+        r += w * ((r_hist[at, i_r] if i_r >= k0 else 0.0) + p.kr * (e_hist[at, i_e] if i_e >= k0 else 0.0))
+    r *= p.q
+    r_hist[at, k] = r
+    return p.lambda_ * (e + r)
 
 
 class _Plan:
@@ -266,19 +336,33 @@ class _Plan:
         self.eTc, self.W = (None if np.array_equal(T, np.eye(len(T))) else T
                             for T in (world.devices[d.name].T, world.W_hat(d.name)))
         self.wTo = world.phantom_pose(0.0)
-        self.still_at_origin = world._still_at_origin
+        self.n = int(np.floor(sim.scenario.run.duration / sim.dt + 1e-9)) + 1
+        # The phantom's pose at each tick, the same for every run (a motion drawn from the seed is refused).
+        self.wTos = [world.phantom_pose(k * sim.dt) for k in range(self.n)] if world.motions else None
+        self.every, self.delay = d.clock.every, d.clock.delay
+        self.still_at_origin = world.still_at_origin
         self.wTe0 = sim.robot.wTe.copy()
+        robot = sim.robot
+        lin, ang = robot.velocity_limits()
+        self.limits = [(lim, sl) for lim, sl in ((lin, slice(0, 3)), (ang, slice(3, 6))) if lim is not None]
+        self.E, self.abcd = robot.actuation, robot.dynamics.abcd
+        self.device, self.look_axis = d.name, d.modality.look_axis
+        self.cdTo, self.steady_after = sim.scenario.desired.cMo.T(), steady_start(sim.scenario)
+        delay, dynamics = sim.believed()  # the law reset as the loop resets it, for its facts
+        sim.controller.reset(sim.dt, delay, sim.stack.dim, sim.robot.ndof, dynamics)
+        if sim.controller.params.type == "repetitive":
+            sim.controller.settle()  # its phase lead, from its period: the same for every run
+        self.controller_info = sim.controller.info()
         self.dt, self.spec, self.ctrl = sim.dt, sim.scenario.run, sim.controller
-        self.n = int(np.floor(self.spec.duration / self.dt + 1e-9)) + 1
         self.guard = sim.guard if sim.guard is not None and sim.guard.devices else None
-        self.boxes = np.array([np.array(sol.box).T for sol in self.guard._closed]) if self.guard else None
+        self.boxes = np.array([np.array(sol.box).T for sol in self.guard.closed]) if self.guard else None
 
 
 def _stream_name(scn, sim):
     from ..scenario.layout import layout
 
     (d,) = sim.devices.values()
-    return _stream(layout(scn, "<scenario>"), d.name, "device")
+    return stream_name(layout(scn, "<scenario>"), d.name, "device")
 
 
 def run_batch(scn, seeds) -> BatchResult:
@@ -306,45 +390,69 @@ def run_batch(scn, seeds) -> BatchResult:
     >>> r.status.tolist(), r.iterations.tolist()
     (['completed', 'completed'], [4, 4])
     """
-    reason = _model_reason(getattr(scn, "model", scn))
-    sim = _build(scn)
-    reason = reason or _sim_reason(sim)
+    reason = batch_support(scn)
     if reason is not None:
         raise ValueError(f"the batched engine does not cover this scenario: {reason}")
+    sim = _build(scn)
+    if not isinstance(sim.robot, IdealRobot):  # the scenario layer's default robot, should it ever change
+        raise ValueError("the batched engine does not cover this scenario: a robot other than the ideal carrier")
     plan = _Plan(sim)
     plan.stream = _stream_name(getattr(scn, "model", scn), sim)
     seeds = np.asarray(seeds, dtype=int)
-    return BatchResult.concat([_run_chunk(plan, seeds[i:i + CHUNK]) for i in range(0, max(len(seeds), 1), CHUNK)])
+    repetitive = plan.ctrl.params.type == "repetitive"  # it keeps e and r of every tick too
+    row_bytes = 128 + 24 + 2 * 48 + 16 + 16 * plan.features.noise_pairs + 16 * len(plan.s_star) * repetitive
+    chunk = int(max(1, min(CHUNK, LOG_BYTES // (plan.n * row_bytes))))
+    return BatchResult.concat([_run_chunk(plan, seeds[i:i + chunk]) for i in range(0, max(len(seeds), 1), chunk)])
 
 
 def _run_chunk(plan, seeds) -> BatchResult:
+    import time
+
+    t_start = time.perf_counter()
     N, M, n, dt, spec = len(seeds), plan.features.noise_pairs, plan.n, plan.dt, plan.spec
     # Each run's pixel noise, drawn as the one-by-one endoscope draws it: one (M, 2) block a tick, in order
     # (the point markers', then the patch contours' a moment feature reads: BatchFeatures.noise_pairs).
+    # Tick k uses the measurement acquired at tick acq[k] (the device's clock: every, delay), from tick k0 on.
+    every, k0 = plan.every, plan.delay
+    acq = np.maximum(np.arange(n) - k0, 0) // every * every
     noise = None
     if plan.sigma > 0:
-        noise = np.stack([component_rng(int(s), plan.stream).normal(0.0, plan.sigma, (n, M, 2)) for s in seeds],
-                         axis=1)  # (ticks, runs, M, 2): a tick's block is contiguous
+        noise = np.stack([component_rng(int(s), plan.stream).normal(0.0, plan.sigma, ((n - 1) // every + 1, M, 2))
+                          for s in seeds], axis=1)  # (acquisitions, runs, M, 2): an acquisition's block contiguous
+        if every > 1 or k0 > 0:
+            noise = noise[acq // every]  # by the tick that uses it
     wTe = np.repeat(plan.wTe0[None], N, axis=0)
     status = np.full(N, "completed", dtype=object)
+    detail = np.full(N, stops.END, dtype=object)
     stop = np.full(N, n)
     iters = np.zeros(N, dtype=int)
-    last_e, last_t = np.full(N, np.nan), np.zeros(N)
-    conv = np.full(N, np.nan)
     e0 = np.full(N, np.nan)
+    # The logs (row k: tick k): what the metrics read of each run's rows, as the one-by-one Log holds them.
+    log_e, log_cond = np.zeros((N, n)), np.zeros((N, n))
+    log_u, log_v, log_pos = np.zeros((N, n, 6)), np.zeros((N, n, 6)), np.zeros((N, n, 3))
+    log_cTo, axis0 = np.zeros((N, n, 4, 4)), np.zeros((N, 3))
+    log_p = np.zeros((N, n, 3)) if every > 1 or k0 > 0 else None  # the camera centres acquisitions see
     active = np.arange(N)
-    lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl._rank_tol
+    x_dyn = None if plan.abcd is None else np.zeros((N, len(plan.abcd[0]), 6))
+    lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
+    law, ki = plan.ctrl.params.type, getattr(plan.ctrl.params, "ki", 0.0)
+    # The PI law's last demand and error; the repetitive law's e and r of every tick (rows written before read).
+    c_pi = e_pi = np.zeros((N, len(plan.s_star))) if law == "pi" else None
+    if law == "pi":
+        e_pi = np.zeros_like(c_pi)
+    e_rep, r_rep = (np.zeros((N, n, len(plan.s_star))) for _ in range(2)) if law == "repetitive" else (None, None)
     mode = plan.ctrl.params.interaction
-    R_o, t_o = plan.wTo[:3, :3], plan.wTo[:3, 3]
 
-    def end(runs, why, k):
+    def end(runs, why, k, details):
         status[runs], stop[runs] = why, k
+        detail[runs] = details
 
-    def drop(hit, why, k, *arrays):
-        """End the runs ``hit`` (a mask over the active ones) with ``why``: the active runs left and their arrays."""
+    def drop(hit, why, k, *arrays, details):
+        """End the runs ``hit`` (a mask over the active ones) with ``why`` and their ``details`` (one string, or
+        one a run of ``hit``): the active runs left and their arrays."""
         if not hit.any():
             return (active, *arrays)
-        end(active[hit], why, k)
+        end(active[hit], why, k, details)
         return (active[~hit], *(a[~hit] for a in arrays))
 
     with np.errstate(all="ignore"):
@@ -352,53 +460,96 @@ def _run_chunk(plan, seeds) -> BatchResult:
             if not len(active):
                 break
             t = k * dt
+            wTo = plan.wTo if plan.wTos is None else plan.wTos[k]
+            all_on = len(active) == N  # all runs going: slices, not fancy-indexed copies
+            at = slice(None) if all_on else active
             # All runs going: the arrays themselves, not fancy-indexed copies (wTe is rebound, never written, then).
-            wTc = wTe if len(active) == N else wTe[active]
+            wTc = wTe if all_on else wTe[active]
             if plan.eTc is not None:
                 wTc = wTc @ plan.eTc
-            cTo = inverse(wTc) if plan.still_at_origin else inverse(wTc) @ plan.wTo
-            p = (wTc[:, :3, 3] - t_o) @ R_o  # the camera centre in the phantom frame
+            cTo = inverse(wTc) if plan.still_at_origin else inverse(wTc) @ wTo
+            p = (wTc[:, :3, 3] - wTo[:3, 3]) @ wTo[:3, :3]  # the camera centre in the phantom frame
             if plan.guard is not None:
                 # The guard's own test, for the runs whose camera is in a closed mesh's bounding box.
                 near = np.flatnonzero(((p[:, None] >= plan.boxes[:, 0]) & (p[:, None] <= plan.boxes[:, 1]))
                                       .all(axis=2).any(axis=1))
+                solids = {i: inside(plan.guard.closed, p[i]) for i in near}
                 hit = np.zeros(len(active), bool)
-                hit[near] = [_inside(plan.guard._closed, p[i]) is not None for i in near]
-                active, wTc, cTo, p = drop(hit, "collision", k, wTc, cTo, p)
+                hit[near] = [solids[i] is not None for i in near]
+                details = [stops.at(collision(plan.device, solids[i]).detail, t) for i in np.flatnonzero(hit)]
+                active, wTc, cTo, p = drop(hit, "collision", k, wTc, cTo, p, details=details)
                 if not len(active):
                     break
-            s, L, lost = plan.features.measure(cTo, p, None if noise is None else noise[k] if len(active) == N
-                                               else noise[k, active])
-            active, wTc, s, L = drop(lost, "target_lost", k, wTc, s, L)
+                at = slice(None) if len(active) == N else active
+            # Logged now for every run left: the rows of a run that stops before its command are never read.
+            log_cTo[at, k], log_pos[at, k] = cTo, wTc[:, :3, 3]
+            if log_p is not None:
+                log_p[at, k] = p
+            if k < k0:
+                continue  # no measurement delivered yet: the robot is commanded 0, and at rest it stays
+            if k == k0:
+                axis0[at] = wTc[:, :3, plan.look_axis]
+            t_seen = acq[k] * dt  # when the delivered measurement was acquired
+            if acq[k] != k:  # the features of that image: the poses then
+                cTo, p = log_cTo[at, acq[k]], log_p[at, acq[k]]
+            s, L, lost, why = plan.features.measure(cTo, p, None if noise is None else noise[k] if len(active) == N
+                                                    else noise[k, active])
+            details = [stops.at(why(i), t_seen) for i in np.flatnonzero(lost)]
+            active, wTc, s, L = drop(lost, "target_lost", k, wTc, s, L, details=details)
             if not len(active):
                 break
             e = plan.features.error(s, plan.s_star)
             Lh = L if mode == "current" else plan.L_star if mode == "desired" else 0.5 * (L + plan.L_star)
             J = np.broadcast_to(Lh if plan.W is None else Lh @ plan.W, L.shape)  # L* is one (2P, 6) for all runs
-            x, cond = _pinv_step(J, lam * e, rank_tol, spec.max_cond)
+            if law == "pi":  # ProportionalIntegral.demand_from, a state a run
+                c = lam * e if k == k0 else c_pi[active] + lam * (e - e_pi[active]) + ki * dt * e_pi[active]
+                c_pi[active], e_pi[active] = c, e
+            elif law == "repetitive":
+                c = _repetitive_demand(plan.ctrl, e, e_rep, r_rep, at, k, k0)
+            else:
+                c = lam * e
+            x, cond = _pinv_step(J, c, rank_tol, spec.max_cond)
             u = -x
             enorm = np.sqrt(np.einsum("ni,ni->n", e, e))
             pos = wTc[:, :3, 3]
             bad = ~(np.isfinite(enorm) & np.isfinite(np.einsum("ni,ni->n", u, u))
                     & np.isfinite(np.einsum("ni,ni->n", pos, pos)))
-            active, u, enorm, cond = drop(bad, "diverged", k, u, enorm, cond)
-            iters[active] += 1
-            last_e[active], last_t[active] = enorm, t
+            active, u, enorm, cond = drop(bad, "diverged", k, u, enorm, cond, details=stops.non_finite(t))
+            if plan.limits:
+                u = saturate(u, plan.limits)  # what the robot is asked, and logged
+            at = slice(None) if len(active) == N else active
+            iters[at] += 1
+            log_e[at, k], log_cond[at, k], log_u[at, k] = enorm, cond, u
+            log_v[at, k] = u if plan.W is None else u @ plan.W.T
             first = np.isnan(e0[active])
             e0[active[first]] = np.maximum(enorm[first], spec.divergence_floor)
-            checks = ((cond > spec.max_cond, "singular"),
-                      (enorm < spec.stop_error, "converged"),
-                      (enorm > spec.divergence_factor * e0[active], "diverged"))
+            checks = ((cond > spec.max_cond, "singular", lambda i: stops.singular(cond[i], spec.max_cond, t)),
+                      (enorm < spec.stop_error, "converged", lambda i: stops.converged(enorm[i], spec.stop_error, t)),
+                      (enorm > spec.divergence_factor * e0[active], "diverged",
+                       lambda i: stops.grew(enorm[i], spec.divergence_factor, e0[active[i]], t)))
             done = np.zeros(len(active), bool)
-            for hit, why in checks:
+            for hit, why, say in checks:
                 hit = hit & ~done
-                end(active[hit], why, k)
-                if why == "converged":
-                    conv[active[hit]] = t
+                if hit.any():
+                    end(active[hit], why, k, [say(i) for i in np.flatnonzero(hit)])
                 done |= hit
             active, u = active[~done], u[~done]
+            if plan.E is not None:
+                u = u @ plan.E.T
+            if plan.abcd is not None:  # the velocity loop's state, one column an axis, as VelocityDynamics.step
+                A, B, C, D = plan.abcd
+                x_dyn[active] = A @ x_dyn[active] + B * u[:, None, :]
+                u = (C @ x_dyn[active])[:, 0] + D[0, 0] * u
             if len(active) == N:
                 wTe = wTe @ exp_twists(u, dt)
             else:
                 wTe[active] = wTe[active] @ exp_twists(u, dt)
-    return BatchResult(seeds, status, iters, stop, last_e, conv, last_t)
+        some = iters > 0
+        rows = slice(k0, None)  # the logged ticks
+        values = run_metrics(np.arange(k0, n)[None] * dt, np.maximum(iters, 1), log_e[:, rows], log_pos[:, rows],
+                             axis0, log_v[:, rows], log_u[:, rows], log_cond[:, rows], log_cTo[:, rows],
+                             status == "converged", plan.cdTo, plan.steady_after)
+    for key, v in values.items():
+        v[~some] = 0.0 if key == "simulated_time_s" else np.nan
+    return BatchResult(np.asarray(seeds), status, detail, iters, stop, values, plan.steady_after,
+                       plan.controller_info, (time.perf_counter() - t_start) / max(N, 1))

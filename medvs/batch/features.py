@@ -3,7 +3,8 @@
 A batched feature is built from the one-by-one :class:`~medvs.feature.base.Feature` it mirrors (its markers,
 depth or plane source, desired pose) and computes, for N runs at one tick, what that feature's
 ``measure`` and ``interaction`` compute on each run's frame, operation for operation: ``s`` (N, dim),
-``L`` (N, dim, 6) and which runs lost it (FeatureLost one by one). :class:`BatchFeatures` stacks them in the
+``L`` (N, dim, 6) and its checks: for each thing that can be lost, in the order the one-by-one feature
+tests it, which runs still have it and the :class:`~medvs.errors.FeatureLost` it raises on a run that does not. :class:`BatchFeatures` stacks them in the
 :class:`~medvs.feature.base.FeatureStack`'s order and acquires once a tick what they share, as the ideal
 endoscope does (:meth:`medvs.modality.camera.endoscope.Endoscope.acquire`): the point markers' pixels
 with their noise and occlusion, each patch's contour moments with their vertices' noise.
@@ -14,14 +15,17 @@ from __future__ import annotations
 import numpy as np
 
 from ..feature.base import wrap_angle
+from ..errors import FeatureLost
+from ..feature.camera import line, moments
 from ..feature.camera.line import MIN_PLANE_DISTANCE, LineFeature, line_interaction
 from ..feature.camera.moments import (ORDERS, MomentAreaFeature, MomentCentroidFeature, MomentNormalizedFeature,
                                       MomentOrientationFeature, _basis, _interaction_tensors)
-from ..feature.camera.point import PointFeature
+from ..feature.camera.point import PointFeature, lost_point
 from ..feature.camera.thetau import ThetaUFeature
 from ..feature.camera.translation import TranslationFeature
 from ..geometry import inverse, thetau_from_rotation
 from ..geometry.polygon import _terms
+from ..sections.moments import ISOTROPIC
 
 __all__ = ["BatchFeatures", "features_reason", "point_interactions", "polygon_moments_batch",
            "thetau_batch", "thetau_interactions"]
@@ -240,7 +244,9 @@ class _Points(_Batched):
             Z = np.broadcast_to(self.f.phantom.points[idx] @ cTo[2, :3] + cTo[2, 3], xy.shape[:2])
         else:
             Z = Z[:, idx]
-        return xy.reshape(len(xy), -1), point_interactions(xy[..., 0], xy[..., 1], Z), visible[:, idx].all(axis=1)
+        seen = visible[:, idx]
+        lost = (seen.all(axis=1), lambda i: lost_point(self.f.params.markers, seen[i]))
+        return xy.reshape(len(xy), -1), point_interactions(xy[..., 0], xy[..., 1], Z), [lost]
 
 
 class _Lines(_Batched):
@@ -260,13 +266,16 @@ class _Lines(_Batched):
         rho = p0[:, 0] * np.cos(theta) + p0[:, 1] * np.sin(theta)
         cTo = _poses(self.f.params.plane, tick, self.f._cTo_star)
         planes = np.empty((N, nl, 4))
-        ok = ok.reshape(N, nl).all(axis=1)
-        for k, (ends, normal) in enumerate(zip(self.ends, self.normals)):
+        ok = ok.reshape(N, nl)
+        checks = []  # line by line, its endpoints in view and then its plane, as LineFeature.measure
+        for k, (ends, normal, name) in enumerate(zip(self.ends, self.normals, self.f.params.markers)):
             n, d, clear = _planes(cTo, normal, ends[0])
             planes[:, k, :3], planes[:, k, 3] = n, -d
-            ok &= clear
+            what = f"line {name}"
+            checks += [(ok[:, k], lambda i, what=what: FeatureLost(what, line.LOST)),
+                       (clear, lambda i, what=what: FeatureLost(what, line.DEGENERATE))]
         s = np.stack([rho, theta], axis=1).reshape(N, -1)
-        return s, line_interaction(rho, theta, *planes.reshape(-1, 4).T).reshape(N, -1, 6), ok
+        return s, line_interaction(rho, theta, *planes.reshape(-1, 4).T).reshape(N, -1, 6), checks
 
 
 #: The moments' interaction tensors T0, TA, TB, TC (:func:`~medvs.feature.camera.moments._interaction_tensors`)
@@ -291,7 +300,10 @@ class _Moments(_Batched):
         s, G, fine = self._features(m)
         L0, LA, LB, LC = (m.reshape(len(m), -1) @ _TENSORS).reshape(len(m), 4, len(ORDERS), 6).transpose(1, 0, 2, 3)
         A, B, C = (x[:, None, None] for x in (A, B, C))
-        return s, G @ (L0 + A * LA + B * LB + C * LC), ok & clear & fine
+        what = self.f.what
+        checks = [(ok, lambda i: FeatureLost(what, moments.LOST)), (clear, lambda i: FeatureLost(what, line.DEGENERATE)),
+                  (fine, lambda i: FeatureLost(what, ISOTROPIC))]
+        return s, G @ (L0 + A * LA + B * LB + C * LC), checks
 
     def _features(self, m):
         a = m[:, 0, 0]
@@ -336,7 +348,7 @@ class _ThetaU(_Batched):
         tu = thetau_batch((self.f.cdTo @ inverse(tick.cTo))[:, :3, :3])
         L = np.zeros((len(tu), 3, 6))
         L[:, :, 3:] = thetau_interactions(tu)
-        return tu, L, np.ones(len(tu), bool)
+        return tu, L, []  # the true pose is always there
 
 
 class _Translation(_Batched):
@@ -350,10 +362,10 @@ class _Translation(_Batched):
             L[:, :, :3] = -np.eye(3)
             L[:, 0, 4], L[:, 0, 5], L[:, 1, 5] = -t[:, 2], t[:, 1], -t[:, 0]  # [ct_o]×
             L[:, 1, 3], L[:, 2, 3], L[:, 2, 4] = t[:, 2], -t[:, 1], t[:, 0]
-            return t, L, np.ones(N, bool)
+            return t, L, []
         cdTc = self.f.cdTo @ inverse(tick.cTo)
         L[:, :, :3] = cdTc[:, :3, :3]
-        return cdTc[:, :3, 3].copy(), L, np.ones(N, bool)
+        return cdTc[:, :3, 3].copy(), L, []
 
 
 _BATCHED = {PointFeature: _Points, LineFeature: _Lines, MomentAreaFeature: _Moments,
@@ -383,9 +395,14 @@ class BatchFeatures:
     >>> sim = medvs.load("scenarios/ibvs_4points.yaml").build()
     >>> (d,) = sim.devices.values()
     >>> bf = BatchFeatures(d)
-    >>> s, L, lost = bf.measure(np.stack([d.frame_star.cTo] * 2), np.zeros((2, 3)), None)
-    >>> bool(np.allclose(s, sim.s_star, rtol=0, atol=1e-15)), L.shape, lost.tolist()
-    (True, (2, 8, 6), [False, False])
+    >>> cTo = np.stack([d.frame_star.cTo, d.frame_star.cTo @ np.diag([1.0, 1.0, 1.0, 1.0])])
+    >>> cTo[1, 0, 3] += 1.0  # a metre aside: out of the image
+    >>> s, L, lost, why = bf.measure(cTo, np.zeros((2, 3)), None)
+    >>> bool(np.allclose(s[0], sim.s_star, rtol=0, atol=1e-15)), L.shape, lost.tolist()
+    (True, (2, 8, 6), [False, True])
+    >>> why(1)
+    'point P1: outside the image, occluded or not detected'
+
     """
 
     def __init__(self, device):
@@ -432,15 +449,22 @@ class BatchFeatures:
         L : ndarray, shape (N, dim, 6)
         lost : ndarray of bool, shape (N,)
             The runs where a feature could not be measured (their rows of s and L are meaningless).
+        why : callable(i) -> str
+            Why run ``i`` (a lost one) is lost: the FeatureLost the one-by-one stack raises first, in words.
         """
         tick = _Tick(self, cTo, p, noise)
         parts = [item.measure(tick) for item in self.items]
+        checks = [c for q in parts for c in q[2]]
+        lost = ~np.logical_and.reduce([ok for ok, _ in checks]) if checks else np.zeros(len(cTo), bool)
+
+        def why(i):
+            return str(next(fail(i) for ok, fail in checks if not ok[i]))
+
         if len(parts) == 1:
-            s, L, ok = parts[0]
-            return s, L, ~ok
+            return parts[0][0], parts[0][1], lost, why
         s = np.concatenate([q[0] for q in parts], axis=1)
         L = np.concatenate([q[1] for q in parts], axis=1)
-        return s, L, ~np.logical_and.reduce([q[2] for q in parts])
+        return s, L, lost, why
 
     def error(self, s, s_star):
         """Stacked ``e`` of N runs, (N, dim): each feature's own error, as :meth:`FeatureStack.error`."""

@@ -17,6 +17,9 @@ from ..geometry.polygon import binomial_basis, polygon_moments
 
 __all__ = ["signed_area", "section_moments", "unit_moment", "centroid", "central_moments", "orientation"]
 
+#: why an orientation is lost (the batched engine says it in the same words)
+ISOTROPIC = "orientation undefined (isotropic second-order moments)"
+
 
 def signed_area(xy):
     """Signed area (m²) of a closed polygon (n, 2): positive counter-clockwise, negative clockwise (a hole).
@@ -165,6 +168,6 @@ def orientation(m, what):
     P, Q = 2 * mu[1, 1], mu[2, 0] - mu[0, 2]
     r2 = P * P + Q * Q
     if r2 < 1e-12 * (mu[2, 0] + mu[0, 2]) ** 2:
-        raise FeatureLost(what, "orientation undefined (isotropic second-order moments)")
+        raise FeatureLost(what, ISOTROPIC)
     g = (Q * 2 * G[1, 1] - P * (G[2, 0] - G[0, 2])) / (2 * r2)
     return np.array([0.5 * np.arctan2(P, Q)]), g[None]

@@ -18,6 +18,9 @@ __all__ = ["LineFeature", "line_interaction", "plane_in_camera"]
 #: Planes closer than this to the optical centre (m) are degenerate: the image
 #: of a line (or patch) in such a plane no longer depends on depth.
 MIN_PLANE_DISTANCE = 1e-6
+#: why a line or a plane is lost (the batched engine says it in the same words)
+LOST = "outside the image or not detected"
+DEGENERATE = "its plane passes through the optical centre (degenerate)"
 
 
 def plane_in_camera(cTo, normal, point, what):
@@ -58,7 +61,7 @@ def plane_in_camera(cTo, normal, point, what):
     n /= np.linalg.norm(n)
     d = float(n @ (R @ np.asarray(point, float) + t))
     if abs(d) < MIN_PLANE_DISTANCE:
-        raise FeatureLost(what, "its plane passes through the optical centre (degenerate)")
+        raise FeatureLost(what, DEGENERATE)
     return n, d
 
 
@@ -156,7 +159,7 @@ class LineFeature(Feature):
         for k, name in enumerate(self.params.markers):
             px = frame.lines_px[name]
             if px is None:
-                raise FeatureLost(f"line {name}", "outside the image or not detected")
+                raise FeatureLost(f"line {name}", LOST)
             p0, p1 = frame.camera.normalize(px)
             dx, dy = p1 - p0
             theta = np.arctan2(dx, -dy)  # normal (−dy, dx): direction rotated by +90°

@@ -30,6 +30,8 @@ __all__ = [
 
 #: The moments (i, j) the features are built from: the rows of their interaction (:func:`_interaction_tensors`).
 ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
+#: why a patch is lost (the batched engine says it in the same words)
+LOST = "outside the image, behind the camera or not detected"
 
 
 def normalized_moments(m_px, camera):
@@ -213,7 +215,7 @@ class _MomentFeature(Feature):
         if key not in frame.cache:  # shared by every moment feature of this patch
             m_px = frame.patch_moments_px[self.params.marker]
             if m_px is None:
-                raise FeatureLost(self.what, "outside the image, behind the camera or not detected")
+                raise FeatureLost(self.what, LOST)
             m = normalized_moments(m_px, frame.camera)
             frame.cache[key] = m, self._plane(frame, m)
         return frame.cache[key]
