@@ -177,27 +177,52 @@ def test_breathing_gain_delay_the_p_law_is_stable_below_the_delayed_integrator_b
     assert 1.6 < e[4] / e[8] < 2.0
 
 
-def test_us_force_stiffness_converges_in_the_ticks_of_the_discrete_force_loop(tmp_path):
-    """studies/us_force_stiffness.yaml (docs/studies/us_force_stiffness.md): e[n+1] = (1 − λf Te k / k̂) e[n]."""
+def test_us_scanning_stiffness_settles_in_the_ticks_of_the_force_loop_with_a_floor_set_by_the_believed_k(tmp_path):
+    """studies/us_scanning_stiffness.yaml, 6 of its 8 stiffnesses, 1 s (docs/studies/us_scanning_stiffness.md).
+
+    The force row alone is e[n+1] = (1 − a) e[n] with a = λ1 Te k / k̂: the contact is kept iff |1 − a| < 1,
+    and ‖e‖ enters its 2 % band after ⌈ln(0.02 ‖e₀‖ / |e₀|) / ln|1 − a|⌉ ticks where nothing else moves the
+    force. The probe's turning (the confidence task, in the null space) rolls its convex face at an
+    indentation rate r the law does not model; the loop holds it at a force error k̂ r / λ1, which grows
+    with the believed stiffness k̂ and not with the true k. The image features follow their own tasks.
+    """
     import math
 
     import medvs
 
-    runs = medvs.sweep("studies/us_force_stiffness.yaml", out=tmp_path / "s", workers=2, plots=False)
-    assert len(runs) == 14
-    k = {"force_pad_soft": 1000.0, "force_pad_stiff": 12000.0}
-    Te, lam_f, stop = 0.01, 20.0, 1e-4
+    study = load_study("studies/us_scanning_stiffness.yaml")[0].model_dump(exclude_defaults=True)
+    study.update(scenario="scenarios/us_force_scanning.yaml")
+    study["parameters"].update({"features.0.stiffness": {"grid": [60, 150, 250, 1000, 1500, 3000]},
+                                "run.duration": {"values": [1.0]}})
+    runs = medvs.sweep(study, out=tmp_path / "s", workers=2, plots=False)
+    assert len(runs) == 12
+    k = {"scan_soft": 1000.0, "scan_stiff": 12000.0}
+    Te, lam, depth = 0.01, 20.0, 0.01e-3
     for r in runs.to_dict("records"):
-        pole = 1 - lam_f * Te * k[r["phantom"]] / r["features.0.stiffness"]
-        e0 = r["initial_feature_error"]
-        if abs(pole) > 1:
-            assert r["status"] in ("contact_lost", "diverged"), r
+        a = lam * Te * k[r["phantom"]] / r["features.0.stiffness"]
+        if abs(1 - a) > 1:
+            assert r["status"] in ("contact_lost", "diverged", "force_limit"), r
             continue
-        n = math.ceil(math.log(stop / e0) / math.log(abs(pole)))
-        if n * Te > 2.0 - Te:
-            assert r["status"] == "completed", r
-        else:
-            assert r["status"] == "converged" and abs(r["convergence_time_s"] - n * Te) <= Te + 1e-9, (r, n)
+        assert r["status"] == "completed", r
+        e0 = 2.0 - k[r["phantom"]] * depth
+        n = math.ceil(math.log(0.02 * r["initial_feature_error"] / e0) / math.log(abs(1 - a)))
+        if r["phantom"] == "scan_soft":  # the floor (≤ 0.017 N) is well inside the 2 % band (0.04 N)
+            assert abs(r["settling_time_s"] - n * Te) <= Te + 1e-9, (r, n)
+        else:  # the floor, 9 and 18 mN, is a quarter and a half of the band (0.038 N): it delays
+            assert n * Te - Te - 1e-9 <= r["settling_time_s"] <= n * Te + 0.1, (r, n)
+
+    logs = {(ph, kh): medvs.load("scenarios/us_force_scanning.yaml", set={
+        "phantom": ph, "features.0.stiffness": kh, "start.cMo.t_mm.1": -depth * 1e3, "run.duration": 1.5}).run().log
+        for ph, kh in (("scan_soft", 250.0), ("scan_soft", 1500.0), ("scan_stiff", 1500.0))}
+    floor = {key: np.abs(log.e[log.t >= 0.75, 0]).max() for key, log in logs.items()}
+    assert 6 / 1.5 < floor["scan_soft", 1500.0] / floor["scan_soft", 250.0] < 6 * 1.5  # ∝ k̂ (6×)
+    assert 1 / 1.5 < floor["scan_stiff", 1500.0] / floor["scan_soft", 1500.0] < 1.5  # not ∝ k (12×)
+    ref = logs["scan_soft", 1500.0].e
+    for key, log in logs.items():
+        late = log.t >= 0.5
+        assert np.degrees(np.abs(log.e[log.t >= 0.1, 1])).max() < 0.02, key  # the vessel on the axis
+        assert np.degrees(log.e[0, 2]) > 1.9 and -1.0 < np.degrees(log.e[late, 2]).max() < 0.0, key
+        assert np.degrees(np.abs(log.e[late, 2] - ref[late, 2])).max() < 0.5, key  # one path, whatever k̂
 
 
 def test_ibvs4_seeds_the_spread_over_the_seeds_is_the_noise_alone(tmp_path):

@@ -199,15 +199,19 @@ def main(only=()):
 
 def _studies():
     """The pictures of docs/studies/: the plots/ of ``medvs sweep studies/NAME.yaml`` and each page's own script."""
-    bgd = ("medvs sweep studies/breathing_gain_delay.yaml --out results/breathing_gain_delay",
-           "python docs/images/breathing_gain_delay/make_figures.py")
+    def sweep_then_script(name):
+        return (f"medvs sweep studies/{name}.yaml --out results/{name}", f"python docs/images/{name}/make_figures.py")
+
+    bgd, uss = sweep_then_script("breathing_gain_delay"), sweep_then_script("us_scanning_stiffness")
     return {
         "breathing_gain_delay/heatmap_controller_lambda__timing_delay_frames.png": (
             bgd, "results/breathing_gain_delay/plots/heatmap_controller_lambda__timing_delay_frames.png"),
         "breathing_gain_delay/delay_margin.png": (bgd, None),
         **{f"{name}/{plot}": ((f"medvs sweep studies/{name}.yaml",), f"out/plots/{plot}")
-           for name, plot in (("us_force_stiffness", "heatmap_features_0_stiffness__phantom.png"),
-                              ("ibvs4_seeds", "cdf.png"), ("ibvs4_seeds", "vs_controller_lambda.png"))},
+           for name, plot in (("ibvs4_seeds", "cdf.png"), ("ibvs4_seeds", "vs_controller_lambda.png"))},
+        "us_scanning_stiffness/heatmap_features_0_stiffness__phantom.png": (
+            uss, "results/us_scanning_stiffness/plots/heatmap_features_0_stiffness__phantom.png"),
+        "us_scanning_stiffness/force_and_image.png": (uss, None),
     }
 
 
