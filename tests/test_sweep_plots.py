@@ -211,18 +211,29 @@ def test_us_scanning_stiffness_settles_in_the_ticks_of_the_force_loop_with_a_flo
         else:  # the floor, 9 and 18 mN, is a quarter and a half of the band (0.038 N): it delays
             assert n * Te - Te - 1e-9 <= r["settling_time_s"] <= n * Te + 0.1, (r, n)
 
-    logs = {(ph, kh): medvs.load("scenarios/us_force_scanning.yaml", set={
-        "phantom": ph, "features.0.stiffness": kh, "start.cMo.t_mm.1": -depth * 1e3, "run.duration": 1.5}).run().log
-        for ph, kh in (("scan_soft", 250.0), ("scan_soft", 1500.0), ("scan_stiff", 1500.0))}
-    floor = {key: np.abs(log.e[log.t >= 0.75, 0]).max() for key, log in logs.items()}
+    def log(phantom, stiffness, **extra):
+        return medvs.load("scenarios/us_force_scanning.yaml", set={
+            "phantom": phantom, "features.0.stiffness": stiffness, "start.cMo.t_mm.1": -depth * 1e3,
+            "run.duration": 1.2, **extra}).run().log
+
+    def floor_of(log):
+        return np.abs(log.e[log.t >= 0.6, 0]).max()
+
+    logs = {key: log(*key) for key in (("scan_soft", 250.0), ("scan_soft", 1500.0), ("scan_stiff", 1500.0))}
+    floor = {key: floor_of(x) for key, x in logs.items()}
+    # The turning makes the floor: without the confidence task's (λ2 → 0), once the vessel task's first turn
+    # has passed, the force error is the closed form's.
+    still = log("scan_soft", 1500.0, **{"controller.lambda_2": 1e-6})
+    closed = still.e[0, 0] * (1 - lam * Te * k["scan_soft"] / 1500.0) ** np.arange(still.n)
+    assert np.abs(still.e[:, 0] - closed)[still.t >= 0.6].max() < 0.05 * floor["scan_soft", 1500.0]
     assert 6 / 1.5 < floor["scan_soft", 1500.0] / floor["scan_soft", 250.0] < 6 * 1.5  # ∝ k̂ (6×)
     assert 1 / 1.5 < floor["scan_stiff", 1500.0] / floor["scan_soft", 1500.0] < 1.5  # not ∝ k (12×)
     ref = logs["scan_soft", 1500.0].e
-    for key, log in logs.items():
-        late = log.t >= 0.5
-        assert np.degrees(np.abs(log.e[log.t >= 0.1, 1])).max() < 0.02, key  # the vessel on the axis
-        assert np.degrees(log.e[0, 2]) > 1.9 and -1.0 < np.degrees(log.e[late, 2]).max() < 0.0, key
-        assert np.degrees(np.abs(log.e[late, 2] - ref[late, 2])).max() < 0.5, key  # one path, whatever k̂
+    for key, x in logs.items():
+        late = x.t >= 0.5
+        assert np.degrees(np.abs(x.e[x.t >= 0.1, 1])).max() < 0.02, key  # the vessel on the axis
+        assert np.degrees(x.e[0, 2]) > 1.9 and -1.0 < np.degrees(x.e[late, 2]).max() < 0.0, key
+        assert np.degrees(np.abs(x.e[late, 2] - ref[late, 2])).max() < 0.5, key  # one path, whatever k̂
 
 
 def test_ibvs4_seeds_the_spread_over_the_seeds_is_the_noise_alone(tmp_path):
