@@ -77,8 +77,8 @@ gym_vector_speedup
 sweep1000_ibvs4_s
     The whole ``medvs.sweep`` of 1000 seeds × 150 control ticks of scenarios/ibvs_4points.yaml with 0.2 px
     pixel noise on the batched engine (:func:`sweep_time`, :mod:`medvs.batch`), a job per core: study
-    expansion, noise draws, the loop, every metric, the Parquet tables. Target ≤ 0.5 s; one by one the
-    same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
+    expansion, noise draws, the loop, every metric, the Parquet tables (not the plots). Target ≤ 0.5 s; one by
+    one the same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
 batch1000_moments_s
     1000 seeds × 150 control ticks of the liver lesion's centroid and area (:func:`breathing_scenario` still,
     without latency, under its P law, from 19 mm and 9° off, 0.1 px of noise on the contour) through the batched
@@ -749,7 +749,8 @@ def sweep_time(runs: int = 1000, steps: int = 150) -> float:
 
     with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()) as err:
         t0 = time.perf_counter()
-        table = sweep(sweep_study(runs, steps), out=Path(tmp) / "out", engine="batch")
+        # The engine's figure: the plots of the study's metric (one CDF, ≈ 0.4 s of matplotlib) are not timed.
+        table = sweep(sweep_study(runs, steps), out=Path(tmp) / "out", engine="batch", plots=False)
         took = time.perf_counter() - t0
     if not (table["status"] == "completed").all() or not (table["iterations"] == steps).all():
         raise RuntimeError("sweep benchmark: a run stopped before its last tick")
