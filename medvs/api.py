@@ -918,7 +918,7 @@ class Calibration:
         return _save(self, out, force, "_calibration")
 
 
-def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False):
+def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, executor="local"):
     """Run a study (docs/sweeps.md): every (point, controller, seed), one process per run.
 
     Parameters
@@ -933,6 +933,9 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     resume : bool
         Keep the runs ``out`` already holds and run only the others.
     progress : bool or callable(done, failed)
+    executor : str
+        ``"local"`` (the process pool) or ``"dask://HOST:PORT"``, a running Dask scheduler whose
+        workers run the study (``workers`` is then theirs to set).
 
     Returns
     -------
@@ -950,6 +953,7 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     """
     from .report.folder import default_out
     from .study import expand, load_study, run_study
+    from .study.executor import open_executor
     from .study.run import progress_counter
 
     spec, file, base = load_study(study)
@@ -957,5 +961,6 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     out = Path(out) if out is not None else default_out(spec.name, "_sweep", file)
     if progress is True:
         progress = progress_counter(len(runs))
-    return run_study(spec, file, base, runs, out, workers=workers, resume=resume, force=force,
-                     progress=progress or None)
+    with open_executor(executor, workers, ("medvs.sweep", "executor"), ("medvs.sweep", "workers")) as ex:
+        return run_study(spec, file, base, runs, out, resume=resume, force=force, progress=progress or None,
+                         executor=ex)

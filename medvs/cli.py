@@ -130,6 +130,8 @@ def _parser():
                        "(docs/sweeps.md)")
     sw.add_argument("file", type=Path, metavar="STUDY", help="the study YAML file")
     sw.add_argument("--workers", type=int, metavar="N", help="parallel runs (default: one per core)")
+    sw.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
+                    help="where the runs run: the local pool (default) or a running Dask scheduler")
     sw.add_argument("--resume", action="store_true",
                     help="continue the study in --out: keep its finished runs, run the others")
     output(sw, "results/<study name>_sweep")
@@ -529,6 +531,7 @@ def cmd_verify(args):
 def cmd_sweep(args):
     from .report.folder import default_out
     from .study import expand, load_study, run_study
+    from .study.executor import open_executor
     from .study.run import progress_counter
 
     import time
@@ -538,16 +541,19 @@ def cmd_sweep(args):
     study, file, base = load_study(args.file)
     runs = expand(study, base)
     out = args.out if args.out is not None else default_out(study.name, "_sweep", file)
+    executor = open_executor(args.executor, args.workers)  # before the folder: a bad one writes nothing
     show = None if args.quiet or not sys.stderr.isatty() else progress_counter(len(runs))
     t0 = time.perf_counter()
     try:
-        table = run_study(study, file, base, runs, out, workers=args.workers, resume=args.resume,
-                          force=args.force, progress=show)
+        table = run_study(study, file, base, runs, out, resume=args.resume, force=args.force, progress=show,
+                          executor=executor)
     except KeyboardInterrupt as exc:  # unlike a run's folder, the finished chunks stay
         _clear_progress(args.quiet)
         print(f"\nmedvs: sweep stopped; its finished runs are kept in {out}/ (add --resume to continue)",
               file=sys.stderr)
         return exc.exit_code if isinstance(exc, Interrupted) else 128 + signal.SIGINT
+    finally:
+        executor.close()
     _clear_progress(args.quiet)
     wall = time.perf_counter() - t0
     if not args.quiet:

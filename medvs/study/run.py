@@ -27,16 +27,24 @@ _SKIP = {"seed", "wall_time_s", "medvs_version", "status"}
 _STATS = {"mean": "mean", "std": lambda x: x.std(ddof=0), "median": "median", "p95": lambda x: x.quantile(0.95)}
 
 
+def _source(base):
+    """The base scenario as a worker makes it again: its mapping (named), file name and folder.
+
+    The mapping travels rather than the file, so a Dask worker needs only the files it names.
+    """
+    return {"name": base.name, **base._raw}, base.file, str(base.base_dir)
+
+
 def _one(job):
     """Worker: one run of the study → its row. A failure is the row's status, never the end of the study."""
     from ..api import load
 
-    path, run, controller = job
+    (raw, file, base_dir), run, controller = job
     row = {"run": run["index"], "run_id": run["run_id"], "point": run["point_index"],
            "controller": run["controller"], "seed": run["seed"], **run["point"]}
     try:
         # The law first, then the point: a swept controller.* field applies to every law compared.
-        scn = load(path, set={**controller, **run["point"], "seed": run["seed"]})
+        scn = load(raw, set={**controller, **run["point"], "seed": run["seed"]}, base_dir=base_dir, file=file)
         metrics = scn.run().metrics
         dump = json.dumps(scn.model.model_dump(mode="json", by_alias=True), sort_keys=True, default=str)
         row["scenario_hash"] = hashlib.sha256(dump.encode()).hexdigest()
@@ -110,15 +118,17 @@ def progress_counter(total, stream=None):
 
 
 def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False, force=False, chunk=None,
-              progress=None):
+              progress=None, executor=None):
     """Run the ``runs`` of ``study`` not yet in ``out``; write runs.parquet and summary.parquet there.
 
     Parameters
     ----------
     workers : int, optional
-        Parallel runs (default: one per core).
+        Parallel runs of the default executor (default: one per core).
     chunk : int, optional
         Runs per committed chunk (default four per worker, at least 8).
+    executor : optional
+        Where the runs run (:mod:`.executor`; default the local pool of ``workers``); the caller closes it.
     progress : callable(done, failed), optional
 
     Returns
@@ -127,13 +137,15 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
         The runs table (:func:`runs_table`); ``.attrs["ran"]``: how many ran now.
     """
     from .. import registry
-    from ..comparison import _run_all, controller_variants
+    from ..comparison import controller_variants
     from ..status import FAILED
+    from .executor import LocalExecutor
     from .study import study_hash
 
     import pandas as pd
 
-    workers = workers or os.cpu_count() or 1
+    executor = executor or LocalExecutor(workers)
+    workers = executor.workers
     chunk = chunk or max(8, 4 * workers)
     done = _prepare(Path(out), resume, force, study_hash(study, base), study.model_dump(mode="json"))
     params = {name: {"controller": p.model_dump(by_alias=True)}
@@ -145,16 +157,16 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
     number = int(parts[-1].stem.split("-")[1]) if parts else 0
     failed = sum(int(pd.read_parquet(p, columns=["status"])["status"].isin(FAILED).sum()) for p in parts)
     for k in range(0, len(todo), chunk):
-        jobs = [(base.file, r.model_dump(), params.get(r.controller, {})) for r in todo[k:k + chunk]]
+        jobs = [(_source(base), r.model_dump(), params.get(r.controller, {})) for r in todo[k:k + chunk]]
         first = len(runs) - len(todo) + k
         # The first run of the study runs here: its imports and first-call costs (0.6 s for the 4-point IBVS) are
         # then paid once, and every worker forked afterwards starts warm.
-        rows = [_one(jobs.pop(0))] if k == 0 else []
+        rows = [_one(jobs.pop(0))] if k == 0 and executor.warms_here else []
         start, n = first + len(rows), len(jobs)
         tick = (lambda f, start=start, n=n: progress(start + round(f * n), failed)) if progress else None
         if tick:
             tick(0.0)
-        rows += _run_all(jobs, min(workers, n), tick, _one) if jobs else []
+        rows += executor.map(_one, jobs, tick) if jobs else []
         failed += sum(r["status"] in FAILED for r in rows)
         number += 1
         _write_atomic(pd.DataFrame(rows), Path(out) / "chunks" / f"part-{number:05d}.parquet")

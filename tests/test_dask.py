@@ -1,0 +1,120 @@
+"""medvs sweep on a real Dask cluster (two worker processes on loopback): the local executor's tables, bit for bit."""
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+import medvs
+from medvs.cli import main
+from medvs.errors import ConfigError
+
+distributed = pytest.importorskip("distributed")
+
+ROOT = Path(__file__).resolve().parents[1]
+# 2 gains × 2 starts × 3 seeds of the noisy 4-point IBVS; the start 400 mm off to the side loses the dots at
+# once (target_lost: failure rows, their metrics mostly missing, must travel and type the same way).
+STUDY = {"scenario": str(ROOT / "scenarios" / "ibvs_4points.yaml"), "seeds": 3,
+         "parameters": {"controller.lambda": {"grid": [0.5, 1.0]}, "start.cMo.t_mm.0": {"values": [40, 400]},
+                        "device.pixel_noise": {"values": [0.5]}, "run.duration": {"values": [0.4]}}}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as c:
+        yield c.scheduler_address.replace("tcp://", "dask://")
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("local")
+    path = folder / "study.yaml"
+    path.write_text(yaml.safe_dump(STUDY))
+    medvs.sweep(path, out=folder / "out", workers=2)
+    runs, summary = (pd.read_parquet(folder / "out" / f) for f in ("runs.parquet", "summary.parquet"))
+    assert list(runs["status"]).count("target_lost") == 6 and list(runs["status"]).count("completed") == 6
+    return path, runs, summary
+
+
+def _same_tables(out, local):
+    _, runs, summary = local
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "runs.parquet"), runs, check_exact=True)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "summary.parquet"), summary, check_exact=True)
+
+
+def _sweep_cli(*args):
+    return subprocess.run([sys.executable, "-m", "medvs.cli", "sweep", *map(str, args), "-q"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_the_cli_on_dask_gives_the_local_tables_bit_for_bit(cluster, local, tmp_path):
+    done = _sweep_cli(local[0], "--executor", cluster, "--out", tmp_path / "d")
+    assert done.returncode == 0, done.stderr
+    _same_tables(tmp_path / "d", local)
+
+
+def test_the_api_on_dask_gives_the_local_tables_and_resumes_a_partial_dask_run(cluster, local, tmp_path):
+    out = tmp_path / "d"
+    runs = medvs.sweep(local[0], out=out, executor=cluster)
+    pd.testing.assert_frame_equal(runs, local[1], check_exact=True)
+    parts = sorted((out / "chunks").glob("part-*.parquet"))
+    assert [len(pd.read_parquet(p)) for p in parts] == [8, 4]  # four runs per worker thread in a chunk
+    parts[-1].unlink()  # as a kill during the second chunk leaves the folder
+    (out / "runs.parquet").unlink()
+    done = _sweep_cli(local[0], "--executor", cluster, "--out", out, "--resume")
+    assert done.returncode == 0, done.stderr
+    _same_tables(out, local)
+    assert len(pd.read_parquet(sorted((out / "chunks").glob("part-*.parquet"))[-1])) == 4  # only those ran
+
+
+def _nobody_listens():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"dask://127.0.0.1:{s.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("flags, found", [
+    (["--executor", "tcp://127.0.0.1:8786"], "the scheme is local or dask"),
+    (["--executor", "dask://127.0.0.1:86000"], "a port from 1 to 65535"),
+    (["--executor", "dask://127.0.0.1:8786", "--workers", "2"], "--workers: expected no worker count"),
+    (["--executor", None], "a Dask scheduler answering at"),
+])
+def test_a_bad_executor_exits_2_naming_it_and_writes_nothing(local, tmp_path, capsys, flags, found):
+    waits = None in flags  # for nobody: checked once, from the CLI
+    flags = [f or _nobody_listens() for f in flags]
+    t0 = time.monotonic()
+    assert main(["sweep", str(local[0]), "--out", str(tmp_path / "o"), "-q", *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"medvs: error: {'--workers' if '--workers' in flags else '--executor'}: ") and found in err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()
+    assert time.monotonic() - t0 < 15  # a few seconds' wait for a scheduler, not a hang
+    if waits:
+        return
+    with pytest.raises(ConfigError, match="medvs.sweep: (executor|workers): "):
+        medvs.sweep(local[0], out=tmp_path / "o", executor=flags[1], workers=2 if "--workers" in flags else None)
+
+
+def test_ctrl_c_cancels_the_dask_runs_at_once(cluster):
+    from medvs.errors import Interrupted
+    from medvs.study.executor import open_executor
+
+    with open_executor(cluster) as ex:
+        timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+        t0 = time.monotonic()
+        timer.start()
+        with pytest.raises(Interrupted):
+            ex.map(time.sleep, [1.0] * 20, None)  # 10 s of work for two workers
+        assert time.monotonic() - t0 < 3
+        deadline = time.monotonic() + 10  # the scheduler forgets the cancelled runs (those in flight end first)
+        while ex.client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks)) and \
+                time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert ex.client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks)) == 0
