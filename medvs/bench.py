@@ -78,11 +78,19 @@ sweep1000_ibvs4_s
     1000 seeds × 150 control ticks of the 4-point IBVS benchmark with 0.5 px pixel noise through the
     batched engine (:func:`sweep_time`, :mod:`medvs.batch`): the whole sweep, the noise streams drawn
     included. Target ≤ 0.5 s; one by one the same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
+sweep_scaling
+    The local pool's speed-up from one worker to two on a rendered-image study (:func:`sweep_scaling`):
+    8 runs of 1 s of the quickstart with 320×240 rendered images, about 1 s of work each. Target ≥ 1.6×
+    on an idle 2-core machine; docs/sweeps.md says how it scales with more cores.
+dask_overhead_ms_per_run
+    What a Dask LocalCluster of two worker processes adds per run to the local pool of two workers
+    (:func:`dask_overhead`), on 4-tick runs; None without the optional ``distributed``.
 The two ``cli_`` figures and ``rcm_ibvs_step_us`` need the repository's ``scenarios/`` beside the
 package; they are None in an install without it.
 """
 from __future__ import annotations
 
+import importlib.util
 import math
 import statistics
 import time
@@ -91,7 +99,8 @@ from pathlib import Path
 __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario", "breathing_scenario",
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
            "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART", "homography_depth_time", "homography_pose_time",
-           "gym_step_time", "gym_us_step_time", "gym_vector_speedup", "sweep_time", "sweep_rate"]
+           "gym_step_time", "gym_us_step_time", "gym_vector_speedup", "sweep_time", "sweep_rate",
+           "scaling_study", "sweep_scaling", "dask_overhead"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -654,6 +663,9 @@ def run_benchmarks(repeat=5) -> dict:
         "sweep1000_ibvs4_s": round(statistics.median(sweep_time() for _ in range(repeat)), 3),
         "sweep_ibvs4_runs_per_s": round(statistics.median(sweep_rate() for _ in range(max(1, repeat // 2))), 1)
         if QUICKSTART.is_file() else None,
+        "sweep_scaling": round(sweep_scaling(max(1, repeat // 2)), 2) if QUICKSTART.is_file() else None,
+        "dask_overhead_ms_per_run": round(dask_overhead(max(1, repeat // 2)), 1)
+        if QUICKSTART.is_file() and importlib.util.find_spec("distributed") else None,
     }
 
 
@@ -755,3 +767,60 @@ def sweep_rate(seeds: int = 16) -> float:
         t0 = time.perf_counter()
         sweep(study, out=Path(tmp) / "out")
         return seeds / (time.perf_counter() - t0)
+
+
+def _sweep_wall_time(study, **options) -> float:
+    """Seconds of one ``medvs.sweep(study, **options)`` into a temporary folder, tables included."""
+    import tempfile
+
+    from .api import sweep
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        sweep(study, out=Path(tmp) / "out", **options)
+        return time.perf_counter() - t0
+
+
+def scaling_study(runs: int = 8, duration: float = 1.0) -> dict:
+    """The study of :func:`sweep_scaling`: ``runs`` seeds of the quickstart with rendered 320×240 images
+    (pybullet TinyRenderer, OpenCV blobs), ``duration`` s at 30 Hz each, no early stop.
+
+    Examples
+    --------
+    >>> from medvs.study import expand, load_study
+    >>> study, _, base = load_study(scaling_study(4))
+    >>> len(expand(study, base)), base.with_set(expand(study, base)[0].point).model.device.mode
+    (4, 'image')
+    """
+    return {"scenario": str(QUICKSTART), "seeds": runs,
+            "parameters": {"device.mode": {"values": ["image"]}, "run.duration": {"values": [duration]},
+                           "run.stop_error": {"values": [0.0]}}}
+
+
+def sweep_scaling(repeat: int = 3, runs: int = 8) -> float:
+    """Wall time of :func:`scaling_study` with one local worker over that with two: medians of ``repeat``
+    alternated sweeps each (a load on the shared machine then slows both alike)."""
+    study = scaling_study(runs)
+    one, two = [], []
+    for _ in range(repeat):
+        one.append(_sweep_wall_time(study, workers=1))
+        two.append(_sweep_wall_time(study, workers=2))
+    return statistics.median(one) / statistics.median(two)
+
+
+def dask_overhead(repeat: int = 3, runs: int = 32) -> float:
+    """Milliseconds per run that a Dask ``LocalCluster`` (two worker processes on loopback) adds to the
+    local pool of two workers, over ``runs`` tiny runs (4 ticks of the quickstart): medians of ``repeat``
+    alternated sweeps, the cluster started and its workers warm (medvs imported) before."""
+    from distributed import LocalCluster
+
+    study = {"scenario": str(QUICKSTART), "seeds": runs, "parameters": {"run.duration": {"values": [0.1]}}}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        address = cluster.scheduler_address.replace("tcp://", "dask://")
+        _sweep_wall_time(study, executor=address)
+        on_dask, local = [], []
+        for _ in range(repeat):
+            on_dask.append(_sweep_wall_time(study, executor=address))
+            local.append(_sweep_wall_time(study, workers=2))
+    return (statistics.median(on_dask) - statistics.median(local)) / runs * 1e3
