@@ -80,7 +80,7 @@ sweep1000_ibvs4_s
     included. Target ≤ 0.5 s; one by one the same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
 sweep_scaling
     The local pool's speed-up from one worker to two on a rendered-image study (:func:`sweep_scaling`):
-    8 runs of 1 s of the quickstart with 320×240 rendered images, about 1 s of work each. Target ≥ 1.6×
+    9 runs of 1 s of the quickstart with 320×240 rendered images, about 0.6 s of work each. Target ≥ 1.6×
     on an idle 2-core machine; docs/sweeps.md says how it scales with more cores.
 dask_overhead_ms_per_run
     What a Dask LocalCluster of two worker processes adds per run to the local pool of two workers
@@ -797,9 +797,14 @@ def scaling_study(runs: int = 8, duration: float = 1.0) -> dict:
                            "run.stop_error": {"values": [0.0]}}}
 
 
-def sweep_scaling(repeat: int = 3, runs: int = 8) -> float:
+def sweep_scaling(repeat: int = 3, runs: int = 9) -> float:
     """Wall time of :func:`scaling_study` with one local worker over that with two: medians of ``repeat``
-    alternated sweeps each (a load on the shared machine then slows both alike)."""
+    alternated sweeps each (a load on the shared machine then slows both alike).
+
+    Nine runs: the study's first runs in the parent, to warm it for the forks (docs/sweeps.md), then
+    eight go two at a time; with eight runs of equal length, four rounds would follow the first and the
+    ratio could not pass 8/5 = 1.6 even with nothing else to do.
+    """
     study = scaling_study(runs)
     one, two = [], []
     for _ in range(repeat):
