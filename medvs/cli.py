@@ -129,7 +129,7 @@ def _parser():
     sw = verb("sweep", "run a study: a scenario over parameter grids, random draws, controllers and seeds "
                        "(docs/sweeps.md)")
     sw.add_argument("file", type=Path, metavar="STUDY", help="the study YAML file")
-    sw.add_argument("--workers", type=int, metavar="N", help="parallel runs (default: one per core)")
+    sw.add_argument("--workers", type=int, metavar="N", help="parallel runs of the local pool (default: one per core)")
     sw.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
                     help="where the runs run: the local pool (default) or a running Dask scheduler")
     sw.add_argument("--resume", action="store_true",

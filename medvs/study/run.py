@@ -1,4 +1,4 @@
-"""Running a study on the local process pool, in chunks committed atomically, and its two tables.
+"""Running a study on an executor (:mod:`.executor`), in chunks committed atomically, and its two tables.
 
 A results folder of a sweep holds ``chunks/part-NNNNN.parquet`` (each written to a
 temporary name, then renamed: a kill loses no finished chunk and leaves no half
