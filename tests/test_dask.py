@@ -118,3 +118,23 @@ def test_ctrl_c_cancels_the_dask_runs_at_once(cluster):
                 time.monotonic() < deadline:
             time.sleep(0.1)
         assert ex.client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks)) == 0
+
+
+def test_sigterm_stops_a_dask_sweep_at_once_and_keeps_its_chunks(cluster, tmp_path):
+    path = tmp_path / "long.yaml"
+    path.write_text(yaml.safe_dump({"scenario": str(ROOT / "scenarios" / "quickstart.yaml"), "seeds": 40,
+                                    "parameters": {"run.duration": {"values": [0.5]},
+                                                   "run.stop_error": {"values": [0.0]}}}))
+    out = tmp_path / "s"
+    proc = subprocess.Popen([sys.executable, "-m", "medvs.cli", "sweep", str(path), "--executor", cluster,
+                             "--out", str(out), "-q"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    first = out / "chunks" / "part-00001.parquet"
+    deadline = time.monotonic() + 60
+    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    t0 = time.monotonic()
+    proc.terminate()
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert time.monotonic() - t0 < 5 and "--resume" in err  # not after the runs of the chunk in flight
+    assert not (out / "runs.parquet").exists() and len(pd.read_parquet(first)) == 8
