@@ -138,3 +138,11 @@ def test_sigterm_stops_a_dask_sweep_at_once_and_keeps_its_chunks(cluster, tmp_pa
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert time.monotonic() - t0 < 5 and "--resume" in err  # not after the runs of the chunk in flight
     assert not (out / "runs.parquet").exists() and len(pd.read_parquet(first)) == 8
+
+
+def test_without_distributed_the_dask_executor_says_what_to_install(monkeypatch):
+    from medvs.study.executor import open_executor
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed: its import fails
+    with pytest.raises(ConfigError, match=r"--executor: expected the package distributed .*pip install 'medvs\[dask\]'"):
+        open_executor("dask://127.0.0.1:8786")
