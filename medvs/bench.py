@@ -821,7 +821,7 @@ def dask_overhead(repeat: int = 3, runs: int = 32) -> float:
 
     study = {"scenario": str(QUICKSTART), "seeds": runs, "parameters": {"run.duration": {"values": [0.1]}}}
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
+                      dashboard_address=":0") as cluster:
         address = cluster.scheduler_address.replace("tcp://", "dask://")
         _sweep_wall_time(study, executor=address)
         on_dask, local = [], []

@@ -29,7 +29,7 @@ STUDY = {"scenario": str(ROOT / "scenarios" / "ibvs_4points.yaml"), "seeds": 3,
 @pytest.fixture(scope="module")
 def cluster():
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as c:
+                                  dashboard_address=":0") as c:
         yield c.scheduler_address.replace("tcp://", "dask://")
 
 
@@ -87,7 +87,8 @@ def _nobody_listens():
     (["--executor", "dask://127.0.0.1:8786", "--workers", "2"], "--workers: expected no worker count"),
     (["--executor", None], "a Dask scheduler answering at"),
 ])
-def test_a_bad_executor_exits_2_naming_it_and_writes_nothing(local, tmp_path, capsys, flags, found):
+def test_a_bad_executor_exits_2_naming_it_and_writes_nothing(local, tmp_path, capsys, monkeypatch, flags, found):
+    monkeypatch.setattr("medvs.study.executor.CONNECT_TIMEOUT", 1.0)
     waits = None in flags  # for nobody: checked once, from the CLI
     flags = [f or _nobody_listens() for f in flags]
     t0 = time.monotonic()
@@ -95,7 +96,7 @@ def test_a_bad_executor_exits_2_naming_it_and_writes_nothing(local, tmp_path, ca
     err = capsys.readouterr().err
     assert err.startswith(f"medvs: error: {'--workers' if '--workers' in flags else '--executor'}: ") and found in err
     assert "Traceback" not in err and not (tmp_path / "o").exists()
-    assert time.monotonic() - t0 < 15  # a few seconds' wait for a scheduler, not a hang
+    assert time.monotonic() - t0 < 10  # a second's wait for a scheduler, not a hang
     if waits:
         return
     with pytest.raises(ConfigError, match="medvs.sweep: (executor|workers): "):
@@ -146,3 +147,15 @@ def test_without_distributed_the_dask_executor_says_what_to_install(monkeypatch)
     monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed: its import fails
     with pytest.raises(ConfigError, match=r"--executor: expected the package distributed .*pip install 'medvs\[dask\]'"):
         open_executor("dask://127.0.0.1:8786")
+
+
+def test_a_scheduler_without_workers_or_with_another_medvs_is_refused(cluster, monkeypatch):
+    from medvs.study.executor import open_executor
+
+    monkeypatch.setattr("medvs.study.executor.CONNECT_TIMEOUT", 1.0)
+    with distributed.LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=":0") as idle:
+        with pytest.raises(ConfigError, match="--executor: expected a Dask scheduler at .* with at least one worker"):
+            open_executor(idle.scheduler_address.replace("tcp://", "dask://"))
+    monkeypatch.setattr("medvs.version.__version__", "0.0.1")  # here; the workers import the real one
+    with pytest.raises(ConfigError, match=r"--executor: expected Dask workers running medvs 0\.0\.1, as here, found \['"):
+        open_executor(cluster)

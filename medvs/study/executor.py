@@ -73,8 +73,8 @@ class DaskExecutor(_Executor):
         The scheduler, ``tcp://HOST:PORT``.
     where : (str, str)
         The file and field a :class:`ConfigError` names (``("--executor", "")`` for the CLI).
-    timeout : float
-        Seconds the scheduler, then a first worker, has to answer.
+    timeout : float, optional
+        Seconds the scheduler, then a first worker, has to answer (default :data:`CONNECT_TIMEOUT`).
 
     Raises
     ------
@@ -90,7 +90,8 @@ class DaskExecutor(_Executor):
 
     warms_here = False  # the workers are long-lived processes: nothing to warm here
 
-    def __init__(self, address, where=("--executor", ""), timeout=CONNECT_TIMEOUT):
+    def __init__(self, address, where=("--executor", ""), timeout=None):
+        timeout = CONNECT_TIMEOUT if timeout is None else timeout
         try:
             from distributed import Client
         except ImportError:
