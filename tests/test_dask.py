@@ -16,8 +16,11 @@ import medvs
 from medvs.cli import main
 from medvs.errors import ConfigError
 
-distributed = pytest.importorskip("distributed")
+# The test extra installs it: under CI a missing one fails, elsewhere it skips.
+distributed = __import__("distributed") if os.environ.get("CI") else pytest.importorskip("distributed")
 
+# One xdist worker for the module: one cluster and one local reference, not one per worker.
+pytestmark = pytest.mark.xdist_group("dask")
 ROOT = Path(__file__).resolve().parents[1]
 # 2 gains × 2 starts × 3 seeds of the noisy 4-point IBVS; the start 400 mm off to the side loses the dots at
 # once (target_lost: failure rows, their metrics mostly missing, must travel and type the same way).
