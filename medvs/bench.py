@@ -819,13 +819,20 @@ def dask_overhead(repeat: int = 3, runs: int = 32) -> float:
     alternated sweeps, the cluster started and its workers warm (medvs imported) before."""
     from distributed import LocalCluster
 
+    import os
+
     study = {"scenario": str(QUICKSTART), "seeds": runs, "parameters": {"run.duration": {"values": [0.1]}}}
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=":0") as cluster:
-        address = cluster.scheduler_address.replace("tcp://", "dask://")
-        _sweep_wall_time(study, executor=address)
-        on_dask, local = [], []
-        for _ in range(repeat):
-            on_dask.append(_sweep_wall_time(study, executor=address))
-            local.append(_sweep_wall_time(study, workers=2))
+    environ = dict(os.environ)
+    try:
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                          dashboard_address=":0") as cluster:
+            address = cluster.scheduler_address.replace("tcp://", "dask://")
+            _sweep_wall_time(study, executor=address)
+            on_dask, local = [], []
+            for _ in range(repeat):
+                on_dask.append(_sweep_wall_time(study, executor=address))
+                local.append(_sweep_wall_time(study, workers=2))
+    finally:  # its nannies leave OMP_NUM_THREADS=1, PYTHONHASHSEED, … in os.environ
+        os.environ.clear()
+        os.environ.update(environ)
     return (statistics.median(on_dask) - statistics.median(local)) / runs * 1e3

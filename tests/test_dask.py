@@ -31,9 +31,14 @@ STUDY = {"scenario": str(ROOT / "scenarios" / "ibvs_4points.yaml"), "seeds": 3,
 
 @pytest.fixture(scope="module")
 def cluster():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=":0") as c:
-        yield c.scheduler_address.replace("tcp://", "dask://")
+    environ = dict(os.environ)
+    try:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address=":0") as c:
+            yield c.scheduler_address.replace("tcp://", "dask://")
+    finally:  # its nannies leave OMP_NUM_THREADS=1, PYTHONHASHSEED, … in os.environ for the tests after
+        os.environ.clear()
+        os.environ.update(environ)
 
 
 @pytest.fixture(scope="module")
