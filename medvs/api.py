@@ -924,8 +924,8 @@ class Calibration:
         return _save(self, out, force, "_calibration")
 
 
-def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, engine="auto", plots=True,
-          report=False):
+def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=False, engine="auto",
+          executor="local", plots=True, report=False):
     """Run a study (docs/sweeps.md): every (point, controller, seed), batched where the engine covers it.
 
     Parameters
@@ -944,6 +944,9 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
         ``auto``: each (point, controller) group the batched engine covers runs there (docs/batch.md),
         the others one process per run; ``batch``: every group must be covered (ConfigError naming
         why not); ``pool``: every run one by one. Which runs went where is said once on stderr.
+    executor : str
+        ``"local"`` (the process pool) or ``"dask://HOST:PORT"``, a running Dask scheduler whose
+        workers run the study (``workers`` is then theirs to set).
     plots : bool
         Write the study's plots into ``out/plots/`` (:func:`medvs.study.plots.write_study_plots`).
     report : bool
@@ -965,6 +968,7 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     """
     from .report.folder import default_out
     from .study import expand, load_study, run_study
+    from .study.executor import open_executor
     from .study.run import progress_counter
 
     spec, file, base = load_study(study)
@@ -972,8 +976,9 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     out = Path(out) if out is not None else default_out(spec.name, "_sweep", file)
     if progress is True:
         progress = progress_counter(len(runs))
-    table = run_study(spec, file, base, runs, out, workers=workers, resume=resume, force=force,
-                      progress=progress or None, engine=engine, say=lambda line: print(line, file=sys.stderr))
+    with open_executor(executor, workers, ("medvs.sweep", "executor"), ("medvs.sweep", "workers")) as ex:
+        table = run_study(spec, file, base, runs, out, resume=resume, force=force, progress=progress or None,
+                          engine=engine, say=lambda line: print(line, file=sys.stderr), executor=ex)
     _study_outputs(table, out, spec, base, plots, report)
     return table
 

@@ -129,7 +129,9 @@ def _parser():
     sw = verb("sweep", "run a study: a scenario over parameter grids, random draws, controllers and seeds "
                        "(docs/sweeps.md)")
     sw.add_argument("file", type=Path, metavar="STUDY", help="the study YAML file")
-    sw.add_argument("--workers", type=int, metavar="N", help="parallel runs (default: one per core)")
+    sw.add_argument("--workers", type=int, metavar="N", help="parallel runs of the local pool (default: one per core)")
+    sw.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
+                    help="where the runs run: the local pool (default) or a running Dask scheduler")
     sw.add_argument("--resume", action="store_true",
                     help="continue the study in --out: keep its finished runs, run the others")
     sw.add_argument("--engine", choices=["auto", "batch", "pool"], default="auto",
@@ -535,6 +537,7 @@ def cmd_verify(args):
 def cmd_sweep(args):
     from .report.folder import default_out
     from .study import expand, load_study, run_study
+    from .study.executor import open_executor
     from .study.run import progress_counter
 
     import time
@@ -544,17 +547,20 @@ def cmd_sweep(args):
     study, file, base = load_study(args.file)
     runs = expand(study, base)
     out = args.out if args.out is not None else default_out(study.name, "_sweep", file)
+    executor = open_executor(args.executor, args.workers)  # before the folder: a bad one writes nothing
     show = None if args.quiet or not sys.stderr.isatty() else progress_counter(len(runs))
     t0 = time.perf_counter()
     try:
-        table = run_study(study, file, base, runs, out, workers=args.workers, resume=args.resume,
-                          force=args.force, progress=show, engine=args.engine,
-                          say=None if args.quiet else lambda line: print(line, file=sys.stderr))
+        table = run_study(study, file, base, runs, out, resume=args.resume, force=args.force, progress=show,
+                          engine=args.engine, say=None if args.quiet else lambda line: print(line, file=sys.stderr),
+                          executor=executor)
     except KeyboardInterrupt as exc:  # unlike a run's folder, the finished chunks stay
         _clear_progress(args.quiet)
         print(f"\nmedvs: sweep stopped; its finished runs are kept in {out}/ (add --resume to continue)",
               file=sys.stderr)
         return exc.exit_code if isinstance(exc, Interrupted) else 128 + signal.SIGINT
+    finally:
+        executor.close()
     _clear_progress(args.quiet)
     wall = time.perf_counter() - t0
     from .api import _study_outputs

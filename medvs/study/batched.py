@@ -36,7 +36,7 @@ def scenario_hash(model) -> str:
     return hashlib.sha256(json.dumps(dump, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def split(base, todo, params, workers, engine="auto", file="<study>"):
+def split(base, todo, params, workers, engine="auto", file="<study>", source=None):
     """The batched jobs, the runs left to the one-by-one pool, and the line saying so.
 
     Parameters
@@ -50,11 +50,14 @@ def split(base, todo, params, workers, engine="auto", file="<study>"):
     workers : int
     engine : {"auto", "batch", "pool"}
         ``batch``: every group must be covered (ConfigError naming why not); ``pool``: none is batched.
+    source : tuple, optional
+        ``(mapping, file, folder)`` the jobs load the base scenario from (default the base's file): its
+        mapping travels, so that a Dask worker needs only the files it names.
 
     Returns
     -------
     jobs : list of tuple
-        ``(scenario file, overrides, runs as dicts)``, one :func:`run_group` each.
+        ``(source, overrides, runs as dicts)``, one :func:`run_group` each.
     pool : list of Run
     line : str or None
         e.g. ``batched engine: 1000 runs in 1 group; process pool: 40 runs (predictive: …)``.
@@ -67,13 +70,13 @@ def split(base, todo, params, workers, engine="auto", file="<study>"):
     >>> len(jobs), len(pool), line
     (2, 0, 'batched engine: 40 runs in 2 groups')
     """
-    from ..api import load
     from ..batch import batch_support
 
     if engine not in ENGINES:
         raise ConfigError(file, "--engine", " or ".join(ENGINES), str(engine))
     if engine == "pool":
         return [], list(todo), f"process pool: {len(todo)} runs (--engine pool)" if todo else None
+    source = source or (base.file, base.file, str(base.base_dir))
     groups = {}
     for r in todo:
         groups.setdefault((r.point_index, r.controller), []).append(r)
@@ -81,7 +84,7 @@ def split(base, todo, params, workers, engine="auto", file="<study>"):
     for (point, controller), runs in groups.items():
         over = {**params.get(controller, {}), **runs[0].point}  # the law first, as the one-by-one run sets them
         try:
-            why = batch_support(load(base.file, set=over))
+            why = batch_support(_load(source, over))
         except Exception as exc:  # noqa: BLE001 - a point that does not load: each run's own error row, one by one
             why = f"the scenario does not load ({describe(exc)})"
         if why is None:
@@ -99,7 +102,7 @@ def split(base, todo, params, workers, engine="auto", file="<study>"):
         parts = math.ceil(len(runs) / size)
         cuts = [len(runs) * i // parts for i in range(parts + 1)]  # parts of equal sizes, to one run
         dumped = [r.model_dump() for r in runs]
-        jobs += [(base.file, over, dumped[a:b]) for a, b in zip(cuts, cuts[1:])]
+        jobs += [(source, over, dumped[a:b]) for a, b in zip(cuts, cuts[1:])]
     said = []
     if batched:
         said.append(f"batched engine: {n} runs in {len(batched)} group{'s' * (len(batched) > 1)}")
@@ -107,6 +110,14 @@ def split(base, todo, params, workers, engine="auto", file="<study>"):
         why = "; ".join(f"{k}" if len(reasons) == 1 else f"{v} runs: {k}" for k, v in reasons.items())
         said.append(f"process pool: {len(pool)} runs ({why})")
     return jobs, sorted(pool, key=lambda r: r.index), "; ".join(said) or None
+
+
+def _load(source, over):
+    """The base scenario of ``source`` (its mapping or file, file name, folder) with the overrides ``over``."""
+    from ..api import load
+
+    what, file, base_dir = source
+    return load(what, set=over, base_dir=base_dir, file=file)
 
 
 def run_group(job):
@@ -117,17 +128,16 @@ def run_group(job):
     import numpy as np
     import pandas as pd
 
-    from ..api import load
     from ..batch import run_batch
     from ..version import __version__
 
-    path, over, runs = job
+    source, over, runs = job
     first = runs[0]
     cols = {"run": [r["index"] for r in runs], "run_id": [r["run_id"] for r in runs],
             "point": first["point_index"], "controller": first["controller"], "seed": [r["seed"] for r in runs],
             **first["point"]}
     try:
-        scn = load(path, set=over)
+        scn = _load(source, over)
         res = run_batch(scn, cols["seed"])
         cols["scenario_hash"] = scenario_hash(scn.model)
         cols.update(res.columns())

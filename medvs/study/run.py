@@ -1,4 +1,4 @@
-"""Running a study on the local process pool, in chunks committed atomically, and its two tables.
+"""Running a study on an executor (:mod:`.executor`), in chunks committed atomically, and its two tables.
 
 A results folder of a sweep holds ``chunks/part-NNNNN.parquet`` (each written to a
 temporary name, then renamed: a kill loses no finished chunk and leaves no half
@@ -31,16 +31,24 @@ _STATS = {"mean": lambda g: g.mean(), "std": lambda g: g.std(ddof=0), "median": 
           "p95": lambda g: g.quantile(0.95)}
 
 
+def _source(base):
+    """The base scenario as a worker makes it again: its mapping (named), file name and folder.
+
+    The mapping travels rather than the file, so a Dask worker needs only the files it names.
+    """
+    return {"name": base.name, **base._raw}, base.file, str(base.base_dir)
+
+
 def _one(job):
     """Worker: one run of the study → its row. A failure is the row's status, never the end of the study."""
     from ..api import load
 
-    path, run, controller = job
+    (raw, file, base_dir), run, controller = job
     row = {"run": run["index"], "run_id": run["run_id"], "point": run["point_index"],
            "controller": run["controller"], "seed": run["seed"], **run["point"]}
     try:
         # The law first, then the point: a swept controller.* field applies to every law compared.
-        scn = load(path, set={**controller, **run["point"], "seed": run["seed"]})
+        scn = load(raw, set={**controller, **run["point"], "seed": run["seed"]}, base_dir=base_dir, file=file)
         metrics = scn.run().metrics
         row["scenario_hash"] = scenario_hash(scn.model)
     except Exception as exc:  # noqa: BLE001 - this run's status
@@ -113,15 +121,17 @@ def progress_counter(total, stream=None):
 
 
 def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False, force=False, chunk=None,
-              progress=None, engine="auto", say=None):
+              progress=None, engine="auto", say=None, executor=None):
     """Run the ``runs`` of ``study`` not yet in ``out``; write runs.parquet and summary.parquet there.
 
     Parameters
     ----------
     workers : int, optional
-        Parallel runs (default: one per core).
+        Parallel runs of the default executor (default: one per core).
     chunk : int, optional
         Runs per committed chunk (default four per worker, at least 8).
+    executor : optional
+        Where the runs run (:mod:`.executor`; default the local pool of ``workers``); the caller closes it.
     progress : callable(done, failed), optional
     engine : {"auto", "batch", "pool"}
         Which groups of runs go to the batched engine (:func:`medvs.study.batched.split`).
@@ -134,13 +144,15 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
         The runs table (:func:`runs_table`); ``.attrs["ran"]``: how many ran now.
     """
     from .. import registry
-    from ..comparison import _run_all, controller_variants
+    from ..comparison import controller_variants
     from ..status import FAILED
+    from .executor import LocalExecutor
     from .study import study_hash
 
     import pandas as pd
 
-    workers = workers or os.cpu_count() or 1
+    executor = executor or LocalExecutor(workers)
+    workers = executor.workers
     chunk = chunk or max(8, 4 * workers)
     done = _prepare(Path(out), resume, force, study_hash(study, base), study.model_dump(mode="json"))
     params = {name: {"controller": p.model_dump(by_alias=True)}
@@ -152,7 +164,7 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
     parts = _chunks(out)
     number = int(parts[-1].stem.split("-")[1]) if parts else 0
     failed = sum(int(pd.read_parquet(p, columns=["status"])["status"].isin(FAILED).sum()) for p in parts)
-    jobs, todo_pool, line = split(base, todo, params, workers, engine, file)
+    jobs, todo_pool, line = split(base, todo, params, workers, engine, file, _source(base))
     if say and line:
         say(line)
     # The batched groups first, through the same pool: a round of a job a worker, each job's rows one chunk
@@ -162,23 +174,23 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
         part = jobs[k:k + workers]
         n = sum(len(j[2]) for j in part)
         tick = (lambda f, start=done_now, n=n: progress(start + round(f * n), failed)) if progress else None
-        for df in _run_all(part, len(part), tick, run_group):
+        for df in executor.map(run_group, part, tick):
             failed += int(df["status"].isin(FAILED).sum())
             number += 1
             _write_atomic(df, Path(out) / "chunks" / f"part-{number:05d}.parquet")
         done_now += n
     todo = todo_pool
     for k in range(0, len(todo), chunk):
-        jobs = [(base.file, r.model_dump(), params.get(r.controller, {})) for r in todo[k:k + chunk]]
+        jobs = [(_source(base), r.model_dump(), params.get(r.controller, {})) for r in todo[k:k + chunk]]
         first = len(runs) - len(todo) + k
         # The first run of the study runs here: its imports and first-call costs (0.6 s for the 4-point IBVS) are
         # then paid once, and every worker forked afterwards starts warm.
-        rows = [_one(jobs.pop(0))] if k == 0 else []
+        rows = [_one(jobs.pop(0))] if k == 0 and executor.warms_here else []
         start, n = first + len(rows), len(jobs)
         tick = (lambda f, start=start, n=n: progress(start + round(f * n), failed)) if progress else None
         if tick:
             tick(0.0)
-        rows += _run_all(jobs, min(workers, n), tick, _one) if jobs else []
+        rows += executor.map(_one, jobs, tick) if jobs else []
         failed += sum(r["status"] in FAILED for r in rows)
         number += 1
         _write_atomic(pd.DataFrame(rows), Path(out) / "chunks" / f"part-{number:05d}.parquet")
