@@ -43,17 +43,22 @@ def cluster():
 
 @pytest.fixture(scope="module")
 def local(tmp_path_factory):
+    """The study file and the local executor's tables, one by one (``pool``) and on the batched engine
+    (``batch``): each engine's Dask tables must equal its local ones bit for bit."""
     folder = tmp_path_factory.mktemp("local")
     path = folder / "study.yaml"
     path.write_text(yaml.safe_dump(STUDY))
-    medvs.sweep(path, out=folder / "out", workers=2)
-    runs, summary = (pd.read_parquet(folder / "out" / f) for f in ("runs.parquet", "summary.parquet"))
-    assert list(runs["status"]).count("target_lost") == 6 and list(runs["status"]).count("completed") == 6
-    return path, runs, summary
+    tables = {}
+    for engine in ("pool", "batch"):
+        medvs.sweep(path, out=folder / engine, workers=2, engine=engine, plots=False)
+        runs, summary = (pd.read_parquet(folder / engine / f) for f in ("runs.parquet", "summary.parquet"))
+        assert list(runs["status"]).count("target_lost") == 6 and list(runs["status"]).count("completed") == 6
+        tables[engine] = runs, summary
+    return path, tables
 
 
-def _same_tables(out, local):
-    _, runs, summary = local
+def _same_tables(out, local, engine):
+    runs, summary = local[1][engine]
     pd.testing.assert_frame_equal(pd.read_parquet(out / "runs.parquet"), runs, check_exact=True)
     pd.testing.assert_frame_equal(pd.read_parquet(out / "summary.parquet"), summary, check_exact=True)
 
@@ -64,22 +69,24 @@ def _sweep_cli(*args):
 
 
 def test_the_cli_on_dask_gives_the_local_tables_bit_for_bit(cluster, local, tmp_path):
-    done = _sweep_cli(local[0], "--executor", cluster, "--out", tmp_path / "d")
+    done = _sweep_cli(local[0], "--executor", cluster, "--out", tmp_path / "d", "--no-plots")
     assert done.returncode == 0, done.stderr
-    _same_tables(tmp_path / "d", local)
+    parts = sorted((tmp_path / "d" / "chunks").glob("part-*.parquet"))
+    assert [len(pd.read_parquet(p)) for p in parts] == [3, 3, 3, 3]  # a (point, gain) group a batch on a worker
+    _same_tables(tmp_path / "d", local, "batch")
 
 
 def test_the_api_on_dask_gives_the_local_tables_and_resumes_a_partial_dask_run(cluster, local, tmp_path):
     out = tmp_path / "d"
-    runs = medvs.sweep(local[0], out=out, executor=cluster)
-    pd.testing.assert_frame_equal(runs, local[1], check_exact=True)
+    runs = medvs.sweep(local[0], out=out, executor=cluster, engine="pool", plots=False)
+    pd.testing.assert_frame_equal(runs, local[1]["pool"][0], check_exact=True)
     parts = sorted((out / "chunks").glob("part-*.parquet"))
     assert [len(pd.read_parquet(p)) for p in parts] == [8, 4]  # four runs per worker thread in a chunk
     parts[-1].unlink()  # as a kill during the second chunk leaves the folder
     (out / "runs.parquet").unlink()
-    done = _sweep_cli(local[0], "--executor", cluster, "--out", out, "--resume")
+    done = _sweep_cli(local[0], "--executor", cluster, "--out", out, "--resume", "--engine", "pool", "--no-plots")
     assert done.returncode == 0, done.stderr
-    _same_tables(out, local)
+    _same_tables(out, local, "pool")
     assert len(pd.read_parquet(sorted((out / "chunks").glob("part-*.parquet"))[-1])) == 4  # only those ran
 
 
@@ -136,7 +143,7 @@ def test_sigterm_stops_a_dask_sweep_at_once_and_keeps_its_chunks(cluster, tmp_pa
                                                    "run.stop_error": {"values": [0.0]}}}))
     out = tmp_path / "s"
     proc = subprocess.Popen([sys.executable, "-m", "medvs.cli", "sweep", str(path), "--executor", cluster,
-                             "--out", str(out), "-q"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+                             "--out", str(out), "-q", "--engine", "pool"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     first = out / "chunks" / "part-00001.parquet"
     deadline = time.monotonic() + 60
     while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
