@@ -168,15 +168,21 @@ class Scenario:
     @classmethod
     def _made(cls, raw, file, base_dir, assignments, stem=None):
         """Overrides applied to the mapping first, then one validation (an override may mend the file)."""
-        from .scenario.load import apply_override, set_path, validate_scenario
+        from .scenario.load import validate_scenario
 
-        mapping = raw
-        for a in assignments:
-            mapping = apply_override(mapping, a) if isinstance(a, str) else set_path(mapping, a[0], a[1], "set")
-        if stem is not None:
-            mapping = {**mapping}
-            mapping.setdefault("name", stem)
-        return cls(validate_scenario(mapping, file), file, base_dir, raw, assignments, stem)
+        return cls(validate_scenario(_applied(raw, assignments, stem), file), file, base_dir, raw, assignments, stem)
+
+    def mapping(self) -> dict:
+        """The scenario as a mapping, its overrides applied, before validation: what :func:`load` takes
+        (with ``base_dir`` and ``file``) to make this scenario again, in another process for instance.
+
+        Examples
+        --------
+        >>> scn = load("scenarios/quickstart.yaml", set={"seed": 3})
+        >>> load(scn.mapping(), base_dir=scn.base_dir, file=scn.file).model == scn.model
+        True
+        """
+        return _applied(self._raw, self._assignments, self._stem)
 
     def _with(self, set_):
         """A new scenario with the overrides ``set_`` (mapping or ``path=value`` strings) applied."""
@@ -490,6 +496,19 @@ class Result:
             del metrics["warnings"]
         write_metrics(metrics, tmp / "metrics.json")
         return metrics
+
+
+def _applied(raw, assignments, stem):
+    """The mapping ``raw`` with the overrides ``assignments`` applied, named ``stem`` unless it has a name."""
+    from .scenario.load import apply_override, set_path
+
+    mapping = raw
+    for a in assignments:
+        mapping = apply_override(mapping, a) if isinstance(a, str) else set_path(mapping, a[0], a[1], "set")
+    if stem is not None:
+        mapping = {**mapping}
+        mapping.setdefault("name", stem)
+    return mapping
 
 
 def _wants_video(model, video, video_device) -> bool:
@@ -971,6 +990,10 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     from .study.executor import open_executor
     from .study.run import progress_counter
 
+    from .study.batched import ENGINES
+
+    if engine not in ENGINES:  # named as the argument it is here, before anything is read
+        raise ConfigError("medvs.sweep", "engine", " or ".join(ENGINES), str(engine))
     spec, file, base = load_study(study)
     runs = expand(spec, base)
     out = Path(out) if out is not None else default_out(spec.name, "_sweep", file)
@@ -979,12 +1002,33 @@ def sweep(study, *, out=None, workers=None, resume=False, force=False, progress=
     with open_executor(executor, workers, ("medvs.sweep", "executor"), ("medvs.sweep", "workers")) as ex:
         table = run_study(spec, file, base, runs, out, resume=resume, force=force, progress=progress or None,
                           engine=engine, say=lambda line: print(line, file=sys.stderr), executor=ex)
-    _study_outputs(table, out, spec, base, plots, report)
+    write_study_outputs(table, out, spec, base, plots, report)
     return table
 
 
-def _study_outputs(table, out, study, base, plots: bool, report: bool) -> None:
-    """After a study's tables: its plots, then its page (which shows them)."""
+def write_study_outputs(table, out, study, base, plots: bool, report: bool) -> None:
+    """After a study's tables: its plots (``out/plots/``), then its page (``out/report.html``, which shows them).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The runs table :func:`sweep` returned.
+    out : Path
+        The study's results folder.
+    study, base
+        The validated study and its base scenario (:func:`medvs.study.load_study`).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from medvs.study import load_study
+    >>> study = {"scenario": "scenarios/quickstart.yaml", "seeds": 2, "parameters": {"run.duration": {"grid": [0.2, 0.4]}}}
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "s"
+    >>> runs = sweep(study, out=out, plots=False)
+    >>> write_study_outputs(runs, out, *load_study(study)[::2], plots=True, report=False)
+    >>> sorted(p.name for p in (out / "plots").iterdir())
+    ['cdf.png', 'plots.json', 'vs_run_duration.png']
+    """
     if plots:
         from .study.plots import write_study_plots
 

@@ -563,9 +563,9 @@ def cmd_sweep(args):
         executor.close()
     _clear_progress(args.quiet)
     wall = time.perf_counter() - t0
-    from .api import _study_outputs
+    from .api import write_study_outputs
 
-    _study_outputs(table, out, study, base, args.plots, args.report)
+    write_study_outputs(table, out, study, base, args.plots, args.report)
     if not args.quiet:
         failed = int(table["status"].isin(FAILED).sum())
         n = {k: table[k].nunique() for k in ("point", "controller", "seed")}

@@ -130,7 +130,7 @@ def _worker(job, conn, fn=None):
     conn.close()
 
 
-def _run_all(jobs, workers, progress, fn=None):
+def run_all(jobs, workers, progress, fn=None):
     """Results of ``fn`` (default ``_one_run``, looked up at the call) over ``jobs``, in order, at most
     ``workers`` processes at once.
 
@@ -239,7 +239,7 @@ def compare(scn, names, seeds=1, base_dir=".", file="<scenario>", workers=None, 
     variants, jobs = _jobs(scn, names, seeds, base_dir, file, error_plots is not None)
     for _, params in variants:
         registry.get("controller", params.type).cls.prepare()
-    results = _run_all(jobs, workers or min(len(jobs), os.cpu_count() or 1), progress)
+    results = run_all(jobs, workers or min(len(jobs), os.cpu_count() or 1), progress)
     rows, curves = [], {}
     for i, (name, _) in enumerate(variants):
         res = results[i * seeds:(i + 1) * seeds]

@@ -41,6 +41,8 @@ CASES = {
                      "device.pixel_noise": 0.5, "run.duration": 3.0},
     # Two frames of latency: the law acts on the image of two ticks ago, the first two ticks not at all.
     "delayed": {"timing.delay_frames": 2, "device.pixel_noise": 0.5, "run.stop_error": 2e-3},
+    # A latency longer than the run: no image is ever delivered, nothing is logged (completed, 0 iterations).
+    "latency_past_the_end": {"timing.delay_frames": 10, "run.duration": 0.1, "device.pixel_noise": 0.5},
     # A 10 Hz camera under a 30 Hz law, one frame late: an image held three ticks; a high gain loses the dots,
     # the loss seen one frame after the image that lost them.
     "slow_delayed_lost": {"device.rate_hz": 10, "timing.delay_frames": 1, "device.pixel_noise": 1.0,
@@ -107,7 +109,7 @@ def test_batch_equals_one_by_one(case):
     expected = {"no_noise": "converged", "pixel_noise": "converged", "noise_L_star": "converged", "mounted": "converged",
                 "target_lost": "target_lost", "diverged": "diverged", "singular": "singular", "collision": "collision",
                 "saturated": "completed", "dynamics_kinematic_error": "converged", "second_order": "completed",
-                "delayed": "converged", "slow_delayed_lost": "target_lost", "drift": "completed",
+                "delayed": "converged", "latency_past_the_end": "completed", "slow_delayed_lost": "target_lost", "drift": "completed",
                 "calibration": "converged", "pi": "converged", "repetitive": "completed"}[case]
     assert expected in statuses  # the case exercises the stop it is named for
 

@@ -12,7 +12,7 @@ import medvs
 from medvs.batch import batch_support, run_batch
 from medvs.batch.features import BatchFeatures, features_reason
 from medvs.errors import FeatureLost
-from medvs.feature.camera.moments import _COLS, _ROWS, ORDERS, _interaction_tensors, _MomentFeature
+from medvs.feature.camera.moments import _COLS, _ROWS, ORDERS, interaction_tensors, _MomentFeature
 from medvs.geometry import T_from_pose, exp_twist, inverse
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -67,7 +67,7 @@ def _one_by_one(d, f, cTo):
         size = max(1.0, np.abs(L).max())
         if isinstance(f, _MomentFeature):
             G, m, (A, B, C) = data
-            T0, TA, TB, TC = _interaction_tensors(ORDERS, 3)
+            T0, TA, TB, TC = interaction_tensors(ORDERS, 3)
             Lm = (T0 + A * TA + B * TB + C * TC) @ m.ravel()
             size = max(size, (np.abs(G[:, _ROWS, _COLS]) @ np.abs(Lm)).max())
         out = s.copy(), L, size

@@ -189,7 +189,7 @@ def test_compare_run_killed_ends_the_comparison_and_its_other_runs(monkeypatch):
     monkeypatch.setattr(compare, "_one_run", _dies_or_sleeps)
     t0 = time.monotonic()
     with pytest.raises(RuntimeError, match="exit code -9"):
-        compare._run_all(["sleeps", "dies"], 2, None)
+        compare.run_all(["sleeps", "dies"], 2, None)
     assert time.monotonic() - t0 < 10 and multiprocessing.active_children() == []
 
 
@@ -217,7 +217,7 @@ def test_compare_ctrl_c_taken_by_another_thread_while_a_run_starts_leaves_no_run
     monkeypatch.setattr(os, "fork", fork_then_ctrl_c)
     try:
         with pytest.raises(KeyboardInterrupt):
-            compare._run_all(["sleeps", "sleeps"], 2, None)
+            compare.run_all(["sleeps", "sleeps"], 2, None)
         left = []
         for pid in forked:
             try:

@@ -201,8 +201,10 @@ MIXED = {"scenario": IBVS4, "seeds": 3,
 
 
 def _same_table(a, b):
-    """Equal columns, dtypes and non-float values; floats to 1e-9 (the engines sum in different orders)."""
-    pd.testing.assert_frame_equal(a, b, check_exact=False, rtol=1e-9, atol=1e-9)
+    """Equal columns, dtypes and non-float values; floats to 1e-9 relative (the engines sum in different orders),
+    with an absolute floor of 1e-13 for the values that are 0 up to rounding (the metrics are ≥ 1e-6 otherwise:
+    an absolute 1e-9 would let a small metric, a retreat of 0.005 mm, differ by 1e-7 relative)."""
+    pd.testing.assert_frame_equal(a, b, check_exact=False, rtol=1e-9, atol=1e-13)
 
 
 def test_the_batched_sweep_gives_the_one_by_one_table(tmp_path, capsys):
@@ -213,6 +215,19 @@ def test_the_batched_sweep_gives_the_one_by_one_table(tmp_path, capsys):
     assert set(batched["status"]) == {"converged", "target_lost"}
     _same_table(batched, pool)
     _same_table(pd.read_parquet(tmp_path / "a" / "summary.parquet"), pd.read_parquet(tmp_path / "b" / "summary.parquet"))
+
+
+def test_the_batched_sweep_of_a_breathing_phantom_gives_the_one_by_one_table(tmp_path):
+    """Moments, motion, latency, P and PI laws: every metric, the retreat along the optical axis among them
+    (non-zero here: it is rounded alike in both engines), as one by one."""
+    study = {"scenario": str(ROOT / "scenarios" / "endoscope_breathing.yaml"), "seeds": 2, "controllers": ["p", "pi"],
+             "parameters": {"run.duration": {"values": [2.0]}, "device.pixel_noise": {"values": [0.2]}}}
+    batched = medvs.sweep(study, out=tmp_path / "a", workers=2, plots=False)
+    pool = medvs.sweep(study, out=tmp_path / "b", workers=2, engine="pool", plots=False)
+    assert (batched["max_retreat_mm"] > 1e-3).any()
+    _same_table(batched, pool)
+    # Rounded to 1e-9 mm in both: equal but where the two roundings straddle a last digit (odds ≈ 1e-7).
+    assert batched["max_retreat_mm"].tolist() == pool["max_retreat_mm"].tolist()
 
 
 def test_a_law_the_engine_does_not_cover_goes_to_the_pool_and_says_why(tmp_path, capsys):
@@ -227,6 +242,10 @@ def test_a_law_the_engine_does_not_cover_goes_to_the_pool_and_says_why(tmp_path,
     assert main(["sweep", str(path), "--out", str(tmp_path / "c"), "-q", "--engine", "batch"]) == 2
     err = capsys.readouterr().err
     assert "--engine" in err and "point 0 under repetitive: the repetitive law with an online period estimate" in err
+    assert not (tmp_path / "c").exists()  # refused before the folder
+    with pytest.raises(medvs.ConfigError, match="medvs.sweep: engine: expected auto or batch or pool, found 'turbo'"):
+        medvs.sweep(study, out=tmp_path / "d", engine="turbo")
+    assert not (tmp_path / "d").exists()
 
 
 def test_a_big_group_is_split_into_a_job_per_worker_and_resumes(tmp_path):

@@ -400,7 +400,11 @@ def run_batch(scn, seeds) -> BatchResult:
     plan.stream = _stream_name(getattr(scn, "model", scn), sim)
     seeds = np.asarray(seeds, dtype=int)
     repetitive = plan.ctrl.params.type == "repetitive"  # it keeps e and r of every tick too
-    row_bytes = 128 + 24 + 2 * 48 + 16 + 16 * plan.features.noise_pairs + 16 * len(plan.s_star) * repetitive
+    # A run's bytes a tick: cTo, position, u, W u, ‖e‖ and cond(Ĵ); the camera centre under a clock; the noise
+    # (u, v) pairs three times at the peak (each seed's draws, their stack, its re-indexing by tick).
+    clocked = plan.every > 1 or plan.delay > 0
+    row_bytes = (128 + 24 + 2 * 48 + 16 + 24 * clocked + 3 * 16 * plan.features.noise_pairs
+                 + 16 * len(plan.s_star) * repetitive)
     chunk = int(max(1, min(CHUNK, LOG_BYTES // (plan.n * row_bytes))))
     return BatchResult.concat([_run_chunk(plan, seeds[i:i + chunk]) for i in range(0, max(len(seeds), 1), chunk)])
 
@@ -437,9 +441,7 @@ def _run_chunk(plan, seeds) -> BatchResult:
     lam, rank_tol = plan.ctrl.params.lambda_, plan.ctrl.rank_tol
     law, ki = plan.ctrl.params.type, getattr(plan.ctrl.params, "ki", 0.0)
     # The PI law's last demand and error; the repetitive law's e and r of every tick (rows written before read).
-    c_pi = e_pi = np.zeros((N, len(plan.s_star))) if law == "pi" else None
-    if law == "pi":
-        e_pi = np.zeros_like(c_pi)
+    c_pi, e_pi = (np.zeros((N, len(plan.s_star))) for _ in range(2)) if law == "pi" else (None, None)
     e_rep, r_rep = (np.zeros((N, n, len(plan.s_star))) for _ in range(2)) if law == "repetitive" else (None, None)
     mode = plan.ctrl.params.interaction
 
@@ -545,8 +547,10 @@ def _run_chunk(plan, seeds) -> BatchResult:
             else:
                 wTe[active] = wTe[active] @ exp_twists(u, dt)
         some = iters > 0
-        rows = slice(k0, None)  # the logged ticks
-        values = run_metrics(np.arange(k0, n)[None] * dt, np.maximum(iters, 1), log_e[:, rows], log_pos[:, rows],
+        # The logged ticks; a latency as long as the run logs none (then one row stands in, its values all dropped).
+        k1 = min(k0, n - 1)
+        rows = slice(k1, None)
+        values = run_metrics(np.arange(k1, n)[None] * dt, np.maximum(iters, 1), log_e[:, rows], log_pos[:, rows],
                              axis0, log_v[:, rows], log_u[:, rows], log_cond[:, rows], log_cTo[:, rows],
                              status == "converged", plan.cdTo, plan.steady_after)
     for key, v in values.items():

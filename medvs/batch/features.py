@@ -19,12 +19,12 @@ from ..errors import FeatureLost
 from ..feature.camera import line, moments
 from ..feature.camera.line import MIN_PLANE_DISTANCE, LineFeature, line_interaction
 from ..feature.camera.moments import (ORDERS, MomentAreaFeature, MomentCentroidFeature, MomentNormalizedFeature,
-                                      MomentOrientationFeature, _basis, _interaction_tensors)
+                                      MomentOrientationFeature, pixel_basis, interaction_tensors)
 from ..feature.camera.point import PointFeature, lost_point
 from ..feature.camera.thetau import ThetaUFeature
 from ..feature.camera.translation import TranslationFeature
 from ..geometry import inverse, thetau_from_rotation
-from ..geometry.polygon import _terms
+from ..geometry.polygon import moment_terms
 from ..sections.moments import ISOTROPIC
 
 __all__ = ["BatchFeatures", "features_reason", "point_interactions", "polygon_moments_batch",
@@ -94,7 +94,7 @@ def polygon_moments_batch(xy, order=3):
     x0, y0 = xy[..., 0], xy[..., 1]
     x1, y1 = np.roll(x0, -1, axis=1), np.roll(y0, -1, axis=1)  # next vertex
     cross = x0 * y1 - x1 * y0
-    P, Q, I, J, coef = _terms(order)
+    P, Q, I, J, coef = moment_terms(order)
     pw = np.arange(order + 1)[:, None]
     px0, px1, py0, py1 = (a[:, None, :] ** pw for a in (x0, x1, y0, y1))
     terms = ((coef[:, None] * px0[:, I] * px1[:, P - I] * py0[:, J] * py1[:, Q - J]) @ cross[..., None])[..., 0]
@@ -240,7 +240,7 @@ class _Points(_Batched):
         idx, st = self.f.idx, tick.stack
         xy = (uv[:, idx] - st.c_hat) / st.f_hat
         if self.f.params.depth == "desired":
-            cTo = self.f._cTo_star
+            cTo = self.f.cTo_star
             Z = np.broadcast_to(self.f.phantom.points[idx] @ cTo[2, :3] + cTo[2, 3], xy.shape[:2])
         else:
             Z = Z[:, idx]
@@ -264,7 +264,7 @@ class _Lines(_Batched):
         p0, (dx, dy) = xy[:, 0], (xy[:, 1] - xy[:, 0]).T
         theta = np.arctan2(dx, -dy)  # normal (−dy, dx): the direction rotated by +90°
         rho = p0[:, 0] * np.cos(theta) + p0[:, 1] * np.sin(theta)
-        cTo = _poses(self.f.params.plane, tick, self.f._cTo_star)
+        cTo = _poses(self.f.params.plane, tick, self.f.cTo_star)
         planes = np.empty((N, nl, 4))
         ok = ok.reshape(N, nl)
         checks = []  # line by line, its endpoints in view and then its plane, as LineFeature.measure
@@ -278,9 +278,9 @@ class _Lines(_Batched):
         return s, line_interaction(rho, theta, *planes.reshape(-1, 4).T).reshape(N, -1, 6), checks
 
 
-#: The moments' interaction tensors T0, TA, TB, TC (:func:`~medvs.feature.camera.moments._interaction_tensors`)
+#: The moments' interaction tensors T0, TA, TB, TC (:func:`~medvs.feature.camera.moments.interaction_tensors`)
 #: side by side, shape (16, 4 × orders × 6): a product by the N runs' moments (N, 16) gives all four at once.
-_TENSORS = np.concatenate([T.reshape(-1, 16) for T in _interaction_tensors(ORDERS, 3)]).T
+_TENSORS = np.concatenate([T.reshape(-1, 16) for T in interaction_tensors(ORDERS, 3)]).T
 #: ∂m_o/∂m of the moments of ORDERS (m00, m10, m01, m20, m11, m02), in that order
 E00, E10, E01, E20, E11, E02 = np.eye(6)
 
@@ -295,7 +295,7 @@ class _Moments(_Batched):
 
     def measure(self, tick):
         m, ok = tick.patch(self.f.params.marker)
-        n, d, clear = _planes(_poses(self.f.params.plane, tick, self.f._cTo_star), self.f.normal, self.f.point)
+        n, d, clear = _planes(_poses(self.f.params.plane, tick, self.f.cTo_star), self.f.normal, self.f.point)
         A, B, C = (n / d[:, None]).T
         s, G, fine = self._features(m)
         L0, LA, LB, LC = (m.reshape(len(m), -1) @ _TENSORS).reshape(len(m), 4, len(ORDERS), 6).transpose(1, 0, 2, 3)
@@ -412,7 +412,7 @@ class BatchFeatures:
         self.f, self.c = np.array([cam.fx, cam.fy]), np.array([cam.cx, cam.cy])
         self.hi = np.array([cam.width - 1, cam.height - 1])
         self.f_hat, self.c_hat = np.array([hat.fx, hat.fy]), np.array([hat.cx, hat.cy])
-        self.B_u, self.B_v = _basis(hat.cx, hat.fx, 3), _basis(hat.cy, hat.fy, 3)
+        self.B_u, self.B_v = pixel_basis(hat.cx, hat.fx, 3), pixel_basis(hat.cy, hat.fy, 3)
         k = np.arange(4)
         self.beyond = k[:, None] + k[None, :] > 3
         self.points = mod.phantom.points

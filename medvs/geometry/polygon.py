@@ -116,7 +116,7 @@ def polygon_moments(xy, order=3):
     x0, y0 = xy[:, 0], xy[:, 1]
     x1, y1 = np.concatenate((x0[1:], x0[:1])), np.concatenate((y0[1:], y0[:1]))  # next vertex
     cross = x0 * y1 - x1 * y0
-    P, Q, I, J, coef = _terms(order)
+    P, Q, I, J, coef = moment_terms(order)
     pw = np.arange(order + 1)[:, None]
     px0, px1, py0, py1 = x0 ** pw, x1 ** pw, y0 ** pw, y1 ** pw
     # Every (p, q, i, j) term of every edge at once, then summed into m[p, q].
@@ -127,8 +127,15 @@ def polygon_moments(xy, order=3):
 
 
 @functools.lru_cache(maxsize=8)
-def _terms(order):
-    """Index arrays and coefficients of the double sum, for all p + q ≤ order."""
+def moment_terms(order):
+    """Index arrays and coefficients of :func:`polygon_moments`' double sum, for all p + q ≤ order.
+
+    Examples
+    --------
+    >>> P, Q, I, J, coef = moment_terms(0)   # the area: one term, ½ (x_k y_k+1 − x_k+1 y_k)
+    >>> P.tolist(), coef.tolist()
+    ([0], [0.5])
+    """
     rows = []
     for p in range(order + 1):
         for q in range(order + 1 - p):

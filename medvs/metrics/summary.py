@@ -283,7 +283,7 @@ def run_metrics(t, n, enorm, pos, axis0, v, u, cond, cTo, converged, cdTo, stead
         "device_straight_line_mm": straight * 1e3,
         # A ratio to a near-zero straight line (pure rotation) says nothing.
         "path_ratio": np.where(straight > 1e-3, path / np.where(straight > 1e-3, straight, 1.0), np.nan),
-        "max_retreat_mm": np.maximum(0.0, retreat) * 1e3,
+        "max_retreat_mm": np.round(np.maximum(0.0, retreat) * 1e3, 9) + 0.0,  # no 1e-30 of rounding noise, no −0
         "max_linear_velocity_mm_s": _masked(np.linalg.norm(v[..., :3], axis=2), valid, np.max) * 1e3,
         "max_angular_velocity_deg_s": np.degrees(_masked(np.linalg.norm(v[..., 3:], axis=2), valid, np.max)),
         "max_cond_J": _masked(cond, valid, np.max),
@@ -325,8 +325,6 @@ def _float(x):
 def metrics_row(m, i, steady_after) -> dict:
     """Run ``i``'s metrics of :func:`run_metrics`' arrays ``m``, as :func:`summarize` writes them."""
     row = {k: _float(x[i]) for k, x in m.items()}
-    if row["max_retreat_mm"] is not None:
-        row["max_retreat_mm"] = round(row["max_retreat_mm"], 9)  # no 1e-30 from rounding noise
     end = row.pop("steady_window_end")
     row["steady_window_s"] = None if row["tracking_max_error"] is None else [float(steady_after), end]
     return row

@@ -36,7 +36,7 @@ class _Executor:
 
 
 class LocalExecutor(_Executor):
-    """The pool of ``medvs compare`` (:func:`medvs.comparison._run_all`): a forked process per job.
+    """The pool of ``medvs compare`` (:func:`medvs.comparison.run_all`): a forked process per job.
 
     Parameters
     ----------
@@ -56,9 +56,9 @@ class LocalExecutor(_Executor):
         self.workers = workers or os.cpu_count() or 1
 
     def map(self, fn, jobs, progress=None):
-        from ..comparison import _run_all
+        from ..comparison import run_all
 
-        return _run_all(jobs, min(self.workers, len(jobs)), progress, fn) if jobs else []
+        return run_all(jobs, min(self.workers, len(jobs)), progress, fn) if jobs else []
 
     def __repr__(self):
         return f"<LocalExecutor {self.workers} workers>"

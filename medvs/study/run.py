@@ -36,7 +36,7 @@ def _source(base):
 
     The mapping travels rather than the file, so a Dask worker needs only the files it names.
     """
-    return {"name": base.name, **base._raw}, base.file, str(base.base_dir)
+    return {"name": base.name, **base.mapping()}, base.file, str(base.base_dir)
 
 
 def _one(job):
@@ -71,28 +71,32 @@ def _chunks(folder: Path) -> list[Path]:
     return sorted((folder / "chunks").glob("part-*.parquet"))
 
 
-def _prepare(out: Path, resume: bool, force: bool, digest: str, study_dump: dict) -> set:
-    """Make (or, with ``resume``, reopen) the folder; return the ids of the runs it already holds."""
-    from ..report.folder import MARKER, check_out
+def _reopen(out: Path, digest: str) -> set:
+    """The ids of the runs a folder of the same study (``--resume``) already holds; it writes nothing."""
+    from ..report.folder import MARKER
 
     stamp = out / "study.json"
-    if resume:
-        if not (out / MARKER).is_file() or not stamp.is_file():
-            raise ConfigError("--resume", str(out), "a folder an earlier medvs sweep of this study wrote",
-                              "no such folder" if not out.exists() else "a folder medvs sweep did not write")
-        if json.loads(stamp.read_text()).get("hash") != digest:
-            raise ConfigError("--resume", str(out), "the same study and base scenario as when it started",
-                              "a changed study (start again without --resume)")
-        import pandas as pd
+    if not (out / MARKER).is_file() or not stamp.is_file():
+        raise ConfigError("--resume", str(out), "a folder an earlier medvs sweep of this study wrote",
+                          "no such folder" if not out.exists() else "a folder medvs sweep did not write")
+    if json.loads(stamp.read_text()).get("hash") != digest:
+        raise ConfigError("--resume", str(out), "the same study and base scenario as when it started",
+                          "a changed study (start again without --resume)")
+    import pandas as pd
 
-        return {i for p in _chunks(out) for i in pd.read_parquet(p, columns=["run_id"])["run_id"]}
-    check_out(out, force)
+    return {i for p in _chunks(out) for i in pd.read_parquet(p, columns=["run_id"])["run_id"]}
+
+
+def _create(out: Path, digest: str, study_dump: dict) -> None:
+    """Make the folder of a new study (``check_out`` has allowed ``out``)."""
+    from ..report.folder import MARKER
+
+    stamp = out / "study.json"
     if os.path.lexists(out):
         shutil.rmtree(out) if out.is_dir() and not out.is_symlink() else out.unlink()
     (out / "chunks").mkdir(parents=True)
     (out / MARKER).write_text(json.dumps({"written_by": "medvs sweep", "version": __version__}) + "\n")
     stamp.write_text(json.dumps({"hash": digest, "study": study_dump}, indent=1, default=str) + "\n")
-    return set()
 
 
 def progress_counter(total, stream=None):
@@ -145,6 +149,7 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
     """
     from .. import registry
     from ..comparison import controller_variants
+    from ..report.folder import check_out
     from ..status import FAILED
     from .executor import LocalExecutor
     from .study import study_hash
@@ -154,17 +159,23 @@ def run_study(study, file, base, runs, out: Path, *, workers=None, resume=False,
     executor = executor or LocalExecutor(workers)
     workers = executor.workers
     chunk = chunk or max(8, 4 * workers)
-    done = _prepare(Path(out), resume, force, study_hash(study, base), study.model_dump(mode="json"))
+    out, digest = Path(out), study_hash(study, base)
+    if not resume:
+        check_out(out, force)
+    done = _reopen(out, digest) if resume else set()
     params = {name: {"controller": p.model_dump(by_alias=True)}
               for name, p in controller_variants(base.model, study.controllers, file)}
     todo = [r for r in runs if r.run_id not in done]
     ran = len(todo)
+    # Which engine runs what, before anything is written: a refusal (--engine batch) leaves no folder.
+    jobs, todo_pool, line = split(base, todo, params, workers, engine, file, _source(base))
+    if not resume:
+        _create(out, digest, study.model_dump(mode="json"))
     for p in params.values():
         registry.get("controller", p["controller"]["type"]).cls.prepare()
     parts = _chunks(out)
     number = int(parts[-1].stem.split("-")[1]) if parts else 0
     failed = sum(int(pd.read_parquet(p, columns=["status"])["status"].isin(FAILED).sum()) for p in parts)
-    jobs, todo_pool, line = split(base, todo, params, workers, engine, file, _source(base))
     if say and line:
         say(line)
     # The batched groups first, through the same pool: a round of a job a worker, each job's rows one chunk

@@ -146,16 +146,16 @@ class LineFeature(Feature):
         self.dim = 2 * len(params.markers)
         self.angular = tuple(range(1, self.dim, 2))
         self.labels = [f"{n}_{c}" for n in params.markers for c in ("rho", "theta")]
-        self._cTo_star = None
+        self.cTo_star = None
 
     def set_desired(self, frame):
         """Keep the desired pose, for ``plane: desired``."""
-        self._cTo_star = frame.cTo
+        self.cTo_star = frame.cTo
 
     def measure(self, frame):
         s = np.empty(self.dim)
         planes = np.empty((len(self.params.markers), 4))
-        cTo = geometry_pose(self.params.plane, frame, self._cTo_star)
+        cTo = geometry_pose(self.params.plane, frame, self.cTo_star)
         for k, name in enumerate(self.params.markers):
             px = frame.lines_px[name]
             if px is None:

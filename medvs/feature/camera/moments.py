@@ -28,7 +28,7 @@ __all__ = [
     "MomentOrientationFeature", "MomentNormalizedFeature",
 ]
 
-#: The moments (i, j) the features are built from: the rows of their interaction (:func:`_interaction_tensors`).
+#: The moments (i, j) the features are built from: the rows of their interaction (:func:`interaction_tensors`).
 ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
 #: why a patch is lost (the batched engine says it in the same words)
 LOST = "outside the image, behind the camera or not detected"
@@ -65,16 +65,21 @@ def normalized_moments(m_px, camera):
     """
     k = m_px.shape[0] - 1
     n = np.arange(k + 1)
-    m = _basis(camera.cx, camera.fx, k) @ m_px @ _basis(camera.cy, camera.fy, k).T
+    m = pixel_basis(camera.cx, camera.fx, k) @ m_px @ pixel_basis(camera.cy, camera.fy, k).T
     m[n[:, None] + n[None, :] > k] = 0.0  # truncated products beyond the known order
     return m
 
 
 @functools.lru_cache(maxsize=64)
-def _basis(c, f, k):
+def pixel_basis(c, f, k):
     """``B[i, p] = C(i, p) (−c)^(i−p) / f^(i+1)``: x^i = Σ_p B[i, p] u^p, times the 1/f of the area.
 
     Cached: a run uses one camera model, and this is called every frame.
+
+    Examples
+    --------
+    >>> pixel_basis(50.0, 100.0, 1).tolist()   # x = (u − 50)/100, and the 1/100 of dx
+    [[0.01, 0.0], [-0.005, 0.0001]]
     """
     B = binomial_basis(-c, k)
     B /= f ** (np.arange(k + 1)[:, None] + 1.0)
@@ -133,12 +138,18 @@ _ROWS, _COLS = (np.array(c) for c in zip(*ORDERS))
 
 
 @functools.lru_cache(maxsize=8)
-def _interaction_tensors(orders, k):
+def interaction_tensors(orders, k):
     """``(T0, TA, TB, TC)`` with ``L = (T0 + A TA + B TB + C TC) @ m.ravel()`` for ``orders``.
 
     The rows of :func:`moment_interaction` are linear in the moments and affine
     in the plane (A, B, C); evaluating that formula on unit moments once gives
     the tensors, shape (len(orders), 6, (k+1)²), so a frame costs one product.
+
+    Examples
+    --------
+    >>> T0, TA, TB, TC = interaction_tensors(ORDERS, 3)
+    >>> T0.shape
+    (6, 6, 16)
     """
     i, j = (np.array(c) for c in zip(*orders))
     basis = np.eye((k + 1) ** 2).reshape(-1, k + 1, k + 1)
@@ -203,11 +214,11 @@ class _MomentFeature(Feature):
         self.normal = newell_normal(V)
         self.point = V.mean(axis=0)
         self.labels = [f"{params.marker}_{c}" for c in self.suffixes]
-        self._cTo_star = None
+        self.cTo_star = None
 
     def set_desired(self, frame):
         """Keep the desired pose, for ``plane: desired``."""
-        self._cTo_star = frame.cTo
+        self.cTo_star = frame.cTo
 
     def _moments(self, frame):
         """Normalised moments and the plane ``(A, B, C)`` of ``1/Z = A x + B y + C`` (1/m)."""
@@ -222,7 +233,7 @@ class _MomentFeature(Feature):
 
     def _plane(self, frame, m):
         """``(A, B, C)`` of the patch's plane in the camera frame, from the pose ``params.plane`` names."""
-        cTo = geometry_pose(self.params.plane, frame, self._cTo_star)
+        cTo = geometry_pose(self.params.plane, frame, self.cTo_star)
         n, d = plane_in_camera(cTo, self.normal, self.point, self.what)
         return n / d
 
@@ -236,7 +247,7 @@ class _MomentFeature(Feature):
 
     def interaction(self, data):
         G, m, plane = data
-        T0, TA, TB, TC = _interaction_tensors(ORDERS, m.shape[0] - 1)
+        T0, TA, TB, TC = interaction_tensors(ORDERS, m.shape[0] - 1)
         A, B, C = plane
         Lm = (T0 + A * TA + B * TB + C * TC) @ m.ravel()
         return G[:, _ROWS, _COLS] @ Lm

@@ -83,7 +83,7 @@ class PointFeature(Feature):
         self._take = slice(first, first + len(self.idx)) if consecutive else self.idx
         self.dim = 2 * len(self.idx)
         self.labels = [f"{n}_{c}" for n in params.markers for c in "xy"]
-        self._cTo_star = None
+        self.cTo_star = None
 
     def measure(self, frame):
         idx = self._take
@@ -100,13 +100,13 @@ class PointFeature(Feature):
                                                   "believed beam")
             Z = np.full(len(self.idx), Zl)
         else:
-            cTo = geometry_pose(self.params.depth, frame, self._cTo_star)
+            cTo = geometry_pose(self.params.depth, frame, self.cTo_star)
             Z = self.phantom.points[idx] @ cTo[2, :3] + cTo[2, 3]
         return xy.ravel(), (xy[:, 0], xy[:, 1], Z)
 
     def set_desired(self, frame):
         """Keep the desired pose, for ``depth: desired``."""
-        self._cTo_star = frame.cTo
+        self.cTo_star = frame.cTo
 
     def interaction(self, data):
         return point_interaction(*data)

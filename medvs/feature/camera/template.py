@@ -151,7 +151,7 @@ class TemplateFeature(_MomentFeature):
         else:
             uv = self._ref + self._match(frame.image) - self._grab_at
             xy = frame.camera.normalize(uv[None, :])[0]
-        n, d = plane_in_camera(geometry_pose(self.params.plane, frame, self._cTo_star), self.normal, self.point,
+        n, d = plane_in_camera(geometry_pose(self.params.plane, frame, self.cTo_star), self.normal, self.point,
                                self.what)
         Z = d / (n[0] * xy[0] + n[1] * xy[1] + n[2])
         if not Z > 0.0:
