@@ -80,9 +80,9 @@ def save_figure(fig, path, dpi=110):
     >>> plt = pyplot(); fig = plt.figure(); _ = save_figure(fig, folder / "b.png"); plt.fignum_exists(fig.number)
     False
     """
-    fig.tight_layout()
+    _tight_layout(fig)
     if wrap_titles(fig):  # where the layout put the axes; taller titles need the layout again
-        fig.tight_layout()
+        _tight_layout(fig)
     # zlib's fastest level: the same pixels, about 6 % more bytes, and a tenth less time per figure.
     fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
     if fig.canvas.manager is not None:  # a pyplot figure: pyplot holds it until closed
@@ -91,6 +91,17 @@ def save_figure(fig, path, dpi=110):
     if captured is not None:
         captured[path] = fig
     return path
+
+
+def _tight_layout(fig):
+    """``fig.tight_layout()`` without the placeholder layout engine it leaves on the figure.
+
+    With any layout engine set, ``savefig`` draws the whole figure once more
+    before writing it (for the engine), and that pass costs as much as the PNG.
+    """
+    from matplotlib.layout_engine import TightLayoutEngine
+
+    TightLayoutEngine().execute(fig)
 
 
 @contextmanager
