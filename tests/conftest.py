@@ -6,14 +6,17 @@ import sys
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 
 # The session's meshes are cached in a folder of its own (the runs it starts inherit it), not in the
-# user's cache: the suite then parses every mesh once, and leaves nothing behind.
-if "MEDVS_CACHE_DIR" not in os.environ:
-    import atexit
-    import shutil
-    import tempfile
+# user's cache: the suite then parses every mesh once, and leaves nothing behind. The shipped scenarios'
+# runs (tests/shipped.py) are kept in another, which pytest-xdist's workers inherit too: each run is
+# made once for the whole session, whichever worker needs it first.
+for _var, _prefix in (("MEDVS_CACHE_DIR", "medvs-test-cache-"), ("MEDVS_SHIPPED_DIR", "medvs-shipped-")):
+    if _var not in os.environ:
+        import atexit
+        import shutil
+        import tempfile
 
-    os.environ["MEDVS_CACHE_DIR"] = tempfile.mkdtemp(prefix="medvs-test-cache-")
-    atexit.register(shutil.rmtree, os.environ["MEDVS_CACHE_DIR"], True)
+        os.environ[_var] = tempfile.mkdtemp(prefix=_prefix)
+        atexit.register(shutil.rmtree, os.environ[_var], True)
 
 
 def blas_lines():
@@ -46,17 +49,3 @@ def pytest_sessionstart(session):
     if reporter is not None:
         for line in blas_lines():
             reporter.write_line(line)
-
-
-#: Test files that share the runs of tests/shipped.py: with pytest-xdist (``-n 2 --dist loadgroup``) they
-#: go to one worker, whose cache then runs each shipped scenario once, as the suite does without xdist.
-SHIPPED_RUN_FILES = {"test_docs_outputs.py", "test_figures.py", "test_shipped_scenarios.py", "test_summary_rows.py",
-                     "test_us_moments.py"}
-
-
-def pytest_collection_modifyitems(config, items):
-    import pytest
-
-    for item in items:
-        if item.path.name in SHIPPED_RUN_FILES:
-            item.add_marker(pytest.mark.xdist_group("shipped"))

@@ -21,6 +21,22 @@ def test_no_text_of_a_shipped_scenario_plot_is_cut_off(name):
     assert shipped(name).cut_texts == ()
 
 
+def test_the_cut_text_check_finds_a_text_beyond_the_saved_file_and_skips_one_clipped_away(tmp_path):
+    """The check behind cut_texts, on a figure saved as the plots are (at the file's dpi, not the figure's)."""
+    from medvs.figures.mpl import figure
+    from shipped import _checking_figures
+
+    fig = figure(figsize=(4, 3))
+    ax = fig.add_subplot()
+    ax.set_title("inside")
+    fig.text(0.98, 0.5, "past the right edge")  # starts inside, ends outside
+    ax.text(5.0, 5.0, "clipped away", clip_on=True)  # far outside the axes (0–1): never shown
+    found = []
+    with _checking_figures(found):
+        fig.savefig(tmp_path / "f.png", dpi=110)
+    assert found == ["f.png: 'past the right edge'"]
+
+
 def test_titles_with_long_overrides_are_wrapped_not_cut():
     """The title holds the --set overrides, of any length; the axes move left for a legend."""
     r = shipped("quickstart", "controller.lambda=0.5", "run.duration=1", "device.pixel_noise=0.3")
