@@ -1,18 +1,40 @@
-"""The command line as a user meets it: exit codes, messages, the results folder."""
+"""The command line as a user meets it: exit codes, messages, the results folder.
+
+The commands run in this process, through ``medvs.cli.main`` (all that the
+entry point runs but its exit), which saves the second of imports a new
+process pays each time; the entry point itself runs as a process in
+:func:`test_help_imports_no_heavy_library` and
+:func:`test_output_piped_into_head_is_not_an_internal_error`.
+"""
+import contextlib
+import io
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from medvs.cli import main
+
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "scenarios" / "quickstart.yaml"
 
 
 def medvs(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "medvs.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd or ROOT)
+    """``medvs ARGS`` run from ``cwd`` (default the repository): its exit code, stdout and stderr."""
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    os.chdir(cwd or ROOT)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main([str(a) for a in args])
+            except SystemExit as exc:  # argparse's usage errors and --help, as the process would exit
+                code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def test_help_imports_no_heavy_library():
@@ -20,7 +42,9 @@ def test_help_imports_no_heavy_library():
             "'trimesh', 'pydantic', 'scipy') if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
-    assert medvs("--help").returncode == 0
+    assert subprocess.run([sys.executable, "-m", "medvs.cli", "--help"], capture_output=True).returncode == 0
+    shown = medvs("--help")
+    assert shown.returncode == 0 and "usage" in shown.stdout
 
 
 def test_run_quickstart_writes_a_complete_results_folder(tmp_path):
