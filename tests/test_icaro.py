@@ -200,18 +200,18 @@ def test_leaving_the_workspace_cube_ends_the_run():
     assert 0.3 < r.x[2] < 0.31  # stopped at the cube's face, 300 mm above its centre
 
 
-def test_a_start_outside_the_workspace_is_refused_at_the_start_pose(tmp_path):
+def test_a_start_outside_the_workspace_is_refused_at_the_start_pose(tmp_path, capsys):
     with pytest.raises(Unreachable, match="1000.0 mm outside along x"):  # 1.3 m off a 0.6 m cube's centre
         ICaRo(ICaRoParams(workspace={"center": [1.3, 0.0, 0.0]}), np.eye(4), 0.01)
-    import subprocess
-    import sys
     from pathlib import Path
 
+    from medvs.cli import main
+
     path = Path(__file__).resolve().parents[1] / "scenarios" / "icaro_pbvs_vs_ibvs.yaml"
-    r = subprocess.run([sys.executable, "-m", "medvs.cli", "validate", str(path),
-                        "--set", "robot.workspace.edge_mm=10"], capture_output=True, text=True)
-    assert r.returncode == 2 and "start.cMo" in r.stderr and "workspace cube" in r.stderr, r.stderr
-    assert "Traceback" not in r.stderr
+    code = main(["validate", str(path), "--set", "robot.workspace.edge_mm=10"])  # in-process: no import again
+    err = capsys.readouterr().err
+    assert code == 2 and "start.cMo" in err and "workspace cube" in err, err
+    assert "Traceback" not in err
 
 
 def test_table1_spread_scales_with_depth_as_the_linearised_pnp_says():

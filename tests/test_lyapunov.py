@@ -1,6 +1,4 @@
 """The sufficient condition L̂⁺L > 0 (course 002 §2.4, Chaumette & Hutchinson 2006) against closed forms."""
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -102,13 +100,17 @@ def test_a_wrong_depth_in_L_hat_shows():
     assert cond["current"][0] == pytest.approx(2 / 3, abs=1e-6)
 
 
-def test_analyze_prints_the_condition_and_plots_it(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "medvs.cli", "analyze", str(ROOT / "scenarios" / "rotation_optical_axis.yaml"),
-                        "--set", "start.cMo.rpy_deg=[180, 0, 180]", "--set", "controller.interaction=desired",
-                        "--out", str(tmp_path / "an")], capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 0, r.stderr
-    assert "sufficient condition L̂⁺L (6 × 6) > 0" in r.stdout
-    line = next(ln for ln in r.stdout.splitlines() if ln.strip().startswith("L(s*)"))
+def test_analyze_prints_the_condition_and_plots_it(tmp_path, capsys, monkeypatch):
+    from medvs.cli import main
+
+    monkeypatch.chdir(ROOT)
+    code = main(["analyze", str(ROOT / "scenarios" / "rotation_optical_axis.yaml"),
+                 "--set", "start.cMo.rpy_deg=[180, 0, 180]", "--set", "controller.interaction=desired",
+                 "--out", str(tmp_path / "an")])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "sufficient condition L̂⁺L (6 × 6) > 0" in out
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("L(s*)"))
     assert "-1.000" in line and "lost" in line and "the run's law" in line
     assert (tmp_path / "an" / "lyapunov.png").stat().st_size > 10_000
 
