@@ -137,19 +137,24 @@ def shipped(name: str, *overrides: str) -> Shipped:
     ('converged', True)
     """
     key = hashlib.sha256(json.dumps([(SCENARIOS / f"{name}.yaml").read_text(), overrides]).encode()).hexdigest()
-    out = _ROOT / ("-".join((name, *(o.replace("/", "_") for o in overrides)))[:100] + "-" + key[:12])
-    record = out.with_name(out.name + ".shipped.json")
-    with open(out.with_name(out.name + ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # another worker making the same run: wait for its record
-        if record.is_file():
-            r = json.loads(record.read_text())
-        else:
-            r = _run(name, overrides, out)
-            tmp = record.with_suffix(".tmp")
-            tmp.write_text(json.dumps(r))
-            tmp.replace(record)
+    out, r = made_once("-".join((name, *(o.replace("/", "_") for o in overrides)))[:100] + "-" + key[:12],
+                       lambda folder: _run(name, overrides, folder))
     metrics = json.loads((out / "metrics.json").read_text()) if (out / "metrics.json").is_file() else {}
     return Shipped(out, metrics, r["stdout"], r["code"], tuple(r["cut_texts"]))
+
+
+def made_once(name, make):
+    """``(folder, record)``: the session's folder ``name`` and what ``make(folder)`` returned (JSON) when it
+    filled it, in whichever process (xdist worker) asked first; the others wait on its lock and read the record."""
+    out = _ROOT / name
+    record = out.with_name(out.name + ".shipped.json")
+    with open(out.with_name(out.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not record.is_file():
+            tmp = record.with_suffix(".tmp")
+            tmp.write_text(json.dumps(make(out)))
+            tmp.replace(record)
+        return out, json.loads(record.read_text())
 
 
 def _run(name, overrides, out):

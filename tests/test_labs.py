@@ -19,18 +19,19 @@ stability bound, the resolution of an estimator.
 """
 import contextlib
 import functools
+import hashlib
 import io
 import json
 import math
 import os
 import re
 import shlex
-import tempfile
 from pathlib import Path
 
 import pytest
 
 from medvs.cli import main
+from shipped import made_once
 
 ROOT = Path(__file__).resolve().parents[1]
 LABS = sorted((ROOT / "docs" / "labs").glob("*.md"))
@@ -171,15 +172,19 @@ def test_every_checked_command_is_in_a_lab():
 
 @functools.cache
 def ran(command):
-    """The results folder of a lab command run once for the session (QUOTES and CHECKS share it)."""
-    folder = Path(tempfile.mkdtemp(prefix="medvs-lab-")) / "out"
-    cwd = os.getcwd()
-    os.chdir(ROOT)
-    try:
-        code, out = medvs(with_out(shlex.split(command)[1:], folder))
-    finally:
-        os.chdir(cwd)
-    assert code == 0, out
+    """The results folder of a lab command run once for the session (QUOTES and CHECKS share it, on
+    whichever xdist worker they run: tests/shipped.py's made_once)."""
+    def run(folder):
+        cwd = os.getcwd()
+        os.chdir(ROOT)
+        try:
+            code, out = medvs(with_out(shlex.split(command)[1:], folder))
+        finally:
+            os.chdir(cwd)
+        return {"code": code, "out": out}
+
+    folder, r = made_once("lab-" + hashlib.sha256(command.encode()).hexdigest()[:16], run)
+    assert r["code"] == 0, r["out"]
     return folder
 
 
