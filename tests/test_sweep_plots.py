@@ -83,6 +83,50 @@ def test_the_cdf_counts_a_failed_run_at_infinity_and_names_it(drawn):
         assert f"{c}: {n} runs\n({failed} failed: {failed} diverged)" == line.get_label()
     assert ax.get_xscale() == "log"  # the errors span more than a decade
     assert "final_pose_error_mm (mm)" == ax.get_xlabel()
+    # 12 points × 2 controllers: too many curves, so pooled per controller, and the title says so
+    assert "per controller, pooled over 12 points of controller.lambda, timing.delay_frames" in ax.get_title().replace("\n", " ")
+
+
+def test_the_cdf_draws_one_curve_per_point_when_they_are_few(tmp_path):
+    """Two gains pooled in one curve read as one bimodal spread: few points get a curve each, named by its values."""
+    study, _, base = _study(parameters={"controller.lambda": {"grid": [0.5, 1.0]}})
+    table = _table()
+    table = table[(table["timing.delay_frames"] == 0) & table["controller.lambda"].isin([0.5, 1.0])]
+    with captured_figures() as figs:
+        write_study_plots(table, tmp_path, study, base)
+    ax = figs[tmp_path / "plots" / "cdf.png"].axes[0]
+    steps = [ln for ln in ax.get_lines() if ln.get_drawstyle().startswith("steps")]
+    assert [ln.get_label() for ln in steps] == [f"{c}, controller.lambda = {lam:g}: {SEEDS} runs"
+                                                for lam in (0.5, 1.0) for c in ("p", "pi")]
+    for line, (lam, c) in zip(steps, [(lam, c) for lam in (0.5, 1.0) for c in ("p", "pi")]):
+        assert sorted(line.get_xdata()[1:]) == pytest.approx(sorted(_error(lam, 0, c, s) for s in range(SEEDS)))
+    assert "per controller and point" in ax.get_title().replace("\n", " ")
+
+
+def test_a_metric_no_run_has_is_said_on_every_figure_not_drawn_as_an_empty_axis(tmp_path):
+    study, _, base = _study(metric="convergence_time_s")
+    table = _table()
+    table["convergence_time_s"] = pd.array([pd.NA] * len(table), dtype="Float64")  # no run converged, as in runs.parquet
+    with captured_figures() as figs:
+        paths = write_study_plots(table, tmp_path, study, base)
+    for p in paths:
+        texts = [t.get_text() for f in (figs[p],) for ax in f.axes for t in ax.texts] + [figs[p]._suptitle.get_text()
+                                                                                         if figs[p]._suptitle else ""]
+        assert any("no run has a value of convergence_time_s" in t for t in texts), p.name
+    captions = json.loads((tmp_path / "plots" / "plots.json").read_text())["figures"]
+    assert all("No run has a value of convergence_time_s" in f["caption"] for f in captions)
+    assert list(figs[tmp_path / "plots" / "vs_controller_lambda.png"].axes[0].get_yticks()) == []  # not −0.04…0.04
+    assert list(figs[tmp_path / "plots" / "cdf.png"].axes[0].get_xticks()) == []
+
+
+def test_a_feature_error_is_labelled_with_the_unit_of_the_scenario_features(tmp_path):
+    """The quickstart's point features are normalised image coordinates: no unit (not "SI units")."""
+    study, _, base = _study(metric="final_feature_error")
+    table = _table().assign(final_feature_error=lambda t: t["final_pose_error_mm"] * 1e-3)
+    with captured_figures() as figs:
+        write_study_plots(table, tmp_path, study, base)
+    assert figs[tmp_path / "plots" / "cdf.png"].axes[0].get_xlabel() == "final_feature_error (no unit)"
+    assert figs[tmp_path / "plots" / "vs_controller_lambda.png"].axes[0].get_ylabel() == "final_feature_error (no unit)"
 
 
 def test_the_metric_against_a_parameter_is_the_median_with_the_failed_fraction_below(drawn):
@@ -123,6 +167,10 @@ def test_the_heat_map_annotates_each_cell_with_its_median_and_marks_the_failed_c
 def test_the_metric_is_checked_against_the_known_names_and_defaults_by_the_scenario():
     with pytest.raises(ConfigError, match=r"<dict>: metric: .*did you mean 'final_pose_error_mm'"):
         _study(metric="final_pose_eror_mm")
+    with pytest.raises(ConfigError) as bad:  # the closest few and how many there are, not a list cut mid-word
+        _study(metric="max_retrack")
+    text = str(bad.value)
+    assert "one of the 28 scalar metrics" in text and "did you mean 'max_retreat_mm'" in text and "…" not in text
     _, _, base = _study()
     assert default_metric(base) == "final_feature_error"  # a positioning task that stops when converged
     breathing = load_study({"scenario": "scenarios/endoscope_breathing.yaml"})[2]
@@ -141,6 +189,8 @@ def test_sweep_report_shows_the_summary_the_plots_and_the_runs_as_downloads(tmp_
     plots = json.loads((out / "plots" / "plots.json").read_text())["figures"]
     assert page.count("<img") == len(plots) == 2  # the CDF and the metric against λ: one parameter varies
     assert "with run.duration = 1 in every run" in page
+    assert "lower panel" not in page and "no run failed" in page  # no failure: no lower panel to point at
+    assert "metric: final_feature_error" in page and "metric: &#x27;&#x27;" not in page and "metric: ''" not in page
     links = dict(re.findall(r'<a download="([^"]+)" href="data:[^;]+;base64,([^"]*)"', page))
     assert sorted(links) == ["runs.csv", "runs.parquet", "summary.parquet"]
     csv = base64.b64decode(links["runs.csv"]).decode()
@@ -239,7 +289,12 @@ def test_us_scanning_stiffness_settles_in_the_ticks_of_the_force_loop_with_a_flo
 def test_ibvs4_seeds_the_spread_over_the_seeds_is_the_noise_alone(tmp_path):
     """studies/ibvs4_seeds.yaml, 3 seeds (docs/studies/ibvs4_seeds.md): the start pose is the same in every
     run, so without pixel noise the seeds give the same run to the last bit, and with it they differ; the
-    larger gain ends closer in every seed."""
+    larger gain ends closer in every seed.
+
+    At λ = 0.4 the noiseless final error ‖e₀‖ (about 0.015) is far above the noise's own norm, σ/f √8 with
+    σ = 0.2 px and f = 300 px (0.0019): ‖e₀ + n‖ − ‖e₀‖ ≈ n · e₀/‖e₀‖, one Gaussian of std σ/f (the noise of
+    the last frame, on e's direction; what the loop fed back of earlier frames is λ Te ≈ 3 % of it). Each
+    seed's shift is then below 4 σ/f (a chance of 6e-5 to fail)."""
     import medvs
 
     study = load_study("studies/ibvs4_seeds.yaml")[0].model_dump(exclude_defaults=True)
@@ -251,6 +306,8 @@ def test_ibvs4_seeds_the_spread_over_the_seeds_is_the_noise_alone(tmp_path):
     assert e.loc[0.0].nunique().tolist() == [1, 1]  # one value per gain over the 3 seeds
     assert e.loc[0.2].nunique().tolist() == [3, 3]
     assert (e[0.8] < e[0.4]).all()
+    shift = e.loc[0.2, 0.4] - e.loc[0.0, 0.4]
+    assert np.abs(shift).max() < 4 * 0.2 / 300 and e.loc[0.0, 0.4].iloc[0] > 5 * 0.2 / 300 * np.sqrt(8)
 
 
 def test_a_new_metric_resumes_the_same_study_and_a_log_uniform_draw_gets_a_log_axis(tmp_path):

@@ -459,8 +459,11 @@ def _sweep_body(folder: Path) -> tuple:
     plots = [(folder / "plots" / f["file"], f) for f in figures if (folder / "plots" / f["file"]).is_file()]
     parts.append("<h2>Plots</h2>" + ("\n".join(_figure(p, f["title"], f["caption"], folder) for p, f in plots)
                                      if plots else "<p>No plots (the study ran with --no-plots).</p>"))
-    parts.append("<h2>Study</h2><p>The study as validated (study.json).</p>"
-                 + _details("study", yaml.safe_dump(study, sort_keys=False, allow_unicode=True)))
+    default = "metric" in study and not study["metric"]
+    shown_study = {**study, "metric": metric} if default else study  # the metric drawn, not an empty field
+    parts.append("<h2>Study</h2><p>The study as validated (study.json)"
+                 + (f"; its metric is the base scenario's default, {_esc(metric)}" if default else "") + ".</p>"
+                 + _details("study", yaml.safe_dump(shown_study, sort_keys=False, allow_unicode=True)))
     table = pd.read_parquet(folder / "runs.parquet") if (folder / "runs.parquet").is_file() else None
     files = [_download(folder / "runs.csv", "text/csv", table.to_csv(index=False).encode())] if table is not None else []
     files += [_download(folder / f, _PARQUET) for f in ("runs.parquet", "summary.parquet") if (folder / f).is_file()]

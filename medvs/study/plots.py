@@ -16,9 +16,11 @@ from ..figures.mpl import figure, save_figure
 from ..report.folder import slug
 from ..status import FAILED
 
-__all__ = ["METRICS", "default_metric", "study_metric", "write_study_plots", "metric_label", "parameter_label"]
+__all__ = ["METRICS", "default_metric", "study_metric", "write_study_plots", "metric_label", "feature_unit",
+           "parameter_label", "plot_cdf", "plot_against", "plot_heatmap"]
 
-_FEATURE = "features' SI units"
+#: the unit of a feature-error metric: the base scenario's features' (:func:`feature_unit`)
+_FEATURE = "feature units"
 #: metrics.json's scalar metrics a study may plot (docs/results.md), each with its unit
 METRICS = {
     "iterations": "ticks", "simulated_time_s": "s", "convergence_time_s": "s", "settling_time_s": "s",
@@ -38,6 +40,8 @@ _PARAM_UNITS = {"lambda": "1/s", "lambda_f": "1/s", "ki": "1/s²", "delay_frames
 _SUFFIXES = (("_mm_s", "mm/s"), ("_deg_s", "deg/s"), ("_mm", "mm"), ("_deg", "deg"), ("_hz", "Hz"), ("_s", "s"))
 #: cells of a heat map annotated with their value at most (more would not be legible)
 _MAX_ANNOTATED = 150
+#: CDF curves drawn one per (controller, point) at most; beyond, one per controller, pooled over the points
+_MAX_CDF_CURVES = 8
 
 
 def default_metric(base) -> str:
@@ -57,19 +61,45 @@ def default_metric(base) -> str:
 
 
 def study_metric(study, base) -> str:
-    """The study's ``metric``, or :func:`default_metric` of its base scenario."""
+    """The study's ``metric``, or :func:`default_metric` of its base scenario.
+
+    Examples
+    --------
+    >>> from medvs.study import load_study
+    >>> study, _, base = load_study({"scenario": "scenarios/quickstart.yaml"})
+    >>> study_metric(study, base), study_metric(study.model_copy(update={"metric": "iterations"}), base)
+    ('final_feature_error', 'iterations')
+    """
     return study.metric or default_metric(base)
 
 
-def metric_label(metric: str) -> str:
-    """The axis label of ``metric``: its name and unit.
+def feature_unit(units) -> str:
+    """The unit of ‖e‖₂ (SI, as metrics.json has it) over feature components of ``units``.
+
+    Examples
+    --------
+    >>> feature_unit([""] * 8), feature_unit(["m", "m"]), feature_unit(["N", "rad", "rad"])
+    ('no unit', 'm', 'mixing N, rad: SI values, see the features')
+    """
+    kinds = list(dict.fromkeys(units))
+    if len(kinds) == 1:
+        return kinds[0] or "no unit"
+    return f"mixing {', '.join(u or 'unitless' for u in kinds)}: SI values, see the features"
+
+
+def metric_label(metric: str, units=None) -> str:
+    """The axis label of ``metric``: its name and unit; a feature error's from the features' ``units`` (SI, per component).
 
     Examples
     --------
     >>> metric_label("tracking_rms_error_mm"), metric_label("path_ratio")
     ('tracking_rms_error_mm (mm)', 'path_ratio')
+    >>> metric_label("final_feature_error", [""] * 8), metric_label("final_feature_error")
+    ('final_feature_error (no unit)', "final_feature_error (feature units: see the scenario's features)")
     """
     unit = METRICS.get(metric, "")
+    if unit == _FEATURE:
+        unit = feature_unit(units) if units else f"{_FEATURE}: see the scenario's features"
     return f"{metric} ({unit})" if unit else metric
 
 
@@ -150,32 +180,76 @@ def _tally(rows) -> str:
     return f"{failed.sum()} failed: " + ", ".join(f"{n} {s}" for s, n in failed.items()) if len(failed) else ""
 
 
-def plot_cdf(t, metric, path, title):
-    """The empirical CDF of ``metric`` per controller over all its runs, a failed run counted at +∞."""
+def _point_name(params, key) -> str:
+    """``controller.lambda = 0.4, timing.delay_frames = 2``: a point's values of the swept ``params``."""
+    key = key if isinstance(key, tuple) else (key,)
+    return ", ".join(f"{p} = {v:g}" if _numeric([v]) else f"{p} = {v}" for p, v in zip(params, key))
+
+
+def plot_cdf(t, metric, path, title, params=(), label=None):
+    """The empirical CDF of ``metric`` over the runs, a failed run counted at +∞.
+
+    One curve per controller and point (the values of the swept ``params``) when that makes at
+    most :data:`_MAX_CDF_CURVES` curves; otherwise one per controller, pooled over the points
+    (said in the title), since curves of different points pooled are a mixture, not a spread.
+
+    Parameters
+    ----------
+    t : pandas.DataFrame
+        The runs table as :func:`_prepared` gives it (``_failed``, ``_value``).
+    metric, path, title : str, Path, str
+        The metric drawn, the PNG written, the study's name.
+    params : list of str
+        The parameters that take more than one value.
+    label : str, optional
+        The metric's axis label (default :func:`metric_label`).
+
+    Examples
+    --------
+    >>> import pandas as pd, tempfile
+    >>> from medvs.figures.mpl import captured_figures
+    >>> t = _prepared(pd.DataFrame({"controller": "p", "controller.lambda": [0.4, 0.4, 0.8, 0.8],
+    ...                             "status": ["completed"] * 3 + ["diverged"], "iterations": [9, 7, 4, 99]}), "iterations")
+    >>> with captured_figures() as figs:
+    ...     png = plot_cdf(t, "iterations", Path(tempfile.mkdtemp()) / "cdf.png", "demo", ["controller.lambda"])
+    >>> [ln.get_label() for ln in figs[png].axes[0].get_lines() if ln.get_drawstyle() == "steps-post"]
+    ['p, controller.lambda = 0.4: 2 runs', 'p, controller.lambda = 0.8: 2 runs\\n(1 failed: 1 diverged)']
+    """
     import numpy as np
 
     fig = figure(figsize=(8.5, 4.8))
     ax = fig.add_subplot()
     finite = t["_value"].dropna()
     log = _log_values(finite)
-    for k, (c, rows) in enumerate(t.groupby("controller", sort=False)):
+    params = list(params)
+    per_point = bool(params) and t.groupby(["controller", *params], sort=False).ngroups <= _MAX_CDF_CURVES
+    keys = ["controller", *params] if per_point else ["controller"]
+    for k, (key, rows) in enumerate(t.groupby(keys, sort=False)):
+        key = key if isinstance(key, tuple) else (key,)
+        name = f"{key[0]}, {_point_name(params, key[1:])}" if per_point else str(key[0])
         v = np.sort(rows["_value"].dropna().to_numpy())
         n, missing = len(rows), int((~rows["_failed"] & rows["_value"].isna()).sum())
         notes = [x for x in (_tally(rows), f"{missing} without a value" if missing else "") if x]
-        label = f"{c}: {n} runs" + ("\n(" + ";\n".join(notes) + ")" if notes else "")
+        text = f"{name}: {n} runs" + ("\n(" + ";\n".join(notes) + ")" if notes else "")
         if v.size:
             y = np.arange(1, v.size + 1) / n
-            ax.step(np.r_[v[0], v], np.r_[0.0, y], where="post", color=f"C{k}", lw=1.6, label=label)
+            ax.step(np.r_[v[0], v], np.r_[0.0, y], where="post", color=f"C{k}", lw=1.6, label=text)
             ax.plot(v[-1], y[-1], "o", color=f"C{k}", ms=4)
         else:
-            ax.plot([], [], color=f"C{k}", label=label + ": no value to draw")
+            ax.plot([], [], color=f"C{k}", label=text + ": no value to draw")
+    if not finite.size:  # rather than an empty axis around 0
+        ax.text(0.5, 0.5, f"no run has a value of {metric}", transform=ax.transAxes, ha="center", va="center")
+        ax.set_xticks([])
     if log:
         ax.set_xscale("log")
         _log_scale(ax.xaxis)
     ax.set_ylim(0, 1.02)
-    ax.set_xlabel(metric_label(metric))
+    ax.set_xlabel(label or metric_label(metric))
     ax.set_ylabel(f"fraction of the runs with {metric} ≤ x")
-    ax.set_title(f"{title}: empirical CDF of {metric} per controller\n"
+    points = t.groupby(params, sort=False).ngroups if params else 1
+    what = ("per controller and point" if per_point else "per controller" if points == 1 else
+            f"per controller, pooled over {points} points of {', '.join(params)}")
+    ax.set_title(f"{title}: empirical CDF of {metric} {what}\n"
                  "(a failed run counts as +∞: its curve ends below 1 by the failed fraction)", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
@@ -190,8 +264,26 @@ def _positions(values):
     return {v: float(i) for i, v in enumerate(keys)}, [str(v) for v in keys]
 
 
-def plot_against(t, metric, param, axis, path, title):
-    """The metric's median and 5–95 % band per controller against one swept parameter; below, the failed runs."""
+def plot_against(t, metric, param, axis, path, title, label=None):
+    """The metric's median and 5–95 % band per controller against one swept parameter; below, the failed runs.
+
+    ``t`` is the runs table as :func:`_prepared` gives it, ``axis`` the parameter's axis of the
+    study (a log x axis for a log-uniform draw), ``label`` the metric's axis label (default
+    :func:`metric_label`). The lower panel, the percentage of failed runs, is drawn when a run failed.
+
+    Examples
+    --------
+    >>> import pandas as pd, tempfile
+    >>> from medvs.figures.mpl import captured_figures
+    >>> from medvs.study.study import Grid
+    >>> t = _prepared(pd.DataFrame({"controller": "p", "controller.lambda": [0.4, 0.4, 0.8, 0.8],
+    ...                             "status": "completed", "iterations": [9, 7, 4, 6]}), "iterations")
+    >>> with captured_figures() as figs:
+    ...     png = plot_against(t, "iterations", "controller.lambda", Grid(grid=[0.4, 0.8]),
+    ...                        Path(tempfile.mkdtemp()) / "vs.png", "demo")
+    >>> [(ln.get_label(), ln.get_ydata().tolist()) for ln in figs[png].axes[0].get_lines()]
+    [('p: median', [8.0, 5.0])]
+    """
     import numpy as np
 
     pos, ticks = _positions(t[param].tolist())
@@ -220,7 +312,10 @@ def plot_against(t, metric, param, axis, path, title):
     if _log_values(t["_value"]):
         ax.set_yscale("log")
         _log_scale(ax.yaxis)
-    ax.set_ylabel(metric_label(metric))
+    if t["_value"].isna().all():  # rather than an empty axis around 0
+        ax.text(0.5, 0.5, f"no run has a value of {metric}", transform=ax.transAxes, ha="center", va="center")
+        ax.set_yticks([])
+    ax.set_ylabel(label or metric_label(metric))
     n = t.groupby(["controller", param]).size()
     ax.set_title(f"{title}: {metric} against {param}\n(median and 5–95 % over the {n.min()}"
                  f"{'' if n.min() == n.max() else f'–{n.max()}'} runs at each value: seeds and the other "
@@ -254,8 +349,24 @@ def _cell_text(value, failed, n, status):
     return f"{value:.3g}" + (f"\n{failed}/{n} failed" if failed else "")
 
 
-def plot_heatmap(t, metric, px, py, path, title):
-    """One panel per controller: the metric's median in each cell of two swept parameters; failed cells hatched."""
+def plot_heatmap(t, metric, px, py, path, title, label=None):
+    """One panel per controller: the metric's median in each cell of two swept parameters; failed cells hatched.
+
+    ``t`` is the runs table as :func:`_prepared` gives it, ``px`` the parameter across, ``py`` up,
+    ``label`` the metric's colour-bar label (default :func:`metric_label`).
+
+    Examples
+    --------
+    >>> import pandas as pd, tempfile
+    >>> from medvs.figures.mpl import captured_figures
+    >>> t = _prepared(pd.DataFrame({"controller": "p", "a": [1, 2, 1, 2], "b": [0, 0, 1, 1],
+    ...                             "status": ["completed"] * 3 + ["diverged"], "iterations": [4, 6, 8, 99]}), "iterations")
+    >>> with captured_figures() as figs:
+    ...     png = plot_heatmap(t, "iterations", "a", "b", Path(tempfile.mkdtemp()) / "h.png", "demo")
+    >>> panel = figs[png].axes[0]
+    >>> panel.get_images()[0].get_array().tolist(), sorted(x.get_text() for x in panel.texts)
+    ([[4.0, 6.0], [8.0, None]], ['4', '6', '8', 'diverged'])
+    """
     import numpy as np
     from matplotlib.colors import LogNorm, Normalize
 
@@ -296,12 +407,14 @@ def plot_heatmap(t, metric, px, py, path, title):
         ax.set_title(f"{c}" + (f" ({_tally(rows)})" if rows["_failed"].any() else ""), fontsize=9)
     for ax in axes[len(groups):]:
         ax.set_visible(False)
-    bar = fig.colorbar(image, cax=fig.add_subplot(gs[:, -1]))
-    bar.set_label(f"median {metric_label(metric)}")
-    if isinstance(norm, LogNorm):
-        _log_scale(bar.ax.yaxis)
-    fig.suptitle(f"{title}: median {metric} over the runs of each cell\n(hatched grey: every run of the "
-                 "cell failed, its status written; 'k/n failed': the median is over the others)", fontsize=10)
+    if finite.size:
+        bar = fig.colorbar(image, cax=fig.add_subplot(gs[:, -1]))
+        bar.set_label(f"median {label or metric_label(metric)}")
+        if isinstance(norm, LogNorm):
+            _log_scale(bar.ax.yaxis)
+    none = f"no run has a value of {metric}: each cell's commonest status" if not finite.size else ""
+    fig.suptitle(f"{title}: median {metric} over the runs of each cell\n" + (none or "(hatched grey: every run of "
+                 "the cell failed, its status written; 'k/n failed': the median is over the others)"), fontsize=10)
     return save_figure(fig, path)
 
 
@@ -351,28 +464,34 @@ def write_study_plots(table, out, study, base) -> list:
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
     metric = study_metric(study, base)
+    label = metric_label(metric, base.build().stack.units if METRICS.get(metric) == _FEATURE else None)
     t = _prepared(table, metric)
     title = study.name
     swept = [p for p in study.parameters if t[p].nunique() > 1]
-    figures = [(plot_cdf(t, metric, folder / "cdf.png", title), f"CDF of {metric}",
-                f"For each controller, the fraction of its runs whose {metric} is at most x: a curve to the left "
-                "is better, a steep one is consistent over the seeds. A failed run counts as +∞, so a curve "
-                "that ends below 1 lost that fraction of its runs; the legend names their statuses.")]
+    none = f" No run has a value of {metric}: the figures say so." if t["_value"].isna().all() else ""
+    figures = [(plot_cdf(t, metric, folder / "cdf.png", title, swept, label), f"CDF of {metric}",
+                f"The fraction of the runs whose {metric} is at most x, per controller (and per point of the "
+                "swept parameters when they are few; else pooled over the points, as the title says): a curve "
+                "to the left is better, a steep one is consistent over the seeds. A failed run counts as +∞, so "
+                "a curve that ends below 1 lost that fraction of its runs; the legend names their statuses." + none)]
+    failures = ("failed runs are left out of the band and counted in the lower panel." if t["_failed"].any()
+                else "no run failed (so no panel of failures under it).")
     for p in swept:
-        figures.append((plot_against(t, metric, p, study.parameters[p], folder / f"vs_{slug(p)}.png", title),
+        figures.append((plot_against(t, metric, p, study.parameters[p], folder / f"vs_{slug(p)}.png", title, label),
                         f"{metric} against {p}",
                         f"The median of {metric} at each value of {p}, per controller, with the band from the 5th to "
                         "the 95th percentile of the runs there (the seeds and every other parameter's values); "
-                        "failed runs are left out of the band and counted in the lower panel."))
+                        + failures + none))
     grids = [p for p in swept if isinstance(study.parameters[p], (Grid, Values))]
     for k, px in enumerate(grids):
         for py in grids[k + 1:]:
-            figures.append((plot_heatmap(t, metric, px, py, folder / f"heatmap_{slug(px)}__{slug(py)}.png", title),
+            figures.append((plot_heatmap(t, metric, px, py, folder / f"heatmap_{slug(px)}__{slug(py)}.png", title,
+                                         label),
                             f"heat map of {metric} over {px} × {py}",
                             f"Each cell: the median {metric} of the runs at that {px} (across) and {py} (up), "
                             "one panel per controller, one colour scale for all. A hatched grey cell is one where "
-                            "every run failed, its status written in it."))
+                            "every run failed, its status written in it." + none))
     (folder / "plots.json").write_text(json.dumps({
-        "metric": metric, "scenario": base.name,
+        "metric": metric, "label": label, "scenario": base.name,
         "figures": [{"file": p.name, "title": ti, "caption": ca} for p, ti, ca in figures]}, indent=1) + "\n")
     return [p for p, _, _ in figures]

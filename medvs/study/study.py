@@ -118,9 +118,9 @@ class Study(_Strict):
         if v and v not in METRICS:
             import difflib
 
-            near = difflib.get_close_matches(v, METRICS, 1)
-            raise ValueError(f"a metric of metrics.json ({', '.join(METRICS)})"
-                             + (f"; did you mean {near[0]!r}?" if near else ""))
+            near = difflib.get_close_matches(v, METRICS, 3, 0.5)  # the closest few, not all of them: a cut list
+            raise ValueError(f"one of the {len(METRICS)} scalar metrics of metrics.json (docs/results.md)"
+                             + (f"; did you mean {' or '.join(map(repr, near))}?" if near else ""))
         return v
 
     @field_validator("seeds")
