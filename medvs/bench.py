@@ -75,7 +75,7 @@ gym_vector_speedup
     (:func:`gym_vector_speedup`).
 
 sweep1000_ibvs4_s
-    The whole ``medvs.sweep`` of 1000 seeds × 150 control ticks of scenarios/ibvs_4points.yaml with 0.2 px
+    The whole ``medvs.sweep`` of 1000 seeds × 150 control ticks of the 4-point IBVS (:func:`bench_scenario`) with 0.2 px
     pixel noise on the batched engine (:func:`sweep_time`, :mod:`medvs.batch`), a job per core: study
     expansion, noise draws, the loop, every metric, the Parquet tables (not the plots). Target ≤ 0.5 s; one by
     one the same sweep takes 1000 × 150 × ``ibvs4_ideal_step_us``.
@@ -85,12 +85,12 @@ batch1000_moments_s
     engine (:func:`batch_moments_time`): the patch moments of every run, the noise streams drawn included.
 sweep_scaling
     The local pool's speed-up from one worker to two on a rendered-image study (:func:`sweep_scaling`):
-    9 runs of 1 s of the quickstart with 320×240 rendered images, about 0.6 s of work each. Target ≥ 1.6×
+    9 runs of 1 s of the 4-point IBVS (:func:`bench_scenario`) with 320×240 rendered images. Target ≥ 1.6×
     on an idle 2-core machine; docs/sweeps.md says how it scales with more cores.
 dask_overhead_ms_per_run
     What a Dask LocalCluster of two worker processes adds per run to the local pool of two workers
     (:func:`dask_overhead`), on 4-tick runs; None without the optional ``distributed``.
-The two ``cli_`` figures, ``rcm_ibvs_step_us`` and the two ``sweep`` figures need the repository's
+The two ``cli_`` figures, ``rcm_ibvs_step_us``, ``sweep_ibvs4_runs_per_s`` and ``dask_overhead_ms_per_run`` need the repository's
 ``scenarios/`` beside the package; they are None in an install without it.
 """
 from __future__ import annotations
@@ -105,7 +105,7 @@ __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario"
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
            "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART", "homography_depth_time", "homography_pose_time",
            "gym_step_time", "gym_us_step_time", "gym_vector_speedup", "sweep_study", "sweep_time", "sweep_rate",
-           "scaling_study", "sweep_scaling", "dask_overhead"]
+           "scaling_study", "sweep_scaling", "dask_overhead", "bench_file", "bench_mapping"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -117,7 +117,34 @@ def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
     """The benchmark scenario: 4-point IBVS on the planar target at 30 Hz."""
     from .scenario.load import validate_scenario
 
-    return validate_scenario({
+    return validate_scenario(bench_mapping(mode, duration, check_occlusion), "<bench>")
+
+
+def bench_file(folder, mode="ideal", duration=20.0) -> Path:
+    """:func:`bench_scenario` as a scenario file in ``folder`` (a study names its scenario by file), its path.
+
+    Examples
+    --------
+    >>> import tempfile, medvs
+    >>> medvs.load(bench_file(tempfile.mkdtemp(), "image")).model.device.mode
+    'image'
+    """
+    import yaml
+
+    path = Path(folder) / f"bench_{mode}.yaml"
+    path.write_text(yaml.safe_dump(bench_mapping(mode, duration)))
+    return path
+
+
+def bench_mapping(mode="ideal", duration=20.0, check_occlusion=False) -> dict:
+    """:func:`bench_scenario`'s mapping, as a scenario file holds it.
+
+    Examples
+    --------
+    >>> bench_mapping()["features"]
+    [{'type': 'point', 'markers': ['P1', 'P2', 'P3', 'P4']}]
+    """
+    return {
         "name": f"bench_{mode}",
         "phantom": "planar_4dots",
         "device": {"type": "endoscope", "mode": mode, "rate_hz": 30.0,
@@ -127,7 +154,7 @@ def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
         "start": {"cMo": {"t_mm": [20, -10, 350], "thetau_deg": [170, 10, 25]}},
         "desired": {"cMo": {"t_mm": [0, 0, 300], "thetau_deg": [180, 0, 0]}},
         "run": {"duration": duration, "stop_error": 0.0},
-    }, "<bench>")
+    }
 
 
 def stereo_scenario(duration=20.0):
@@ -665,12 +692,11 @@ def run_benchmarks(repeat=5) -> dict:
         "gym_step_us": round(statistics.median(gym_step_time() for _ in range(repeat)), 1),
         "gym_us_step_ms": round(statistics.median(gym_us_step_time() for _ in range(repeat)), 2),
         "gym_vector_speedup": round(gym_vector_speedup(), 2),
-        "sweep1000_ibvs4_s": round(statistics.median(sweep_time() for _ in range(repeat)), 3)
-        if QUICKSTART.is_file() else None,  # scenarios/ibvs_4points.yaml beside the package
+        "sweep1000_ibvs4_s": round(statistics.median(sweep_time() for _ in range(repeat)), 3),
         "sweep_ibvs4_runs_per_s": round(statistics.median(sweep_rate() for _ in range(max(1, repeat // 2))), 1)
         if QUICKSTART.is_file() else None,
         "batch1000_moments_s": round(statistics.median(batch_moments_time() for _ in range(repeat)), 3),
-        "sweep_scaling": round(sweep_scaling(max(1, repeat // 2)), 2) if QUICKSTART.is_file() else None,
+        "sweep_scaling": round(sweep_scaling(max(1, repeat // 2)), 2),
         "dask_overhead_ms_per_run": round(dask_overhead(max(1, repeat // 2)), 1)
         if QUICKSTART.is_file() and importlib.util.find_spec("distributed") else None,
     }
@@ -736,10 +762,18 @@ def gym_vector_speedup(num_envs: int = 8, steps: int = 300) -> float:
     return min(t_sync) / min(t_ours)
 
 
-def sweep_study(runs: int = 1000, steps: int = 150) -> dict:
-    """The sweep benchmark's study: studies/ibvs4_seeds.yaml's scenario and pixel noise (0.2 px), one gain,
-    ``runs`` seeds of ``steps`` control ticks each (no early stop)."""
-    return {"name": "sweep_bench", "scenario": str(QUICKSTART.parent / "ibvs_4points.yaml"), "seeds": runs,
+def sweep_study(folder, runs: int = 1000, steps: int = 150) -> dict:
+    """The sweep benchmark's study: the 4-point IBVS of :func:`bench_scenario` (its file written into
+    ``folder``) with studies/ibvs4_seeds.yaml's pixel noise (0.2 px), one gain, ``runs`` seeds of ``steps``
+    control ticks each (no early stop).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> sweep_study(tempfile.mkdtemp(), 10)["seeds"]
+    10
+    """
+    return {"name": "sweep_bench", "scenario": str(bench_file(folder)), "seeds": runs,
             "parameters": {"controller.lambda": {"values": [0.8]}, "device.pixel_noise": {"values": [0.2]},
                            "run.duration": {"values": [(steps - 1) / 30.0]}, "run.stop_error": {"values": [0.0]}}}
 
@@ -762,7 +796,7 @@ def sweep_time(runs: int = 1000, steps: int = 150) -> float:
     with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()) as err:
         t0 = time.perf_counter()
         # The engine's figure: the plots of the study's metric (one CDF, ≈ 0.4 s of matplotlib) are not timed.
-        table = sweep(sweep_study(runs, steps), out=Path(tmp) / "out", engine="batch", plots=False)
+        table = sweep(sweep_study(tmp, runs, steps), out=Path(tmp) / "out", engine="batch", plots=False)
         took = time.perf_counter() - t0
     if not (table["status"] == "completed").all() or not (table["iterations"] == steps).all():
         raise RuntimeError("sweep benchmark: a run stopped before its last tick")
@@ -813,30 +847,32 @@ def batch_moments_time(runs: int = 1000, steps: int = 150) -> float:
 
 def _sweep_wall_time(study, **options) -> float:
     """Seconds of one ``medvs.sweep(study, **options)`` into a temporary folder, tables included."""
+    import contextlib
+    import io
     import tempfile
 
     from .api import sweep
 
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()):  # its engine line
         t0 = time.perf_counter()
         sweep(study, out=Path(tmp) / "out", plots=False, **options)
         return time.perf_counter() - t0
 
 
-def scaling_study(runs: int = 8, duration: float = 1.0) -> dict:
-    """The study of :func:`sweep_scaling`: ``runs`` seeds of the quickstart with rendered 320×240 images
-    (pybullet TinyRenderer, OpenCV blobs), ``duration`` s at 30 Hz each, no early stop.
+def scaling_study(folder, runs: int = 8, duration: float = 1.0) -> dict:
+    """The study of :func:`sweep_scaling`: ``runs`` seeds of :func:`bench_scenario` with rendered 320×240
+    images (pybullet TinyRenderer, OpenCV blobs; its file written into ``folder``), ``duration`` s at 30 Hz
+    each, no early stop.
 
     Examples
     --------
+    >>> import tempfile
     >>> from medvs.study import expand, load_study
-    >>> study, _, base = load_study(scaling_study(4))
-    >>> len(expand(study, base)), base.with_set(expand(study, base)[0].point).model.device.mode
+    >>> study, _, base = load_study(scaling_study(tempfile.mkdtemp(), 4))
+    >>> len(expand(study, base)), base.model.device.mode
     (4, 'image')
     """
-    return {"scenario": str(QUICKSTART), "seeds": runs,
-            "parameters": {"device.mode": {"values": ["image"]}, "run.duration": {"values": [duration]},
-                           "run.stop_error": {"values": [0.0]}}}
+    return {"scenario": str(bench_file(folder, "image", duration)), "seeds": runs}
 
 
 def sweep_scaling(repeat: int = 3, runs: int = 9) -> float:
@@ -847,11 +883,14 @@ def sweep_scaling(repeat: int = 3, runs: int = 9) -> float:
     eight go two at a time; with eight runs of equal length, four rounds would follow the first and the
     ratio could not pass 8/5 = 1.6 even with nothing else to do.
     """
-    study = scaling_study(runs)
+    import tempfile
+
     one, two = [], []
-    for _ in range(repeat):
-        one.append(_sweep_wall_time(study, workers=1))
-        two.append(_sweep_wall_time(study, workers=2))
+    with tempfile.TemporaryDirectory() as folder:  # the scenario file the sweeps' runs read
+        study = scaling_study(folder, runs)
+        for _ in range(repeat):
+            one.append(_sweep_wall_time(study, workers=1))
+            two.append(_sweep_wall_time(study, workers=2))
     return statistics.median(one) / statistics.median(two)
 
 
