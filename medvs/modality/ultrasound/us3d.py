@@ -71,6 +71,18 @@ class Us3dParams(UsProbeParams):
     voxel_size: float = Field(0.0005, ge=1e-4, le=0.005, description="cubic voxel side (m), 0.1 … 5 mm")
     f0_mhz: float = Field(2.5, ge=0.5, le=50.0, description="centre frequency f0 (MHz), 0.5 … 50")
     f_number: float = Field(3.0, ge=0.5, le=20.0, description="F# of the lateral focus: lateral FWHM = λ·F#")
+    fov_shape: Literal["box", "pyramid"] = Field(
+        "box", description="box: every voxel column is a scan line along +y; pyramid: the scan lines fan out from "
+                           "an apex behind the face, and the voxels of the box outside the pyramid are not imaged")
+    fov_lateral: float = Field(math.radians(60.0), gt=0.0, lt=math.pi,
+                               description="pyramid: opening angle in the x-y plane (rad, `fov_lateral_deg` "
+                                           "allowed), 0 … 180° exclusive")
+    fov_elevation: float = Field(math.radians(60.0), gt=0.0, lt=math.pi,
+                                 description="pyramid: opening angle in the z-y plane (rad, `fov_elevation_deg` "
+                                             "allowed), 0 … 180° exclusive")
+    apex_offset: float = Field(0.0, ge=0.0, le=0.2,
+                               description="pyramid: distance of its apex behind the probe face (m), at "
+                                           "y = −apex_offset; 0: a phased array's point apex")
     default_rate_hz = 10.0
 
     @model_validator(mode="after")
@@ -138,8 +150,11 @@ class VolumeModel:
         # −(loss into label l from label l0 above it) at l·L + l0, a cv2.LUT table (L ≤ 16 labels).
         L = len(Z)
         self.pair_loss = np.zeros(256, np.float32)
+        self.pair_boundary, self.att_lut = np.zeros(256, np.float32), np.zeros(256, np.float32)
         if L * L <= 256:
             self.pair_loss[:L * L] = -(self.att[:, None] - self.boundary_log).ravel()
+            self.pair_boundary[:L * L] = self.boundary_log.ravel()      # its two parts, for an oblique ray
+            self.att_lut[:L] = self.att
         self.echo_lut = np.zeros(256, np.float32)               # label → echogenicity, for cv2.LUT
         self.echo_lut[:L] = self.echo32
         self.padded = (nz + 2, ny + 2, nx + 2)                  # the volume and a voxel of pad a side
@@ -154,6 +169,61 @@ class VolumeModel:
         y = np.arange(ny) * vox
         self.tgc = (np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * np.log(10.0) / 20.0 * y) if p.tgc
                     else np.ones(ny)).astype(np.float32)[None, :, None]
+        self.inside = None                                      # the voxels imaged: all of the box
+        if p.fov_shape == "pyramid":
+            self._pyramid()
+
+    def _pyramid(self):
+        """The pyramid's voxels and its rays, made once: ``inside`` (nz, ny, nx) bool; the ray grid's samples
+        ``_ray_voxel`` (flat voxel index per ray and row, nv = outside the box), path per row ``_ray_stretch``
+        (voxels, (mz, 1, mx)), and ``_voxel_ray`` (flat ray-sample index per voxel, the last = none).
+
+        The rays leave the apex (0, −a, 0) with slopes (x, z)/(y + a) on a grid spaced one voxel at half
+        the depth; each row of a ray samples the voxel it crosses, and each voxel reads the nearest ray.
+        """
+        p, vox = self.p, self.voxel
+        nz, ny, nx = self.shape
+        a = p.apex_offset / vox                                  # in voxels
+        tx, tz = math.tan(p.fov_lateral / 2), math.tan(p.fov_elevation / 2)
+        v = np.arange(ny, dtype=float)
+        # Voxel centres in voxels: x = u − cu, y = v, z = w − cw; inside when |x| ≤ (y + a) tan(θ/2), same in z.
+        x, z = np.arange(nx) - self.cu, np.arange(nz) - self.cw
+        r = v + a
+        self._slopes = (tx, tz, a)
+        self.inside = self._in_pyramid(np.arange(nx)[None, None, :], np.arange(nz)[:, None, None],
+                                       v[None, :, None])
+        # The ray grid: slopes spaced by a voxel at half the depth, over the slopes of the box's voxels.
+        step = 1.0 / ((ny - 1) / 2.0 + a)
+        rays = []
+        for t, c in ((tz, self.cw), (tx, self.cu)):
+            top = min(t, (c + 0.5) / a) if a > 0 else t          # steeper rays leave the box above its face
+            k = int(np.ceil(top / step))
+            rays.append(np.arange(-k, k + 1) * step)
+        sz, sx = rays
+        mz, mx = len(sz), len(sx)
+        # Each ray's samples: the voxel it crosses at row v (nearest, or the next one in where that is
+        # outside: no false boundary with the unimaged voxels), or nv outside the box.
+        u, w = (_inward(s[None, :] * r[:, None], r[:, None] * t, c) for s, t, c in ((sx, tx, self.cu),
+                                                                                     (sz, tz, self.cw)))
+        nv = nz * ny * nx
+        ok = ((w >= 0) & (w < nz)).T[:, :, None] & ((u >= 0) & (u < nx))[None, :, :]
+        idx = (w.T[:, :, None] * ny + np.arange(ny)[None, :, None]) * nx + u[None, :, :]
+        self._ray_voxel = np.where(ok, idx, nv).reshape(-1)
+        self._ray_stretch = np.sqrt(1.0 + sz[:, None, None] ** 2 + sx[None, None, :] ** 2).astype(np.float32)
+        # Each voxel's nearest ray at its own row (the rays sample every row), or the one past the last.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            jx = np.rint((x[None, :] / r[:, None] - sx[0]) / step)      # (ny, nx)
+            jz = np.rint((z[None, :] / r[:, None] - sz[0]) / step)      # (ny, nz)
+        jx = np.nan_to_num(jx, nan=(mx - 1) / 2).clip(0, mx - 1).astype(np.int64)
+        jz = np.nan_to_num(jz, nan=(mz - 1) / 2).clip(0, mz - 1).astype(np.int64)
+        ray = (jz.T[:, :, None] * ny + np.arange(ny)[None, :, None]) * mx + jx[None, :, :]
+        self._voxel_ray = np.where(self.inside, ray, mz * ny * mx).reshape(-1)
+        self._rays = (mz, ny, mx)
+
+    def _in_pyramid(self, u, w, v):
+        """Whether the points at column ``u``, slice ``w`` and depth ``v`` (voxels) are inside the pyramid."""
+        tx, tz, a = self._slopes
+        return (np.abs(u - self.cu) <= (v + a) * tx + 1e-9) & (np.abs(w - self.cw) <= (v + a) * tz + 1e-9)
 
     # -- labels ------------------------------------------------------------------------------------
     def _crossings(self, V, F, cTo):
@@ -211,14 +281,17 @@ class VolumeModel:
         """The label volume (nz, ny, nx) uint8, and the surface crossings ``[(u, w, v, face)]`` per mesh.
 
         ``extra``: instrument surfaces ``(V, F, N)`` in the probe frame (:func:`tube_surface`), painted
-        after the meshes, the j-th with label ``len(meshes) + 1 + j``.
+        after the meshes, the j-th with label ``len(meshes) + 1 + j``. A pyramid's voxels outside it are 0:
+        the features see no tissue the probe does not image.
         """
         nz, ny, nx = self.shape
         out = np.zeros(self.shape, np.uint8)
         hits = []
         for i, (V, F, _N, T) in enumerate(self._surfaces(cTo, extra)):
             u, w, v, f = self._crossings(V, F, T)
-            hits.append((u, w, v, f))
+            # In a pyramid, only the crossings inside it make echoes; all of them count for the parity.
+            keep = slice(None) if self.inside is None else self._in_pyramid(u, w, v)
+            hits.append((u[keep], w[keep], v[keep], f[keep]))
             if not len(u):
                 continue
             # Even-odd along each scan line: a crossing at depth v toggles the voxels from ceil(v) down.
@@ -230,6 +303,8 @@ class VolumeModel:
             for j in range(1, ny):                               # the parity down each line, row by row
                 np.bitwise_xor(par[:, j], par[:, j - 1], out=par[:, j])
             np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=par[:, :ny].view(bool))
+        if self.inside is not None:
+            out *= self.inside
         return out, hits
 
     # -- the volume --------------------------------------------------------------------------------
@@ -410,13 +485,26 @@ class VolumeModel:
         return env, log_compress(env, self.ref, self.p.dynamic_range_db)
 
     def _transmission(self, lab):
-        """Round-trip amplitude transmission (nz, ny, nx) float32 along +y: attenuation and boundary losses."""
+        """Round-trip amplitude transmission (nz, ny, nx) float32 down the scan lines: attenuation and
+        boundary losses; along +y in a box, along the rays from the apex in a pyramid (0 outside it)."""
+        if self.inside is None:
+            return self._down(lab)
+        labr = np.append(lab.reshape(-1), np.uint8(0))[self._ray_voxel].reshape(self._rays)
+        T = np.append(self._down(labr, self._ray_stretch).reshape(-1), np.float32(0.0))
+        return T[self._voxel_ray].reshape(self.shape)
+
+    def _down(self, lab, stretch=None):
+        """``exp`` of the loss summed down axis 1 of ``lab`` (a, rows, b): the attenuation of each sample's
+        path (a voxel, times ``stretch`` (a, 1, b) along an oblique ray) and ``log(1 − R²)`` where the label
+        changes from the sample above."""
         import cv2
 
-        _, ny, nx = self.shape
+        _, ny, nx = lab.shape
         L = len(self.att)
         if L * L > 256:
             loss = self.att[lab]
+            if stretch is not None:
+                loss *= stretch
             i, j, k = np.nonzero(lab[:, 1:] != lab[:, :-1])
             loss[i, j + 1, k] -= self.boundary_log[lab[i, j + 1, k], lab[i, j, k]]
             np.negative(loss, out=loss)
@@ -426,11 +514,26 @@ class VolumeModel:
             np.multiply(lab, np.uint8(L), out=pair)
             pair[:, 1:] += lab[:, :-1]
             pair[:, 0] += lab[:, 0]
-            loss = cv2.LUT(pair.reshape(-1, nx), self.pair_loss).reshape(lab.shape)
+            if stretch is None:
+                loss = cv2.LUT(pair.reshape(-1, nx), self.pair_loss).reshape(lab.shape)
+            else:                                                # the attenuation apart, times the path
+                loss = cv2.LUT(pair.reshape(-1, nx), self.pair_boundary).reshape(lab.shape)
+                path = cv2.LUT(lab.reshape(-1, nx), self.att_lut).reshape(lab.shape)
+                path *= stretch
+                loss -= path
         # Down each scan line, row by row (np.cumsum along this axis is slower; the same float32 sums).
         for j in range(1, ny):
             np.add(loss[:, j], loss[:, j - 1], out=loss[:, j])
         return np.exp(loss, out=loss)
+
+
+def _inward(x, edge, c):
+    """The voxel index (int64) nearest the offset ``x`` (voxels) from the centre ``c``, one voxel nearer the
+    centre where that one lies beyond ``edge`` (≥ 0, the pyramid's half-width at that depth)."""
+    i = np.rint(x + c)
+    out = np.abs(i - c) > edge + 1e-9
+    i[out] -= np.sign(i - c)[out]
+    return i.astype(np.int64)
 
 
 def _u32(v):
