@@ -105,7 +105,8 @@ __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario"
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
            "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART", "homography_depth_time", "homography_pose_time",
            "gym_step_time", "gym_us_step_time", "gym_vector_speedup", "sweep_study", "sweep_time", "sweep_rate",
-           "scaling_study", "sweep_scaling", "dask_overhead", "bench_file", "bench_mapping"]
+           "scaling_study", "sweep_scaling", "dask_overhead", "bench_file", "bench_mapping",
+           "us3d_pyramid_time"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -410,10 +411,11 @@ def icaro_tick_time(ticks: int = 400) -> float:
     return (time.perf_counter() - t0) / ticks * 1e6
 
 
-def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
+def us3d_volume_time(n: int = 96, repeats: int = 5, **fov) -> float:
     """Median wall time (s) to synthesise one n³ B-mode volume of 0.5 mm voxels in the ``lesion_gel`` phantom.
 
-    Labels, scatterers, PSF, shadowing and log compression; the probe on the skin above the lesion.
+    Labels, scatterers, PSF, shadowing and log compression; the probe on the skin above the lesion, with
+    the field of view ``fov`` (:class:`~medvs.modality.ultrasound.us3d.Us3dParams` fields; default: the box).
 
     Examples
     --------
@@ -427,7 +429,7 @@ def us3d_volume_time(n: int = 96, repeats: int = 5) -> float:
     from .phantom import load_phantom
 
     e = n * 0.0005
-    model = VolumeModel(Us3dParams(width=e, depth=e, elevation=e), load_phantom("lesion_gel").meshes(), 1)
+    model = VolumeModel(Us3dParams(width=e, depth=e, elevation=e, **fov), load_phantom("lesion_gel").meshes(), 1)
     cTo = T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0])
     times = []
     for _ in range(repeats + 1):
@@ -699,6 +701,7 @@ def run_benchmarks(repeat=5) -> dict:
         "sweep_scaling": round(sweep_scaling(max(1, repeat // 2)), 2),
         "dask_overhead_ms_per_run": round(dask_overhead(max(1, repeat // 2)), 1)
         if QUICKSTART.is_file() and importlib.util.find_spec("distributed") else None,
+        "us3d_pyramid_ms": round(us3d_pyramid_time(96) * 1e3, 1),
     }
 
 
@@ -918,3 +921,15 @@ def dask_overhead(repeat: int = 3, runs: int = 32) -> float:
         os.environ.clear()
         os.environ.update(environ)
     return (statistics.median(on_dask) - statistics.median(local)) / runs * 1e3
+
+
+def us3d_pyramid_time(n: int = 96, repeats: int = 5) -> float:
+    """:func:`us3d_volume_time` with a 60° × 60° pyramidal field of view, its apex 10 mm behind the face
+    (the transmission along the rays from the apex; the volume outside the pyramid masked).
+
+    Examples
+    --------
+    >>> us3d_pyramid_time(16, 1) > 0
+    True
+    """
+    return us3d_volume_time(n, repeats, fov_shape="pyramid", apex_offset=0.01)
