@@ -196,28 +196,89 @@ def test_the_3d_bmode_is_in_mm_of_the_probe_with_a_legend(us3d, saved, tmp_path)
     assert "(red)" not in fig._suptitle.get_text() and "(green)" not in fig._suptitle.get_text()
 
 
+@pytest.mark.parametrize("elevation", [0.03, 0.004])        # the fixture's probe; a thin one (8 voxels of z)
+def test_the_3d_bmode_panels_have_no_text_over_another_or_beyond_the_figure(us3d, saved, tmp_path, elevation):
+    """Each panel's title, axis labels in mm and ticks, the legend and the title: drawn (constrained layout)
+    with no two texts overlapping and none cut by the figure's edge (the shipped plots' check)."""
+    from shipped import _outside, _recording_texts
+
+    probe, f, star, off, cTo = us3d
+    if elevation != 0.03:
+        from medvs.modality.ultrasound.us3d import Us3d, Us3dParams
+
+        probe = Us3d(Us3dParams(width=0.04, depth=0.04, elevation=elevation), probe.phantom, None)
+        star = probe.acquire(cTo, 0.0)
+    fig, pictures, _ = _plot_bmode(probe, [f], star, [off.cTo, cTo], saved, tmp_path)
+    assert len(pictures) == 6
+    drawn = []
+    with _recording_texts(drawn):
+        fig.canvas.draw()
+    assert _outside(drawn, 1.0) == []
+    shown = [(text, bb) for text, bb, clip, _ in drawn if clip is None or bb.overlaps(clip)]
+    assert len(shown) > 6 * 8                                    # titles, labels and ticks of six panels
+    for i, (a, A) in enumerate(shown):
+        for b, B in shown[i + 1:]:
+            assert not A.shrunk(0.98, 0.9).overlaps(B.shrunk(0.98, 0.9)), (a, b)
+
+
 def test_a_legend_does_not_name_a_colour_hidden_under_another(us3d, saved, tmp_path):
     probe, f, star, _, cTo = us3d
     _, _, legend = _plot_bmode(probe, [f], star, [cTo, cTo], saved, tmp_path)   # measured drawn over desired
     assert legend == ["measured"]
 
 
-def test_the_3d_view_names_its_slices_in_a_band_where_each_line_fits(us3d):
+def test_each_3d_slice_is_named_over_its_own_column_with_its_axes_and_a_scale_bar():
+    """A thin elevation (8 voxels of z against 80 of x, needle_steering_3dus' case): each slice's name is
+    centred over it, within its column and the picture, on two lines when one does not fit; under each
+    slice its axes and a bar of a round length, exact to a pixel."""
     import cv2
 
-    probe, f, star, off, _ = us3d
-    view = probe.view(off, [f], star)
-    slices = probe.views(off, [f], star)
-    band = view.shape[0] - slices["slice_xy"].shape[0]
-    assert band > 0 and np.all(view[:band, :, 0] == view[:band, :, 1])   # a grey band: no colour drawn on it
-    titles = [t for t, _, _ in probe._slices(off, [f], star).values()]
-    lines = fit_lines(" | ".join(titles), view.shape[1] - 8, " | ")
-    assert band == 16 * len(lines) + 6
-    for line in lines:
-        assert cv2.getTextSize(line, *VIEW_FONT, 1)[0][0] <= view.shape[1] - 8
-    # Nothing yellow (the old labels, written on the slices) is left on the pictures.
-    pic = slices["slice_zy"].astype(int)
-    assert not np.any((pic[..., 0] > 200) & (pic[..., 1] > 200) & (pic[..., 2] < 80))
+    from medvs.modality.ultrasound.us3d import AXES_BAND, SLICE_MIN_COLUMN, Us3d, Us3dParams
+    from medvs.phantom import load_phantom
+
+    probe = Us3d(Us3dParams(width=0.04, depth=0.03, elevation=0.004), load_phantom("lesion_gel"), None)
+    frame = probe.acquire(T_from_pose([0.0, -0.002, 0.0], [np.pi / 2, 0.0, 0.0]), 0.0)
+    slices = probe._slices(frame, [], None)
+    slices["slice_zy"] = ("z-y, x = -34.5 mm, t = 36.0 s",) + slices["slice_zy"][1:]   # wider than its column
+    view = probe._beside(slices)
+    pictures = [rgb for _, rgb, _ in slices.values()]
+    assert pictures[1].shape[1] == 32 < SLICE_MIN_COLUMN and pictures[2].shape[0] == 32
+    widths = [max(p.shape[1], SLICE_MIN_COLUMN) for p in pictures]
+    assert view.shape[1] == sum(widths) + 4 * (len(widths) - 1)
+    top = view.shape[0] - AXES_BAND - max(p.shape[0] for p in pictures)
+    ink = np.all(view > 120, axis=-1)                             # the white text on the dark bands
+    left = 0
+    for (title, rgb, _), W in zip(slices.values(), widths):
+        x0 = left + (W - rgb.shape[1]) // 2                       # the slice, centred in its column
+        assert np.array_equal(view[top:top + rgb.shape[0], x0:x0 + rgb.shape[1]], rgb)
+        rows, cols = np.nonzero(ink[:top, left:left + W])
+        assert cols.min() > 0 and cols.max() < W - 1 and rows.max() < top - 1    # inside the column and band
+        assert abs((cols.min() + cols.max()) / 2 - W / 2) <= 2                   # centred over the slice
+        lines = len(fit_lines(title, W - 8, ", "))
+        assert lines == (2 if title.startswith("z-y") else 1)
+        assert all(cv2.getTextSize(line, *VIEW_FONT, 1)[0][0] <= W - 8 for line in fit_lines(title, W - 8, ", "))
+        inked = np.unique(rows)
+        assert top >= 16 * lines + 6 and 1 + np.count_nonzero(np.diff(inked) > 1) == lines   # lines of ink
+        below = view[top + rgb.shape[0]:top + rgb.shape[0] + AXES_BAND, left:left + W]
+        assert np.all(view[top + rgb.shape[0] + AXES_BAND:, left:left + W] == 30)  # nothing further down
+        n, mm_per_px = _bar(below), probe.view_scale()[0]
+        assert any(abs(n * mm_per_px - m) <= mm_per_px for m in (1, 2, 5, 10, 20)) and 4 < n < W - 54
+        left += W + 4
+    assert left - 4 == view.shape[1]
+    assert not ink[:, sum(widths[:1]):sum(widths[:1]) + 4].any()              # no text in the gaps
+
+
+def _bar(band):
+    """Length (px) of the longest horizontal run of the views' white (235) on two rows at once in ``band``."""
+    white = np.all(band == 235, axis=-1)
+    both = white[1:] & white[:-1]
+    best = 0
+    for row in both:
+        run = 0
+        for on in row:
+            run = run + 1 if on else 0
+            best = max(best, run)
+    return best
 
 
 def test_fit_lines_breaks_and_cuts_what_would_overflow():
@@ -379,15 +440,7 @@ def _bar_px(framed):
     """Length (px) of the longest run of the bar's white in the legend band, on two rows at once."""
     from medvs.report.video import BAND
 
-    white = np.all(framed[-BAND:] == 235, axis=-1)
-    both = white[1:] & white[:-1]
-    best = 0
-    for row in both:
-        run = 0
-        for on in row:
-            run = run + 1 if on else 0
-            best = max(best, run)
-    return best
+    return _bar(framed[-BAND:])
 
 
 @pytest.mark.parametrize("scenario, device, key", [("us_lesion_positioning", "device", "view"),

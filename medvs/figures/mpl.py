@@ -80,9 +80,13 @@ def save_figure(fig, path, dpi=110):
     >>> plt = pyplot(); fig = plt.figure(); _ = save_figure(fig, folder / "b.png"); plt.fignum_exists(fig.number)
     False
     """
-    _tight_layout(fig)
-    if wrap_titles(fig):  # where the layout put the axes; taller titles need the layout again
+    if fig.get_layout_engine() is not None:  # its own engine (constrained) lays it out as it is drawn
+        fig.draw_without_rendering()
+        wrap_titles(fig)
+    else:
         _tight_layout(fig)
+        if wrap_titles(fig):  # where the layout put the axes; taller titles need the layout again
+            _tight_layout(fig)
     # zlib's fastest level: the same pixels, about 6 % more bytes, and a tenth less time per figure.
     fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 1})
     if fig.canvas.manager is not None:  # a pyplot figure: pyplot holds it until closed

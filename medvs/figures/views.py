@@ -12,7 +12,7 @@ from enum import Enum, auto
 import numpy as np
 
 __all__ = ["MEASURED_BGR", "DESIRED_BGR", "TARGET_BGR", "VIEW_MIN_SIDE", "VIEW_FONT", "Shape", "draw_shape",
-           "visible_colours", "magnification", "fit_line", "fit_lines"]
+           "visible_colours", "magnification", "fit_line", "fit_lines", "scale_bar"]
 
 #: Colours (BGR) of every device view: what the features measure, and where they are at the desired pose.
 MEASURED_BGR, DESIRED_BGR = (0, 200, 0), (0, 0, 255)
@@ -166,3 +166,33 @@ def fit_lines(text: str, width: int, sep: str = " ") -> list:
             continue
         lines.append(fit_line(word, width))
     return lines
+
+
+def scale_bar(mm_per_px: float, max_px: float) -> tuple:
+    """The longest round length (1, 2 or 5 × 10ⁿ mm) whose bar fits in ``max_px`` pixels of ``mm_per_px``.
+
+    Parameters
+    ----------
+    mm_per_px : float
+        Side of one pixel of the picture (mm).
+    max_px : float
+        Longest bar allowed (px).
+
+    Returns
+    -------
+    (float, int)
+        Its length in mm and in pixels (rounded).
+
+    Examples
+    --------
+    >>> scale_bar(0.2, 120)            # 20 mm would be 100 px, 50 mm 250 px
+    (20.0, 100)
+    >>> scale_bar(1 / 3, 120)
+    (20.0, 60)
+    """
+    import math
+
+    top = max_px * mm_per_px
+    n = math.floor(math.log10(top))
+    mm = max(m * 10.0 ** e for e in (n - 1, n) for m in (1, 2, 5) if m * 10.0 ** e <= top)
+    return mm, int(round(mm / mm_per_px))

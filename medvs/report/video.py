@@ -3,42 +3,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..figures.views import VIEW_FONT, fit_line, magnification, visible_colours
+from ..figures.views import VIEW_FONT, fit_line, magnification, scale_bar, visible_colours
 
 __all__ = ["write_video", "video_device", "video_frame", "compose", "scale_bar"]
 
 #: Height (px) of the dark bands above (time, ‖e‖) and below (the legend) the picture.
 BAND = 24
-
-
-def scale_bar(mm_per_px: float, max_px: float) -> tuple:
-    """The longest round length (1, 2 or 5 × 10ⁿ mm) whose bar fits in ``max_px`` pixels of ``mm_per_px``.
-
-    Parameters
-    ----------
-    mm_per_px : float
-        Side of one pixel of the picture (mm).
-    max_px : float
-        Longest bar allowed (px).
-
-    Returns
-    -------
-    (float, int)
-        Its length in mm and in pixels (rounded).
-
-    Examples
-    --------
-    >>> scale_bar(0.2, 120)            # 20 mm would be 100 px, 50 mm 250 px
-    (20.0, 100)
-    >>> scale_bar(1 / 3, 120)
-    (20.0, 60)
-    """
-    import math
-
-    top = max_px * mm_per_px
-    n = math.floor(math.log10(top))
-    mm = max(m * 10.0 ** e for e in (n - 1, n) for m in (1, 2, 5) if m * 10.0 ** e <= top)
-    return mm, int(round(mm / mm_per_px))
 
 
 def compose(img, title, scale=(None, ""), tail=""):

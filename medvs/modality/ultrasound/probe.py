@@ -124,7 +124,7 @@ class UsProbe(Modality):
             return []
         rows, cols = (len(shots), len(shots[0][1])) if len(shots[0][1]) > 1 else (1, len(shots))
         w = [p[2][1] - p[2][0] for p in shots[0][1]] * (len(shots) if rows == 1 else 1)
-        fig = figure(figsize=(3.3 * cols + 1.4, 3.6 * rows + 0.5))
+        fig = figure(figsize=(3.3 * cols + 1.4, 3.6 * rows + 0.5), layout="constrained")
         axes = fig.subplots(rows, cols, squeeze=False, width_ratios=w)
         pictures = []
         for i, ((k, panels), what) in enumerate(zip(shots, ("start", "end"))):

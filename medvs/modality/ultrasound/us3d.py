@@ -1,10 +1,13 @@
-"""3D ultrasound probe (matrix or motorised array, box field of view): B-mode volumes with coherent speckle.
+"""3D ultrasound probe (matrix or motorised array, box or pyramidal field of view): B-mode volumes with
+coherent speckle.
 
 Probe frame as the 2D probe: x lateral, y axial (depth, +y into the tissue), z
-elevation; the probe face is y = 0 and the field of view the box
+elevation; the probe face is y = 0 and the volume the box
 ``|x| ≤ width/2, 0 ≤ y ≤ depth, |z| ≤ elevation/2`` sampled by cubic voxels
-(:class:`~medvs.modality.ultrasound.frame3d.Us3dFrame` for the indexing). Every voxel
-column (u, w) is a scan line along +y.
+(:class:`~medvs.modality.ultrasound.frame3d.Us3dFrame` for the indexing). In a box field
+of view every voxel column (u, w) is a scan line along +y; in a pyramid
+(``fov_shape``) the lines leave an apex behind the face, only the voxels inside
+are imaged, and the transmission runs along the lines (docs/us3d.md, "Field of view").
 
 The volume is made by the 2D probe's convolution model
 (:mod:`medvs.modality.ultrasound.speckle`), in 3D and with the same tissue: the same
@@ -53,6 +56,12 @@ MAX_SIDE_VOX = 256
 MAX_VOXELS = 160 ** 3
 #: Each slice of a view is enlarged by a whole factor until its volume's longest axis is this long (px).
 SLICE_MIN_SIDE = 256
+#: Narrowest column (px) of a slice in a view: its name on two lines, its axes and a scale bar fit.
+SLICE_MIN_COLUMN = 120
+#: Height (px) of the band under each slice of a view: its axes and scale bar.
+AXES_BAND = 40
+#: The probe axes along the columns and the rows of each slice of a view.
+SLICE_AXES = {"slice_xy": ("x", "y"), "slice_zy": ("z", "y"), "slice_xz": ("x", "z")}
 #: Scatterers per chunk of the position arithmetic: its float32 temporaries stay in the L2 cache, and
 #: 256 i + ½ (i < 2¹⁵ a scatterer's index in its chunk) is exact in float32.
 SCATTER_CHUNK = 32768
@@ -612,7 +621,8 @@ def tube_surface(points, radius: float, sides: int = 8):
 
 @register("modality", "us3d")
 class Us3d(UsProbe):
-    """3D ultrasound probe with a box field of view: label, envelope and B-mode volumes with coherent speckle.
+    """3D ultrasound probe with a box or pyramidal field of view: label, envelope and B-mode volumes with
+    coherent speckle.
 
     Parameters
     ----------
@@ -688,21 +698,37 @@ class Us3d(UsProbe):
 
     # -- outputs ----------------------------------------------------------------------------------
     def view(self, frame, features, frame_star):
-        """The three orthogonal slices of :meth:`views` side by side, on a grey gap, under a band naming
-        them (beside the picture, where each fits: a thin elevation makes a narrow z-y slice)."""
+        """The three orthogonal slices of :meth:`views` side by side (:meth:`_beside`): each under its name,
+        over its axes and a scale bar."""
         return self._beside(self._slices(frame, features, frame_star))
 
     def _beside(self, slices) -> np.ndarray:
-        """The slices of :meth:`_slices` side by side under the band naming them (RGB uint8), for :meth:`view`."""
+        """The slices of :meth:`_slices` side by side (RGB uint8), for :meth:`view`: each in a column of its
+        own (at least :data:`SLICE_MIN_COLUMN` px, a thin elevation makes a narrow slice), its name centred
+        over it on as many lines as it needs, under it two arrows named by the probe's axes (the columns'
+        to the right, the rows' down) and a bar of a round length in mm. The text is beside the pictures,
+        never on them; the columns are 4 px of grey apart."""
         import cv2
 
-        row = _side_by_side([rgb for _, rgb, _ in slices.values()])
-        font, scale = VIEW_FONT
-        lines = fit_lines(" | ".join(t for t, _, _ in slices.values()), row.shape[1] - 8, " | ")
-        band = np.full((16 * len(lines) + 6, row.shape[1], 3), 30, np.uint8)
-        for i, line in enumerate(lines):
-            cv2.putText(band, line, (4, 16 + 16 * i), font, scale, (235, 235, 235), 1, cv2.LINE_AA)
-        return np.vstack([band, row])
+        font, size = VIEW_FONT
+        white = (235, 235, 235)
+        mm_per_px = self.view_scale()[0]
+        names = [fit_lines(title, max(rgb.shape[1], SLICE_MIN_COLUMN) - 8, ", ") for title, rgb, _ in slices.values()]
+        top = 16 * max(map(len, names)) + 6
+        height = top + max(rgb.shape[0] for _, rgb, _ in slices.values()) + AXES_BAND
+        columns = []
+        for key, lines, (_, rgb, _) in zip(slices, names, slices.values()):
+            h, w = rgb.shape[:2]
+            W = max(w, SLICE_MIN_COLUMN)
+            col = np.full((height, W, 3), 30, np.uint8)
+            for i, line in enumerate(lines):
+                cv2.putText(col, line, ((W - cv2.getTextSize(line, font, size, 1)[0][0]) // 2, 16 + 16 * i), font,
+                            size, white, 1, cv2.LINE_AA)
+            x0 = (W - w) // 2
+            col[top:top + h, x0:x0 + w] = rgb
+            _draw_axes(col, (6, top + h + 8), SLICE_AXES[key], mm_per_px, W)
+            columns.append(col)
+        return _side_by_side(columns)
 
     def view_scale(self) -> tuple:
         """The voxel size (mm) over the slices' magnification."""
@@ -771,6 +797,28 @@ class Us3d(UsProbe):
     def frame_bytes(self, video: bool = False) -> int:
         """≈ 14 B a voxel for one volume (labels, envelope, B-mode, IQ)."""
         return int(np.prod(self.model.shape)) * 14 + (3 * 256 * 800 if video else 0)
+
+
+def _draw_axes(img, origin, names, mm_per_px, width):
+    """Under a slice of ``img`` (RGB, drawn in place): from ``origin`` (px) an arrow to the right named by the
+    columns' axis and one down named by the rows', then a scale bar of a round length (1, 2 or 5 × 10ⁿ mm of
+    ``mm_per_px``) to their right, within ``width`` px of the picture."""
+    import cv2
+
+    from ...figures.views import scale_bar
+
+    font, size = VIEW_FONT
+    white = (235, 235, 235)
+    x, y = origin
+    cv2.arrowedLine(img, (x, y), (x + 24, y), white, 1, cv2.LINE_AA, tipLength=0.3)
+    cv2.putText(img, names[0], (x + 28, y + 4), font, size, white, 1, cv2.LINE_AA)
+    cv2.arrowedLine(img, (x, y), (x, y + 22), white, 1, cv2.LINE_AA, tipLength=0.3)
+    cv2.putText(img, names[1], (x + 6, y + 26), font, size, white, 1, cv2.LINE_AA)
+    left = x + 48                                               # the bar, clear of the arrows' names
+    mm, n = scale_bar(mm_per_px, max(min(width - left - 6, width / 2 - 6), 4))
+    label = f"{mm:g} mm"
+    cv2.putText(img, label, (left, y + 4), font, size, white, 1, cv2.LINE_AA)
+    cv2.rectangle(img, (left, y + 14), (left + n - 1, y + 15), white, -1)   # 2 px high, its length exact
 
 
 def _side_by_side(images):
