@@ -158,6 +158,9 @@ IMAGES = {
         ("medvs calibrate scenarios/pbvs.yaml --set 'device.distortion=[-0.25,0.08,0.001,-0.002,0]' "
          "--set 'mount.eMc.t_mm=[10,-20,30]' --set 'mount.eMc.rpy_deg=[5,-8,12]'",), "out/views.png"),
     **{f"report/{p}": (REPORT, None) for p in ("report_run.png", "report_compare.png")},
+    "us3d_target_positioning/pyramid_start.png": (
+        ("medvs snapshot scenarios/us3d_target_positioning.yaml --set device.fov_shape=pyramid "
+         "--set device.apex_offset_mm=10",), "out/view.png"),
 }
 
 
