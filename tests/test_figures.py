@@ -246,6 +246,7 @@ def test_each_3d_slice_is_named_over_its_own_column_with_its_axes_and_a_scale_ba
     widths = [max(p.shape[1], SLICE_MIN_COLUMN) for p in pictures]
     assert view.shape[1] == sum(widths) + 4 * (len(widths) - 1)
     top = view.shape[0] - AXES_BAND - max(p.shape[0] for p in pictures)
+    assert top == 16 * 2 + 6                  # two lines in every view: a video's frames keep one size
     ink = np.all(view > 120, axis=-1)                             # the white text on the dark bands
     left = 0
     for (title, rgb, _), W in zip(slices.values(), widths):
@@ -258,7 +259,7 @@ def test_each_3d_slice_is_named_over_its_own_column_with_its_axes_and_a_scale_ba
         assert lines == (2 if title.startswith("z-y") else 1)
         assert all(cv2.getTextSize(line, *VIEW_FONT, 1)[0][0] <= W - 8 for line in fit_lines(title, W - 8, ", "))
         inked = np.unique(rows)
-        assert top >= 16 * lines + 6 and 1 + np.count_nonzero(np.diff(inked) > 1) == lines   # lines of ink
+        assert 1 + np.count_nonzero(np.diff(inked) > 1) == lines                 # its lines of ink
         below = view[top + rgb.shape[0]:top + rgb.shape[0] + AXES_BAND, left:left + W]
         assert np.all(view[top + rgb.shape[0] + AXES_BAND:, left:left + W] == 30)  # nothing further down
         n, mm_per_px = _bar(below), probe.view_scale()[0]

@@ -119,3 +119,11 @@ def test_a_bad_pyramid_is_refused_with_its_field(field, value):
         medvs.load("scenarios/us3d_target_positioning.yaml", set={"device.fov_shape": "pyramid",
                                                                    f"device.{field}": value}).build()
     assert field.rsplit("_", 1)[0] in str(e.value)
+
+
+def test_a_pyramidal_volume_is_deterministic_and_finite():
+    ph = gel_with_sphere([0.004, 0.012, 0.001], 0.002, {"attenuation": 20.0, "impedance": 7.8})
+    a, b = (probe(ph).acquire(ON_SKIN, 0.0) for _ in range(2))
+    for name in ("labels", "envelope", "bmode"):
+        assert np.array_equal(a.image(name), b.image(name))
+    assert np.isfinite(a.image("envelope")).all() and a.image("envelope").max() > 0

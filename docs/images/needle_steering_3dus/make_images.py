@@ -76,7 +76,7 @@ def volume_figures(sim, plt):
     # Each volume of the run again, with the instruments the probe saw then (the one acquisition path).
     frames = {d.clock.time(k): acquire(d, k, sim.world.poses("probe", d.clock.time(k))[1]) for k in d.seen.ticks}
     times = list(frames)
-    fig, axes = plt.subplots(3, 1, figsize=(9.0, 8.4))
+    fig, axes = plt.subplots(3, 1, figsize=(9.0, 10.5))   # each view shown at least pixel for pixel
     for ax, t in zip(axes, (times[0], times[len(times) // 2], times[-1])):
         ax.imshow(probe.view(frames[t], [feature], None), interpolation="nearest")
         ax.set_title(f"t = {t:.2f} s: slices x-y | z-y | x-z through the measured tip (green: tip, axis, "

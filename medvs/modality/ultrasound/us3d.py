@@ -45,7 +45,8 @@ from pydantic import Field, model_validator
 
 from ...errors import FeatureLost
 from ...registry import register
-from ...figures.views import DESIRED_BGR, MEASURED_BGR, VIEW_FONT, Shape, draw_shape, fit_lines, magnification
+from ...figures.views import (DESIRED_BGR, MEASURED_BGR, VIEW_FONT, Shape, draw_shape, fit_line, fit_lines,
+                              magnification)
 from .frame3d import Us3dFrame
 from .probe import UsProbe, UsProbeParams
 
@@ -705,7 +706,8 @@ class Us3d(UsProbe):
     def _beside(self, slices) -> np.ndarray:
         """The slices of :meth:`_slices` side by side (RGB uint8), for :meth:`view`: each in a column of its
         own (at least :data:`SLICE_MIN_COLUMN` px, a thin elevation makes a narrow slice), its name centred
-        over it on as many lines as it needs, under it two arrows named by the probe's axes (the columns'
+        over it on two lines when one is too narrow (a band of two lines in every view, so that a video's
+        frames keep one size; a longer name is cut with "..."), under it two arrows named by the probe's axes (the columns'
         to the right, the rows' down) and a bar of a round length in mm. The text is beside the pictures,
         never on them; the columns are 4 px of grey apart."""
         import cv2
@@ -713,15 +715,19 @@ class Us3d(UsProbe):
         font, size = VIEW_FONT
         white = (235, 235, 235)
         mm_per_px = self.view_scale()[0]
-        names = [fit_lines(title, max(rgb.shape[1], SLICE_MIN_COLUMN) - 8, ", ") for title, rgb, _ in slices.values()]
-        top = 16 * max(map(len, names)) + 6
+        names = []
+        for title, rgb, _ in slices.values():
+            room = max(rgb.shape[1], SLICE_MIN_COLUMN) - 8
+            lines = fit_lines(title, room, ", ")
+            names.append(lines[:1] + [fit_line(", ".join(lines[1:]), room)] if len(lines) > 2 else lines)
+        top = 16 * 2 + 6                # two lines whatever the names: every frame of a video has one size
         height = top + max(rgb.shape[0] for _, rgb, _ in slices.values()) + AXES_BAND
         columns = []
         for key, lines, (_, rgb, _) in zip(slices, names, slices.values()):
             h, w = rgb.shape[:2]
             W = max(w, SLICE_MIN_COLUMN)
             col = np.full((height, W, 3), 30, np.uint8)
-            for i, line in enumerate(lines):
+            for i, line in enumerate(lines, 2 - len(lines)):       # one line sits where the second would
                 cv2.putText(col, line, ((W - cv2.getTextSize(line, font, size, 1)[0][0]) // 2, 16 + 16 * i), font,
                             size, white, 1, cv2.LINE_AA)
             x0 = (W - w) // 2
