@@ -127,3 +127,16 @@ def test_a_pyramidal_volume_is_deterministic_and_finite():
     for name in ("labels", "envelope", "bmode"):
         assert np.array_equal(a.image(name), b.image(name))
     assert np.isfinite(a.image("envelope")).all() and a.image("envelope").max() > 0
+
+
+def test_the_pyramid_fields_leave_a_box_untouched():
+    """A box probe given pyramid angles and an apex makes, bit for bit, the default box's volume: the box
+    path is the one before the pyramid (the shipped 3D scenarios' fixtures hold it too)."""
+    ph = gel_with_sphere([0.004, 0.012, 0.001], 0.002, {"attenuation": 20.0, "impedance": 7.8})
+    kw = dict(width=0.02, depth=0.02, elevation=0.008, voxel_size=VOX)
+    a = Us3d(Us3dParams(**kw), ph, None).acquire(ON_SKIN, 0.0)
+    b = Us3d(Us3dParams(fov_shape="box", fov_lateral=0.3, fov_elevation=0.2, apex_offset=0.05, **kw), ph,
+             None).acquire(ON_SKIN, 0.0)
+    for name in ("labels", "envelope", "bmode"):
+        assert np.array_equal(a.image(name), b.image(name))
+    assert np.all(a.image("envelope") > 0)                      # every voxel of a box is imaged

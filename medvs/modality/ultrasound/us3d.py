@@ -125,6 +125,8 @@ class VolumeModel:
         Column of x = 0 and slice of z = 0.
     padded : (int, int, int)
         (nz + 2, ny + 2, nx + 2): the volume and a voxel of pad a side, where the scatterers are added.
+    inside : ndarray (nz, ny, nx) of bool, or None
+        The voxels a pyramidal field of view images (None: a box, every voxel).
 
     Examples
     --------
@@ -137,6 +139,10 @@ class VolumeModel:
     ((20, 20, 20), [1])
     >>> [len(h[0]) for h in hits]      # each of the 400 scan lines crosses both meshes twice, beyond the box
     [800, 800]
+    >>> fan = VolumeModel(Us3dParams(width=0.01, depth=0.01, elevation=0.01, fov_shape="pyramid",
+    ...                              fov_lateral=np.pi / 2, fov_elevation=np.pi / 2), ph.meshes(), 1)
+    >>> round(float(fan.inside.mean()), 2)   # 90° × 90° from the face: (2y)² per row, all below half the depth
+    0.64
     """
 
     def __init__(self, p, meshes, seed: int, instrument_tissues=()):
