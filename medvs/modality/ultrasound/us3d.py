@@ -628,8 +628,7 @@ def tube_surface(points, radius: float, sides: int = 8):
 
 @register("modality", "us3d")
 class Us3d(UsProbe):
-    """3D ultrasound probe with a box or pyramidal field of view: label, envelope and B-mode volumes with
-    coherent speckle.
+    """3D ultrasound probe, box or pyramidal field of view: label, envelope and B-mode volumes with speckle.
 
     Parameters
     ----------
