@@ -33,6 +33,42 @@ MAX_MESHES = 64
 MAX_PATCH_VERTICES = 1024
 
 
+class Texture(StrictModel):
+    """Procedural surface texture of a tissue, fixed in the phantom frame (an endoscope's lit image).
+
+    The albedo is ``colour · T · (1 − V) + vessel_color · V``: ``T = 1 + contrast · fBm`` mottling,
+    ``V`` the vessel mask (docs/devices.md, "Tip light, tissue optics and sensor").
+    """
+
+    kind: Literal["mucosa", "parenchyma", "none"] = Field(
+        "mucosa", description="mucosa: mottled areas and a vessel network; parenchyma: fine lobular mottling, "
+                              "few large vessels; none: the flat colour")
+    scale: float = Field(0.0015, gt=0.0, le=0.05, description="size of the mottling's cells (m), ≤ 50 mm; "
+                                                             "gastric areae 1–3 mm, liver lobules ≈ 1 mm")
+    contrast: float = Field(0.25, ge=0.0, le=1.0, description="relative amplitude of the mottling, 0 … 1")
+    vessel_density: float = Field(1.0, ge=0.0, le=20.0,
+                                  description="vessels per cm² of surface (each a few cm long), 0 … 20")
+    vessel_color: RGB = Field(default_factory=lambda: [140, 40, 50], description="RGB 0-255 of the vessels")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="seed of the pattern (the tissue's index is added)")
+
+
+class Optics(StrictModel):
+    """How a surface reflects the endoscope's tip light: diffuse colour (the ``color``), a wet specular lobe
+    and a texture (docs/devices.md)."""
+
+    specular: float = Field(0.02, ge=0.0, le=1.0,
+                            description="specular reflectance at normal incidence F0 = ((η−1)/(η+1))²: a water "
+                                        "film (η = 1.33) 0.02, dry ink 0.005, 0 … 1")
+    roughness: float = Field(0.3, ge=0.02, le=1.0,
+                             description="microfacet roughness α of the specular lobe (Blinn–Phong exponent "
+                                         "2/α² − 2): wet mucosa 0.15–0.3, matte 1, 0.02 … 1")
+    texture: Texture = Field(default_factory=Texture)
+
+
+#: Printed or inked markers: nearly matte, untextured.
+INK = {"specular": 0.005, "roughness": 0.6, "texture": {"kind": "none"}}
+
+
 class Tissue(StrictModel):
     """Tissue properties of a mesh.
 
@@ -62,6 +98,8 @@ class Tissue(StrictModel):
     forbidden: bool = Field(False, description="an instrument must not enter it (a vessel, a nerve, bone): "
                                                "a needle tip inside its closed mesh ends the run with status "
                                                "obstacle_hit")
+    optics: Optics = Field(default_factory=Optics,
+                           description="the endoscope's lit image: specular F0, roughness α, texture")
 
 
 class Primitive(StrictModel):
@@ -106,6 +144,8 @@ class PointMarker(StrictModel):
     position: Vec3 = Field(description="centre in the phantom frame (m)")
     radius: PositiveFloat = Field(0.004, description="radius of the disc (m)")
     color: RGB = Field(default_factory=lambda: [20, 20, 20])
+    optics: Optics = Field(default_factory=lambda: Optics(**INK),
+                           description="lit image: specular F0, roughness α (default matte ink, no texture)")
 
 
 class LineMarker(StrictModel):
@@ -117,6 +157,8 @@ class LineMarker(StrictModel):
     normal: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 1.0], description="normal of its plane (unitless)")
     width: PositiveFloat = Field(0.002, description="width of the drawn line (m)")
     color: RGB = Field(default_factory=lambda: [20, 20, 20])
+    optics: Optics = Field(default_factory=lambda: Optics(**INK),
+                           description="lit image: specular F0, roughness α (default matte ink, no texture)")
 
 
 class PatchMarker(StrictModel):
@@ -126,6 +168,8 @@ class PatchMarker(StrictModel):
     vertices: list[Vec3] = Field(min_length=3, max_length=MAX_PATCH_VERTICES,
                                  description=f"3 … {MAX_PATCH_VERTICES} vertices (m)")
     color: RGB = Field(default_factory=lambda: [30, 30, 160])
+    optics: Optics = Field(default_factory=lambda: Optics(**INK),
+                           description="lit image: specular F0, roughness α (default matte ink, no texture)")
 
 
 class Markers(StrictModel):

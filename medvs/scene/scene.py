@@ -12,6 +12,7 @@ import numpy as np
 
 from ..geometry.polygon import newell_normal
 from ..imports import import_pybullet
+from ..phantom.phantom import Optics
 
 __all__ = ["PhantomScene", "RAY_STOP"]
 
@@ -49,7 +50,7 @@ def _prism(top, normal, thickness):
 
 
 def _marker_solids(spec):
-    """Marker prisms grouped by colour: dict RGB tuple -> list of (vertices, faces)."""
+    """Marker prisms grouped by look: dict (RGB tuple, optics JSON) -> list of (vertices, faces)."""
     z = np.array([0.0, 0.0, 1.0])
     ex, ey = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
     ang = 2 * np.pi * np.arange(DISC_SEGMENTS) / DISC_SEGMENTS
@@ -57,21 +58,26 @@ def _marker_solids(spec):
     for p in spec.markers.points:
         # Disc facing +z of the phantom, top face through the marker point.
         disc = np.asarray(p.position) + p.radius * (np.cos(ang)[:, None] * ex + np.sin(ang)[:, None] * ey)
-        groups.setdefault(tuple(p.color), []).append(_prism(disc, z, MARKER_THICKNESS))
+        groups.setdefault(_look(p), []).append(_prism(disc, z, MARKER_THICKNESS))
     for l in spec.markers.lines:
         a, b, n = (np.asarray(v, dtype=float) for v in (l.start, l.end, l.normal))
         n = n / np.linalg.norm(n)
         side = np.cross(n, b - a)
         side *= 0.5 * l.width / np.linalg.norm(side)
         strip = np.array([a - side, b - side, b + side, a + side])
-        groups.setdefault(tuple(l.color), []).append(_prism(strip, n, MARKER_THICKNESS))
+        groups.setdefault(_look(l), []).append(_prism(strip, n, MARKER_THICKNESS))
     for q in spec.markers.patches:
         poly = np.asarray(q.vertices, dtype=float)
         n = newell_normal(poly)
         if n[2] < 0:  # face +z of the phantom whatever the vertex order
             poly, n = poly[::-1], -n
-        groups.setdefault(tuple(q.color), []).append(_prism(poly, n, MARKER_THICKNESS))
+        groups.setdefault(_look(q), []).append(_prism(poly, n, MARKER_THICKNESS))
     return groups
+
+
+def _look(marker):
+    """What a marker's body is drawn with: its colour and its optics (markers alike share one body)."""
+    return tuple(marker.color), marker.optics.model_dump_json()
 
 
 def _merge(solids):
@@ -105,6 +111,10 @@ class PhantomScene:
         pybullet.
     client : int
         The DIRECT client's id (None once :meth:`close` ran).
+    materials : dict
+        Body unique id (the renderer's segmentation value) → ``(RGB tuple, Optics)``.
+    cache : dict
+        What the devices derive from the scene once (e.g. the endoscope's texture charts).
 
     Examples
     --------
@@ -122,12 +132,15 @@ class PhantomScene:
         self.pb = pybullet
         self.client = pybullet.connect(pybullet.DIRECT)
         self._mesh_bodies = []
+        self.materials = {}
+        self.cache = {}
         # Markers first: the pad pixels they cover then fail the depth test
         # before shading, the expensive part of TinyRenderer.
-        for color, solids in _marker_solids(phantom.spec).items():
+        for (color, optics), solids in _marker_solids(phantom.spec).items():
             verts, faces = _merge(solids)
             vis = self._visual(verts, faces, color)
-            pybullet.createMultiBody(0, -1, vis, physicsClientId=self.client)
+            body = pybullet.createMultiBody(0, -1, vis, physicsClientId=self.client)
+            self.materials[body] = (color, Optics.model_validate_json(optics))
         for mesh, tissue in phantom.surfaces():  # arrays: pybullet needs no trimesh
             verts, faces = mesh.vertices, mesh.faces
             vis = self._visual(verts, faces, tissue.color)
@@ -137,6 +150,7 @@ class PhantomScene:
                                                 flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH,
                                                 physicsClientId=self.client)
             self._mesh_bodies.append(pybullet.createMultiBody(0, col, vis, physicsClientId=self.client))
+            self.materials[self._mesh_bodies[-1]] = (tuple(tissue.color), tissue.optics)
 
     def _visual(self, verts, faces, color):
         rgba = [c / 255.0 for c in color] + [1.0]

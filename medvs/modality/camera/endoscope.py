@@ -15,6 +15,7 @@ from .model import CameraModel
 from .report import draw_view, feature_tracks, fill_pixels, pixel_columns, plot_image_trajectories
 from .frame import CameraFrame, Lazy
 from .laser import LaserParams, LaserSpot, draw_spot, find_spot
+from .render import Appearance
 
 __all__ = ["Endoscope"]
 
@@ -106,6 +107,9 @@ class EndoscopeParams(ImagingParams):
     check_occlusion: bool = Field(True, description="ideal mode: hide markers occluded by the phantom meshes")
     laser: Optional[LaserParams] = Field(None, description="a laser pointer beside the camera (paper 004): its "
                                                            "spot is measured in every frame")
+    appearance: Appearance = Field(default_factory=Appearance,
+                                   description="image mode: the flat segmentation colours or the lit, textured, "
+                                               "noisy image of the tip light (docs/devices.md)")
 
 
 @register("modality", "endoscope")
@@ -142,6 +146,7 @@ class Endoscope(Modality):
         ce = params.calibration_error
         self.camera_hat = params.believed.camera(self.camera).with_error(ce.focal_scale, tuple(ce.principal_point))
         self._tracker = None
+        self._lit = None
         lp = params.laser
         self._beam, self._beam_hat = (None, None) if lp is None else (lp.laser(), lp.laser_hat())
 
@@ -190,10 +195,13 @@ class Endoscope(Modality):
 
     def frame_bytes(self, video: bool = False) -> int:
         """Memory one acquisition (and its drawing for a video) holds: ≈ 60 B a rendered pixel, twice
-        that again for a distorted lens's remap tables, ≈ 12 B a drawn pixel (measured)."""
+        that again for a distorted lens's remap tables, ≈ 12 B a drawn pixel (measured); a lit image adds
+        its float32 shading maps, ≈ 100 B a pixel (three times that on a distorted lens's canvas)."""
         px = self.camera.width * self.camera.height
         if self.params.mode == "image":
-            return px * (60 + (120 if any(self.params.distortion) else 0))
+            distorted = any(self.params.distortion)
+            lit = 0 if self.params.appearance.model == "flat" else 100 * (3 if distorted else 1)
+            return px * (60 + (120 if distorted else 0) + lit)
         return px * 12 if video else 0
 
     def acquire(self, cTo: np.ndarray, t: float, ideal: bool = False) -> CameraFrame:
@@ -309,11 +317,20 @@ class Endoscope(Modality):
     def _patch_color(self, name):
         return next(tuple(q.color) for q in self.phantom.spec.markers.patches if q.name == name)
 
+    def _picture(self, cTo, t):
+        """The rendered RGB image: flat colours, or lit by the tip light (its sensor keeps the exposure)."""
+        from .render import LitView, render
+
+        if self.params.appearance.model == "flat":
+            return render(self.scene(), self.camera, cTo)
+        if self._lit is None:  # the noise's base seed: one draw, only in a lit run
+            self._lit = LitView(self.params.appearance, self.camera, int(self.rng.integers(2 ** 31)))
+        return self._lit(self.scene(), cTo, t)
+
     def _acquire_image(self, cTo, t):
         from .extract import MarkerTracker, region_moments
-        from .render import render
 
-        image = render(self.scene(), self.camera, cTo)
+        image = self._picture(cTo, t)
         spot = None
         if self._beam is not None:  # drawn before the markers are tracked: it may hide one
             spot, uv_spot = self._spot(cTo)

@@ -11,11 +11,17 @@ a distorted camera renders a larger pinhole canvas.
 """
 from __future__ import annotations
 
+from typing import Literal, NamedTuple
+
 import numpy as np
+from pydantic import Field
 
+from ...scenario.base import StrictModel
 from .model import CameraModel
+from .optics import TipLight, blinn_phong_exponent, shade
+from .sensor import AutoExposure, Sensor, SensorParams, Vignetting
 
-__all__ = ["render", "BACKGROUND"]
+__all__ = ["render", "render_buffers", "RenderBuffers", "lens_of", "Appearance", "LitView", "BACKGROUND"]
 
 #: RGB of pixels that see nothing (TinyRenderer clears to white).
 BACKGROUND = (255, 255, 255)
@@ -79,6 +85,7 @@ class _Lens:
         mx = np.where(ok, ideal[:, 0] - lo[0], -1.0).reshape(H, W).astype(np.float32)
         my = np.where(ok, ideal[:, 1] - lo[1], -1.0).reshape(H, W).astype(np.float32)
         self.maps = cv2.convertMaps(mx, my, cv2.CV_16SC2, nninterpolation=True)
+        self.float_maps = mx, my
 
     def apply(self, rgb):
         if self.maps is None:
@@ -87,6 +94,12 @@ class _Lens:
 
         return cv2.remap(rgb, self.maps[0], self.maps[1], cv2.INTER_NEAREST,
                          borderMode=cv2.BORDER_CONSTANT, borderValue=BACKGROUND)
+
+    def apply_linear(self, image):
+        """A float image of the canvas seen through the lens (bilinear; 0 where no ray reaches)."""
+        import cv2
+
+        return cv2.remap(image, *self.float_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 
 def render(scene, camera: CameraModel, cTo: np.ndarray, near: float = NEAR, far: float = FAR) -> np.ndarray:
@@ -122,19 +135,182 @@ def render(scene, camera: CameraModel, cTo: np.ndarray, near: float = NEAR, far:
     >>> img[120, 160].tolist(), img[165, 160].tolist()   # the patch, the pad
     ([30, 30, 160], [225, 215, 200])
     """
-    key = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height,
-           tuple(camera.dist))
+    lens = lens_of(camera)
+    rgba = _draw(scene, lens.pinhole, cTo, near, far, segmentation=False)[2]
+    rgb = np.ascontiguousarray(rgba[..., :3])
+    return lens.apply(rgb)
+
+
+def lens_of(camera: CameraModel) -> "_Lens":
+    """The (cached) lens of ``camera``: its pinhole canvas ``.pinhole`` and remap to the lens ``.apply``."""
+    key = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height, tuple(camera.dist))
     lens = _LENSES.get(key)
     if lens is None:
         lens = _LENSES[key] = _Lens(camera)
-    cam = lens.pinhole
+    return lens
+
+
+def _draw(scene, cam, cTo, near, far, segmentation):
+    """pybullet's TinyRenderer output for the pinhole ``cam``: (width, height, RGBA (h, w, 4) uint8,
+    GL depth (h, w) float32, segmentation (h, w) int32 or None), ambient light only."""
     pb = scene.pb
     view = (_GL_FROM_CV @ np.asarray(cTo, dtype=float)).T.ravel().tolist()  # column-major
     proj = _gl_projection(cam, near, far).T.ravel().tolist()
-    _, _, rgba, _, _ = pb.getCameraImage(
+    w, h, rgba, depth, seg = pb.getCameraImage(
         cam.width, cam.height, viewMatrix=view, projectionMatrix=proj,
-        renderer=pb.ER_TINY_RENDERER, flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0,
+        renderer=pb.ER_TINY_RENDERER, flags=0 if segmentation else pb.ER_NO_SEGMENTATION_MASK, shadow=0,
         lightAmbientCoeff=1.0, lightDiffuseCoeff=0.0, lightSpecularCoeff=0.0,
         physicsClientId=scene.client)
-    rgb = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)[..., :3])
-    return lens.apply(rgb)
+    shape = (cam.height, cam.width)
+    return (w, h, np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4),
+            np.asarray(depth, dtype=np.float32).reshape(shape),
+            np.asarray(seg, dtype=np.int32).reshape(shape) if segmentation else None)
+
+
+class RenderBuffers(NamedTuple):
+    """What one render gives on the pinhole canvas ``camera`` (its pixel ``[v, u]``).
+
+    Attributes
+    ----------
+    rgb : ndarray, shape (h, w, 3), uint8
+        The flat colour of the surface each pixel sees.
+    Z : ndarray, shape (h, w), float32
+        Depth along the optical axis (m); the far clip where nothing is seen.
+    seg : ndarray, shape (h, w), int32
+        The seen body's unique id (a key of ``scene.materials``), −1 for nothing.
+    camera : CameraModel
+        The undistorted canvas the buffers are on (the camera itself when it has no distortion).
+    """
+
+    rgb: np.ndarray
+    Z: np.ndarray
+    seg: np.ndarray
+    camera: CameraModel
+
+
+def render_buffers(scene, camera: CameraModel, cTo: np.ndarray, near: float = NEAR,
+                   far: float = FAR) -> RenderBuffers:
+    """Colour, depth and body id of every pixel of ``camera``'s pinhole canvas (one TinyRenderer call).
+
+    The GL depth buffer is ``d = f/(f − n) (1 − n/Z)`` (near n, far f), so
+    ``Z = f n / (f − (f − n) d)`` exactly; the segmentation mask comes free with the render.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> from medvs.scene.scene import PhantomScene
+    >>> cam = CameraModel(300, 300, 160, 120, 320, 240)
+    >>> b = render_buffers(PhantomScene(load_phantom("planar_4dots")), cam, T_from_pose([0, 0, 0.3], [np.pi, 0, 0]))
+    >>> round(float(b.Z[165, 160]), 5), int(b.seg[165, 160]), int(b.seg[0, 0])   # the pad (top face z = −0.05 mm), nothing
+    (0.30005, 2, -1)
+    """
+    cam = lens_of(camera).pinhole
+    _, _, rgba, d, seg = _draw(scene, cam, cTo, near, far, segmentation=True)
+    Z = np.float32(far * near) / (np.float32(far) - np.float32(far - near) * d)
+    return RenderBuffers(np.ascontiguousarray(rgba[..., :3]), Z, seg, cam)
+
+
+class Appearance(StrictModel):
+    """How the rendered endoscope image looks: the flat segmentation colours, or lit by the tip light
+    (docs/devices.md, "Tip light, tissue optics and sensor")."""
+
+    model: Literal["flat", "lit"] = Field(
+        "flat", description="flat: every pixel the exact colour of its surface, white where nothing is seen; "
+                            "lit: tip light(s) with 1/r² fall-off, Lambert and wet Blinn–Phong highlights, "
+                            "texture, vignetting and a noisy Bayer sensor, dark where nothing is seen")
+    lights: list[TipLight] = Field(default_factory=lambda: [TipLight()], min_length=1, max_length=8,
+                                   description="the tip's point lights (1 … 8), camera frame")
+    exposure_ms: float = Field(10.0, gt=0.0, le=1000.0,
+                               description="exposure time (ms), the first frame's with auto_exposure, ≤ 1000")
+    auto_exposure: AutoExposure = Field(default_factory=AutoExposure,
+                                        description="true, false or its settings")
+    sensor: SensorParams = Field(default_factory=SensorParams)
+    vignetting: Vignetting = Field(default_factory=Vignetting)
+    motion_blur: bool = Field(False, description="blur along the image motion of the centre pixel during the "
+                                                 "exposure (from the tip's velocity since the last frame)")
+    texture: bool = Field(True, description="the tissues' procedural texture (off: flat albedo)")
+
+
+def _material_maps(scene, seg):
+    """F0 and the Blinn–Phong exponent of every pixel's body, float32 maps (0 where nothing is seen)."""
+    ids = sorted(scene.materials)
+    F0, m = np.zeros(max(ids) + 2, np.float32), np.zeros(max(ids) + 2, np.float32)
+    for body in ids:
+        optics = scene.materials[body][1]
+        F0[body + 1], m[body + 1] = optics.specular, blinn_phong_exponent(optics.roughness)
+    return F0[seg + 1], m[seg + 1]
+
+
+class LitView:
+    """The lit endoscope image: render, shade by the tip lights, texture, then the sensor (with its state).
+
+    Parameters
+    ----------
+    appearance : Appearance
+    camera : CameraModel
+        The true camera.
+    seed : int
+        Base seed of the sensor noise.
+
+    Examples
+    --------
+    >>> from medvs.phantom import load_phantom
+    >>> from medvs.geometry import T_from_pose
+    >>> from medvs.scene.scene import PhantomScene
+    >>> view = LitView(Appearance(model="lit"), CameraModel(300, 300, 160, 120, 320, 240), seed=0)
+    >>> img = view(PhantomScene(load_phantom("stomach_wall")), T_from_pose([0, 0, 0.04], [np.pi, 0, 0]), 0.0)
+    >>> img.shape, bool(img[120, 160].mean() > 3 * img[0, 0].mean())    # bright centre, darker corner
+    ((240, 320, 3), True)
+    """
+
+    def __init__(self, appearance, camera, seed):
+        self.appearance = appearance
+        self.camera = camera
+        self.sensor = Sensor(appearance, camera, seed)
+        self._last = None   # (t, cTo) of the previous frame, for the motion blur
+
+    def radiance(self, scene, cTo):
+        """Radiance in each pixel's Bayer colour on the camera's pixels (h, w) float32, and the render's buffers."""
+        b = render_buffers(scene, self.camera, cTo)
+        F0, m = _material_maps(scene, b.seg)
+        s = shade(b.Z, b.seg, b.camera, self.appearance.lights, F0, m)
+        lens = lens_of(self.camera)
+
+        def channel(sites):
+            from .texture import albedo
+
+            rho = albedo(scene, b.Z, b.seg, b.camera, cTo, sites, self.appearance.texture)
+            return rho * s.diffuse + s.specular
+
+        if lens.maps is None:
+            return channel(self.sensor.sites), b
+        # A distorted lens: shade the three colours on the pinhole canvas, remap, then take the mosaic.
+        import cv2
+
+        rgb = lens.apply_linear(cv2.merge([channel(np.full(b.Z.shape, c, np.uint8)) for c in range(3)]))
+        return np.take_along_axis(rgb, self.sensor.sites[..., None], 2)[..., 0], b
+
+    def __call__(self, scene, cTo, t):
+        """The RGB image (h, w, 3) uint8 with the phantom at pose ``cTo`` at time ``t`` (s)."""
+        radiance, b = self.radiance(scene, cTo)
+        shift = self._image_motion(b, cTo, t) if self.appearance.motion_blur else None
+        self._last = (t, cTo)
+        return self.sensor.capture(radiance, t, shift)
+
+    def _image_motion(self, b, cTo, t):
+        """Image motion (px) of the surface point on the principal ray during this frame's exposure, or None."""
+        if self._last is None or t <= self._last[0]:
+            return None
+        cam = b.camera
+        v, u = int(round(cam.cy)), int(round(cam.cx))
+        if not (0 <= v < cam.height and 0 <= u < cam.width) or b.seg[v, u] < 0:
+            return None
+        t0, cTo0 = self._last
+        P = np.array([0.0, 0.0, float(b.Z[v, u])])
+        X_o = np.linalg.solve(cTo, np.append(P, 1.0))
+        P0 = (cTo0 @ X_o)[:3]
+        if P0[2] <= 0:
+            return None
+        du = self.camera.project(P[None])[0] - self.camera.project(P0[None])[0]
+        return du * (self.sensor.exposure_ms * 1e-3) / (t - t0)
