@@ -59,9 +59,10 @@ class Optics(StrictModel):
     specular: float = Field(0.02, ge=0.0, le=1.0,
                             description="specular reflectance at normal incidence F0 = ((η−1)/(η+1))²: a water "
                                         "film (η = 1.33) 0.02, dry ink 0.005, 0 … 1")
-    roughness: float = Field(0.3, ge=0.02, le=1.0,
+    roughness: float = Field(0.06, ge=0.02, le=1.0,
                              description="microfacet roughness α of the specular lobe (Blinn–Phong exponent "
-                                         "2/α² − 2): wet mucosa 0.15–0.3, matte 1, 0.02 … 1")
+                                         "2/α² − 2): mucosa under a water film 0.05–0.1 (small saturated "
+                                         "highlights), dry tissue 0.3, matte 1, 0.02 … 1")
     texture: Texture = Field(default_factory=Texture)
 
 

@@ -80,22 +80,34 @@ def pixel_rays(camera):
                                                                                           camera.width))
 
 
-def _derivative(W, Z, seg, axis, tol):
-    """∂W along ``axis`` (per pixel), central where both neighbours are the same surface, else one-sided, else 0."""
-    pad = [(1, 1) if a == axis else (0, 0) for a in range(2)]
-    Wp, Zp = np.pad(W, pad, mode="edge"), np.pad(Z, pad, mode="edge")
-    sp = np.pad(seg, pad, constant_values=-2)   # beyond the image: no neighbour
-    sl = [slice(None)] * 2
+def _edge_pixels(Z, seg, tol):
+    """Rows and columns of the pixels whose 4-neighbours are not all the same surface (another body,
+    a depth step over ``tol``): where central differences are not taken."""
+    import cv2
 
-    def at(a, k):
-        sl[axis] = slice(k, a.shape[axis] - 2 + k)
-        return a[tuple(sl)]
+    segf = seg.astype(np.float32)
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+    edge = cv2.dilate(segf, cross) != cv2.erode(segf, cross)
+    for du, dv in ((1, 0), (0, 1)):
+        edge |= np.abs(cv2.Sobel(Z, cv2.CV_32F, du, dv, ksize=1, borderType=cv2.BORDER_REPLICATE)) > 2 * tol
+    return np.nonzero(edge)
 
-    Wl, Wr = at(Wp, 0), at(Wp, 2)
-    ok_l = (at(sp, 0) == seg) & (np.abs(at(Zp, 0) - Z) < tol)
-    ok_r = (at(sp, 2) == seg) & (np.abs(at(Zp, 2) - Z) < tol)
-    return np.where(ok_l & ok_r, np.float32(0.5) * (Wr - Wl),
-                    np.where(ok_r, Wr - W, np.where(ok_l, W - Wl, np.float32(0.0))))
+
+def _one_sided(d, W, Z, seg, tol, v, u, axis):
+    """Redo ``d`` = ∂W along ``axis`` (1: u, 0: v) at the pixels ``(v, u)``: central where both neighbours
+    are the same surface (same body, depth within ``tol``), else one-sided, else 0."""
+    n = W.shape[axis]
+    i = u if axis == 1 else v
+    lo, hi = np.maximum(i - 1, 0), np.minimum(i + 1, n - 1)
+
+    def nb(a, k):
+        return a[v, k] if axis == 1 else a[k, u]
+
+    Wc, Zc, sc, tc = W[v, u], Z[v, u], seg[v, u], tol[v, u]
+    ok_l = (i > 0) & (nb(seg, lo) == sc) & (np.abs(nb(Z, lo) - Zc) < tc)
+    ok_r = (i < n - 1) & (nb(seg, hi) == sc) & (np.abs(nb(Z, hi) - Zc) < tc)
+    Wl, Wr = nb(W, lo), nb(W, hi)
+    d[v, u] = np.where(ok_l & ok_r, 0.5 * (Wr - Wl), np.where(ok_r, Wr - Wc, np.where(ok_l, Wc - Wl, 0.0)))
 
 
 def normals_from_depth(Z, seg, camera):
@@ -127,12 +139,21 @@ def normals_from_depth(Z, seg, camera):
     >>> bool(np.allclose(-N / np.linalg.norm(N), n, atol=1e-4))
     True
     """
+    import cv2
+
     W = np.float32(1.0) / Z
     # A surface at EDGE_INCIDENCE_DEG moves Z by footprint·tan(incidence) a pixel: a larger step is an edge.
     tol = Z * np.float32(3.0 * np.tan(np.radians(EDGE_INCIDENCE_DEG)) / min(camera.fx, camera.fy))
+    v, u = _edge_pixels(Z, seg, tol)
+    A, B = (cv2.Sobel(W, cv2.CV_32F, du, 1 - du, ksize=1, scale=0.5, borderType=cv2.BORDER_REPLICATE)
+            for du in (1, 0))
+    A[:, [0, -1]] *= 2   # the replicated border made these half the one-sided difference
+    B[[0, -1], :] *= 2
+    _one_sided(A, W, Z, seg, tol, v, u, 1)
+    _one_sided(B, W, Z, seg, tol, v, u, 0)
+    A *= np.float32(camera.fx)
+    B *= np.float32(camera.fy)
     x, y = pixel_rays(camera)
-    A = np.float32(camera.fx) * _derivative(W, Z, seg, 1, tol)
-    B = np.float32(camera.fy) * _derivative(W, Z, seg, 0, tol)
     return A, B, W - x * A - y * B
 
 
@@ -183,29 +204,49 @@ def shade(Z, seg, camera, lights, F0, m):
     >>> round(float(s.diffuse[120, 160] * np.pi * 0.04 ** 2), 6)     # I/(π D²) at the centre
     1.0
     """
+    import cv2
+
     x, y = pixel_rays(camera)
     A, B, C = normals_from_depth(Z, seg, camera)
-    norm_N = np.sqrt(A * A + B * B + C * C)
-    rho2 = np.float32(1.0) + x * x + y * y
-    P2 = Z * Z * rho2                                    # |P|²
+    norm_N = cv2.magnitude(cv2.magnitude(A, B), C)
+    P2 = x * x
+    P2 += y * y
+    P2 += 1.0
+    P2 *= Z
+    P2 *= Z                                              # |P|² = Z² ρ²
     norm_P = np.sqrt(P2)
-    n_v = np.float32(1.0) / (norm_N * norm_P)
+    n_v = norm_N * norm_P
+    np.reciprocal(n_v, out=n_v)                          # n·v = 1/(|N| |P|)
     seen = seg >= 0
+    spec_scale = m + np.float32(8)
+    spec_scale *= F0
+    spec_scale *= np.float32(1 / (8 * np.pi))
     diffuse, specular = np.zeros_like(Z), np.zeros_like(Z)
     lobe = None
     for light in lights:
         L = np.asarray(light.position, dtype=np.float32)
-        L_P = Z * (L[0] * x + L[1] * y + L[2])          # L·P
-        r2 = P2 - 2 * L_P + np.float32(L @ L)
-        r = np.sqrt(r2)
-        n_l = np.maximum((np.float32(1.0) - (A * L[0] + B * L[1] + C * L[2])) / (norm_N * r), 0.0)
-        l_v = (P2 - L_P) / (r * norm_P)
-        n_h = np.maximum((n_l + n_v) / np.sqrt(np.maximum(2 + 2 * l_v, 1e-12)), 1e-6)
-        emit = np.float32(light.intensity) * np.maximum((Z - L[2]) / r, 0.0) ** np.float32(light.lobe) / r2
-        emit = np.where(seen, emit, np.float32(0.0)).astype(np.float32)
-        lobe_k = np.exp(m * np.log(np.minimum(n_h, 1.0)))
-        diffuse += emit * n_l / np.float32(np.pi)
-        specular += emit * F0 * (m + 8) / np.float32(8 * np.pi) * lobe_k * n_l
+        if not L.any():      # at the optical centre: l = v, so n·l = n·h = n·v, r = |P|
+            r2, n_l, n_h, cos_psi = P2, n_v, n_v, Z / norm_P
+        else:
+            L_P = Z * (L[0] * x + L[1] * y + L[2])          # L·P
+            r2 = P2 - 2 * L_P + np.float32(L @ L)
+            r = np.sqrt(r2)
+            n_l = np.maximum((np.float32(1.0) - (A * L[0] + B * L[1] + C * L[2])) / (norm_N * r), 0.0)
+            l_v = (P2 - L_P) / (r * norm_P)
+            n_h = (n_l + n_v) / np.sqrt(np.maximum(2 + 2 * l_v, np.float32(1e-12)))
+            cos_psi = np.maximum((Z - L[2]) / r, 0.0)
+        emit = np.float32(light.intensity) / r2
+        if light.lobe:
+            emit *= cos_psi if light.lobe == 1 else cos_psi ** np.float32(light.lobe)
+        emit *= n_l
+        lobe_k = np.log(np.maximum(n_h, np.float32(1e-6)))
+        lobe_k *= m
+        np.exp(lobe_k, out=lobe_k)                           # max(0, n·h)^m
+        diffuse += emit * np.float32(1 / np.pi)
+        specular += emit * spec_scale * lobe_k
         if lobe is None:
-            lobe = np.where(seen, lobe_k, np.float32(0.0))
+            lobe = lobe_k
+    diffuse *= seen
+    specular *= seen
+    lobe *= seen
     return Shading(diffuse, specular, lobe)

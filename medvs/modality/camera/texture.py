@@ -39,19 +39,27 @@ def _band_noise(rng, n, period_px, slope):
 
 
 def _vessels(rng, n, count, width_px, step_px):
-    """Periodic vessel mask (0 … 1): ``count`` smooth random walks, drawn wrapped onto an n×n chart."""
+    """Periodic vessel mask (0 … 1): ``count`` smooth random walks of random width and depth (a deeper vessel
+    shows fainter), each with a few thinner branches, drawn wrapped onto an n×n chart."""
     import cv2
 
     canvas = np.zeros((n, n), np.uint8)
-    for _ in range(count):
-        steps = rng.integers(20, 60)
-        heading = rng.uniform(0, 2 * np.pi) + np.cumsum(rng.normal(0, 0.25, steps))
-        pts = rng.uniform(0, n, 2) + np.cumsum(step_px * np.column_stack([np.cos(heading), np.sin(heading)]), 0)
-        width = max(1, int(round(rng.uniform(0.5, 1.5) * width_px)))
+
+    def walk(start, heading, steps, width, shade):
+        heading = heading + np.cumsum(rng.normal(0, 0.25, steps))
+        pts = start + np.cumsum(step_px * np.column_stack([np.cos(heading), np.sin(heading)]), 0)
         for dx in (-n, 0, n):        # the copies shifted by a period make the chart wrap
             for dy in (-n, 0, n):
                 poly = np.round((pts + (dx, dy)) * 16).astype(np.int32)   # 4 fractional bits
-                cv2.polylines(canvas, [poly], False, 255, width, cv2.LINE_AA, shift=4)
+                cv2.polylines(canvas, [poly], False, shade, max(1, int(round(width))), cv2.LINE_AA, shift=4)
+        return pts, heading
+
+    for _ in range(count):
+        width, shade = rng.uniform(0.4, 1.5) * width_px, int(rng.uniform(90, 255))
+        pts, heading = walk(rng.uniform(0, n, 2), rng.uniform(0, 2 * np.pi), int(rng.integers(20, 60)), width, shade)
+        for i in rng.integers(0, len(pts), 3):
+            walk(pts[i], heading[i] + rng.choice([-1, 1]) * rng.uniform(0.5, 1.2), int(rng.integers(5, 20)),
+                 0.5 * width, int(0.8 * shade))
     wrapped = cv2.copyMakeBorder(canvas.astype(np.float32) / 255.0, 4, 4, 4, 4, cv2.BORDER_WRAP)
     return cv2.GaussianBlur(wrapped, (0, 0), 1.0)[4:-4, 4:-4]   # GaussianBlur has no wrapping border
 
@@ -76,14 +84,14 @@ def chart(texture, seed):
     if texture.kind == "mucosa":     # polygonal areae between grooves, and a finer pit pattern
         areae = _band_noise(rng, n, cell, 1.0)
         mottle = 0.6 * (1.0 - 2.0 * np.abs(np.tanh(areae))) + 0.4 * _band_noise(rng, n, cell / 4, 1.5)
-        width = 2.5
+        width = 2.0
     else:                            # parenchyma: fine lobules, few large vessels
         mottle = _band_noise(rng, n, cell, 2.0)
         width = 6.0
     area_cm2 = (n * PITCH * 100) ** 2
-    count = int(round(texture.vessel_density * area_cm2 * (1.0 if texture.kind == "mucosa" else 0.3)))
+    count = int(round(texture.vessel_density * area_cm2 * (0.5 if texture.kind == "mucosa" else 0.15)))
     T = 1.0 + texture.contrast * np.clip(mottle / 2.5, -1.0, 1.0)
-    V = 0.8 * _vessels(rng, n, count, width, 8.0) if count else np.zeros((n, n))
+    V = 0.7 * _vessels(rng, n, count, width, 8.0) if count else np.zeros((n, n))
     levels = [cv2.merge([T.astype(np.float32), V.astype(np.float32)])]
     while levels[-1].shape[0] > SMALLEST:
         levels.append(cv2.resize(levels[-1], None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA))
@@ -132,34 +140,52 @@ def albedo(scene, Z, seg, camera, cTo, sites, texture=True):
     """
     import cv2
 
-    ids = sorted(scene.materials)
-    table = np.zeros((max(ids) + 2, 3), np.float32)   # row 0: nothing seen (seg −1)
-    vessel = np.zeros_like(table)
-    for body in ids:
-        color, optics = scene.materials[body]
-        table[body + 1] = np.asarray(color) / 255.0
-        vessel[body + 1] = np.asarray(optics.texture.vessel_color) / 255.0
-    index = seg + 1
-    rho = table[index, sites]
+    table, vessel = _tables(scene)
+    flat = seg * 3
+    flat += sites                                      # table row 0 is nothing seen (seg −1)
+    flat += 3
+    rho = np.take(table, flat)
     if not texture:
         return rho
-    charts = _charts(scene)
-    for body, levels in charts.items():
+    oTc = np.linalg.inv(cTo)
+    R, t = oTc[:3, :3], oTc[:3, 3]
+    xu = (np.arange(camera.width) - camera.cx) / camera.fx
+    yv = (np.arange(camera.height) - camera.cy) / camera.fy
+    for body, levels in _charts(scene).items():
         mine = seg == body
         if not mine.any():
             continue
-        footprint = float(np.median(Z[mine])) / min(camera.fx, camera.fy)
+        sample = mine[::4, ::4]
+        Zs = Z[::4, ::4][sample] if sample.any() else Z[mine]
+        footprint = float(np.median(Zs)) / min(camera.fx, camera.fy)
         level = int(np.clip(np.round(np.log2(max(footprint / PITCH, 1.0))), 0, len(levels) - 1))
-        oTc = np.linalg.inv(cTo)
-        R, t = oTc[:3, :3].astype(np.float32), oTc[:3, 3].astype(np.float32)
-        from .optics import pixel_rays
-
-        x, y = pixel_rays(camera)
-        s = np.float32(1.0 / (PITCH * 2 ** level))
-        mx = (Z * (R[0, 0] * x + R[0, 1] * y + R[0, 2]) + t[0]) * s   # X_o, Y_o of the seen point, in texels
-        my = (Z * (R[1, 0] * x + R[1, 1] * y + R[1, 2]) + t[1]) * s
-        TV = cv2.remap(levels[level], mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        T, V = TV[..., 0], TV[..., 1]
-        textured = rho * T * (1 - V) + vessel[index, sites] * V
-        rho = np.where(mine, textured, rho)
+        k = 1.0 / (PITCH * 2 ** level)
+        maps = []
+        for row in (0, 1):                                # X_o, Y_o of the seen point P = Z (x, y, 1), in texels
+            m = np.add.outer(k * (R[row, 1] * yv + R[row, 2]), k * R[row, 0] * xu).astype(np.float32)
+            m *= Z
+            size = levels[level].shape[1 - row]
+            # Shifted by whole periods to start in the chart; remap wraps the rest.
+            m += np.float32(k * t[row] - size * np.floor((float(m[::8, ::8].min()) + k * t[row]) / size))
+            maps.append(m)
+        T, V = cv2.split(cv2.remap(levels[level], maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP))
+        T *= rho                                          # ρ T (1 − V) + ρ_v V = ρ T + V (ρ_v − ρ T)
+        V *= np.take(vessel, flat) - T
+        T += V
+        np.copyto(rho, T, where=mine)
     return rho
+
+
+def _tables(scene):
+    """Each body's colour and vessel colour (0 … 1) as flat float32 tables indexed by 3 (seg + 1) + channel."""
+    tables = scene.cache.get("albedo")
+    if tables is None:
+        ids = sorted(scene.materials)
+        table = np.zeros((max(ids) + 2, 3), np.float32)
+        vessel = np.zeros_like(table)
+        for body in ids:
+            color, optics = scene.materials[body]
+            table[body + 1] = np.asarray(color) / 255.0
+            vessel[body + 1] = np.asarray(optics.texture.vessel_color) / 255.0
+        tables = scene.cache["albedo"] = table.ravel(), vessel.ravel()
+    return tables
