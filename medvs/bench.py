@@ -17,8 +17,10 @@ arm_ibvs_step_ms
 ibvs4_ideal_occlusion_step_us
     The same with the default occlusion check (pybullet ray batch).
 endoscope_render_step_ms
-    One iteration with a rendered 320×240 image (pybullet TinyRenderer) and
-    OpenCV blob extraction.
+    One iteration with a rendered 320×240 image, lit (:data:`LIT_BENCH`): pybullet TinyRenderer's
+    colour, depth and body id, the tip light's shading (normals from depth, 1/r², Lambert,
+    Blinn–Phong) on 2×2 blocks, the pad's texture, the Bayer sensor with noise and auto-exposure,
+    demosaic, then OpenCV blob extraction (:func:`endoscope_render_step_time`).
 us2d_slice_ms
     One 256×256 B-mode slice (0.2 mm pixels, 3.5 MHz linear probe) with coherent speckle
     from the abdomen phantom (20,500 faces): plane cuts, label map, tissue-fixed scatterers,
@@ -113,11 +115,19 @@ QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yam
 LAPAROSCOPE_RCM = QUICKSTART.with_name("laparoscope_rcm.yaml")
 
 
-def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False):
-    """The benchmark scenario: 4-point IBVS on the planar target at 30 Hz."""
+#: The lit image of ``endoscope_render_step_ms``: the default tip light, 20 times brighter (a laparoscope's
+#: light source, for the 0.3 m working distance), texture, noise and auto-exposure on.
+LIT_BENCH = {"model": "lit", "lights": [{"intensity": 20.0}]}
+
+
+def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False, appearance=None):
+    """The benchmark scenario: 4-point IBVS on the planar target at 30 Hz (``appearance``: the image's)."""
     from .scenario.load import validate_scenario
 
-    return validate_scenario(bench_mapping(mode, duration, check_occlusion), "<bench>")
+    mapping = bench_mapping(mode, duration, check_occlusion)
+    if appearance is not None:
+        mapping["device"]["appearance"] = appearance
+    return validate_scenario(mapping, "<bench>")
 
 
 def bench_file(folder, mode="ideal", duration=20.0) -> Path:
@@ -315,6 +325,11 @@ def _step_time(scn, repeat, images=()):
         if log.status not in ("completed", "converged"):
             raise RuntimeError(f"benchmark run ended {log.status}: {log.status_detail}")
     return statistics.median(times)
+
+
+def endoscope_render_step_time(repeat=5) -> float:
+    """Median time (s) of one closed-loop step of the 4-point IBVS with the lit 320×240 image (:data:`LIT_BENCH`)."""
+    return _step_time(bench_scenario("image", duration=3.0, appearance=LIT_BENCH), repeat)
 
 
 def us2d_slice_time(repeat=5, frames=20):
@@ -666,8 +681,7 @@ def run_benchmarks(repeat=5) -> dict:
         "ibvs4_ideal_occlusion_step_us": round(
             _step_time(bench_scenario(check_occlusion=True), repeat) * 1e6, 1),
         "arm_ibvs_step_ms": round(_step_time(arm_scenario(), repeat) * 1e3, 2),
-        "endoscope_render_step_ms": round(
-            _step_time(bench_scenario("image", duration=3.0), repeat) * 1e3, 2),
+        "endoscope_render_step_ms": round(endoscope_render_step_time(repeat) * 1e3, 2),
         "us2d_slice_ms": round(us2d_slice_time(repeat) * 1e3, 2),
         "us2d_step_ms": round(_step_time(us2d_scenario(), repeat, images=("bmode",)) * 1e3, 2),
         "us3d_volume_ms": round(us3d_volume_time(96) * 1e3, 1),
