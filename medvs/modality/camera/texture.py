@@ -98,13 +98,27 @@ def chart(texture, seed):
     return levels
 
 
+#: Charts made in this process, by (texture JSON, seed): every run of a study builds its scene anew.
+_MADE = {}
+#: Most charts kept (≈ 11 MB each).
+MAX_CHARTS = 16
+
+
 def _charts(scene):
     """The scene's charts, body id → pyramid, made on first use (textured bodies only)."""
     charts = scene.cache.get("texture")
     if charts is None:
-        charts = scene.cache["texture"] = {body: chart(optics.texture, body)
-                                           for body, (_, optics) in scene.materials.items()
-                                           if optics.texture.kind != "none"}
+        charts = {}
+        for body, (_, optics) in scene.materials.items():
+            if optics.texture.kind == "none":
+                continue
+            key = (optics.texture.model_dump_json(), body)
+            if key not in _MADE:
+                if len(_MADE) >= MAX_CHARTS:
+                    _MADE.pop(next(iter(_MADE)))
+                _MADE[key] = chart(optics.texture, body)
+            charts[body] = _MADE[key]
+        scene.cache["texture"] = charts
     return charts
 
 
@@ -164,9 +178,9 @@ def albedo(scene, Z, seg, camera, cTo, sites, texture=True):
         for row in (0, 1):                                # X_o, Y_o of the seen point P = Z (x, y, 1), in texels
             m = np.add.outer(k * (R[row, 1] * yv + R[row, 2]), k * R[row, 0] * xu).astype(np.float32)
             m *= Z
-            size = levels[level].shape[1 - row]
-            # Shifted by whole periods to start in the chart; remap wraps the rest.
-            m += np.float32(k * t[row] - size * np.floor((float(m[::8, ::8].min()) + k * t[row]) / size))
+            m += np.float32(k * t[row])
+            size = np.float32(levels[level].shape[1 - row])
+            m -= np.floor(m * (1 / size)) * size          # into the chart: remap's fast path, 3× the wrap's
             maps.append(m)
         T, V = cv2.split(cv2.remap(levels[level], maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP))
         T *= rho                                          # ρ T (1 − V) + ρ_v V = ρ T + V (ρ_v − ρ T)
