@@ -116,9 +116,8 @@ LAPAROSCOPE_RCM = QUICKSTART.with_name("laparoscope_rcm.yaml")
 
 
 #: The lit image of ``endoscope_render_step_ms``: the default tip light, 20 times brighter (a laparoscope's
-#: light source, for the 0.3 m working distance), texture, noise and auto-exposure on, starting from the
-#: exposure it converges to (a camera switched on before the servo starts).
-LIT_BENCH = {"model": "lit", "lights": [{"intensity": 20.0}], "exposure_ms": 30.0}
+#: light source, for the 0.3 m working distance), texture, noise and auto-exposure on.
+LIT_BENCH = {"model": "lit", "lights": [{"intensity": 20.0}]}
 
 
 def bench_scenario(mode="ideal", duration=20.0, check_occlusion=False, appearance=None):

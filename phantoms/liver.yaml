@@ -7,7 +7,8 @@ description: >
 meshes:
   - name: liver
     file: liver.stl
-    tissue: {name: liver, stiffness: 800.0, color: [150, 60, 50]}
+    tissue: {name: liver, stiffness: 800.0, color: [150, 60, 50],
+             optics: {roughness: 0.08, texture: {kind: parenchyma, scale_mm: 2.5, contrast: 0.3}}}
 markers:
   points:
     # Surface heights from make_liver.py, raised 0.3 mm so the discs sit on the tissue.

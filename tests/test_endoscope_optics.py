@@ -208,7 +208,8 @@ def test_photon_transfer_line():
 @pytest.mark.parametrize("gamma", [0.5, 1.0])
 def test_auto_exposure_converges_by_its_law(gamma):
     """On a static unsaturated scene D̄ ∝ t: log(D̄_k/D*) = (1 − γ)^k log(D̄_0/D*), D̄ to its quantisation."""
-    app = lit(auto_exposure={"gamma": gamma, "target": 0.4}, exposure_ms=1.0, vignetting={"natural": False})
+    app = lit(auto_exposure={"gamma": gamma, "target": 0.4, "settled_start": False}, exposure_ms=1.0,
+              vignetting={"natural": False})
     sensor = Sensor(app, CAM, seed=0)
     L = np.full((240, 320), 40.0, np.float32)
     per_ms = app.sensor.gain * app.sensor.responsivity * 40.0          # DN above b per ms of exposure
@@ -221,6 +222,13 @@ def test_auto_exposure_converges_by_its_law(gamma):
     err = np.log(D / D_star)
     for k in range(6):   # D̄_k is a mean of rounded DN: ±0.5 DN
         assert err[k + 1] == pytest.approx((1 - gamma) * err[k], abs=gamma * 0.5 / D[k] + 1e-9)
+
+
+def test_the_first_frame_is_exposed_as_if_auto_exposure_had_settled():
+    app = lit(auto_exposure=True, exposure_ms=0.1, vignetting={"natural": False})
+    sensor = Sensor(app, CAM, seed=0)
+    img = sensor.capture(np.full((240, 320), 40.0, np.float32), 0.0)
+    assert img.mean() - app.sensor.offset_dn == pytest.approx(0.4 * (255 - app.sensor.offset_dn), abs=1.0)
 
 
 def test_background_is_dark_and_the_lit_tissue_bright():

@@ -29,6 +29,8 @@ __all__ = ["SensorParams", "AutoExposure", "Vignetting", "Sensor", "bayer_sites"
 
 #: Largest 8-bit value.
 DN_MAX = 255
+#: Dead-beat auto-exposure steps that settle the first frame (saturated pixels make one step fall short).
+SETTLE_ITERATIONS = 4
 
 
 class SensorParams(StrictModel):
@@ -58,6 +60,9 @@ class AutoExposure(StrictModel):
     max_exposure_ms: float = Field(33.0, gt=0.0, le=1000.0, description="longest exposure (ms), ≤ 1000")
     max_gain: float = Field(8.0, ge=1.0, le=64.0, description="largest analog gain G once the exposure is "
                                                               "at its longest, 1 … 64")
+    settled_start: bool = Field(True, description="the first frame is exposed as if the loop had converged "
+                                                  "on it (the camera was on before the run); false: it starts "
+                                                  "at exposure_ms")
 
     @model_validator(mode="before")
     @classmethod
@@ -144,6 +149,7 @@ class Sensor:
         self.V = _vignetting(camera, appearance.vignetting)
         self.sites = bayer_sites(camera.height, camera.width)
         self._noise = np.empty(self.V.shape, np.float32)
+        self._started = False
 
     def expose(self, radiance, t, shift=None):
         """Digital numbers before quantisation, float32 (h, w), of the per-site ``radiance`` at time ``t`` (s).
@@ -168,11 +174,26 @@ class Sensor:
         """The demosaiced RGB image (h, w, 3) uint8; updates the auto-exposure for the next frame."""
         import cv2
 
+        if self.ae.enabled and self.ae.settled_start and not self._started:
+            self._settle(radiance)
+        self._started = True
         raw = np.clip(np.rint(self.expose(radiance, t, shift)), 0, DN_MAX).astype(np.uint8)
         if self.ae.enabled:
             self._auto_expose(raw)
         # OpenCV names a mosaic by its second row's first two sites: our RGGB is its "BG".
         return cv2.cvtColor(raw, cv2.COLOR_BayerBG2RGB)
+
+    def _settle(self, radiance):
+        """Iterate the dead-beat law (γ = 1) on this frame's expected image: where the loop would settle."""
+        noise, gamma = self.params.noise, self.ae.gamma
+        self.params = self.params.model_copy(update={"noise": False})
+        self.ae = self.ae.model_copy(update={"gamma": 1.0})
+        try:
+            for _ in range(SETTLE_ITERATIONS):
+                self._auto_expose(np.clip(np.rint(self.expose(radiance, 0.0)), 0, DN_MAX).astype(np.uint8))
+        finally:
+            self.params = self.params.model_copy(update={"noise": noise})
+            self.ae = self.ae.model_copy(update={"gamma": gamma})
 
     def _auto_expose(self, raw):
         h, w = raw.shape
