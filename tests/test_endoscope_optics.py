@@ -286,3 +286,23 @@ def test_appearance_is_validated_with_the_field_path():
         medvs.load(bench_mapping("image"), set={"device.appearance.sensor.read_noise_e": -1})
     assert medvs.load(bench_mapping("image"), set={"device.appearance.auto_exposure": False}) \
         .model.device.appearance.auto_exposure.enabled is False
+
+
+def test_a_distorted_lens_sees_the_lit_scene_where_it_sees_the_flat_one():
+    """Shaded on the pinhole canvas, then remapped through the lens: the pad, its dots and the dark
+    surround fall on the flat (exact) image's pixels."""
+    import cv2
+
+    from medvs.modality.camera.render import render
+    from medvs.phantom import load_phantom
+
+    cam = CameraModel(300, 300, 160, 120, 320, 240, (-0.3, 0.05, 0.0, 0.0, 0.0))
+    scene = PhantomScene(load_phantom("planar_4dots"))
+    cTo = T_from_pose([0, 0, 0.3], [np.pi, 0.3, 0])
+    flat = render(scene, cam, cTo)
+    img = LitView(Appearance(model="lit", lights=[{"intensity": 20.0}]), cam, seed=0)(scene, cTo, 0.0).mean(-1)
+    pad = (flat != 255).any(-1)
+    dots = cv2.inRange(flat, (10, 10, 10), (30, 30, 30)) > 0
+    bright = np.median(img[eroded(pad & ~dots, 3)])
+    assert np.median(img[eroded(~pad, 3)]) < 0.1 * bright
+    assert np.median(img[eroded(dots, 2)]) < 0.3 * bright

@@ -196,11 +196,12 @@ class Endoscope(Modality):
     def frame_bytes(self, video: bool = False) -> int:
         """Memory one acquisition (and its drawing for a video) holds: ≈ 60 B a rendered pixel, twice
         that again for a distorted lens's remap tables, ≈ 12 B a drawn pixel (measured); a lit image adds
-        its float32 shading maps, ≈ 100 B a pixel (three times that on a distorted lens's canvas)."""
+        its float32 shading, texture and sensor maps, ≈ 60 B a pixel, ≈ 120 B on a distorted lens's larger
+        canvas (tracemalloc's peak over one acquisition: 52 and 91 B)."""
         px = self.camera.width * self.camera.height
         if self.params.mode == "image":
             distorted = any(self.params.distortion)
-            lit = 0 if self.params.appearance.model == "flat" else 100 * (3 if distorted else 1)
+            lit = 0 if self.params.appearance.model == "flat" else (120 if distorted else 60)
             return px * (60 + (120 if distorted else 0) + lit)
         return px * 12 if video else 0
 
