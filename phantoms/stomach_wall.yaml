@@ -22,3 +22,7 @@ markers:
       vertices_mm: [[-5, -2.5, 0], [-2, -4.5, 0], [2.5, -4, 0], [5.5, -1, 0], [4, 3, 0],
                     [1, 5, 0], [-3, 4, 0], [-4.5, 1.5, 0]]
       color: [125, 30, 40]
+      # Lit image: wet and textured like the mucosa around it, redder and more vascular.
+      optics: {specular: 0.02, roughness: 0.06,
+               texture: {kind: mucosa, scale_mm: 1.0, contrast: 0.3, vessel_density: 3.0,
+                         vessel_color: [90, 15, 25]}}

@@ -246,7 +246,8 @@ def _half(b):
     """Depth, body id and pinhole camera of the 2×2 blocks of the render ``b``: the shading's grid.
 
     A block's ``W = 1/Z`` is the mean of its four (exact on a plane, where W is affine in the pixel), at
-    the block's centre; a block that sees nothing in any of its pixels counts as seeing nothing.
+    the block's centre; a block whose pixels do not all see the same body (an outline: a silhouette, a
+    marker's 0.3 mm step) counts as seeing nothing, and takes its neighbours' shading (:func:`_upsample`).
     """
     import cv2
 
@@ -255,18 +256,22 @@ def _half(b):
     W = cv2.resize(np.float32(1.0) / b.Z[:h, :w], (w // 2, h // 2), interpolation=cv2.INTER_AREA)
     seg = b.seg[:h, :w]
     corners = seg[0::2, 0::2], seg[0::2, 1::2], seg[1::2, 0::2], seg[1::2, 1::2]
-    segh = np.where(np.minimum(np.minimum(corners[0], corners[1]), np.minimum(corners[2], corners[3])) < 0,
-                    -1, corners[0])
+    mixed = (corners[0] != corners[1]) | (corners[0] != corners[2]) | (corners[0] != corners[3])
+    segh = np.where(mixed, -1, corners[0])
     half = CameraModel(c.fx / 2, c.fy / 2, (c.cx - 0.5) / 2, (c.cy - 0.5) / 2, w // 2, h // 2)
     return np.float32(1.0) / W, segh, half
 
 
 def _upsample(a, seg, canvas):
     """A map of :func:`_half`'s blocks back on the ``canvas`` pixels (bilinear: block centres are at the
-    pixels' 2i + ½), blocks that see nothing first filled from their neighbours so that outlines get no rim."""
+    pixels' 2i + ½), blocks that see nothing first given the mean of their neighbours that do, so that
+    outlines get no rim."""
     import cv2
 
-    np.copyto(a, cv2.dilate(a, np.ones((3, 3), np.uint8)), where=seg < 0)
+    seen = (seg >= 0).astype(np.float32)
+    total = cv2.blur(a, (3, 3))        # a is 0 where nothing is seen
+    count = cv2.blur(seen, (3, 3))
+    np.copyto(a, total / np.maximum(count, np.float32(1e-6)), where=seg < 0)
     h, w = a.shape
     up = cv2.resize(a, (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR)
     if up.shape != (canvas.height, canvas.width):   # an odd side: repeat the last row or column

@@ -39,11 +39,11 @@ def _band_noise(rng, n, period_px, slope):
 
 
 def _vessels(rng, n, count, width_px, step_px):
-    """Periodic vessel mask (0 … 1): ``count`` smooth random walks of random width and depth (a deeper vessel
-    shows fainter), each with a few thinner branches, drawn wrapped onto an n×n chart."""
+    """Periodic vessel mask (0 … 1): ``count`` smooth random walks of random width, each with a few thinner
+    branches, drawn wrapped onto an n×n chart; half of them lie deeper: fainter and more blurred."""
     import cv2
 
-    canvas = np.zeros((n, n), np.uint8)
+    deep, superficial = np.zeros((n, n), np.uint8), np.zeros((n, n), np.uint8)
 
     def walk(start, heading, steps, width, shade):
         heading = heading + np.cumsum(rng.normal(0, 0.25, steps))
@@ -54,14 +54,20 @@ def _vessels(rng, n, count, width_px, step_px):
                 cv2.polylines(canvas, [poly], False, shade, max(1, int(round(width))), cv2.LINE_AA, shift=4)
         return pts, heading
 
-    for _ in range(count):
-        width, shade = rng.uniform(0.4, 1.5) * width_px, int(rng.uniform(90, 255))
+    for k in range(count):
+        canvas = deep if k % 2 else superficial
+        width, shade = rng.uniform(0.4, 1.5) * width_px * (2 if canvas is deep else 1), int(rng.uniform(120, 255))
         pts, heading = walk(rng.uniform(0, n, 2), rng.uniform(0, 2 * np.pi), int(rng.integers(20, 60)), width, shade)
-        for i in rng.integers(0, len(pts), 3):
-            walk(pts[i], heading[i] + rng.choice([-1, 1]) * rng.uniform(0.5, 1.2), int(rng.integers(5, 20)),
-                 0.5 * width, int(0.8 * shade))
-    wrapped = cv2.copyMakeBorder(canvas.astype(np.float32) / 255.0, 4, 4, 4, 4, cv2.BORDER_WRAP)
-    return cv2.GaussianBlur(wrapped, (0, 0), 1.0)[4:-4, 4:-4]   # GaussianBlur has no wrapping border
+        for i in rng.integers(0, len(pts), 4):
+            walk(pts[i], heading[i] + rng.choice([-1, 1]) * rng.uniform(0.5, 1.2), int(rng.integers(5, 25)),
+                 0.5 * width, shade)
+
+    def blurred(canvas, sigma):   # GaussianBlur has no wrapping border: pad by a period's edge first
+        pad = int(3 * sigma) + 1
+        wrapped = cv2.copyMakeBorder(canvas.astype(np.float32) / 255.0, pad, pad, pad, pad, cv2.BORDER_WRAP)
+        return cv2.GaussianBlur(wrapped, (0, 0), sigma)[pad:-pad, pad:-pad]
+
+    return np.maximum(blurred(superficial, 0.8), 0.6 * blurred(deep, 4.0))
 
 
 def chart(texture, seed):
