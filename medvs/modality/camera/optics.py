@@ -37,6 +37,8 @@ __all__ = ["TipLight", "Shading", "normals_from_depth", "shade", "pixel_rays", "
 
 #: Steepest incidence (deg) at which neighbouring pixels still count as one surface (the edge rule).
 EDGE_INCIDENCE_DEG = 80.0
+#: Closest a surface point counts as being to a light (m): a light placed on the tissue stays finite.
+MIN_RANGE = 1e-4
 
 
 class TipLight(StrictModel):
@@ -229,7 +231,7 @@ def shade(Z, seg, camera, lights, F0, m):
             r2, n_l, n_h, cos_psi = P2, n_v, n_v, Z / norm_P
         else:
             L_P = Z * (L[0] * x + L[1] * y + L[2])          # L·P
-            r2 = P2 - 2 * L_P + np.float32(L @ L)
+            r2 = np.maximum(P2 - 2 * L_P + np.float32(L @ L), np.float32(MIN_RANGE ** 2))
             r = np.sqrt(r2)
             n_l = np.maximum((np.float32(1.0) - (A * L[0] + B * L[1] + C * L[2])) / (norm_N * r), 0.0)
             l_v = (P2 - L_P) / (r * norm_P)

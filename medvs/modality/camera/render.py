@@ -235,7 +235,7 @@ class Appearance(StrictModel):
 def _material_maps(scene, seg):
     """F0 and the Blinn–Phong exponent of every pixel's body, float32 maps (0 where nothing is seen)."""
     ids = sorted(scene.materials)
-    F0, m = np.zeros(max(ids) + 2, np.float32), np.zeros(max(ids) + 2, np.float32)
+    F0, m = np.zeros(max(ids, default=-1) + 2, np.float32), np.zeros(max(ids, default=-1) + 2, np.float32)
     for body in ids:
         optics = scene.materials[body][1]
         F0[body + 1], m[body + 1] = optics.specular, blinn_phong_exponent(optics.roughness)

@@ -201,7 +201,7 @@ def _tables(scene):
     tables = scene.cache.get("albedo")
     if tables is None:
         ids = sorted(scene.materials)
-        table = np.zeros((max(ids) + 2, 3), np.float32)
+        table = np.zeros((max(ids, default=-1) + 2, 3), np.float32)
         vessel = np.zeros_like(table)
         for body in ids:
             color, optics = scene.materials[body]
