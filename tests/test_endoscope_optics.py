@@ -162,12 +162,11 @@ def test_texture_is_fixed_in_the_tissue():
     import cv2
 
     scene = wall(optics={"texture": {"kind": "mucosa"}})
-    red = np.zeros((240, 320), np.uint8)
     cTo1 = FACING
     tip_moved = T_from_pose([0.005, 0, 0], [0, np.radians(10), 0]) @ cTo1     # the tip moves
     phantom_moved = cTo1 @ T_from_pose([0.004, -0.003, 0.001], [0, 0, np.radians(8)])   # the tissue moves
     b1 = render_buffers(scene, CAM, cTo1)
-    rho1 = albedo(scene, b1.Z, b1.seg, CAM, cTo1, red)
+    rho1 = albedo(scene, b1.Z, b1.seg, CAM, cTo1, channel=0)
     x, y = pixel_rays(CAM)
     P1 = np.stack([b1.Z * x, b1.Z * y, b1.Z], -1).reshape(-1, 3)
 
@@ -177,7 +176,7 @@ def test_texture_is_fixed_in_the_tissue():
 
     def warped(cTo2, believed):
         b2 = render_buffers(scene, CAM, cTo2)
-        rho2 = albedo(scene, b2.Z, b2.seg, CAM, cTo2, red)
+        rho2 = albedo(scene, b2.Z, b2.seg, CAM, cTo2, channel=0)
         X_o = (P1 - cTo1[:3, 3]) @ cTo1[:3, :3]              # oTc1 P1
         uv = CAM.project(X_o @ believed[:3, :3].T + believed[:3, 3]).reshape(240, 320, 2).astype(np.float32)
         return cv2.remap(rho2, uv[..., 0], uv[..., 1], cv2.INTER_LINEAR)[88:152, 128:192], rho2

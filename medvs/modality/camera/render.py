@@ -320,20 +320,20 @@ class LitView:
         diffuse, specular = (_upsample(a, segh, b.camera) for a in (s.diffuse, s.specular))
         lens = lens_of(self.camera)
 
-        def channel(sites):
+        def colour(channel):
             from .texture import albedo
 
-            rho = albedo(scene, b.Z, b.seg, b.camera, cTo, sites, self.appearance.texture)
+            rho = albedo(scene, b.Z, b.seg, b.camera, cTo, channel, self.appearance.texture)
             rho *= diffuse
             rho += specular
             return rho
 
         if lens.maps is None:
-            return channel(self.sensor.sites), b
+            return colour(None), b      # the Bayer mosaic directly
         # A distorted lens: shade the three colours on the pinhole canvas, remap, then take the mosaic.
         import cv2
 
-        rgb = lens.apply_linear(cv2.merge([channel(np.full(b.Z.shape, c, np.uint8)) for c in range(3)]))
+        rgb = lens.apply_linear(cv2.merge([colour(c) for c in range(3)]))
         return np.take_along_axis(rgb, self.sensor.sites[..., None], 2)[..., 0], b
 
     def __call__(self, scene, cTo, t):

@@ -104,32 +104,52 @@ def chart(texture, seed):
     return levels
 
 
-#: Charts made in this process, by (texture JSON, seed): every run of a study builds its scene anew.
+def _colour_levels(levels, color, vessel_color):
+    """Each level's albedo in R, G and B: ``colour · T (1 − V) + vessel_color · V``, three (s, s) float32 arrays."""
+    out = []
+    for TV in levels:
+        T, V = TV[..., 0], TV[..., 1]
+        out.append([np.ascontiguousarray((c / 255.0 * T * (1 - V) + cv / 255.0 * V).astype(np.float32))
+                    for c, cv in zip(color, vessel_color)])
+    return out
+
+
+#: Albedo charts made in this process, by (colour, texture JSON, body): every run of a study builds its
+#: scene anew.
 _MADE = {}
-#: Most charts kept (≈ 11 MB each).
-MAX_CHARTS = 16
+#: Most charts kept (≈ 17 MB each).
+MAX_CHARTS = 12
 
 
 def _charts(scene):
-    """The scene's charts, body id → pyramid, made on first use (textured bodies only)."""
+    """The scene's albedo charts, body id → pyramid of (R, G, B) levels, made on first use (textured bodies)."""
     charts = scene.cache.get("texture")
     if charts is None:
         charts = {}
-        for body, (_, optics) in scene.materials.items():
+        for body, (color, optics) in scene.materials.items():
             if optics.texture.kind == "none":
                 continue
-            key = (optics.texture.model_dump_json(), body)
+            key = (tuple(color), optics.texture.model_dump_json(), body)
             if key not in _MADE:
                 if len(_MADE) >= MAX_CHARTS:
                     _MADE.pop(next(iter(_MADE)))
-                _MADE[key] = chart(optics.texture, body)
+                _MADE[key] = _colour_levels(chart(optics.texture, body), color, optics.texture.vessel_color)
             charts[body] = _MADE[key]
         scene.cache["texture"] = charts
     return charts
 
 
-def albedo(scene, Z, seg, camera, cTo, sites, texture=True):
-    """Diffuse albedo (0 … 1) of every pixel in its colour channel ``sites`` (0 R, 1 G, 2 B), float32 (h, w).
+def _sites(shape, channel):
+    """The pixels that record each colour: list of (channel, (row slice, column slice)) — an RGGB Bayer
+    mosaic when ``channel`` is None, else that channel at every pixel."""
+    if channel is not None:
+        return [(channel, (slice(None), slice(None)))]
+    even, odd = slice(0, None, 2), slice(1, None, 2)
+    return [(0, (even, even)), (1, (even, odd)), (1, (odd, even)), (2, (odd, odd))]
+
+
+def albedo(scene, Z, seg, camera, cTo, channel=None, texture=True):
+    """Diffuse albedo (0 … 1) of every pixel in the colour it records, float32 (h, w).
 
     Parameters
     ----------
@@ -139,8 +159,9 @@ def albedo(scene, Z, seg, camera, cTo, sites, texture=True):
         Depth (m) and body id of each pixel on the pinhole ``camera``.
     cTo : ndarray, shape (4, 4)
         Pose of the phantom frame in the camera frame (the texture's frame).
-    sites : ndarray, shape (h, w), uint8
-        Which colour each pixel records (a Bayer mosaic, or one channel everywhere).
+    channel : int or None
+        None: each pixel's colour in the RGGB Bayer mosaic (:func:`~medvs.modality.camera.sensor.bayer_sites`);
+        0, 1 or 2: red, green or blue at every pixel.
     texture : bool
         False: each body's flat colour.
 
@@ -154,16 +175,18 @@ def albedo(scene, Z, seg, camera, cTo, sites, texture=True):
     >>> scene, cam = PhantomScene(load_phantom("stomach_wall")), CameraModel(300, 300, 160, 120, 320, 240)
     >>> cTo = T_from_pose([0, 0, 0.04], [np.pi, 0, 0])
     >>> b = render_buffers(scene, cam, cTo)
-    >>> red = albedo(scene, b.Z, b.seg, cam, cTo, np.zeros((240, 320), np.uint8))
+    >>> red = albedo(scene, b.Z, b.seg, cam, cTo, channel=0)
     >>> round(float(np.median(red[b.seg == 2])), 1), round(215 / 255, 1)   # mottled around the mucosa's red
     (0.8, 0.8)
     """
     import cv2
 
-    table, vessel = _tables(scene)
+    from .sensor import bayer_sites
+
+    table = _table(scene)
     flat = seg * 3
-    flat += sites                                      # table row 0 is nothing seen (seg −1)
-    flat += 3
+    flat += 3                                          # table row 0 is nothing seen (seg −1)
+    flat += bayer_sites(*seg.shape) if channel is None else channel
     rho = np.take(table, flat)
     if not texture:
         return rho
@@ -180,32 +203,29 @@ def albedo(scene, Z, seg, camera, cTo, sites, texture=True):
         footprint = float(np.median(Zs)) / min(camera.fx, camera.fy)
         level = int(np.clip(np.round(np.log2(max(footprint / PITCH, 1.0))), 0, len(levels) - 1))
         k = 1.0 / (PITCH * 2 ** level)
+        size = np.float32(len(levels[level][0]))        # square charts
         maps = []
-        for row in (0, 1):                                # X_o, Y_o of the seen point P = Z (x, y, 1), in texels
-            m = np.add.outer(k * (R[row, 1] * yv + R[row, 2]), k * R[row, 0] * xu).astype(np.float32)
+        for axis in (0, 1):                             # X_o, Y_o of the seen point P = Z (x, y, 1), in texels
+            m = np.add.outer(k * (R[axis, 1] * yv + R[axis, 2]), k * R[axis, 0] * xu).astype(np.float32)
             m *= Z
-            m += np.float32(k * t[row])
-            size = np.float32(levels[level].shape[1 - row])
-            m -= np.floor(m * (1 / size)) * size          # into the chart: remap's fast path, 3× the wrap's
+            m += np.float32(k * t[axis])
+            m -= np.floor(m * (1 / size)) * size        # into the chart: remap's fast path, 3× the wrap's
             maps.append(m)
-        T, V = cv2.split(cv2.remap(levels[level], maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP))
-        T *= rho                                          # ρ T (1 − V) + ρ_v V = ρ T + V (ρ_v − ρ T)
-        V *= np.take(vessel, flat) - T
-        T += V
-        np.copyto(rho, T, where=mine)
+        textured = np.empty_like(rho)
+        for c, sites in _sites(seg.shape, channel):    # each colour's chart at the pixels recording it
+            mx, my = (np.ascontiguousarray(m[sites]) for m in maps)
+            textured[sites] = cv2.remap(levels[level][c], mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        np.copyto(rho, textured, where=mine)
     return rho
 
 
-def _tables(scene):
-    """Each body's colour and vessel colour (0 … 1) as flat float32 tables indexed by 3 (seg + 1) + channel."""
-    tables = scene.cache.get("albedo")
-    if tables is None:
+def _table(scene):
+    """Each body's colour (0 … 1) as a flat float32 table indexed by 3 (seg + 1) + channel."""
+    table = scene.cache.get("albedo")
+    if table is None:
         ids = sorted(scene.materials)
-        table = np.zeros((max(ids, default=-1) + 2, 3), np.float32)
-        vessel = np.zeros_like(table)
+        rows = np.zeros((max(ids, default=-1) + 2, 3), np.float32)
         for body in ids:
-            color, optics = scene.materials[body]
-            table[body + 1] = np.asarray(color) / 255.0
-            vessel[body + 1] = np.asarray(optics.texture.vessel_color) / 255.0
-        tables = scene.cache["albedo"] = table.ravel(), vessel.ravel()
-    return tables
+            rows[body + 1] = np.asarray(scene.materials[body][0]) / 255.0
+        table = scene.cache["albedo"] = rows.ravel()
+    return table
