@@ -273,6 +273,16 @@ def test_motion_blur_follows_the_image_motion_of_the_centre():
     b = render_buffers(scene, CAM, moved)
     shift = view._image_motion(b, moved, 1 / 30)
     assert shift == pytest.approx([-300 * 0.060 * 0.020 / 0.04, 0.0], abs=0.05)   # v = 60 mm/s, τ = 20 ms
+    from medvs.modality.camera.sensor import _line_kernel
+
+    for shift in ([9.0, 0.0], [6.0, -8.0]):   # a uniform smear of length ℓ, bilinear: variance ℓ²/12 + 1/6
+        k = _line_kernel(np.array(shift))
+        c = np.arange(len(k)) - len(k) // 2
+        mean = np.array([(k.sum(0) * c).sum(), (k.sum(1) * c).sum()])
+        along = np.array(shift) / np.hypot(*shift)
+        var = (k * ((c[None, :] * along[0] + c[:, None] * along[1]) ** 2)).sum()
+        assert k.sum() == pytest.approx(1.0) and np.allclose(mean, 0, atol=1e-6)
+        assert var == pytest.approx(np.hypot(*shift) ** 2 / 12 + 1 / 6, rel=0.02)
 
 
 def test_appearance_is_validated_with_the_field_path():

@@ -107,13 +107,18 @@ def _vignetting(camera, params):
 
 
 def _line_kernel(shift):
-    """Normalised kernel averaging along the image motion ``shift`` (px, (2,)) during the exposure."""
-    import cv2
-
-    half = int(np.ceil(np.abs(shift).max() / 2))
+    """Normalised kernel of a uniform smear along the image motion ``shift`` (px, (2,)) during the exposure:
+    the segment sampled 8 times a pixel, each sample splatted bilinearly (variance ℓ²/12 + 1/6 along it)."""
+    half = int(np.ceil(np.abs(shift).max() / 2)) + 1
     k = np.zeros((2 * half + 1, 2 * half + 1), np.float32)
-    a, b = (half - shift / 2) * 16, (half + shift / 2) * 16
-    cv2.line(k, tuple(int(round(c)) for c in a), tuple(int(round(c)) for c in b), 1.0, 1, cv2.LINE_AA, shift=4)
+    n = int(np.ceil(8 * np.hypot(*shift))) + 1
+    p = half + (np.arange(n)[:, None] + 0.5) / n * shift - shift / 2      # (u, v) of the samples
+    i0 = np.floor(p).astype(int)
+    f = p - i0
+    for du in (0, 1):
+        for dv in (0, 1):
+            w = (f[:, 0] if du else 1 - f[:, 0]) * (f[:, 1] if dv else 1 - f[:, 1])
+            np.add.at(k, (i0[:, 1] + dv, i0[:, 0] + du), w)
     return k / k.sum()
 
 
@@ -162,7 +167,10 @@ class Sensor:
         lam = radiance * self.V
         lam *= np.float32(p.responsivity * self.exposure_ms)
         if shift is not None and np.abs(shift).max() >= 1.0:
-            lam = cv2.filter2D(lam, -1, _line_kernel(np.asarray(shift, float)), borderType=cv2.BORDER_REPLICATE)
+            shift = np.asarray(shift, float)
+            longest = max(lam.shape)          # a longer smear is a uniform image anyway: bound the kernel
+            shift = shift * min(1.0, longest / np.hypot(*shift))
+            lam = cv2.filter2D(lam, -1, _line_kernel(shift), borderType=cv2.BORDER_REPLICATE)
         if p.noise:
             cv2.setRNGSeed(int(np.random.SeedSequence([self.seed, int(round(t * 1e6))]).generate_state(1)[0] >> 1))
             cv2.randn(self._noise, 0.0, 1.0)
