@@ -98,18 +98,16 @@ def _edge_pixels(Z, seg, tol):
 def _one_sided(d, W, Z, seg, tol, v, u, axis):
     """Redo ``d`` = ∂W along ``axis`` (1: u, 0: v) at the pixels ``(v, u)``: central where both neighbours
     are the same surface (same body, depth within ``tol``), else one-sided, else 0."""
-    n = W.shape[axis]
-    i = u if axis == 1 else v
-    lo, hi = np.maximum(i - 1, 0), np.minimum(i + 1, n - 1)
-
-    def nb(a, k):
-        return a[v, k] if axis == 1 else a[k, u]
-
-    Wc, Zc, sc, tc = W[v, u], Z[v, u], seg[v, u], tol[v, u]
-    ok_l = (i > 0) & (nb(seg, lo) == sc) & (np.abs(nb(Z, lo) - Zc) < tc)
-    ok_r = (i < n - 1) & (nb(seg, hi) == sc) & (np.abs(nb(Z, hi) - Zc) < tc)
-    Wl, Wr = nb(W, lo), nb(W, hi)
-    d[v, u] = np.where(ok_l & ok_r, 0.5 * (Wr - Wl), np.where(ok_r, Wr - Wc, np.where(ok_l, Wc - Wl, 0.0)))
+    h, w = W.shape
+    i, n, step = (u, w, 1) if axis == 1 else (v, h, w)
+    at = v * w + u                                   # flat indices: one gather per array
+    lo, hi = at - step * (i > 0), at + step * (i < n - 1)
+    Wf, Zf, sf = W.ravel(), Z.ravel(), seg.ravel()
+    Wc, Zc, sc, tc = Wf[at], Zf[at], sf[at], tol.ravel()[at]
+    ok_l = (i > 0) & (sf[lo] == sc) & (np.abs(Zf[lo] - Zc) < tc)
+    ok_r = (i < n - 1) & (sf[hi] == sc) & (np.abs(Zf[hi] - Zc) < tc)
+    Wl, Wr = Wf[lo], Wf[hi]
+    d.ravel()[at] = np.where(ok_l & ok_r, 0.5 * (Wr - Wl), np.where(ok_r, Wr - Wc, np.where(ok_l, Wc - Wl, 0.0)))
 
 
 def normals_from_depth(Z, seg, camera):
