@@ -277,9 +277,8 @@ def _upsample(a, seg, canvas):
     outlines get no rim."""
     import cv2
 
-    seen = (seg >= 0).astype(np.float32)
     total = cv2.blur(a, (3, 3))        # a is 0 where nothing is seen
-    count = cv2.blur(seen, (3, 3))
+    count = cv2.blur((seg >= 0).astype(np.float32), (3, 3))
     np.copyto(a, total / np.maximum(count, np.float32(1e-6)), where=seg < 0)
     h, w = a.shape
     up = cv2.resize(a, (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR)
