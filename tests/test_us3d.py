@@ -59,35 +59,43 @@ def test_same_scatterers_as_the_2d_probe(lesion):
 
 @pytest.mark.parametrize("rot", [[np.pi / 2, 0, 0], [1.2, 0.4, -0.3], [0.3, 2.0, 0.9]])
 def test_the_volume_adds_the_scatterers_of_cell_hash(lesion, rot):
-    """The 3D probe's scatterers, cell by cell those of cell_hash (the 2D probe's, above), each added at its
-    nearest voxel: against every cell of the lattice around the box, positions in float32 as the 2D probe's."""
+    """The 3D probe's scatterers, cell by cell those of cell_hash (the 2D probe's, above), each added
+    trilinearly to the eight voxels around it (issue 19: sub-voxel splatting), with the label of its nearest
+    voxel: against every cell of the lattice around the box, summed by numpy in float64."""
     ph, _ = lesion
     m = Us3d(Us3dParams(width=0.012, depth=0.008, elevation=0.005, voxel_size=VOX), ph, None).model
     cTo = T_from_pose([0.001, -0.002, 0.0005], rot)
     lab, _ = m.labels(cTo)
-    acc = np.zeros(int(np.prod(m.padded)), np.complex128)
-    m._scatterers(cTo, lab, acc)
     R, t, h, (nz, ny, nx) = cTo[:3, :3], cTo[:3, 3], m.tissue.cell, m.shape
-    box = np.array([[-m.cu, 0, -m.cw], [nx - 1 - m.cu, ny - 1, nz - 1 - m.cw]]) * VOX
+    pad = 2
+    iq = np.zeros((nz, ny + 2 * pad, nx, 2), np.float32)
+    m._scatterers(cTo, lab, iq, pad)
+    got = iq[:, pad:pad + ny, :, 0] + 1j * iq[:, pad:pad + ny, :, 1]
+    box = np.array([[-m.cu - 1, -1, -m.cw - 1], [nx - m.cu, ny, nz - m.cw]]) * VOX
     co = (np.array([[x, y, z] for x in box[:, 0] for y in box[:, 1] for z in box[:, 2]]) - t) @ R
     I = np.stack(np.meshgrid(*(np.arange(np.floor(lo / h) - 2, np.ceil(hi / h) + 3)
                                for lo, hi in zip(co.min(0), co.max(0))), indexing="ij")).reshape(3, -1)
     I = I.astype(np.int32)
     bits = cell_hash(I[0], I[1], I[2], m.tissue.seed32)
-    jit = [((bits >> np.uint32(8 * j)) & np.uint32(255)).astype(np.float32) / np.float32(256) for j in range(3)]
-    P = np.stack([(jit[j] + I[j].astype(np.float32) + np.float32(1 / 512)) * np.float32(h) for j in range(3)])
-    g = (R / VOX).astype(np.float32) @ P + (t / VOX + [m.cu, 0.0, m.cw] + 0.5).astype(np.float32)[:, None]
-    u, v, w = np.floor(g).astype(np.int64)
-    ok = (u >= 0) & (u < nx) & (v >= 0) & (v < ny) & (w >= 0) & (w < nz)
+    P = np.stack([(I[j] + (((bits >> np.uint32(8 * j)) & np.uint32(255)) + 0.5) / 256) * h for j in range(3)])
+    g = (R @ P + t[:, None]) / VOX + np.array([m.cu, 0.0, m.cw])[:, None]
+    n = np.array([nx, ny, nz])[:, None]
+    ok = np.all((g > -1) & (g < n), axis=0)
     assert ok.sum() > 3000
-    amp = (bits >> np.uint32(24)).astype(np.float32) * np.float32(2 * np.sqrt(3.0) / 255)
-    amp -= np.float32(np.sqrt(3.0))
-    amp = amp[ok] * m.echo32[lab[w[ok], v[ok], u[ok]]]
-    ph_ = (g[1][ok] - np.float32(0.5)) * np.float32(VOX * m.k2)
-    k = ((w[ok] + 1) * (ny + 2) + v[ok] + 1) * (nx + 2) + u[ok] + 1
-    ref = np.bincount(k, (np.cos(ph_) * amp).astype(np.float32), len(acc)) \
-        - 1j * np.bincount(k, (np.sin(ph_) * amp).astype(np.float32), len(acc))
-    assert np.allclose(acc, ref, rtol=1e-12, atol=0)
+    g, bits = g[:, ok], bits[ok]
+    u, v, w = (np.clip(np.floor(g[k] + 0.5), 0, n[k] - 1).astype(np.int64) for k in range(3))
+    amp = ((bits >> np.uint32(24)) * (2 * np.sqrt(3.0) / 255) - np.sqrt(3.0)) * m.tissue.echo[lab[w, v, u]]
+    a = amp * np.exp(-1j * m.k2 * g[1] * VOX)
+    ref = np.zeros((nz, ny, nx), complex)
+    i0 = np.floor(g).astype(np.int64)
+    for d in np.ndindex(2, 2, 2):
+        j = i0 + np.array(d)[:, None]
+        wt = np.prod(1 - np.abs(g - j), axis=0)
+        inb = np.all((j >= 0) & (j < n), axis=0)
+        np.add.at(ref, (j[2, inb], j[1, inb], j[0, inb]), wt[inb] * a[inb])
+    # float32 sums of ~ 10 terms of |a| ≤ √3 (rounding ~ 1e-6); nearest-voxel binning is off by ~ 1.
+    assert np.abs(got - ref).max() < 1e-5 * np.sqrt(3.0)
+    assert np.abs(ref).max() > 1.0
 
 
 def test_labels_match_the_2d_fill(lesion):
@@ -157,7 +165,10 @@ def test_target_interaction_fd(lesion, source):
     f = probe._frame(T_from_pose([0.002, -0.002, 0.001], [1.5, 0.05, 0.1]), 0.0, 0.002)
     s, data = feat.measure(f)
     L = feat.interaction(data)
-    Ln = numeric_L(feat, f, [0.001] * 3 + [0.03] * 3)
+    # The image's region changes its shape through the speckle as the probe turns (the speckle decorrelates
+    # over a few hundredths of a radian at the lesion's 20 mm): its rotation differences over 0.06 rad
+    # average that noise (the truncation error, ~ h²|p|/6 ≈ 1e-5 m, is far below the tolerance).
+    Ln = numeric_L(feat, f, [0.001] * 3 + [0.03 if source == "labels" else 0.06] * 3)
     # Translations: −1 on the diagonal; a centroid of ~3000 voxels moves by the step within a few
     # hundredths of a voxel, so 0.1 catches a sign or a factor; rotations: |[p]×| ≈ 0.02 m, and a
     # sign error is 2·|[p]×|. A thresholded region's shape also changes as the PSF turns with the
@@ -241,3 +252,67 @@ def test_intensity_interaction_fd_translations(lesion):
         r = np.corrcoef(L[:, k], Ln[:, k])[0, 1]
         gain = (L[:, k] @ Ln[:, k]) / (L[:, k] @ L[:, k])
         assert r > 0.9 and 0.8 < gain < 1.2, (k, r, gain)
+
+
+@pytest.fixture(scope="module")
+def gel_volumes():
+    """Envelope volumes of plain gel (24³ voxels of 0.5 mm, above the lesion) with the probe moved by d voxels
+    along x, y and z (the phantom's pose in the probe frame moved by −d): {(axis, d): volume}."""
+    ph = load_phantom("lesion_gel")
+    probe = Us3d(Us3dParams(width=0.012, depth=0.012, elevation=0.012, voxel_size=VOX), ph, None)
+    out = {}
+    for k in range(3):
+        for d in (0.0, 0.05, 0.1, 0.25, 0.5):
+            out[k, d] = probe._frame(T_from_pose(-np.eye(3)[k] * d * VOX, [0, 0, 0]) @ ON_SKIN, 0.0, 0.002).image("envelope")
+    return out
+
+
+def _rho(a, b):
+    """Pearson correlation of two volumes' interiors (3 voxels off each face: what moves in from outside)."""
+    c = (slice(3, -3),) * 3
+    return float(np.corrcoef(a[c].ravel(), b[c].ravel())[0, 1])
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_a_quarter_voxel_move_keeps_the_volume_correlated_and_the_change_is_smooth(gel_volumes, axis):
+    """Issue 19, sub-voxel splatting: volumes 0.25 voxel apart correlate > 0.9 along x, y and z. A continuous
+    splat moves every scatterer's contribution smoothly: 1 − ρ(d) ∝ d² for small d. Nearest-voxel binning
+    makes a share d of the scatterers jump a voxel: 1 − ρ ∝ d, the exponent 1, which this fit rejects.
+    The closed form for a Gaussian PSF of σ (voxels) after a linear splat: the intensity correlation
+    exp(−d²/(2 σ_eff²)), σ_eff² = σ² + 1/6 (σ ≥ 0.6 axially, 1.57 laterally, 1.70 in elevation at the
+    defaults): ≥ 0.94 at 0.25 voxel."""
+    ds = np.array([0.05, 0.1, 0.25, 0.5])
+    one_minus = np.array([1.0 - _rho(gel_volumes[axis, 0.0], gel_volumes[axis, d]) for d in ds])
+    assert 1.0 - one_minus[2] > 0.9, one_minus
+    slope = np.polyfit(np.log(ds), np.log(one_minus), 1)[0]
+    assert abs(slope - 2.0) < 0.3, (slope, one_minus)
+
+
+def test_the_volume_of_the_same_pose_is_the_same_after_another_pose(lesion):
+    """The accumulator is kept across volumes: nothing of the last volume stays in the next one."""
+    ph, _ = lesion
+    probe = Us3d(Us3dParams(width=0.01, depth=0.01, elevation=0.01, voxel_size=VOX), ph, None)
+    a = probe._frame(ON_SKIN, 0.0, 0.002).image("envelope")
+    probe._frame(T_from_pose([-0.0013, -0.0002, 0.0007], [0, 0, 0]) @ ON_SKIN, 0.0, 0.002).image("envelope")
+    b = probe._frame(ON_SKIN, 0.0, 0.002).image("envelope")
+    assert np.array_equal(a, b)
+
+
+def test_the_lesion_centroid_in_the_image_follows_the_probe_continuously():
+    """Issue 19: with sub-voxel splatting the B-mode (and the thresholded region) changes continuously with
+    the pose. The probe swept 2 voxels along x in 40 steps of 0.05 voxel (1 mm voxels, the coarse case): the
+    centroid of the lesion found in the image moves by −1 × the probe's motion (a linear fit within 2 %;
+    nearest-voxel binning gave −0.94 here), and no step is voxel-sized: within 0.3 voxel of the mean step.
+    The region is thresholded, so its rim's voxels flip in and out one by one as the grey levels drift
+    (each ~ 0.003 voxel of centroid for ~ 3000 voxels): steps scatter by a tenth or two of a voxel."""
+    ph = load_phantom("lesion_gel")
+    vox = 0.001
+    probe = Us3d(Us3dParams(width=0.04, depth=0.04, elevation=0.04, voxel_size=vox), ph, None)
+    feat = Us3dTargetFeature(Us3dTargetFeature.Params(marker="lesion", source="image"), ph)
+    cTo = T_from_pose([0.002, -0.002, 0.001], [1.5, 0.05, 0.1])
+    d = np.arange(41) * 0.05 * vox
+    x = np.array([feat.measure(probe._frame(T_from_pose([-di, 0, 0], [0, 0, 0]) @ cTo, 0.0, 0.002))[0][0] for di in d])
+    slope = np.polyfit(d, x, 1)[0]
+    assert slope == pytest.approx(-1.0, abs=0.02)
+    steps = np.diff(x) / vox
+    assert np.abs(steps - steps.mean()).max() < 0.3, steps

@@ -55,8 +55,6 @@ MIN_CELL = 3.0e-4
 #: Specular echo of a boundary of reflection coefficient 1 at normal incidence, relative to
 #: the RMS speckle of a tissue of echogenicity 1 (an R = 0.05 capsule stands ≈ 13 dB out).
 SPECULAR_GAIN = 90.0
-#: Sources splatted per np.add.at call: their weights (16 B each) stay in the L2 cache.
-SPLAT_CHUNK = 16384
 #: dB → nepers for amplitudes.
 _DB_NP = np.log(10.0) / 20.0
 #: Multipliers of the cell hash, one per phantom axis, and the salt of a scatterer's presence draw.
@@ -167,21 +165,25 @@ def axial_sigma(f0_mhz: float, bandwidth: float) -> float:
 
 
 def log_compress(env: np.ndarray, ref: float, dynamic_range_db: float) -> np.ndarray:
-    """Log compression of an envelope to uint8: 0 dB at ``ref`` sits 20 dB under white.
+    """Log compression of an envelope (float32, any shape) to uint8: 0 dB at ``ref`` sits 20 dB under white.
+
+    ``u8 = round(255/DR · (20 log10(env/ref) + DR − 20))`` clipped to 0 … 255, in three OpenCV passes.
 
     Examples
     --------
     >>> log_compress(np.array([1.0, 10.0, 1e-9], np.float32), 1.0, 60.0).tolist()
     [170, 255, 0]
     """
-    lg = np.maximum(env, np.float32(1e-30))
-    lg *= np.float32(1.0 / ref)
-    np.log(lg, out=lg)
-    # 20 log10(e / ref) = lg · 20 / ln 10; white at +20 dB, black at 20 − DR dB.
-    lg *= np.float32(255.0 / dynamic_range_db * 20.0 / np.log(10.0))
-    lg += np.float32(255.0 * (dynamic_range_db - 20.0) / dynamic_range_db)
-    np.clip(lg, 0.0, 255.0, out=lg)
-    return np.rint(lg, out=lg).astype(np.uint8)
+    import cv2
+
+    # 20 log10(e / ref) = ln(e) · 20/ln 10 − 20 log10(ref); white at +20 dB, black at 20 − DR dB.
+    gain = 255.0 / dynamic_range_db * 20.0 / np.log(10.0)
+    black = 255.0 * (dynamic_range_db - 20.0) / dynamic_range_db
+    flat = np.ascontiguousarray(env, np.float32).reshape(-1, env.shape[-1] if env.ndim else 1)
+    # Floored at the black level first, so that convertScaleAbs's |·| never folds a negative value up.
+    lg = cv2.max(flat, float(ref * np.exp(-black / gain)))
+    cv2.log(lg, dst=lg)
+    return cv2.convertScaleAbs(lg, alpha=gain, beta=black - gain * np.log(ref)).reshape(np.shape(env))
 
 
 def _aligned(shape, dtype=np.float32, align=64):
@@ -244,8 +246,6 @@ class SpeckleModel:
         tt = self.tissue = TissueTables([t for _, t in meshes], p.f0_mhz, seed)
         self.seed, self.echo, self.cell, self.keep, self.sparse, self.keep32, self.impedance = \
             tt.seed32, tt.echo, tt.cell, tt.keep, tt.sparse, tt.keep32, tt.impedance
-        self.echo_lut = np.zeros(256, np.float32)              # label → echogenicity, for cv2.LUT
-        self.echo_lut[:len(self.echo)] = self.echo
         f0 = p.f0_mhz * 1e6
         lam = SPEED_OF_SOUND / f0
         self.k2 = 4.0 * np.pi / lam                                # round-trip wavenumber 2k
@@ -291,10 +291,8 @@ class SpeckleModel:
         # same pose must give the same image bit for bit whatever device instance made it.
         self._iq = _aligned((ns, nl, 2))
         self._acc = np.zeros(ns * nl, np.complex128)
-        self._wn = np.empty(SPLAT_CHUNK, np.complex128)
         self._loss = np.empty((ns, nl), np.float32)
         self._loss_rows = list(self._loss)
-        self._amp = np.empty(0, np.complex64)
 
     # -- geometry ---------------------------------------------------------------------------
     def _fan_maps(self):
@@ -336,13 +334,12 @@ class SpeckleModel:
         return label_map(self.shape, cuts, self.pixel, self.cu)
 
     # -- scatterers ---------------------------------------------------------------------------
-    def scatterers(self, cTo):
-        """The scatterers near the plane: probe-frame x, y, z (float32, n each), 32 hash bits and a mask.
+    def _columns(self, cTo):
+        """The lattice columns near the plane: (m, 2) cell indices along phantom axes a, b, the first cell
+        ``k0`` and the count ``cnt`` along axis c (the one most normal to the plane), and ``(a, b, c)``.
 
-        Bits 0–23 of the hash are the jitter of the scatterer in its cell (8 bits per phantom axis),
-        bits 24–31 its amplitude. ``inside`` (bool) marks those within the slab; the rectangle the
-        lattice columns are taken from is a few pixels wider than the scan grid, whose bounds
-        :meth:`synth` tests. The others are kept and weighted 0 (no compaction, no copies).
+        The rectangle the columns are taken from is a few pixels wider than the scan grid; each column
+        spans the cells that may reach the slab ``|z| < reach``, which the kernels test per scatterer.
         """
         R, t = cTo[:3, :3], cTo[:3, 3]
         h = self.cell
@@ -359,61 +356,43 @@ class SpeckleModel:
         ib = np.arange(np.floor(co[:, b].min() / h), np.ceil(co[:, b].max() / h) + 1)
         # Where each lattice column (ia × ib, broadcast) meets the plane z = 0, and whether that is
         # near the image.
-        pa, pb = ia * h, ib * h
-        ma, mb = (pa + h / 2)[:, None], (pb + h / 2)[None, :]
+        ma, mb = (ia * h + h / 2)[:, None], (ib * h + h / 2)[None, :]
         pc = -(nrm[a] * ma + nrm[b] * mb + t[2]) / nrm[c]
         xc = ma * R[0, a] + mb * R[0, b] + pc * R[0, c] + t[0]
         yc = ma * R[1, a] + mb * R[1, b] + pc * R[1, c] + t[1]
         ok = (xc > x0 - 2 * h) & (xc < x1 + 2 * h) & (yc > y0 - 2 * h) & (yc < y1 + 2 * h)
-        ka, kb = np.nonzero(ok)
-        pa, pb, pc = pa[ka], pb[kb], pc[ok]
+        # The columns in the order of the image rows (the inner index the phantom axis nearest the
+        # lateral x): the splat then walks the accumulator row by row, as the cache prefetches it.
+        if abs(R[0, a]) > abs(R[0, b]):
+            kb, ka = np.nonzero(ok.T)
+            pc = pc.T[ok.T]
+        else:
+            ka, kb = np.nonzero(ok)
+            pc = pc[ok]
         half = (self.reach + h * (abs(nrm[a]) + abs(nrm[b]))) / abs(nrm[c])  # cells that may reach the slab
         k0 = np.floor((pc - half) / h)
         cnt = (np.floor((pc + half) / h) - k0 + 1).astype(np.int64)
-        # Cell index along each column (exact integers); column values are spread by np.repeat,
-        # which is faster than a gather.
-        Ki = np.arange(int(cnt.sum()), dtype=np.int32)
-        Ki += np.repeat((k0 - (np.cumsum(cnt) - cnt)).astype(np.int32), cnt)
-        K = Ki.astype(np.float32)
-        # The hash of cell (i0, i1, i2) of the phantom frame, whichever axis the columns run
-        # along (the multipliers and the jitter bits belong to the phantom's axes): the (a, b)
-        # part once per column.
-        P = HASH_PRIMES
-        with np.errstate(over="ignore"):
-            hcol = (ia.astype(np.int64).astype(np.uint32) * np.uint32(P[a]))[ka] \
-                ^ (ib.astype(np.int64).astype(np.uint32) * np.uint32(P[b]))[kb] ^ np.uint32(self.seed)
-            x = Ki.view(np.uint32) * np.uint32(P[c])
-            x ^= np.repeat(hcol, cnt)
-        bits = _mix32(x)
-        f = np.float32(h / 256.0)
-        # The bytes as int32 (same values): numpy converts int32 to float32 faster than uint32.
-        jit = [((bits >> np.uint32(8 * i) if i else bits) & np.uint32(0xFF)).view(np.int32).astype(np.float32)
-               for i in range(3)]
-        ja, jb, jc = jit[a], jit[b], jit[c]
-        ja *= f
-        jb *= f
-        jc *= f
-        K *= np.float32(h)
-        K += np.float32(h / 512)
-        jc += K                                         # the c coordinate of the scatterer
-        ja += np.float32(h / 512)
-        jb += np.float32(h / 512)
-        out = []
-        tmp = K                                         # reused: K is not needed any more
-        for i in range(3):                              # probe coordinate i, column part + cell part
-            base = np.repeat((R[i, a] * pa + R[i, b] * pb + t[i]).astype(np.float32), cnt)
-            for Rk, j in ((R[i, a], ja), (R[i, b], jb), (R[i, c], jc)):
-                np.multiply(j, np.float32(Rk), out=tmp)
-                base += tmp
-            out.append(base)
-        X, Y, Z = out
-        inside = np.abs(Z, out=tmp) < self.reach
-        return X, Y, Z, bits, inside
+        cols = np.column_stack([ia[ka], ib[kb]]).astype(np.int64)
+        return cols, k0.astype(np.int64), cnt, np.array([a, b, c], np.int64)
+
+    def scatterers(self, cTo):
+        """The scatterers near the plane, in the order :meth:`synth` adds them: probe-frame x, y, z (m, n
+        each), their 32 hash bits (:func:`cell_hash`) and ``inside``, whether each lies within the slab.
+
+        Bits 0–23 of the hash are the jitter of the scatterer in its cell (8 bits per phantom axis),
+        bits 24–31 its amplitude.
+        """
+        from .kernels import lattice_points
+
+        P, bits = lattice_points(*self._columns(cTo), cTo[:3, :3], cTo[:3, 3], self.cell, np.uint64(self.seed))
+        return P[:, 0], P[:, 1], P[:, 2], bits, np.abs(P[:, 2]) < self.reach
 
     # -- the image ------------------------------------------------------------------------------
     def synth(self, cTo, cuts, labels_cart):
         """Envelope (H, W float32, linear, before log compression) and B-mode (uint8) at pose ``cTo``."""
         import cv2
+
+        from .kernels import add_bilinear, splat_2d
 
         ns, nl = self.n_samples, self.n_lines
         if self.convex:
@@ -421,65 +400,19 @@ class SpeckleModel:
                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         else:
             lab = labels_cart
-        X, Y, Z, hb, inside = self.scatterers(cTo)
-        col, row, r = self.to_scan(X, Y)
-        c0 = np.floor(col)
-        r0 = np.floor(row)
-        fc, fr = col, row                                   # in place: the fractions of a cell
-        fc -= c0
-        fr -= r0
-        # Outside: weight 0 at the nearest cell (adding ±0 changes no bin; spread out, they make
-        # no chain of additions to one bin as they would all at cell 0). Inside the grid: 0 ≤ col
-        # < nl − 1, i.e. floor(col) unchanged by the clip (a NaN compares unequal), and so for rows.
-        cc = np.clip(c0, 0, nl - 2)
-        inside &= cc == c0
-        c0 = cc
-        rc = np.clip(r0, 0, ns - 2)
-        inside &= rc == r0
-        r0 = rc
-        r0 *= nl
-        r0 += c0
-        base = r0.astype(np.intp)
-        w = (hb >> np.uint32(24)).view(np.int32).astype(np.float32)
-        w *= np.float32(2 * np.sqrt(3.0) / 255)
-        w -= np.float32(np.sqrt(3.0))                       # uniform amplitude, unit variance
-        w *= np.take(cv2.LUT(lab, self.echo_lut).reshape(-1), base)
-        w *= inside
-        Z *= Z
-        Z *= np.float32(-0.5 / self.sigma_e ** 2)
-        w *= np.exp(Z, out=Z)                               # the elevation profile
-        if self.sparse:                                     # tissues sparser than the lattice keep a share
-            w *= _mix32(hb ^ np.uint32(KEEP_SALT)) < np.take(self.keep32, np.take(lab.reshape(-1), base))
-        ph = r * np.float32(self.k2)
-        re = np.cos(ph)                                     # w · exp(−i ph), made contiguous and
-        re *= w                                             # interleaved once (strided passes are slow)
-        im = np.sin(ph, out=ph)
-        im *= w
-        np.negative(im, out=im)
-        if len(self._amp) < len(re):                       # kept across frames, with headroom
-            self._amp = np.empty(len(re) + len(re) // 4, np.complex64)
-        amp = self._amp[:len(re)]
-        cv2.merge([re.reshape(-1, 1), im.reshape(-1, 1)], dst=amp.view(np.float32).reshape(-1, 1, 2))
-        s_amp, s_base, s_corners = self._specular(cuts, lab)
-        # Bilinear splat of the complex amplitudes: np.add.at, corner after corner, into a complex128
-        # accumulator shifted by the corner's offset, in chunks whose weights stay in the cache. Each
-        # bin adds its sources in the same order as one bincount of the four corners of every
-        # scatterer, then of every specular source, would (the sum is rounded to float32 once, at
-        # the end); a real weight times a complex amplitude rounds each part once, as real products do.
+        # The scatterers, then the specular sources, added in order to a complex128 accumulator (one
+        # compiled loop: hash, position, weight, bilinear splat); rounded to float32 once, below.
         acc = self._acc
         acc.fill(0.0)
-        b11 = fc * fr
-        b01 = fc - b11
-        b10 = np.subtract(fr, b11, out=fr)                  # in place: fr and fc are not needed after
-        b00 = np.subtract(1, fc, out=fc)
-        b00 -= b10
-        wn = self._wn
-        for idx, corners, a in ((base, (b00, b01, b10, b11), amp), (s_base, s_corners, s_amp)):
-            for off, b in zip((0, 1, nl, nl + 1), corners):
-                for i in range(0, len(idx), SPLAT_CHUNK):
-                    j = min(i + SPLAT_CHUNK, len(idx))
-                    np.multiply(b[i:j], a[i:j], out=wn[:j - i])
-                    np.add.at(acc[off:], idx[i:j], wn[:j - i])
+        accf = acc.view(np.float64)
+        p = self.p
+        grid = np.array([float(self.convex), 1.0 / self.pixel, self.cu, 1.0 / self.dr, p.radius if self.convex else 0.0,
+                         p.fov / 2 if self.convex else 0.0, 1.0 / self.dtheta if self.convex else 0.0])
+        splat_2d(accf, *self._columns(cTo), cTo[:3, :3], cTo[:3, 3], self.cell, np.uint64(self.seed), grid,
+                 np.ascontiguousarray(lab), self.echo, self.keep32, self.sparse, self.reach,
+                 -0.5 / self.sigma_e ** 2, self.k2)
+        s_amp, s_base, s_corners = self._specular(cuts, lab)
+        add_bilinear(accf, nl, s_base, *s_corners, s_amp)
         iq = self._iq
         iq.view(np.complex64)[..., 0] = acc.reshape(ns, nl)
         iq = cv2.sepFilter2D(iq, -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)

@@ -16,17 +16,19 @@ log compression.
    on the (x, z) grid of the columns, its crossing depth toggles the parity of
    the voxels under it (even-odd, as the 2D scanline fill); meshes are painted
    in file order.
-2. **Scatterers** of the lattice cells inside the box (columns of cells along
-   the phantom axis nearest the probe's x, clipped to the box), each added to
-   its nearest voxel as ``a · E(label) · exp(−2ik y)``: the phase keeps the
-   sub-voxel depth.
+2. **Scatterers** of the lattice cells in and around the box (columns of cells
+   along the phantom axis nearest the probe's x, clipped to the box grown by a
+   voxel), each added as ``a · E(label) · exp(−2ik y)`` trilinearly to the
+   eight voxels around it (sub-voxel: the volume changes continuously with the
+   pose), by a compiled kernel (:mod:`medvs.modality.ultrasound.kernels`).
 3. **Specular echoes** where a scan line crosses a mesh surface:
    ``R = |Z₂ − Z₁|/(Z₂ + Z₁)`` times cos² of the incidence (|n_y|²), one source
-   per column and crossing, as the 2D probe's line sources add up at normal
-   incidence.
-4. **PSF** separable: axial Gaussian envelope (bandwidth), lateral Gaussian of
-   FWHM λ·F#, elevation Gaussian of FWHM ``elevation_fwhm`` (``cv2.sepFilter2D``
-   on the slices, then along z).
+   per column and crossing at its depth (linearly between two voxels), as the
+   2D probe's line sources add up at normal incidence.
+4. **PSF** separable: axial Gaussian envelope (bandwidth; σ at least
+   ``AXIAL_SIGMA_MIN_VOX`` = 0.6 voxel: the voxel bounds the axial resolution),
+   lateral Gaussian of FWHM λ·F#, elevation Gaussian of FWHM ``elevation_fwhm``
+   (``cv2.sepFilter2D`` on the slices, then along z).
 5. **Along each scan line** the round-trip attenuation and the boundary losses
    ``1 − R²`` (a needle or a bone shadows what lies under it), TGC, envelope,
    log compression.
@@ -53,9 +55,12 @@ MAX_SIDE_VOX = 256
 MAX_VOXELS = 160 ** 3
 #: Each slice of a view is enlarged by a whole factor until its volume's longest axis is this long (px).
 SLICE_MIN_SIDE = 256
-#: Scatterers per chunk of the position arithmetic: its float32 temporaries stay in the L2 cache, and
-#: 256 i + ½ (i < 2¹⁵ a scatterer's index in its chunk) is exact in float32.
+#: Scatterers per tile of neighbouring lattice columns: the voxels a tile adds to stay in the L2 cache.
 SCATTER_CHUNK = 32768
+#: Smallest axial σ of the PSF, in voxels: a narrower pulse is undersampled by the voxel grid (its
+#: speckle would change by more than 10 % in correlation for a quarter-voxel shift of the probe; at
+#: 0.6, with the linear splat, the correlation is exp(−0.25²/(2(0.6² + 1/6))) = 0.94).
+AXIAL_SIGMA_MIN_VOX = 0.6
 #: Off-grid shift of the scan-line positions (in voxels) in the triangle test: a line through a
 #: shared edge or vertex of an axis-aligned mesh would otherwise be counted by both triangles or by none.
 _LINE_JITTER = (1.234567e-6, 2.345678e-6)
@@ -101,8 +106,6 @@ class VolumeModel:
         (nz, ny, nx).
     cu, cw : float
         Column of x = 0 and slice of z = 0.
-    padded : (int, int, int)
-        (nz + 2, ny + 2, nx + 2): the volume and a voxel of pad a side, where the scatterers are added.
 
     Examples
     --------
@@ -142,15 +145,17 @@ class VolumeModel:
             self.pair_loss[:L * L] = -(self.att[:, None] - self.boundary_log).ravel()
         self.echo_lut = np.zeros(256, np.float32)               # label → echogenicity, for cv2.LUT
         self.echo_lut[:L] = self.echo32
-        self.padded = (nz + 2, ny + 2, nx + 2)                  # the volume and a voxel of pad a side
         lam = SPEED_OF_SOUND / (p.f0_mhz * 1e6)
-        self.k_ax = _gaussian_kernel(axial_sigma(p.f0_mhz, p.bandwidth) / vox)
+        # The voxel bounds the axial resolution (AXIAL_SIGMA_MIN_VOX).
+        self.k_ax = _gaussian_kernel(max(axial_sigma(p.f0_mhz, p.bandwidth) / vox, AXIAL_SIGMA_MIN_VOX))
         self.k_lat = _gaussian_kernel(lam * p.f_number / 2.3548 / vox)
         self.k_el = _gaussian_kernel(p.elevation_fwhm / 2.3548 / vox)
         # RMS envelope of echogenicity-1 tissue: (voxel / cell)³ unit-variance scatterers per voxel
-        # through the three kernels; the 0 dB of the log compression sits 20 dB under white.
-        self.ref = float(np.sqrt((vox / tt.cell) ** 3 * (self.k_ax ** 2).sum() * (self.k_lat ** 2).sum()
-                                 * (self.k_el ** 2).sum()))
+        # through the trilinear splat and the three kernels; the 0 dB of the log compression sits 20 dB
+        # under white.
+        self.ref = float(np.sqrt((vox / tt.cell) ** 3 * _splat_energy(self.k_ax) * _splat_energy(self.k_lat)
+                                 * _splat_energy(self.k_el)))
+        self._iq = None                                         # the IQ accumulator, made by the first volume
         y = np.arange(ny) * vox
         self.tgc = (np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * np.log(10.0) / 20.0 * y) if p.tgc
                     else np.ones(ny)).astype(np.float32)[None, :, None]
@@ -233,20 +238,16 @@ class VolumeModel:
         return out, hits
 
     # -- the volume --------------------------------------------------------------------------------
-    def _scatterers(self, cTo, lab, acc):
-        """Add the lattice scatterers near the box to ``acc`` (complex128, ``self.padded`` flat):
-        ``a · E(label) · exp(−2ik y)`` at each one's voxel in the volume padded by one voxel a side;
-        those outside the box are clipped into the pad, with weight 0."""
-        import cv2
-
-        from .speckle import HASH_PRIMES, KEEP_SALT, _mix32
-
+    def _columns(self, cTo):
+        """The lattice columns that meet the box grown by a voxel: (m, 2) cell indices along phantom axes
+        a, b, the first cell ``k0`` and the count ``cnt`` along axis c, and ``(a, b, c)``, in tiles of
+        neighbouring columns (what a tile adds to stays in the cache)."""
         R, t = cTo[:3, :3], cTo[:3, 3]
         h, vox = self.tissue.cell, self.voxel
         nz, ny, nx = self.shape
-        _, py, px = self.padded
-        lo = np.array([-(self.cu + 0.5) * vox, -0.5 * vox, -(self.cw + 0.5) * vox])
-        hi = np.array([(nx - 0.5 - self.cu) * vox, (ny - 0.5) * vox, (nz - 0.5 - self.cw) * vox])
+        # Every scatterer within a voxel of the box adds to it (:func:`~.kernels.splat_3d`).
+        lo = np.array([-(self.cu + 1) * vox, -vox, -(self.cw + 1) * vox])
+        hi = np.array([(nx - self.cu) * vox, ny * vox, (nz - self.cw) * vox])
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         co = (corners - t) @ R                                    # in the phantom frame
         cmin, cmax = np.floor(co.min(0) / h), np.ceil(co.max(0) / h)
@@ -273,102 +274,48 @@ class VolumeModel:
         ok = s1 > s0
         k0 = np.floor(s0[ok] / h)
         cnt = (np.floor(s1[ok] / h) - k0 + 1).astype(np.int64)
-        if not len(cnt):
-            return
-        # Chunks of T × T neighbouring columns (≤ SCATTER_CHUNK cells): what a chunk adds to stays in
-        # the cache even when the columns run obliquely through the voxels. i is a cell's index in its
-        # chunk, i0 that of its column's first cell.
-        T = max(1, int(np.sqrt(SCATTER_CHUNK / cnt.max())))
+        # Tiles of T × T neighbouring columns (≤ SCATTER_CHUNK cells): what a tile adds to stays in the
+        # cache even when the columns run obliquely through the voxels.
+        T = max(1, int(np.sqrt(SCATTER_CHUNK / max(1, cnt.max(initial=1)))))
         tile = ((A[ok] - cmin[a]) // T) * ((cmax[b] - cmin[b]) // T + 1) + (B[ok] - cmin[b]) // T
         order = np.argsort(tile, kind="stable")
-        A, B, k0, cnt, tile = A[ok][order], B[ok][order], k0[order], cnt[order], tile[order]
-        first = np.cumsum(cnt) - cnt
-        cut = np.r_[0, np.flatnonzero(np.diff(tile)) + 1, len(cnt)]
-        i0 = first - first[cut[:-1]].repeat(np.diff(cut))
-        big = int((first[cut[1:] - 1] + cnt[cut[1:] - 1] - first[cut[:-1]]).max())
+        cols = np.column_stack([A[ok][order], B[ok][order]]).astype(np.int64)
+        return cols, k0[order].astype(np.int64), cnt[order], np.array([a, b, c], np.int64)
+
+    def _scatterers(self, cTo, lab, iq, pad):
+        """Add the lattice scatterers in and around the box to ``iq`` (nz, ny + 2 pad, nx, 2) float32:
+        ``a · E(label) · exp(−2ik y)``, trilinearly at each one's sub-voxel position
+        (:func:`~medvs.modality.ultrasound.kernels.splat_3d`)."""
+        from .kernels import splat_3d
+
         tt = self.tissue
-        # The hash of cell (I_a, I_b, k0 + i − i0) is cell_hash's (XOR is associative): the (a, b)
-        # part once per column, and the c part as a column's base plus i·prime (mod 2³²).
-        with np.errstate(over="ignore"):
-            hcol = (_u32(A) * np.uint32(HASH_PRIMES[a])) ^ (_u32(B) * np.uint32(HASH_PRIMES[b])) \
-                ^ np.uint32(tt.seed32)
-            hbase = _u32(k0 - i0) * np.uint32(HASH_PRIMES[c])
-            hstep = np.arange(big, dtype=np.uint32) * np.uint32(HASH_PRIMES[c])
-        # The scatterer of cell I: (I + (byte + 0.5)/256)·h along each phantom axis (the 2D probe's), as
-        # (byte + 256 I + 0.5)·(h/256): every partial sum is exact in float32 (integers below 2²⁴, the
-        # ½ last), so the product is the 2D probe's float32. Then straight to voxel coordinates
-        # g = (R P + t)/voxel + (cu, 0, cw).
-        Ca = (256.0 * A + 0.5).astype(np.float32)
-        Cb = (256.0 * B + 0.5).astype(np.float32)
-        Cc = (256.0 * (k0 - i0)).astype(np.float32)
-        Ci = np.arange(big, dtype=np.float32) * np.float32(256) + np.float32(0.5)
-        hsc = np.float32(np.float32(h) / np.float32(256.0))
-        M = (R / vox).astype(np.float32)
-        off = (t / vox + np.array([self.cu, 0.0, self.cw]) + 0.5).astype(np.float32)   # + ½: floor = rint
-        # Clipped to the pad, a voxel coordinate gives its index in the padded volume exactly in float32.
-        clip_hi = np.array([[nx], [ny], [nz]], np.float32)
-        stride = np.array([[1.0, px, px * py]], np.float32)
-        corner = np.float32(1 + px + px * py)
-        labp = np.zeros(self.padded, np.uint8)
-        labp[1:-1, 1:-1, 1:-1] = lab
-        labp = labp.reshape(-1)
-        amp_scale, amp_off = np.float32(2 * np.sqrt(3.0) / 255), np.float32(np.sqrt(3.0))
-        ph_scale = np.float32(vox * self.k2)
-        x_buf = np.empty(big, np.dtype("<u4"))                  # little-endian: byte j is bits 8j … 8j + 7
-        tmp_u = np.empty(big, np.uint32)
-        P_buf, g_buf, by_buf = (np.empty(k * big, np.float32) for k in (3, 3, 4))
-        ik_buf, w_buf = np.empty(big, np.int64), np.empty(big, np.complex128)
-        lk_buf = np.empty(big, np.uint8)
-        for j0, j1 in zip(cut[:-1].tolist(), cut[1:].tolist()):
-            cs, nc = slice(j0, j1), cnt[j0:j1]
-            m = int(first[j1 - 1] + nc[-1] - first[j0])
-            x = x_buf[:m]
-            np.add(hbase[cs].repeat(nc), hstep[:m], out=x)
-            x ^= hcol[cs].repeat(nc)
-            _mix32(x, out=x, tmp=tmp_u[:m])
-            by = by_buf[:4 * m].reshape(m, 4)
-            by[...] = x.view(np.uint8).reshape(m, 4)             # the four bytes of the hash, as float32
-            P = P_buf[:3 * m].reshape(3, m)
-            for j, C in ((a, Ca), (b, Cb), (c, Cc)):
-                np.add(by[:, j], C[cs].repeat(nc), out=P[j])
-            P[c] += Ci[:m]
-            P *= hsc
-            g = np.matmul(M, P, out=g_buf[:3 * m].reshape(3, m))
-            g += off[:, None]
-            ph, amp, tmp = P                                     # P is spent: its memory for these
-            np.subtract(g[1], np.float32(0.5), out=ph)
-            ph *= ph_scale                                       # 2k y
-            np.floor(g, out=g)
-            np.clip(g, np.float32(-1), clip_hi, out=g)
-            ik, w = ik_buf[:m], w_buf[:m]
-            np.add(np.matmul(stride, g).reshape(m), corner, out=ik, casting="unsafe")
-            np.multiply(by[:, 3], amp_scale, out=amp)
-            amp -= amp_off                                       # uniform amplitude, unit variance
-            lk = np.take(labp, ik, out=lk_buf[:m])               # the labels (1 B a voxel: in the cache)
-            amp *= cv2.LUT(lk.reshape(1, m), self.echo_lut, dst=tmp.reshape(1, m)).reshape(m)
-            if tt.sparse:                                        # tissues sparser than the lattice keep a share
-                amp *= _mix32(x ^ np.uint32(KEEP_SALT)) < tt.keep32[lk]
-            np.multiply(np.cos(ph, out=tmp), amp, out=w.real, dtype=np.float32)
-            np.negative(amp, out=amp)                            # a · exp(−i ph)
-            np.multiply(np.sin(ph, out=tmp), amp, out=w.imag, dtype=np.float32)
-            # Chunk by chunk, in the cache. Float64 sums of float32 terms, exact unless they span over 2²⁸,
-            # so the order of the cells shows in no bit of the float32 image.
-            np.add.at(acc, ik, w)
+        splat_3d(iq, pad, *self._columns(cTo), cTo[:3, :3], cTo[:3, 3], tt.cell, np.uint64(tt.seed32), self.cu,
+                 self.cw, 1.0 / self.voxel, np.ascontiguousarray(lab), tt.echo, tt.keep32, tt.sparse, self.k2)
 
     def synth(self, cTo, lab, hits, extra=()):
         """Envelope (float32) and B-mode (uint8) volumes (nz, ny, nx) at pose ``cTo`` from its labels
         (and the ``extra`` instrument surfaces of :meth:`labels`)."""
         import cv2
 
-        from .speckle import SPECULAR_GAIN, log_compress
+        from .kernels import add_axial
+        from .speckle import SPECULAR_GAIN, _aligned, log_compress
 
         tt = self.tissue
         nz, ny, nx = self.shape
-        pz, py, px = self.padded
-        acc = np.zeros(pz * py * px, np.complex128)
-        self._scatterers(cTo, lab, acc)
-        # Specular sources where the scan lines cross a surface: R against the tissue on the outer side.
-        sp_idx, sp_amp, sp_y = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
+        # Lateral and axial: the slices stacked in one image, r zero rows (the axial border) around each;
+        # the scatterers and the specular sources are added straight into it (a buffer of the model).
+        r = len(self.k_ax) // 2
+        if self._iq is None:
+            self._iq = _aligned((nz, ny + 2 * r, nx, 2))
+        iq = self._iq
+        iq.fill(0.0)
+        self._scatterers(cTo, lab, iq, r)
+        # Specular sources where the scan lines cross a surface: R against the tissue on the outer side,
+        # after the scatterers, half a voxel above the crossing v (linearly between the two voxels around
+        # v − ½: it moves continuously with v). The loss of crossing the boundary applies to the envelope
+        # from voxel ceil(v) down; at v itself a share of the echo would be dimmed by its own boundary's
+        # 1 − R² (a steel wall's 0.12), and the echo would sit deeper the more of it is lost.
+        sp_u, sp_w, sp_v, sp_amp = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
         gain = SPECULAR_GAIN * self.ref / float(self.k_ax.max())
         for i, ((u, w, v, f), (V, F, N, T)) in enumerate(zip(hits, self._surfaces(cTo, extra))):
             inb = (v >= 0) & (v < ny - 1)
@@ -380,23 +327,13 @@ class VolumeModel:
             r_out = np.where(ny_c < 0, np.floor(v), np.ceil(v) + 1).clip(0, ny - 1).astype(np.int64)
             Zo = tt.impedance[lab[w, r_out, u]]
             Zi = tt.impedance[i + 1]
-            # The echo starts at the boundary: in the last voxel above it (ceil(v) − 1), before the
-            # loss of crossing it, which applies from voxel ceil(v) down.
-            sp_idx.append(((w + 1) * py + (np.ceil(v).astype(np.int64) - 1).clip(0, ny - 1) + 1) * px + u + 1)
+            sp_u.append(u)
+            sp_w.append(w)
+            sp_v.append(v)
             sp_amp.append(gain * np.abs(Zi - Zo) / (Zi + Zo) * ny_c * ny_c)
-            sp_y.append(v * self.voxel)
-        s_idx, s_amp, s_ph = (np.concatenate(q) for q in (sp_idx, sp_amp, sp_y))
-        s_ph *= self.k2
-        # The specular sources after the scatterers, into each bin.
-        sw = np.empty(len(s_idx), np.complex128)
-        sw.real, sw.imag = s_amp * np.cos(s_ph), -s_amp * np.sin(s_ph)
-        np.add.at(acc, s_idx, sw)
-        # Lateral and axial: the slices stacked in one image, r zero rows (the axial border) around each.
-        r = len(self.k_ax) // 2
-        iq = np.empty((nz, ny + 2 * r, nx, 2), np.float32)
-        iq[:, :r] = iq[:, r + ny:] = 0.0
-        iq[:, r:r + ny] = acc.view(np.float64).reshape(self.padded + (2,))[1:-1, 1:-1, 1:-1]
-        del acc
+        s_u, s_w, s_v, s_amp = (np.concatenate(q) for q in (sp_u, sp_w, sp_v, sp_amp))
+        s_ph = s_v * (self.voxel * self.k2)
+        add_axial(iq, r, s_u, s_w, s_v - 0.5, s_amp * np.exp(-1j * s_ph))
         iq = cv2.sepFilter2D(iq.reshape(-1, nx, 2), -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
         one = np.ones(1, np.float32)
         flat = iq.reshape(nz, -1, 2)                              # elevation: along the rows of this view
@@ -433,9 +370,18 @@ class VolumeModel:
         return np.exp(loss, out=loss)
 
 
-def _u32(v):
-    """Integers (any dtype) as uint32, modulo 2³²: the bits of cell_hash's int32 view."""
-    return v.astype(np.int64).astype(np.uint32)
+def _splat_energy(k):
+    """Mean over a uniform sub-voxel offset f of Σ_j ((1 − f) k_j + f k_{j−1})²: the energy of the kernel ``k``
+    after a linear splat, (2/3) Σ k² + (1/3) Σ k_j k_{j+1} (Σ k² for a kernel wide against a voxel, 2/3 for a
+    delta).
+
+    Examples
+    --------
+    >>> _splat_energy(np.array([1.0]))
+    0.6666666666666666
+    """
+    k = np.asarray(k, float)
+    return float(2.0 / 3.0 * (k * k).sum() + 1.0 / 3.0 * (k[1:] * k[:-1]).sum())
 
 
 def echo_radius(radius: float, voxel: float) -> float:
