@@ -16,8 +16,8 @@ al. 2009):
    A tissue of density ρ keeps a cell with probability ρ h³.
 3. **Coherent sum.** Each scatterer adds the complex amplitude
    ``a · E(label) · exp(−z²/2σe²) · exp(−2ik r)`` (r its depth along its scan
-   line, z its elevation) to the baseband IQ grid, splatted bilinearly (one
-   ``np.add.at`` per corner into a complex128 grid); boundaries add specular
+   line, z its elevation) to the baseband IQ grid, splatted bilinearly into a
+   complex128 grid by one compiled loop (:mod:`.kernels`); boundaries add specular
    echoes along the cut segments, ``R = (Z₂ − Z₁)/(Z₂ + Z₁)`` times
    ``|cos θ|²`` of the incidence angle. One
    2-channel ``cv2.sepFilter2D`` applies the PSF: axial Gaussian envelope of
