@@ -50,3 +50,29 @@ def test_the_2d_kernel_adds_what_numpy_adds_scatterer_by_scatterer(geometry):
         np.add.at(ref, (r0 + dr, c0 + dc), w * a)
     assert np.abs(acc - ref.ravel()).max() < 1e-12 * np.abs(ref).max()
     assert np.abs(ref).max() > 0.5
+
+
+_IMAGES = """
+import zlib, numpy as np
+from medvs.geometry import T_from_pose
+from medvs.modality.ultrasound.us2d import Us2d, Us2dParams
+from medvs.modality.ultrasound.us3d import Us3d, Us3dParams
+from medvs.phantom import load_phantom
+ph = load_phantom("lesion_gel")
+cTo = T_from_pose([0.0003, -0.002, 0.0001], [1.5, 0.05, 0.1])
+a = Us2d(Us2dParams(depth=0.01, width=0.01), ph, None).acquire(cTo, 0.0).image("envelope")
+b = Us3d(Us3dParams(width=0.008, depth=0.008, elevation=0.008), ph, None)._frame(cTo, 0.0, 0.002).image("envelope")
+print(zlib.crc32(a.tobytes()), zlib.crc32(b.tobytes()))
+"""
+
+
+def test_another_process_makes_the_same_images_bit_for_bit():
+    """The kernels' sums run in a fixed order, without threads or fast-math: a slice and a volume made in a
+    new process (which loads the compiled kernels from numba's cache) equal this process's, bit for bit."""
+    import subprocess
+    import sys
+
+    ns = {}
+    exec(compile(_IMAGES.replace("print(", "out = ("), "images", "exec"), ns)
+    other = subprocess.run([sys.executable, "-c", _IMAGES], capture_output=True, text=True, check=True)
+    assert other.stdout.split() == [str(v) for v in ns["out"]]
