@@ -24,9 +24,17 @@ def phantom():
     return load_phantom("gel_box")
 
 
+#: The exact-transport premise of these tests: a lateral PSF the same at every depth (an axial move
+#: would otherwise also change each scatterer's beam) and no wider than the 10 px kept from the
+#: edges (the side lobes reach past them), no electronic noise (it does not move with the tissue)
+#: and one ray per scan line (the apertures' rays reach beyond the image's lateral edges, where the
+#: image has no tissue to carry along).
+EXACT = {"focal_depth": None, "side_lobe_db": None, "noise_floor_db": None, "soft_shadows": False}
+
+
 @pytest.fixture(scope="module")
 def probe(phantom):
-    return Us2d(Us2dParams(depth=0.03, width=0.02), phantom, np.random.default_rng(0))
+    return Us2d(Us2dParams(depth=0.03, width=0.02, **EXACT), phantom, np.random.default_rng(0))
 
 
 def feature(phantom, **kw):
@@ -193,7 +201,7 @@ def test_desired_gradient_keeps_the_desired_interaction_and_costs_one_slice(phan
 
 
 def test_same_pose_same_features_from_another_probe(phantom, probe):
-    other = Us2d(Us2dParams(depth=0.03, width=0.02), phantom, np.random.default_rng(7))
+    other = Us2d(Us2dParams(depth=0.03, width=0.02, **EXACT), phantom, np.random.default_rng(7))
     f = feature(phantom)
     (s1, d1), (s2, d2) = f.measure(probe.acquire(PLAIN, 0.0)), f.measure(other.acquire(PLAIN, 0.0))
     assert np.array_equal(s1, s2) and np.array_equal(f.interaction(d1), f.interaction(d2))

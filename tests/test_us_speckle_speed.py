@@ -118,7 +118,9 @@ def model(tissues, boxes, **params):
 def test_the_transmission_is_the_attenuation_and_boundary_losses_down_each_scan_line():
     tissues = [Tissue(attenuation=0.5, impedance=1.5), Tissue(attenuation=2.0, impedance=1.7),
                Tissue(attenuation=0.1, impedance=3.0)]
-    m = model(tissues, [((0.01, 0.01, 0.01), (0, 0, k * 0.02)) for k in range(3)])
+    # One ray per scan line: the column law (the soft shadows average it over the apertures' rays,
+    # tests/test_us_artefacts.py).
+    m = model(tissues, [((0.01, 0.01, 0.01), (0, 0, k * 0.02)) for k in range(3)], soft_shadows=False)
     rng = np.random.default_rng(3)
     ns, nl = m.n_samples, m.n_lines
     # Runs of random tissues down each line (label 0 = the coupling water) with many boundaries.
@@ -157,7 +159,7 @@ def test_a_tissue_sparser_than_the_lattice_echoes_the_power_of_its_share_of_scat
 @pytest.mark.parametrize("centre, cut", [((0, 0.05, -0.01), False),    # 5 cm out of the plane
                                          ((0.05, 0, -0.01), True)])    # cut, 5 cm beside the image
 def test_no_tissue_in_the_field_of_view_gives_a_black_image(centre, cut):
-    m = model([Tissue()], [((0.01, 0.01, 0.01), centre)])
+    m = model([Tissue()], [((0.01, 0.01, 0.01), centre)], noise_floor_db=None)     # black: no electronic noise
     cuts = m.cuts(PRESS)
     assert any(len(P) for P, _, _ in cuts) == cut
     env, bmode = m.synth(PRESS, cuts, m.labels(cuts))

@@ -21,7 +21,10 @@ EPS_PX = 0.15
 @pytest.fixture(scope="module")
 def gel():
     ph = load_phantom("gel_box")
-    return ph, Us2d(Us2dParams(depth=0.0256, width=0.0256, pixel_size=PX), ph, np.random.default_rng(0))
+    # The depth-invariant lateral PSF on which EPS_PX was measured (a focal zone widens the speckle
+    # away from the focus, and with it a patch's peak error).
+    return ph, Us2d(Us2dParams(depth=0.0256, width=0.0256, pixel_size=PX, focal_depth=None), ph,
+                    np.random.default_rng(0))
 
 
 def inplane(ph, frame, **kw):

@@ -68,7 +68,10 @@ def speckle_snr():
     from ..modality.ultrasound.us2d import Us2d, Us2dParams
     from ..phantom.phantom import Phantom, PhantomSpec
 
-    p = Us2dParams(tgc=False)
+    # The case's set-up, explicit: no TGC and, so that the pooled envelope is one Rayleigh law (a
+    # depth-dependent beam pools Rayleighs of different means, whose SNR is under 1.91), an
+    # unfocused beam without side lobes, reverberation or electronic noise.
+    p = Us2dParams(tgc=False, focal_depth=None, side_lobe_db=None, face_reflection=None, noise_floor_db=None)
     probe = Us2d(p, Phantom(PhantomSpec(**SPECKLE_BLOCK), "."), np.random.default_rng(0))
     env = np.concatenate([
         probe.acquire(T_from_pose([0, -0.002, y * 1e-3], [math.pi / 2, 0, 0]), 0.0).image("envelope")

@@ -57,6 +57,16 @@ MIN_CELL = 3.0e-4
 SPECULAR_GAIN = 90.0
 #: Sources splatted per np.add.at call: their weights (16 B each) stay in the L2 cache.
 SPLAT_CHUNK = 16384
+#: Relative σ step between the lateral kernels of two depth bands (the beam's width is quantised to it).
+BAND_STEP = 0.02
+#: Side lobes of a rectangular aperture's two-way sinc²(x/λF#): first lobes at ±1.43 λF#, modelled
+#: as Gaussians of σ 0.2 λF#; in units of the main lobe's σ (FWHM λF# = 2.3548 σ).
+SIDE_LOBE_AT, SIDE_LOBE_SIGMA = 1.43 * 2.3548, 0.2 * 2.3548
+#: A pixel's excess one-way log-loss that makes its columns cast a soft shadow (Np, ≈ 0.1 dB).
+SHADOW_MIN = 0.0115
+#: Reverberation replicas weaker than this (re the RMS speckle of echogenicity-1 tissue, dB) are
+#: dropped: under the speckle of any tissue brighter than echogenicity 0.3.
+REVERB_MIN_DB = -10.0
 #: dB → nepers for amplitudes.
 _DB_NP = np.log(10.0) / 20.0
 #: Multipliers of the cell hash, one per phantom axis, and the salt of a scatterer's presence draw.
@@ -199,6 +209,52 @@ def _gaussian_kernel(sigma_px: float) -> np.ndarray:
     return (k / k.sum()).astype(np.float32)
 
 
+def lateral_sigma(z, sigma_focus: float, focal_depth, wavelength: float):
+    """Two-way lateral σ (m) of the beam at depth ``z`` (m): transmit focus at ``focal_depth``, dynamic receive.
+
+    The receive beam keeps its F# at every depth (dynamic focusing): σ_rx = √2·σ_f.
+    The transmit beam is a Gaussian beam of waist σ0 = σ_rx focused at z_f,
+    ``σ_tx(z) = σ0 √(1 + ((z − z_f)/z_R)²)``, ``z_R = 2π σ0²/λ`` (the Rayleigh
+    range of its 1/e² intensity radius w0 = √2 σ0), and the two-way profile is
+    their product: ``1/σ² = 1/σ_tx² + 1/σ_rx²``. At the focus σ = σ_f (FWHM λ·F#),
+    far from it √2 σ_f. ``focal_depth`` None: σ_f everywhere.
+
+    Examples
+    --------
+    >>> s = lateral_sigma(np.array([0.025, 0.5]), 3.7e-4, 0.025, 4.4e-4)
+    >>> np.round(s / 3.7e-4, 3).tolist()
+    [1.0, 1.414]
+    """
+    z = np.asarray(z, float)
+    if focal_depth is None:
+        return np.full(z.shape, sigma_focus)
+    s0 = np.sqrt(2.0) * sigma_focus
+    z_r = 2.0 * np.pi * s0 ** 2 / wavelength
+    s_tx2 = s0 ** 2 * (1.0 + ((z - focal_depth) / z_r) ** 2)
+    return 1.0 / np.sqrt(1.0 / s_tx2 + 1.0 / s0 ** 2)
+
+
+def lateral_kernel(sigma_px: float, side_lobe_db=None) -> np.ndarray:
+    """Unit-sum lateral kernel (float32): a Gaussian main lobe of σ ``sigma_px`` and, unless None, two side
+    lobes of peak ``10^(side_lobe_db/20)`` at ±3.37 σ (1.43 λF#) of σ 0.47 σ (0.2 λF#).
+
+    Examples
+    --------
+    >>> k = lateral_kernel(2.0, -26.5)
+    >>> len(k), round(float(k.sum()), 6), round(float(20 * np.log10(k[len(k) // 2 + 7] / k.max())), 1)
+    (21, 1.0, -26.4)
+    """
+    if side_lobe_db is None:
+        return _gaussian_kernel(sigma_px)
+    xs, ss = SIDE_LOBE_AT * sigma_px, SIDE_LOBE_SIGMA * sigma_px
+    half = max(1, int(np.ceil(max(3.0 * sigma_px, xs + 3.0 * ss))))
+    x = np.arange(-half, half + 1, dtype=np.float64)
+    a = 10.0 ** (side_lobe_db / 20.0)
+    k = np.exp(-0.5 * (x / sigma_px) ** 2) \
+        + a * (np.exp(-0.5 * ((x - xs) / ss) ** 2) + np.exp(-0.5 * ((x + xs) / ss) ** 2))
+    return (k / k.sum()).astype(np.float32)
+
+
 class SpeckleModel:
     """The B-mode synthesiser of one probe and one phantom (buffers and tables made once).
 
@@ -270,16 +326,16 @@ class SpeckleModel:
         # PSF, in scan-grid samples.
         sigma_r = axial_sigma(p.f0_mhz, p.bandwidth)
         self.k_ax = _gaussian_kernel(sigma_r / dr)
-        lat_fwhm = lam * p.f_number
-        # A convex probe's lines fan out: its lateral σ in lines is taken at mid-depth.
-        lat_px = lat_fwhm / 2.3548 / (px if not self.convex else (p.radius + p.depth / 2) * self.dtheta)
-        self.k_lat = _gaussian_kernel(lat_px)
+        self.sigma_lat = lam * p.f_number / 2.3548          # two-way lateral σ at the focus (m)
+        self.wavelength = lam
         self.sigma_e = p.elevation_fwhm / 2.3548
         self.reach = ELEVATION_REACH * self.sigma_e
-        # RMS envelope of echogenicity-1 tissue (bilinear splat: E[w²] = 4/9 per scatterer):
-        # the 0 dB of the log compression sits 20 dB under white.
+        self._lateral_bands()
+        # RMS envelope of echogenicity-1 tissue (bilinear splat: E[w²] = 4/9 per scatterer) at the
+        # focus (the speckle is brightest there: unit-sum kernels): the 0 dB of the log compression
+        # sits 20 dB under white.
         e_w2 = self.sigma_e * np.sqrt(np.pi)     # ∫ exp(−z²/σe²) dz
-        area = (px * dr) if not self.convex else dr * (p.radius + p.depth / 2) * self.dtheta
+        area = (px * dr) if not self.convex else dr * self._line_spacing(self._ref_depth)
         var = area * e_w2 / self.cell ** 3 * (4.0 / 9.0) * float((self.k_ax ** 2).sum()) \
             * float((self.k_lat ** 2).sum())
         self.ref = np.sqrt(var)
@@ -295,6 +351,66 @@ class SpeckleModel:
         self._loss = np.empty((ns, nl), np.float32)
         self._loss_rows = list(self._loss)
         self._amp = np.empty(0, np.complex64)
+        self._iq2 = _aligned((ns, nl, 2))
+        self._acc2 = np.zeros(ns * nl, np.complex128)
+        self._sources = None
+        # Electronic noise: one bank of 2 frames of unit complex Gaussian samples (E|n|² = 1), read
+        # from an offset that a hash of the seed, the time and the pose picks (white noise shifted
+        # by any offset is uncorrelated with itself).
+        self.sigma_n = None if p.noise_floor_db is None else float(self.ref * 10.0 ** (p.noise_floor_db / 20.0))
+        if self.sigma_n is not None:
+            rng = np.random.default_rng([self.seed, 0x4E4F4953])
+            self._noise = _aligned((2 * ns * nl, 2))
+            self._noise[:] = rng.standard_normal((2 * ns * nl, 2), np.float32) * np.float32(np.sqrt(0.5))
+            self._noise_tmp = _aligned((ns, nl, 2))
+
+    # -- beam ---------------------------------------------------------------------------------
+    def _line_spacing(self, r):
+        """Lateral distance (m) between neighbouring scan lines at depth ``r`` (m) along them."""
+        return self.pixel if not self.convex else (self.p.radius + r) * self.dtheta
+
+    def _lateral_bands(self):
+        """The lateral kernels by depth: ``bands`` [(row0, row1, kernel)] or None (one kernel ``k_lat``).
+
+        With a focal depth the beam's σ(r) (:func:`lateral_sigma`), in scan lines, is quantised to
+        steps of ``BAND_STEP``; each run of rows with one step is a band filtered by its own kernel.
+        Without one, a linear probe has one kernel; a convex one's lines fan out, and its σ in lines is
+        then taken at mid-depth.
+        """
+        p = self.p
+        r = (np.arange(self.n_samples) + 0.5) * self.dr
+        self._ref_depth = p.focal_depth if p.focal_depth is not None else (p.depth / 2 if self.convex else 0.0)
+        self.k_lat = lateral_kernel(self.sigma_lat / self._line_spacing(self._ref_depth), p.side_lobe_db)
+        self.bands = None
+        if p.focal_depth is None:
+            return
+        sig = lateral_sigma(r, self.sigma_lat, p.focal_depth, self.wavelength) / self._line_spacing(r)
+        q = np.rint(np.log(sig) / np.log1p(BAND_STEP)).astype(int)
+        edges = np.concatenate([[0], np.flatnonzero(np.diff(q)) + 1, [len(q)]])
+        self.bands = [(int(a), int(b), lateral_kernel(float(np.exp(q[a] * np.log1p(BAND_STEP))), p.side_lobe_db))
+                      for a, b in zip(edges[:-1], edges[1:])]
+
+    def lateral_kernel_at(self, row: int) -> np.ndarray:
+        """The lateral kernel (float32, unit sum, in scan lines) applied at scan-grid row ``row``."""
+        if self.bands is None:
+            return self.k_lat
+        return next(k for a, b, k in self.bands if a <= row < b)
+
+    def _psf(self, iq, dst, row0=0):
+        """The PSF applied to ``iq`` (rows, lines, 2) float32 whose first row is scan row ``row0``, into ``dst``:
+        the axial pulse, then the lateral beam of each depth band (rows filtered independently)."""
+        import cv2
+
+        if self.bands is None:
+            return cv2.sepFilter2D(iq, -1, self.k_lat, self.k_ax, dst=dst, borderType=cv2.BORDER_CONSTANT)
+        one = np.ones(1, np.float32)
+        ax = cv2.sepFilter2D(iq, -1, one, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        n = len(iq)
+        for a, b, k in self.bands:
+            a, b = max(a - row0, 0), min(b - row0, n)
+            if a < b:
+                cv2.sepFilter2D(ax[a:b], -1, k, one, dst=dst[a:b], borderType=cv2.BORDER_CONSTANT)
+        return dst
 
     # -- geometry ---------------------------------------------------------------------------
     def _fan_maps(self):
@@ -411,8 +527,9 @@ class SpeckleModel:
         return X, Y, Z, bits, inside
 
     # -- the image ------------------------------------------------------------------------------
-    def synth(self, cTo, cuts, labels_cart):
-        """Envelope (H, W float32, linear, before log compression) and B-mode (uint8) at pose ``cTo``."""
+    def synth(self, cTo, cuts, labels_cart, t: float = 0.0):
+        """Envelope (H, W float32, linear, before log compression) and B-mode (uint8) at pose ``cTo`` and
+        time ``t`` (s; it seeds the electronic noise with the pose)."""
         import cv2
 
         ns, nl = self.n_samples, self.n_lines
@@ -482,18 +599,87 @@ class SpeckleModel:
                     np.add.at(acc[off:], idx[i:j], wn[:j - i])
         iq = self._iq
         iq.view(np.complex64)[..., 0] = acc.reshape(ns, nl)
-        iq = cv2.sepFilter2D(iq, -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        iq = self._psf(iq, self._iq2)
+        # IQ, not the envelope, is attenuated: the reverberation and the noise added after it are
+        # neither shadowed nor enhanced by the tissue above where they appear.
+        T = self._transmission(lab)
+        gain = T * self.tgc                                  # (T·IQ + reverberation)·TGC
+        iq.view(np.complex64)[..., 0] *= gain
+        self._reverberate(iq, T)
+        if self.sigma_n is not None:
+            self._add_noise(iq, cTo, t)
         # numpy, not cv2.magnitude: OpenCV's vector and scalar paths round differently and which
         # one a pixel takes depends on the alignment of a temporary: not reproducible bit for bit.
         iq *= iq
         env = iq[..., 0] + iq[..., 1]
         np.sqrt(env, out=env)
-        env *= self._transmission(lab)
-        env *= self.tgc
         if self.convex:
             env = cv2.remap(env, *self.map_to_cart, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                             borderValue=0.0)
         return env, self.compress(env)
+
+    def _add_noise(self, iq, cTo, t):
+        """Add the electronic noise, complex Gaussian of E|n|² = σ_n², to ``iq`` in place: a window of the
+        noise bank at an offset hashed from the seed, the time and the pose (a displaced slice of the
+        same instant has its own noise; the same pose and time, the same noise)."""
+        n = iq.shape[0] * iq.shape[1]
+        key = np.concatenate([[float(self.seed), float(t)], np.asarray(cTo, float).ravel()])
+        off = zlib.crc32(key.tobytes()) % n
+        tmp = self._noise_tmp
+        np.multiply(self._noise[off:off + n].reshape(iq.shape), np.float32(self.sigma_n), out=tmp)
+        iq += tmp
+
+    def _reverberate(self, iq, T):
+        """Add to ``iq`` (after the transmission ``T``) the replicas of the strong specular echoes that
+        bounce between their boundary and the probe face.
+
+        A source at depth d whose echo came back with amplitude A₁ = a·T(d) reflects off the face
+        (``face_reflection`` R_f) and off its boundary again (R): replica n lies at n·d with
+        ``A_n = A₁ (R R_f T(d))^(n−1)`` (n − 1 more round trips to d) and phase ``exp(−2ik n d)``.
+        Replicas under ``REVERB_MIN_DB`` re the speckle, or beyond the image, are dropped. They are
+        splatted into a second accumulator, filtered by the PSF over the rows they reach, and added
+        with the TGC of their depth (``iq`` has it already).
+        """
+        rf = self.p.face_reflection
+        if not rf or self._sources is None:
+            return
+        amp, r, col, row, Rc = self._sources
+        ns, nl = self.n_samples, self.n_lines
+        line = amp * (float(self.k_ax.max()) * 2.0)        # the line's peak: sources every half pixel
+        ti = T[np.clip(np.floor(row).astype(np.intp), 0, ns - 1), np.clip(np.rint(col).astype(np.intp), 0, nl - 1)]
+        a1 = amp * ti
+        g = Rc * rf * ti
+        floor = self.ref * 10.0 ** (REVERB_MIN_DB / 20.0)
+        parts = []
+        n = 2
+        while True:
+            a1 = a1 * g
+            ok = (line * ti * g ** (n - 1) >= floor) & (n * row < ns - 1.0)
+            if not ok.any():
+                break
+            rn = n * row[ok]
+            parts.append((a1[ok], n * r[ok], col[ok], rn))
+            n += 1
+        if not parts:
+            return
+        a, rr, c, rw = (np.concatenate(x) for x in zip(*parts))
+        c0, r0 = np.floor(c), np.floor(rw)
+        fc, fr = c - c0, rw - r0
+        ph = self.k2 * rr
+        sa = a * np.exp(-1j * ph)
+        idx = (r0 * nl + c0).astype(np.intp)
+        acc = self._acc2
+        acc.fill(0.0)
+        b11 = fc * fr
+        for off, b in zip((0, 1, nl, nl + 1), (1 - fc - fr + b11, fc - b11, fr - b11, b11)):
+            np.add.at(acc[off:], idx, b * sa)
+        h = len(self.k_ax) // 2
+        lo, hi = max(int(r0.min()) - h, 0), min(int(r0.max()) + 2 + h, ns)
+        blk = np.empty((hi - lo, nl, 2), np.float32)
+        blk.view(np.complex64)[..., 0] = acc.reshape(ns, nl)[lo:hi]
+        out = self._psf(blk, np.empty_like(blk), lo)
+        out *= self.tgc[lo:hi, :, None]
+        iq[lo:hi] += out
 
     def compress(self, env):
         """Log compression of an envelope to the dynamic range, uint8 (0 dB of tissue 20 dB under white)."""
@@ -501,29 +687,97 @@ class SpeckleModel:
 
     def _transmission(self, lab):
         """Round-trip amplitude transmission (ns, nl) float32: attenuation and boundary losses, cumulative
-        (in a buffer of the model, which the next call overwrites)."""
+        down each scan line and, with ``soft_shadows``, averaged over the apertures' rays (in a buffer of
+        the model, which the next call overwrites).
+
+        One ray per line: ``T_col(x, z) = exp(−Σ_{z'≤z} ℓ)``, ℓ the round-trip log-loss of a sample
+        (``2 α dr``, and ``−log(1 − R²)`` where the label changes). Soft: the amplitude received at
+        (x, z) is the mean over the transmit and the receive rays of their one-way transmission; with
+        the loss at depth z', those rays cross it uniformly over windows centred on x of widths
+        ``w_tx = |z_f − z'|/F#`` (the transmit aperture z_f/F#) and ``w_rx = (z − z')/F#`` (dynamic
+        receive, aperture z/F#), so ``T = ⟨√T_col⟩_{w_tx} · ⟨√T_col⟩_{w_rx}`` (box means along the
+        row, at least one line wide). z' is the mean depth of the row's excess losses (over the row's
+        least) above z, weighted by them: exact for one thin obstacle. Only the columns that such
+        losses reach, widened by the widest cone, are averaged.
+        """
         import cv2
 
-        loss = cv2.LUT(lab, self.att_lut, dst=self._loss)
+        loss = cv2.LUT(lab, self.att_lut, dst=self._loss if lab.shape == self._loss.shape else None)
         # Boundary losses where the label changes down a scan line, from a table of label pairs
         # (elsewhere the loss is log 1 = 0); flat indices: a 2-D nonzero costs more than the rest.
         above = np.flatnonzero(lab[1:] != lab[:-1])
         below = above + lab.shape[1]
         flat = lab.reshape(-1)
         loss.reshape(-1)[below] -= self.boundary_log[flat[below], flat[above]]
+        soft = self.p.soft_shadows
+        if soft:
+            excess = loss - loss.min(axis=1, keepdims=True)
         # The cumulative sum down the lines row after row (np.cumsum along axis 0 walks each column
         # with a long stride: 3 times slower), in the same order.
         rows = self._loss_rows if loss is self._loss else list(loss)    # another shape: a new array
         for prev, row in zip(rows[:-1], rows[1:]):
             np.add(prev, row, out=row)
         np.negative(loss, out=loss)
+        if soft:
+            self._soften(loss, excess)
         return np.exp(loss, out=loss)
+
+    def _soften(self, loss, excess):
+        """Replace ``loss`` (−cumulative round-trip log-loss, (ns, nl)) in place by the log of the soft
+        transmission where the columns differ (:meth:`_transmission`)."""
+        ns, nl = loss.shape
+        big = excess * 0.5 > SHADOW_MIN                  # one-way excess over ≈ 0.1 dB
+        cols = np.flatnonzero(big.any(axis=0))
+        if not len(cols):
+            return
+        rows_any = np.flatnonzero(big.any(axis=1))
+        z = (np.arange(ns) + 0.5) * self.dr
+        e_row = excess.sum(axis=1, dtype=np.float64)
+        c1 = np.cumsum(e_row)
+        zbar = np.cumsum(e_row * z) / np.maximum(c1, 1e-30)   # loss-weighted depth of the excess above
+        F = self.p.f_number
+        spacing = self._line_spacing(zbar)
+        w_rx = np.maximum((z - zbar) / F / spacing, 1.0)
+        zf = self.p.focal_depth
+        w_tx = np.maximum(np.abs(zf - zbar) / F / spacing, 1.0) if zf is not None else None
+        r0 = int(rows_any[0])
+        wmax = float(max(w_rx[r0:].max(), w_tx[r0:].max() if w_tx is not None else 1.0))
+        P = int(np.ceil(wmax / 2)) + 1                    # margin: the rays beyond the image's edges
+        c0, c1_ = max(int(cols[0]) - P, 0), min(int(cols[-1]) + P + 1, nl)
+        # One-way transmission of each ray, its edge columns repeated into the margins, and its
+        # running integral along the row (S[:, j]: columns 0 … j − 1 of the padded row), as one
+        # complex array S + i v so that one gather reads both.
+        n, m = ns - r0, nl + 2 * P + 1
+        v = np.pad(np.exp(0.5 * loss[r0:]), ((0, 0), (P, P + 1)), mode="edge")
+        sv = np.zeros((n, m), np.complex64)
+        np.cumsum(v[:, :-1], axis=1, out=sv.real[:, 1:])
+        sv.imag[:] = v
+        svf = sv.reshape(-1)
+        cols = np.arange(c0, c1_)
+        rows = np.arange(n) * m
+
+        def box_mean(w):
+            # A window of w lines centred on column c spans edges c + P + ½ ± w/2: per row, a whole
+            # offset k and a fraction f, the same for every column.
+            ends = []
+            for e in (P + 0.5 - w[r0:] / 2, P + 0.5 + w[r0:] / 2):
+                k = np.floor(e)
+                g = np.take(svf, (rows + k.astype(np.intp))[:, None] + cols)
+                ends.append(g.real + (e - k).astype(np.float32)[:, None] * g.imag)
+            out = ends[1] - ends[0]
+            out /= w[r0:, None].astype(np.float32)
+            return out
+
+        soft = box_mean(w_rx)
+        soft *= box_mean(w_tx) if w_tx is not None else v[:, P + c0:P + c1_]
+        loss[r0:, c0:c1_] = np.log(np.maximum(soft, np.float32(1e-30)))
 
     def _specular(self, cuts, lab):
         """Specular boundary sources: complex amplitudes, flat index of the top-left pixel and the
         four bilinear weights (top-left, top-right, bottom-left, bottom-right)."""
         ns, nl = self.n_samples, self.n_lines
         have = [(i, c) for i, c in enumerate(cuts) if len(c[0])]
+        self._sources = None
         if not have:
             return np.zeros(0, np.complex128), np.zeros(0, np.intp), [np.zeros(0)] * 4
         P = np.concatenate([c[0] for _, c in have])
@@ -569,6 +823,7 @@ class SpeckleModel:
         # SPECULAR_GAIN · R times the RMS speckle of echogenicity-1 tissue.
         amp = (SPECULAR_GAIN * self.ref / float(self.k_ax.max()) * step / self.pixel) * Rc * cos * cos
         amp, r, fc, fr = amp[ok], r[ok], fc[ok], fr[ok]
+        self._sources = (amp, r, col[ok], row[ok], Rc[ok])      # for the reverberation
         ph = self.k2 * r
         bidx = (r0[ok] * nl + c0[ok]).astype(np.intp)
         b11 = fc * fr

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from functools import partial
-from typing import Literal
+from typing import Literal, Optional
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -44,6 +44,25 @@ class Us2dParams(UsProbeParams):
     width: float = Field(0.0512, gt=0.0, le=0.3,
                          description="linear probe: image width (m), ≤ 0.3 m; a convex probe's is set by its fan")
     pixel_size: float = Field(0.0002, ge=2e-5, le=0.005, description="square pixel side (m), 0.02 … 5 mm")
+    focal_depth: Optional[float] = Field(
+        0.025, gt=0.0, le=0.3,
+        description="transmit focus depth (m) along the scan lines, with dynamic receive focus at f_number: the lateral "
+                    "PSF is narrowest there (FWHM λ·F#) and √2 wider far from it; null: the same PSF at every depth, "
+                    "and shadows behind the receive cone only")
+    side_lobe_db: Optional[float] = Field(
+        -26.5, ge=-80.0, le=-6.0,
+        description="level of the first lateral side lobes re the main lobe (dB, two-way amplitude; a rectangular "
+                    "aperture's sinc² gives −26.5); null: none")
+    soft_shadows: bool = Field(True, description="shadows averaged over the transmit and receive apertures' rays "
+                                                 "(soft edges); false: one ray per scan line (razor edges)")
+    face_reflection: Optional[float] = Field(
+        0.5, ge=0.0, lt=1.0,
+        description="amplitude reflection coefficient of the probe face: strong near-field interfaces reverberate "
+                    "between it and themselves (replicas at 2d, 3d, …); null: no reverberation")
+    noise_floor_db: Optional[float] = Field(
+        -45.0, ge=-120.0, le=0.0,
+        description="electronic noise after the TGC (dB re the RMS speckle of echogenicity-1 tissue; the display's "
+                    "black sits at 20 − dynamic_range_db); null: noise-free")
     default_rate_hz = 30.0
 
     @model_validator(mode="after")
@@ -119,7 +138,7 @@ class Us2d(UsProbe):
             return cache["labels"]
         if name not in ("envelope", "bmode"):
             raise KeyError(f"a 2D ultrasound frame has labels, coverage, envelope and bmode images, not {name!r}")
-        cache["envelope"], cache["bmode"] = model.synth(cTo, cache["cuts"], cache["labels"])
+        cache["envelope"], cache["bmode"] = model.synth(cTo, cache["cuts"], cache["labels"], frame.t)
         return cache[name]
 
     # -- outputs ----------------------------------------------------------------------------------
