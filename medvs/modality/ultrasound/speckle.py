@@ -633,7 +633,8 @@ class SpeckleModel:
         """Add to ``iq`` (after the transmission ``T``) the replicas of the strong specular echoes that
         bounce between their boundary and the probe face.
 
-        A source at depth d whose echo came back with amplitude A₁ = a·T(d) reflects off the face
+        A source at depth d whose echo came back with amplitude A₁ = a·T(d) (T(d) the round trip above
+        the boundary) reflects off the face
         (``face_reflection`` R_f) and off its boundary again (R): replica n lies at n·d with
         ``A_n = A₁ (R R_f T(d))^(n−1)`` (n − 1 more round trips to d) and phase ``exp(−2ik n d)``.
         Replicas under ``REVERB_MIN_DB`` re the speckle, or beyond the image, are dropped. They are
@@ -646,7 +647,8 @@ class SpeckleModel:
         amp, r, col, row, Rc = self._sources
         ns, nl = self.n_samples, self.n_lines
         line = amp * (float(self.k_ax.max()) * 2.0)        # the line's peak: sources every half pixel
-        ti = T[np.clip(np.floor(row).astype(np.intp), 0, ns - 1), np.clip(np.rint(col).astype(np.intp), 0, nl - 1)]
+        # T(d) of the path above the boundary (the row over the source's: not its own 1 − R² loss).
+        ti = T[np.clip(np.floor(row).astype(np.intp) - 1, 0, ns - 1), np.clip(np.rint(col).astype(np.intp), 0, nl - 1)]
         a1 = amp * ti
         g = Rc * rf * ti
         floor = self.ref * 10.0 ** (REVERB_MIN_DB / 20.0)
