@@ -2,7 +2,8 @@ name: abdomen
 description: >
   Abdominal ultrasound phantom: an abdominal wall (160 x 120 x 110 mm block,
   skin on top) holding a liver-like organ (20,480 faces, capsule 12 mm under the
-  skin), a hyperechoic lesion (hemangioma-like, 7 mm radius), a hepatic vessel
+  skin), a hyperechoic lesion (hemangioma-like, 7 mm radius, a capsule of higher impedance
+  than the liver's: a bright rim where the beam meets it square), a hepatic vessel
   (anechoic lumen, 4.5 mm radius, along the phantom's y axis so that it crosses
   a transverse slice) and a calcification (2.5 mm radius) that shadows what lies
   under it. Phantom frame: z up, out of the skin; the skin is z = 0. A probe at
@@ -29,7 +30,7 @@ meshes:
     primitive: {type: sphere, radius_mm: 7}
     pose: {t_mm: [8, 0, -36]}
     tissue: {name: lesion, stiffness: 2500.0, color: [200, 200, 120], echogenicity: 2.2,
-             scatterer_density: 10.0, attenuation: 0.7, impedance: 1.72}
+             scatterer_density: 10.0, attenuation: 0.7, impedance: 2.0}
   - name: calcification
     primitive: {type: sphere, radius_mm: 2.5}
     pose: {t_mm: [-4, 0, -21]}

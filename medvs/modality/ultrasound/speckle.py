@@ -712,29 +712,28 @@ class SpeckleModel:
         flat = lab.reshape(-1)
         loss.reshape(-1)[below] -= self.boundary_log[flat[below], flat[above]]
         soft = self.p.soft_shadows
-        if soft:
-            excess = loss - loss.min(axis=1, keepdims=True)
+        if soft:        # each row's losses over its least: where the columns differ
+            lo = loss.min(axis=1)
+            spread = loss.max(axis=1) - lo
+            e_row = loss.sum(axis=1, dtype=np.float64) - loss.shape[1] * lo.astype(np.float64)
+            rows_ex = np.flatnonzero(spread > 2 * SHADOW_MIN)
+            col_ex = (loss[rows_ex] - lo[rows_ex, None]).max(axis=0) if len(rows_ex) else None
         # The cumulative sum down the lines row after row (np.cumsum along axis 0 walks each column
         # with a long stride: 3 times slower), in the same order.
         rows = self._loss_rows if loss is self._loss else list(loss)    # another shape: a new array
         for prev, row in zip(rows[:-1], rows[1:]):
             np.add(prev, row, out=row)
         np.negative(loss, out=loss)
-        if soft:
-            self._soften(loss, excess)
+        if soft and len(rows_ex):
+            return self._soften(loss, e_row, int(rows_ex[0]), np.flatnonzero(col_ex > 2 * SHADOW_MIN))
         return np.exp(loss, out=loss)
 
-    def _soften(self, loss, excess):
-        """Replace ``loss`` (−cumulative round-trip log-loss, (ns, nl)) in place by the log of the soft
-        transmission where the columns differ (:meth:`_transmission`)."""
+    def _soften(self, loss, e_row, r0, cols):
+        """The soft transmission from ``loss`` (−cumulative round-trip log-loss, (ns, nl), overwritten),
+        ``e_row`` the row sums of the per-sample excess losses, ``r0`` the first row and ``cols`` the
+        columns with one-way excess losses over ``SHADOW_MIN`` (:meth:`_transmission`)."""
         ns, nl = loss.shape
-        big = excess * 0.5 > SHADOW_MIN                  # one-way excess over ≈ 0.1 dB
-        cols = np.flatnonzero(big.any(axis=0))
-        if not len(cols):
-            return
-        rows_any = np.flatnonzero(big.any(axis=1))
         z = (np.arange(ns) + 0.5) * self.dr
-        e_row = excess.sum(axis=1, dtype=np.float64)
         c1 = np.cumsum(e_row)
         zbar = np.cumsum(e_row * z) / np.maximum(c1, 1e-30)   # loss-weighted depth of the excess above
         F = self.p.f_number
@@ -742,7 +741,6 @@ class SpeckleModel:
         w_rx = np.maximum((z - zbar) / F / spacing, 1.0)
         zf = self.p.focal_depth
         w_tx = np.maximum(np.abs(zf - zbar) / F / spacing, 1.0) if zf is not None else None
-        r0 = int(rows_any[0])
         wmax = float(max(w_rx[r0:].max(), w_tx[r0:].max() if w_tx is not None else 1.0))
         P = int(np.ceil(wmax / 2)) + 1                    # margin: the rays beyond the image's edges
         c0, c1_ = max(int(cols[0]) - P, 0), min(int(cols[-1]) + P + 1, nl)
@@ -750,7 +748,10 @@ class SpeckleModel:
         # running integral along the row (S[:, j]: columns 0 … j − 1 of the padded row), as one
         # complex array S + i v so that one gather reads both.
         n, m = ns - r0, nl + 2 * P + 1
-        v = np.pad(np.exp(0.5 * loss[r0:]), ((0, 0), (P, P + 1)), mode="edge")
+        v = np.empty((n, m), np.float32)
+        np.exp(loss[r0:] * np.float32(0.5), out=v[:, P:P + nl])
+        v[:, :P] = v[:, P:P + 1]
+        v[:, P + nl:] = v[:, P + nl - 1:P + nl]
         sv = np.zeros((n, m), np.complex64)
         np.cumsum(v[:, :-1], axis=1, out=sv.real[:, 1:])
         sv.imag[:] = v
@@ -772,7 +773,9 @@ class SpeckleModel:
 
         soft = box_mean(w_rx)
         soft *= box_mean(w_tx) if w_tx is not None else v[:, P + c0:P + c1_]
-        loss[r0:, c0:c1_] = np.log(np.maximum(soft, np.float32(1e-30)))
+        T = np.exp(loss, out=loss)
+        T[r0:, c0:c1_] = soft
+        return T
 
     def _specular(self, cuts, lab):
         """Specular boundary sources: complex amplitudes, flat index of the top-left pixel and the
