@@ -11,9 +11,9 @@
 # Soft tissue (k = 1000 N/m), believed stiffness k̂ = 1000 N/m: force pole 1 − λ1 Te k/k̂ = 0.8.
 # The stiff-tissue twin is us_force_scanning_stiff.yaml (same gains: it loses the contact).
 #   medvs run scenarios/us_force_scanning.yaml                  # completed, 5 s simulated (≈ 3 s wall)
-# What to observe (timeseries.csv): force_force_N at 2 N (within 0.04 N after 0.1 s),
+# What to observe (timeseries.csv): force_force_N at 2 N (within 0.06 N after 0.1 s),
 # e_probe_vessel_theta ≈ 0 (within 0.001°), e_probe_qual (rad) from 2.4° to 0 in 0.44 s, then within
-# 0.7° (it trails the sliding ribs); the probe turns about the vessel, +3° then down to −15° as
+# 0.9° (it trails the sliding ribs); the probe turns about the vessel, +3° then down to −15° as
 # the window slides (device_tu*: θu of the probe in the world). docs/scenarios/us_force_scanning.md
 # shows the B-mode with the confidence map, and these curves.
 name: us_force_scanning
