@@ -56,9 +56,9 @@ class Us2dParams(UsProbeParams):
     soft_shadows: bool = Field(True, description="shadows averaged over the transmit and receive apertures' rays "
                                                  "(soft edges); false: one ray per scan line (razor edges)")
     face_reflection: Optional[float] = Field(
-        0.5, ge=0.0, lt=1.0,
-        description="amplitude reflection coefficient of the probe face: strong near-field interfaces reverberate "
-                    "between it and themselves (replicas at 2d, 3d, …); null: no reverberation")
+        0.3, ge=0.0, lt=1.0,
+        description="amplitude reflection coefficient of the probe face (a lens with matching layers): strong "
+                    "near-field interfaces reverberate between it and themselves (replicas at 2d, 3d, …); null: none")
     noise_floor_db: Optional[float] = Field(
         -45.0, ge=-120.0, le=0.0,
         description="electronic noise after the TGC (dB re the RMS speckle of echogenicity-1 tissue; the display's "
