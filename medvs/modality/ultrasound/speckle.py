@@ -352,7 +352,6 @@ class SpeckleModel:
         self._loss_rows = list(self._loss)
         self._amp = np.empty(0, np.complex64)
         self._iq2 = _aligned((ns, nl, 2))
-        self._acc2 = np.zeros(ns * nl, np.complex128)
         self._sources = None
         # Electronic noise: one bank of 2 frames of unit complex Gaussian samples (E|n|² = 1), read
         # from an offset that a hash of the seed, the time and the pose picks (white noise shifted
@@ -387,14 +386,14 @@ class SpeckleModel:
         sig = lateral_sigma(r, self.sigma_lat, p.focal_depth, self.wavelength) / self._line_spacing(r)
         q = np.rint(np.log(sig) / np.log1p(BAND_STEP)).astype(int)
         edges = np.concatenate([[0], np.flatnonzero(np.diff(q)) + 1, [len(q)]])
-        self.bands = [(int(a), int(b), lateral_kernel(float(np.exp(q[a] * np.log1p(BAND_STEP))), p.side_lobe_db))
-                      for a, b in zip(edges[:-1], edges[1:])]
+        self.bands = [(int(a), int(b), lateral_kernel(float(np.exp(q[a] * np.log1p(BAND_STEP))), p.side_lobe_db)
+                       .reshape(1, -1)) for a, b in zip(edges[:-1], edges[1:])]
 
     def lateral_kernel_at(self, row: int) -> np.ndarray:
         """The lateral kernel (float32, unit sum, in scan lines) applied at scan-grid row ``row``."""
         if self.bands is None:
             return self.k_lat
-        return next(k for a, b, k in self.bands if a <= row < b)
+        return next(k.ravel() for a, b, k in self.bands if a <= row < b)
 
     def _psf(self, iq, dst, row0=0):
         """The PSF applied to ``iq`` (rows, lines, 2) float32 whose first row is scan row ``row0``, into ``dst``:
@@ -403,13 +402,12 @@ class SpeckleModel:
 
         if self.bands is None:
             return cv2.sepFilter2D(iq, -1, self.k_lat, self.k_ax, dst=dst, borderType=cv2.BORDER_CONSTANT)
-        one = np.ones(1, np.float32)
-        ax = cv2.sepFilter2D(iq, -1, one, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        ax = cv2.sepFilter2D(iq, -1, np.ones(1, np.float32), self.k_ax, borderType=cv2.BORDER_CONSTANT)
         n = len(iq)
-        for a, b, k in self.bands:
+        for a, b, k in self.bands:      # a 1 × n filter2D: twice as fast as sepFilter2D with ky = [1]
             a, b = max(a - row0, 0), min(b - row0, n)
             if a < b:
-                cv2.sepFilter2D(ax[a:b], -1, k, one, dst=dst[a:b], borderType=cv2.BORDER_CONSTANT)
+                cv2.filter2D(ax[a:b], -1, k, dst=dst[a:b], borderType=cv2.BORDER_CONSTANT)
         return dst
 
     # -- geometry ---------------------------------------------------------------------------
@@ -667,18 +665,17 @@ class SpeckleModel:
         a, rr, c, rw = (np.concatenate(x) for x in zip(*parts))
         c0, r0 = np.floor(c), np.floor(rw)
         fc, fr = c - c0, rw - r0
-        ph = self.k2 * rr
-        sa = a * np.exp(-1j * ph)
-        idx = (r0 * nl + c0).astype(np.intp)
-        acc = self._acc2
-        acc.fill(0.0)
+        sa = a * np.exp(-1j * (self.k2 * rr))
+        # The rows the replicas and the axial pulse reach: an accumulator of those only.
+        h = len(self.k_ax) // 2
+        lo, hi = max(int(r0.min()) - h, 0), min(int(r0.max()) + 2 + h, ns)
+        idx = ((r0 - lo) * nl + c0).astype(np.intp)
+        acc = np.zeros((hi - lo) * nl + nl + 1, np.complex128)
         b11 = fc * fr
         for off, b in zip((0, 1, nl, nl + 1), (1 - fc - fr + b11, fc - b11, fr - b11, b11)):
             np.add.at(acc[off:], idx, b * sa)
-        h = len(self.k_ax) // 2
-        lo, hi = max(int(r0.min()) - h, 0), min(int(r0.max()) + 2 + h, ns)
         blk = np.empty((hi - lo, nl, 2), np.float32)
-        blk.view(np.complex64)[..., 0] = acc.reshape(ns, nl)[lo:hi]
+        blk.view(np.complex64)[..., 0] = acc[:(hi - lo) * nl].reshape(hi - lo, nl)
         out = self._psf(blk, np.empty_like(blk), lo)
         out *= self.tgc[lo:hi, :, None]
         iq[lo:hi] += out
@@ -732,6 +729,8 @@ class SpeckleModel:
         """The soft transmission from ``loss`` (−cumulative round-trip log-loss, (ns, nl), overwritten),
         ``e_row`` the row sums of the per-sample excess losses, ``r0`` the first row and ``cols`` the
         columns with one-way excess losses over ``SHADOW_MIN`` (:meth:`_transmission`)."""
+        import cv2
+
         ns, nl = loss.shape
         z = (np.arange(ns) + 0.5) * self.dr
         c1 = np.cumsum(e_row)
@@ -752,12 +751,12 @@ class SpeckleModel:
         np.exp(loss[r0:] * np.float32(0.5), out=v[:, P:P + nl])
         v[:, :P] = v[:, P:P + 1]
         v[:, P + nl:] = v[:, P + nl - 1:P + nl]
-        sv = np.zeros((n, m), np.complex64)
-        np.cumsum(v[:, :-1], axis=1, out=sv.real[:, 1:])
+        sv = np.empty((n, m), np.complex64)
+        I = cv2.integral(v[:, :-1], sdepth=cv2.CV_64F)       # 3 times faster than a cumsum along rows
+        np.subtract(I[1:], I[:-1], out=sv.real)
         sv.imag[:] = v
         svf = sv.reshape(-1)
-        cols = np.arange(c0, c1_)
-        rows = np.arange(n) * m
+        base = (np.arange(n) * m)[:, None] + np.arange(c0, c1_)
 
         def box_mean(w):
             # A window of w lines centred on column c spans edges c + P + ½ ± w/2: per row, a whole
@@ -765,10 +764,11 @@ class SpeckleModel:
             ends = []
             for e in (P + 0.5 - w[r0:] / 2, P + 0.5 + w[r0:] / 2):
                 k = np.floor(e)
-                g = np.take(svf, (rows + k.astype(np.intp))[:, None] + cols)
-                ends.append(g.real + (e - k).astype(np.float32)[:, None] * g.imag)
+                g = np.take(svf, base + k.astype(np.intp)[:, None])
+                f = (e - k).astype(np.float32)[:, None]
+                ends.append(np.multiply(g.imag, f, out=g.imag) + g.real)
             out = ends[1] - ends[0]
-            out /= w[r0:, None].astype(np.float32)
+            out *= (1.0 / w[r0:, None]).astype(np.float32)
             return out
 
         soft = box_mean(w_rx)
