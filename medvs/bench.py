@@ -90,6 +90,10 @@ sweep_scaling
 dask_overhead_ms_per_run
     What a Dask LocalCluster of two worker processes adds per run to the local pool of two workers
     (:func:`dask_overhead`), on 4-tick runs; None without the optional ``distributed``.
+us2d_artefacts_ms
+    What the 2D B-mode artefacts add to ``us2d_slice_ms`` (:func:`us2d_artefacts_time`): the focal zone's
+    banded lateral PSF with side lobes, the soft shadows, the reverberation and the noise floor, the
+    slice with the defaults less the slice with every artefact off. Budget ≤ 1 ms.
 The two ``cli_`` figures, ``rcm_ibvs_step_us``, ``sweep_ibvs4_runs_per_s`` and ``dask_overhead_ms_per_run`` need the repository's
 ``scenarios/`` beside the package; they are None in an install without it.
 """
@@ -105,7 +109,8 @@ __all__ = ["run_benchmarks", "bench_scenario", "stereo_scenario", "arm_scenario"
            "us2d_scenario", "us2d_slice_time", "us3d_volume_time", "needle_step_time", "rcm_step_time",
            "laser_spot_time", "icaro_tick_time", "cli_time", "QUICKSTART", "homography_depth_time", "homography_pose_time",
            "gym_step_time", "gym_us_step_time", "gym_vector_speedup", "sweep_study", "sweep_time", "sweep_rate",
-           "scaling_study", "sweep_scaling", "dask_overhead", "bench_file", "bench_mapping"]
+           "scaling_study", "sweep_scaling", "dask_overhead", "bench_file", "bench_mapping", "us2d_artefacts_time",
+           "US2D_PLAIN"]
 
 #: The quickstart of the repository (absent from an install of the package alone).
 QUICKSTART = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
@@ -317,8 +322,9 @@ def _step_time(scn, repeat, images=()):
     return statistics.median(times)
 
 
-def us2d_slice_time(repeat=5, frames=20):
-    """Median time (s) of one 256×256 B-mode slice of the abdomen phantom, over ``repeat`` runs of ``frames``."""
+def us2d_slice_time(repeat=5, frames=20, params=None):
+    """Median time (s) of one 256×256 B-mode slice of the abdomen phantom, over ``repeat`` runs of ``frames``
+    (``params``: more fields of the probe's :class:`~medvs.modality.ultrasound.us2d.Us2dParams`)."""
     import numpy as np
 
     from .geometry import T_from_pose
@@ -326,7 +332,8 @@ def us2d_slice_time(repeat=5, frames=20):
     from .phantom import load_phantom
 
     phantom = load_phantom("abdomen")
-    probe = Us2d(Us2dParams(depth=0.0512, width=0.0512, pixel_size=0.0002), phantom, np.random.default_rng(0))
+    probe = Us2d(Us2dParams(depth=0.0512, width=0.0512, pixel_size=0.0002, **(params or {})), phantom,
+                 np.random.default_rng(0))
     assert sum(len(m.faces) for m, _ in phantom.meshes()) >= 20_000
     probe.acquire(T_from_pose([0, -0.002, 0], [np.pi / 2, 0, 0]), 0.0).image("bmode")  # warm up
     times = []
@@ -337,6 +344,28 @@ def us2d_slice_time(repeat=5, frames=20):
             f.image("bmode")
         times.append((time.perf_counter() - t0) / frames)
     return statistics.median(times)
+
+
+#: The 2D probe with every issue-19 artefact off: depth-invariant PSF, one ray a line, no reverberation or noise.
+US2D_PLAIN = {"focal_depth": None, "side_lobe_db": None, "soft_shadows": False, "face_reflection": None,
+              "noise_floor_db": None}
+
+
+def us2d_artefacts_time(repeat=5, frames=20):
+    """What the 2D artefacts (focal zone, side lobes, soft shadows, reverberation, noise) add to one
+    :func:`us2d_slice_time` slice (s): the median with the defaults less the median with ``US2D_PLAIN``,
+    over ``repeat`` alternated pairs of runs.
+
+    Examples
+    --------
+    >>> us2d_artefacts_time(1, 1) < 1.0
+    True
+    """
+    on, off = [], []
+    for _ in range(repeat):
+        on.append(us2d_slice_time(1, frames))
+        off.append(us2d_slice_time(1, frames, US2D_PLAIN))
+    return statistics.median(on) - statistics.median(off)
 
 
 def needle_step_time(steps: int = 2000) -> float:
@@ -699,6 +728,7 @@ def run_benchmarks(repeat=5) -> dict:
         "sweep_scaling": round(sweep_scaling(max(1, repeat // 2)), 2),
         "dask_overhead_ms_per_run": round(dask_overhead(max(1, repeat // 2)), 1)
         if QUICKSTART.is_file() and importlib.util.find_spec("distributed") else None,
+        "us2d_artefacts_ms": round(us2d_artefacts_time(repeat) * 1e3, 2),
     }
 
 
