@@ -63,6 +63,50 @@ def test_a_boundary_at_normal_incidence_echoes_linearly_in_the_amplitude_reflect
     assert peak.mean() == pytest.approx(SPECULAR_GAIN * R * (1 - R * R), rel=0.02)
 
 
+def test_a_tilted_boundary_fades_by_coherent_cancellation_past_asin_1_over_2_f_number():
+    """Sources along a boundary tilted by θ (the probe turned in plane) reach a pixel with phases ramping
+    by 2k·sinθ per unit length, through the lateral and axial Gaussians: the continuous sum gives
+    ``cos²θ · exp(−(2k sinθ)²/(2A)) / (σ_lat √A)``, ``A = cos²θ/σ_lat² + sin²θ/σ_ax²``, re normal incidence.
+    The image samples the pulse (σ_ax 0.7 px) off its peak where the boundary crosses rows between
+    samples: measured within −30 % / +5 % of the sum; gone (< 5 %) past asin(1/(2F#)) = 14°."""
+    from medvs.modality.ultrasound.speckle import axial_sigma
+
+    R = 0.1
+    p = probe(layered(1.5, 1.5 * (1 + R) / (1 - R), depth_mm=20.0))
+    m = p.model
+    s_lat, s_ax = m.sigma_lat, axial_sigma(p.params.f0_mhz, p.params.bandwidth)
+    peaks = []
+    for deg in (0, 5, 10, 20):
+        th = np.radians(deg)
+        env = p.acquire(T_from_pose([0, 0, 0], [0, 0, th]) @ PRESS, 0.0).image("envelope").astype(float)
+        peaks.append(np.median(env[60:200, 100:156].max(axis=0)))      # along the boundary, centre columns
+        a = np.cos(th) ** 2 / s_lat ** 2 + np.sin(th) ** 2 / s_ax ** 2
+        b = m.k2 * np.sin(th)
+        predicted = np.cos(th) ** 2 * np.exp(-b * b / (2 * a)) / (s_lat * np.sqrt(a))
+        ratio = peaks[-1] / peaks[0]
+        if deg < 14:
+            assert 0.7 * predicted <= ratio <= 1.05 * predicted, (deg, ratio, predicted)
+        else:
+            assert ratio < 0.05, (deg, ratio)
+    assert np.all(np.diff(peaks) < 0)
+
+
+def test_the_abdomen_lesion_has_a_bright_capsule_where_the_beam_meets_it_square():
+    """The lesion's capsule (2.0 MRayl in liver of 1.65: R = 0.096, ≈ 8.6× the speckle's RMS before the
+    losses) stands out of the lesion's own speckle (echogenicity 2.2) at the top of its section: the
+    brightest of 5 rows about the contour, median over the columns within 0.7 mm of its apex, against
+    the same statistic 2–8 mm deeper inside it."""
+    p = Us2d(Us2dParams(), load_phantom("abdomen"), np.random.default_rng(0))
+    env = p.acquire(PRESS, 0.0).image("envelope").astype(float)
+    cu = p.model.cu
+    cols = slice(int(round(cu + 7.3e-3 / PX)), int(round(cu + 8.7e-3 / PX)) + 1)   # the lesion at x = 8 mm
+    top = int(round(27e-3 / PX))                 # its apex, 36 − 7 − 2 mm under the face
+    def stat(r):
+        return np.median(env[r - 2:r + 3, cols].max(axis=0))
+    inside = max(stat(top + d) for d in range(10, 45, 5))
+    assert stat(top) > 1.5 * inside
+
+
 # -- posterior enhancement ---------------------------------------------------------------------------
 @pytest.mark.parametrize("soft", [False, True])
 def test_tissue_under_a_lossless_cyst_is_brighter_by_the_attenuation_it_did_not_suffer(soft):
