@@ -238,12 +238,19 @@ def test_us_scanning_stiffness_settles_in_the_ticks_of_the_force_loop_with_a_flo
     """
     import math
 
+    from medvs.bench import US2D_PLAIN
+
     import medvs
 
     study = load_study("studies/us_scanning_stiffness.yaml")[0].model_dump(exclude_defaults=True)
     study.update(scenario="scenarios/us_force_scanning.yaml")
+    # The B-mode of the closed form's premise (the turning's floor well inside the 2 % band): without
+    # issue 19's artefacts, whose soft, reverberating rib shadows turn the probe more (a force floor up to
+    # 0.05 N in us_force_scanning) and move the confidence error's zero crossings.
+    plain = {f"devices.probe.{name}": value for name, value in US2D_PLAIN.items()}
     study["parameters"].update({"features.0.stiffness": {"grid": [60, 150, 250, 1000, 1500, 3000]},
-                                "run.duration": {"values": [1.0]}})
+                                "run.duration": {"values": [1.0]},
+                                **{key: {"values": [value]} for key, value in plain.items()}})
     runs = medvs.sweep(study, out=tmp_path / "s", workers=2, plots=False)
     assert len(runs) == 12
     k = {"scan_soft": 1000.0, "scan_stiff": 12000.0}
@@ -264,7 +271,7 @@ def test_us_scanning_stiffness_settles_in_the_ticks_of_the_force_loop_with_a_flo
     def log(phantom, stiffness, **extra):
         return medvs.load("scenarios/us_force_scanning.yaml", set={
             "phantom": phantom, "features.0.stiffness": stiffness, "start.cMo.t_mm.1": -depth * 1e3,
-            "run.duration": 1.2, **extra}).run().log
+            "run.duration": 1.2, **plain, **extra}).run().log
 
     def floor_of(log):
         return np.abs(log.e[log.t >= 0.6, 0]).max()
