@@ -21,3 +21,10 @@ parameters:
   phantom: {values: [scan_soft, scan_stiff]}
   start.cMo.t_mm.1: {values: [-0.01]}
   run.duration: {values: [2.0]}
+  # The B-mode without issue 19's artefacts, so that the floor stays the turning of this page: soft,
+  # reverberating rib shadows turn the probe more (a force floor up to 0.05 N in us_force_scanning).
+  devices.probe.focal_depth: {values: [null]}
+  devices.probe.side_lobe_db: {values: [null]}
+  devices.probe.soft_shadows: {values: [false]}
+  devices.probe.face_reflection: {values: [null]}
+  devices.probe.noise_floor_db: {values: [null]}

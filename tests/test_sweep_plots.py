@@ -244,13 +244,12 @@ def test_us_scanning_stiffness_settles_in_the_ticks_of_the_force_loop_with_a_flo
 
     study = load_study("studies/us_scanning_stiffness.yaml")[0].model_dump(exclude_defaults=True)
     study.update(scenario="scenarios/us_force_scanning.yaml")
-    # The B-mode of the closed form's premise (the turning's floor well inside the 2 % band): without
-    # issue 19's artefacts, whose soft, reverberating rib shadows turn the probe more (a force floor up to
-    # 0.05 N in us_force_scanning) and move the confidence error's zero crossings.
-    plain = {f"devices.probe.{name}": value for name, value in US2D_PLAIN.items()}
     study["parameters"].update({"features.0.stiffness": {"grid": [60, 150, 250, 1000, 1500, 3000]},
-                                "run.duration": {"values": [1.0]},
-                                **{key: {"values": [value]} for key, value in plain.items()}})
+                                "run.duration": {"values": [1.0]}})
+    # The study's B-mode, without issue 19's artefacts (the closed form's premise: the turning's floor
+    # well inside the 2 % band), for the single runs too.
+    plain = {key: value["values"][0] for key, value in study["parameters"].items() if key.startswith("devices.probe.")}
+    assert plain == {f"devices.probe.{name}": value for name, value in US2D_PLAIN.items()}
     runs = medvs.sweep(study, out=tmp_path / "s", workers=2, plots=False)
     assert len(runs) == 12
     k = {"scan_soft": 1000.0, "scan_stiff": 12000.0}
