@@ -645,11 +645,15 @@ class SpeckleModel:
         amp, r, col, row, Rc = self._sources
         ns, nl = self.n_samples, self.n_lines
         line = amp * (float(self.k_ax.max()) * 2.0)        # the line's peak: sources every half pixel
+        floor = self.ref * 10.0 ** (REVERB_MIN_DB / 20.0)
+        strong = line * Rc * rf >= floor                   # the first replica's bound (T ≤ 1)
+        if not strong.any():
+            return
+        amp, r, col, row, Rc, line = amp[strong], r[strong], col[strong], row[strong], Rc[strong], line[strong]
         # T(d) of the path above the boundary (the row over the source's: not its own 1 − R² loss).
         ti = T[np.clip(np.floor(row).astype(np.intp) - 1, 0, ns - 1), np.clip(np.rint(col).astype(np.intp), 0, nl - 1)]
         a1 = amp * ti
         g = Rc * rf * ti
-        floor = self.ref * 10.0 ** (REVERB_MIN_DB / 20.0)
         parts = []
         n = 2
         while True:
