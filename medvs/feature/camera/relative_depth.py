@@ -58,7 +58,7 @@ def relative_depth(H, x_star) -> float:
     return float(abs(H[2] @ (x_star[0], x_star[1], 1.0)) / sigma2)
 
 
-def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e-5):
+def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e-5, mask=None):
     """Homography that maps the template onto the image, refined by ECC from ``H0``.
 
     ECC (Evangelidis and Psarakis 2008, ``cv2.findTransformECC`` with
@@ -80,6 +80,8 @@ def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e
         The feature's name, for the error.
     min_score : float
         Lowest correlation coefficient accepted.
+    mask : ndarray of uint8, shape (h, w), optional
+        Template pixels used (non-zero), e.g. all but its highlights; default all.
 
     Returns
     -------
@@ -107,7 +109,7 @@ def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e
     warp = np.asarray(H0, dtype=np.float32) / np.float32(H0[2, 2])
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps)
     try:
-        score, warp = cv2.findTransformECC(template, image, warp, cv2.MOTION_HOMOGRAPHY, criteria, None, 3)
+        score, warp = cv2.findTransformECC(template, image, warp, cv2.MOTION_HOMOGRAPHY, criteria, mask, 3)
     except cv2.error:
         raise FeatureLost(what, "homography tracking (ECC) did not converge") from None
     if not score >= min_score:

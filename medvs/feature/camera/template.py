@@ -16,6 +16,7 @@ from pydantic import Field
 from ...errors import FeatureLost
 from ...registry import register
 from ...sections.moments import centroid
+from ...modality.camera.extract import highlight_mask
 from ..base import parabola_peak
 from .line import plane_in_camera
 from .moments import PatchParams, _MomentFeature
@@ -55,6 +56,15 @@ def _gray(rgb):
     import cv2
 
     return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+
+
+def _gray_without_glare(rgb):
+    """Grey image with its highlights set to the median grey of the rest, and the highlight mask (uint8)."""
+    rgb = np.ascontiguousarray(rgb)
+    g, glare = _gray(rgb), highlight_mask(rgb)
+    if glare.any() and (glare == 0).any():
+        g[glare > 0] = np.median(g[glare == 0])
+    return g, glare
 
 
 @register("feature", "template")
@@ -101,12 +111,28 @@ class TemplateFeature(_MomentFeature):
     window (moved by more than ``search_radius`` px, or reaching the image
     border).
 
+    **Highlights** (every channel ≥ :data:`~medvs.modality.camera.extract.HIGHLIGHT_DN`,
+    :func:`~medvs.modality.camera.extract.highlight_mask`): the template's
+    highlight pixels at grab time are left out of the correlation
+    (``cv2.matchTemplate``'s ``mask``), so a reflection present then is not
+    locked into the template; in the search window, highlight pixels are set to
+    the window's median grey, so a reflection sliding over the patch weighs
+    like a featureless area instead of a bright blob. The patch's box comes
+    from ``frame.patch_moments_px``, i.e. the device's (robust) segmentation.
+
     Notes
     -----
     Templates of at least :data:`COARSE_MIN` px a side are searched at half
     resolution (``cv2.pyrDown``) then refined at full resolution within
     ±:data:`REFINE` px: about 0.3-0.6 ms a frame at 320×240 with the default
     40 px radius, for templates of 50-110 px.
+
+    Where it fails: a highlight covering most of the patch leaves too few
+    pixels of texture to correlate (the score falls below ``min_score``: the
+    target is lost, never mistaken); under the tip light the patch's shading
+    changes as the tip moves, which ``TM_CCOEFF_NORMED`` absorbs only as a gain
+    and an offset over the template; a patch grabbed under a highlight and
+    seen without it correlates on its unmasked pixels only.
 
     Examples
     --------
@@ -135,6 +161,8 @@ class TemplateFeature(_MomentFeature):
         self._grab_at = None   # (2,) px: template top-left corner in the grab frame
         self._at = None        # (2,) px: template top-left corner at the latest match
         self._coarse = None    # half-resolution template, for large templates
+        self._mask = None      # 255 where the template is not a highlight; None without highlights
+        self._coarse_mask = None
         self._H = None         # (3, 3): template pixels → image pixels, latest (warp: homography)
         self.estimates_depth = params.warp == "homography"
 
@@ -178,19 +206,24 @@ class TemplateFeature(_MomentFeature):
         H, W = frame.image.shape[:2]
         if lo.min() < 0 or hi[0] > W or hi[1] > H:
             raise FeatureLost(self.what, "too close to the image border to grab the template")
-        template = _gray(frame.image[lo[1]:hi[1], lo[0]:hi[0]])
+        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]])
+        if glare.any():
+            self._mask = cv2.bitwise_not(glare)
         if template.min() == template.max():
             # Correlation is undefined on a uniform template (the patch's grey matches the tissue's).
             raise FeatureLost(self.what, "template without contrast "
                                          "(patch and surroundings share a grey level)")
         self._template, self._ref, self._grab_at, self._at = template, c, lo.astype(float), lo.astype(float)
         self._coarse = cv2.pyrDown(template) if min(template.shape) >= COARSE_MIN else None
+        if self._mask is not None and self._coarse is not None:
+            self._coarse_mask = cv2.resize(self._mask, self._coarse.shape[::-1], interpolation=cv2.INTER_NEAREST)
         self._H = np.array([[1.0, 0.0, lo[0]], [0.0, 1.0, lo[1]], [0.0, 0.0, 1.0]])
 
     def _track(self, frame):
         """``s`` from the homography of the patch, and :attr:`depth_ratio` ``Z/Z*`` of the tracked point."""
         p = self.params
-        self._H = track_homography(self._template, _gray(frame.image), self._H, self.what, p.min_score)
+        self._H = track_homography(self._template, _gray_without_glare(frame.image)[0], self._H, self.what,
+                                   p.min_score, mask=self._mask)
         K, Kinv = frame.camera.K, np.linalg.inv(frame.camera.K)
         # Reference image pixels → current image pixels.
         shift = np.array([[1.0, 0.0, -self._grab_at[0]], [0.0, 1.0, -self._grab_at[1]], [0.0, 0.0, 1.0]])
@@ -213,15 +246,16 @@ class TemplateFeature(_MomentFeature):
         u1, v1 = min(x0 + w + 2 * r, W), min(y0 + h + 2 * r, H)
         if u1 - u0 < w + 2 * REFINE or v1 - v0 < h + 2 * REFINE:
             raise FeatureLost(self.what, "search window outside the image")
-        g = _gray(image[v0:v1, u0:u1])
+        g, _ = _gray_without_glare(image[v0:v1, u0:u1])
         if self._coarse is not None:
             # Search at half resolution (a quarter of the pixels, a quarter of the
             # template), then refine at full resolution within ±REFINE px.
-            i, j = self._best(cv2.matchTemplate(cv2.pyrDown(g), self._coarse, cv2.TM_CCOEFF_NORMED))
+            i, j = self._best(cv2.matchTemplate(cv2.pyrDown(g), self._coarse, cv2.TM_CCOEFF_NORMED,
+                                                mask=self._coarse_mask))
             a0, b0 = max(2 * i - REFINE, 0), max(2 * j - REFINE, 0)
             u0, v0 = u0 + a0, v0 + b0
             g = g[b0:2 * j + h + REFINE, a0:2 * i + w + REFINE]
-        R = cv2.matchTemplate(g, self._template, cv2.TM_CCOEFF_NORMED)
+        R = cv2.matchTemplate(g, self._template, cv2.TM_CCOEFF_NORMED, mask=self._mask)
         i, j = self._best(R)
         self._at = np.array([u0 + i + parabola_peak(*R[j, i - 1:i + 2].tolist()),
                              v0 + j + parabola_peak(*R[j - 1:j + 2, i].tolist())])

@@ -14,7 +14,7 @@ from ..base import ImagingParams, Modality
 from .model import CameraModel
 from .report import draw_view, feature_tracks, fill_pixels, pixel_columns, plot_image_trajectories
 from .frame import CameraFrame, Lazy
-from .laser import LaserParams, LaserSpot, draw_spot, find_spot
+from .laser import LaserParams, LaserSpot, beam_line, draw_spot, find_spot
 
 __all__ = ["Endoscope"]
 
@@ -106,6 +106,9 @@ class EndoscopeParams(ImagingParams):
     check_occlusion: bool = Field(True, description="ideal mode: hide markers occluded by the phantom meshes")
     laser: Optional[LaserParams] = Field(None, description="a laser pointer beside the camera (paper 004): its "
                                                            "spot is measured in every frame")
+    extraction: Literal["robust", "naive"] = Field(
+        "robust", description="image mode: robust: markers segmented by colour direction and local darkness, "
+                              "highlights masked (copes with the tip light); naive: global colour threshold ±10")
 
 
 @register("modality", "endoscope")
@@ -306,11 +309,8 @@ class Endoscope(Modality):
         a, b, _n = self.phantom.lines[name]
         return self._in_view(np.vstack([a, b]) @ cTo[:3, :3].T + cTo[:3, 3])
 
-    def _patch_color(self, name):
-        return next(tuple(q.color) for q in self.phantom.spec.markers.patches if q.name == name)
-
     def _acquire_image(self, cTo, t):
-        from .extract import MarkerTracker, region_moments
+        from .extract import MarkerTracker
         from .render import render
 
         image = render(self.scene(), self.camera, cTo)
@@ -320,13 +320,14 @@ class Endoscope(Modality):
             if uv_spot is not None:
                 lp = self.params.laser
                 draw_spot(image, uv_spot, lp.spot_radius_px, lp.blur_px)
-            px = find_spot(image)
+            px = find_spot(image, beam_line(self._beam_hat, self.camera_hat))
             spot = LaserSpot(px, "" if px is not None else (spot.lost or "no saturated spot in the image"),
                              spot.P, spot.normal, spot.beam)
         Xc, Z, front, uv_true = self._geometry(cTo)
         if self._tracker is None:
-            self._tracker = MarkerTracker(self.phantom, self.params.pixel_noise, self.rng)
+            self._tracker = MarkerTracker(self.phantom, self.params.pixel_noise, self.rng,
+                                          extraction=self.params.extraction)
         uv, visible, moments = self._tracker.extract(image, uv_true, front)
         return CameraFrame(t, cTo, self.camera_hat, self.phantom, uv, visible, Z, moments,
                            Lazy(lambda name: None), image=image, laser=spot,
-                           visible_moments_px=Lazy(lambda name: region_moments(image, self._patch_color(name))))
+                           visible_moments_px=Lazy(lambda name: self._tracker.visible_moments(image, name)))

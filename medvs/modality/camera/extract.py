@@ -1,7 +1,28 @@
 """Image processing of rendered endoscope images: marker blobs and patch moments.
 
-Images come from :func:`medvs.modality.camera.render.render`, rendered with
-flat colours, so markers are segmented by their colour in the phantom spec.
+Two ways to segment a marker of the phantom spec's colour ``c`` (``extraction``):
+
+- ``naive``: the pixels within ±``color_tol`` of ``c`` on every channel (a global colour threshold).
+  Exact on the flat-colour image (every pixel is its body's colour), lost as soon as the image is
+  shaded: a lit pixel is ``E(u, v) c`` for a smooth illumination ``E``, plus a specular term.
+- ``robust``: invariant to the illumination's scale, and blind to highlights:
+
+  * *colour direction*: a pixel ``p`` (RGB) belongs to ``c`` if the angle between ``p`` and ``c`` is
+    below ``τ_c`` (shading scales ``p``, not its direction); ``τ_c`` is half the angle to the closest
+    other colour of the phantom (tissues, other markers, the flat image's white background), within
+    :data:`TAU_DEG`; pixels darker than :data:`FLOOR_DN` (the unlit background, read noise) are nobody's;
+  * *relative darkness* for ink marks (point markers at most half as bright as every tissue):
+    ``grey < DARK_RATIO · local mean`` over a box of a quarter of the image's smaller side, a threshold
+    relative to the local brightness, so vignetting and the light's fall-off do not lose them; their
+    direction test is then loosened to :data:`TAU_DEG`'s upper end (the darkness separates them from tissue);
+  * *highlights*: pixels with every channel ≥ :data:`HIGHLIGHT_DN` (the specular of wet tissue
+    saturates), dilated by :data:`HIGHLIGHT_GROW_PX` (the unsaturated fringe), are nobody's and
+    *unknown*: a highlight pixel inside the convex hull of a marker's region counts as the marker's
+    (a disc bitten by a highlight is filled back; a bite that crosses the outline is lost, and the
+    centroid moves away from it: see ``tests/test_robust_extraction.py``); holes inside a patch are filled.
+
+On the flat image both give the same regions (every pixel has exactly one of the phantom's colours),
+hence identical centroids and moments.
 Pixel coordinates follow :mod:`medvs.modality.camera.model`: u right, v down, origin
 at the centre of the top-left pixel (OpenCV's convention for moments).
 """
@@ -11,7 +32,18 @@ import numpy as np
 
 from ...geometry.polygon import shift_moments
 
-__all__ = ["MarkerTracker", "region_moments"]
+__all__ = ["MarkerTracker", "region_moments", "highlight_mask"]
+
+#: Bounds (deg) of the colour-direction tolerance τ_c of the robust segmentation.
+TAU_DEG = (3.0, 12.0)
+#: Grey level (DN) below which a pixel is dark background, not a marker, in the robust segmentation.
+FLOOR_DN = 8
+#: An ink mark is at most this fraction of its surroundings' local mean grey.
+DARK_RATIO = 0.6
+#: Every channel at least this: a specular highlight (or the flat image's white background).
+HIGHLIGHT_DN = 240
+#: Growth (px) of the highlight mask over the unsaturated fringe of a highlight.
+HIGHLIGHT_GROW_PX = 2
 
 
 def _color_mask(image, color, tol):
@@ -20,6 +52,73 @@ def _color_mask(image, color, tol):
     c = np.asarray(color, dtype=int)
     return cv2.inRange(image, np.clip(c - tol, 0, 255).astype(np.uint8),
                        np.clip(c + tol, 0, 255).astype(np.uint8))
+
+
+def highlight_mask(image):
+    """Specular highlights of an RGB image: every channel ≥ :data:`HIGHLIGHT_DN`, grown by
+    :data:`HIGHLIGHT_GROW_PX`; uint8 mask (255 = highlight), shape (H, W).
+
+    Examples
+    --------
+    >>> im = np.full((9, 9, 3), 100, np.uint8); im[4, 4] = 255
+    >>> int((highlight_mask(im) > 0).sum())      # the pixel grown by a 5 × 5 ellipse
+    17
+    """
+    import cv2
+
+    core = cv2.inRange(image, (HIGHLIGHT_DN,) * 3, (255,) * 3)
+    if not core.any():
+        return core
+    k = 2 * HIGHLIGHT_GROW_PX + 1
+    return cv2.dilate(core, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+
+
+def _grey_of(c):
+    """BT.601 luma of an RGB colour (cv2's RGB2GRAY weights)."""
+    return 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
+
+
+def _angle(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na == 0 or nb == 0:
+        return 0.0
+    return float(np.degrees(np.arccos(np.clip(a @ b / (na * nb), -1.0, 1.0))))
+
+
+class _Maps:
+    """What the robust segmentation computes once per image: float pixels, |p|², grey, its local mean,
+    highlights."""
+
+    def __init__(self, image):
+        import cv2
+
+        self.image = image
+        self.P = image.astype(np.float32)
+        self.norm2 = cv2.transform(cv2.multiply(self.P, self.P), np.ones((1, 3), np.float32))
+        self.grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+        self.lit = self.grey >= FLOOR_DN
+        self.highlight = highlight_mask(image)
+        self._mean = None
+
+    @property
+    def local_mean(self):
+        import cv2
+
+        if self._mean is None:
+            b = max(min(self.grey.shape) // 4, 3) | 1
+            self._mean = cv2.blur(self.grey.astype(np.float32), (b, b))
+        return self._mean
+
+
+def _fill_highlights(mask, highlight, contours):
+    """``mask`` plus the highlight pixels inside the convex hull of each contour (in place)."""
+    import cv2
+
+    hulls = np.zeros_like(mask)
+    cv2.drawContours(hulls, [cv2.convexHull(c) for c in contours], -1, 255, cv2.FILLED)
+    cv2.bitwise_or(mask, cv2.bitwise_and(hulls, highlight), dst=mask)
+    return mask
 
 
 def _moments_array(mom):
@@ -32,8 +131,9 @@ def _moments_array(mom):
 
 
 def region_moments(image, color, tol=10):
-    """Moments ``m[i, j]`` (i + j ≤ 3, px) of the pixels of ``color`` in an RGB image, cut by the border or
-    not; None when there are none: the visible part of a patch.
+    """Moments ``m[i, j]`` (i + j ≤ 3, px) of the pixels of ``color`` (±``tol`` per channel, the naive
+    segmentation) in an RGB image, cut by the border or not; None when there are none: the visible part
+    of a patch. :meth:`MarkerTracker.visible_moments` is the same with the tracker's segmentation.
 
     Examples
     --------
@@ -42,16 +142,21 @@ def region_moments(image, color, tol=10):
     >>> m[0, 0], m[1, 0] / m[0, 0], m[0, 1] / m[0, 0]
     (np.float64(8.0), np.float64(6.5), np.float64(2.5))
     """
+    return _mask_moments(_color_mask(image, color, tol))
+
+
+def _mask_moments(mask):
     import cv2
 
-    mom = cv2.moments(_color_mask(image, color, tol), binaryImage=True)
+    mom = cv2.moments(mask, binaryImage=True)
     return _moments_array(mom) if mom["m00"] > 0 else None
 
 
 class MarkerTracker:
     """Finds the point-marker blobs and the patch regions in rendered images, frame after frame.
 
-    Point markers are segmented by colour; each blob (outer contour) that is
+    Point markers are segmented by colour (``extraction``: naive or robust, see
+    :mod:`medvs.modality.camera.extract`); each blob (outer contour) that is
     not too elongated gives a candidate centroid. Markers are associated with
     candidates by nearest neighbour to where they were in the previous frame.
     The true projections ``uv_true`` given to :meth:`extract` are used **only
@@ -81,18 +186,31 @@ class MarkerTracker:
     gate_px : float
         Largest frame-to-frame motion of a blob (px) accepted for a marker.
     color_tol : int
-        Per-channel tolerance of the colour segmentation (0-255).
+        Per-channel tolerance of the naive colour segmentation (0-255); the
+        patches' colour clash test uses it in both modes.
     min_area : float
         Smallest blob considered (px², area inside its boundary pixel centres).
     max_elongation : float
         Blobs whose principal-axis ratio exceeds this are ignored (printed
         lines, slivers); 4 keeps discs seen up to ≈ 75° off their normal.
+    extraction : {"robust", "naive"}
+        The segmentation (module docstring): robust copes with shading and
+        highlights; naive is the global colour threshold ±``color_tol``.
 
     Notes
     -----
     Each patch is segmented as the set of pixels of its colour, so patches
     need a colour used by no other marker, line, patch or tissue; a patch that
     shares its colour is always reported None.
+
+    Where it fails (robust): a highlight that crosses a marker's outline hides
+    the part of the marker beyond the hull of what is left, and the centroid
+    moves away from the highlight (measured in ``tests/test_robust_extraction.py``);
+    an ink dot wider than about half of the local-mean box (a quarter of the
+    image's smaller side: 60 px at 320×240) is no longer darker than its
+    surroundings' mean and is lost; an ink dot that touches the unlit
+    background merges with it; marker pixels darker than :data:`FLOOR_DN`
+    (beyond the light's range, under-exposed) are not found.
 
     Examples
     --------
@@ -113,7 +231,7 @@ class MarkerTracker:
     """
 
     def __init__(self, phantom, pixel_noise, rng, gate_px=20.0, color_tol=10, min_area=2.0,
-                 max_elongation=4.0):
+                 max_elongation=4.0, extraction="robust"):
         markers = phantom.spec.markers
         self.pixel_noise = float(pixel_noise)
         self.rng = rng
@@ -132,6 +250,13 @@ class MarkerTracker:
 
         self._patch_ok = {name: clash(c, others) == 0 and clash(c, patch_colors) == 1
                           for name, c in self.patches}
+        if extraction not in ("robust", "naive"):
+            raise ValueError(f"extraction must be 'robust' or 'naive', not {extraction!r}")
+        self.extraction = extraction
+        tissues = [tuple(m.tissue.color) for m in phantom.spec.meshes]
+        self._robust = {c: self._robust_test(c, tissues, others + patch_colors, c in self.point_colors)
+                        for c in dict.fromkeys(self.point_colors + patch_colors)}
+        self._maps = None            # the robust maps of the latest image
         n = len(self.point_colors)
         self._expected = None        # (n, 2) where each marker should be, NaN if unknown
         self._tracked = np.zeros(n, dtype=bool)  # found in the previous frame
@@ -192,11 +317,15 @@ class MarkerTracker:
         H, W = image.shape[:2]
         out = []
         for color in dict.fromkeys(self.point_colors):
-            mask = _color_mask(image, color, self.color_tol)
+            mask = self._mask(image, color)
             # Outer contours are ~10x faster than labelling the whole mask; the
             # centroid of the contour polygon (through the boundary pixel
-            # centres) is that of the blob to a few hundredths of a pixel.
+            # centres) is that of the blob to a few hundredths of a pixel. Holes
+            # (a highlight inside a dot) do not count: the outer contour encloses them.
             contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            if self._bitten(contours):
+                contours, _ = cv2.findContours(_fill_highlights(mask, self._maps.highlight, contours),
+                                               cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
             for contour in contours:
                 mom = cv2.moments(contour)
                 if mom["m00"] < self.min_area:
@@ -265,7 +394,7 @@ class MarkerTracker:
             out[name] = None
             if not self._patch_ok[name]:
                 continue
-            mask = _color_mask(image, color, self.color_tol)
+            mask = self._patch_mask(image, color)
             x, y, w, h = cv2.boundingRect(mask)
             if w == 0 or x == 0 or y == 0 or x + w == W or y + h == H:
                 continue  # empty, or cut by the border
@@ -273,3 +402,78 @@ class MarkerTracker:
             roi = cv2.moments(mask[y:y + h, x:x + w], binaryImage=True)
             out[name] = shift_moments(_moments_array(roi), x, y)
         return out
+
+    def visible_moments(self, image, name):
+        """Moments ``m[i, j]`` (i + j ≤ 3, px) of the visible part of patch ``name`` in ``image``, cut by the
+        border or not (this tracker's segmentation); None when none of it is seen.
+
+        Examples
+        --------
+        >>> from medvs.phantom import load_phantom
+        >>> ph = load_phantom("stomach_wall")
+        >>> im = np.full((60, 80, 3), (215, 125, 120), np.uint8); im[:10, 30:50] = (125, 30, 40)
+        >>> m = MarkerTracker(ph, 0.0, None).visible_moments(im // 2, "lesion")   # dimmed: still found
+        >>> float(m[0, 0]), float(m[1, 0] / m[0, 0])
+        (200.0, 39.5)
+        """
+        color = next(c for n, c in self.patches if n == name)
+        if self.extraction == "naive":
+            return region_moments(image, color, self.color_tol)
+        return _mask_moments(self._patch_mask(np.ascontiguousarray(image), color))
+
+    # -- segmentation -------------------------------------------------------------------------
+    def _robust_test(self, color, tissues, pool, point):
+        """``(unit colour (1, 3) float32, cos² τ, dark, floor DN)`` of the robust test for ``color``."""
+        dark = point and bool(tissues) and _grey_of(color) <= 0.5 * min(_grey_of(t) for t in tissues)
+        white = (255, 255, 255)
+        rivals = [o for o in dict.fromkeys(pool + tissues + [white]) if o != tuple(color)]
+        if dark:  # only other marks can be as dark as an ink mark relative to their surroundings
+            top = DARK_RATIO * max(_grey_of(t) for t in tissues)
+            rivals = [o for o in rivals if o not in tissues and o != white and _grey_of(o) < top]
+        half = min((_angle(color, o) / 2 for o in rivals), default=TAU_DEG[1])
+        tau = TAU_DEG[1] if dark and half >= TAU_DEG[1] else float(np.clip(half, *TAU_DEG))
+        c = np.asarray(color, np.float32)
+        unit = (c / max(np.linalg.norm(c), 1.0)).reshape(1, 3)
+        return unit, float(np.cos(np.radians(tau)) ** 2), dark, min(FLOOR_DN, 0.5 * _grey_of(color))
+
+    def _maps_of(self, image):
+        if self._maps is None or self._maps.image is not image:
+            self._maps = _Maps(image)
+        return self._maps
+
+    def _mask(self, image, color):
+        """uint8 mask (255) of the pixels segmented as ``color``: naive or robust (module docstring)."""
+        import cv2
+
+        if self.extraction == "naive":
+            return _color_mask(image, color, self.color_tol)
+        m = self._maps_of(image)
+        unit, cos2, dark, floor = self._robust[color]
+        dot = cv2.transform(m.P, unit)
+        # angle(p, c) ≤ τ  ⇔  (p·ĉ)² ≥ cos²τ |p|²  (p·ĉ ≥ 0 for colours)
+        mask = cv2.compare(cv2.multiply(dot, dot), m.norm2 * np.float32(cos2), cv2.CMP_GE)
+        mask &= cv2.compare(m.grey, floor, cv2.CMP_GE)
+        if dark:
+            mask &= cv2.compare(m.grey.astype(np.float32), m.local_mean * np.float32(DARK_RATIO), cv2.CMP_LT)
+        return mask
+
+    def _bitten(self, contours):
+        """Robust mode: are there highlights in the image and regions they may have bitten?"""
+        return self.extraction == "robust" and bool(contours) and bool(self._maps.highlight.any())
+
+    def _patch_mask(self, image, color):
+        """The patch's region: its segmented pixels, without specks (< 2 % of the largest piece), holes and
+        highlight bites inside its hull filled (robust); the naive colour mask as it is."""
+        import cv2
+
+        mask = self._mask(image, color)
+        if self.extraction == "naive":
+            return mask
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if not contours:
+            return mask
+        areas = [cv2.contourArea(c) for c in contours]
+        keep = [c for c, a in zip(contours, areas) if a >= max(self.min_area, 0.02 * max(areas))]
+        region = np.zeros_like(mask)
+        cv2.drawContours(region, keep, -1, 255, cv2.FILLED)
+        return _fill_highlights(region, self._maps.highlight, keep) if self._bitten(keep) else region

@@ -31,12 +31,14 @@ from pydantic import Field
 
 from ...scenario.base import StrictModel
 
-__all__ = ["LaserParams", "LaserBelief", "Laser", "LaserSpot", "draw_spot", "find_spot"]
+__all__ = ["LaserParams", "LaserBelief", "Laser", "LaserSpot", "draw_spot", "find_spot", "beam_line"]
 
 #: Farthest the beam is followed (m): beyond, the spot is too faint to see.
 MAX_RANGE = 2.0
 #: Grey level from which a pixel counts as saturated by the laser (the flat-shaded phantom stays below).
 SATURATED = 250
+#: Half-width (px) of the band around the believed beam's image line where the spot is searched.
+BAND_PX = 10.0
 
 
 class LaserBelief(StrictModel):
@@ -242,18 +244,42 @@ def draw_spot(image: np.ndarray, uv, radius: float, blur: float) -> None:
     image[y0:y1, x0:x1] = np.clip(patch + 255.0 * 2.0 * spot[..., None], 0, 255).astype(np.uint8)
 
 
-def find_spot(image: np.ndarray) -> Optional[np.ndarray]:
+def beam_line(beam: Laser, camera) -> np.ndarray:
+    """The image line (px) the spot of ``beam`` runs on, ``(a, b, c)`` with ``a u + b v + c = 0``, a² + b² = 1.
+
+    Through the projections of the beam's points 10 mm and 0.5 m deep (the epipolar line of the pointer;
+    a straight line for an undistorted camera).
+
+    Examples
+    --------
+    >>> from medvs.modality.camera.model import CameraModel
+    >>> l = beam_line(Laser(0.008, np.radians(72)), CameraModel(300, 300, 160, 120, 320, 240))
+    >>> np.round(l, 6).tolist()                   # τ = 0: the row through the principal point
+    [0.0, -1.0, 120.0]
+    """
+    o, u = beam.origin, beam.direction
+    ends = np.array([o + (Z - o[2]) / u[2] * u for Z in (0.01, 0.5)])
+    (u0, v0), (u1, v1) = camera.project(ends)
+    n = np.array([v0 - v1, u1 - u0])
+    n /= np.linalg.norm(n)
+    return np.array([n[0], n[1], -(n[0] * u0 + n[1] * v0)])
+
+
+def find_spot(image: np.ndarray, line: Optional[np.ndarray] = None, band_px: float = BAND_PX
+              ) -> Optional[np.ndarray]:
     """The laser spot in an RGB image: its largest saturated region, centred on its halo (OpenCV).
 
-    The saturated core is found with ``cv2.connectedComponentsWithStats``; the
-    centre is the grey-weighted centroid of a window around it, the background
-    (the window's median) removed, so the halo gives a sub-pixel centre that the
-    clipped core alone does not.
+    The saturated cores are found with ``cv2.connectedComponentsWithStats``; with
+    ``line`` (:func:`beam_line`) only those centred within ``band_px`` of it count,
+    so a specular highlight of wet tissue (saturated too) elsewhere is not taken for
+    the spot. The centre is the grey-weighted centroid of a window around the
+    largest core, the background (the window's median) removed, so the halo gives a
+    sub-pixel centre that the clipped core alone does not.
 
     Returns
     -------
     ndarray, shape (2,), or None
-        The spot's pixel (u, v); None when no pixel is saturated.
+        The spot's pixel (u, v); None when no pixel is saturated (in the band).
 
     Examples
     --------
@@ -261,15 +287,21 @@ def find_spot(image: np.ndarray) -> Optional[np.ndarray]:
     >>> draw_spot(im, (12.3, 20.6), 2.5, 1.0)
     >>> find_spot(im).round(1).tolist()
     [12.3, 20.6]
+    >>> im[2:8, 30:36] = 255                                  # a larger highlight off the line v = 20
+    >>> find_spot(im, np.array([0.0, 1.0, -20.0])).round(1).tolist()
+    [12.3, 20.6]
     """
     import cv2
 
     grey = image.min(axis=2)
     mask = (grey >= SATURATED).astype(np.uint8)
-    n, _labels, stats, _c = cv2.connectedComponentsWithStats(mask)
-    if n < 2:
+    n, _labels, stats, centres = cv2.connectedComponentsWithStats(mask)
+    area = stats[1:, cv2.CC_STAT_AREA].astype(float)
+    if line is not None:
+        area[np.abs(centres[1:] @ line[:2] + line[2]) > band_px] = 0.0
+    if n < 2 or not area.max() > 0:
         return None
-    x, y, w, h = stats[1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])), :4]
+    x, y, w, h = stats[1 + int(np.argmax(area)), :4]
     pad = max(w, h) // 2 + 3
     y0, x0 = max(y - pad, 0), max(x - pad, 0)
     win = grey[y0:y + h + pad, x0:x + w + pad].astype(float)
