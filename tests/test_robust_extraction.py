@@ -12,7 +12,7 @@ import pytest
 
 from medvs.feature.camera.template import TemplateFeature
 from medvs.geometry import T_from_pose
-from medvs.modality.camera.endoscope import EndoscopeParams
+from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.modality.camera.extract import DARK_RATIO, MarkerTracker, highlight_mask
 from medvs.modality.camera.frame import CameraFrame
 from medvs.modality.camera.laser import Laser, beam_line, draw_spot, find_spot
@@ -75,6 +75,7 @@ def _centroid(m):
     ("stomach_wall", WALL),
     ("stomach_wall", T_from_pose([0.003, 0.002, 0.045], [np.pi + 0.3, 0.2, 0.1])),
     ("liver", T_from_pose([0, 0, 0.12], [np.pi, 0, 0])),
+    ("liver", T_from_pose([0, 0, 0.25], [np.pi, 0, 0])),      # a darker tissue on the white background
     ("icaro_target", T_from_pose([0, 0, 0.2], [np.pi, 0, 0])),
 ])
 def test_robust_equals_naive_on_the_flat_image(name, cTo):
@@ -89,6 +90,31 @@ def test_robust_equals_naive_on_the_flat_image(name, cTo):
     for k in ma:
         assert (ma[k] is None) == (mb[k] is None)
         assert ma[k] is None or np.array_equal(ma[k], mb[k])
+
+
+@pytest.mark.parametrize("name, z, r_px", [("stomach_wall", 0.04, R_DOT), ("planar_4dots", 0.3, 4.0)])
+def test_the_lit_image(name, z, r_px):
+    """The tip light's image (render.LitView: fall-off, texture, highlights, Bayer noise, auto-exposure),
+    after 10 frames of exposure control, the tip sliding and tilting: the naive threshold misses most
+    dots (a lit dot is its flat colour ±10 only by chance); the robust one finds every dot within 0.5 px (the flat render's rasterisation, test_image_mode) +
+    3 σ of the boundary-flip bound √(1/(2π r)) of test_shading_vignetting_and_noise, and the patch."""
+    ph = load_phantom(name)
+    cams = {e: Endoscope(EndoscopeParams(mode="image", appearance={"model": "lit"}, extraction=e), ph,
+                         np.random.default_rng(0)) for e in ("naive", "robust")}
+    bound = 0.5 + 3 * np.sqrt(1 / (2 * np.pi * r_px))
+    naive = []
+    for k in range(16):
+        cTo = T_from_pose([0.002 + 2e-4 * k, 0.001, z], [np.pi, 0.01 * k, 0])
+        frames = {e: cam.acquire(cTo, 0.04 * k) for e, cam in cams.items()}
+        if k < 10:
+            continue
+        ideal = cams["robust"].acquire(cTo, 0.0, ideal=True)
+        naive.append(frames["naive"].points_visible.mean())
+        f = frames["robust"]
+        assert f.points_visible.all()
+        assert np.abs(f.points_px - ideal.points_px).max() < bound
+        assert all(m is not None for m in f.patch_moments_px.values())
+    assert np.mean(naive) < 0.34
 
 
 def test_shading_vignetting_and_noise(stomach):

@@ -10,11 +10,18 @@ Two ways to segment a marker of the phantom spec's colour ``c`` (``extraction``)
   * *colour direction*: a pixel ``p`` (RGB) belongs to ``c`` if the angle between ``p`` and ``c`` is
     below ``τ_c`` (shading scales ``p``, not its direction); ``τ_c`` is half the angle to the closest
     other colour of the phantom (tissues, other markers, the flat image's white background), within
-    :data:`TAU_DEG`; pixels darker than :data:`FLOOR_DN` (the unlit background, read noise) are nobody's;
-  * *relative darkness* for ink marks (point markers at most half as bright as every tissue):
-    ``grey < DARK_RATIO · local mean`` over a box of a quarter of the image's smaller side, a threshold
-    relative to the local brightness, so vignetting and the light's fall-off do not lose them; their
-    direction test is then loosened to :data:`TAU_DEG`'s upper end (the darkness separates them from tissue);
+    :data:`TAU_DEG`;
+  * *relative darkness* for ink marks (point markers at most half as bright as every tissue): a pixel
+    is a candidate if ``grey < DARK_RATIO · local mean`` over a box of a quarter of the image's smaller
+    side (highlights left out of the mean), a threshold relative to the local brightness, so vignetting and the light's fall-off do not
+    lose them; the colour direction is then tested on each blob's *mean* colour (a dark pixel's own
+    direction is mostly noise): within ``τ_c`` (half the angle to the other dark marks, at most
+    :data:`TAU_DARK_MAX_DEG`); a blob larger than half the box's area is no ink mark (a mark that
+    large is not darker than its local mean: it is a dark tissue, e.g. against the flat image's
+    white background);
+  * *unlit*: pixels whose 3 × 3 median grey is below :data:`FLOOR_DN` are nobody's (the dark background
+    beyond the light's range: black level and read noise; the median keeps its noise from making
+    thousands of specks, and on the flat image, whose colours are all brighter, it changes nothing);
   * *highlights*: pixels with every channel ≥ :data:`HIGHLIGHT_DN` (the specular of wet tissue
     saturates), dilated by :data:`HIGHLIGHT_GROW_PX` (the unsaturated fringe), are nobody's and
     *unknown*: a highlight pixel inside the convex hull of a marker's region counts as the marker's
@@ -36,8 +43,11 @@ __all__ = ["MarkerTracker", "region_moments", "highlight_mask"]
 
 #: Bounds (deg) of the colour-direction tolerance τ_c of the robust segmentation.
 TAU_DEG = (3.0, 12.0)
-#: Grey level (DN) below which a pixel is dark background, not a marker, in the robust segmentation.
-FLOOR_DN = 8
+#: Largest colour-direction tolerance (deg) of an ink mark's blob (its rivals are the other dark marks).
+TAU_DARK_MAX_DEG = 45.0
+#: 3 × 3 median grey (DN) below which a pixel is unlit background, not a marker, in the robust
+#: segmentation: the default sensor's black level is 4 DN, its unlit 3 × 3 medians stay ≤ 6 DN.
+FLOOR_DN = 7
 #: An ink mark is at most this fraction of its surroundings' local mean grey.
 DARK_RATIO = 0.6
 #: Every channel at least this: a specular highlight (or the flat image's white background).
@@ -97,8 +107,11 @@ class _Maps:
         self.P = image.astype(np.float32)
         self.norm2 = cv2.transform(cv2.multiply(self.P, self.P), np.ones((1, 3), np.float32))
         self.grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
-        self.lit = self.grey >= FLOOR_DN
+        self.grey_f = self.grey.astype(np.float32)
+        self.grey_med = cv2.medianBlur(self.grey, 3)
         self.highlight = highlight_mask(image)
+        self.regions = {}    # patch colour -> its region (visible_moments reuses extract's)
+        self.box = max(min(self.grey.shape) // 4, 3) | 1    # side (px) of the local-mean box
         self._mean = None
 
     @property
@@ -106,9 +119,21 @@ class _Maps:
         import cv2
 
         if self._mean is None:
-            b = max(min(self.grey.shape) // 4, 3) | 1
-            self._mean = cv2.blur(self.grey.astype(np.float32), (b, b))
+            k = (self.box, self.box)
+            if self.highlight.any():  # the mean of the pixels that are no highlight
+                keep = cv2.compare(self.highlight, 0, cv2.CMP_EQ).astype(np.float32) / np.float32(255)
+                weight = cv2.blur(keep, k)
+                self._mean = cv2.blur(self.grey_f * keep, k) / np.maximum(weight, np.float32(1e-3))
+            else:
+                self._mean = cv2.blur(self.grey_f, k)
         return self._mean
+
+
+def _boxes(contours):
+    """Bounding boxes of contours (px, inclusive), vectorised: ``(lo, hi)``, each shape (n, 2)."""
+    pts = np.concatenate(contours).reshape(-1, 2)
+    starts = np.cumsum([0] + [len(c) for c in contours[:-1]])
+    return np.minimum.reduceat(pts, starts), np.maximum.reduceat(pts, starts)
 
 
 def _fill_highlights(mask, highlight, contours):
@@ -322,10 +347,12 @@ class MarkerTracker:
             # centroid of the contour polygon (through the boundary pixel
             # centres) is that of the blob to a few hundredths of a pixel. Holes
             # (a highlight inside a dot) do not count: the outer contour encloses them.
-            contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-            if self._bitten(contours):
-                contours, _ = cv2.findContours(_fill_highlights(mask, self._maps.highlight, contours),
-                                               cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            if self.extraction == "naive":
+                contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            else:
+                contours = self._near_contours(mask, color)
+                if self._bitten(contours):
+                    contours = self._near_contours(_fill_highlights(mask, self._maps.highlight, contours), color)
             for contour in contours:
                 mom = cv2.moments(contour)
                 if mom["m00"] < self.min_area:
@@ -337,9 +364,42 @@ class MarkerTracker:
                 if lo <= 0 or hi > self.max_elongation ** 2 * lo:
                     continue
                 x, y, w, h = cv2.boundingRect(contour)
+                if self._robust[color][2] and self.extraction == "robust" and not self._dark_blob_ok(
+                        image, mask, contour, (x, y, w, h), color):
+                    continue
                 border = x == 0 or y == 0 or x + w == W or y + h == H
                 out.append((color, np.array([mom["m10"], mom["m01"]]) / mom["m00"], border))
         return out
+
+    def _near_contours(self, mask, color):
+        """Outer contours of ``mask`` that may be associated: a box within ``gate_px`` of where a marker of
+        ``color`` is expected (a superset of those the association can pick: a centroid lies in its box).
+        A lit image's dark noise and texture make hundreds of specks; the test is vectorised over them."""
+        import cv2
+
+        want = [k for k, c in enumerate(self.point_colors) if c == color]
+        exp = self._expected[want]
+        exp = exp[np.isfinite(exp[:, 0])]
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        if not contours or not len(exp):
+            return []
+        lo, hi = _boxes(contours)
+        g = self.gate_px
+        near = ((exp[:, None, :] >= lo - g) & (exp[:, None, :] <= hi + g)).all(axis=2).any(axis=0)
+        return [contours[i] for i in np.flatnonzero(near)]
+
+    def _dark_blob_ok(self, image, mask, contour, box, color):
+        """An ink mark's blob: no larger than half the local-mean box, its mean colour within τ of ``color``?"""
+        import cv2
+
+        x, y, w, h = box
+        if cv2.contourArea(contour) > 0.5 * self._maps.box ** 2:
+            return False
+        inside = np.zeros((h, w), np.uint8)
+        cv2.drawContours(inside, [contour], -1, 255, cv2.FILLED, offset=(-x, -y))
+        mean = np.array(cv2.mean(image[y:y + h, x:x + w], cv2.bitwise_and(inside, mask[y:y + h, x:x + w]))[:3])
+        unit, cos2 = self._robust[color][:2]
+        return float(mean @ unit[0]) ** 2 >= cos2 * float(mean @ mean)
 
     def _associate(self, blobs):
         """Blob index of each marker, -1 if none or ambiguous.
@@ -430,8 +490,8 @@ class MarkerTracker:
         if dark:  # only other marks can be as dark as an ink mark relative to their surroundings
             top = DARK_RATIO * max(_grey_of(t) for t in tissues)
             rivals = [o for o in rivals if o not in tissues and o != white and _grey_of(o) < top]
-        half = min((_angle(color, o) / 2 for o in rivals), default=TAU_DEG[1])
-        tau = TAU_DEG[1] if dark and half >= TAU_DEG[1] else float(np.clip(half, *TAU_DEG))
+        half = min((_angle(color, o) / 2 for o in rivals), default=90.0)
+        tau = float(np.clip(half, TAU_DEG[0], TAU_DARK_MAX_DEG if dark else TAU_DEG[1]))
         c = np.asarray(color, np.float32)
         unit = (c / max(np.linalg.norm(c), 1.0)).reshape(1, 3)
         return unit, float(np.cos(np.radians(tau)) ** 2), dark, min(FLOOR_DN, 0.5 * _grey_of(color))
@@ -449,31 +509,44 @@ class MarkerTracker:
             return _color_mask(image, color, self.color_tol)
         m = self._maps_of(image)
         unit, cos2, dark, floor = self._robust[color]
+        mask = cv2.compare(m.grey_med, floor, cv2.CMP_GE)
+        if dark:  # the colour direction is tested on each blob (_dark_blob_ok)
+            return mask & cv2.compare(m.grey_f, m.local_mean * np.float32(DARK_RATIO), cv2.CMP_LT)
         dot = cv2.transform(m.P, unit)
         # angle(p, c) ≤ τ  ⇔  (p·ĉ)² ≥ cos²τ |p|²  (p·ĉ ≥ 0 for colours)
-        mask = cv2.compare(cv2.multiply(dot, dot), m.norm2 * np.float32(cos2), cv2.CMP_GE)
-        mask &= cv2.compare(m.grey, floor, cv2.CMP_GE)
-        if dark:
-            mask &= cv2.compare(m.grey.astype(np.float32), m.local_mean * np.float32(DARK_RATIO), cv2.CMP_LT)
-        return mask
+        return mask & cv2.compare(cv2.multiply(dot, dot), m.norm2 * np.float32(cos2), cv2.CMP_GE)
 
     def _bitten(self, contours):
         """Robust mode: are there highlights in the image and regions they may have bitten?"""
         return self.extraction == "robust" and bool(contours) and bool(self._maps.highlight.any())
 
     def _patch_mask(self, image, color):
-        """The patch's region: its segmented pixels, without specks (< 2 % of the largest piece), holes and
+        """The patch's region: its segmented pixels, without specks (pieces < 2 % of the largest), holes and
         highlight bites inside its hull filled (robust); the naive colour mask as it is."""
         import cv2
 
-        mask = self._mask(image, color)
         if self.extraction == "naive":
-            return mask
+            return self._mask(image, color)
+        regions = self._maps_of(image).regions
+        if color not in regions:
+            regions[color] = self._region(self._mask(image, color))
+        return regions[color]
+
+    def _region(self, mask):
+        import cv2
+
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         if not contours:
             return mask
-        areas = [cv2.contourArea(c) for c in contours]
-        keep = [c for c, a in zip(contours, areas) if a >= max(self.min_area, 0.02 * max(areas))]
+        # Specks: pieces under 2 % of the largest. A piece's area is at most its box's, so only pieces whose
+        # box reaches 2 % of the area of the piece with the largest box have their area computed.
+        lo, hi = _boxes(contours)
+        box = np.prod(hi - lo + 1, axis=1)
+        least = max(self.min_area, 0.02 * cv2.contourArea(contours[int(np.argmax(box))]))
+        big = [contours[i] for i in np.flatnonzero(box >= least)]
+        areas = [cv2.contourArea(c) for c in big]
+        least = max(least, 0.02 * max(areas))
+        keep = [c for c, a in zip(big, areas) if a >= least]
         region = np.zeros_like(mask)
         cv2.drawContours(region, keep, -1, 255, cv2.FILLED)
         return _fill_highlights(region, self._maps.highlight, keep) if self._bitten(keep) else region
