@@ -523,8 +523,6 @@ class MarkerTracker:
     def _patch_mask(self, image, color):
         """The patch's region: its segmented pixels, without specks (pieces < 2 % of the largest), holes and
         highlight bites inside its hull filled (robust); the naive colour mask as it is."""
-        import cv2
-
         if self.extraction == "naive":
             return self._mask(image, color)
         regions = self._maps_of(image).regions
