@@ -58,6 +58,55 @@ def _gray(rgb):
     return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
 
 
+def masked_ncc(image, valid, template, tmask):
+    """Normalised cross-correlation (``TM_CCOEFF_NORMED``) over the pixels valid in both the image and
+    the template (Padfield 2012: six correlations of masked sums), shape (H − h + 1, W − w + 1).
+
+    ``valid`` and ``tmask`` are uint8 masks (non-zero: used). Where the overlap has fewer than a quarter
+    of the template's pixels, or no contrast, the score is −1.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> im = rng.integers(0, 255, (40, 40)).astype(np.uint8)
+    >>> t = im[10:30, 12:32].copy()
+    >>> valid = np.full(im.shape, 255, np.uint8); valid[15:20, 15:25] = 0; im[15:20, 15:25] = 255
+    >>> R = masked_ncc(im, valid, t, np.full(t.shape, 255, np.uint8))
+    >>> np.unravel_index(np.argmax(R), R.shape), round(float(R.max()), 6)
+    ((np.int64(10), np.int64(12)), 1.0)
+    """
+    import cv2
+
+    I = image.astype(np.float32) / np.float32(255)
+    Mi = (valid > 0).astype(np.float32)
+    T = template.astype(np.float32) / np.float32(255)
+    Mt = (tmask > 0).astype(np.float32)
+    I, T = I * Mi, T * Mt
+
+    def corr(a, b):
+        return cv2.matchTemplate(a, b, cv2.TM_CCORR).astype(np.float64)
+
+    n = corr(Mi, Mt)
+    sT, sI = corr(Mi, T), corr(I, Mt)
+    sTT, sII, sTI = corr(Mi, T * T), corr(I * I, Mt), corr(I, T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        num = sTI - sT * sI / n
+        den = np.sqrt(np.maximum(sTT - sT * sT / n, 0.0) * np.maximum(sII - sI * sI / n, 0.0))
+        R = num / den
+    R[~(n >= 0.25 * Mt.sum()) | ~(den > 1e-9) | ~np.isfinite(R)] = -1.0
+    return np.clip(R, -1.0, 1.0).astype(np.float32)
+
+
+def _ncc(image, valid, template, tmask):
+    """``TM_CCOEFF_NORMED`` of the template (masked by ``tmask`` or None) over the image, the image's
+    invalid pixels (``valid`` == 0) left out when there are any."""
+    import cv2
+
+    if valid is None or valid.all():
+        return cv2.matchTemplate(image, template, cv2.TM_CCOEFF_NORMED, mask=tmask)
+    return masked_ncc(image, valid, template, np.full(template.shape, 255, np.uint8) if tmask is None else tmask)
+
+
 def _gray_without_glare(rgb):
     """Grey image with its highlights set to the median grey of the rest, and the highlight mask (uint8)."""
     rgb = np.ascontiguousarray(rgb)
@@ -115,9 +164,9 @@ class TemplateFeature(_MomentFeature):
     :func:`~medvs.modality.camera.extract.highlight_mask`): the template's
     highlight pixels at grab time are left out of the correlation
     (``cv2.matchTemplate``'s ``mask``), so a reflection present then is not
-    locked into the template; in the search window, highlight pixels are set to
-    the window's median grey, so a reflection sliding over the patch weighs
-    like a featureless area instead of a bright blob. The patch's box comes
+    locked into the template; in the search window, highlight pixels are left
+    out of the correlation too (:func:`masked_ncc`, over the pixels valid in
+    both; set to the window's median grey for ECC). The patch's box comes
     from ``frame.patch_moments_px``, i.e. the device's (robust) segmentation.
 
     Notes
@@ -132,7 +181,13 @@ class TemplateFeature(_MomentFeature):
     target is lost, never mistaken); under the tip light the patch's shading
     changes as the tip moves, which ``TM_CCOEFF_NORMED`` absorbs only as a gain
     and an offset over the template; a patch grabbed under a highlight and
-    seen without it correlates on its unmasked pixels only.
+    seen without it correlates on its unmasked pixels only. Measured on
+    ``flexible_endoscope`` with the lit image and the coaxial tip light: the
+    breathing slides the wet lesion under the highlight (fixed in the image),
+    whose glow beyond the detected mask changes what the template sees; the
+    score falls from 0.99 to 0.6 within 1.6 s and the target is lost, while
+    with the light 12 mm off axis (the highlight off the lesion) it stays
+    above 0.93 over the same motion.
 
     Examples
     --------
@@ -246,16 +301,19 @@ class TemplateFeature(_MomentFeature):
         u1, v1 = min(x0 + w + 2 * r, W), min(y0 + h + 2 * r, H)
         if u1 - u0 < w + 2 * REFINE or v1 - v0 < h + 2 * REFINE:
             raise FeatureLost(self.what, "search window outside the image")
-        g, _ = _gray_without_glare(image[v0:v1, u0:u1])
+        g, glare = _gray_without_glare(image[v0:v1, u0:u1])
+        valid = cv2.bitwise_not(glare) if glare.any() else None
         if self._coarse is not None:
             # Search at half resolution (a quarter of the pixels, a quarter of the
             # template), then refine at full resolution within ±REFINE px.
-            i, j = self._best(cv2.matchTemplate(cv2.pyrDown(g), self._coarse, cv2.TM_CCOEFF_NORMED,
-                                                mask=self._coarse_mask))
+            small = cv2.pyrDown(g)
+            half = None if valid is None else cv2.resize(valid, small.shape[::-1], interpolation=cv2.INTER_NEAREST)
+            i, j = self._best(_ncc(small, half, self._coarse, self._coarse_mask))
             a0, b0 = max(2 * i - REFINE, 0), max(2 * j - REFINE, 0)
             u0, v0 = u0 + a0, v0 + b0
             g = g[b0:2 * j + h + REFINE, a0:2 * i + w + REFINE]
-        R = cv2.matchTemplate(g, self._template, cv2.TM_CCOEFF_NORMED, mask=self._mask)
+            valid = None if valid is None else valid[b0:2 * j + h + REFINE, a0:2 * i + w + REFINE]
+        R = _ncc(g, valid, self._template, self._mask)
         i, j = self._best(R)
         self._at = np.array([u0 + i + parabola_peak(*R[j, i - 1:i + 2].tolist()),
                              v0 + j + parabola_peak(*R[j - 1:j + 2, i].tolist())])

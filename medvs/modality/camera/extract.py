@@ -39,7 +39,7 @@ import numpy as np
 
 from ...geometry.polygon import shift_moments
 
-__all__ = ["MarkerTracker", "region_moments", "highlight_mask"]
+__all__ = ["MarkerTracker", "region_moments", "highlight_mask", "local_mean", "local_box"]
 
 #: Bounds (deg) of the colour-direction tolerance τ_c of the robust segmentation.
 TAU_DEG = (3.0, 12.0)
@@ -54,6 +54,8 @@ DARK_RATIO = 0.6
 HIGHLIGHT_DN = 240
 #: Growth (px) of the highlight mask over the unsaturated fringe of a highlight.
 HIGHLIGHT_GROW_PX = 2
+#: A pixel connected to a saturated core and this much brighter than its local mean is the highlight's glow.
+GLOW_RATIO = 1.15
 
 
 def _color_mask(image, color, tol):
@@ -65,22 +67,59 @@ def _color_mask(image, color, tol):
 
 
 def highlight_mask(image):
-    """Specular highlights of an RGB image: every channel ≥ :data:`HIGHLIGHT_DN`, grown by
-    :data:`HIGHLIGHT_GROW_PX`; uint8 mask (255 = highlight), shape (H, W).
+    """Specular highlights of an RGB image, uint8 mask (255 = highlight), shape (H, W).
+
+    The saturated cores (every channel ≥ :data:`HIGHLIGHT_DN`) and their glow: the pixels connected to a
+    core that are more than :data:`GLOW_RATIO` times the local mean grey (over the box of
+    :func:`local_box`, the cores left out), where the specular lobe whitens the tissue's colour;
+    grown by :data:`HIGHLIGHT_GROW_PX`.
 
     Examples
     --------
     >>> im = np.full((9, 9, 3), 100, np.uint8); im[4, 4] = 255
     >>> int((highlight_mask(im) > 0).sum())      # the pixel grown by a 5 × 5 ellipse
     17
+    >>> im[3:6, 3:6] = 160; im[4, 4] = 255          # with its glow
+    >>> int((highlight_mask(im) > 0).sum())
+    41
     """
     import cv2
 
     core = cv2.inRange(image, (HIGHLIGHT_DN,) * 3, (255,) * 3)
     if not core.any():
         return core
+    grey = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY).astype(np.float32)
+    bright = cv2.compare(grey, local_mean(grey, core) * np.float32(GLOW_RATIO), cv2.CMP_GT) | core
+    n, labels = cv2.connectedComponents(bright, connectivity=8)
+    lut = np.zeros(n, np.uint8)
+    lut[np.unique(labels[core > 0])] = 255
     k = 2 * HIGHLIGHT_GROW_PX + 1
-    return cv2.dilate(core, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    return cv2.dilate(lut[labels], cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+
+
+def local_box(shape):
+    """Side (px, odd) of the box of the local means: a quarter of the image's smaller side."""
+    return max(min(shape[:2]) // 4, 3) | 1
+
+
+def local_mean(grey, excluded=None):
+    """Mean of ``grey`` (float32, (H, W)) over the :func:`local_box` around each pixel, the ``excluded``
+    pixels (uint8 mask, non-zero) left out.
+
+    Examples
+    --------
+    >>> g = np.full((8, 8), 10, np.float32); g[0, 0] = 250
+    >>> ex = np.zeros((8, 8), np.uint8); ex[0, 0] = 255
+    >>> float(local_mean(g, ex)[1, 1])
+    10.0
+    """
+    import cv2
+
+    k = (local_box(grey.shape),) * 2
+    if excluded is None or not excluded.any():
+        return cv2.blur(grey, k)
+    keep = cv2.compare(excluded, 0, cv2.CMP_EQ).astype(np.float32) / np.float32(255)
+    return cv2.blur(grey * keep, k) / np.maximum(cv2.blur(keep, k), np.float32(1e-3))
 
 
 def _grey_of(c):
@@ -111,21 +150,13 @@ class _Maps:
         self.grey_med = cv2.medianBlur(self.grey, 3)
         self.highlight = highlight_mask(image)
         self.regions = {}    # patch colour -> its region (visible_moments reuses extract's)
-        self.box = max(min(self.grey.shape) // 4, 3) | 1    # side (px) of the local-mean box
+        self.box = local_box(self.grey.shape)
         self._mean = None
 
     @property
     def local_mean(self):
-        import cv2
-
         if self._mean is None:
-            k = (self.box, self.box)
-            if self.highlight.any():  # the mean of the pixels that are no highlight
-                keep = cv2.compare(self.highlight, 0, cv2.CMP_EQ).astype(np.float32) / np.float32(255)
-                weight = cv2.blur(keep, k)
-                self._mean = cv2.blur(self.grey_f * keep, k) / np.maximum(weight, np.float32(1e-3))
-            else:
-                self._mean = cv2.blur(self.grey_f, k)
+            self._mean = local_mean(self.grey_f, self.highlight)
         return self._mean
 
 
@@ -543,7 +574,7 @@ class MarkerTracker:
         least = max(self.min_area, 0.02 * cv2.contourArea(contours[int(np.argmax(box))]))
         big = [contours[i] for i in np.flatnonzero(box >= least)]
         areas = [cv2.contourArea(c) for c in big]
-        least = max(least, 0.02 * max(areas))
+        least = max([least] + [0.02 * a for a in areas])
         keep = [c for c, a in zip(big, areas) if a >= least]
         region = np.zeros_like(mask)
         cv2.drawContours(region, keep, -1, 255, cv2.FILLED)
