@@ -176,6 +176,11 @@ CLAIMS = {
     # its complement's error (tests/test_oct.py). λ = 1.5: ‖e‖ from 0.08 to 1e-6 takes ln(8e4)/1.5 = 7.5 s.
     "partitioned_camera_oct": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 1e-3
     and m["final_pose_error_deg"] < 1e-3 and 6.5 < m["convergence_time_s"] < 8.0,
+    # The lit image of a wet fold, the highlight sliding over the dots: the robust extraction converges
+    # (‖e‖ < 2e-3, 0.2 mm and 0.3° from the goal); the naive colour threshold loses a dot at once.
+    "endoscope_specular_highlights": lambda m: m["status"] == "converged" and m["final_pose_error_mm"] < 0.2
+    and m["final_pose_error_deg"] < 0.3
+    and shipped("endoscope_specular_highlights", "device.extraction=naive").metrics["status"] == "target_lost",
 }
 
 

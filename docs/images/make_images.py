@@ -158,6 +158,7 @@ IMAGES = {
         ("medvs calibrate scenarios/pbvs.yaml --set 'device.distortion=[-0.25,0.08,0.001,-0.002,0]' "
          "--set 'mount.eMc.t_mm=[10,-20,30]' --set 'mount.eMc.rpy_deg=[5,-8,12]'",), "out/views.png"),
     **{f"report/{p}": (REPORT, None) for p in ("report_run.png", "report_compare.png")},
+    **_script("endoscope_specular_highlights", "masks.png"),
 }
 
 
