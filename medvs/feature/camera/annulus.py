@@ -91,7 +91,12 @@ class AnnulusParams(PatchParams):
 
 @register("feature", "annulus")
 class AnnulusFeature(_MomentFeature):
-    """Centre and major axis ``(u, v, d)`` (px) of the ellipse a circle images to (Palmieri et al. 2012)."""
+    """Centre and major axis ``(u, v, d)`` (px) of the ellipse a circle images to (Palmieri et al. 2012).
+
+    Where it fails (image mode): as the moment features; in the lit image the
+    ring's segmented edge sits up to 1 px inside its flat one (demosaicing blurs
+    it), so ``d`` reads up to 2 px short (icaro_target at 0.2 m: 93.9 px for 96).
+    """
 
     Params = AnnulusParams
     dim = 3

@@ -200,6 +200,14 @@ class _MomentFeature(Feature):
 
     Subclasses set ``Params``, ``dim``, ``suffixes`` and ``_features(m)``
     returning ``(s, ∂s/∂m)`` with ``∂s/∂m`` of shape (dim, k + 1, k + 1), nought but on :data:`ORDERS`.
+
+    Where the image-mode moments fail (``device.extraction: robust``, docs/devices.md
+    "Image processing under the tip light"): a highlight inside the patch costs
+    nothing (the hole is filled; naive thresholding loses its area); a highlight's
+    glow over the patch's edge whitens it as pale as the tissue around, and that
+    part is lost: the wet stomach_wall lesion under the coaxial light keeps 64–70 %
+    of its area and its centroid moves 5–8 px away from the highlight; a patch a few
+    DN above black loses its noisy edge (planar_4dots' Q at 0.3 m: area −7 to −19 %).
     """
 
     frame_type = CameraFrame

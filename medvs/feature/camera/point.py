@@ -66,6 +66,18 @@ class PointFeature(Feature):
     ``s = (x1, y1, ..., xn, yn)``, no unit (normalised by the estimated focal
     length); ``L`` is :func:`point_interaction` evaluated at the measured
     ``(x, y)`` and the depth given by ``depth``.
+
+    Notes
+    -----
+    Where it fails (image mode, ``device.extraction: robust``; measured in
+    ``tests/test_robust_extraction.py``, docs/devices.md "Image processing under
+    the tip light"): a saturated highlight that bites a dot's outline moves its
+    centroid away from the highlight (a 4.5 px highlight on a 9 px dot: up to
+    0.6 px; naive thresholding 2.2 px); a highlight covering the dot loses it; a
+    dot wider than ≈ 30 px (320 × 240) is no darker than its local mean and is
+    lost; a dot under 7 DN (beyond the light's range) is not found; one touching
+    the unlit background merges with it. In the lit image without highlights the
+    dots are found within 0.1 px RMS.
     """
 
     frame_type = CameraFrame

@@ -58,7 +58,7 @@ def relative_depth(H, x_star) -> float:
     return float(abs(H[2] @ (x_star[0], x_star[1], 1.0)) / sigma2)
 
 
-def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e-5, mask=None):
+def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e-5, mask=None, image_mask=None):
     """Homography that maps the template onto the image, refined by ECC from ``H0``.
 
     ECC (Evangelidis and Psarakis 2008, ``cv2.findTransformECC`` with
@@ -82,6 +82,9 @@ def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e
         Lowest correlation coefficient accepted.
     mask : ndarray of uint8, shape (h, w), optional
         Template pixels used (non-zero), e.g. all but its highlights; default all.
+    image_mask : ndarray of uint8, shape (H, W), optional
+        Image pixels used (non-zero); default all. With either mask, ECC runs over the pixels valid in
+        both (``cv2.findTransformECCWithMask``).
 
     Returns
     -------
@@ -109,7 +112,14 @@ def track_homography(template, image, H0, what, min_score, iterations=60, eps=1e
     warp = np.asarray(H0, dtype=np.float32) / np.float32(H0[2, 2])
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps)
     try:
-        score, warp = cv2.findTransformECC(template, image, warp, cv2.MOTION_HOMOGRAPHY, criteria, mask, 3)
+        if mask is None and image_mask is None:
+            score, warp = cv2.findTransformECC(template, image, warp, cv2.MOTION_HOMOGRAPHY, criteria, None, 3)
+        else:
+            full = np.uint8(255)
+            score, warp = cv2.findTransformECCWithMask(
+                template, image, np.full(template.shape, full) if mask is None else mask,
+                np.full(image.shape, full) if image_mask is None else image_mask, warp, cv2.MOTION_HOMOGRAPHY,
+                criteria, 3)
     except cv2.error:
         raise FeatureLost(what, "homography tracking (ECC) did not converge") from None
     if not score >= min_score:

@@ -31,6 +31,13 @@ __all__ = ["TemplateFeature"]
 COARSE_MIN = 32
 #: Half-size (px) of the full-resolution refinement around the coarse match.
 REFINE = 3
+#: Std (px) of the blur removed from the grey image before matching: the lit image's shading and a
+#: highlight's glow vary over tens of pixels; the patch's outline and texture over a few.
+HIGHPASS_SIGMA = 8.0
+#: Growth (px) of the highlight mask the template leaves out: a wet patch's whitened rim around a highlight
+#: is no brighter than the tissue around it, so highlight_mask's glow misses it (flexible_endoscope, lit:
+#: the score stays ≥ 0.89 over the first 2 s with 8 px, falls to 0.6 without; 16 px leaves too little).
+GLARE_GROW_PX = 8
 
 
 class TemplateParams(PatchParams):
@@ -107,12 +114,26 @@ def _ncc(image, valid, template, tmask):
     return masked_ncc(image, valid, template, np.full(template.shape, 255, np.uint8) if tmask is None else tmask)
 
 
-def _gray_without_glare(rgb):
-    """Grey image with its highlights set to the median grey of the rest, and the highlight mask (uint8)."""
+def _gray_without_glare(rgb, highpass=True):
+    """The grey image the template is matched on, and the highlight mask (uint8, grown by
+    :data:`GLARE_GROW_PX`): highlights set to the median grey of the rest, then (``highpass``)
+    high-passed (minus its Gaussian blur of std :data:`HIGHPASS_SIGMA`, plus 128). ECC
+    (``warp: homography``) gets the grey image itself: its basin of convergence is the image's low
+    frequencies."""
+    import cv2
+
     rgb = np.ascontiguousarray(rgb)
     g, glare = _gray(rgb), highlight_mask(rgb)
+    if glare.any():
+        k = 2 * GLARE_GROW_PX + 1
+        glare = cv2.dilate(glare, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
     if glare.any() and (glare == 0).any():
         g[glare > 0] = np.median(g[glare == 0])
+    if not highpass:
+        return g, glare
+    # High-pass: the tip light's shading and a highlight's glow are smooth, the patch's outline and texture not.
+    f = g.astype(np.float32)
+    g = np.clip(f - cv2.GaussianBlur(f, (0, 0), HIGHPASS_SIGMA) + 128, 0, 255).astype(np.uint8)
     return g, glare
 
 
@@ -261,7 +282,7 @@ class TemplateFeature(_MomentFeature):
         H, W = frame.image.shape[:2]
         if lo.min() < 0 or hi[0] > W or hi[1] > H:
             raise FeatureLost(self.what, "too close to the image border to grab the template")
-        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]])
+        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]], not self.estimates_depth)
         if glare.any():
             self._mask = cv2.bitwise_not(glare)
         if template.min() == template.max():
@@ -276,9 +297,12 @@ class TemplateFeature(_MomentFeature):
 
     def _track(self, frame):
         """``s`` from the homography of the patch, and :attr:`depth_ratio` ``Z/Z*`` of the tracked point."""
+        import cv2
+
         p = self.params
-        self._H = track_homography(self._template, _gray_without_glare(frame.image)[0], self._H, self.what,
-                                   p.min_score, mask=self._mask)
+        g, glare = _gray_without_glare(frame.image, highpass=False)
+        self._H = track_homography(self._template, g, self._H, self.what, p.min_score, mask=self._mask,
+                                   image_mask=cv2.bitwise_not(glare) if glare.any() else None)
         K, Kinv = frame.camera.K, np.linalg.inv(frame.camera.K)
         # Reference image pixels → current image pixels.
         shift = np.array([[1.0, 0.0, -self._grab_at[0]], [0.0, 1.0, -self._grab_at[1]], [0.0, 0.0, 1.0]])

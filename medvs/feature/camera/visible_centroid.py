@@ -32,6 +32,9 @@ class VisibleCentroidFeature(Feature):
     the rotation columns only while the region is not cut (a cut region's
     centroid is no material point: the border slides over the patch); stage
     1B uses only ω_x, ω_y.
+
+    Where it fails (image mode): as the moment features (their Notes): a
+    highlight's glow over the patch's edge removes that part of the region.
     """
 
     frame_type = CameraFrame
