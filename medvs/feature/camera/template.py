@@ -31,9 +31,6 @@ __all__ = ["TemplateFeature"]
 COARSE_MIN = 32
 #: Half-size (px) of the full-resolution refinement around the coarse match.
 REFINE = 3
-#: Std (px) of the blur removed from the grey image before matching: the lit image's shading and a
-#: highlight's glow vary over tens of pixels; the patch's outline and texture over a few.
-HIGHPASS_SIGMA = 8.0
 #: Growth (px) of the highlight mask the template leaves out: a wet patch's whitened rim around a highlight
 #: is no brighter than the tissue around it, so highlight_mask's glow misses it (flexible_endoscope, lit:
 #: the score stays ≥ 0.89 over the first 2 s with 8 px, falls to 0.6 without; 16 px leaves too little).
@@ -49,6 +46,10 @@ class TemplateParams(PatchParams):
                                description=f"largest frame-to-frame motion searched (px), {REFINE} … 1000")
     min_score: float = Field(0.6, gt=-1.0, le=1.0, description="lowest correlation of a match; below it "
                                                                "the target is lost")
+    highpass_px: float = Field(0.0, ge=0.0, le=50.0,
+                               description="std (px) of the Gaussian blur taken off the grey image before "
+                                           "translation matching, 0 (off) … 50; 8 copes with the lit image's "
+                                           "shading and a highlight's glow (docs/devices.md)")
     warp: Literal["translation", "homography"] = Field(
         "translation", description="translation: template matching; homography: ECC on the 8 parameters of "
                                    "a plane's homography, which also gives the relative depth Z/Z* (Ott et al.)")
@@ -114,12 +115,10 @@ def _ncc(image, valid, template, tmask):
     return masked_ncc(image, valid, template, np.full(template.shape, 255, np.uint8) if tmask is None else tmask)
 
 
-def _gray_without_glare(rgb, highpass=True):
+def _gray_without_glare(rgb, highpass=0.0):
     """The grey image the template is matched on, and the highlight mask (uint8, grown by
-    :data:`GLARE_GROW_PX`): highlights set to the median grey of the rest, then (``highpass``)
-    high-passed (minus its Gaussian blur of std :data:`HIGHPASS_SIGMA`, plus 128). ECC
-    (``warp: homography``) gets the grey image itself: its basin of convergence is the image's low
-    frequencies."""
+    :data:`GLARE_GROW_PX`): highlights set to the median grey of the rest, then, if ``highpass`` (px)
+    is not 0, high-passed (minus its Gaussian blur of that std, plus 128)."""
     import cv2
 
     rgb = np.ascontiguousarray(rgb)
@@ -133,7 +132,7 @@ def _gray_without_glare(rgb, highpass=True):
         return g, glare
     # High-pass: the tip light's shading and a highlight's glow are smooth, the patch's outline and texture not.
     f = g.astype(np.float32)
-    g = np.clip(f - cv2.GaussianBlur(f, (0, 0), HIGHPASS_SIGMA) + 128, 0, 255).astype(np.uint8)
+    g = np.clip(f - cv2.GaussianBlur(f, (0, 0), highpass) + 128, 0, 255).astype(np.uint8)
     return g, glare
 
 
@@ -208,7 +207,8 @@ class TemplateFeature(_MomentFeature):
     whose glow beyond the detected mask changes what the template sees; the
     score falls from 0.99 to 0.6 within 1.6 s and the target is lost, while
     with the light 12 mm off axis (the highlight off the lesion) it stays
-    above 0.93 over the same motion.
+    above 0.93 over the same motion, and with ``highpass_px: 8`` (the light's
+    smooth shading and glow taken off) above 0.89, the run completing its 30 s.
 
     Examples
     --------
@@ -241,6 +241,8 @@ class TemplateFeature(_MomentFeature):
         self._coarse_mask = None
         self._H = None         # (3, 3): template pixels → image pixels, latest (warp: homography)
         self.estimates_depth = params.warp == "homography"
+        # ECC's basin of convergence is the image's low frequencies: it gets the grey image itself.
+        self._highpass = 0.0 if self.estimates_depth else params.highpass_px
 
     def measure(self, frame):
         if frame.image is None:
@@ -282,7 +284,7 @@ class TemplateFeature(_MomentFeature):
         H, W = frame.image.shape[:2]
         if lo.min() < 0 or hi[0] > W or hi[1] > H:
             raise FeatureLost(self.what, "too close to the image border to grab the template")
-        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]], not self.estimates_depth)
+        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]], self._highpass)
         if glare.any():
             self._mask = cv2.bitwise_not(glare)
         if template.min() == template.max():
@@ -300,7 +302,7 @@ class TemplateFeature(_MomentFeature):
         import cv2
 
         p = self.params
-        g, glare = _gray_without_glare(frame.image, highpass=False)
+        g, glare = _gray_without_glare(frame.image)
         self._H = track_homography(self._template, g, self._H, self.what, p.min_score, mask=self._mask,
                                    image_mask=cv2.bitwise_not(glare) if glare.any() else None)
         K, Kinv = frame.camera.K, np.linalg.inv(frame.camera.K)
@@ -325,7 +327,7 @@ class TemplateFeature(_MomentFeature):
         u1, v1 = min(x0 + w + 2 * r, W), min(y0 + h + 2 * r, H)
         if u1 - u0 < w + 2 * REFINE or v1 - v0 < h + 2 * REFINE:
             raise FeatureLost(self.what, "search window outside the image")
-        g, glare = _gray_without_glare(image[v0:v1, u0:u1])
+        g, glare = _gray_without_glare(image[v0:v1, u0:u1], self._highpass)
         valid = cv2.bitwise_not(glare) if glare.any() else None
         if self._coarse is not None:
             # Search at half resolution (a quarter of the pixels, a quarter of the
