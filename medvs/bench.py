@@ -713,6 +713,7 @@ def run_benchmarks(repeat=5) -> dict:
         "sweep_scaling": round(sweep_scaling(max(1, repeat // 2)), 2),
         "dask_overhead_ms_per_run": round(dask_overhead(max(1, repeat // 2)), 1)
         if QUICKSTART.is_file() and importlib.util.find_spec("distributed") else None,
+        "extract_robust_extra_ms": round(statistics.median(extract_robust_extra() for _ in range(repeat)), 2),
     }
 
 
@@ -932,3 +933,40 @@ def dask_overhead(repeat: int = 3, runs: int = 32) -> float:
         os.environ.clear()
         os.environ.update(environ)
     return (statistics.median(on_dask) - statistics.median(local)) / runs * 1e3
+
+
+def extract_robust_extra(frames: int = 100) -> float:
+    """Milliseconds the robust extraction adds to the naive one on a lit 320 × 240 image: the stomach
+    wall 40 mm away (three ink dots, the lesion under the tip light's highlight), markers and the visible
+    lesion's moments, medians of ``frames`` extractions of each (issue 19's budget: ≈ 0.5 ms).
+
+    Examples
+    --------
+    >>> extract_robust_extra(3) > -5.0
+    True
+    """
+    import numpy as np
+
+    from .geometry import T_from_pose
+    from .modality.camera.endoscope import Endoscope, EndoscopeParams
+    from .modality.camera.extract import MarkerTracker
+    from .phantom import load_phantom
+
+    phantom = load_phantom("stomach_wall")
+    camera = Endoscope(EndoscopeParams(mode="image", appearance={"model": "lit"}), phantom, np.random.default_rng(0))
+    cTo = T_from_pose([0.002, 0.001, 0.04], [math.pi, 0, 0])
+    image, ideal = camera.acquire(cTo, 0.0).image, camera.acquire(cTo, 0.0, ideal=True)
+    front = np.ones(len(ideal.points_px), bool)
+    cost = {}
+    for extraction in ("naive", "robust"):
+        tracker = MarkerTracker(phantom, 0.0, None, extraction=extraction)
+        tracker.extract(image, ideal.points_px, front)
+        times = []
+        for _ in range(frames):
+            frame = image.copy()   # a new image: nothing of the last one's maps is reused
+            t0 = time.perf_counter()
+            tracker.extract(frame, None, None)
+            tracker.visible_moments(frame, "lesion")
+            times.append(time.perf_counter() - t0)
+        cost[extraction] = statistics.median(times)
+    return (cost["robust"] - cost["naive"]) * 1e3

@@ -106,6 +106,9 @@ def local_mean(grey, excluded=None):
     """Mean of ``grey`` (float32, (H, W)) over the :func:`local_box` around each pixel, the ``excluded``
     pixels (uint8 mask, non-zero) left out.
 
+    Computed at half resolution (``INTER_AREA``, a box of half the side) and brought back bilinearly:
+    the mean of a 61 px box is smooth at the pixel scale, and the four times fewer pixels make it 0.1 ms.
+
     Examples
     --------
     >>> g = np.full((8, 8), 10, np.float32); g[0, 0] = 250
@@ -115,11 +118,17 @@ def local_mean(grey, excluded=None):
     """
     import cv2
 
-    k = (local_box(grey.shape),) * 2
+    H, W = grey.shape
+    half = (max(W // 2, 1), max(H // 2, 1))
+    k = (max(local_box(grey.shape) // 2, 1) | 1,) * 2
     if excluded is None or not excluded.any():
-        return cv2.blur(grey, k)
-    keep = cv2.compare(excluded, 0, cv2.CMP_EQ).astype(np.float32) / np.float32(255)
-    return cv2.blur(grey * keep, k) / np.maximum(cv2.blur(keep, k), np.float32(1e-3))
+        mean = cv2.blur(cv2.resize(grey, half, interpolation=cv2.INTER_AREA), k)
+    else:
+        keep = cv2.compare(excluded, 0, cv2.CMP_EQ).astype(np.float32) / np.float32(255)
+        num = cv2.resize(grey * keep, half, interpolation=cv2.INTER_AREA)
+        den = cv2.resize(keep, half, interpolation=cv2.INTER_AREA)
+        mean = cv2.blur(num, k) / np.maximum(cv2.blur(den, k), np.float32(1e-3))
+    return cv2.resize(mean, (W, H), interpolation=cv2.INTER_LINEAR)
 
 
 def _grey_of(c):
