@@ -92,6 +92,9 @@ sweep_scaling
 dask_overhead_ms_per_run
     What a Dask LocalCluster of two worker processes adds per run to the local pool of two workers
     (:func:`dask_overhead`), on 4-tick runs; None without the optional ``distributed``.
+extract_robust_extra_ms
+    What the robust marker extraction adds to the naive colour threshold on one lit 320×240 image of the
+    stomach wall, its lesion under the tip light's highlight (:func:`extract_robust_extra`). Target ≈ 0.5 ms.
 The two ``cli_`` figures, ``rcm_ibvs_step_us``, ``sweep_ibvs4_runs_per_s`` and ``dask_overhead_ms_per_run`` need the repository's
 ``scenarios/`` beside the package; they are None in an install without it.
 """
