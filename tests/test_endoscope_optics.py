@@ -162,12 +162,11 @@ def test_texture_is_fixed_in_the_tissue():
     import cv2
 
     scene = wall(optics={"texture": {"kind": "mucosa"}})
-    red = np.zeros((240, 320), np.uint8)
     cTo1 = FACING
     tip_moved = T_from_pose([0.005, 0, 0], [0, np.radians(10), 0]) @ cTo1     # the tip moves
     phantom_moved = cTo1 @ T_from_pose([0.004, -0.003, 0.001], [0, 0, np.radians(8)])   # the tissue moves
     b1 = render_buffers(scene, CAM, cTo1)
-    rho1 = albedo(scene, b1.Z, b1.seg, CAM, cTo1, red)
+    rho1 = albedo(scene, b1.Z, b1.seg, CAM, cTo1, channel=0)
     x, y = pixel_rays(CAM)
     P1 = np.stack([b1.Z * x, b1.Z * y, b1.Z], -1).reshape(-1, 3)
 
@@ -177,7 +176,7 @@ def test_texture_is_fixed_in_the_tissue():
 
     def warped(cTo2, believed):
         b2 = render_buffers(scene, CAM, cTo2)
-        rho2 = albedo(scene, b2.Z, b2.seg, CAM, cTo2, red)
+        rho2 = albedo(scene, b2.Z, b2.seg, CAM, cTo2, channel=0)
         X_o = (P1 - cTo1[:3, 3]) @ cTo1[:3, :3]              # oTc1 P1
         uv = CAM.project(X_o @ believed[:3, :3].T + believed[:3, 3]).reshape(240, 320, 2).astype(np.float32)
         return cv2.remap(rho2, uv[..., 0], uv[..., 1], cv2.INTER_LINEAR)[88:152, 128:192], rho2
@@ -274,6 +273,16 @@ def test_motion_blur_follows_the_image_motion_of_the_centre():
     b = render_buffers(scene, CAM, moved)
     shift = view._image_motion(b, moved, 1 / 30)
     assert shift == pytest.approx([-300 * 0.060 * 0.020 / 0.04, 0.0], abs=0.05)   # v = 60 mm/s, τ = 20 ms
+    from medvs.modality.camera.sensor import _line_kernel
+
+    for shift in ([9.0, 0.0], [6.0, -8.0]):   # a uniform smear of length ℓ, bilinear: variance ℓ²/12 + 1/6
+        k = _line_kernel(np.array(shift))
+        c = np.arange(len(k)) - len(k) // 2
+        mean = np.array([(k.sum(0) * c).sum(), (k.sum(1) * c).sum()])
+        along = np.array(shift) / np.hypot(*shift)
+        var = (k * ((c[None, :] * along[0] + c[:, None] * along[1]) ** 2)).sum()
+        assert k.sum() == pytest.approx(1.0) and np.allclose(mean, 0, atol=1e-6)
+        assert var == pytest.approx(np.hypot(*shift) ** 2 / 12 + 1 / 6, rel=0.02)
 
 
 def test_appearance_is_validated_with_the_field_path():

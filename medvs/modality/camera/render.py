@@ -135,14 +135,23 @@ def render(scene, camera: CameraModel, cTo: np.ndarray, near: float = NEAR, far:
     >>> img[120, 160].tolist(), img[165, 160].tolist()   # the patch, the pad
     ([30, 30, 160], [225, 215, 200])
     """
+    import cv2
+
     lens = lens_of(camera)
     rgba = _draw(scene, lens.pinhole, cTo, near, far, segmentation=False)[2]
-    rgb = np.ascontiguousarray(rgba[..., :3])
-    return lens.apply(rgb)
+    return lens.apply(cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB))   # 0.01 ms, against 0.5 for a numpy copy
 
 
 def lens_of(camera: CameraModel) -> "_Lens":
-    """The (cached) lens of ``camera``: its pinhole canvas ``.pinhole`` and remap to the lens ``.apply``."""
+    """The (cached) lens of ``camera``: its pinhole canvas ``.pinhole`` and remap to the lens ``.apply``.
+
+    Examples
+    --------
+    >>> lens_of(CameraModel(300, 300, 160, 120, 320, 240)).pinhole.width                 # no distortion
+    320
+    >>> lens_of(CameraModel(300, 300, 160, 120, 320, 240, (-0.3, 0, 0, 0, 0))).pinhole.width > 320
+    True
+    """
     key = (camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height, tuple(camera.dist))
     lens = _LENSES.get(key)
     if lens is None:
@@ -235,7 +244,7 @@ class Appearance(StrictModel):
 def _material_maps(scene, seg):
     """F0 and the Blinn–Phong exponent of every pixel's body, float32 maps (0 where nothing is seen)."""
     ids = sorted(scene.materials)
-    F0, m = np.zeros(max(ids) + 2, np.float32), np.zeros(max(ids) + 2, np.float32)
+    F0, m = np.zeros(max(ids, default=-1) + 2, np.float32), np.zeros(max(ids, default=-1) + 2, np.float32)
     for body in ids:
         optics = scene.materials[body][1]
         F0[body + 1], m[body + 1] = optics.specular, blinn_phong_exponent(optics.roughness)
@@ -268,9 +277,8 @@ def _upsample(a, seg, canvas):
     outlines get no rim."""
     import cv2
 
-    seen = (seg >= 0).astype(np.float32)
     total = cv2.blur(a, (3, 3))        # a is 0 where nothing is seen
-    count = cv2.blur(seen, (3, 3))
+    count = cv2.blur((seg >= 0).astype(np.float32), (3, 3))
     np.copyto(a, total / np.maximum(count, np.float32(1e-6)), where=seg < 0)
     h, w = a.shape
     up = cv2.resize(a, (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR)
@@ -320,20 +328,20 @@ class LitView:
         diffuse, specular = (_upsample(a, segh, b.camera) for a in (s.diffuse, s.specular))
         lens = lens_of(self.camera)
 
-        def channel(sites):
+        def colour(channel):
             from .texture import albedo
 
-            rho = albedo(scene, b.Z, b.seg, b.camera, cTo, sites, self.appearance.texture)
+            rho = albedo(scene, b.Z, b.seg, b.camera, cTo, channel, self.appearance.texture)
             rho *= diffuse
             rho += specular
             return rho
 
         if lens.maps is None:
-            return channel(self.sensor.sites), b
+            return colour(None), b      # the Bayer mosaic directly
         # A distorted lens: shade the three colours on the pinhole canvas, remap, then take the mosaic.
         import cv2
 
-        rgb = lens.apply_linear(cv2.merge([channel(np.full(b.Z.shape, c, np.uint8)) for c in range(3)]))
+        rgb = lens.apply_linear(cv2.merge([colour(c) for c in range(3)]))
         return np.take_along_axis(rgb, self.sensor.sites[..., None], 2)[..., 0], b
 
     def __call__(self, scene, cTo, t):
