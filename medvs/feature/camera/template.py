@@ -48,8 +48,9 @@ class TemplateParams(PatchParams):
                                                                "the target is lost")
     highpass_px: float = Field(0.0, ge=0.0, le=50.0,
                                description="std (px) of the Gaussian blur taken off the grey image before "
-                                           "translation matching, 0 (off) … 50; 8 copes with the lit image's "
-                                           "shading and a highlight's glow (docs/devices.md)")
+                                           "matching, 0 (off) … 50: the lit image's shading and a highlight's "
+                                           "glow; 8 for translation, 24 for ECC, whose basin of convergence "
+                                           "needs the lower frequencies (docs/devices.md)")
     warp: Literal["translation", "homography"] = Field(
         "translation", description="translation: template matching; homography: ECC on the 8 parameters of "
                                    "a plane's homography, which also gives the relative depth Z/Z* (Ott et al.)")
@@ -208,7 +209,9 @@ class TemplateFeature(_MomentFeature):
     score falls from 0.99 to 0.6 within 1.6 s and the target is lost, while
     with the light 12 mm off axis (the highlight off the lesion) it stays
     above 0.93 over the same motion, and with ``highpass_px: 8`` (the light's
-    smooth shading and glow taken off) above 0.89, the run completing its 30 s.
+    smooth shading and glow taken off) above 0.89, the run completing its 30 s;
+    ``flexible_endoscope_depth_change`` (ECC) loses the lesion at 0.12 s
+    (homography correlation 0.34) without it, completes its 20 s with 24.
 
     Examples
     --------
@@ -241,8 +244,6 @@ class TemplateFeature(_MomentFeature):
         self._coarse_mask = None
         self._H = None         # (3, 3): template pixels → image pixels, latest (warp: homography)
         self.estimates_depth = params.warp == "homography"
-        # ECC's basin of convergence is the image's low frequencies: it gets the grey image itself.
-        self._highpass = 0.0 if self.estimates_depth else params.highpass_px
 
     def measure(self, frame):
         if frame.image is None:
@@ -284,7 +285,7 @@ class TemplateFeature(_MomentFeature):
         H, W = frame.image.shape[:2]
         if lo.min() < 0 or hi[0] > W or hi[1] > H:
             raise FeatureLost(self.what, "too close to the image border to grab the template")
-        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]], self._highpass)
+        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]], self.params.highpass_px)
         if glare.any():
             self._mask = cv2.bitwise_not(glare)
         if template.min() == template.max():
@@ -302,7 +303,7 @@ class TemplateFeature(_MomentFeature):
         import cv2
 
         p = self.params
-        g, glare = _gray_without_glare(frame.image)
+        g, glare = _gray_without_glare(frame.image, p.highpass_px)
         self._H = track_homography(self._template, g, self._H, self.what, p.min_score, mask=self._mask,
                                    image_mask=cv2.bitwise_not(glare) if glare.any() else None)
         K, Kinv = frame.camera.K, np.linalg.inv(frame.camera.K)
@@ -327,7 +328,7 @@ class TemplateFeature(_MomentFeature):
         u1, v1 = min(x0 + w + 2 * r, W), min(y0 + h + 2 * r, H)
         if u1 - u0 < w + 2 * REFINE or v1 - v0 < h + 2 * REFINE:
             raise FeatureLost(self.what, "search window outside the image")
-        g, glare = _gray_without_glare(image[v0:v1, u0:u1], self._highpass)
+        g, glare = _gray_without_glare(image[v0:v1, u0:u1], self.params.highpass_px)
         valid = cv2.bitwise_not(glare) if glare.any() else None
         if self._coarse is not None:
             # Search at half resolution (a quarter of the pixels, a quarter of the
