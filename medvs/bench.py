@@ -96,6 +96,9 @@ us2d_artefacts_ms
     What the 2D B-mode artefacts add to ``us2d_slice_ms`` (:func:`us2d_artefacts_time`): the focal zone's
     banded lateral PSF with side lobes, the soft shadows, the reverberation and the noise floor, the
     slice with the defaults less the slice with every artefact off. Budget ≤ 1 ms.
+extract_robust_extra_ms
+    What the robust marker extraction adds to the naive colour threshold on one lit 320×240 image of the
+    stomach wall, its lesion under the tip light's highlight (:func:`extract_robust_extra`). Target ≈ 0.5 ms.
 The two ``cli_`` figures, ``rcm_ibvs_step_us``, ``sweep_ibvs4_runs_per_s`` and ``dask_overhead_ms_per_run`` need the repository's
 ``scenarios/`` beside the package; they are None in an install without it.
 """
@@ -745,6 +748,7 @@ def run_benchmarks(repeat=5) -> dict:
         if QUICKSTART.is_file() and importlib.util.find_spec("distributed") else None,
         "us3d_pyramid_ms": round(us3d_pyramid_time(96) * 1e3, 1),
         "us2d_artefacts_ms": round(us2d_artefacts_time(repeat) * 1e3, 2),
+        "extract_robust_extra_ms": round(statistics.median(extract_robust_extra() for _ in range(repeat)), 2),
     }
 
 
@@ -976,3 +980,40 @@ def us3d_pyramid_time(n: int = 96, repeats: int = 5) -> float:
     True
     """
     return us3d_volume_time(n, repeats, fov_shape="pyramid", apex_offset=0.01)
+
+
+def extract_robust_extra(frames: int = 100) -> float:
+    """Milliseconds the robust extraction adds to the naive one on a lit 320 × 240 image: the stomach
+    wall 40 mm away (three ink dots, the lesion under the tip light's highlight), markers and the visible
+    lesion's moments, medians of ``frames`` extractions of each (issue 19's budget: ≈ 0.5 ms).
+
+    Examples
+    --------
+    >>> extract_robust_extra(3) > -5.0
+    True
+    """
+    import numpy as np
+
+    from .geometry import T_from_pose
+    from .modality.camera.endoscope import Endoscope, EndoscopeParams
+    from .modality.camera.extract import MarkerTracker
+    from .phantom import load_phantom
+
+    phantom = load_phantom("stomach_wall")
+    camera = Endoscope(EndoscopeParams(mode="image", appearance={"model": "lit"}), phantom, np.random.default_rng(0))
+    cTo = T_from_pose([0.002, 0.001, 0.04], [math.pi, 0, 0])
+    image, ideal = camera.acquire(cTo, 0.0).image, camera.acquire(cTo, 0.0, ideal=True)
+    front = np.ones(len(ideal.points_px), bool)
+    cost = {}
+    for extraction in ("naive", "robust"):
+        tracker = MarkerTracker(phantom, 0.0, None, extraction=extraction)
+        tracker.extract(image, ideal.points_px, front)
+        times = []
+        for _ in range(frames):
+            frame = image.copy()   # a new image: nothing of the last one's maps is reused
+            t0 = time.perf_counter()
+            tracker.extract(frame, None, None)
+            tracker.visible_moments(frame, "lesion")
+            times.append(time.perf_counter() - t0)
+        cost[extraction] = statistics.median(times)
+    return (cost["robust"] - cost["naive"]) * 1e3

@@ -161,6 +161,7 @@ IMAGES = {
     "us3d_target_positioning/pyramid_start.png": (
         ("medvs snapshot scenarios/us3d_target_positioning.yaml --set device.fov_shape=pyramid "
          "--set device.apex_offset_mm=10",), "out/view.png"),
+    **_script("endoscope_specular_highlights", "masks.png"),
 }
 
 
