@@ -5,7 +5,7 @@
 # image by template matching, and breathing moves the stomach wall.
 #   medvs compare scenarios/flexible_endoscope.yaml --controllers p,pi,repetitive
 # What to observe: P lags the breathing, PI does not help, repetitive control
-# with the breathing period cuts the image error about 20 times once it has
+# with the breathing period cuts the image error about 16 times once it has
 # learnt a period. The 3D error stays ≈ 2.5 mm whatever the law: two bending
 # angles can keep the lesion centred but cannot follow the wall's translation.
 name: flexible_endoscope
@@ -26,7 +26,8 @@ motion:
   - {type: lujan, period: 4.0, amplitude_mm: 6, n: 1, direction: [1, 0.5, 0]}
 jacobian: {source: estimated, moves: 6, amplitude: 0.01}
 features:
-  - {type: template, marker: lesion, search_radius: 40}
+  # The tip light lights the lesion unevenly: match on the high-passed grey (the shading and the highlight's glow are smooth, the lesion's outline and texture are not).
+  - {type: template, marker: lesion, search_radius: 40, highpass_px: 8}
 controller: {type: p, lambda: 3.0}
 controllers:
   p: {type: p, lambda: 3.0}

@@ -20,6 +20,10 @@ phantom: stomach_wall
 device:
   type: endoscope
   mode: image
+  # The flat image: the lesion's homography is tracked by ECC, which under the tip light (the
+  # default, lit image) loses the lesion at 0.12 s from most start poses (issue 19, left open):
+  # a scenario about the depth correction should not rest on it.
+  appearance: {model: flat}
   rate_hz: 25
   pixel_noise: 0.2
 timing: {delay_frames: 1}

@@ -16,6 +16,9 @@ from medvs.modality.camera.endoscope import Endoscope, EndoscopeParams
 from medvs.phantom import load_phantom
 from medvs.robot.flexible import FlexibleEndoscope, bending_jacobian, bending_pose
 
+#: The exact-colour image: these tests are about geometry (lit images: tests/test_robust_extraction.py).
+FLAT = {"model": "flat"}
+
 ELL = 0.04
 TOP = T_from_pose([0, 0, 0.3], [np.pi, 0, 0])
 # Joints near 0 and around the switch of the Taylor series (θ = 0.05), up to the limits.
@@ -152,7 +155,7 @@ def planar():
 
 
 def _image_cam(ph):
-    return Endoscope(EndoscopeParams(mode="image"), ph, np.random.default_rng(0))
+    return Endoscope(EndoscopeParams(mode="image", appearance=FLAT), ph, np.random.default_rng(0))
 
 
 def _template(ph, marker="Q", **kw):
@@ -263,7 +266,7 @@ def test_not_visible_when_grabbing_is_lost(planar):
 
 def _joint_space_servo(ph, mode, ticks=25):
     """Ott et al.'s loop q̇ = −λ (L eJe)⁻¹ e with λ dt = 0.5; the measured errors (px) and the last camera pose."""
-    cam = Endoscope(EndoscopeParams(mode=mode), ph, np.random.default_rng(0))
+    cam = Endoscope(EndoscopeParams(mode=mode, appearance=FLAT), ph, np.random.default_rng(0))
     f = _template(ph, "lesion")
     robot = FlexibleEndoscope(Params(), T_from_pose([0.006, -0.004, 0.045], [np.pi, 0, 0]), 0.04)
     errors = []
@@ -304,7 +307,7 @@ def test_homography_tracking_with_a_lens_reaches_s_star_at_the_desired_pose(plan
     the grab pose) and the tracked point against the projected centroid (≈ 0.1 px): a quarter of
     the displacement bounds both with room and is 4 times below the defect."""
     k1 = -0.3
-    cam = Endoscope(EndoscopeParams(mode="image", pixel_noise=0, distortion=[k1, 0, 0, 0, 0]), planar,
+    cam = Endoscope(EndoscopeParams(mode="image", appearance=FLAT, pixel_noise=0, distortion=[k1, 0, 0, 0, 0]), planar,
                     np.random.default_rng(0))
     cTo = T_from_pose([0.08, 0.05, 0.3], [np.pi, 0, 0])
     s_star = _template(planar, warp="homography").measure(cam.acquire(cTo, 0.0, ideal=True))[0]

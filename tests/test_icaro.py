@@ -17,6 +17,9 @@ from medvs.robot.base import Unreachable
 from medvs.robot.icaro import GRAVITY, ICaRo, ICaRoParams
 from shipped import shipped
 
+#: The exact-colour image: these tests are about geometry (lit images: tests/test_robust_extraction.py).
+FLAT = {"model": "flat"}
+
 INTR = {"fx": 600.0, "fy": 600.0, "cx": 320.0, "cy": 240.0, "width": 640, "height": 480}
 FACE_ON = [([0.0, 0.0, 0.3], [np.pi, 0, 0]), ([0.04, -0.03, 0.45], [np.pi, 0, 0]), ([-0.02, 0.05, 0.2], [np.pi, 0, 0])]
 TILTED = [([0.03, -0.02, 0.35], [2.8, 0.3, 0.2]), ([-0.04, 0.01, 0.25], [3.0, -0.4, -0.6])]
@@ -60,7 +63,7 @@ def test_annulus_L_face_on_is_the_papers_eq10_and_matches_finite_differences(cam
 def test_annulus_centre_and_axis_on_a_rendered_image():
     """Image mode: OpenCV's moments of the rendered disc give (u, v, d) within a pixel of the projected circle."""
     ph = load_phantom("icaro_target")
-    cam = Endoscope(EndoscopeParams(intrinsics=INTR, mode="image"), ph, np.random.default_rng(0))
+    cam = Endoscope(EndoscopeParams(intrinsics=INTR, mode="image", appearance=FLAT), ph, np.random.default_rng(0))
     cTo = T_from_pose([0.03, -0.02, 0.25], [np.pi, 0, 0])
     s, _ = annulus("diameter").measure(cam.acquire(cTo, 0.0))
     expected = [320 + 600 * 0.03 / 0.25, 240 - 600 * 0.02 / 0.25, 600 * 0.04 / 0.25]

@@ -11,6 +11,9 @@ from medvs.modality.camera.render import render
 from medvs.scene.scene import PhantomScene
 from medvs.phantom import load_phantom
 
+#: The exact-colour image: these tests are about geometry (lit images: tests/test_robust_extraction.py).
+FLAT = {"model": "flat"}
+
 CAM = CameraModel(300, 300, 160, 120, 320, 240)
 # Off-centre principal point and unequal focal lengths: catches a wrong OpenGL projection.
 CAM_OFF = CameraModel(320, 305, 141.3, 131.7, 320, 240)
@@ -196,7 +199,7 @@ def test_endoscope_image_mode_matches_ideal():
     ph = load_phantom("planar_4dots")
     for cTo in POSES[:2]:
         # A new endoscope per pose: its tracker would (rightly) lose dots over such a jump.
-        cam = Endoscope(EndoscopeParams(mode="image"), ph, np.random.default_rng(0))
+        cam = Endoscope(EndoscopeParams(mode="image", appearance=FLAT), ph, np.random.default_rng(0))
         frame = cam.acquire(cTo, 0.0)
         ideal = cam.acquire(cTo, 0.0, ideal=True)
         assert frame.image is not None and frame.image.shape == (240, 320, 3)

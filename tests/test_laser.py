@@ -16,6 +16,9 @@ from medvs.status import FAILED
 from scenarios_util import simulate
 from shipped import shipped
 
+#: The exact-colour image: these tests are about geometry (lit images: tests/test_robust_extraction.py).
+FLAT = {"model": "flat"}
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_CAMERA = {"fx": 813.5, "fy": 813.5, "cx": 326, "cy": 228, "width": 640, "height": 480}
 #: Camera poses above the part: tilted, turned, 30–55 mm away, the spot on the plate or the platform.
@@ -166,7 +169,7 @@ def test_the_spot_is_lost_when_tissue_blocks_the_line_of_sight(tmp_path):
 
 
 def test_image_mode_finds_the_saturated_spot():
-    cam = camera(mode="image")
+    cam = camera(mode="image", appearance=FLAT)
     for cTo in POSES[:3]:
         f = cam.acquire(cTo, 0.0)
         true = cam.camera.project(f.laser.P[None])[0]

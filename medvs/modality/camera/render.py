@@ -225,7 +225,7 @@ class Appearance(StrictModel):
     (docs/devices.md, "Tip light, tissue optics and sensor")."""
 
     model: Literal["flat", "lit"] = Field(
-        "flat", description="flat: every pixel the exact colour of its surface, white where nothing is seen; "
+        "lit", description="flat: every pixel the exact colour of its surface, white where nothing is seen; "
                             "lit: tip light(s) with 1/r² fall-off, Lambert and wet Blinn–Phong highlights, "
                             "texture, vignetting and a noisy Bayer sensor, dark where nothing is seen")
     lights: list[TipLight] = Field(default_factory=lambda: [TipLight()], min_length=1, max_length=8,
