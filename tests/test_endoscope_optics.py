@@ -261,6 +261,7 @@ def test_same_seed_same_image_and_noise_changes_with_the_frame():
     app = Appearance(model="lit")
     a, b = LitView(app, CAM, seed=5), LitView(app, CAM, seed=5)
     assert np.array_equal(a(scene, FACING, 0.1), b(scene, FACING, 0.1))
+    assert not np.array_equal(a(scene, FACING, 0.1), a(scene, FACING, 0.2))      # the next frame's noise
     assert not np.array_equal(a(scene, FACING, 0.2), LitView(app, CAM, seed=6)(scene, FACING, 0.2))
 
 

@@ -92,6 +92,26 @@ def test_robust_equals_naive_on_the_flat_image(name, cTo):
         assert ma[k] is None or np.array_equal(ma[k], mb[k])
 
 
+@pytest.mark.parametrize("color", [(60, 60, 60), (150, 150, 150), (30, 30, 160)])
+def test_an_achromatic_patch_keeps_its_flat_colour_pixels(color):
+    """A grey patch has the white background's colour direction (and the gel pad's, near enough): the robust
+    segmentation cannot tell them apart by direction, so it keeps the flat-colour threshold for it and gives
+    the naive moments; a chromatic patch (the pad's blue Q) is segmented by direction, with the same result."""
+    import copy
+
+    from medvs.phantom.phantom import Phantom, PhantomSpec
+
+    ph0 = load_phantom("planar_4dots")
+    d = copy.deepcopy(ph0.spec.model_dump())
+    d["markers"]["patches"][0]["color"] = list(color)
+    ph = Phantom(PhantomSpec.model_validate(d), ph0.base_dir)
+    cTo = T_from_pose([0.002, -0.001, 0.3], [np.pi, 0, 0])
+    image = render(PhantomScene(ph), CAM, cTo)
+    (_, _, ma), (_, _, mb) = (_extract(ph, image, cTo, e) for e in ("naive", "robust"))
+    assert ma["Q"] is not None and ma["Q"][0, 0] > 500         # the patch, ≈ 1150 px at 0.3 m
+    assert np.array_equal(ma["Q"], mb["Q"])
+
+
 @pytest.mark.parametrize("name, z, r_px", [("stomach_wall", 0.04, R_DOT), ("planar_4dots", 0.3, 4.0)])
 def test_the_lit_image(name, z, r_px):
     """The tip light's image (render.LitView: fall-off, texture, highlights, Bayer noise, auto-exposure),

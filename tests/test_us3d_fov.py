@@ -121,6 +121,18 @@ def test_a_bad_pyramid_is_refused_with_its_field(field, value):
     assert field.rsplit("_", 1)[0] in str(e.value)
 
 
+def test_a_fan_too_wide_for_its_ray_grid_is_refused_before_it_is_built():
+    """At 170° × 170° with the apex at the face the ray grid would hold 905² rays × 80 rows (0.5 GB of indices):
+    refused with the count; 60° × 60° (39² rays) and a box need no such grid."""
+    import medvs
+
+    wide = {"device.fov_shape": "pyramid", "device.fov_lateral_deg": 170, "device.fov_elevation_deg": 170}
+    with pytest.raises(ConfigError, match="rays a voxel column"):
+        medvs.load("scenarios/us3d_target_positioning.yaml", set=wide)
+    medvs.load("scenarios/us3d_target_positioning.yaml", set={**wide, "device.fov_shape": "box"})
+    medvs.load("scenarios/us3d_target_positioning.yaml", set={"device.fov_shape": "pyramid"})
+
+
 def test_a_pyramidal_volume_is_deterministic_and_finite():
     ph = gel_with_sphere([0.004, 0.012, 0.001], 0.002, {"attenuation": 20.0, "impedance": 7.8})
     a, b = (probe(ph).acquire(ON_SKIN, 0.0) for _ in range(2))

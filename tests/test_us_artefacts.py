@@ -46,10 +46,11 @@ def probe(phantom, **params):
 
 
 # -- boundary echoes ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("R", [0.02, 0.05, 0.1])
+@pytest.mark.parametrize("R", [0.02, 0.1, 0.6, 0.9])
 def test_a_boundary_at_normal_incidence_echoes_linearly_in_the_amplitude_reflection_coefficient(R):
     """Peak / ref = SPECULAR_GAIN·R: the amplitude coefficient |Z₂ − Z₁|/(Z₂ + Z₁), not its square
-    (the intensity coefficient), which would make these echoes R times weaker."""
+    (the intensity coefficient, R times weaker), and not dimmed by its own boundary's 1 − R² loss (the
+    loss applies below the echo: 19 % off at R = 0.9)."""
     z1 = 1.5
     z2 = z1 * (1 + R) / (1 - R)
     p = probe(layered(z1, z2))
@@ -58,9 +59,8 @@ def test_a_boundary_at_normal_incidence_echoes_linearly_in_the_amplitude_reflect
     row = 40                                    # the boundary, 8 mm deep: on a row, the pulse's peak
     assert int(np.argmax(env[:, 128])) == row
     peak = env[row, cols] / p.model.ref
-    # Laterally uniform (unit-sum lateral kernel); the boundary's own row already has its 1 − R² loss.
-    assert peak.std() < 1e-3 * peak.mean()
-    assert peak.mean() == pytest.approx(SPECULAR_GAIN * R * (1 - R * R), rel=0.02)
+    assert peak.std() < 1e-3 * peak.mean()      # laterally uniform (unit-sum lateral kernel)
+    assert peak.mean() == pytest.approx(SPECULAR_GAIN * R, rel=0.005)
 
 
 def test_a_tilted_boundary_fades_by_coherent_cancellation_past_asin_1_over_2_f_number():
@@ -168,6 +168,18 @@ def focused_block():
     p = probe(ph, focal_depth=0.02, depth=0.04, width=0.02)
     return p, [p.acquire(at_elevation(z), 0.0).image("envelope").astype(float) ** 2
                for z in (-0.015, -0.005, 0.005, 0.015)]
+
+
+def test_the_beam_width_follows_the_gaussian_beam_closed_form():
+    """Transmit waist σ0 = √2 σ_f focused at z_f and a dynamic receive of σ_rx = σ0: at z_f ± z_R, where the
+    transmit beam is √2 σ0 wide (z_R = 2π σ0²/λ, the Rayleigh range of its 1/e² radius √2 σ0), the two-way
+    σ is (1/(2σ0²) + 1/σ0²)^(−1/2) = √(4/3) σ_f; at z_f σ_f; far away √2 σ_f (the receive beam alone)."""
+    from medvs.modality.ultrasound.speckle import lateral_sigma
+
+    sf, lam, zf = 3.7e-4, 4.4e-4, 0.025
+    z_r = 2 * math.pi * 2 * sf ** 2 / lam
+    s = lateral_sigma(np.array([zf, zf - z_r, zf + z_r, zf + 100 * z_r]), sf, zf, lam) / sf
+    assert s == pytest.approx([1.0, math.sqrt(4 / 3), math.sqrt(4 / 3), math.sqrt(2)], rel=1e-4)
 
 
 def test_lateral_speckle_is_finest_at_the_focal_depth_and_grows_as_the_applied_kernels_say(focused_block):

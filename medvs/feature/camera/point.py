@@ -74,8 +74,8 @@ class PointFeature(Feature):
     the tip light"): a saturated highlight that bites a dot's outline moves its
     centroid away from the highlight (a 4.5 px highlight on a 9 px dot: up to
     0.6 px; naive thresholding 2.2 px); a highlight covering the dot loses it; a
-    dot wider than ≈ 30 px (320 × 240) is no darker than its local mean and is
-    lost; a dot under 7 DN (beyond the light's range) is not found; one touching
+    dot of radius over ≈ 24 px (area over half the local-mean box, 0.5 · 61² px² at
+    320 × 240) is taken for a shadow and lost; a dot under 7 DN (beyond the light's range) is not found; one touching
     the unlit background merges with it. In the lit image without highlights the
     dots are found within 0.1 px RMS.
     """

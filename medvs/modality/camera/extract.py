@@ -321,6 +321,10 @@ class MarkerTracker:
         tissues = [tuple(m.tissue.color) for m in phantom.spec.meshes]
         self._robust = {c: self._robust_test(c, tissues, others + patch_colors, c in self.point_colors)
                         for c in dict.fromkeys(self.point_colors + patch_colors)}
+        # Colours whose direction lies within 2 τ_min of a rival's (a grey, black or white patch against the
+        # white background, a patch of a tissue's hue): the colour direction cannot tell them apart, so
+        # they keep the flat-colour threshold, which the lit image defeats (docs/devices.md).
+        self._by_value = {c for c, r in self._robust.items() if r[4]}
         self._maps = None            # the robust maps of the latest image
         n = len(self.point_colors)
         self._expected = None        # (n, 2) where each marker should be, NaN if unknown
@@ -523,7 +527,8 @@ class MarkerTracker:
 
     # -- segmentation -------------------------------------------------------------------------
     def _robust_test(self, color, tissues, pool, point):
-        """``(unit colour (1, 3) float32, cos² τ, dark, floor DN)`` of the robust test for ``color``."""
+        """``(unit colour (1, 3) float32, cos² τ, dark, floor DN, by value)`` of the robust test for ``color``
+        (by value: no rival lies 2 τ_min away in direction; the flat-colour threshold is used instead)."""
         dark = point and bool(tissues) and _grey_of(color) <= 0.5 * min(_grey_of(t) for t in tissues)
         white = (255, 255, 255)
         rivals = [o for o in dict.fromkeys(pool + tissues + [white]) if o != tuple(color)]
@@ -534,7 +539,8 @@ class MarkerTracker:
         tau = float(np.clip(half, TAU_DEG[0], TAU_DARK_MAX_DEG if dark else TAU_DEG[1]))
         c = np.asarray(color, np.float32)
         unit = (c / max(np.linalg.norm(c), 1.0)).reshape(1, 3)
-        return unit, float(np.cos(np.radians(tau)) ** 2), dark, min(FLOOR_DN, 0.5 * _grey_of(color))
+        return (unit, float(np.cos(np.radians(tau)) ** 2), dark, min(FLOOR_DN, 0.5 * _grey_of(color)),
+                not dark and half < TAU_DEG[0])
 
     def _maps_of(self, image):
         if self._maps is None or self._maps.image is not image:
@@ -545,10 +551,10 @@ class MarkerTracker:
         """uint8 mask (255) of the pixels segmented as ``color``: naive or robust (module docstring)."""
         import cv2
 
-        if self.extraction == "naive":
+        if self.extraction == "naive" or color in self._by_value:
             return _color_mask(image, color, self.color_tol)
         m = self._maps_of(image)
-        unit, cos2, dark, floor = self._robust[color]
+        unit, cos2, dark, floor, _ = self._robust[color]
         mask = cv2.compare(m.grey_med, floor, cv2.CMP_GE)
         if dark:  # the colour direction is tested on each blob (_dark_blob_ok)
             return mask & cv2.compare(m.grey_f, m.local_mean * np.float32(DARK_RATIO), cv2.CMP_LT)
@@ -563,7 +569,7 @@ class MarkerTracker:
     def _patch_mask(self, image, color):
         """The patch's region: its segmented pixels, without specks (pieces < 2 % of the largest), holes and
         highlight bites inside its hull filled (robust); the naive colour mask as it is."""
-        if self.extraction == "naive":
+        if self.extraction == "naive" or color in self._by_value:
             return self._mask(image, color)
         regions = self._maps_of(image).regions
         if color not in regions:

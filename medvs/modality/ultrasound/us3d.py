@@ -71,6 +71,9 @@ SCATTER_CHUNK = 32768
 #: speckle would change by more than 10 % in correlation for a quarter-voxel shift of the probe; at
 #: 0.6, with the linear splat, the correlation is exp(−0.25²/(2(0.6² + 1/6))) = 0.94).
 AXIAL_SIGMA_MIN_VOX = 0.6
+#: Most rays a pyramid's transmission may follow, per voxel column of the box (a fan near 180° with its apex
+#: at the face would need billions of ray samples).
+MAX_RAYS_PER_COLUMN = 16
 #: Off-grid shift of the scan-line positions (in voxels) in the triangle test: a line through a
 #: shared edge or vertex of an axis-aligned mesh would otherwise be counted by both triangles or by none.
 _LINE_JITTER = (1.234567e-6, 2.345678e-6)
@@ -106,6 +109,17 @@ class Us3dParams(UsProbeParams):
         if max(n) > MAX_SIDE_VOX or math.prod(n) > MAX_VOXELS or min(n) < 8:
             raise ValueError(f"width, depth and elevation over voxel_size make a volume of 8 … {MAX_SIDE_VOX} "
                              f"voxels a side and ≤ {MAX_VOXELS} voxels, not {n[0]} × {n[1]} × {n[2]}")
+        if self.fov_shape == "pyramid":
+            nx, ny, nz = n
+            a = self.apex_offset / self.voxel_size
+            rays = math.prod(len(_ray_slopes(math.tan(f / 2), (m - 1) / 2.0, a, ny)[0])
+                             for f, m in ((self.fov_lateral, nx), (self.fov_elevation, nz)))
+            if rays > MAX_RAYS_PER_COLUMN * nx * nz:
+                raise ValueError(f"a pyramid of at most {MAX_RAYS_PER_COLUMN} rays a voxel column "
+                                 f"({MAX_RAYS_PER_COLUMN * nx * nz}), not {rays} "
+                                 f"({math.degrees(self.fov_lateral):.0f}° × {math.degrees(self.fov_elevation):.0f}°, "
+                                 f"apex {self.apex_offset * 1e3:g} mm behind the face): narrow its opening angles "
+                                 "or move its apex back")
         return self
 
 
@@ -213,14 +227,7 @@ class VolumeModel:
         self._slopes = (tx, tz, a)
         self.inside = self._in_pyramid(np.arange(nx)[None, None, :], np.arange(nz)[:, None, None],
                                        v[None, :, None])
-        # The ray grid: slopes spaced by a voxel at half the depth, over the slopes of the box's voxels.
-        step = 1.0 / ((ny - 1) / 2.0 + a)
-        rays = []
-        for t, c in ((tz, self.cw), (tx, self.cu)):
-            top = min(t, (c + 0.5) / a) if a > 0 else t          # steeper rays leave the box above its face
-            k = int(np.ceil(top / step))
-            rays.append(np.arange(-k, k + 1) * step)
-        sz, sx = rays
+        (sz, step), (sx, _) = (_ray_slopes(t, c, a, ny) for t, c in ((tz, self.cw), (tx, self.cu)))
         mz, mx = len(sz), len(sx)
         # Each ray's samples: the voxel it crosses at row v (nearest, or the next one in where that is
         # outside: no false boundary with the unimaged voxels), or nv outside the box.
@@ -478,6 +485,22 @@ class VolumeModel:
         for j in range(1, ny):
             np.add(loss[:, j], loss[:, j - 1], out=loss[:, j])
         return np.exp(loss, out=loss)
+
+
+def _ray_slopes(t, c, a, ny):
+    """``(slopes, step)``: the slopes (voxels across a row) of a pyramid's rays along one axis, spaced by
+    ``step``, a voxel at half the depth of ``ny`` rows, up to the half-opening's tangent ``t`` or the steepest
+    that enters the box of half-width ``c`` + ½ voxels below the face (the apex ``a`` voxels behind it).
+
+    Examples
+    --------
+    >>> len(_ray_slopes(math.tan(math.radians(30)), 31.5, 0.0, 64)[0])
+    39
+    """
+    step = 1.0 / ((ny - 1) / 2.0 + a)
+    top = min(t, (c + 0.5) / a) if a > 0 else t          # steeper rays leave the box above its face
+    k = int(np.ceil(top / step))
+    return np.arange(-k, k + 1) * step, step
 
 
 def _inward(x, edge, c):
