@@ -316,3 +316,26 @@ def test_a_distorted_lens_sees_the_lit_scene_where_it_sees_the_flat_one():
     bright = np.median(img[eroded(pad & ~dots, 3)])
     assert np.median(img[eroded(~pad, 3)]) < 0.1 * bright
     assert np.median(img[eroded(dots, 2)]) < 0.3 * bright
+
+
+def test_an_off_axis_light_with_an_emission_lobe_shades_as_the_per_pixel_equations():
+    """A light off the optical axis and in front of the lens (L_z ≠ 0), emission lobe cos²ψ, on a tilted plane:
+    diffuse ``I cos^m_e ψ (n·l)/(π r²)`` and specular ``I cos^m_e ψ (n·l) F0 (m+8)/(8π) (n·h)^m / r²``, from the
+    plane's own geometry in float64 (P = Z (x, y, 1), n the plane's normal towards the lens), pixel by pixel."""
+    x, y = pixel_rays(CAM)
+    n = np.array([0.2, -0.4, -1.0]) / np.linalg.norm([0.2, -0.4, -1.0])       # n·P = δ, facing the lens
+    delta, L, lobe, F0, m = -0.04, np.array([0.003, -0.002, 0.004]), 2.0, 0.02, 50.0
+    Z = (delta / (n[0] * x + n[1] * y + n[2])).astype(np.float32)
+    s = shade(Z, np.zeros(Z.shape, np.int32), CAM, [TipLight(position=L.tolist(), lobe=lobe, intensity=1.0)],
+              np.full(Z.shape, F0, np.float32), np.full(Z.shape, m, np.float32))
+    P = np.stack([Z * x, Z * y, Z], -1).astype(float)
+    d = L - P
+    r = np.linalg.norm(d, axis=-1)
+    l, v = d / r[..., None], -P / np.linalg.norm(P, axis=-1)[..., None]
+    h = (l + v) / np.linalg.norm(l + v, axis=-1)[..., None]
+    E = np.maximum(-d[..., 2] / r, 0) ** lobe / r ** 2 * np.maximum(l @ n, 0)
+    diffuse, specular = E / np.pi, E * F0 * (m + 8) / (8 * np.pi) * np.maximum(h @ n, 0) ** m
+    inner = (slice(5, -5), slice(5, -5))
+    assert np.abs(s.diffuse[inner] / diffuse[inner] - 1).max() < 1e-3
+    assert np.abs(s.specular - specular)[inner].max() < 1e-3 * specular.max()
+    assert specular.max() > 0.1 * diffuse.max()                               # a highlight to test

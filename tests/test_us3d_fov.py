@@ -152,3 +152,19 @@ def test_the_pyramid_fields_leave_a_box_untouched():
     for name in ("labels", "envelope", "bmode"):
         assert np.array_equal(a.image(name), b.image(name))
     assert np.all(a.image("envelope") > 0)                      # every voxel of a box is imaged
+
+
+def test_a_boundary_of_equal_impedances_makes_no_echo_at_the_fans_edge():
+    """R = 0 between two anechoic tissues of one impedance: nothing to echo, in the box and in the pyramid. The
+    boundary's outer side, one voxel above its crossing, lies outside the fan near its edge: read from the
+    masked labels it was water (1.48 against 1.55 MRayl: R = 0.023), a false echo along the fan's edge."""
+    tissue = {"echogenicity": 0.0, "attenuation": 0.5, "impedance": 1.55}
+    spec = PhantomSpec(name="equal", meshes=[
+        {"name": "gel", "primitive": {"type": "box", "extents": [0.1, 0.1, 0.06]}, "pose": {"t": [0, 0, -0.03]},
+         "tissue": {"name": "gel", **tissue}},
+        {"name": "in", "primitive": {"type": "box", "extents": [0.09, 0.09, 0.03]},
+         "pose": {"t": [0, 0, -0.002 - 0.0109 - 0.015]}, "tissue": {"name": "in", **tissue}}])
+    ph = Phantom(spec, pathlib.Path("."))
+    for shape in ("box", "pyramid"):
+        p = Us3d(Us3dParams(width=0.04, depth=0.02, elevation=0.008, fov_shape=shape), ph, None)
+        assert p.acquire(ON_SKIN, 0.0).image("envelope").max() < 1e-6 * p.model.ref

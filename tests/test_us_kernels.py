@@ -43,7 +43,7 @@ def test_the_2d_kernel_adds_what_numpy_adds_scatterer_by_scatterer(geometry):
     ok = (np.abs(Z) < m.reach) & (c0 >= 0) & (c0 <= nl - 2) & (r0 >= 0) & (r0 <= ns - 2)
     assert ok.sum() > 100
     c0, r0, fc, fr = c0[ok].astype(int), r0[ok].astype(int), (col - c0)[ok], (row - r0)[ok]
-    amp = ((bits[ok] >> np.uint32(24)) * (2 * np.sqrt(3.0) / 255) - np.sqrt(3.0)) * m.echo[lab[r0, c0]]
+    amp = ((bits[ok] >> np.uint32(24)) * (2 * np.sqrt(3.0) / 255) - np.sqrt(3.0)) * m.echo[lab[r0 + (fr >= 0.5), c0 + (fc >= 0.5)]]
     a = amp * np.exp(-Z[ok] ** 2 / (2 * m.sigma_e ** 2)) * np.exp(-1j * m.k2 * r[ok])
     ref = np.zeros((ns, nl), complex)
     for dr, dc, w in ((0, 0, (1 - fc) * (1 - fr)), (0, 1, fc * (1 - fr)), (1, 0, (1 - fc) * fr), (1, 1, fc * fr)):

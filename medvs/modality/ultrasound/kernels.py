@@ -177,7 +177,7 @@ def splat_2d(acc, cols, k0, cnt, axes, R, t, h, seed, grid, lab, echo, keep32, s
     grid : ndarray (7,)
         convex (0 or 1), 1/pixel, cu, 1/dr, radius, fov/2, 1/dθ (the scan grid of ``SpeckleModel``).
     lab : ndarray (ns, nl) uint8
-        Labels on the scan grid; a scatterer takes the label of its top-left sample.
+        Labels on the scan grid; a scatterer takes the label of its nearest sample (as in 3D).
     echo : ndarray float64, keep32 : ndarray uint32
         Echogenicity and presence threshold by label.
     sparse : bool
@@ -198,13 +198,13 @@ def splat_2d(acc, cols, k0, cnt, axes, R, t, h, seed, grid, lab, echo, keep32, s
             if not (c0 >= 0 and c0 <= nl - 2 and r0 >= 0 and r0 <= ns - 2):
                 continue
             c0i, r0i = int(c0), int(r0)
-            lb = lab[r0i, c0i]
+            fc, fr = col - c0, row - r0
+            lb = lab[r0i + (fr >= 0.5), c0i + (fc >= 0.5)]       # the nearest sample's tissue
             if sparse and not _kept(bits, keep32[lb]):
                 continue
             w = _amplitude(bits) * echo[lb] * math.exp(Z * Z * el_scale)
             cs, sn = _cis(k2 * r)
             wr, wi = w * cs, -w * sn
-            fc, fr = col - c0, row - r0
             q = 2 * (r0i * nl + c0i)
             for dq, b in ((0, (1.0 - fc) * (1.0 - fr)), (2, fc * (1.0 - fr)),
                           (2 * nl, (1.0 - fc) * fr), (2 * nl + 2, fc * fr)):

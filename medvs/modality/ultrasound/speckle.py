@@ -204,6 +204,20 @@ def _aligned(shape, dtype=np.float32, align=64):
     return raw[off:off + n].view(dtype).reshape(shape)
 
 
+def _splat_energy(k):
+    """Mean over a uniform sub-sample offset f of Σ_j ((1 − f) k_j + f k_{j−1})²: the energy of the kernel ``k``
+    after a linear splat, (2/3) Σ k² + (1/3) Σ k_j k_{j+1} (Σ k² for a kernel wide against a sample, 2/3 for a
+    delta).
+
+    Examples
+    --------
+    >>> _splat_energy(np.array([1.0]))
+    0.6666666666666666
+    """
+    k = np.asarray(k, float)
+    return float(2.0 / 3.0 * (k * k).sum() + 1.0 / 3.0 * (k[1:] * k[:-1]).sum())
+
+
 def _gaussian_kernel(sigma_px: float) -> np.ndarray:
     half = max(1, int(np.ceil(3.0 * sigma_px)))
     x = np.arange(-half, half + 1, dtype=np.float64)
@@ -331,13 +345,12 @@ class SpeckleModel:
         self.sigma_e = p.elevation_fwhm / 2.3548
         self.reach = ELEVATION_REACH * self.sigma_e
         self._lateral_bands()
-        # RMS envelope of echogenicity-1 tissue (bilinear splat: E[w²] = 4/9 per scatterer) at the
-        # focus (the speckle is brightest there: unit-sum kernels): the 0 dB of the log compression
-        # sits 20 dB under white.
+        # RMS envelope of echogenicity-1 tissue at the focus (the speckle is brightest there: unit-sum
+        # kernels), each scatterer splatted bilinearly then filtered (_splat_energy of each kernel): the
+        # 0 dB of the log compression sits 20 dB under white.
         e_w2 = self.sigma_e * np.sqrt(np.pi)     # ∫ exp(−z²/σe²) dz
         area = (px * dr) if not self.convex else dr * self._line_spacing(self._ref_depth)
-        var = area * e_w2 / self.cell ** 3 * (4.0 / 9.0) * float((self.k_ax ** 2).sum()) \
-            * float((self.k_lat ** 2).sum())
+        var = area * e_w2 / self.cell ** 3 * _splat_energy(self.k_ax) * _splat_energy(self.k_lat)
         self.ref = np.sqrt(var)
         r = (np.arange(self.n_samples) * dr).astype(np.float32)
         self.tgc = np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * _DB_NP * r).astype(np.float32)[:, None] \

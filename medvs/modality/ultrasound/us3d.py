@@ -163,7 +163,7 @@ class VolumeModel:
     """
 
     def __init__(self, p, meshes, seed: int, instrument_tissues=()):
-        from .speckle import SPEED_OF_SOUND, TissueTables, _gaussian_kernel, axial_sigma
+        from .speckle import SPEED_OF_SOUND, TissueTables, _gaussian_kernel, _splat_energy, axial_sigma
 
         self.p = p
         vox = self.voxel = p.voxel_size
@@ -306,7 +306,8 @@ class VolumeModel:
         return [m + (cTo,) for m in self.meshes] + [m + (eye,) for m in extra]
 
     def labels(self, cTo, extra=()):
-        """The label volume (nz, ny, nx) uint8, and the surface crossings ``[(u, w, v, face)]`` per mesh.
+        """The label volume (nz, ny, nx) uint8, and the surface crossings ``[(u, w, v, face, outer)]`` per mesh
+        (``outer``: the label on the crossing's outer side).
 
         ``extra``: instrument surfaces ``(V, F, N)`` in the probe frame (:func:`tube_surface`), painted
         after the meshes, the j-th with label ``len(meshes) + 1 + j``. A pyramid's voxels outside it are 0:
@@ -331,6 +332,11 @@ class VolumeModel:
             for j in range(1, ny):                               # the parity down each line, row by row
                 np.bitwise_xor(par[:, j], par[:, j - 1], out=par[:, j])
             np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=par[:, :ny].view(bool))
+        # Each crossing's tissue on its outer side (above it if the normal points up, −y, else below), read
+        # before the pyramid's mask: at the fan's edge that voxel may lie outside it, and is not water.
+        for k, ((u, w, v, f), (_V, _F, N, T)) in enumerate(zip(hits, self._surfaces(cTo, extra))):
+            r_out = np.where(N[f] @ T[1, :3] < 0, np.floor(v), np.ceil(v) + 1).clip(0, ny - 1).astype(np.int64)
+            hits[k] = (u, w, v, f, out[w, r_out, u])
         if self.inside is not None:
             out *= self.inside
         return out, hits
@@ -415,15 +421,13 @@ class VolumeModel:
         # 1 − R² (a steel wall's 0.12), and the echo would sit deeper the more of it is lost.
         sp_u, sp_w, sp_v, sp_amp = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
         gain = SPECULAR_GAIN * self.ref / float(self.k_ax.max())
-        for i, ((u, w, v, f), (V, F, N, T)) in enumerate(zip(hits, self._surfaces(cTo, extra))):
+        for i, ((u, w, v, f, outer), (V, F, N, T)) in enumerate(zip(hits, self._surfaces(cTo, extra))):
             inb = (v >= 0) & (v < ny - 1)
             if not inb.any():
                 continue
             u, w, v, f = u[inb], w[inb], v[inb], f[inb]
             ny_c = N[f] @ T[1, :3]                                # the normal's y in the probe frame
-            # The outer side: above the crossing if the normal points up (−y), else below.
-            r_out = np.where(ny_c < 0, np.floor(v), np.ceil(v) + 1).clip(0, ny - 1).astype(np.int64)
-            Zo = tt.impedance[lab[w, r_out, u]]
+            Zo = tt.impedance[outer[inb]]                         # the outer side's tissue (labels)
             Zi = tt.impedance[i + 1]
             sp_u.append(u)
             sp_w.append(w)
@@ -510,20 +514,6 @@ def _inward(x, edge, c):
     out = np.abs(i - c) > edge + 1e-9
     i[out] -= np.sign(i - c)[out]
     return i.astype(np.int64)
-
-
-def _splat_energy(k):
-    """Mean over a uniform sub-voxel offset f of Σ_j ((1 − f) k_j + f k_{j−1})²: the energy of the kernel ``k``
-    after a linear splat, (2/3) Σ k² + (1/3) Σ k_j k_{j+1} (Σ k² for a kernel wide against a voxel, 2/3 for a
-    delta).
-
-    Examples
-    --------
-    >>> _splat_energy(np.array([1.0]))
-    0.6666666666666666
-    """
-    k = np.asarray(k, float)
-    return float(2.0 / 3.0 * (k * k).sum() + 1.0 / 3.0 * (k[1:] * k[:-1]).sum())
 
 
 def echo_radius(radius: float, voxel: float) -> float:
