@@ -285,3 +285,17 @@ def test_highlight_mask_and_extraction_setting():
         EndoscopeParams(extraction="otsu")
     with pytest.raises(ValueError):
         MarkerTracker(load_phantom("stomach_wall"), 0.0, None, extraction="otsu")
+
+
+def test_the_unlit_floor_follows_the_sensors_black_level():
+    """A sensor with a black level of 40 DN: the tracker's unlit floor is 40 + 3 DN (the default 7 DN would
+    take its whole unlit background, ≈ 40 DN, for lit tissue), and the dots are found on the lit wall."""
+    ph = load_phantom("stomach_wall")
+    cam = Endoscope(EndoscopeParams(mode="image", appearance={"sensor": {"offset_dn": 40.0}}), ph,
+                    np.random.default_rng(0))
+    cTo = T_from_pose([0, 0, 0.04], [np.pi, 0, 0])
+    frame = cam.acquire(cTo, 0.0)
+    assert cam._tracker.floor_dn == 43.0
+    ideal = cam.acquire(cTo, 0.0, ideal=True)
+    assert frame.points_visible.all()
+    assert np.abs(frame.points_px - ideal.points_px).max() < 1.0

@@ -75,7 +75,7 @@ class PointFeature(Feature):
     centroid away from the highlight (a 4.5 px highlight on a 9 px dot: up to
     0.6 px; naive thresholding 2.2 px); a highlight covering the dot loses it; a
     dot of radius over ≈ 24 px (area over half the local-mean box, 0.5 · 61² px² at
-    320 × 240) is taken for a shadow and lost; a dot under 7 DN (beyond the light's range) is not found; one touching
+    320 × 240) is taken for a shadow and lost; a dot under the sensor's black level + 3 DN (beyond the light's range) is not found; one touching
     the unlit background merges with it. In the lit image without highlights the
     dots are found within 0.1 px RMS.
     """

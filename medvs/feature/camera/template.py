@@ -285,7 +285,10 @@ class TemplateFeature(_MomentFeature):
         H, W = frame.image.shape[:2]
         if lo.min() < 0 or hi[0] > W or hi[1] > H:
             raise FeatureLost(self.what, "too close to the image border to grab the template")
-        template, glare = _gray_without_glare(frame.image[lo[1]:hi[1], lo[0]:hi[0]], self.params.highpass_px)
+        # The whole frame's grey, then the box: the high-pass sees around the box as it does around the
+        # match in a search window (a crop's own blur would shade its border otherwise).
+        g, glare = _gray_without_glare(frame.image, self.params.highpass_px)
+        template, glare = g[lo[1]:hi[1], lo[0]:hi[0]].copy(), glare[lo[1]:hi[1], lo[0]:hi[0]].copy()
         if glare.any():
             self._mask = cv2.bitwise_not(glare)
         if template.min() == template.max():

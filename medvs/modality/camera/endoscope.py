@@ -329,7 +329,7 @@ class Endoscope(Modality):
         return self._lit(self.scene(), cTo, t)
 
     def _acquire_image(self, cTo, t):
-        from .extract import MarkerTracker
+        from .extract import FLOOR_DN, FLOOR_OVER_BLACK_DN, MarkerTracker
 
         image = self._picture(cTo, t)
         spot = None
@@ -343,8 +343,10 @@ class Endoscope(Modality):
                              spot.P, spot.normal, spot.beam)
         Xc, Z, front, uv_true = self._geometry(cTo)
         if self._tracker is None:
+            app = self.params.appearance
+            floor = FLOOR_DN if app.model == "flat" else app.sensor.offset_dn + FLOOR_OVER_BLACK_DN
             self._tracker = MarkerTracker(self.phantom, self.params.pixel_noise, self.rng,
-                                          extraction=self.params.extraction)
+                                          extraction=self.params.extraction, floor_dn=floor)
         uv, visible, moments = self._tracker.extract(image, uv_true, front)
         return CameraFrame(t, cTo, self.camera_hat, self.phantom, uv, visible, Z, moments,
                            Lazy(lambda name: None), image=image, laser=spot,

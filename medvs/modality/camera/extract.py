@@ -19,7 +19,7 @@ Two ways to segment a marker of the phantom spec's colour ``c`` (``extraction``)
     :data:`TAU_DARK_MAX_DEG`); a blob larger than half the box's area is no ink mark (a mark that
     large is not darker than its local mean: it is a dark tissue, e.g. against the flat image's
     white background);
-  * *unlit*: pixels whose 3 × 3 median grey is below :data:`FLOOR_DN` are nobody's (the dark background
+  * *unlit*: pixels whose 3 × 3 median grey is below ``floor_dn`` (the sensor's black level + :data:`FLOOR_OVER_BLACK_DN`) are nobody's (the dark background
     beyond the light's range: black level and read noise; the median keeps its noise from making
     thousands of specks, and on the flat image, whose colours are all brighter, it changes nothing);
   * *highlights*: pixels with every channel ≥ :data:`HIGHLIGHT_DN` (the specular of wet tissue
@@ -45,9 +45,11 @@ __all__ = ["MarkerTracker", "region_moments", "highlight_mask", "local_mean", "l
 TAU_DEG = (3.0, 12.0)
 #: Largest colour-direction tolerance (deg) of an ink mark's blob (its rivals are the other dark marks).
 TAU_DARK_MAX_DEG = 45.0
-#: 3 × 3 median grey (DN) below which a pixel is unlit background, not a marker, in the robust
-#: segmentation: the default sensor's black level is 4 DN, its unlit 3 × 3 medians stay ≤ 6 DN.
-FLOOR_DN = 7
+#: 3 × 3 median grey (DN) over the sensor's black level below which a pixel is unlit background, not a
+#: marker, in the robust segmentation: the default sensor's unlit 3 × 3 medians stay ≤ 2 DN over it.
+FLOOR_OVER_BLACK_DN = 3.0
+#: The unlit floor (DN) of the default sensor (black level 4 DN) and of the flat image.
+FLOOR_DN = 4.0 + FLOOR_OVER_BLACK_DN
 #: An ink mark is at most this fraction of its surroundings' local mean grey.
 DARK_RATIO = 0.6
 #: Every channel at least this: a specular highlight (or the flat image's white background).
@@ -261,6 +263,9 @@ class MarkerTracker:
     extraction : {"robust", "naive"}
         The segmentation (module docstring): robust copes with shading and
         highlights; naive is the global colour threshold ±``color_tol``.
+    floor_dn : float
+        Robust: the 3 × 3 median grey (DN) under which a pixel is unlit background; the
+        endoscope passes its sensor's black level + :data:`FLOOR_OVER_BLACK_DN`.
 
     Notes
     -----
@@ -274,7 +279,7 @@ class MarkerTracker:
     an ink dot wider than about half of the local-mean box (a quarter of the
     image's smaller side: 60 px at 320×240) is no longer darker than its
     surroundings' mean and is lost; an ink dot that touches the unlit
-    background merges with it; marker pixels darker than :data:`FLOOR_DN`
+    background merges with it; marker pixels darker than ``floor_dn``
     (beyond the light's range, under-exposed) are not found.
 
     Examples
@@ -296,8 +301,9 @@ class MarkerTracker:
     """
 
     def __init__(self, phantom, pixel_noise, rng, gate_px=20.0, color_tol=10, min_area=2.0,
-                 max_elongation=4.0, extraction="robust"):
+                 max_elongation=4.0, extraction="robust", floor_dn=FLOOR_DN):
         markers = phantom.spec.markers
+        self.floor_dn = float(floor_dn)
         self.pixel_noise = float(pixel_noise)
         self.rng = rng
         self.gate_px = float(gate_px)
@@ -539,7 +545,7 @@ class MarkerTracker:
         tau = float(np.clip(half, TAU_DEG[0], TAU_DARK_MAX_DEG if dark else TAU_DEG[1]))
         c = np.asarray(color, np.float32)
         unit = (c / max(np.linalg.norm(c), 1.0)).reshape(1, 3)
-        return (unit, float(np.cos(np.radians(tau)) ** 2), dark, min(FLOOR_DN, 0.5 * _grey_of(color)),
+        return (unit, float(np.cos(np.radians(tau)) ** 2), dark, min(self.floor_dn, 0.5 * _grey_of(color)),
                 not dark and half < TAU_DEG[0])
 
     def _maps_of(self, image):
