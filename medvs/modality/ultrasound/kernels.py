@@ -27,7 +27,7 @@ from numba import njit
 
 from .speckle import HASH_PRIMES, KEEP_SALT
 
-__all__ = ["add_axial", "add_bilinear", "lattice_points", "splat_2d", "splat_3d"]
+__all__ = ["add_axial", "add_bilinear", "envelope_3d", "lattice_points", "splat_2d", "splat_3d"]
 
 _M32 = np.uint64(0xFFFFFFFF)
 _PRIMES = np.array(HASH_PRIMES, np.uint64)
@@ -305,3 +305,27 @@ def add_axial(iq, pad, u, w, v, amp):
             if 0 <= j + dj < ny:
                 iq[w[s], j + dj + pad, u[s], 0] += b * amp[s].real
                 iq[w[s], j + dj + pad, u[s], 1] += b * amp[s].imag
+
+
+@njit(cache=True)
+def envelope_3d(iq, pad, gain, row_gain):
+    """The envelope |IQ| · gain · row_gain of ``iq`` as :func:`splat_3d`'s, written into ``gain``
+    (nz, ny, nx) float32 and returned; ``row_gain`` (ny,) float32 by depth (the TGC).
+
+    The float32 operations of numpy's ``sqrt(re² + im²) · gain · row_gain`` in its order (the same
+    bits) in one pass: numpy's passes over the strided re and im planes cost ten times as much.
+
+    Examples
+    --------
+    >>> iq = np.zeros((1, 3, 1, 2), np.float32)
+    >>> iq[0, 1, 0] = 3.0, 4.0
+    >>> envelope_3d(iq, 1, np.full((1, 1, 1), 2.0, np.float32), np.ones(1, np.float32)).tolist()
+    [[[10.0]]]
+    """
+    nz, ny, nx = gain.shape
+    for w in range(nz):
+        for v in range(ny):
+            for u in range(nx):
+                re, im = iq[w, v + pad, u, 0], iq[w, v + pad, u, 1]
+                gain[w, v, u] = np.sqrt(re * re + im * im) * gain[w, v, u] * row_gain[v]
+    return gain

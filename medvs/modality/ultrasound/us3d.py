@@ -186,10 +186,10 @@ class VolumeModel:
         # under white.
         self.ref = float(np.sqrt((vox / tt.cell) ** 3 * _splat_energy(self.k_ax) * _splat_energy(self.k_lat)
                                  * _splat_energy(self.k_el)))
-        self._iq = None                                         # the IQ accumulator, made by the first volume
+        self._iq = None                                         # the IQ buffers, made by the first volume
         y = np.arange(ny) * vox
         self.tgc = (np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * np.log(10.0) / 20.0 * y) if p.tgc
-                    else np.ones(ny)).astype(np.float32)[None, :, None]
+                    else np.ones(ny)).astype(np.float32)                # (ny,): by depth
         self.inside = None                                      # the voxels imaged: all of the box
         if p.fov_shape == "pyramid":
             self._pyramid()
@@ -388,7 +388,7 @@ class VolumeModel:
         (and the ``extra`` instrument surfaces of :meth:`labels`)."""
         import cv2
 
-        from .kernels import add_axial
+        from .kernels import add_axial, envelope_3d
         from .speckle import SPECULAR_GAIN, _aligned, log_compress
 
         tt = self.tissue
@@ -396,9 +396,9 @@ class VolumeModel:
         # Lateral and axial: the slices stacked in one image, r zero rows (the axial border) around each;
         # the scatterers and the specular sources are added straight into it (a buffer of the model).
         r = len(self.k_ax) // 2
-        if self._iq is None:
-            self._iq = _aligned((nz, ny + 2 * r, nx, 2))
-        iq = self._iq
+        if self._iq is None:                    # the accumulator, and the lateral-axial pass's output
+            self._iq = [_aligned((nz, ny + 2 * r, nx, 2)) for _ in range(2)]
+        iq, lat = self._iq
         iq.fill(0.0)
         self._scatterers(cTo, lab, iq, r)
         # Specular sources where the scan lines cross a surface: R against the tissue on the outer side,
@@ -425,16 +425,14 @@ class VolumeModel:
         s_u, s_w, s_v, s_amp = (np.concatenate(q) for q in (sp_u, sp_w, sp_v, sp_amp))
         s_ph = s_v * (self.voxel * self.k2)
         add_axial(iq, r, s_u, s_w, s_v - 0.5, s_amp * np.exp(-1j * s_ph))
-        iq = cv2.sepFilter2D(iq.reshape(-1, nx, 2), -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        # Into the model's buffers (the elevation pass back into the accumulator): no fresh pages to fault in.
+        cv2.sepFilter2D(iq.reshape(-1, nx, 2), -1, self.k_lat, self.k_ax, dst=lat.reshape(-1, nx, 2),
+                        borderType=cv2.BORDER_CONSTANT)
         one = np.ones(1, np.float32)
-        flat = iq.reshape(nz, -1, 2)                              # elevation: along the rows of this view
-        iq = cv2.sepFilter2D(flat, -1, one, self.k_el, borderType=cv2.BORDER_CONSTANT)
-        iq = iq.reshape(nz, ny + 2 * r, nx, 2)[:, r:r + ny]
-        iq *= iq
-        env = iq[..., 0] + iq[..., 1]
-        np.sqrt(env, out=env)
-        env *= self._transmission(lab)
-        env *= self.tgc
+        # Elevation: along the rows of the (nz, rows · nx) view.
+        cv2.sepFilter2D(lat.reshape(nz, -1, 2), -1, one, self.k_el, dst=iq.reshape(nz, -1, 2),
+                        borderType=cv2.BORDER_CONSTANT)
+        env = envelope_3d(iq.reshape(nz, ny + 2 * r, nx, 2), r, self._transmission(lab), self.tgc)
         return env, log_compress(env, self.ref, self.p.dynamic_range_db)
 
     def _transmission(self, lab):
