@@ -450,6 +450,8 @@ class VolumeModel:
         changes from the sample above."""
         import cv2
 
+        from .kernels import sum_down
+
         _, ny, nx = lab.shape
         L = len(self.att)
         if L * L > 256:
@@ -473,9 +475,7 @@ class VolumeModel:
                 path *= stretch
                 loss -= path
         # Down each scan line, row by row (np.cumsum along this axis is slower; the same float32 sums).
-        for j in range(1, ny):
-            np.add(loss[:, j], loss[:, j - 1], out=loss[:, j])
-        return np.exp(loss, out=loss)
+        return np.exp(sum_down(loss), out=loss)
 
 
 def _inward(x, edge, c):
