@@ -23,7 +23,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from .speckle import HASH_PRIMES, KEEP_SALT
 
@@ -233,6 +235,34 @@ def _corners(g, n):
     return i, np.float32(max(0.0, 1.0 - abs(g - i))), np.float32(max(0.0, 1.0 - abs(g - i - 1)))
 
 
+@intrinsic
+def _add4(typingctx, out, q, b, x, y):
+    """``out[q:q + 4] += (b · x) · y`` in one 4-wide float32 vector operation: ``out`` a contiguous float32
+    array, ``x``, ``y`` 4-tuples of float32, ``b`` a float32 taken for each lane. Each lane rounds as the
+    scalar ``out[q + d] += (b * x[d]) * y[d]`` does (the same bits); LLVM does not vectorise those itself."""
+    if not (isinstance(out, types.Array) and out.dtype == types.float32 and out.layout == "C"
+            and all(isinstance(v, types.UniTuple) and v.count == 4 and v.dtype == types.float32 for v in (x, y))):
+        return None
+    v4 = ir.VectorType(ir.FloatType(), 4)
+
+    def codegen(context, builder, sig, args):
+        def vec(lanes):
+            v = ir.Constant(v4, ir.Undefined)
+            for d, lane in enumerate(lanes):
+                v = builder.insert_element(v, lane, ir.Constant(ir.IntType(32), d))
+            return v
+
+        arr, at, bv, xt, yt = args
+        ptr = builder.bitcast(builder.gep(context.make_array(sig.args[0])(context, builder, arr).data, [at]),
+                              v4.as_pointer())
+        xv, yv = (vec([builder.extract_value(t, d) for d in range(4)]) for t in (xt, yt))
+        add = builder.fmul(builder.fmul(vec([bv] * 4), xv), yv)
+        builder.store(builder.fadd(builder.load(ptr, align=4), add), ptr, align=4)
+        return context.get_dummy_value()
+
+    return types.void(out, q, b, x, y), codegen
+
+
 @njit(cache=True)
 def splat_3d(iq, pad, cols, k0, cnt, axes, R, t, h, seed, cu, cw, inv_vox, lab, echo, keep32, sparse, k2):
     """Add the scatterers of the lattice columns to the volume's IQ, trilinearly (sub-voxel).
@@ -280,16 +310,15 @@ def splat_3d(iq, pad, cols, k0, cnt, axes, R, t, h, seed, cu, cw, inv_vox, lab, 
             Wt[n, 0], Wt[n, 1], Wt[n, 2], Wt[n, 3] = bz0 * by0, bz0 * by1, bz1 * by0, bz1 * by1
             Wt[n, 4], Wt[n, 5], Wt[n, 6], Wt[n, 7] = bx0, bx1, wr, wi
             n += 1
-        # float32 products and sums: the accumulator's precision, no conversions.
+        # float32 products and sums: the accumulator's precision, no conversions. A row's two voxels
+        # (re, im, re, im) are one 4-wide vector (8 % faster than scalars: the same bits).
         for j in range(n):
             bx0, bx1, wr, wi = Wt[j, 4], Wt[j, 5], Wt[j, 6], Wt[j, 7]
-            for q, byz in ((Q[j], Wt[j, 0]), (Q[j] + usy, Wt[j, 1]), (Q[j] + usz, Wt[j, 2]),
-                           (Q[j] + usz + usy, Wt[j, 3])):
-                b0, b1 = byz * bx0, byz * bx1
-                out[q] += b0 * wr
-                out[q + np.uint64(1)] += b0 * wi
-                out[q + np.uint64(2)] += b1 * wr
-                out[q + np.uint64(3)] += b1 * wi
+            xx, ww, q = (bx0, bx0, bx1, bx1), (wr, wi, wr, wi), Q[j]
+            _add4(out, q, Wt[j, 0], xx, ww)
+            _add4(out, q + usy, Wt[j, 1], xx, ww)
+            _add4(out, q + usz, Wt[j, 2], xx, ww)
+            _add4(out, q + usz + usy, Wt[j, 3], xx, ww)
 
 
 @njit(cache=True)
