@@ -363,9 +363,9 @@ def envelope_3d(iq, pad, gain, row_gain):
 
 @njit(cache=True)
 def sum_down(a):
-    """The running sums of ``a`` (n, rows, m) float32 down axis 1, in place and returned: row j becomes
+    """The running sums of ``a`` (n, rows, m) down axis 1, in place and returned: row j becomes
     a[:, 0] + … + a[:, j], added row by row in that order (numpy's ``a[:, j] += a[:, j − 1]`` loop's bits,
-    four times faster).
+    four times faster; integers wrap as numpy's do).
 
     Examples
     --------

@@ -305,6 +305,8 @@ class VolumeModel:
         after the meshes, the j-th with label ``len(meshes) + 1 + j``. A pyramid's voxels outside it are 0:
         the features see no tissue the probe does not image.
         """
+        from .kernels import sum_down
+
         nz, ny, nx = self.shape
         out = np.zeros(self.shape, np.uint8)
         hits = []
@@ -321,9 +323,9 @@ class VolumeModel:
             sw, su = w1 - w0, u1 - u0
             par = np.zeros((sw, ny + 1, su), np.uint8)
             np.bitwise_xor.at(par.reshape(-1), ((w - w0) * (ny + 1) + row) * su + (u - u0), np.uint8(1))
-            for j in range(1, ny):                               # the parity down each line, row by row
-                np.bitwise_xor(par[:, j], par[:, j - 1], out=par[:, j])
-            np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=par[:, :ny].view(bool))
+            # The parity down each line: the low bit of the running count (uint8 sums wrap modulo 256).
+            sum_down(par)
+            np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=(par[:, :ny] & np.uint8(1)).view(bool))
         if self.inside is not None:
             out *= self.inside
         return out, hits
