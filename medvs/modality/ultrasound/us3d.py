@@ -248,7 +248,10 @@ class VolumeModel:
 
     # -- labels ------------------------------------------------------------------------------------
     def _crossings(self, V, F, cTo):
-        """Where the scan lines cross the mesh surface: column u, slice w, depth v (voxels), face index."""
+        """Where the scan lines cross the mesh surface: column u, slice w, depth v (voxels), face index
+        (:func:`~medvs.modality.ultrasound.kernels.line_crossings`)."""
+        from .kernels import line_crossings
+
         R, t = cTo[:3, :3], cTo[:3, 3]
         Vc = V @ R.T + t
         inv = 1.0 / self.voxel
@@ -256,42 +259,7 @@ class VolumeModel:
         gw = Vc[:, 2] * inv + self.cw - _LINE_JITTER[1]
         gv = Vc[:, 1] * inv
         nz, ny, nx = self.shape
-        U, W = gu[F], gw[F]                                       # (m, 3)
-        lo_u, hi_u, lo_w, hi_w = (f(f(X[:, 0], X[:, 1]), X[:, 2])        # faster than X.min(1) for 3 columns
-                                  for X in (U, W) for f in (np.minimum, np.maximum))
-        u0 = np.clip(np.ceil(lo_u), 0, nx).astype(np.int64)
-        u1 = np.clip(np.floor(hi_u), -1, nx - 1).astype(np.int64)
-        w0 = np.clip(np.ceil(lo_w), 0, nz).astype(np.int64)
-        w1 = np.clip(np.floor(hi_w), -1, nz - 1).astype(np.int64)
-        du, dw = u1 - u0 + 1, w1 - w0 + 1
-        # The projected triangle, per face (a face seen edge-on, det = 0, is crossed by no line).
-        e1u, e1w = U[:, 1] - U[:, 0], W[:, 1] - W[:, 0]
-        e2u, e2w = U[:, 2] - U[:, 0], W[:, 2] - W[:, 0]
-        det = e1u * e2w - e1w * e2u
-        keep = np.nonzero((du > 0) & (dw > 0) & (det != 0))[0]
-        if not len(keep):
-            z = np.zeros(0, np.int64)
-            return z, z, np.zeros(0), z
-        du, dw = du[keep], dw[keep]
-        cnt = du * dw
-        # The lines (u, w) of each face's bounding box; the face's values spread by np.repeat.
-        fk = np.repeat(np.arange(len(keep)), cnt)
-        k = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)   # index in the bounding box
-        dk, rk = np.divmod(k, np.repeat(du, cnt))
-        u = np.repeat(u0[keep], cnt) + rk
-        w = np.repeat(w0[keep], cnt) + dk
-        e1u, e1w, e2u, e2w, det = (np.repeat(q[keep], cnt) for q in (e1u, e1w, e2u, e2w, det))
-        # Barycentric coordinates of the line (u, w) in the projected triangle.
-        pu, pw = u - np.repeat(U[keep, 0], cnt), w - np.repeat(W[keep, 0], cnt)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            l1 = (pu * e2w - pw * e2u) / det
-            l2 = (e1u * pw - e1w * pu) / det
-            hit = np.nonzero((l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1))[0]
-        l1, l2, fk, u, w = l1[hit], l2[hit], fk[hit], u[hit], w[hit]
-        f = keep[fk]
-        a0 = F[f, 0]
-        v = gv[a0] + l1 * (gv[F[f, 1]] - gv[a0]) + l2 * (gv[F[f, 2]] - gv[a0])
-        return u, w, v, f
+        return line_crossings(gu[F], gw[F], gv, F, nx, nz)
 
     def _surfaces(self, cTo, extra):
         """``(V, F, N, T)`` of each mesh, then of each instrument surface: T maps its vertices to the probe."""
