@@ -258,7 +258,7 @@ class VolumeModel:
         gu = Vc[:, 0] * inv + self.cu - _LINE_JITTER[0]
         gw = Vc[:, 2] * inv + self.cw - _LINE_JITTER[1]
         gv = Vc[:, 1] * inv
-        nz, ny, nx = self.shape
+        nz, _, nx = self.shape
         return line_crossings(gu[F], gw[F], gv, F, nx, nz)
 
     def _surfaces(self, cTo, extra):
