@@ -200,10 +200,10 @@ class VolumeModel:
         # under white.
         self.ref = float(np.sqrt((vox / tt.cell) ** 3 * _splat_energy(self.k_ax) * _splat_energy(self.k_lat)
                                  * _splat_energy(self.k_el)))
-        self._iq = None                                         # the IQ accumulator, made by the first volume
+        self._iq = None                                         # the IQ buffers, made by the first volume
         y = np.arange(ny) * vox
         self.tgc = (np.exp(2.0 * p.tgc_alpha * p.f0_mhz * 100.0 * np.log(10.0) / 20.0 * y) if p.tgc
-                    else np.ones(ny)).astype(np.float32)[None, :, None]
+                    else np.ones(ny)).astype(np.float32)                # (ny,): by depth
         self.inside = None                                      # the voxels imaged: all of the box
         if p.fov_shape == "pyramid":
             self._pyramid()
@@ -255,50 +255,18 @@ class VolumeModel:
 
     # -- labels ------------------------------------------------------------------------------------
     def _crossings(self, V, F, cTo):
-        """Where the scan lines cross the mesh surface: column u, slice w, depth v (voxels), face index."""
+        """Where the scan lines cross the mesh surface: column u, slice w, depth v (voxels), face index
+        (:func:`~medvs.modality.ultrasound.kernels.line_crossings`)."""
+        from .kernels import line_crossings
+
         R, t = cTo[:3, :3], cTo[:3, 3]
         Vc = V @ R.T + t
         inv = 1.0 / self.voxel
         gu = Vc[:, 0] * inv + self.cu - _LINE_JITTER[0]
         gw = Vc[:, 2] * inv + self.cw - _LINE_JITTER[1]
         gv = Vc[:, 1] * inv
-        nz, ny, nx = self.shape
-        U, W = gu[F], gw[F]                                       # (m, 3)
-        lo_u, hi_u, lo_w, hi_w = (f(f(X[:, 0], X[:, 1]), X[:, 2])        # faster than X.min(1) for 3 columns
-                                  for X in (U, W) for f in (np.minimum, np.maximum))
-        u0 = np.clip(np.ceil(lo_u), 0, nx).astype(np.int64)
-        u1 = np.clip(np.floor(hi_u), -1, nx - 1).astype(np.int64)
-        w0 = np.clip(np.ceil(lo_w), 0, nz).astype(np.int64)
-        w1 = np.clip(np.floor(hi_w), -1, nz - 1).astype(np.int64)
-        du, dw = u1 - u0 + 1, w1 - w0 + 1
-        # The projected triangle, per face (a face seen edge-on, det = 0, is crossed by no line).
-        e1u, e1w = U[:, 1] - U[:, 0], W[:, 1] - W[:, 0]
-        e2u, e2w = U[:, 2] - U[:, 0], W[:, 2] - W[:, 0]
-        det = e1u * e2w - e1w * e2u
-        keep = np.nonzero((du > 0) & (dw > 0) & (det != 0))[0]
-        if not len(keep):
-            z = np.zeros(0, np.int64)
-            return z, z, np.zeros(0), z
-        du, dw = du[keep], dw[keep]
-        cnt = du * dw
-        # The lines (u, w) of each face's bounding box; the face's values spread by np.repeat.
-        fk = np.repeat(np.arange(len(keep)), cnt)
-        k = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)   # index in the bounding box
-        dk, rk = np.divmod(k, np.repeat(du, cnt))
-        u = np.repeat(u0[keep], cnt) + rk
-        w = np.repeat(w0[keep], cnt) + dk
-        e1u, e1w, e2u, e2w, det = (np.repeat(q[keep], cnt) for q in (e1u, e1w, e2u, e2w, det))
-        # Barycentric coordinates of the line (u, w) in the projected triangle.
-        pu, pw = u - np.repeat(U[keep, 0], cnt), w - np.repeat(W[keep, 0], cnt)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            l1 = (pu * e2w - pw * e2u) / det
-            l2 = (e1u * pw - e1w * pu) / det
-            hit = np.nonzero((l1 >= 0) & (l2 >= 0) & (l1 + l2 <= 1))[0]
-        l1, l2, fk, u, w = l1[hit], l2[hit], fk[hit], u[hit], w[hit]
-        f = keep[fk]
-        a0 = F[f, 0]
-        v = gv[a0] + l1 * (gv[F[f, 1]] - gv[a0]) + l2 * (gv[F[f, 2]] - gv[a0])
-        return u, w, v, f
+        nz, _, nx = self.shape
+        return line_crossings(gu[F], gw[F], gv, F, nx, nz)
 
     def _surfaces(self, cTo, extra):
         """``(V, F, N, T)`` of each mesh, then of each instrument surface: T maps its vertices to the probe."""
@@ -313,6 +281,8 @@ class VolumeModel:
         after the meshes, the j-th with label ``len(meshes) + 1 + j``. A pyramid's voxels outside it are 0:
         the features see no tissue the probe does not image.
         """
+        from .kernels import sum_down
+
         nz, ny, nx = self.shape
         out = np.zeros(self.shape, np.uint8)
         hits = []
@@ -329,9 +299,9 @@ class VolumeModel:
             sw, su = w1 - w0, u1 - u0
             par = np.zeros((sw, ny + 1, su), np.uint8)
             np.bitwise_xor.at(par.reshape(-1), ((w - w0) * (ny + 1) + row) * su + (u - u0), np.uint8(1))
-            for j in range(1, ny):                               # the parity down each line, row by row
-                np.bitwise_xor(par[:, j], par[:, j - 1], out=par[:, j])
-            np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=par[:, :ny].view(bool))
+            # The parity down each line: the low bit of the running count (uint8 sums wrap modulo 256).
+            sum_down(par)
+            np.copyto(out[w0:w1, :, u0:u1], np.uint8(i + 1), where=(par[:, :ny] & np.uint8(1)).view(bool))
         # Each crossing's tissue on its outer side (above it if the normal points up, −y, else below), read
         # before the pyramid's mask: at the fan's edge that voxel may lie outside it, and is not water.
         for k, ((u, w, v, f), (_V, _F, N, T)) in enumerate(zip(hits, self._surfaces(cTo, extra))):
@@ -401,7 +371,7 @@ class VolumeModel:
         (and the ``extra`` instrument surfaces of :meth:`labels`)."""
         import cv2
 
-        from .kernels import add_axial
+        from .kernels import add_axial, envelope_3d
         from .speckle import SPECULAR_GAIN, _aligned, log_compress
 
         tt = self.tissue
@@ -409,9 +379,9 @@ class VolumeModel:
         # Lateral and axial: the slices stacked in one image, r zero rows (the axial border) around each;
         # the scatterers and the specular sources are added straight into it (a buffer of the model).
         r = len(self.k_ax) // 2
-        if self._iq is None:
-            self._iq = _aligned((nz, ny + 2 * r, nx, 2))
-        iq = self._iq
+        if self._iq is None:                    # the accumulator, and the lateral-axial pass's output
+            self._iq = [_aligned((nz, ny + 2 * r, nx, 2)) for _ in range(2)]
+        iq, lat = self._iq
         iq.fill(0.0)
         self._scatterers(cTo, lab, iq, r)
         # Specular sources where the scan lines cross a surface: R against the tissue on the outer side,
@@ -436,16 +406,14 @@ class VolumeModel:
         s_u, s_w, s_v, s_amp = (np.concatenate(q) for q in (sp_u, sp_w, sp_v, sp_amp))
         s_ph = s_v * (self.voxel * self.k2)
         add_axial(iq, r, s_u, s_w, s_v - 0.5, s_amp * np.exp(-1j * s_ph))
-        iq = cv2.sepFilter2D(iq.reshape(-1, nx, 2), -1, self.k_lat, self.k_ax, borderType=cv2.BORDER_CONSTANT)
+        # Into the model's buffers (the elevation pass back into the accumulator): no fresh pages to fault in.
+        cv2.sepFilter2D(iq.reshape(-1, nx, 2), -1, self.k_lat, self.k_ax, dst=lat.reshape(-1, nx, 2),
+                        borderType=cv2.BORDER_CONSTANT)
         one = np.ones(1, np.float32)
-        flat = iq.reshape(nz, -1, 2)                              # elevation: along the rows of this view
-        iq = cv2.sepFilter2D(flat, -1, one, self.k_el, borderType=cv2.BORDER_CONSTANT)
-        iq = iq.reshape(nz, ny + 2 * r, nx, 2)[:, r:r + ny]
-        iq *= iq
-        env = iq[..., 0] + iq[..., 1]
-        np.sqrt(env, out=env)
-        env *= self._transmission(lab)
-        env *= self.tgc
+        # Elevation: along the rows of the (nz, rows · nx) view.
+        cv2.sepFilter2D(lat.reshape(nz, -1, 2), -1, one, self.k_el, dst=iq.reshape(nz, -1, 2),
+                        borderType=cv2.BORDER_CONSTANT)
+        env = envelope_3d(iq.reshape(nz, ny + 2 * r, nx, 2), r, self._transmission(lab), self.tgc)
         return env, log_compress(env, self.ref, self.p.dynamic_range_db)
 
     def _transmission(self, lab):
@@ -462,6 +430,8 @@ class VolumeModel:
         path (a voxel, times ``stretch`` (a, 1, b) along an oblique ray) and ``log(1 − R²)`` where the label
         changes from the sample above."""
         import cv2
+
+        from .kernels import sum_down
 
         _, ny, nx = lab.shape
         L = len(self.att)
@@ -486,9 +456,7 @@ class VolumeModel:
                 path *= stretch
                 loss -= path
         # Down each scan line, row by row (np.cumsum along this axis is slower; the same float32 sums).
-        for j in range(1, ny):
-            np.add(loss[:, j], loss[:, j - 1], out=loss[:, j])
-        return np.exp(loss, out=loss)
+        return np.exp(sum_down(loss), out=loss)
 
 
 def _ray_slopes(t, c, a, ny):
