@@ -262,8 +262,12 @@ def test_us_scanning_stiffness_settles_in_the_ticks_of_the_force_loop_with_a_flo
         assert r["status"] == "completed", r
         e0 = 2.0 - k[r["phantom"]] * depth
         n = math.ceil(math.log(0.02 * r["initial_feature_error"] / e0) / math.log(abs(1 - a)))
-        if r["phantom"] == "scan_soft":  # the floor (≤ 0.017 N) is well inside the 2 % band (0.04 N)
-            assert abs(r["settling_time_s"] - n * Te) <= Te + 1e-9, (r, n)
+        if r["phantom"] == "scan_soft":
+            # The floor f (≤ 0.017 N) delays the band's entry to where |e₀|(1 − a)ⁿ = band − f: up to 4 ticks
+            # at k̂ = 1500 (1 − a = 0.87), none where a is large.
+            band = 0.02 * r["initial_feature_error"]
+            n_floor = math.ceil(math.log((band - 0.017) / abs(e0)) / math.log(abs(1 - a)))
+            assert n * Te - Te - 1e-9 <= r["settling_time_s"] <= n_floor * Te + Te + 1e-9, (r, n, n_floor)
         else:  # the floor, 9 and 18 mN, is a quarter and a half of the band (0.038 N): it delays
             assert n * Te - Te - 1e-9 <= r["settling_time_s"] <= n * Te + 0.1, (r, n)
 

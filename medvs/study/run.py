@@ -247,4 +247,5 @@ def summary_table(table, parameters):
     data = table[keys + numeric].astype({c: "float64" for c in numeric}).groupby(keys, sort=True)[numeric]
     parts = {name: stat(data) for name, stat in _STATS.items()}
     stats = pd.concat([parts[name][c].rename(f"{c}_{name}") for c in numeric for name in _STATS], axis=1)
-    return out.join(stats).reset_index().convert_dtypes()
+    # copy(): one block per dtype (a column per Series would make reset_index warn of a fragmented frame).
+    return out.join(stats).copy().reset_index().convert_dtypes()
