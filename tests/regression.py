@@ -9,10 +9,12 @@ was written, from runs that differ from the nominal one only at rounding level:
   them), with random signs: this bounds how rounding grows through the loop;
 - one run per entry of :data:`ARITHMETICS`, the same scenario computed with
   other rounding: OpenCV without its SIMD code, on one thread, and OpenBLAS on
-  one thread. A pose nudge does not reach what follows a quantisation (a
-  rendered image's pixels), and OpenCV's float32 image arithmetic rounds far
-  above float64. No other OpenBLAS kernel is used, which leaves every kernel
-  but the machine's own to check the fixtures with.
+  one thread; and OpenBLAS's Sandybridge kernel (what an older CPU computes).
+  A pose nudge does not reach what follows a quantisation (a rendered image's
+  pixels), and OpenCV's float32 image arithmetic rounds far above float64.
+  The other OpenBLAS kernels (e.g. Prescott, Nehalem) are left to check the
+  fixtures with; fixtures written before the Sandybridge entry list only
+  ``opencv-plain`` in their ``sensitivity``.
 
 The tolerance of a number is :data:`SAFETY` times the largest change seen, but
 at least :data:`FLOOR` relative (or absolute, at zero). A change of the physics
@@ -52,7 +54,8 @@ NUDGE = {"t_mm": 1e-7, "deg": 6e-9}
 DRAWS = 6
 #: Other rounding: environment variables of the run's process, and whether OpenCV runs without SIMD on one thread.
 #: No other OpenBLAS kernel is used, so that every kernel but the machine's own is left for checking the fixtures.
-ARITHMETICS = {"opencv-plain": ({"OPENBLAS_NUM_THREADS": "1"}, True)}
+ARITHMETICS = {"opencv-plain": ({"OPENBLAS_NUM_THREADS": "1"}, True),
+               "openblas-sandybridge": ({"OPENBLAS_CORETYPE": "Sandybridge"}, False)}
 SAFETY = 10.0
 FLOOR = 1e-12
 
